@@ -1,0 +1,25 @@
+"""Shared fixtures: the paper's numbers as the test reference.
+
+The reference is ``../shared/paper/paper_data.yaml`` when the checkout sits beside it
+(the development machines), otherwise the identical copy shipped in ``plant/data``;
+``tests/plant/test_paper_data.py`` checks that the two agree.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from plant.config import load_package_yaml, load_yaml
+
+SHARED_PAPER_DATA = Path(__file__).resolve().parents[2] / "shared" / "paper" / "paper_data.yaml"
+
+
+@pytest.fixture(scope="session")
+def paper() -> dict[str, Any]:
+    """Every number of the paper, as loaded from ``paper_data.yaml``."""
+    if SHARED_PAPER_DATA.exists():
+        return load_yaml(SHARED_PAPER_DATA)
+    return load_package_yaml("plant", "paper_data.yaml")
