@@ -1,0 +1,99 @@
+"""Design-time computations: LQR gains (eq 55–57) and the unit-DC reference prefilter.
+
+Both run once at start-up (or when a parameter changes), never in the loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import control
+import numpy as np
+
+from plant.errors import ConfigError
+
+
+class AxisModel(Protocol):
+    """A continuous SISO model ``dx/dt = a x + b u, y = c x`` of one axis.
+
+    :class:`plant.linear.AxisPlant` (the paper plants) and the per-axis hover
+    linearisation of the nonlinear quadcopter both provide it.
+    """
+
+    @property
+    def a(self) -> np.ndarray: ...
+    @property
+    def b(self) -> np.ndarray: ...
+    @property
+    def c(self) -> np.ndarray: ...
+
+
+def lqr_gain(model: AxisModel, q_diag: Sequence[float], r: float) -> tuple[float, ...]:
+    """Optimal state-feedback gain K of eq 55–57 for ``Q = diag(q_diag)``, ``R = r``.
+
+    Solves the continuous algebraic Riccati equation (eq 56) with ``control.lqr``, as
+    the paper did with MATLAB's ``lqr``; on the paper plants this reproduces Table 4.
+
+    Parameters
+    ----------
+    model : AxisModel
+        The design realisation; K multiplies its state.
+    q_diag : sequence of float
+        Diagonal of Q (≥ 0), one weight per state.
+    r : float
+        Input weight R (> 0).
+
+    Returns
+    -------
+    tuple of float
+        K, one gain per state, for ``u = −K x``.
+
+    Raises
+    ------
+    ConfigError
+        Wrong number of weights, negative or non-finite weights, or no stabilising
+        solution (for example an unobservable unstable mode through Q).
+    """
+    n = model.a.shape[0]
+    q = [float(v) for v in q_diag]
+    if len(q) != n:
+        raise ConfigError(f"LQR Q needs {n} diagonal weights for this axis, got {len(q)}")
+    if not all(np.isfinite(v) and v >= 0.0 for v in q):
+        raise ConfigError(f"LQR Q weights must be finite and >= 0, got {q}")
+    if not (np.isfinite(r) and r > 0.0):
+        raise ConfigError(f"LQR R must be finite and > 0, got {r!r}")
+    try:
+        k, _, _ = control.lqr(model.a, model.b, np.diag(q), np.array([[float(r)]]))
+    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
+        raise ConfigError(f"LQR design failed for Q=diag({q}), R={r}: {exc}") from exc
+    gains = tuple(float(v) for v in np.asarray(k).ravel())
+    if not all(np.isfinite(gains)):
+        raise ConfigError(f"LQR design gave a non-finite gain for Q=diag({q}), R={r}")
+    return gains
+
+
+def unit_dc_prefilter(model: AxisModel, dc_form: tuple[float, float, tuple[float, ...]]) -> float:
+    """Static reference gain F that makes the closed loop's DC gain exactly 1.
+
+    With a constant reference the law's derivative terms vanish and it reduces to
+    ``u = g_r·F·r − g_y·y − k·x`` (``dc_form = (g_r, g_y, k)``, k empty for output
+    feedback). The steady state of ``0 = a x + b u`` then gives
+    ``y/r = −g_r·F·c (a − b(g_y c + k))⁻¹ b``, and F is its inverse.
+
+    Raises
+    ------
+    ConfigError
+        If the closed loop has no finite nonzero DC gain (no steady state to correct).
+    """
+    g_r, g_y, k = dc_form
+    n = model.a.shape[0]
+    kx = np.zeros((1, n)) if not k else np.asarray(k, dtype=float).reshape(1, n)
+    m = model.a - model.b @ (g_y * model.c + kx)
+    try:
+        dc = float(-(model.c @ np.linalg.solve(m, model.b))[0, 0]) * g_r
+    except np.linalg.LinAlgError as exc:
+        raise ConfigError("prefilter impossible: the closed loop has no steady state") from exc
+    if not np.isfinite(dc) or abs(dc) < 1e-12:
+        raise ConfigError(f"prefilter impossible: closed-loop DC gain is {dc!r}")
+    return 1.0 / dc

@@ -1,0 +1,376 @@
+"""The six control laws of the paper (§3), one small class each behind one interface.
+
+Every law is a discrete-time SISO controller for one axis, run once per loop period:
+
+    u = law.update(reference, measurement, dt)     # one tick; dt in s
+    law.reset(measurement)                          # forget history (no derivative kick)
+
+``reference`` is the axis setpoint r (rad for roll/pitch/yaw, m for z, up), the
+``measurement`` carries the output y and, for the LQR family, the state vector x in
+the realisation the LQR was designed on. ``u`` is the axis control input (the
+paper's u1–u4: N or N m on the nonlinear plant, the transfer-function input on the
+paper plants). The laws know nothing of MAVLink, clocks or the plant; gains are
+fixed at construction.
+
+Equations implemented (e = F·r − y; ẏ_f, ÿ_f are the filtered first and second
+derivatives of the measurement, see :class:`FilteredDerivative`; F is the static
+reference prefilter, 1 unless enabled):
+
+=========  ===================================================  ==============
+law        u                                                    paper
+=========  ===================================================  ==============
+PID        Kp·e + Ki·∫e dt − Kd·ẏ_f                             eq 48, Table 2
+PD         Kp·e − Kd·ẏ_f                                        eq 49–52, T. 3
+LQR        F·r − K·x                                            eq 53–57, T. 4
+P-LQR      F·r − K·x + Kp·e                                     §3.4, Table 5
+PD-LQR     F·r − K·x + Kp·e − Kd·ẏ_f                            §3.5, Table 6
+PD2-LQR    F·r − K·x + Kp·e − Kd1·ẏ_f − Kd2·ÿ_f                 §3.6, Table 7
+=========  ===================================================  ==============
+
+Derivatives act on the measurement, not the error: with a constant reference this
+is eq 49–52 exactly (dr/dt = 0) and a setpoint step gives no derivative kick. The
+hybrid laws are cascades: the outer P / PD / PD² loop on the output error closes
+around the inner LQR state-feedback loop u = F·r − K·x, as §3.4–3.6 describe.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Protocol
+
+from plant.errors import ConfigError, SimulationError
+
+
+class Law(IntEnum):
+    """The six laws; the integer value is the ``FCU_LAW`` parameter encoding."""
+
+    PID = 0
+    PD = 1
+    LQR = 2
+    P_LQR = 3
+    PD_LQR = 4
+    PD2_LQR = 5
+
+    @property
+    def label(self) -> str:
+        """The paper's name (``P-LQR``), as used in ``paper_data.yaml`` and JSON output."""
+        return self.name.replace("_", "-")
+
+    @property
+    def cli(self) -> str:
+        """The command-line spelling (``plqr``)."""
+        return self.name.replace("_", "").lower()
+
+    @property
+    def uses_lqr(self) -> bool:
+        """True for the laws with an inner LQR state-feedback loop."""
+        return self in (Law.LQR, Law.P_LQR, Law.PD_LQR, Law.PD2_LQR)
+
+    @classmethod
+    def parse(cls, text: str) -> Law:
+        """Accept the paper's name (``PD2-LQR``), the CLI name (``pd2lqr``) or the integer."""
+        key = text.strip().upper().replace("-", "_")
+        for law in cls:
+            if key in (law.name, law.name.replace("_", "")) or text.strip() == str(law.value):
+                return law
+        names = ", ".join(f"{law.cli} ({law.label})" for law in cls)
+        raise ConfigError(f"unknown control law {text!r}; expected one of {names}")
+
+
+@dataclass(frozen=True, slots=True)
+class AxisMeasurement:
+    """What a law reads each tick for one axis.
+
+    Attributes
+    ----------
+    y : float
+        The controlled output: angle in rad or altitude z in m (up).
+    x : tuple of float
+        The state in the realisation the LQR was designed on (the canonical state of
+        a paper plant; ``(angle, rate)`` or ``(z, ż)`` on the nonlinear plant). Empty
+        for laws that do not use it.
+    """
+
+    y: float
+    x: tuple[float, ...] = field(default=())
+
+
+class ControlLaw(Protocol):
+    """The interface every law implements."""
+
+    law: Law
+    #: Static reference gain F (1 = off); set by :func:`fcu.gains.build_law`.
+    prefilter: float
+
+    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+               limit: bool = False) -> float:
+        """Run one tick of ``dt`` s and return the axis control input ``u``."""
+        ...
+
+    def reset(self, measurement: AxisMeasurement | None = None) -> None:
+        """Forget all history; seed derivative filters with ``measurement`` if given."""
+        ...
+
+    def dc_form(self) -> tuple[float, float, tuple[float, ...]] | None:
+        """Steady-state form for the prefilter, or None if the law has integral action."""
+        ...
+
+
+def _check_finite(value: float, what: str) -> None:
+    if not math.isfinite(value):
+        raise SimulationError(f"{what} is not finite: {value!r}")
+
+
+def _gain(value: float, name: str) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"gain {name} must be finite, got {value!r}")
+    return v
+
+
+class FilteredDerivative:
+    """Derivative of a sampled signal through a first-order low-pass filter.
+
+    Continuous model ``D(s) = N·s / (s + N)`` (N = ``cutoff_radps``, rad/s),
+    discretised by the backward-Euler map ``s → (1 − z⁻¹)/dt``::
+
+        d[k] = (d[k−1] + N·(v[k] − v[k−1])) / (1 + N·dt)
+
+    which is ArduPilot's form (raw difference, then a first-order IIR with
+    ``alpha = N·dt / (1 + N·dt)``). ``cutoff_radps=None`` gives the raw backward
+    difference ``(v[k] − v[k−1]) / dt``. The first sample after :meth:`reset` only
+    seeds the history and returns 0, so a law never kicks on start-up.
+
+    Parameters
+    ----------
+    cutoff_radps : float or None
+        Filter bandwidth N in rad/s (> 0), or None for no filter.
+    """
+
+    __slots__ = ("_d", "_n", "_prev")
+
+    def __init__(self, cutoff_radps: float | None) -> None:
+        if cutoff_radps is not None and not (math.isfinite(cutoff_radps) and cutoff_radps > 0.0):
+            raise ConfigError(f"derivative filter cutoff must be a positive number of rad/s, "
+                              f"got {cutoff_radps!r}")
+        self._n = cutoff_radps
+        self._prev: float | None = None
+        self._d = 0.0
+
+    def reset(self, value: float | None = None) -> None:
+        """Forget history; ``value`` becomes the previous sample when given."""
+        self._prev = value
+        self._d = 0.0
+
+    def update(self, value: float, dt: float) -> float:
+        """Feed one sample taken ``dt`` s after the previous one; return the derivative (unit/s)."""
+        prev = self._prev
+        self._prev = value
+        if prev is None:
+            return 0.0
+        if self._n is None:
+            self._d = (value - prev) / dt
+        else:
+            self._d = (self._d + self._n * (value - prev)) / (1.0 + self._n * dt)
+        return self._d
+
+
+class PID:
+    """Parallel PID, eq 48 (Table 2), derivative on measurement, with anti-windup.
+
+    ``u = Kp·e + Ki·∫e dt − Kd·ẏ_f`` with ``e = F·r − y``. The integral is the
+    forward-Euler sum of past errors (the current error enters at the next tick).
+
+    Anti-windup (ArduPilot ``AC_PID`` style, conditional integration): the integral is
+    frozen while the actuator is saturated in the direction the error would drive it —
+    either because the caller passes ``limit=True`` (the mixer saturated on the last
+    tick) or because the output exceeds ``u_limit`` (then ``u`` is also clamped).
+
+    Parameters
+    ----------
+    kp, ki, kd : float
+        Gains (units of u per unit error, per unit error·s, per unit error/s).
+    deriv_filter_radps : float or None
+        Derivative filter bandwidth N in rad/s (see :class:`FilteredDerivative`).
+    prefilter : float
+        Static reference gain F (1 = off).
+    u_limit : float or None
+        Optional symmetric output clamp |u| ≤ u_limit.
+    """
+
+    law = Law.PID
+
+    def __init__(self, *, kp: float, ki: float, kd: float, deriv_filter_radps: float | None = None,
+                 prefilter: float = 1.0, u_limit: float | None = None) -> None:
+        self.kp, self.ki, self.kd = _gain(kp, "Kp"), _gain(ki, "Ki"), _gain(kd, "Kd")
+        self.prefilter = _gain(prefilter, "prefilter")
+        if u_limit is not None and not (math.isfinite(u_limit) and u_limit > 0):
+            raise ConfigError(f"u_limit must be a positive finite number, got {u_limit!r}")
+        self.u_limit = u_limit
+        self._deriv = FilteredDerivative(deriv_filter_radps)
+        self.integral = 0.0
+
+    def reset(self, measurement: AxisMeasurement | None = None) -> None:
+        """Zero the integral and seed the derivative with ``measurement.y``."""
+        self.integral = 0.0
+        self._deriv.reset(None if measurement is None else measurement.y)
+
+    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+               limit: bool = False) -> float:
+        """One tick: returns u; ``limit`` says the actuator saturated on the last tick."""
+        y = measurement.y
+        _check_finite(reference, "reference")
+        _check_finite(y, "measurement")
+        e = self.prefilter * reference - y
+        u = self.kp * e + self.integral - self.kd * self._deriv.update(y, dt)
+        if self.u_limit is not None and abs(u) > self.u_limit:
+            u = math.copysign(self.u_limit, u)
+            limit = True
+        # Integrate unless saturated in the direction this error would push further.
+        if not (limit and e * u > 0.0):
+            self.integral += self.ki * e * dt
+        return u
+
+    def dc_form(self) -> None:
+        """Integral action already gives unit DC gain: no prefilter form."""
+        return None
+
+
+class PD:
+    """PD, eq 49–52 (Table 3): ``u = Kp·(F·r − y) − Kd·ẏ_f`` (derivative on measurement).
+
+    Parameters
+    ----------
+    kp, kd : float
+        Gains.
+    deriv_filter_radps : float or None
+        Derivative filter bandwidth N in rad/s.
+    prefilter : float
+        Static reference gain F (1 = off).
+    """
+
+    law = Law.PD
+
+    def __init__(self, *, kp: float, kd: float, deriv_filter_radps: float | None = None,
+                 prefilter: float = 1.0) -> None:
+        self.kp, self.kd = _gain(kp, "Kp"), _gain(kd, "Kd")
+        self.prefilter = _gain(prefilter, "prefilter")
+        self._deriv = FilteredDerivative(deriv_filter_radps)
+
+    def reset(self, measurement: AxisMeasurement | None = None) -> None:
+        """Seed the derivative with ``measurement.y``."""
+        self._deriv.reset(None if measurement is None else measurement.y)
+
+    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+               limit: bool = False) -> float:
+        """One tick: returns u (``limit`` is accepted for the common interface)."""
+        y = measurement.y
+        _check_finite(reference, "reference")
+        _check_finite(y, "measurement")
+        return self.kp * (self.prefilter * reference - y) - self.kd * self._deriv.update(y, dt)
+
+    def dc_form(self) -> tuple[float, float, tuple[float, ...]]:
+        """At steady state ``u = Kp·r − Kp·y``."""
+        return self.kp, self.kp, ()
+
+
+class _LQRCascade:
+    """Shared machinery of the LQR family: ``u = F·r − K·x + Kp·e − Kd1·ẏ_f − Kd2·ÿ_f``.
+
+    ÿ_f is the filtered derivative of ẏ_f (two first-order filtered differentiators in
+    series), so it is zero on the first two ticks after a reset.
+    """
+
+    law: Law
+
+    def __init__(self, *, k: Sequence[float], kp: float = 0.0, kd1: float = 0.0, kd2: float = 0.0,
+                 deriv_filter_radps: float | None = None, prefilter: float = 1.0) -> None:
+        self.k = tuple(_gain(v, f"K[{i}]") for i, v in enumerate(k))
+        if not self.k:
+            raise ConfigError("LQR gain K must have at least one element")
+        self.kp, self.kd1, self.kd2 = _gain(kp, "Kp"), _gain(kd1, "Kd1"), _gain(kd2, "Kd2")
+        self.prefilter = _gain(prefilter, "prefilter")
+        self._d1 = FilteredDerivative(deriv_filter_radps)
+        self._d2 = FilteredDerivative(deriv_filter_radps)
+
+    def reset(self, measurement: AxisMeasurement | None = None) -> None:
+        """Seed the first derivative with ``measurement.y``; the second restarts at 0."""
+        self._d1.reset(None if measurement is None else measurement.y)
+        self._d2.reset(None)
+
+    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+               limit: bool = False) -> float:
+        """One tick: returns u (``limit`` is accepted for the common interface)."""
+        y, x = measurement.y, measurement.x
+        _check_finite(reference, "reference")
+        _check_finite(y, "measurement")
+        if len(x) != len(self.k):
+            raise SimulationError(f"{self.law.label} needs a state of {len(self.k)} values, got {len(x)}")
+        kx = 0.0
+        for ki, xi in zip(self.k, x, strict=True):
+            kx += ki * xi
+        _check_finite(kx, "state measurement")
+        r = self.prefilter * reference
+        u = r - kx
+        if self.kp:
+            u += self.kp * (r - y)
+        if self.kd1 or self.kd2:
+            dy = self._d1.update(y, dt)
+            u -= self.kd1 * dy
+            if self.kd2:
+                u -= self.kd2 * self._d2.update(dy, dt)
+        return u
+
+    def dc_form(self) -> tuple[float, float, tuple[float, ...]]:
+        """At steady state ``u = (1 + Kp)·r − Kp·y − K·x``."""
+        return 1.0 + self.kp, self.kp, self.k
+
+
+class LQR(_LQRCascade):
+    """LQR state feedback, eq 53–57 (Table 4), with the setpoint fed to the input.
+
+    ``u = F·r − K·x``; K comes from :func:`fcu.lqr.lqr_gain` on the design model.
+    """
+
+    law = Law.LQR
+
+    def __init__(self, *, k: Sequence[float], prefilter: float = 1.0) -> None:
+        super().__init__(k=k, prefilter=prefilter)
+
+
+class PLQR(_LQRCascade):
+    """P-LQR, §3.4 (Table 5): ``u = F·r − K·x + Kp·(F·r − y)``."""
+
+    law = Law.P_LQR
+
+    def __init__(self, *, k: Sequence[float], kp: float, prefilter: float = 1.0) -> None:
+        super().__init__(k=k, kp=kp, prefilter=prefilter)
+
+
+class PDLQR(_LQRCascade):
+    """PD-LQR, §3.5 (Table 6): ``u = F·r − K·x + Kp·(F·r − y) − Kd·ẏ_f``."""
+
+    law = Law.PD_LQR
+
+    def __init__(self, *, k: Sequence[float], kp: float, kd: float,
+                 deriv_filter_radps: float | None = None, prefilter: float = 1.0) -> None:
+        super().__init__(k=k, kp=kp, kd1=kd, deriv_filter_radps=deriv_filter_radps, prefilter=prefilter)
+
+
+class PD2LQR(_LQRCascade):
+    """PD2-LQR, §3.6 (Table 7), the paper's proposed law.
+
+    ``u = F·r − K·x + Kp·(F·r − y) − Kd1·ẏ_f − Kd2·ÿ_f``: the outer proportional +
+    first-derivative + second-derivative loop on the output closes around the inner
+    LQR loop.
+    """
+
+    law = Law.PD2_LQR
+
+    def __init__(self, *, k: Sequence[float], kp: float, kd1: float, kd2: float,
+                 deriv_filter_radps: float | None = None, prefilter: float = 1.0) -> None:
+        super().__init__(k=k, kp=kp, kd1=kd1, kd2=kd2, deriv_filter_radps=deriv_filter_radps,
+                         prefilter=prefilter)

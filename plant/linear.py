@@ -1,0 +1,252 @@
+"""The paper's linear SISO plants (eq 44–47) and their exact zero-order-hold stepping.
+
+Each axis is realised in MATLAB ``tf2ss`` controllable canonical form, the realisation
+on which the paper's LQR gains (Table 4) were designed: with a monic denominator
+``s^n + a1 s^(n-1) + … + an``,
+
+    A = [[-a1, -a2, …, -an], [1, 0, …, 0], …, [0, …, 1, 0]],  B = [1, 0, …, 0]^T,
+    C = numerator coefficients right-aligned to length n,      D = 0,
+
+so state ``x[0]`` is the highest derivative of the internal variable and the output
+``y = C x`` is the angle (rad) or the altitude z (m, up). Stepping is exact for a
+piecewise-constant input: ``x[k+1] = Ad x[k] + Bd u[k]`` with ``[Ad Bd] = expm([[A B],
+[0 0]] dt)`` (not Euler), so a ZOH-stepped plant equals its continuous response at the
+sample instants.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from plant.config import as_float_list, get_mapping, load_package_yaml
+from plant.errors import ConfigError, SimulationError
+
+#: Axis names in the order used everywhere in the project (tables, JSON, plant inputs).
+AXES: tuple[str, ...] = ("roll", "pitch", "yaw", "z")
+
+
+def tf2ss_ccf(num: Sequence[float], den: Sequence[float]) -> tuple[np.ndarray, ...]:
+    """Controllable canonical realisation of ``num/den``, as MATLAB ``tf2ss`` returns it.
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Polynomial coefficients, highest power of s first. ``den`` need not be monic;
+        the transfer function must be strictly proper (``len(num) < len(den)``).
+
+    Returns
+    -------
+    A, B, C, D : ndarray
+        Shapes ``(n, n)``, ``(n, 1)``, ``(1, n)``, ``(1, 1)``.
+
+    Examples
+    --------
+    >>> A, B, C, D = tf2ss_ccf([1.63], [1, 5, 0])
+    >>> A.tolist(), B.ravel().tolist(), C.ravel().tolist()
+    ([[-5.0, -0.0], [1.0, 0.0]], [1.0, 0.0], [0.0, 1.63])
+    """
+    den_a = np.asarray(den, dtype=float)
+    num_a = np.trim_zeros(np.asarray(num, dtype=float), "f")
+    if den_a.ndim != 1 or den_a.size < 2 or den_a[0] == 0.0:
+        raise ConfigError(f"denominator {list(den)} must have degree >= 1 and a nonzero leading term")
+    if num_a.size >= den_a.size:
+        raise ConfigError(f"transfer function {list(num)}/{list(den)} is not strictly proper")
+    n = den_a.size - 1
+    den_a = den_a / den_a[0]
+    num_a = num_a / float(np.asarray(den, dtype=float)[0])
+    a = np.zeros((n, n))
+    a[0, :] = -den_a[1:]
+    a[1:, :-1] = np.eye(n - 1)
+    b = np.zeros((n, 1))
+    b[0, 0] = 1.0
+    c = np.zeros((1, n))
+    if num_a.size:
+        c[0, n - num_a.size:] = num_a
+    return a, b, c, np.zeros((1, 1))
+
+
+def zoh_discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation ``(Ad, Bd)`` of ``dx/dt = A x + B u`` over ``dt`` s."""
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise ConfigError(f"time step must be a positive finite number of seconds, got {dt!r}")
+    n, m = b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = a
+    block[:n, n:] = b
+    phi = scipy.linalg.expm(block * dt)
+    return phi[:n, :n].copy(), phi[:n, n:].copy()
+
+
+@dataclass(frozen=True)
+class AxisPlant:
+    """One paper plant (eq 44–47) in controllable canonical form.
+
+    Attributes
+    ----------
+    name : str
+        ``roll``, ``pitch``, ``yaw`` or ``z``.
+    num, den : tuple of float
+        The transfer function, highest power of s first. Input: the axis control input
+        ``u`` (the paper's u2, u3, u4, u1); output: angle in rad or altitude in m (up).
+    a, b, c : ndarray
+        The continuous realisation (see the module docstring).
+    """
+
+    name: str
+    num: tuple[float, ...]
+    den: tuple[float, ...]
+    a: np.ndarray = field(repr=False)
+    b: np.ndarray = field(repr=False)
+    c: np.ndarray = field(repr=False)
+
+    @classmethod
+    def from_tf(cls, name: str, num: Sequence[float], den: Sequence[float]) -> AxisPlant:
+        """Build the plant from its transfer function coefficients."""
+        a, b, c, _ = tf2ss_ccf(num, den)
+        return cls(name, tuple(float(v) for v in num), tuple(float(v) for v in den), a, b, c)
+
+    @property
+    def order(self) -> int:
+        """Number of states."""
+        return int(self.a.shape[0])
+
+    def discretize(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(Ad, Bd)`` for ZOH stepping with period ``dt`` s."""
+        return zoh_discretize(self.a, self.b, dt)
+
+
+def paper_plants(data: Mapping[str, Any] | None = None) -> dict[str, AxisPlant]:
+    """The four plants of eq 44–47, read from the packaged ``paper_data.yaml``.
+
+    Parameters
+    ----------
+    data : mapping, optional
+        A mapping with a ``plants`` section in the ``paper_data.yaml`` schema; the
+        packaged copy of the paper's numbers when omitted.
+    """
+    if data is None:
+        data = load_package_yaml("plant", "paper_data.yaml")
+    section = get_mapping(data, "plants", "paper_data")
+    out = {}
+    for axis in AXES:
+        entry = get_mapping(section, axis, "plants")
+        num = as_float_list(entry.get("num"), f"plants.{axis}.num")
+        den = as_float_list(entry.get("den"), f"plants.{axis}.den")
+        out[axis] = AxisPlant.from_tf(axis, num, den)
+    return out
+
+
+class DiscreteAxis:
+    """One axis plant stepped exactly by ZOH with period ``dt``; the state is a tuple.
+
+    Pure-Python arithmetic on tuples: for the 2–3 states of the paper's plants this is
+    several times faster than NumPy's per-call overhead, which matters in a 1 kHz loop
+    and when the tools simulate 24 closed loops.
+
+    Parameters
+    ----------
+    plant : AxisPlant
+        The continuous plant.
+    dt : float
+        Step period in s.
+    """
+
+    __slots__ = ("_ad", "_bd", "_c", "dt", "n", "plant", "x")
+
+    def __init__(self, plant: AxisPlant, dt: float) -> None:
+        ad, bd = plant.discretize(dt)
+        self.plant = plant
+        self.dt = float(dt)
+        self.n = plant.order
+        self._ad = tuple(tuple(float(v) for v in row) for row in ad)
+        self._bd = tuple(float(v) for v in bd[:, 0])
+        self._c = tuple(float(v) for v in plant.c[0])
+        #: Canonical state (see the module docstring), as a tuple of floats.
+        self.x: tuple[float, ...] = (0.0,) * self.n
+
+    @property
+    def y(self) -> float:
+        """Output ``C x``: angle in rad or altitude in m."""
+        return sum(c * xi for c, xi in zip(self._c, self.x, strict=True))
+
+    def reset(self, x: Sequence[float] | None = None) -> None:
+        """Set the state (zeros when omitted)."""
+        if x is None:
+            self.x = (0.0,) * self.n
+            return
+        vals = tuple(float(v) for v in x)
+        if len(vals) != self.n or not all(np.isfinite(vals)):
+            raise SimulationError(f"{self.plant.name} state must be {self.n} finite numbers, got {x!r}")
+        self.x = vals
+
+    def step(self, u: float) -> float:
+        """Advance one period with input ``u`` held constant; return the new output."""
+        if not math.isfinite(u):
+            raise SimulationError(f"{self.plant.name} plant input is not finite: {u!r}")
+        x = self.x
+        ad, bd, c = self._ad, self._bd, self._c
+        # Unrolled for the paper's 2- and 3-state plants: this is the loop's hot path.
+        if self.n == 3:
+            x0, x1, x2 = x
+            r0, r1, r2 = ad
+            n0 = r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + bd[0] * u
+            n1 = r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + bd[1] * u
+            n2 = r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + bd[2] * u
+            self.x = (n0, n1, n2)
+            return c[0] * n0 + c[1] * n1 + c[2] * n2
+        if self.n == 2:
+            x0, x1 = x
+            r0, r1 = ad
+            n0 = r0[0] * x0 + r0[1] * x1 + bd[0] * u
+            n1 = r1[0] * x0 + r1[1] * x1 + bd[1] * u
+            self.x = (n0, n1)
+            return c[0] * n0 + c[1] * n1
+        self.x = tuple(
+            sum(a * xi for a, xi in zip(row, x, strict=True)) + b * u
+            for row, b in zip(ad, bd, strict=True)
+        )
+        return self.y
+
+
+class LinearPlant:
+    """The four paper plants flown together, each stepped exactly by ZOH.
+
+    Parameters
+    ----------
+    plants : mapping of axis name to AxisPlant
+        Usually :func:`paper_plants`. Axis order in inputs and outputs is :data:`AXES`.
+    dt : float
+        Step period in s (the firmware loop period).
+    """
+
+    def __init__(self, plants: Mapping[str, AxisPlant], dt: float) -> None:
+        missing = [axis for axis in AXES if axis not in plants]
+        if missing:
+            raise ConfigError(f"linear plant needs all axes {AXES}, missing {missing}")
+        self.dt = float(dt)
+        self.axes: dict[str, DiscreteAxis] = {axis: DiscreteAxis(plants[axis], dt) for axis in AXES}
+
+    def outputs(self) -> tuple[float, ...]:
+        """Outputs in :data:`AXES` order: roll, pitch, yaw in rad, z in m."""
+        return tuple(ax.y for ax in self.axes.values())
+
+    def reset(self) -> None:
+        """Zero every axis state."""
+        for ax in self.axes.values():
+            ax.reset()
+
+    def step(self, u: Sequence[float]) -> tuple[float, ...]:
+        """Advance one period with the inputs ``u`` (roll, pitch, yaw, z) held constant.
+
+        Returns the new outputs. Raises :class:`SimulationError` on a non-finite input
+        (no axis is advanced then).
+        """
+        if len(u) != len(AXES) or not all(np.isfinite(u)):
+            raise SimulationError(f"plant input must be {len(AXES)} finite numbers, got {u!r}")
+        return tuple(ax.step(float(ui)) for ax, ui in zip(self.axes.values(), u, strict=True))
