@@ -1,0 +1,15 @@
+"""The packaged paper numbers are the shared reference, byte for byte (issue 2, item 1)."""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import pytest
+
+from tests.conftest import SHARED_PAPER_DATA
+
+
+@pytest.mark.skipif(not SHARED_PAPER_DATA.exists(), reason="shared/paper is not beside this checkout")
+def test_packaged_paper_data_equals_shared_reference() -> None:
+    packaged = resources.files("plant").joinpath("data", "paper_data.yaml").read_bytes()
+    assert packaged == SHARED_PAPER_DATA.read_bytes()
