@@ -1,0 +1,573 @@
+"""The nonlinear 6-DOF quadcopter of the paper's §2 (eq 36) with its four rotors.
+
+Frames and angles (written down once, the paper's §2 convention)
+-----------------------------------------------------------------
+* Inertial frame E: x, y horizontal, **z up**; the ground is the plane ``z = 0``.
+* Body frame B: x towards rotor 1, y towards rotor 4, z up (rotor axes). Rotors 1/3 sit
+  at ``x = +l / -l``, rotors 2/4 at ``y = -l / +l`` (eq 21-22).
+* Attitude: Euler angles roll φ (about x), pitch θ (about y), yaw ψ (about z), rad; the
+  body-to-inertial rotation is eq 4.
+* Angular velocity: as in the paper (eq 6, 34-36) the Euler rates (φ̇, θ̇, ψ̇) are used as
+  the body rates (p, q, r). This is the paper's small-angle approximation of eq 5 and is
+  implemented exactly as eq 36 is written, also at large angles.
+
+State vector (16 entries, :data:`N_STATES`)
+-------------------------------------------
+====== ================================ ========
+index  component                        unit
+====== ================================ ========
+0-2    position x, y, z in E            m
+3-5    velocity ẋ, ẏ, ż in E            m/s
+6-8    roll φ, pitch θ, yaw ψ            rad
+9-11   Euler rates φ̇, θ̇, ψ̇              rad/s
+12-15  rotor speeds Ω1 … Ω4 (>= 0)       rad/s
+====== ================================ ========
+
+The first 12 entries are the rigid-body state of :func:`rigid_body_dynamics`.
+
+Rotors
+------
+Rotor i produces thrust ``bΩ_i²`` along body z and reaction torque ``dΩ_i²`` about body z;
+eq 28 turns the four into the wrench ``U = [U1, U2, U3, U4]`` (total thrust N; roll,
+pitch, yaw moments N m). The gyroscopic term uses ``Ω_r = −Ω1 + Ω2 − Ω3 + Ω4`` (eq 25).
+Each motor is a first-order lag ``dΩ_i/dt = (Ω_cmd,i − Ω_i)/τ_m`` with the command
+clipped to ``[omega_min, omega_max]``. J_r, the speed limits and τ_m are not in the
+paper; see ``plant/data/airframe.yaml``.
+
+Sign of the gyroscopic term: eq 24 (rotors 1/3 give +z reaction torque, so they spin
+clockwise seen from above) and eq 25 (``Ω_r`` counts rotors 2/4 positive) together imply
+the opposite sign to the one printed in eq 35, a common slip in this model family. The
+term is implemented **as printed in eq 35** (``+J_r Ω_r θ̇ / I_x`` on φ̈); it vanishes at
+hover, where ``Ω_r = 0``.
+
+Ground contact
+--------------
+The dynamics know no ground. :class:`Quadcopter` applies :func:`project_ground_contact`
+after every integration step: a projection onto the admissible set ``z >= 0`` (no
+penetration, no stiff spring), resting when thrust cannot lift the vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TypeVar
+
+import numpy as np
+
+from plant.airframe import Airframe, load_airframe
+from plant.errors import SimulationError
+from plant.integrate import rk4_step
+
+#: Number of entries of the full state vector (rigid body + 4 rotor speeds).
+N_STATES = 16
+#: Number of entries of the rigid-body state vector (:func:`rigid_body_dynamics`).
+N_RIGID = 12
+#: Indices, into the rigid-body (or full) state vector, of the paper's eq-38 state
+#: ``[z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇]``, in that order.
+EQ38_STATE_INDICES: tuple[int, ...] = (2, 5, 6, 9, 7, 10, 8, 11)
+
+_P = TypeVar("_P")
+
+
+@dataclass(frozen=True)
+class QuadState:
+    """The vehicle state, as named fields (see the module docstring for frames).
+
+    Parameters
+    ----------
+    x_m, y_m, z_m : float
+        Position of the centre of gravity in the inertial frame E (z up), m.
+    vx_mps, vy_mps, vz_mps : float
+        Velocity in E, m/s.
+    roll_rad, pitch_rad, yaw_rad : float
+        Euler angles φ, θ, ψ (eq 1-4), rad.
+    roll_rate_radps, pitch_rate_radps, yaw_rate_radps : float
+        Euler rates φ̇, θ̇, ψ̇, rad/s (used as body rates p, q, r, eq 6).
+    rotor_radps : tuple of 4 float
+        Rotor speeds Ω1 … Ω4, rad/s.
+
+    The default is the vehicle at rest at the origin with the rotors stopped.
+    """
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    z_m: float = 0.0
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    vz_mps: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    roll_rate_radps: float = 0.0
+    pitch_rate_radps: float = 0.0
+    yaw_rate_radps: float = 0.0
+    rotor_radps: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+
+def pack_state(state: QuadState) -> np.ndarray:
+    """Flatten a :class:`QuadState` into the 16-entry state vector (module docstring layout).
+
+    Examples
+    --------
+    >>> pack_state(QuadState(z_m=2.0, rotor_radps=(1.0, 2.0, 3.0, 4.0)))[[2, 12, 15]]
+    array([2., 1., 4.])
+    """
+    s = state
+    return np.array(
+        [
+            s.x_m, s.y_m, s.z_m,
+            s.vx_mps, s.vy_mps, s.vz_mps,
+            s.roll_rad, s.pitch_rad, s.yaw_rad,
+            s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps,
+            *s.rotor_radps,
+        ],
+        dtype=float,
+    )  # fmt: skip
+
+
+def unpack_state(x: np.ndarray) -> QuadState:
+    """Inverse of :func:`pack_state`: the 16-entry vector ``x`` as a :class:`QuadState`.
+
+    Raises
+    ------
+    SimulationError
+        If ``x`` does not have 16 entries.
+    """
+    v = np.asarray(x, dtype=float).tolist()
+    if len(v) != N_STATES:
+        raise SimulationError(f"state vector must have {N_STATES} entries, got {len(v)}")
+    return QuadState(
+        x_m=v[0], y_m=v[1], z_m=v[2],
+        vx_mps=v[3], vy_mps=v[4], vz_mps=v[5],
+        roll_rad=v[6], pitch_rad=v[7], yaw_rad=v[8],
+        roll_rate_radps=v[9], pitch_rate_radps=v[10], yaw_rate_radps=v[11],
+        rotor_radps=(v[12], v[13], v[14], v[15]),
+    )  # fmt: skip
+
+
+def hover_state(
+    airframe: Airframe,
+    *,
+    x_m: float = 0.0,
+    y_m: float = 0.0,
+    z_m: float = 0.0,
+    yaw_rad: float = 0.0,
+) -> QuadState:
+    """Level hover at the given position: zero velocity and rates, all rotors at hover speed.
+
+    The hover speed is ``sqrt(m g / 4b)`` (eq 20 with ``U1 = m g`` in eq 32).
+    """
+    w = airframe.hover_omega_radps
+    return QuadState(x_m=x_m, y_m=y_m, z_m=z_m, yaw_rad=yaw_rad, rotor_radps=(w, w, w, w))
+
+
+def rotor_wrench(omega_radps: np.ndarray | Sequence[float], airframe: Airframe) -> np.ndarray:
+    """Thrust and moments ``U = [U1, U2, U3, U4]`` of four rotors, eq 27/28.
+
+    Parameters
+    ----------
+    omega_radps : array_like, shape (4,)
+        Rotor speeds Ω1 … Ω4, rad/s.
+    airframe : Airframe
+        Supplies b, d and l.
+
+    Returns
+    -------
+    ndarray, shape (4,)
+        ``U1`` total thrust along body z (N); ``U2, U3, U4`` moments about body x, y, z (N m).
+
+    Examples
+    --------
+    >>> af = load_airframe()
+    >>> w = af.hover_omega_radps
+    >>> rotor_wrench([w, w, w, w], af).round(6).tolist()
+    [11.772, 0.0, 0.0, 0.0]
+    """
+    w = np.asarray(omega_radps, dtype=float)
+    return airframe.allocation_matrix() @ (w * w)
+
+
+def gyro_rotor_speed(omega_radps: Sequence[float]) -> float:
+    """Resultant rotor speed ``Ω_r = −Ω1 + Ω2 − Ω3 + Ω4`` of the gyroscopic term, rad/s (eq 25)."""
+    w1, w2, w3, w4 = omega_radps
+    return float(-w1 + w2 - w3 + w4)
+
+
+def _rigid_rhs(
+    s: Sequence[float],
+    u1: float,
+    u2: float,
+    u3: float,
+    u4: float,
+    omega_r: float,
+    p: Airframe,
+) -> list[float]:
+    """Eq 36 on plain floats: ``s`` holds at least the 12 rigid-body states."""
+    vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi = s[3:12]
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    spsi, cpsi = math.sin(psi), math.cos(psi)
+    a = u1 / p.mass_kg
+    ix, iy, iz = p.ixx_kgm2, p.iyy_kgm2, p.izz_kgm2
+    h = p.rotor_inertia_kgm2 * omega_r
+    return [
+        vx,
+        vy,
+        vz,
+        (cphi * cpsi * sth + sphi * spsi) * a,
+        (cphi * sth * spsi - sphi * cpsi) * a,
+        cth * cphi * a - p.g_mps2,
+        dphi,
+        dtheta,
+        dpsi,
+        ((iy - iz) * dtheta * dpsi + h * dtheta + u2) / ix,
+        ((iz - ix) * dphi * dpsi - h * dphi + u3) / iy,
+        ((ix - iy) * dphi * dtheta + u4) / iz,
+    ]
+
+
+def rigid_body_dynamics(
+    t: float, x: np.ndarray, u: np.ndarray, params: Airframe, omega_r_radps: float = 0.0
+) -> np.ndarray:
+    """Rigid-body equations of motion, eq 36, driven by the wrench ``U`` directly.
+
+    Python-control / ``solve_ivp`` convention ``dx = f(t, x, u, params)``; no motors,
+    no ground. Euler rates stand in for body rates exactly as in eq 34-36.
+
+    Parameters
+    ----------
+    t : float
+        Time, s (unused: the model is time-invariant).
+    x : ndarray, shape (12,)
+        ``[x, y, z, ẋ, ẏ, ż, φ, θ, ψ, φ̇, θ̇, ψ̇]`` in m, m/s, rad, rad/s (frame E, z up).
+    u : ndarray, shape (4,)
+        ``[U1, U2, U3, U4]``: total thrust along body z (N), roll, pitch, yaw moment (N m),
+        eq 26-28.
+    params : Airframe
+        Mass, inertias, rotor inertia J_r, g.
+    omega_r_radps : float, optional
+        Resultant rotor speed ``Ω_r`` of the gyroscopic term (eq 25), rad/s; 0 drops it.
+
+    Returns
+    -------
+    ndarray, shape (12,)
+        ``dx/dt``.
+
+    Examples
+    --------
+    >>> af = load_airframe()
+    >>> dx = rigid_body_dynamics(0.0, np.zeros(12), np.array([af.hover_thrust_n, 0, 0, 0]), af)
+    >>> bool(np.all(dx == 0.0))
+    True
+    """
+    u1, u2, u3, u4 = np.asarray(u, dtype=float).tolist()
+    s = np.asarray(x, dtype=float).tolist()
+    return np.array(_rigid_rhs(s, u1, u2, u3, u4, float(omega_r_radps), params))
+
+
+def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: Airframe) -> np.ndarray:
+    """Full plant: eq 36 driven by four first-order-lag rotors (thrust bΩ², torque dΩ², eq 28).
+
+    Python-control / ``solve_ivp`` convention ``dx = f(t, x, u, params)``. The ground is
+    not modelled here (see :func:`project_ground_contact`).
+
+    Parameters
+    ----------
+    t : float
+        Time, s (unused).
+    x : ndarray, shape (16,)
+        Full state, layout in the module docstring (rotor speeds in entries 12-15).
+    u : ndarray, shape (4,)
+        Commanded rotor speeds Ω_cmd,1 … Ω_cmd,4, rad/s; clipped to
+        ``[omega_min_radps, omega_max_radps]``.
+    params : Airframe
+        The vehicle.
+
+    Returns
+    -------
+    ndarray, shape (16,)
+        ``dx/dt``: entries 0-11 from :func:`rigid_body_dynamics` with ``U`` from eq 28 and
+        ``Ω_r`` from eq 25, entries 12-15 ``(clip(Ω_cmd) − Ω)/τ_m``.
+    """
+    s = np.asarray(x, dtype=float).tolist()
+    lo, hi, tau = params.omega_min_radps, params.omega_max_radps, params.motor_tau_s
+    rotors = s[12:16]
+    u1, u2, u3, u4 = rotor_wrench(rotors, params).tolist()
+    rhs = _rigid_rhs(s, u1, u2, u3, u4, gyro_rotor_speed(rotors), params)
+    for cmd, w in zip(np.asarray(u, dtype=float).tolist(), rotors, strict=True):
+        rhs.append((min(max(cmd, lo), hi) - w) / tau)
+    return np.array(rhs)
+
+
+def project_ground_contact(x: np.ndarray, params: Airframe) -> np.ndarray:
+    """Project a full state onto the admissible set above the ground ``z = 0``.
+
+    Applied after each integration step (not a penalty spring, so no stiffness and no
+    penetration):
+
+    1. airborne (``z > 0``): unchanged;
+    2. otherwise ``z := 0`` and a downward velocity ``ż < 0`` is removed (inelastic touch);
+    3. if moreover the vertical thrust cannot lift the vehicle,
+       ``U1 cos φ cos θ <= m g`` (eq 32), it is *resting*: it sits level on its gear
+       (``φ = θ = 0``; ψ kept), and ground friction holds it, so all velocities and Euler
+       rates are zero. Rotor speeds are never changed.
+
+    Parameters
+    ----------
+    x : ndarray, shape (16,)
+        Full state (module docstring layout).
+    params : Airframe
+        The vehicle (mass, g, thrust factor).
+
+    Returns
+    -------
+    ndarray, shape (16,)
+        The projected state (always a new array).
+    """
+    out = np.array(x, dtype=float)
+    if out[2] > 0.0:
+        return out
+    out[2] = 0.0
+    if out[5] < 0.0:
+        out[5] = 0.0
+    rotors = out[12:16]
+    thrust = params.thrust_factor_b * float(rotors @ rotors)
+    if thrust * math.cos(out[6]) * math.cos(out[7]) <= params.hover_thrust_n:
+        out[3:6] = 0.0
+        out[6:8] = 0.0
+        out[9:12] = 0.0
+    return out
+
+
+def linearize(
+    f: Callable[[float, np.ndarray, np.ndarray, _P], np.ndarray],
+    x0: np.ndarray,
+    u0: np.ndarray,
+    params: _P,
+    *,
+    rel_step: float = 1e-6,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobians ``A = ∂f/∂x``, ``B = ∂f/∂u`` at ``(x0, u0)`` by central finite differences.
+
+    Component ``i`` is perturbed by ``±rel_step · max(1, |v_i|)``; the error is
+    ``O(step²)`` (zero for quadratic terms such as the rotor thrust bΩ²).
+
+    Parameters
+    ----------
+    f : callable
+        Dynamics ``f(t, x, u, params)``, evaluated at ``t = 0``.
+    x0, u0 : ndarray
+        Operating point.
+    params : object
+        Passed to ``f``.
+    rel_step : float, optional
+        Relative perturbation.
+
+    Returns
+    -------
+    A, B : ndarray
+        Shapes ``(n, n)`` and ``(n, m)``.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    u0 = np.asarray(u0, dtype=float)
+
+    def jac(v0: np.ndarray, g: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        cols = []
+        for i in range(v0.size):
+            h = rel_step * max(1.0, abs(float(v0[i])))
+            e = np.zeros_like(v0)
+            e[i] = h
+            cols.append((g(v0 + e) - g(v0 - e)) / (2.0 * h))
+        return np.column_stack(cols)
+
+    a = jac(x0, lambda xv: f(0.0, xv, u0, params))
+    b = jac(u0, lambda uv: f(0.0, x0, uv, params))
+    return a, b
+
+
+def linearize_hover(airframe: Airframe) -> tuple[np.ndarray, np.ndarray]:
+    """Linearise the full plant :func:`dynamics` about level hover (finite differences).
+
+    Operating point: :func:`hover_state` at the origin, ``Ω_cmd = Ω = hover speed``.
+
+    Returns
+    -------
+    A : ndarray, shape (16, 16)
+        State matrix of the 16-entry state (module docstring layout), including the
+        motor lag ``−1/τ_m`` and the thrust/moment sensitivity ``2bΩ`` to rotor speed.
+    B : ndarray, shape (16, 4)
+        Input matrix for the commanded rotor speeds, rad/s.
+    """
+    x0 = pack_state(hover_state(airframe))
+    u0 = x0[12:16].copy()
+    return linearize(dynamics, x0, u0, airframe)
+
+
+def linearize_hover_rigid_body(airframe: Airframe) -> tuple[np.ndarray, np.ndarray]:
+    """Linearise :func:`rigid_body_dynamics` about level hover, ``U0 = [m g, 0, 0, 0]``.
+
+    Returns
+    -------
+    A : ndarray, shape (12, 12)
+        State matrix of ``[x, y, z, ẋ, ẏ, ż, φ, θ, ψ, φ̇, θ̇, ψ̇]``.
+    B : ndarray, shape (12, 4)
+        Input matrix for the wrench deviation ``[U1, U2, U3, U4]`` (N, N m).
+
+    Rows/columns :data:`EQ38_STATE_INDICES` of ``A`` and rows of ``B`` give the paper's
+    eq-38 state and equal :func:`small_angle_model`.
+    """
+    u0 = np.array([airframe.hover_thrust_n, 0.0, 0.0, 0.0])
+    return linearize(rigid_body_dynamics, np.zeros(N_RIGID), u0, airframe)
+
+
+def small_angle_model(airframe: Airframe) -> tuple[np.ndarray, np.ndarray]:
+    """The §2.4 small-angle linear model (sin α ≈ α, cos α ≈ 1 in eq 37) about hover.
+
+    State (eq 38) ``[z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇]`` (m, m/s, rad, rad/s), input the deviation
+    of ``[U1, U2, U3, U4]`` from ``[m g, 0, 0, 0]`` (N, N m, eq 39):
+    ``z̈ = U1/m``, ``φ̈ = U2/I_x``, ``θ̈ = U3/I_y``, ``ψ̈ = U4/I_z``.
+
+    Returns
+    -------
+    A : ndarray, shape (8, 8)
+    B : ndarray, shape (8, 4)
+
+    Examples
+    --------
+    >>> A, B = small_angle_model(load_airframe())
+    >>> float(B[1, 0]), float(A[0, 1])
+    (0.8333333333333334, 1.0)
+    """
+    a = np.zeros((8, 8))
+    b = np.zeros((8, 4))
+    gains = (
+        1.0 / airframe.mass_kg,
+        1.0 / airframe.ixx_kgm2,
+        1.0 / airframe.iyy_kgm2,
+        1.0 / airframe.izz_kgm2,
+    )
+    for k, gain in enumerate(gains):
+        a[2 * k, 2 * k + 1] = 1.0
+        b[2 * k + 1, k] = gain
+    return a, b
+
+
+class Quadcopter:
+    """The simulated vehicle: an :class:`Airframe`, its state, RK4 and ground contact.
+
+    Each :meth:`step` integrates :func:`dynamics` with one classic RK4 step (commands
+    held constant) and then applies :func:`project_ground_contact`.
+
+    Parameters
+    ----------
+    airframe : Airframe, optional
+        The vehicle; default :func:`~plant.airframe.load_airframe` (Table 1).
+    state : QuadState, optional
+        Initial state; default at rest on the ground at the origin, rotors stopped.
+
+    Examples
+    --------
+    >>> quad = Quadcopter()
+    >>> for _ in range(100):
+    ...     s = quad.step([0.0, 0.0, 0.0, 0.0], 0.001)
+    >>> s.z_m, s.vz_mps, round(quad.t_s, 6)
+    (0.0, 0.0, 0.1)
+    """
+
+    def __init__(self, airframe: Airframe | None = None, state: QuadState | None = None) -> None:
+        self._airframe = load_airframe() if airframe is None else airframe
+        self._x = np.zeros(N_STATES)
+        self._t_s = 0.0
+        self.reset(state)
+
+    @property
+    def airframe(self) -> Airframe:
+        """The vehicle's parameters."""
+        return self._airframe
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time since the last :meth:`reset`, s."""
+        return self._t_s
+
+    @property
+    def state(self) -> QuadState:
+        """The current state as a :class:`QuadState`."""
+        return unpack_state(self._x)
+
+    @property
+    def state_vector(self) -> np.ndarray:
+        """A copy of the current 16-entry state vector (module docstring layout)."""
+        return self._x.copy()
+
+    def reset(self, state: QuadState | None = None) -> None:
+        """Set the state (default: at rest at the origin, rotors stopped) and time to 0.
+
+        Raises
+        ------
+        SimulationError
+            If a value is not finite, the vehicle starts below the ground (``z < 0``), or a
+            rotor speed is negative.
+        """
+        x = pack_state(QuadState() if state is None else state)
+        if not np.isfinite(x).all():
+            raise SimulationError(f"Quadcopter.reset: state must be finite, got {state}")
+        if x[2] < 0.0:
+            raise SimulationError(f"Quadcopter.reset: z_m = {x[2]:g} m is below the ground z = 0")
+        if (x[12:16] < 0.0).any():
+            raise SimulationError(f"Quadcopter.reset: negative rotor speed in {x[12:16].tolist()}")
+        self._x = x
+        self._t_s = 0.0
+
+    def step(self, omega_cmd: np.ndarray | Sequence[float], dt: float) -> QuadState:
+        """Advance by ``dt`` with the rotor-speed commands held constant.
+
+        Parameters
+        ----------
+        omega_cmd : array_like, shape (4,)
+            Commanded rotor speeds Ω_cmd,1 … Ω_cmd,4, rad/s (clipped to the airframe's
+            range by the motor model).
+        dt : float
+            Step, s; ``0 < dt <= motor_tau_s / 2`` so that RK4 resolves the motor lag.
+
+        Returns
+        -------
+        QuadState
+            The state at the new time.
+
+        Raises
+        ------
+        SimulationError
+            If ``omega_cmd`` is not four finite numbers, ``dt`` is not a valid step, or
+            the state becomes non-finite.
+        """
+        try:
+            u = np.asarray(omega_cmd, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise SimulationError(
+                f"Quadcopter.step: omega_cmd is not numeric: {omega_cmd!r}"
+            ) from exc
+        if u.shape != (4,):
+            raise SimulationError(f"Quadcopter.step: omega_cmd must have shape (4,), got {u.shape}")
+        if not np.isfinite(u).all():
+            at = f"at t = {self._t_s:g} s"
+            raise SimulationError(
+                f"Quadcopter.step: omega_cmd must be finite, got {u.tolist()} rad/s {at}"
+            )
+        dt_max = 0.5 * self._airframe.motor_tau_s
+        if not (math.isfinite(dt) and 0.0 < dt <= dt_max):
+            raise SimulationError(
+                f"Quadcopter.step: dt = {dt!r} s must be in (0, {dt_max:g}] "
+                "(at most half the motor time constant)"
+            )
+        x_next = rk4_step(dynamics, self._t_s, self._x, u, dt, self._airframe)
+        if not np.isfinite(x_next).all():
+            at = f"at t = {self._t_s + dt:g} s"
+            raise SimulationError(
+                f"Quadcopter.step: state became non-finite {at}: {x_next.tolist()}"
+            )
+        self._x = project_ground_contact(x_next, self._airframe)
+        self._t_s += dt
+        return unpack_state(self._x)

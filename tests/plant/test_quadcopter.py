@@ -1,0 +1,341 @@
+"""Physics invariants of the nonlinear plant (eq 25-36), its rotors and the ground contact."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from plant.airframe import Airframe, load_airframe
+from plant.errors import SimulationError
+from plant.integrate import rk4_step
+from plant.quadcopter import (
+    EQ38_STATE_INDICES,
+    N_STATES,
+    Quadcopter,
+    QuadState,
+    dynamics,
+    gyro_rotor_speed,
+    hover_state,
+    linearize_hover,
+    linearize_hover_rigid_body,
+    pack_state,
+    project_ground_contact,
+    rigid_body_dynamics,
+    rotor_wrench,
+    small_angle_model,
+    unpack_state,
+)
+
+DT = 1e-3  # the real-time loop's 1 kHz step
+
+
+@pytest.fixture(scope="module")
+def af() -> Airframe:
+    return load_airframe()
+
+
+def rotational_energy_and_momentum(af: Airframe, rates: np.ndarray) -> tuple[float, float]:
+    """½ Σ I ω² and |I ω| with the Euler rates as ω, as eq 34-36 use them."""
+    inertia = np.array([af.ixx_kgm2, af.iyy_kgm2, af.izz_kgm2])
+    return 0.5 * float(inertia @ rates**2), float(np.linalg.norm(inertia * rates))
+
+
+# --- state packing ------------------------------------------------------------------
+
+
+def test_pack_unpack_round_trip() -> None:
+    s = QuadState(*[float(i) for i in range(1, 13)], rotor_radps=(13.0, 14.0, 15.0, 16.0))
+    x = pack_state(s)
+    assert x.shape == (N_STATES,)
+    assert x.tolist() == [float(i) for i in range(1, 17)]
+    assert unpack_state(x) == s
+
+
+def test_unpack_refuses_wrong_length() -> None:
+    with pytest.raises(SimulationError, match="16 entries"):
+        unpack_state(np.zeros(12))
+
+
+# --- equations of motion ------------------------------------------------------------
+
+
+def test_hover_is_an_equilibrium_over_one_second(af: Airframe) -> None:
+    start = hover_state(af, x_m=0.5, y_m=-0.3, z_m=1.0, yaw_rad=0.4)
+    quad = Quadcopter(af, start)
+    w = af.hover_omega_radps
+    for _ in range(1000):
+        quad.step([w, w, w, w], DT)
+    assert quad.t_s == pytest.approx(1.0)
+    np.testing.assert_allclose(quad.state_vector, pack_state(start), rtol=0.0, atol=1e-9)
+
+
+def test_translational_acceleration_is_thrust_along_body_z_rotated_by_eq_1_to_3(
+    af: Airframe,
+) -> None:
+    """Eq 32 equals R_z(ψ) R_y(θ) R_x(φ) [0, 0, U1]/m − [0, 0, g], with eq 1-3."""
+    phi, theta, psi, u1 = 0.3, -0.2, 1.1, 14.0
+    c, s = math.cos, math.sin
+    rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
+    ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
+    rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
+    expected = rz @ ry @ rx @ np.array([0.0, 0.0, u1]) / af.mass_kg - [0.0, 0.0, af.g_mps2]
+    x = np.zeros(12)
+    x[6:9] = phi, theta, psi
+    dx = rigid_body_dynamics(0.0, x, np.array([u1, 0.0, 0.0, 0.0]), af)
+    np.testing.assert_allclose(dx[3:6], expected, rtol=1e-12, atol=1e-12)
+
+
+def test_rotational_acceleration_is_eq_35(af: Airframe) -> None:
+    x = np.zeros(12)
+    x[9:12] = 0.7, -1.3, 2.1
+    u = np.array([10.0, 0.02, -0.03, 0.004])
+    dx = rigid_body_dynamics(0.0, x, u, af, omega_r_radps=40.0)
+    ix, iy, iz, jr = af.ixx_kgm2, af.iyy_kgm2, af.izz_kgm2, af.rotor_inertia_kgm2
+    p, q, r = x[9:12]
+    assert dx[9] == pytest.approx((iy - iz) / ix * q * r + jr * 40.0 / ix * q + u[1] / ix)
+    assert dx[10] == pytest.approx((iz - ix) / iy * p * r - jr * 40.0 / iy * p + u[2] / iy)
+    assert dx[11] == pytest.approx((ix - iy) / iz * p * q + u[3] / iz)
+    np.testing.assert_array_equal(dx[6:9], x[9:12])
+
+
+@pytest.mark.parametrize(
+    "inertia",
+    [None, (2.0e-3, 3.5e-3, 5.0e-3)],  # Table 1 (I_x = I_y), and a fully asymmetric body
+    ids=["table1", "asymmetric"],
+)
+def test_torque_free_rotation_conserves_energy_and_angular_momentum(
+    af: Airframe, inertia: tuple[float, float, float] | None
+) -> None:
+    """U2 = U3 = U4 = 0 and J_r = 0: eq 36 is Euler's free rigid body in the Euler rates."""
+    body = dataclasses.replace(af, rotor_inertia_kgm2=0.0)
+    if inertia is not None:
+        body = dataclasses.replace(
+            body, ixx_kgm2=inertia[0], iyy_kgm2=inertia[1], izz_kgm2=inertia[2]
+        )
+    x = pack_state(
+        QuadState(z_m=100.0, roll_rate_radps=1.0, pitch_rate_radps=-0.5, yaw_rate_radps=0.3)
+    )
+    off = np.zeros(4)  # rotors stopped: no thrust, no moment
+    e0, h0 = rotational_energy_and_momentum(body, x[9:12])
+    rates_moved = 0.0
+    for k in range(2000):
+        x = rk4_step(dynamics, k * DT, x, off, DT, body)
+        e, h = rotational_energy_and_momentum(body, x[9:12])
+        assert e == pytest.approx(e0, rel=1e-9)
+        assert h == pytest.approx(h0, rel=1e-9)
+        rates_moved = max(rates_moved, float(np.abs(x[9:12] - [1.0, -0.5, 0.3]).max()))
+    assert rates_moved > 0.1  # the rates really do exchange: the test is not vacuous
+
+
+def test_gyroscopic_term_does_no_work(af: Airframe) -> None:
+    """+J_r Ω_r θ̇ on φ̈ and −J_r Ω_r φ̇ on θ̈ (eq 35) cancel in the power ½ d(Σ I ω²)/dt."""
+    x = np.zeros(12)
+    x[9:12] = 1.0, -0.5, 0.3
+    free = np.zeros(4)
+    e0, _ = rotational_energy_and_momentum(af, x[9:12])
+    for _ in range(1000):
+        x = rk4_step(
+            lambda t, s, u, p: rigid_body_dynamics(t, s, u, p, omega_r_radps=500.0),
+            0.0, x, free, DT, af,
+        )  # fmt: skip
+    e, _ = rotational_energy_and_momentum(af, x[9:12])
+    assert e == pytest.approx(e0, rel=1e-9)
+
+
+def test_gyroscopic_term_sign_follows_eq_35(af: Airframe) -> None:
+    assert gyro_rotor_speed([1.0, 2.0, 3.0, 4.0]) == -1.0 + 2.0 - 3.0 + 4.0
+    jr, ix, iy = af.rotor_inertia_kgm2, af.ixx_kgm2, af.iyy_kgm2
+    # Rotors 2 and 4 faster: Ω_r = +600 rad/s, no moment from eq 28 (U2 = U3 = U4 = 0).
+    rotors = (0.0, 300.0, 0.0, 300.0)
+    pitching = pack_state(QuadState(pitch_rate_radps=2.0, rotor_radps=rotors))
+    rolling = pack_state(QuadState(roll_rate_radps=2.0, rotor_radps=rotors))
+    cmd = np.array(rotors)
+    assert dynamics(0.0, pitching, cmd, af)[9] == pytest.approx(+jr * 600.0 * 2.0 / ix, rel=1e-12)
+    assert dynamics(0.0, rolling, cmd, af)[10] == pytest.approx(-jr * 600.0 * 2.0 / iy, rel=1e-12)
+    # Rotors 1 and 3 faster: Ω_r = −600 rad/s, both terms flip.
+    flipped = (300.0, 0.0, 300.0, 0.0)
+    pitching = pack_state(QuadState(pitch_rate_radps=2.0, rotor_radps=flipped))
+    assert dynamics(0.0, pitching, np.array(flipped), af)[9] == pytest.approx(
+        -jr * 600.0 * 2.0 / ix, rel=1e-12
+    )
+
+
+def test_rotor_moments_turn_the_body_the_way_eq_21_to_24_say(af: Airframe) -> None:
+    """Rotor 4 faster rolls positive, rotor 3 faster pitches positive, 1+3 yaw positive."""
+    w = af.hover_omega_radps
+
+    def accel(rotors: tuple[float, float, float, float]) -> np.ndarray:
+        return dynamics(0.0, pack_state(QuadState(rotor_radps=rotors)), np.array(rotors), af)
+
+    assert accel((w, w, w, w + 10))[9] > 0.0
+    assert accel((w, w, w + 10, w))[10] > 0.0
+    assert accel((w + 10, w, w + 10, w))[11] > 0.0
+    np.testing.assert_allclose(
+        rotor_wrench([w, w, w, w + 10], af),
+        af.allocation_matrix() @ np.array([w, w, w, w + 10]) ** 2,
+    )
+
+
+def test_motor_is_a_first_order_lag_with_clipped_command(af: Airframe) -> None:
+    quad = Quadcopter(af, QuadState(z_m=50.0))
+    steps = round(af.motor_tau_s / DT)
+    for _ in range(steps):
+        quad.step([300.0, 0.0, 0.0, 0.0], DT)
+    assert quad.state.rotor_radps[0] == pytest.approx(300.0 * (1 - math.exp(-1.0)), rel=1e-7)
+    x = pack_state(QuadState(rotor_radps=(100.0, 100.0, 100.0, 100.0)))
+    dx = dynamics(0.0, x, np.array([1e6, -50.0, 100.0, af.omega_max_radps]), af)
+    tau = af.motor_tau_s
+    np.testing.assert_allclose(
+        dx[12:16],
+        [(af.omega_max_radps - 100) / tau, -100 / tau, 0.0, (af.omega_max_radps - 100) / tau],
+    )
+
+
+def test_rk4_matches_an_adaptive_reference_solution(af: Airframe) -> None:
+    x0 = pack_state(
+        QuadState(
+            z_m=10.0, roll_rad=0.2, pitch_rate_radps=0.5, rotor_radps=(300.0, 310.0, 290.0, 305.0)
+        )
+    )
+    cmd = np.array([320.0, 280.0, 330.0, 290.0])
+    x = x0
+    for k in range(500):
+        x = rk4_step(dynamics, k * DT, x, cmd, DT, af)
+    ref = solve_ivp(
+        dynamics, (0.0, 0.5), x0, args=(cmd, af), method="DOP853", rtol=1e-12, atol=1e-12
+    )
+    np.testing.assert_allclose(x, ref.y[:, -1], rtol=1e-8, atol=1e-8)
+
+
+# --- linearisation --------------------------------------------------------------------
+
+
+def test_hover_linearisation_equals_the_small_angle_model(af: Airframe) -> None:
+    a12, b12 = linearize_hover_rigid_body(af)
+    a8, b8 = small_angle_model(af)
+    idx = list(EQ38_STATE_INDICES)
+    np.testing.assert_allclose(a12[np.ix_(idx, idx)], a8, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(b12[idx, :], b8, rtol=1e-6, atol=1e-9)
+    # The coupling eq 38 drops: tilting accelerates horizontally by g per rad (eq 32).
+    assert a12[3, 7] == pytest.approx(af.g_mps2, rel=1e-6)
+    assert a12[4, 6] == pytest.approx(-af.g_mps2, rel=1e-6)
+
+
+def test_small_angle_model_entries(af: Airframe) -> None:
+    a8, b8 = small_angle_model(af)
+    assert a8.shape == (8, 8) and b8.shape == (8, 4)
+    assert np.count_nonzero(a8) == 4 and np.count_nonzero(b8) == 4
+    assert b8[1, 0] == 1 / af.mass_kg and b8[3, 1] == 1 / af.ixx_kgm2
+    assert b8[5, 2] == 1 / af.iyy_kgm2 and b8[7, 3] == 1 / af.izz_kgm2
+
+
+def test_full_linearisation_is_the_rigid_body_one_through_rotors_and_motor_lag(
+    af: Airframe,
+) -> None:
+    a16, b16 = linearize_hover(af)
+    a12, b12 = linearize_hover_rigid_body(af)
+    tau, w = af.motor_tau_s, af.hover_omega_radps
+    np.testing.assert_allclose(a16[:12, :12], a12, rtol=1e-6, atol=1e-9)
+    # dU/dΩ = M · diag(2Ω) at hover (eq 28); the gyro term vanishes because all rates are 0
+    np.testing.assert_allclose(
+        a16[:12, 12:], b12 @ af.allocation_matrix() * (2 * w), rtol=1e-6, atol=1e-9
+    )
+    np.testing.assert_allclose(a16[12:, 12:], -np.eye(4) / tau, rtol=1e-6)
+    np.testing.assert_allclose(b16[12:], np.eye(4) / tau, rtol=1e-6)
+    np.testing.assert_array_equal(b16[:12], 0.0)
+
+
+# --- ground contact ----------------------------------------------------------------
+
+
+def test_disarmed_vehicle_on_the_ground_stays_at_z_0(af: Airframe) -> None:
+    quad = Quadcopter(af)
+    for _ in range(2000):
+        s = quad.step([0.0, 0.0, 0.0, 0.0], DT)
+        assert s.z_m == 0.0
+        assert s.vz_mps == 0.0
+    np.testing.assert_array_equal(quad.state_vector, 0.0)
+
+
+def test_dropped_vehicle_falls_and_comes_to_rest_on_the_ground(af: Airframe) -> None:
+    quad = Quadcopter(af, QuadState(z_m=1.0))
+    lowest = math.inf
+    for k in range(1, 1001):
+        s = quad.step([0.0, 0.0, 0.0, 0.0], DT)
+        lowest = min(lowest, s.z_m)
+        if k == 300:  # free fall: z = 1 − g t²/2
+            assert s.z_m == pytest.approx(1.0 - 0.5 * af.g_mps2 * 0.3**2, abs=1e-9)
+    assert lowest == 0.0
+    np.testing.assert_array_equal(quad.state_vector, 0.0)
+
+
+def test_tilted_touchdown_rests_level_and_keeps_heading(af: Airframe) -> None:
+    quad = Quadcopter(
+        af, QuadState(z_m=0.2, vx_mps=1.0, roll_rad=0.3, yaw_rad=0.7, pitch_rate_radps=1.0)
+    )
+    for _ in range(500):
+        s = quad.step([0.0, 0.0, 0.0, 0.0], DT)
+    assert (s.z_m, s.vx_mps, s.vz_mps, s.roll_rad, s.pitch_rad, s.pitch_rate_radps) == (0,) * 6
+    assert s.yaw_rad == pytest.approx(0.7)
+
+
+def test_vehicle_lifts_off_when_thrust_exceeds_weight(af: Airframe) -> None:
+    quad = Quadcopter(af)
+    w = 1.1 * af.hover_omega_radps
+    for _ in range(1000):
+        s = quad.step([w, w, w, w], DT)
+    assert s.z_m > 0.1 and s.vz_mps > 0.0
+
+
+def test_ground_projection_only_acts_at_or_below_z_0(af: Airframe) -> None:
+    airborne = pack_state(QuadState(z_m=1e-6, vz_mps=-3.0, vx_mps=1.0))
+    np.testing.assert_array_equal(project_ground_contact(airborne, af), airborne)
+    # Touching down with thrust above weight: no penetration, sliding allowed (not resting).
+    w = 1.2 * af.hover_omega_radps
+    landing = pack_state(QuadState(z_m=-1e-4, vz_mps=-1.0, vx_mps=1.0, rotor_radps=(w, w, w, w)))
+    out = project_ground_contact(landing, af)
+    assert (out[2], out[5], out[3]) == (0.0, 0.0, 1.0)
+
+
+# --- errors --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "cmd", [[math.nan, 0.0, 0.0, 0.0], [0.0, math.inf, 0.0, 0.0], [0.0, 0.0, -math.inf, 0.0]]
+)
+def test_non_finite_command_raises_simulation_error(af: Airframe, cmd: list[float]) -> None:
+    quad = Quadcopter(af)
+    with pytest.raises(SimulationError, match="omega_cmd must be finite"):
+        quad.step(cmd, DT)
+
+
+@pytest.mark.parametrize("dt", [math.nan, math.inf, 0.0, -1e-3, 0.05])
+def test_bad_step_raises_simulation_error(af: Airframe, dt: float) -> None:
+    with pytest.raises(SimulationError, match="dt = "):
+        Quadcopter(af).step([0.0, 0.0, 0.0, 0.0], dt)
+
+
+def test_bad_command_shape_and_state_raise_simulation_error(af: Airframe) -> None:
+    quad = Quadcopter(af)
+    with pytest.raises(SimulationError, match=r"shape \(4,\)"):
+        quad.step([0.0, 0.0, 0.0], DT)
+    with pytest.raises(SimulationError, match="not numeric"):
+        quad.step(["fast", 0.0, 0.0, 0.0], DT)  # type: ignore[list-item]
+    with pytest.raises(SimulationError, match="below the ground"):
+        quad.reset(QuadState(z_m=-0.1))
+    with pytest.raises(SimulationError, match="must be finite"):
+        quad.reset(QuadState(roll_rad=math.nan))
+    with pytest.raises(SimulationError, match="negative rotor speed"):
+        quad.reset(QuadState(rotor_radps=(-1.0, 0.0, 0.0, 0.0)))
+
+
+def test_reset_restores_rest_and_time(af: Airframe) -> None:
+    quad = Quadcopter(af, QuadState(z_m=3.0))
+    quad.step([100.0, 100.0, 100.0, 100.0], DT)
+    quad.reset()
+    assert quad.t_s == 0.0
+    assert quad.state == QuadState()
