@@ -305,14 +305,16 @@ class _LQRCascade:
                limit: bool = False) -> float:
         """One tick: returns u (``limit`` is accepted for the common interface)."""
         y, x = measurement.y, measurement.x
-        _check_finite(reference, "reference")
-        _check_finite(y, "measurement")
+        if not (math.isfinite(reference) and math.isfinite(y)):
+            _check_finite(reference, "reference")
+            _check_finite(y, "measurement")
         if len(x) != len(self.k):
             raise SimulationError(f"{self.law.label} needs a state of {len(self.k)} values, got {len(x)}")
         kx = 0.0
         for ki, xi in zip(self.k, x, strict=True):
             kx += ki * xi
-        _check_finite(kx, "state measurement")
+        if not math.isfinite(kx):
+            raise SimulationError(f"state measurement is not finite: {x!r}")
         r = self.prefilter * reference
         u = r - kx
         if self.kp:

@@ -1,0 +1,282 @@
+"""``paper-tables``: simulate the paper's 24 law × axis step runs and print Tables 8–12.
+
+Every run is a unit step at t = 0 from rest over the paper's 3 s horizon, flown by the
+firmware's own law code at the loop rate against the exactly ZOH-stepped paper plant
+(:func:`fcu.simulate.simulate_step`), and graded with :mod:`tools.grading`. Each cell is
+printed next to the paper's value (from the packaged ``paper_data.yaml``) and its
+relative deviation.
+
+Usage::
+
+    paper-tables [--gains paper|FILE] [--rate HZ] [--prefilter] [--json FILE] [--plot DIR]
+                 [--markdown FILE]
+
+Exit codes: 0 success, 2 bad usage or input (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from fcu.gains import GainSet, build_law, load_gain_set
+from fcu.laws import Law
+from fcu.simulate import StepRun, simulate_step
+from plant.config import load_package_yaml
+from plant.errors import EmulatorError
+from plant.linear import AXES, paper_plants
+from tools.grading import METRIC_KEYS, StepMetrics, StepSpec, step_metrics
+
+#: The paper's table number for each axis.
+TABLE_OF_AXIS: dict[str, int] = {"pitch": 8, "roll": 9, "yaw": 10, "z": 11}
+#: Table 12's metric names, in the order of :data:`tools.grading.METRIC_KEYS`.
+IMPROVEMENT_KEYS: tuple[str, ...] = ("rise", "settling", "overshoot", "sse", "rmse")
+#: Row order of Tables 8–11; Table 12's columns are the first five.
+PAPER_ORDER: tuple[Law, ...] = (Law.PD, Law.PID, Law.LQR, Law.P_LQR, Law.PD_LQR, Law.PD2_LQR)
+#: Rise and settling within this relative deviation count as "reproduced".
+REPRODUCED_TOL = 0.02
+HORIZON_S = 3.0
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One law × axis run: the simulated response and its metrics."""
+
+    run: StepRun
+    metrics: StepMetrics
+
+
+def run_all(gains: GainSet, *, rate_hz: float = 1000.0, prefilter: bool | None = None,
+            horizon_s: float = HORIZON_S) -> dict[str, dict[Law, Cell]]:
+    """Simulate and grade all 24 runs on the paper plants.
+
+    Parameters
+    ----------
+    gains : GainSet
+        The gains to fly (``load_gain_set("paper")`` for the printed ones).
+    rate_hz : float
+        Loop rate, Hz (the firmware's default 1000).
+    prefilter : bool, optional
+        Force the unit-DC reference prefilter on or off; default: the gain set's.
+    horizon_s : float
+        Simulated time per run, s (the paper's 3 s).
+
+    Returns
+    -------
+    dict
+        ``{axis: {Law: Cell}}`` for every axis of :data:`plant.linear.AXES`.
+    """
+    plants = paper_plants()
+    use_prefilter = gains.prefilter if prefilter is None else prefilter
+    dt = 1.0 / rate_hz
+    out: dict[str, dict[Law, Cell]] = {}
+    for axis in AXES:
+        row: dict[Law, Cell] = {}
+        for law in PAPER_ORDER:
+            entry = gains.gains(law, axis)
+            if prefilter is not None:
+                entry = replace(entry, prefilter=prefilter)
+            built = build_law(law, entry, plants[axis], prefilter=use_prefilter)
+            run = simulate_step(plants[axis], built, dt=dt, horizon_s=horizon_s)
+            row[law] = Cell(run, step_metrics(run.t_s, run.y, reference=run.reference))
+        out[axis] = row
+    return out
+
+
+def paper_results() -> dict[str, dict[str, list[float]]]:
+    """Tables 8–11 of the paper as ``{axis: {law label: [5 metrics]}}``."""
+    data: dict[str, dict[str, list[float]]] = load_package_yaml("plant", "paper_data.yaml")["results"]
+    return data
+
+
+def paper_improvements() -> dict[str, dict[str, list[float]]]:
+    """Table 12 of the paper as ``{axis: {metric: [vs PD, PID, LQR, P-LQR, PD-LQR]}}``."""
+    data: dict[str, dict[str, list[float]]] = load_package_yaml("plant", "paper_data.yaml")[
+        "improvement_pct"]
+    return data
+
+
+def deviation_pct(ours: float, paper: float) -> float:
+    """Relative deviation ``100 (ours − paper) / |paper|``, %; nan when the paper's value is 0."""
+    if paper == 0.0 or not math.isfinite(ours):
+        return math.nan
+    return 100.0 * (ours - paper) / abs(paper)
+
+
+def improvement_pct(other: float, pd2: float) -> float:
+    """Table 12's improvement of PD2-LQR over another law, ``100 (other − pd2) / other``, %."""
+    if other == 0.0 or not (math.isfinite(other) and math.isfinite(pd2)):
+        return math.nan
+    return 100.0 * (other - pd2) / other
+
+
+def reproduced(metrics: StepMetrics, paper_row: Sequence[float]) -> bool:
+    """True if rise and settling time are within :data:`REPRODUCED_TOL` of the paper's."""
+    return all(
+        abs(deviation_pct(getattr(metrics, key), paper_row[i])) <= 100 * REPRODUCED_TOL
+        for i, key in enumerate(METRIC_KEYS[:2])
+    )
+
+
+def _num(v: float) -> str:
+    if not math.isfinite(v):
+        return "nan"
+    if v == 0.0:
+        return "0"
+    return f"{v:.5g}" if 1e-3 <= abs(v) < 1e5 else f"{v:.3e}"
+
+
+def _dev(v: float) -> str:
+    if not math.isfinite(v):
+        return "—"
+    return f"{v:+.1f}%" if abs(v) < 1e4 else f"{v:+.1e}%"
+
+
+def _rows(results: Mapping[str, Mapping[Law, Cell]], axis: str) -> list[list[str]]:
+    paper = paper_results()[axis]
+    rows = []
+    for law, cell in results[axis].items():
+        m = cell.metrics.as_dict()
+        ref = paper[law.label]
+        row = [law.label]
+        for i, key in enumerate(METRIC_KEYS):
+            row.append(f"{_num(m[key])} / {_num(ref[i])} ({_dev(deviation_pct(m[key], ref[i]))})")
+        row.append("yes" if reproduced(cell.metrics, ref) else "no")
+        rows.append(row)
+    return rows
+
+
+def _improvement_rows(results: Mapping[str, Mapping[Law, Cell]], axis: str) -> list[list[str]]:
+    pd2 = results[axis][Law.PD2_LQR].metrics.as_dict()
+    paper = paper_improvements()[axis]
+    rows = []
+    for i, key in enumerate(METRIC_KEYS):
+        row = [IMPROVEMENT_KEYS[i]]
+        for j, law in enumerate(PAPER_ORDER[:5]):
+            ours = improvement_pct(results[axis][law].metrics.as_dict()[key], pd2[key])
+            shown = _num(round(ours, 1)) if math.isfinite(ours) else "—"
+            row.append(f"{shown} ({paper[IMPROVEMENT_KEYS[i]][j]})")
+        rows.append(row)
+    return rows
+
+
+_HEADER = ["law", *(f"{k}: ours / paper (dev)" for k in METRIC_KEYS), "reproduced"]
+_IMPR_HEADER = ["metric", *(f"vs {law.label}" for law in PAPER_ORDER[:5])]
+
+
+def _text_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def format_tables(results: Mapping[str, Mapping[Law, Cell]], *, markdown: bool = False,
+                  title: str = "") -> str:
+    """Tables 8–11 and Table 12 as text (or Markdown), ours next to the paper's."""
+    table = _md_table if markdown else _text_table
+    heading = "### " if markdown else ""
+    parts = [title] if title else []
+    for axis in sorted(AXES, key=TABLE_OF_AXIS.__getitem__):
+        parts.append(f"{heading}Table {TABLE_OF_AXIS[axis]} — {axis}")
+        parts.append(table(_HEADER, _rows(results, axis)))
+    parts.append(f"{heading}Table 12 — improvement of PD2-LQR over each law, % (ours, paper in brackets)")
+    for axis in sorted(AXES, key=TABLE_OF_AXIS.__getitem__):
+        parts.append(f"{axis}:" if not markdown else f"**{axis}**")
+        parts.append(table(_IMPR_HEADER, _improvement_rows(results, axis)))
+    n_repro = sum(reproduced(c.metrics, paper_results()[axis][law.label])
+                  for axis, row in results.items() for law, c in row.items())
+    parts.append(f"rows reproduced (rise and settling within {100 * REPRODUCED_TOL:g} %): "
+                 f"{n_repro} of {sum(len(r) for r in results.values())}")
+    return "\n\n".join(parts) + "\n"
+
+
+def to_json(results: Mapping[str, Mapping[Law, Cell]]) -> dict[str, dict[str, dict[str, float | None]]]:
+    """``{axis: {law label: {metric: value}}}``; nan becomes null (strict JSON)."""
+    return {
+        axis: {law.label: {k: (v if math.isfinite(v) else None) for k, v in c.metrics.as_dict().items()}
+               for law, c in row.items()}
+        for axis, row in results.items()
+    }
+
+
+def write_plots(results: Mapping[str, Mapping[Law, Cell]], directory: Path) -> list[Path]:
+    """One PNG per axis in the style of Figures 10–13: six responses and the §4 envelope."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    spec = StepSpec.paper()
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    for axis, row in results.items():
+        fig, ax = plt.subplots(figsize=(8, 5), dpi=100)
+        for law, cell in row.items():
+            ax.plot(cell.run.t_s, cell.run.y, label=law.label, linewidth=1.2)
+        t_end = max(c.run.t_s[-1] for c in row.values())
+        ax.hlines(spec.upper_bound, 0.0, t_end, colors="k", linestyles="--", linewidth=0.8,
+                  label="envelope")
+        for seg in spec.lower_envelope:
+            ax.hlines(seg.y_min, seg.t0_s, seg.t1_s, colors="k", linestyles="--", linewidth=0.8)
+        unit = "m" if axis == "z" else "rad"
+        ax.set(xlabel="time (s)", ylabel=f"{axis} ({unit})",
+               title=f"Step response, {axis} (Table {TABLE_OF_AXIS[axis]})", xlim=(0.0, t_end))
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="lower right")
+        path = directory / f"{axis}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="paper-tables", description=__doc__.split("\n\n")[0])
+    p.add_argument("--gains", default="paper", help="shipped gain set name or gain-set YAML (default paper)")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
+    p.add_argument("--prefilter", action=argparse.BooleanOptionalAction, default=None,
+                   help="force the unit-DC reference prefilter on or off (default: the gain set's)")
+    p.add_argument("--json", type=Path, metavar="FILE", help="write {axis: {law: metrics}} as JSON")
+    p.add_argument("--plot", type=Path, metavar="DIR", help="write one PNG per axis into DIR")
+    p.add_argument("--markdown", type=Path, metavar="FILE", help="also write the tables as Markdown")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
+            raise EmulatorError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
+        gains = load_gain_set(args.gains)
+        results = run_all(gains, rate_hz=args.rate, prefilter=args.prefilter)
+        title = (f"Paper plants, gains '{gains.name}', {args.rate:g} Hz loop, unit step, "
+                 f"{HORIZON_S:g} s horizon, prefilter "
+                 f"{'on' if (gains.prefilter if args.prefilter is None else args.prefilter) else 'off'}")
+        sys.stdout.write(format_tables(results, title=title))
+        if args.json:
+            args.json.write_text(json.dumps(to_json(results), indent=2, allow_nan=False) + "\n")
+        if args.markdown:
+            args.markdown.write_text(format_tables(results, markdown=True, title=title))
+        if args.plot:
+            for path in write_plots(results, args.plot):
+                sys.stdout.write(f"wrote {path}\n")
+    except (EmulatorError, OSError) as exc:
+        sys.stderr.write(f"paper-tables: error: {exc}\n")
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
