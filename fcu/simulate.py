@@ -11,9 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fcu.controller import STATE_INDEX, U_INDEX, QuadController
 from fcu.laws import AxisMeasurement, ControlLaw
 from plant.errors import ConfigError
-from plant.linear import AxisPlant, DiscreteAxis
+from plant.linear import AXES, AxisPlant, DiscreteAxis
+from plant.quadcopter import Quadcopter, hover_state
 
 
 @dataclass(frozen=True)
@@ -60,4 +62,39 @@ def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: fl
         u = law.update(reference, AxisMeasurement(y, axis.x), dt)
         us[k] = u
         y = axis.step(u)
+    return StepRun(np.arange(n + 1) * dt, ys, us, float(reference))
+
+
+def simulate_nonlinear_step(controller: QuadController, axis: str, *, dt: float,
+                            horizon_s: float = 3.0, reference: float = 1.0,
+                            altitude_m: float = 10.0) -> StepRun:
+    """Fly a step on one axis of the nonlinear quadcopter, the others holding their hover setpoint.
+
+    The vehicle starts in hover at ``altitude_m`` (m, up; clear of the ground) with the
+    rotors at hover speed. At t = 0 the setpoint of ``axis`` steps by ``reference`` (rad
+    or m) and the run lasts ``horizon_s``. The reported ``y`` and ``reference`` are the
+    deviation from the start value, so the grading is that of a unit step from 0.
+    """
+    if axis not in AXES:
+        raise ConfigError(f"unknown axis {axis!r}; expected one of {AXES}")
+    if not (np.isfinite(dt) and dt > 0.0) or not (np.isfinite(horizon_s) and horizon_s >= 2 * dt):
+        raise ConfigError(f"need dt > 0 and a horizon of at least two periods, got dt={dt!r}, "
+                          f"horizon={horizon_s!r}")
+    quad = Quadcopter(controller.airframe, hover_state(controller.airframe, z_m=altitude_m))
+    x = quad.state_vector
+    controller.reset(x)
+    base = [0.0, 0.0, 0.0, altitude_m]
+    setpoint = list(base)
+    k_axis = AXES.index(axis)
+    setpoint[k_axis] += reference
+    i_state = STATE_INDEX[axis][0]
+    n = round(horizon_s / dt)
+    ys = np.empty(n + 1)
+    us = np.empty(n + 1)
+    for k in range(n + 1):
+        ys[k] = x[i_state] - base[k_axis]
+        result = controller.update(setpoint, x, dt)
+        us[k] = result.u_achieved[U_INDEX[axis]]
+        quad.step(result.omega_cmd_radps, dt)
+        x = quad.state_vector
     return StepRun(np.arange(n + 1) * dt, ys, us, float(reference))
