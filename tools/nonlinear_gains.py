@@ -75,15 +75,16 @@ def yaw_reach_bound(airframe: Airframe, t_s: float = 0.5) -> float:
 
 
 def _start(law: Law, axis: str, af: Airframe) -> list[float]:
+    """Initial parameter vector: logs of the positive PD/PID gains and of Q; raw outer gains."""
     b = float(hover_axis_models(af)[axis].b[1, 0])
     w = OMEGA_RADPS
     if law is Law.PD:
-        return [w * w / b, 2.0 * w / b]
+        return [math.log(w * w / b), math.log(2.0 * w / b)]
     if law is Law.PID:
         # Poles (s + w)²(s + w/10): the integral's zero sits next to the slow pole,
         # so the slow mode barely shows (little overshoot).
         p = np.poly([-w, -w, -w / 10])
-        return [p[2] / b, p[3] / b, p[1] / b]
+        return [math.log(p[2] / b), math.log(p[3] / b), math.log(p[1] / b)]
     # LQR family: Q = diag(q1, q2), R = 1 on ÿ = b u gives K = (√q1, √(q2 + 2√q1/b));
     # q1 = (w²/b)², q2 = 2w²/b² put both closed-loop poles at -w. Outer gains start at 0.
     lq = [math.log((w * w / b) ** 2), math.log(2.0 * w * w / b**2)]
@@ -91,11 +92,15 @@ def _start(law: Law, axis: str, af: Airframe) -> list[float]:
 
 
 def _gains(law: Law, v: Sequence[float]) -> AxisGains:
+    """Gains from a parameter vector of :func:`_start`'s layout (plain floats, for YAML)."""
+    v = [float(x) for x in v]
     n = DERIV_FILTER_RADPS
     if law is Law.PD:
-        return AxisGains(kp=v[0], kd=v[1], deriv_filter_radps=n)
+        return AxisGains(kp=math.exp(v[0]), kd=math.exp(v[1]), deriv_filter_radps=n)
     if law is Law.PID:
-        return AxisGains(kp=v[0], ki=v[1], kd=v[2], deriv_filter_radps=n)
+        # Positive gains only: a negative Ki destabilises slowly, beyond the 3 s horizon.
+        return AxisGains(kp=math.exp(v[0]), ki=math.exp(v[1]), kd=math.exp(v[2]),
+                         deriv_filter_radps=n)
     q = (math.exp(v[0]), math.exp(v[1]))
     if law is Law.LQR:
         return AxisGains(q_diag=q, r=1.0)
@@ -108,8 +113,7 @@ def _gains(law: Law, v: Sequence[float]) -> AxisGains:
 
 def hold_gains(axis: str, af: Airframe) -> AxisGains:
     """The PD gains the non-stepped axes fly (the PD start point)."""
-    kp, kd = _start(Law.PD, axis, af)
-    return AxisGains(kp=kp, kd=kd, deriv_filter_radps=DERIV_FILTER_RADPS)
+    return _gains(Law.PD, _start(Law.PD, axis, af))
 
 
 def fly(law: Law, axis: str, gains: AxisGains, af: Airframe, *, dt: float,
@@ -156,7 +160,13 @@ def tune(law: Law, axis: str, af: Airframe, *, dt: float = 2e-3, maxfev: int = 1
         except (EmulatorError, ArithmeticError, ValueError):
             return 1e9  # an unstable or undesignable trial gain is just a bad point
 
-    step = np.where(np.abs(x0) > 1e-9, 0.3 * np.abs(x0), 0.05)
+    # Log-parameters move by 0.3 (a factor 1.35); raw outer gains by 0.3 of the
+    # pole-placement size of a P, D and D² gain on this axis.
+    b = float(hover_axis_models(af)[axis].b[1, 0])
+    w = OMEGA_RADPS
+    outer = [w * w / b, 2.0 * w / b, 1.0 / b]
+    step = np.array([0.3] * 2 + [0.3 * s for s in outer][: x0.size - 2]) if law.uses_lqr \
+        else np.full(x0.size, 0.3)
     simplex = np.vstack([x0] + [x0 + np.eye(x0.size)[i] * step[i] for i in range(x0.size)])
     res = scipy.optimize.minimize(cost, x0, method="Nelder-Mead",
                                   options={"maxfev": maxfev, "initial_simplex": simplex,

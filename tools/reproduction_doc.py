@@ -1,0 +1,148 @@
+"""Regenerate the numbers in ``docs/reproduction.md`` from the code: ``python -m tools.reproduction_doc``.
+
+The document's prose is hand-written; every number in it sits between markers
+``<!-- generated:NAME -->`` and ``<!-- /generated:NAME -->`` and is rewritten by this
+tool from a fresh run. ``--check`` exits 1 (and says which block) if the document is
+stale; the test suite runs it, so the document cannot drift from the code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from fcu.gains import load_gain_set
+from fcu.laws import Law
+from plant.airframe import load_airframe
+from plant.errors import EmulatorError
+from plant.linear import AXES
+from tools import paper_tables as pt
+from tools.grading import METRIC_KEYS, StepSpec, check_spec, step_metrics
+
+DEFAULT_DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
+_BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
+                    re.DOTALL)
+
+
+def _fmt(v: float) -> str:
+    return "nan" if not math.isfinite(v) else f"{v:.4g}"
+
+
+def block_tables_1khz() -> str:
+    """Tables 8–12 at the firmware's 1 kHz with the paper's gains (Markdown)."""
+    results = pt.run_all(load_gain_set("paper"), rate_hz=1000.0)
+    return pt.format_tables(results, markdown=True,
+                            title="Paper gains, 1 kHz loop, unit step, 3 s, prefilter off. "
+                                  "Each cell: ours / paper (relative deviation).")
+
+
+def block_rates() -> str:
+    """Rise/settling deviation of every row at 1 kHz and 5 kHz: the discretisation effect."""
+    gains = load_gain_set("paper")
+    r1 = pt.run_all(gains, rate_hz=1000.0)
+    r5 = pt.run_all(gains, rate_hz=5000.0)
+    paper = pt.paper_results()
+    lines = ["| law | axis | rise dev 1 kHz | settling dev 1 kHz | rise dev 5 kHz | settling dev 5 kHz |"
+             " reproduced at 5 kHz |", "|---|---|---|---|---|---|---|"]
+    for axis in AXES:
+        for law in pt.PAPER_ORDER:
+            ref = paper[axis][law.label]
+            devs = [pt.deviation_pct(getattr(r.metrics, k), ref[i])
+                    for r in (r1[axis][law], r5[axis][law]) for i, k in enumerate(METRIC_KEYS[:2])]
+            ok = "yes" if pt.reproduced(r5[axis][law].metrics, ref) else "no"
+            lines.append(f"| {law.label} | {axis} | " + " | ".join(f"{d:+.2f} %" for d in devs)
+                         + f" | {ok} |")
+    n5 = sum(pt.reproduced(r5[a][law].metrics, paper[a][law.label]) for a in AXES for law in Law)
+    n1 = sum(pt.reproduced(r1[a][law].metrics, paper[a][law.label]) for a in AXES for law in Law)
+    lines.append("")
+    lines.append(f"Rows reproduced (rise and settling within 2 %): {n1} of 24 at 1 kHz, {n5} of 24 at 5 kHz.")
+    return "\n".join(lines)
+
+
+def block_prefilter() -> str:
+    """Steady-state error |r − y(3 s)| with and without the unit-DC prefilter."""
+    gains = load_gain_set("paper")
+    off = pt.run_all(gains, prefilter=False)
+    on = pt.run_all(gains, prefilter=True)
+    lines = ["| law | " + " | ".join(f"{a} off → on" for a in AXES) + " |", "|---|" + "---|" * len(AXES)]
+    for law in pt.PAPER_ORDER:
+        cells = [f"{_fmt(off[a][law].metrics.steady_state_error)} → "
+                 f"{_fmt(on[a][law].metrics.steady_state_error)}" for a in AXES]
+        lines.append(f"| {law.label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def block_nonlinear() -> str:
+    """The shipped nonlinear gain set graded on the nonlinear plant at 1 kHz."""
+    from tools.nonlinear_gains import STEP_AMPLITUDE, fly, yaw_reach_bound
+
+    af = load_airframe()
+    gs = load_gain_set("nonlinear")
+    spec = StepSpec.paper()
+    lines = ["| law | axis | step | " + " | ".join(METRIC_KEYS) + " | §4 spec |", "|---|" * 1 + "---|" * 8]
+    for law in pt.PAPER_ORDER:
+        for axis in AXES:
+            run = fly(law, axis, gs.gains(law, axis), af, dt=1e-3)
+            m = step_metrics(run.t_s, run.y, reference=run.reference)
+            checks = check_spec(run.t_s, run.y, m, spec)
+            failed = [c.name for c in checks if not c.passed]
+            amp = STEP_AMPLITUDE[axis]
+            step = f"{amp:g} m" if axis == "z" else f"{math.degrees(amp):.4g}°"
+            verdict = "pass" if not failed else "FAIL: " + ", ".join(failed)
+            values = " | ".join(_fmt(v) for v in m.as_dict().values())
+            lines.append(f"| {law.label} | {axis} | {step} | {values} | {verdict} |")
+    lines.append("")
+    lines.append(f"Yaw bound: from rest at full yaw authority the vehicle reaches at most "
+                 f"{yaw_reach_bound(af):.3f} rad in 0.5 s, below the 0.9 rad the envelope demands of a "
+                 f"1 rad step.")
+    return "\n".join(lines)
+
+
+BLOCKS: dict[str, Callable[[], str]] = {
+    "tables-1khz": block_tables_1khz,
+    "rates": block_rates,
+    "prefilter": block_prefilter,
+    "nonlinear": block_nonlinear,
+}
+
+
+def render(text: str) -> str:
+    """``text`` with every generated block rewritten; unknown block names are an error."""
+    def repl(m: re.Match[str]) -> str:
+        name = m.group("name")
+        if name not in BLOCKS:
+            raise EmulatorError(f"unknown generated block '{name}'; known: {sorted(BLOCKS)}")
+        return m.group(1) + BLOCKS[name]().rstrip("\n") + "\n" + m.group(4)
+    return _BLOCK.sub(repl, text)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Rewrite (or with ``--check`` verify) the generated blocks of the document."""
+    p = argparse.ArgumentParser(prog="python -m tools.reproduction_doc", description=__doc__.split("\n\n")[0])
+    p.add_argument("doc", nargs="?", type=Path, default=DEFAULT_DOC)
+    p.add_argument("--check", action="store_true", help="exit 1 if the document is stale")
+    args = p.parse_args(argv)
+    try:
+        text = args.doc.read_text(encoding="utf-8")
+        new = render(text)
+    except (OSError, EmulatorError) as exc:
+        sys.stderr.write(f"reproduction_doc: error: {exc}\n")
+        return 2
+    if args.check:
+        if new != text:
+            stale = [m.group("name") for m, n in zip(_BLOCK.finditer(text), _BLOCK.finditer(new), strict=True)
+                     if m.group("body") != n.group("body")]
+            sys.stderr.write(f"reproduction_doc: {args.doc} is stale in block(s) {stale}; "
+                             f"run python -m tools.reproduction_doc\n")
+            return 1
+        return 0
+    args.doc.write_text(new, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
