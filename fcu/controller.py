@@ -116,12 +116,22 @@ class QuadController:
             Loop period, s.
         """
         meas = axis_measurements(x)
-        u = [0.0, 0.0, 0.0, 0.0]
-        for (axis, law), r in zip(self.laws.items(), setpoint, strict=True):
-            u[U_INDEX[axis]] = law.update(float(r), meas[axis], dt, self.saturated)
-        af = self.airframe
-        tilt = max(math.cos(meas["roll"].y) * math.cos(meas["pitch"].y), MIN_TILT_COS)
-        u[0] = (af.mass_kg * af.g_mps2 + u[0]) / tilt
-        result = mix(u, af)
+        u_axes = [law.update(float(r), meas[axis], dt, self.saturated)
+                  for (axis, law), r in zip(self.laws.items(), setpoint, strict=True)]
+        result = allocate(u_axes, meas, self.airframe)
         self.saturated = result.saturated
         return result
+
+
+def allocate(u_axes: Sequence[float], meas: Mapping[str, AxisMeasurement], airframe: Airframe) -> MixResult:
+    """Axis law outputs (roll, pitch, yaw in N m; z in N) → wrench U → mixer.
+
+    ``U1 = (m g + u_z) / max(cos φ cos θ, MIN_TILT_COS)``, ``U2..U4`` the moments (see
+    the module docstring); φ, θ are the measured angles in ``meas``.
+    """
+    u = [0.0, 0.0, 0.0, 0.0]
+    for axis, value in zip(AXES, u_axes, strict=True):
+        u[U_INDEX[axis]] = value
+    tilt = max(math.cos(meas["roll"].y) * math.cos(meas["pitch"].y), MIN_TILT_COS)
+    u[0] = (airframe.mass_kg * airframe.g_mps2 + u[0]) / tilt
+    return mix(u, airframe)

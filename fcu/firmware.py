@@ -1,0 +1,448 @@
+"""The emulated autopilot: arming/flight state machine, flight modes, setpoints, failsafes.
+
+:class:`Firmware` is pure logic driven by an explicit clock: the loop calls
+:meth:`Firmware.tick` once per period with the measurements and gets the actuator
+command back; ground-station requests (from the MAVLink bridge, between ticks) call
+the command methods, whose effect shows at the next tick. Simulated time is the only
+time it knows (``t_s``, advanced by ``dt`` each tick), so failsafe timeouts and
+telemetry stamps do not depend on pacing.
+
+State machine (:class:`fcu.modes.VehicleState`)::
+
+    DISARMED --arm--> ARMED --climb / takeoff--> AIRBORNE --land mode--> LANDING --touchdown--> DISARMED
+
+On the paper plants there is no ground: arming goes straight to AIRBORNE, the four axes
+are independent and the setpoint of each axis is its reference r. On the nonlinear
+plant ARMED means on the ground with the laws running; the vehicle becomes AIRBORNE
+once it is more than :data:`AIRBORNE_HEIGHT_M` up.
+
+Setpoints per mode (r = roll, pitch, yaw in rad, z in m up):
+
+* STABILIZED, ALTCTL: keep the current setpoints.
+* OFFBOARD: attitude from SET_ATTITUDE_TARGET, z from SET_POSITION_TARGET_LOCAL_NED;
+  the attitude target's thrust is ignored (altitude always comes from the z setpoint,
+  or the altitude at OFFBOARD entry). Entering needs a setpoint younger than
+  ``COM_OF_LOSS_T``; older than that in flight → HOLD.
+* AUTO.TAKEOFF: z ramps at :data:`TAKEOFF_SPEED_MPS` to ``MIS_TAKEOFF_ALT`` above the
+  take-off point, level attitude; then HOLD.
+* AUTO.LOITER (HOLD): level attitude; yaw and z setpoints kept.
+* AUTO.LAND: level; z descends at ``MPC_LAND_SPEED``; disarm on touchdown.
+
+GCS link loss: with no GCS heartbeat for ``COM_DL_LOSS_T`` (after one was seen), the
+``NAV_DLL_ACT`` action: 0 none, 1 HOLD, 3 LAND.
+
+Live parameter changes go through :meth:`Firmware.set_param`: a change of a gain, Q or
+R of the active law rebuilds it (re-solving the LQR); a change of ``FCU_LAW`` switches
+law. Both are **bumpless**: the new law is reset with the current measurement (so its
+derivative filters start without a kick) and a PID's integral is preset so that its
+first output equals the previous command; other laws' first output is simply what
+the new law computes for the current error and state.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from collections.abc import Mapping, Sequence
+from collections.abc import Set as AbstractSet
+from dataclasses import dataclass
+from typing import Protocol
+
+from fcu.controller import allocate, hover_axis_models
+from fcu.design import AxisModel
+from fcu.gains import GainSet, build_law
+from fcu.laws import PID, AxisMeasurement, ControlLaw, Law
+from fcu.modes import CommandResult, FlightMode, VehicleState
+from plant.airframe import Airframe
+from plant.errors import ConfigError, EmulatorError, SimulationError
+from plant.linear import AXES, paper_plants
+
+logger = logging.getLogger(__name__)
+
+#: Height above the take-off point (m) at which the nonlinear vehicle counts as airborne.
+AIRBORNE_HEIGHT_M = 0.3
+#: Climb rate of AUTO.TAKEOFF's z setpoint ramp, m/s (PX4's MPC_TKO_SPEED default is 1.5).
+TAKEOFF_SPEED_MPS = 1.0
+#: Touchdown: within this height of the ground (m) and slower than this (m/s) ...
+TOUCHDOWN_HEIGHT_M = 0.05
+TOUCHDOWN_SPEED_MPS = 0.2
+#: ... for this long (s) before disarming.
+TOUCHDOWN_TIME_S = 0.5
+#: Pre-arm: the nonlinear vehicle must be within this tilt (rad) to arm.
+PREARM_MAX_TILT_RAD = 0.5
+#: Severity of events, as MAVLink MAV_SEVERITY.
+SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
+
+
+class Params(Protocol):
+    """What the firmware needs of the parameter store (:class:`fcu.params.ParamStore`)."""
+
+    def get(self, name: str) -> float: ...
+    def set(self, name: str, value: float) -> SetResultLike: ...
+    def drain_changes(self) -> AbstractSet[str]: ...
+    def gain_set(self) -> GainSet: ...
+    def airframe(self) -> Airframe: ...
+    def law(self) -> Law: ...
+
+
+class SetResultLike(Protocol):
+    """The result of a parameter set (:class:`fcu.params.SetResult`)."""
+
+    accepted: bool
+    name: str
+    value: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class ParamResult:
+    """Outcome of :meth:`Firmware.set_param`: the value in force and why a value was refused."""
+
+    accepted: bool
+    name: str
+    value: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """The firmware's output for one tick.
+
+    Attributes
+    ----------
+    u : tuple of 4 float
+        Axis control inputs in :data:`plant.linear.AXES` order (the paper plants' inputs;
+        on the nonlinear plant the axis laws' outputs, N m and N).
+    omega_cmd_radps : tuple of 4 float or None
+        Rotor-speed commands (nonlinear plant only), rad/s.
+    saturated : bool
+        The mixer saturated this tick.
+    """
+
+    u: tuple[float, float, float, float]
+    omega_cmd_radps: tuple[float, float, float, float] | None
+    saturated: bool
+
+
+@dataclass(frozen=True)
+class Event:
+    """A status message for the ground station (STATUSTEXT)."""
+
+    severity: int
+    text: str
+
+
+class Firmware:
+    """The autopilot logic (see the module docstring).
+
+    Parameters
+    ----------
+    params : Params
+        The parameter store; its gain set says which plant the laws are designed for.
+    plant : str
+        ``paper`` or ``nonlinear``: which plant the firmware flies.
+    """
+
+    def __init__(self, params: Params, plant: str) -> None:
+        if plant not in ("paper", "nonlinear"):
+            raise ConfigError(f"plant must be 'paper' or 'nonlinear', got {plant!r}")
+        self.params = params
+        self.plant = plant
+        self.t_s = 0.0
+        self.state = VehicleState.DISARMED
+        self.mode = FlightMode.STABILIZED
+        self.setpoint: list[float] = [0.0, 0.0, 0.0, 0.0]
+        #: Simulated time (s) at which the current setpoint took effect (a tick time).
+        self.setpoint_t_s = 0.0
+        self._pending: list[float] | None = None
+        self._offboard_att: tuple[float, float, float] | None = None
+        self._offboard_z: float | None = None
+        self._offboard_t_s = -math.inf
+        self._gcs_t_s: float | None = None
+        self._takeoff_target_m = 0.0
+        self._ground_z_m = 0.0
+        self._touchdown_since: float | None = None
+        self._prev_z: float | None = None
+        self._dt = 0.0
+        self._last = Actuation((0.0, 0.0, 0.0, 0.0), None, False)
+        self._meas: dict[str, AxisMeasurement] | None = None
+        self.events: deque[Event] = deque(maxlen=64)
+        self.law = params.law()
+        self.airframe = params.airframe()
+        self._models = self._design_models()
+        self.laws = self._build(self.law)
+        params.drain_changes()
+
+    # ----------------------------------------------------------------- building laws
+    def _design_models(self) -> Mapping[str, AxisModel]:
+        if self.plant == "paper":
+            return paper_plants()
+        return hover_axis_models(self.airframe)
+
+    def _build(self, law: Law) -> dict[str, ControlLaw]:
+        gains = self.params.gain_set()
+        prefilter = bool(self.params.get("FCU_PREFILT"))
+        return {axis: build_law(law, gains.gains(law, axis), self._models[axis], prefilter=prefilter)
+                for axis in AXES}
+
+    def _install(self, laws: dict[str, ControlLaw]) -> None:
+        """Swap in new laws bumplessly (see the module docstring)."""
+        for axis, law in laws.items():
+            meas = self._meas[axis] if self._meas is not None else None
+            law.reset(meas)
+            if isinstance(law, PID) and meas is not None and law.ki != 0.0:
+                e = law.prefilter * self.setpoint[AXES.index(axis)] - meas.y
+                law.integral = self._last.u[AXES.index(axis)] - law.kp * e
+        self.laws = laws
+
+    def set_param(self, name: str, value: float) -> ParamResult:
+        """Set a parameter live; refused values leave the old one in force.
+
+        A value the store accepts but the firmware cannot use (an LQR that cannot be
+        solved, an airframe the mixer cannot fly) is rolled back and refused.
+        """
+        old = self.params.get(name) if self._known(name) else math.nan
+        res = self.params.set(name, value)
+        if not res.accepted:
+            return ParamResult(False, res.name, res.value, res.reason)
+        try:
+            self._apply_param_changes()
+        except (ConfigError, ArithmeticError, ValueError) as exc:
+            self.params.set(name, old)
+            self.params.drain_changes()
+            reason = f"{name}: refused, {exc}"
+            return ParamResult(False, name, old, reason)
+        return ParamResult(True, res.name, res.value, "")
+
+    def _known(self, name: str) -> bool:
+        try:
+            self.params.get(name)
+        except (KeyError, EmulatorError):
+            return False
+        return True
+
+    def _apply_param_changes(self) -> None:
+        changed = self.params.drain_changes()
+        if not changed:
+            return
+        if any(n.startswith("AF_") for n in changed):
+            airframe = self.params.airframe()
+            models = hover_axis_models(airframe) if self.plant == "nonlinear" else self._models
+            self.airframe, self._models = airframe, models
+        law = self.params.law()
+        laws = self._build(law)  # raises ConfigError on an unsolvable LQR: caller rolls back
+        if law is not self.law:
+            self._event(SEV_INFO, f"control law {self.law.label} -> {law.label}")
+        self.law = law
+        self._install(laws)
+
+    # -------------------------------------------------------------------- commands
+    def arm(self, force: bool = False) -> tuple[CommandResult, str]:
+        """Arm (pre-arm checks unless ``force``)."""
+        if self.state.armed:
+            return CommandResult.ACCEPTED, "already armed"
+        if not force and self._meas is not None and self.plant == "nonlinear":
+            tilt = max(abs(self._meas["roll"].y), abs(self._meas["pitch"].y))
+            if tilt > PREARM_MAX_TILT_RAD:
+                return self._deny(f"pre-arm: tilt {math.degrees(tilt):.0f} deg > "
+                                  f"{math.degrees(PREARM_MAX_TILT_RAD):.0f} deg")
+        meas = self._meas
+        if meas is not None:
+            # Hold where we are: level attitude, current heading and altitude.
+            self._set([0.0, 0.0, meas["yaw"].y, meas["z"].y] if self.plant == "nonlinear"
+                      else [meas[a].y for a in AXES])
+            self._ground_z_m = meas["z"].y
+        self._install(self.laws)
+        self.state = VehicleState.AIRBORNE if self.plant == "paper" else VehicleState.ARMED
+        self._event(SEV_INFO, "armed")
+        return CommandResult.ACCEPTED, ""
+
+    def disarm(self, force: bool = False) -> tuple[CommandResult, str]:
+        """Disarm; in flight only with ``force`` (the emergency stop)."""
+        if not self.state.armed:
+            return CommandResult.ACCEPTED, "already disarmed"
+        if not force and self.state in (VehicleState.AIRBORNE, VehicleState.LANDING) and not self._landed():
+            return self._deny("disarm refused: vehicle is flying (land first or force)")
+        self._disarm("disarmed" + (" (forced)" if force else ""))
+        return CommandResult.ACCEPTED, ""
+
+    def takeoff(self, altitude_m: float | None = None) -> tuple[CommandResult, str]:
+        """AUTO.TAKEOFF to ``altitude_m`` above the take-off point (default ``MIS_TAKEOFF_ALT``)."""
+        if not self.state.armed:
+            return self._deny("takeoff refused: not armed")
+        alt = self.params.get("MIS_TAKEOFF_ALT") if altitude_m is None or not math.isfinite(altitude_m) \
+            else float(altitude_m)
+        if not 0.0 < alt <= 1000.0:
+            return self._deny(f"takeoff refused: altitude {alt:g} m out of range")
+        z0 = self._meas["z"].y if self._meas is not None else 0.0
+        self._takeoff_target_m = z0 + alt
+        self.mode = FlightMode.AUTO_TAKEOFF
+        self._event(SEV_INFO, f"takeoff to {alt:g} m")
+        return CommandResult.ACCEPTED, ""
+
+    def land(self) -> tuple[CommandResult, str]:
+        """AUTO.LAND."""
+        return self.set_mode(FlightMode.AUTO_LAND)
+
+    def set_mode(self, mode: FlightMode) -> tuple[CommandResult, str]:
+        """Switch flight mode (checks per mode, see the module docstring)."""
+        if mode is self.mode:
+            return CommandResult.ACCEPTED, ""
+        if mode is FlightMode.OFFBOARD and not self._offboard_fresh():
+            return self._deny("offboard refused: no fresh setpoint", CommandResult.TEMPORARILY_REJECTED)
+        if mode is FlightMode.AUTO_TAKEOFF:
+            return self.takeoff()
+        if mode is FlightMode.AUTO_LAND and not self.state.armed:
+            return self._deny("land refused: not armed")
+        if mode is FlightMode.OFFBOARD:
+            if self._offboard_z is None:
+                self._offboard_z = self.setpoint[3]
+        if mode is FlightMode.AUTO_LAND:
+            if self.state is VehicleState.AIRBORNE:
+                self.state = VehicleState.LANDING
+            self._touchdown_since = None
+        self.mode = mode
+        self._event(SEV_INFO, f"mode {mode.label}")
+        return CommandResult.ACCEPTED, ""
+
+    def set_attitude_target(self, roll_rad: float, pitch_rad: float, yaw_rad: float | None) -> bool:
+        """Offboard attitude setpoint (rad, the paper's frame); False if refused (non-finite)."""
+        vals = (roll_rad, pitch_rad, 0.0 if yaw_rad is None else yaw_rad)
+        if not all(math.isfinite(v) for v in vals):
+            return False
+        yaw = self.setpoint[2] if yaw_rad is None else float(yaw_rad)
+        self._offboard_att = (float(roll_rad), float(pitch_rad), yaw)
+        self._offboard_t_s = self.t_s
+        return True
+
+    def set_z_target(self, z_m: float) -> bool:
+        """Offboard altitude setpoint, m up; False if refused (non-finite)."""
+        if not math.isfinite(z_m):
+            return False
+        self._offboard_z = float(z_m)
+        self._offboard_t_s = self.t_s
+        return True
+
+    def gcs_heartbeat(self) -> None:
+        """A ground station's HEARTBEAT arrived (resets the link-loss timer)."""
+        self._gcs_t_s = self.t_s
+
+    # ------------------------------------------------------------------------ loop
+    def tick(self, meas: Mapping[str, AxisMeasurement], dt: float) -> Actuation:
+        """Run one loop period ``dt`` s: mode logic, the four laws, allocation.
+
+        ``meas`` maps each axis to its measurement (y, and the design-model state x).
+        Returns the actuator command to hold over the next period.
+        """
+        self._meas = dict(meas)
+        self._dt = dt
+        self.t_s += dt
+        self._failsafes()
+        self._mode_logic(dt)
+        if self._pending is not None:
+            self.setpoint, self._pending = self._pending, None
+            self.setpoint_t_s = self.t_s
+        if not self.state.armed:
+            self._last = Actuation((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0) if self.plant == "nonlinear"
+                                   else None, False)
+            return self._last
+        try:
+            u = tuple(self.laws[a].update(self.setpoint[i], meas[a], dt, self._last.saturated)
+                      for i, a in enumerate(AXES))
+            if self.plant == "nonlinear":
+                mixed = allocate(u, meas, self.airframe)
+                om = tuple(float(v) for v in mixed.omega_cmd_radps)
+                self._last = Actuation(u, om, mixed.saturated)  # type: ignore[arg-type]
+            else:
+                self._last = Actuation(u, None, False)  # type: ignore[arg-type]
+        except SimulationError as exc:
+            self._event(SEV_CRITICAL, f"control failure ({exc}): motors stopped")
+            self._disarm("failsafe disarm")
+            self._last = Actuation((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0) if self.plant == "nonlinear"
+                                   else None, False)
+        return self._last
+
+    def _set(self, sp: Sequence[float]) -> None:
+        """Stage a setpoint change; it takes effect at the next tick (and is stamped then)."""
+        new = [float(v) for v in sp]
+        if new != (self._pending or self.setpoint):
+            self._pending = new
+
+    def _mode_logic(self, dt: float) -> None:
+        sp = list(self._pending or self.setpoint)
+        z = self._meas["z"].y if self._meas is not None else 0.0
+        if self.mode is FlightMode.OFFBOARD and self._offboard_att is not None:
+            sp[0], sp[1], sp[2] = self._offboard_att
+        if self.mode is FlightMode.OFFBOARD and self._offboard_z is not None:
+            sp[3] = self._offboard_z
+        if self.mode is FlightMode.AUTO_TAKEOFF and self.state.armed:
+            sp[0] = sp[1] = 0.0
+            sp[3] = min(self._takeoff_target_m, max(sp[3], z) + TAKEOFF_SPEED_MPS * dt) \
+                if self.plant == "nonlinear" else self._takeoff_target_m
+            if z >= self._takeoff_target_m - 0.1 * max(self._takeoff_target_m - self._ground_z_m, 0.1):
+                self.mode = FlightMode.AUTO_LOITER
+                self._event(SEV_INFO, "takeoff complete: HOLD")
+        if self.mode is FlightMode.AUTO_LOITER:
+            sp[0] = sp[1] = 0.0
+        if self.mode is FlightMode.AUTO_LAND and self.state.armed:
+            sp[0] = sp[1] = 0.0
+            sp[3] = sp[3] - self.params.get("MPC_LAND_SPEED") * dt
+            floor = self._ground_z_m - 1.0 if self.plant == "nonlinear" else self._ground_z_m
+            sp[3] = max(sp[3], floor)
+            if self._landed():
+                if self._touchdown_since is None:
+                    self._touchdown_since = self.t_s
+                elif self.t_s - self._touchdown_since >= TOUCHDOWN_TIME_S:
+                    self._disarm("landed: disarmed")
+            else:
+                self._touchdown_since = None
+        if self.state is VehicleState.ARMED and z - self._ground_z_m > AIRBORNE_HEIGHT_M:
+            self.state = VehicleState.AIRBORNE
+        self._set(sp)
+        self._prev_z = z
+
+    def _landed(self) -> bool:
+        if self._meas is None:
+            return True
+        z = self._meas["z"].y
+        vz = 0.0 if self._prev_z is None or self._dt <= 0.0 else (z - self._prev_z) / self._dt
+        return z - self._ground_z_m < TOUCHDOWN_HEIGHT_M and abs(vz) < TOUCHDOWN_SPEED_MPS
+
+    def _failsafes(self) -> None:
+        if self.mode is FlightMode.OFFBOARD and not self._offboard_fresh():
+            self._event(SEV_WARNING, "offboard setpoints lost: HOLD")
+            self.mode = FlightMode.AUTO_LOITER
+        timeout = self.params.get("COM_DL_LOSS_T")
+        if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > timeout and self.state.armed:
+            action = int(self.params.get("NAV_DLL_ACT"))
+            self._gcs_t_s = None  # act once per loss
+            if action == 1 and self.mode is not FlightMode.AUTO_LOITER:
+                self._event(SEV_CRITICAL, "GCS link lost: HOLD")
+                self.mode = FlightMode.AUTO_LOITER
+            elif action == 3 and self.mode is not FlightMode.AUTO_LAND:
+                self._event(SEV_CRITICAL, "GCS link lost: LAND")
+                self.set_mode(FlightMode.AUTO_LAND)
+
+    def _offboard_fresh(self) -> bool:
+        return self.t_s - self._offboard_t_s <= self.params.get("COM_OF_LOSS_T")
+
+    def _disarm(self, why: str) -> None:
+        self.state = VehicleState.DISARMED
+        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD):
+            self.mode = FlightMode.AUTO_LOITER
+        self._touchdown_since = None
+        self._event(SEV_INFO, why)
+
+    def _deny(self, why: str, result: CommandResult = CommandResult.DENIED) -> tuple[CommandResult, str]:
+        self._event(SEV_WARNING, why)
+        return result, why
+
+    def _event(self, severity: int, text: str) -> None:
+        logger.info("%s", text)
+        self.events.append(Event(severity, text))
+
+    @property
+    def last(self) -> Actuation:
+        """The actuator command of the last tick."""
+        return self._last

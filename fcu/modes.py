@@ -1,0 +1,75 @@
+"""Flight modes (PX4 encoding), the arming/flight state machine states, and command results.
+
+The bridge announces a PX4 identity (see ``shared/MAVLINK.md``), so modes carry PX4's
+``custom_mode = main << 16 | sub << 24``.
+"""
+
+from __future__ import annotations
+
+from enum import Enum, IntEnum
+
+
+class FlightMode(Enum):
+    """Firmware flight modes; ``value`` is ``(px4_main, px4_sub)``."""
+
+    STABILIZED = (7, 0)
+    """Hold the current attitude and altitude setpoints (no position control)."""
+    ALTCTL = (2, 0)
+    """As STABILIZED here (no stick input): hold attitude and altitude setpoints."""
+    OFFBOARD = (6, 0)
+    """Setpoints from SET_ATTITUDE_TARGET and the z of SET_POSITION_TARGET_LOCAL_NED."""
+    AUTO_TAKEOFF = (4, 2)
+    """Climb to ``MIS_TAKEOFF_ALT`` above the take-off point, then HOLD."""
+    AUTO_LOITER = (4, 3)
+    """HOLD: level attitude, current yaw and altitude."""
+    AUTO_LAND = (4, 6)
+    """Descend at ``MPC_LAND_SPEED``; disarm on touchdown."""
+
+    @property
+    def custom_mode(self) -> int:
+        """PX4 ``custom_mode`` for HEARTBEAT: ``main << 16 | sub << 24``."""
+        main, sub = self.value
+        return (main << 16) | (sub << 24)
+
+    @property
+    def label(self) -> str:
+        """PX4's name (``AUTO.LOITER``)."""
+        return self.name.replace("AUTO_", "AUTO.")
+
+    @classmethod
+    def from_px4(cls, main: int, sub: int = 0) -> FlightMode | None:
+        """The mode for PX4 ``(main, sub)``; None if the firmware does not have it."""
+        for mode in cls:
+            if mode.value == (main, sub):
+                return mode
+        return None
+
+    @classmethod
+    def from_custom_mode(cls, custom_mode: int) -> FlightMode | None:
+        """Decode a PX4 ``custom_mode`` word."""
+        return cls.from_px4((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+
+
+class VehicleState(Enum):
+    """The arming and flight state machine: DISARMED → ARMED → AIRBORNE → LANDING → DISARMED."""
+
+    DISARMED = "disarmed"
+    ARMED = "armed"
+    """Armed on the ground (rotors idle on the nonlinear plant), not yet flying."""
+    AIRBORNE = "airborne"
+    LANDING = "landing"
+
+    @property
+    def armed(self) -> bool:
+        """True in every state but DISARMED."""
+        return self is not VehicleState.DISARMED
+
+
+class CommandResult(IntEnum):
+    """Outcome of a firmware command; values are MAVLink's MAV_RESULT."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+    FAILED = 4
