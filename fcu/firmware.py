@@ -52,10 +52,10 @@ from typing import Protocol
 from fcu.controller import allocate, hover_axis_models
 from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
-from fcu.laws import PID, AxisMeasurement, ControlLaw, Law
+from fcu.laws import PID, AxisMeasurement, ControlLaw, FilteredDerivative, Law
 from fcu.modes import CommandResult, FlightMode, VehicleState
 from plant.airframe import Airframe
-from plant.errors import ConfigError, EmulatorError, SimulationError
+from plant.errors import ConfigError, SimulationError
 from plant.linear import AXES, paper_plants
 
 logger = logging.getLogger(__name__)
@@ -71,6 +71,8 @@ TOUCHDOWN_SPEED_MPS = 0.2
 TOUCHDOWN_TIME_S = 0.5
 #: Pre-arm: the nonlinear vehicle must be within this tilt (rad) to arm.
 PREARM_MAX_TILT_RAD = 0.5
+#: Bandwidth (rad/s) of the firmware's output-rate estimate used to seed switched-in laws.
+RATE_ESTIMATE_RADPS = 300.0
 #: Severity of events, as MAVLink MAV_SEVERITY.
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
 
@@ -78,8 +80,10 @@ SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
 class Params(Protocol):
     """What the firmware needs of the parameter store (:class:`fcu.params.ParamStore`)."""
 
+    def __contains__(self, name: object) -> bool: ...
+    def names(self) -> list[str]: ...
     def get(self, name: str) -> float: ...
-    def set(self, name: str, value: float) -> SetResultLike: ...
+    def set(self, name: str, value: object) -> SetResultLike: ...
     def drain_changes(self) -> AbstractSet[str]: ...
     def gain_set(self) -> GainSet: ...
     def airframe(self) -> Airframe: ...
@@ -91,7 +95,7 @@ class SetResultLike(Protocol):
 
     accepted: bool
     name: str
-    value: float
+    value: float | int | None
     reason: str
 
 
@@ -101,7 +105,7 @@ class ParamResult:
 
     accepted: bool
     name: str
-    value: float
+    value: float | int | None
     reason: str
 
 
@@ -168,11 +172,15 @@ class Firmware:
         self._last = Actuation((0.0, 0.0, 0.0, 0.0), None, False)
         self._meas: dict[str, AxisMeasurement] | None = None
         self.events: deque[Event] = deque(maxlen=64)
+        #: The firmware's own estimate of each output's rate (seeds switched-in laws).
+        self._rate = {axis: FilteredDerivative(RATE_ESTIMATE_RADPS) for axis in AXES}
         self.law = params.law()
         self.airframe = params.airframe()
         self._models = self._design_models()
         self.laws = self._build(self.law)
         params.drain_changes()
+        #: Values in force for the laws; a refused rebuild rolls back to these.
+        self._applied: dict[str, float] = {name: params.get(name) for name in params.names()}
 
     # ----------------------------------------------------------------- building laws
     def _design_models(self) -> Mapping[str, AxisModel]:
@@ -188,12 +196,13 @@ class Firmware:
 
     def _install(self, laws: dict[str, ControlLaw]) -> None:
         """Swap in new laws bumplessly (see the module docstring)."""
-        for axis, law in laws.items():
+        for i, (axis, law) in enumerate(laws.items()):
             meas = self._meas[axis] if self._meas is not None else None
-            law.reset(meas)
+            rate = self._rate[axis].value
+            law.reset(meas, rate)
             if isinstance(law, PID) and meas is not None and law.ki != 0.0:
-                e = law.prefilter * self.setpoint[AXES.index(axis)] - meas.y
-                law.integral = self._last.u[AXES.index(axis)] - law.kp * e
+                e = law.prefilter * self.setpoint[i] - meas.y
+                law.integral = self._last.u[i] - law.kp * e + law.kd * rate
         self.laws = laws
 
     def set_param(self, name: str, value: float) -> ParamResult:
@@ -202,25 +211,19 @@ class Firmware:
         A value the store accepts but the firmware cannot use (an LQR that cannot be
         solved, an airframe the mixer cannot fly) is rolled back and refused.
         """
-        old = self.params.get(name) if self._known(name) else math.nan
         res = self.params.set(name, value)
         if not res.accepted:
             return ParamResult(False, res.name, res.value, res.reason)
+        old = self._applied.get(name)
         try:
             self._apply_param_changes()
         except (ConfigError, ArithmeticError, ValueError) as exc:
-            self.params.set(name, old)
+            if old is not None:
+                self.params.set(name, old)
             self.params.drain_changes()
-            reason = f"{name}: refused, {exc}"
-            return ParamResult(False, name, old, reason)
+            return ParamResult(False, name, old, f"{name}: refused, {exc}")
+        self._applied[name] = self.params.get(name)
         return ParamResult(True, res.name, res.value, "")
-
-    def _known(self, name: str) -> bool:
-        try:
-            self.params.get(name)
-        except (KeyError, EmulatorError):
-            return False
-        return True
 
     def _apply_param_changes(self) -> None:
         changed = self.params.drain_changes()
@@ -338,6 +341,8 @@ class Firmware:
         self._meas = dict(meas)
         self._dt = dt
         self.t_s += dt
+        for axis, est in self._rate.items():
+            est.update(meas[axis].y, dt)
         self._failsafes()
         self._mode_logic(dt)
         if self._pending is not None:

@@ -110,8 +110,9 @@ class ControlLaw(Protocol):
         """Run one tick of ``dt`` s and return the axis control input ``u``."""
         ...
 
-    def reset(self, measurement: AxisMeasurement | None = None) -> None:
-        """Forget all history; seed derivative filters with ``measurement`` if given."""
+    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+        """Forget all history; seed the derivative filters with ``measurement.y`` and its
+        current ``rate`` (unit/s) if given, so a law switched in mid-flight does not kick."""
         ...
 
     def dc_form(self) -> tuple[float, float, tuple[float, ...]] | None:
@@ -160,10 +161,16 @@ class FilteredDerivative:
         self._prev: float | None = None
         self._d = 0.0
 
-    def reset(self, value: float | None = None) -> None:
-        """Forget history; ``value`` becomes the previous sample when given."""
+    def reset(self, value: float | None = None, derivative: float = 0.0) -> None:
+        """Forget history; ``value`` becomes the previous sample and ``derivative``
+        (unit/s) the filter state, so a running signal continues without a kick."""
         self._prev = value
-        self._d = 0.0
+        self._d = derivative if value is not None else 0.0
+
+    @property
+    def value(self) -> float:
+        """The last output, unit/s."""
+        return self._d
 
     def update(self, value: float, dt: float) -> float:
         """Feed one sample taken ``dt`` s after the previous one; return the derivative (unit/s)."""
@@ -213,10 +220,10 @@ class PID:
         self._deriv = FilteredDerivative(deriv_filter_radps)
         self.integral = 0.0
 
-    def reset(self, measurement: AxisMeasurement | None = None) -> None:
-        """Zero the integral and seed the derivative with ``measurement.y``."""
+    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+        """Zero the integral and seed the derivative with ``measurement.y`` and ``rate``."""
         self.integral = 0.0
-        self._deriv.reset(None if measurement is None else measurement.y)
+        self._deriv.reset(None if measurement is None else measurement.y, rate)
 
     def update(self, reference: float, measurement: AxisMeasurement, dt: float,
                limit: bool = False) -> float:
@@ -260,9 +267,9 @@ class PD:
         self.prefilter = _gain(prefilter, "prefilter")
         self._deriv = FilteredDerivative(deriv_filter_radps)
 
-    def reset(self, measurement: AxisMeasurement | None = None) -> None:
-        """Seed the derivative with ``measurement.y``."""
-        self._deriv.reset(None if measurement is None else measurement.y)
+    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+        """Seed the derivative with ``measurement.y`` and ``rate``."""
+        self._deriv.reset(None if measurement is None else measurement.y, rate)
 
     def update(self, reference: float, measurement: AxisMeasurement, dt: float,
                limit: bool = False) -> float:
@@ -296,10 +303,11 @@ class _LQRCascade:
         self._d1 = FilteredDerivative(deriv_filter_radps)
         self._d2 = FilteredDerivative(deriv_filter_radps)
 
-    def reset(self, measurement: AxisMeasurement | None = None) -> None:
-        """Seed the first derivative with ``measurement.y``; the second restarts at 0."""
-        self._d1.reset(None if measurement is None else measurement.y)
-        self._d2.reset(None)
+    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+        """Seed the first derivative with ``measurement.y`` and ``rate``; the second
+        derivative starts from ``rate`` with zero output."""
+        self._d1.reset(None if measurement is None else measurement.y, rate)
+        self._d2.reset(None if measurement is None else rate)
 
     def update(self, reference: float, measurement: AxisMeasurement, dt: float,
                limit: bool = False) -> float:

@@ -1,0 +1,126 @@
+"""One emulated autopilot and its vehicle, ticked by the fixed-rate loop.
+
+Each tick (simulated time ``t = k·dt``):
+
+1. ``io.poll(t)``: ground-station input (the MAVLink bridge), bounded work; commands
+   change the firmware's state now and act from this tick's control on;
+2. scripted commands due at ``t`` (:class:`ScriptedCommand`, for deterministic tests
+   and benchmarks);
+3. ``firmware.tick(measurements, dt)``: modes, laws, mixer;
+4. ``vehicle.apply(actuation)``: one period of physics;
+5. ``io.publish(snapshot, t)``: telemetry that is due.
+
+``io`` is anything with ``poll(now_s)`` and ``publish(snapshot, now_s)``; the
+composition root (``fcu/__main__.py``) passes the MAVLink bridge, tests may pass
+nothing. Nothing here reads a wall clock: pacing is :func:`fcu.loop.run_loop`'s job.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Protocol
+
+from fcu.firmware import Firmware
+from fcu.loop import LoopConfig, LoopStats, run_loop
+from fcu.telemetry import Snapshot
+from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle
+
+
+class GroundIO(Protocol):
+    """The ground-station side of the loop (the MAVLink bridge)."""
+
+    def poll(self, now_s: float) -> None:
+        """Handle pending input; bounded work."""
+        ...
+
+    def publish(self, snapshot: Snapshot, now_s: float) -> None:
+        """Send the telemetry due at ``now_s``."""
+        ...
+
+
+@dataclass(frozen=True)
+class ScriptedCommand:
+    """A command applied at the first tick at or after ``t_s`` (simulated s).
+
+    ``action`` receives the firmware (for example ``lambda fw: fw.arm()``).
+    """
+
+    t_s: float
+    action: Callable[[Firmware], object]
+
+
+class Emulator:
+    """Firmware + vehicle + optional ground I/O (see the module docstring).
+
+    Parameters
+    ----------
+    firmware : Firmware
+        The autopilot; its ``plant`` decides the vehicle.
+    config : LoopConfig
+        Rate, pacing and duration.
+    io : GroundIO, optional
+        The MAVLink bridge, or None.
+    script : iterable of ScriptedCommand
+        Commands at fixed simulated times.
+    """
+
+    def __init__(self, firmware: Firmware, config: LoopConfig, io: GroundIO | None = None,
+                 script: Iterable[ScriptedCommand] = ()) -> None:
+        self.firmware = firmware
+        self.config = config
+        self.io = io
+        self.vehicle: Vehicle = (PaperVehicle(config.dt) if firmware.plant == "paper"
+                                 else NonlinearVehicle(firmware.airframe, config.dt))
+        self._script = sorted(script, key=lambda c: c.t_s)
+        self._k = 0
+        self.snapshot = self._snapshot()
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time of the next tick, s (exactly ``k·dt``)."""
+        return self._k * self.config.dt
+
+    def step(self) -> Snapshot:
+        """Run one tick (see the module docstring) and return the new snapshot."""
+        now = self.t_s
+        if self.io is not None:
+            self.io.poll(now)
+        while self._script and self._script[0].t_s <= now + 1e-12:
+            self._script.pop(0).action(self.firmware)
+        act = self.firmware.tick(self.vehicle.measurements(), self.config.dt)
+        self.vehicle.apply(act)
+        self._k += 1
+        self.snapshot = self._snapshot()
+        if self.io is not None:
+            self.io.publish(self.snapshot, self.t_s)
+        return self.snapshot
+
+    def run(self, stop: threading.Event | None = None) -> LoopStats:
+        """Run the loop with this emulator's :class:`LoopConfig` until done or ``stop`` is set."""
+        return run_loop(self.step, self.config, stop)
+
+    def _snapshot(self) -> Snapshot:
+        s = self.vehicle.kinematics()
+        fw = self.firmware
+        last = fw.last
+        rotors = tuple(s.rotor_radps)
+        return Snapshot(
+            time_s=self.t_s, roll_rad=s.roll_rad, pitch_rad=s.pitch_rad, yaw_rad=s.yaw_rad,
+            roll_rate_radps=s.roll_rate_radps, pitch_rate_radps=s.pitch_rate_radps,
+            yaw_rate_radps=s.yaw_rate_radps, x_m=s.x_m, y_m=s.y_m, z_m=s.z_m, vx_mps=s.vx_mps,
+            vy_mps=s.vy_mps, vz_mps=s.vz_mps,
+            rotor_radps=(rotors[0], rotors[1], rotors[2], rotors[3]),
+            u=last.u, setpoint=(fw.setpoint[0], fw.setpoint[1], fw.setpoint[2], fw.setpoint[3]),
+            setpoint_time_s=fw.setpoint_t_s, mode=fw.mode, state=fw.state, law_value=int(fw.law),
+            saturated=last.saturated, plant=fw.plant)
+
+
+def finite_snapshot(s: Snapshot) -> bool:
+    """True if every float in the snapshot is finite."""
+    vals = [s.time_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.roll_rate_radps, s.pitch_rate_radps,
+            s.yaw_rate_radps, s.x_m, s.y_m, s.z_m, s.vx_mps, s.vy_mps, s.vz_mps, *s.rotor_radps, *s.u,
+            *s.setpoint, s.setpoint_time_s]
+    return all(math.isfinite(v) for v in vals)
