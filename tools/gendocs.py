@@ -1,9 +1,10 @@
-"""Regenerate the numbers in ``docs/reproduction.md`` from the code: ``python -m tools.reproduction_doc``.
+"""Regenerate the generated parts of ``docs/`` from the code: ``python -m tools.gendocs``.
 
-The document's prose is hand-written; every number in it sits between markers
-``<!-- generated:NAME -->`` and ``<!-- /generated:NAME -->`` and is rewritten by this
-tool from a fresh run. ``--check`` exits 1 (and says which block) if the document is
-stale; the test suite runs it, so the document cannot drift from the code.
+The documents' prose is hand-written; every number or list that the code determines
+sits between markers ``<!-- generated:NAME -->`` and ``<!-- /generated:NAME -->`` and
+is rewritten by this tool from a fresh run (reproduction tables, the parameter table,
+...). ``--check`` exits 1 (and says which block) if a document is stale; the test
+suite runs it, so the documents cannot drift from the code.
 """
 
 from __future__ import annotations
@@ -15,15 +16,16 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from fcu.gains import load_gain_set
+from fcu.gains import build_law, load_gain_set
 from fcu.laws import Law
 from plant.airframe import load_airframe
 from plant.errors import EmulatorError
-from plant.linear import AXES
+from plant.linear import AXES, paper_plants
 from tools import paper_tables as pt
 from tools.grading import METRIC_KEYS, StepSpec, check_spec, step_metrics
 
-DEFAULT_DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
+DOCS_DIR = Path(__file__).resolve().parents[1] / "docs"
+DEFAULT_DOCS = (DOCS_DIR / "reproduction.md", DOCS_DIR / "parameters.md")
 _BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
                     re.DOTALL)
 
@@ -38,6 +40,33 @@ def block_tables_1khz() -> str:
     return pt.format_tables(results, markdown=True,
                             title="Paper gains, 1 kHz loop, unit step, 3 s, prefilter off. "
                                   "Each cell: ours / paper (relative deviation).")
+
+
+def _equation(law: Law, axis: str) -> str:
+    g = load_gain_set("paper").gains(law, axis)
+    n = f", N = {g.deriv_filter_radps:g} rad/s" if g.deriv_filter_radps else ""
+    if law is Law.PID:
+        return f"u = {g.kp}·e + {g.ki}·∫e dt − {g.kd}·ẏ_f{n}"
+    if law is Law.PD:
+        return f"u = {g.kp}·e − {g.kd}·ẏ_f{n}"
+    k = getattr(build_law(law, g, paper_plants()[axis]), "k", ())
+    inner = "r − [" + ", ".join(f"{v:.4f}" for v in k) + "]·x"
+    if law is Law.LQR:
+        return f"u = {inner}"
+    if law is Law.P_LQR:
+        return f"u = {inner} + {g.kp}·e"
+    if law is Law.PD_LQR:
+        return f"u = {inner} + {g.kp}·e − {g.kd}·ẏ_f{n}"
+    return f"u = {inner} + {g.kp}·e − {g.kd1}·ẏ_f − {g.kd2}·ÿ_f{n}"
+
+
+def block_loops() -> str:
+    """The closed loop of every row, with the paper's gains substituted (e = r − y)."""
+    lines = ["| axis | law | control law flown (plant: eq 44–47, x its canonical state) |", "|---|---|---|"]
+    for axis in sorted(AXES, key=pt.TABLE_OF_AXIS.__getitem__):
+        for law in pt.PAPER_ORDER:
+            lines.append(f"| {axis} | {law.label} | {_equation(law, axis)} |")
+    return "\n".join(lines)
 
 
 def block_rates() -> str:
@@ -102,7 +131,19 @@ def block_nonlinear() -> str:
     return "\n".join(lines)
 
 
+def block_params() -> str:
+    """The firmware's parameter table for the default gain set (paper gains, prefilter on)."""
+    from dataclasses import replace
+
+    from fcu.params import build_param_table, markdown_table
+
+    gains = replace(load_gain_set("paper"), prefilter=True)
+    return markdown_table(build_param_table(gains, load_airframe()))
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
+    "params": block_params,
+    "loops": block_loops,
     "tables-1khz": block_tables_1khz,
     "rates": block_rates,
     "prefilter": block_prefilter,
@@ -121,27 +162,28 @@ def render(text: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite (or with ``--check`` verify) the generated blocks of the document."""
-    p = argparse.ArgumentParser(prog="python -m tools.reproduction_doc", description=__doc__.split("\n\n")[0])
-    p.add_argument("doc", nargs="?", type=Path, default=DEFAULT_DOC)
-    p.add_argument("--check", action="store_true", help="exit 1 if the document is stale")
+    """Rewrite (or with ``--check`` verify) the generated blocks of the documents."""
+    p = argparse.ArgumentParser(prog="python -m tools.gendocs", description=__doc__.split("\n\n")[0])
+    p.add_argument("docs", nargs="*", type=Path,
+                   help=f"documents (default: {[d.name for d in DEFAULT_DOCS]})")
+    p.add_argument("--check", action="store_true", help="exit 1 if a document is stale")
     args = p.parse_args(argv)
-    try:
-        text = args.doc.read_text(encoding="utf-8")
-        new = render(text)
-    except (OSError, EmulatorError) as exc:
-        sys.stderr.write(f"reproduction_doc: error: {exc}\n")
-        return 2
-    if args.check:
-        if new != text:
+    status = 0
+    for doc in args.docs or DEFAULT_DOCS:
+        try:
+            text = doc.read_text(encoding="utf-8")
+            new = render(text)
+        except (OSError, EmulatorError) as exc:
+            sys.stderr.write(f"gendocs: error: {exc}\n")
+            return 2
+        if not args.check:
+            doc.write_text(new, encoding="utf-8")
+        elif new != text:
             stale = [m.group("name") for m, n in zip(_BLOCK.finditer(text), _BLOCK.finditer(new), strict=True)
                      if m.group("body") != n.group("body")]
-            sys.stderr.write(f"reproduction_doc: {args.doc} is stale in block(s) {stale}; "
-                             f"run python -m tools.reproduction_doc\n")
-            return 1
-        return 0
-    args.doc.write_text(new, encoding="utf-8")
-    return 0
+            sys.stderr.write(f"gendocs: {doc} is stale in block(s) {stale}; run python -m tools.gendocs\n")
+            status = 1
+    return status
 
 
 if __name__ == "__main__":
