@@ -17,13 +17,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import control  # noqa: E402
-import numpy as np  # noqa: E402
+import control
+import numpy as np
 
-from fcu.gains import load_gain_set  # noqa: E402
-from fcu.laws import Law  # noqa: E402
-from plant.linear import AXES, AxisPlant, paper_plants  # noqa: E402
-from tools import paper_tables  # noqa: E402
+from fcu.gains import load_gain_set
+from fcu.laws import Law
+from plant.linear import AXES, AxisPlant, paper_plants
+from tools import paper_tables
 
 
 def closed_loop(law: Law, axis: str, plant: AxisPlant) -> control.StateSpace:

@@ -98,9 +98,17 @@ class Emulator:
             self.io.publish(self.snapshot, self.t_s)
         return self.snapshot
 
-    def run(self, stop: threading.Event | None = None) -> LoopStats:
-        """Run the loop with this emulator's :class:`LoopConfig` until done or ``stop`` is set."""
-        return run_loop(self.step, self.config, stop)
+    def run(self, stop: threading.Event | None = None,
+            after_tick: Callable[[Snapshot], object] | None = None) -> LoopStats:
+        """Run the loop with this emulator's :class:`LoopConfig` until done or ``stop`` is set.
+
+        ``after_tick`` (optional) receives each tick's snapshot (persisting parameters,
+        recording a trajectory).
+        """
+        if after_tick is None:
+            return run_loop(self.step, self.config, stop)
+        hook = after_tick
+        return run_loop(lambda: hook(self.step()), self.config, stop)
 
     def _snapshot(self) -> Snapshot:
         s = self.vehicle.kinematics()
