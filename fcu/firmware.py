@@ -179,7 +179,8 @@ class Firmware:
         self._models = self._design_models()
         self.laws = self._build(self.law)
         params.drain_changes()
-        #: Values in force for the laws; a refused rebuild rolls back to these.
+        #: The parameter values in force (a lock-free mirror of the store for the loop; a
+        #: refused rebuild rolls the store back to these).
         self._applied: dict[str, float] = {name: params.get(name) for name in params.names()}
 
     # ----------------------------------------------------------------- building laws
@@ -222,13 +223,13 @@ class Firmware:
                 self.params.set(name, old)
             self.params.drain_changes()
             return ParamResult(False, name, old, f"{name}: refused, {exc}")
-        self._applied[name] = self.params.get(name)
         return ParamResult(True, res.name, res.value, "")
 
     def _apply_param_changes(self) -> None:
         changed = self.params.drain_changes()
         if not changed:
             return
+        pending = {name: self.params.get(name) for name in changed}
         if any(n.startswith("AF_") for n in changed):
             airframe = self.params.airframe()
             models = hover_axis_models(airframe) if self.plant == "nonlinear" else self._models
@@ -239,6 +240,7 @@ class Firmware:
             self._event(SEV_INFO, f"control law {self.law.label} -> {law.label}")
         self.law = law
         self._install(laws)
+        self._applied.update(pending)
 
     # -------------------------------------------------------------------- commands
     def arm(self, force: bool = False) -> tuple[CommandResult, str]:
@@ -274,7 +276,7 @@ class Firmware:
         """AUTO.TAKEOFF to ``altitude_m`` above the take-off point (default ``MIS_TAKEOFF_ALT``)."""
         if not self.state.armed:
             return self._deny("takeoff refused: not armed")
-        alt = self.params.get("MIS_TAKEOFF_ALT") if altitude_m is None or not math.isfinite(altitude_m) \
+        alt = self._applied["MIS_TAKEOFF_ALT"] if altitude_m is None or not math.isfinite(altitude_m) \
             else float(altitude_m)
         if not 0.0 < alt <= 1000.0:
             return self._deny(f"takeoff refused: altitude {alt:g} m out of range")
@@ -392,7 +394,7 @@ class Firmware:
             sp[0] = sp[1] = 0.0
         if self.mode is FlightMode.AUTO_LAND and self.state.armed:
             sp[0] = sp[1] = 0.0
-            sp[3] = sp[3] - self.params.get("MPC_LAND_SPEED") * dt
+            sp[3] = sp[3] - self._applied["MPC_LAND_SPEED"] * dt
             floor = self._ground_z_m - 1.0 if self.plant == "nonlinear" else self._ground_z_m
             sp[3] = max(sp[3], floor)
             if self._landed():
@@ -418,9 +420,9 @@ class Firmware:
         if self.mode is FlightMode.OFFBOARD and not self._offboard_fresh():
             self._event(SEV_WARNING, "offboard setpoints lost: HOLD")
             self.mode = FlightMode.AUTO_LOITER
-        timeout = self.params.get("COM_DL_LOSS_T")
+        timeout = self._applied["COM_DL_LOSS_T"]
         if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > timeout and self.state.armed:
-            action = int(self.params.get("NAV_DLL_ACT"))
+            action = int(self._applied["NAV_DLL_ACT"])
             self._gcs_t_s = None  # act once per loss
             if action == 1 and self.mode is not FlightMode.AUTO_LOITER:
                 self._event(SEV_CRITICAL, "GCS link lost: HOLD")
@@ -430,7 +432,7 @@ class Firmware:
                 self.set_mode(FlightMode.AUTO_LAND)
 
     def _offboard_fresh(self) -> bool:
-        return self.t_s - self._offboard_t_s <= self.params.get("COM_OF_LOSS_T")
+        return self.t_s - self._offboard_t_s <= self._applied["COM_OF_LOSS_T"]
 
     def _disarm(self, why: str) -> None:
         self.state = VehicleState.DISARMED

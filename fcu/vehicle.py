@@ -18,7 +18,7 @@ from fcu.controller import axis_measurements
 from fcu.firmware import Actuation
 from fcu.laws import AxisMeasurement
 from plant.airframe import Airframe
-from plant.linear import AXES, LinearPlant, paper_plants
+from plant.linear import LinearPlant, paper_plants
 from plant.quadcopter import Quadcopter, QuadState
 
 
@@ -47,8 +47,7 @@ class PaperVehicle:
 
     def __init__(self, dt: float) -> None:
         self.dt = dt
-        self._plants = paper_plants()
-        self._lin = LinearPlant(self._plants, dt)
+        self._lin = LinearPlant(paper_plants(), dt)
         self._u = (0.0, 0.0, 0.0, 0.0)
 
     def measurements(self) -> dict[str, AxisMeasurement]:
@@ -60,16 +59,10 @@ class PaperVehicle:
         self._u = act.u
         self._lin.step(act.u)
 
-    def _rate(self, axis: str, u: float) -> float:
-        p = self._plants[axis]
-        x = self._lin.axes[axis].x
-        cax = p.c @ p.a
-        return float(sum(cax[0, i] * xi for i, xi in enumerate(x)) + (p.c @ p.b)[0, 0] * u)
-
     def kinematics(self) -> QuadState:
         """Angles and z from the plant outputs; x, y and horizontal speeds are 0."""
         y = self._lin.outputs()
-        rates = [self._rate(axis, self._u[i]) for i, axis in enumerate(AXES)]
+        rates = [ax.rate(u) for ax, u in zip(self._lin.axes.values(), self._u, strict=True)]
         return QuadState(z_m=y[3], vz_mps=rates[3], roll_rad=y[0], pitch_rad=y[1], yaw_rad=y[2],
                          roll_rate_radps=rates[0], pitch_rate_radps=rates[1], yaw_rate_radps=rates[2])
 
