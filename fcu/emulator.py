@@ -8,9 +8,10 @@ Each tick (simulated time ``t = k·dt``):
    and benchmarks);
 3. ``firmware.tick(measurements, dt)``: modes, laws, mixer;
 4. ``vehicle.apply(actuation)``: one period of physics;
-5. ``io.publish(snapshot, t)``: telemetry that is due.
+5. ``io.publish(snapshot, t)``: telemetry that is due (``snapshot`` is a callable that
+   builds the :class:`~fcu.telemetry.Snapshot` only if something is due).
 
-``io`` is anything with ``poll(now_s)`` and ``publish(snapshot, now_s)``; the
+``io`` is anything with ``poll(now_s)`` and ``publish(snapshot_fn, now_s)``; the
 composition root (``fcu/__main__.py``) passes the MAVLink bridge, tests may pass
 nothing. Nothing here reads a wall clock: pacing is :func:`fcu.loop.run_loop`'s job.
 """
@@ -36,8 +37,8 @@ class GroundIO(Protocol):
         """Handle pending input; bounded work."""
         ...
 
-    def publish(self, snapshot: Snapshot, now_s: float) -> None:
-        """Send the telemetry due at ``now_s``."""
+    def publish(self, snapshot: Callable[[], Snapshot], now_s: float) -> None:
+        """Send the telemetry due at ``now_s``; ``snapshot()`` gives the state (built lazily)."""
         ...
 
 
@@ -76,7 +77,15 @@ class Emulator:
                                  else NonlinearVehicle(firmware.airframe, config.dt))
         self._script = sorted(script, key=lambda c: c.t_s)
         self._k = 0
-        self.snapshot = self._snapshot()
+        self._snap: Snapshot | None = None
+
+    @property
+    def snapshot(self) -> Snapshot:
+        """The state after the last tick (built on first access per tick: telemetry is
+        usually slower than the loop, so most ticks never need one)."""
+        if self._snap is None:
+            self._snap = self._snapshot()
+        return self._snap
 
     @property
     def t_s(self) -> float:
@@ -85,6 +94,11 @@ class Emulator:
 
     def step(self) -> Snapshot:
         """Run one tick (see the module docstring) and return the new snapshot."""
+        self.tick()
+        return self.snapshot
+
+    def tick(self) -> None:
+        """Run one tick (see the module docstring)."""
         now = self.t_s
         if self.io is not None:
             self.io.poll(now)
@@ -93,10 +107,9 @@ class Emulator:
         act = self.firmware.tick(self.vehicle.measurements(), self.config.dt)
         self.vehicle.apply(act)
         self._k += 1
-        self.snapshot = self._snapshot()
+        self._snap = None
         if self.io is not None:
-            self.io.publish(self.snapshot, self.t_s)
-        return self.snapshot
+            self.io.publish(lambda: self.snapshot, self.t_s)
 
     def run(self, stop: threading.Event | None = None,
             after_tick: Callable[[Snapshot], object] | None = None) -> LoopStats:
@@ -106,7 +119,7 @@ class Emulator:
         recording a trajectory).
         """
         if after_tick is None:
-            return run_loop(self.step, self.config, stop)
+            return run_loop(self.tick, self.config, stop)
         hook = after_tick
         return run_loop(lambda: hook(self.step()), self.config, stop)
 

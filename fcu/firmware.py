@@ -170,7 +170,7 @@ class Firmware:
         self._prev_z: float | None = None
         self._dt = 0.0
         self._last = Actuation((0.0, 0.0, 0.0, 0.0), None, False)
-        self._meas: dict[str, AxisMeasurement] | None = None
+        self._meas: Mapping[str, AxisMeasurement] | None = None
         self.events: deque[Event] = deque(maxlen=64)
         #: The firmware's own estimate of each output's rate (seeds switched-in laws).
         self._rate = {axis: FilteredDerivative(RATE_ESTIMATE_RADPS) for axis in AXES}
@@ -340,7 +340,7 @@ class Firmware:
         ``meas`` maps each axis to its measurement (y, and the design-model state x).
         Returns the actuator command to hold over the next period.
         """
-        self._meas = dict(meas)
+        self._meas = meas  # the vehicle hands over a fresh mapping each tick
         self._dt = dt
         self.t_s += dt
         for axis, est in self._rate.items():
@@ -355,14 +355,17 @@ class Firmware:
                                    else None, False)
             return self._last
         try:
-            u = tuple(self.laws[a].update(self.setpoint[i], meas[a], dt, self._last.saturated)
-                      for i, a in enumerate(AXES))
+            sat, sp, laws = self._last.saturated, self.setpoint, self.laws
+            u = (laws["roll"].update(sp[0], meas["roll"], dt, sat),
+                 laws["pitch"].update(sp[1], meas["pitch"], dt, sat),
+                 laws["yaw"].update(sp[2], meas["yaw"], dt, sat),
+                 laws["z"].update(sp[3], meas["z"], dt, sat))
             if self.plant == "nonlinear":
                 mixed = allocate(u, meas, self.airframe)
                 om = tuple(float(v) for v in mixed.omega_cmd_radps)
                 self._last = Actuation(u, om, mixed.saturated)  # type: ignore[arg-type]
             else:
-                self._last = Actuation(u, None, False)  # type: ignore[arg-type]
+                self._last = Actuation(u, None, False)
         except SimulationError as exc:
             self._event(SEV_CRITICAL, f"control failure ({exc}): motors stopped")
             self._disarm("failsafe disarm")

@@ -312,16 +312,17 @@ class _LQRCascade:
     def update(self, reference: float, measurement: AxisMeasurement, dt: float,
                limit: bool = False) -> float:
         """One tick: returns u (``limit`` is accepted for the common interface)."""
-        y, x = measurement.y, measurement.x
-        if not (math.isfinite(reference) and math.isfinite(y)):
+        y, x, k = measurement.y, measurement.x, self.k
+        if len(x) != len(k):
+            raise SimulationError(f"{self.law.label} needs a state of {len(k)} values, got {len(x)}")
+        kx = 0.0
+        for ki, xi in zip(k, x, strict=True):
+            kx += ki * xi
+        # One check for all inputs (this runs 4000 times a second): a sum is finite
+        # exactly when every term is, short of overflow near 1e308.
+        if not math.isfinite(reference + y + kx):
             _check_finite(reference, "reference")
             _check_finite(y, "measurement")
-        if len(x) != len(self.k):
-            raise SimulationError(f"{self.law.label} needs a state of {len(self.k)} values, got {len(x)}")
-        kx = 0.0
-        for ki, xi in zip(self.k, x, strict=True):
-            kx += ki * xi
-        if not math.isfinite(kx):
             raise SimulationError(f"state measurement is not finite: {x!r}")
         r = self.prefilter * reference
         u = r - kx

@@ -175,13 +175,7 @@ def _trajectory(speedup: float | None) -> list[tuple[float, ...]]:
     emu = _emulator(script=script)
     emu.config = LoopConfig(rate_hz=1000.0, speedup=speedup, duration_s=0.4)
     out: list[tuple[float, ...]] = []
-    step = emu.step
-
-    def record() -> None:
-        s = step()
-        out.append((s.time_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.z_m, *s.u))
-    emu.step = record  # type: ignore[method-assign]
-    emu.run()
+    emu.run(after_tick=lambda s: out.append((s.time_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.z_m, *s.u)))
     return out
 
 
