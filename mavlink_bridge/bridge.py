@@ -1,0 +1,612 @@
+"""The MAVLink 2 bridge: ground-station messages in, firmware calls and telemetry out.
+
+:class:`MavlinkBridge` sits between :class:`fcu.firmware.Firmware` and any number of
+:class:`~mavlink_bridge.transport.Link` s. The loop calls two methods each tick, both
+bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``publish``):
+
+* :meth:`MavlinkBridge.poll` reads at most ``recv_batch`` datagrams per link, parses
+  them (pymavlink, robust mode), and dispatches each message to its handler in
+  :data:`ACCEPTED`. Replies go to the link and address the request came from, with
+  ``target_system``/``target_component`` set to its sender.
+* :meth:`MavlinkBridge.publish` sends the streams of
+  :data:`mavlink_bridge.telemetry.STREAMS` that are due by simulated time, pending
+  one-shot replies, the next batch of a parameter list, and STATUSTEXT for the
+  firmware's events.
+
+Identity (``shared/MAVLINK.md``): a PX4 quadrotor, MAVLink 2 only — pymavlink's
+``dialects.v20.common`` is used directly (it always frames MAVLink 2, so no
+``MAVLINK20`` environment variable is needed). Each link has its own sequence
+counter. Signing (SETUP_SIGNING) is not implemented.
+
+Robustness: garbage, bad CRCs, truncated frames and unknown ids are dropped and
+counted (a datagram that ends inside a frame drops the partial frame: UDP datagrams
+carry whole frames); messages for other systems are ignored; no input raises out of
+:meth:`MavlinkBridge.poll` — a handler exception is a bug, logged with its
+traceback and counted in ``handler_errors``. Every refusal is counted by reason
+(:meth:`MavlinkBridge.stats`); refusals of streamed setpoints send at most one
+STATUSTEXT per reason per :data:`REFUSAL_TEXT_INTERVAL_S` of simulated time.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from importlib import metadata
+from types import MappingProxyType
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mav
+
+from fcu.firmware import SEV_WARNING
+from fcu.modes import CommandResult, FlightMode
+from fcu.telemetry import Snapshot
+from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
+from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
+from mavlink_bridge.interfaces import FirmwareLike, ParamStoreLike
+from mavlink_bridge.params import PARAM_BATCH, ParamServer
+from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
+from mavlink_bridge.stats import BridgeStats, Tally
+from mavlink_bridge.statustext import statustext_messages
+from mavlink_bridge.telemetry import STREAMS, STREAMS_BY_ID, TelemetryInput, sanitize_snapshot
+from mavlink_bridge.transport import RECV_BATCH, Addr, Link
+from plant.errors import ConfigError
+
+logger = logging.getLogger(__name__)
+
+#: PX4 SITL's default home (Zurich): QGroundControl ignores lat = lon = 0.
+DEFAULT_HOME: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+#: AUTOPILOT_VERSION capabilities (``shared/MAVLINK.md``); not FTP, MISSION_FENCE or MISSION_RALLY.
+CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
+#: Messages other than the streams that REQUEST_MESSAGE can ask for.
+ONE_SHOT_MESSAGES: Mapping[int, str] = MappingProxyType({
+    mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: "AUTOPILOT_VERSION",
+    mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL: "MESSAGE_INTERVAL",
+})
+#: STATUSTEXT messages (chunks) sent per poll/publish call; the rest wait.
+TEXT_BATCH = 16
+#: Least simulated time between two STATUSTEXTs for the same streamed-setpoint refusal, s.
+REFUSAL_TEXT_INTERVAL_S = 1.0
+#: FTP opcodes and the NAK we send (``shared/MAVLINK.md``).
+FTP_ACK, FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 128, 129, 10
+#: Incoming messages of these types are replies or telemetry from other nodes: not counted as ignored.
+_QUIET = frozenset({"COMMAND_ACK", "RADIO_STATUS"})
+
+
+@dataclass(frozen=True)
+class Sender:
+    """Where a message came from: the reply address.
+
+    Attributes
+    ----------
+    link : int
+        Index of the link in the bridge's list.
+    addr : Addr
+        Transport address of the sender.
+    sysid, compid : int
+        MAVLink system and component of the sender.
+    """
+
+    link: int
+    addr: Addr
+    sysid: int
+    compid: int
+
+
+class _FrameSink:
+    """The ``file`` of a pymavlink sender: keeps the last packed frame."""
+
+    def __init__(self) -> None:
+        self.frame = b""
+
+    def write(self, data: bytes | bytearray) -> None:
+        self.frame = bytes(data)
+
+
+def _new_parser() -> mav.MAVLink:
+    parser = mav.MAVLink(None)
+    parser.robust_parsing = True
+    return parser
+
+
+def _flight_sw_version() -> int:
+    """This package's version as MAVLink's ``major << 24 | minor << 16 | patch << 8 | 255``."""
+    try:
+        parts = [int(p) for p in metadata.version("fcu-emulator").split(".")[:3]]
+    except (metadata.PackageNotFoundError, ValueError):
+        parts = [0, 0, 0]
+    major, minor, patch = ([*parts, 0, 0, 0])[:3]
+    return ((major & 0xFF) << 24) | ((minor & 0xFF) << 16) | ((patch & 0xFF) << 8) | 0xFF
+
+
+class MavlinkBridge:
+    """MAVLink 2 between one firmware and its links (see the module docstring).
+
+    Parameters
+    ----------
+    firmware : FirmwareLike
+        The autopilot (:class:`fcu.firmware.Firmware`); its ``params`` is the store the
+        parameter protocol serves.
+    links : iterable of Link
+        Transports (:class:`~mavlink_bridge.transport.UdpLink`, or
+        :class:`~mavlink_bridge.transport.MemoryLink` in tests). The bridge owns them:
+        :meth:`close` closes them.
+    sysid, compid : int
+        Our MAVLink system and component id (1, 1 = MAV_COMP_ID_AUTOPILOT1).
+    home : tuple of float
+        ``(lat_deg, lon_deg, alt_m)`` AMSL of the local origin (default
+        :data:`DEFAULT_HOME`).
+    loop_rate_hz : float
+        The loop rate, Hz: the fastest any stream can go.
+    recv_batch : int
+        Datagrams read per link per :meth:`poll`.
+    param_batch : int
+        PARAM_VALUEs sent per :meth:`publish` while a list is requested.
+    """
+
+    def __init__(self, firmware: FirmwareLike, links: Iterable[Link], *, sysid: int = 1, compid: int = 1,
+                 home: tuple[float, float, float] = DEFAULT_HOME, loop_rate_hz: float,
+                 recv_batch: int = RECV_BATCH, param_batch: int = PARAM_BATCH) -> None:
+        if not (1 <= sysid <= 255 and 1 <= compid <= 255):
+            raise ConfigError(f"sysid and compid must be 1..255, got {sysid}, {compid}")
+        if len(home) != 3 or not all(math.isfinite(v) for v in home) or not (
+                -90.0 <= home[0] <= 90.0 and -180.0 <= home[1] <= 180.0):
+            raise ConfigError(f"home must be finite (lat -90..90, lon -180..180, alt m), got {home!r}")
+        self._firmware = firmware
+        self._home = (float(home[0]), float(home[1]), float(home[2]))
+        self.sysid, self.compid = sysid, compid
+        self.links: tuple[Link, ...] = tuple(links)
+        self._parsers = [_new_parser() for _ in self.links]
+        self._sinks = [_FrameSink() for _ in self.links]
+        self._senders = [mav.MAVLink(sink, sysid, compid) for sink in self._sinks]
+        self._recv_batch = max(1, int(recv_batch))
+        self._tally = Tally()
+        self._scheduler = StreamScheduler((StreamRate(s.msg_id, s.default_rate_hz) for s in STREAMS),
+                                          loop_rate_hz)
+        store: ParamStoreLike = firmware.params
+        self._params: ParamServer[Sender] = ParamServer(store, firmware.set_param, param_batch)
+        self._source: Callable[[], Snapshot] | None = None
+        self._clean: Snapshot | None = None
+        self._pending: deque[tuple[Followup, Sender]] = deque(maxlen=64)
+        self._texts: deque[tuple[int, str]] = deque(maxlen=64)
+        self._text_id = 0
+        self._text_times: dict[str, float] = {}
+        self._now_s = 0.0
+        self._flight_sw_version = _flight_sw_version()
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def firmware(self) -> FirmwareLike:
+        """The firmware this bridge drives."""
+        return self._firmware
+
+    @property
+    def home(self) -> tuple[float, float, float]:
+        """``(lat_deg, lon_deg, alt_m)`` of the local origin."""
+        return self._home
+
+    def stats(self) -> BridgeStats:
+        """A frozen snapshot of every counter (see :class:`~mavlink_bridge.stats.BridgeStats`)."""
+        return self._tally.snapshot(tuple(link.stats() for link in self.links))
+
+    def interval_us(self, msg_id: int) -> int:
+        """A stream's interval now in force, µs (−1 off, 0 if ``msg_id`` is not a stream)."""
+        return self._scheduler.interval_us(msg_id) if msg_id in self._scheduler else 0
+
+    def close(self) -> None:
+        """Close every link."""
+        for link in self.links:
+            link.close()
+
+    # ------------------------------------------------------------------ loop entry points
+    def poll(self, now_s: float) -> None:
+        """Handle pending input (bounded: ``recv_batch`` datagrams per link); never blocks or raises.
+
+        Parameters
+        ----------
+        now_s : float
+            Simulated time, s (TIMESYNC replies and refusal-text throttling use it).
+        """
+        self._now_s = now_s
+        for i, link in enumerate(self.links):
+            for data, addr in link.recv(self._recv_batch):
+                self._on_datagram(i, data, addr)
+        self._flush_texts()
+
+    def publish(self, snapshot: Snapshot | Callable[[], Snapshot], now_s: float) -> None:
+        """Send what is due at simulated time ``now_s`` (see the module docstring).
+
+        Parameters
+        ----------
+        snapshot : Snapshot or callable returning one
+            The state after the last tick (paper frame). A callable
+            (:class:`fcu.emulator.Emulator` passes one) is called only when something
+            needs the state, and may be called again until the next ``publish`` (a
+            REQUEST_MESSAGE or LOCAL_OFFSET_NED setpoint during the next :meth:`poll`).
+            Non-finite values are replaced by 0 and counted (``nonfinite_sanitized``).
+        now_s : float
+            Simulated time, s: the stream schedule's clock.
+        """
+        self._now_s = now_s
+        self._source = snapshot if callable(snapshot) else (lambda: snapshot)
+        self._clean = None
+        due = self._scheduler.due(now_s)
+        if due:
+            inp = self._telemetry_input(self._current())
+            for msg_id in due:
+                self._broadcast(STREAMS_BY_ID[msg_id].build(inp))
+        while self._pending:
+            followup, sender = self._pending.popleft()
+            self._send_followup(followup, sender)
+        if self._params.busy:
+            for dest, msg in self._params.pump():
+                self._send_to(dest, msg)
+        if self._texts or self._firmware.events:
+            self._flush_texts()
+
+    def _current(self) -> Snapshot:
+        """The sanitised state after the last tick (resolved once per publish); needs a publish first."""
+        if self._clean is None:
+            assert self._source is not None
+            clean, bad = sanitize_snapshot(self._source())
+            if bad:
+                self._tally.add("nonfinite_sanitized", bad)
+            self._clean = clean
+        return self._clean
+
+    # ------------------------------------------------------------------ receiving
+    def _on_datagram(self, i: int, data: bytes, addr: Addr) -> None:
+        parser = self._parsers[i]
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception:  # pymavlink raised despite robust mode: drop the datagram, count, log
+            logger.warning("parser raised on a datagram from %s", addr, exc_info=True)
+            self._tally.add("garbage")
+            msgs = []
+        if parser.buf_len() > 0:  # the datagram ended inside a frame
+            self._tally.add("truncated")
+        # Start every datagram afresh: a partial frame must not swallow the next datagram.
+        parser.buf = bytearray()
+        parser.buf_index = 0
+        parser.expected_length = mav.HEADER_LEN_V1 + 2
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self._tally.add("bad_crc" if "CRC" in str(getattr(msg, "reason", "")) else "garbage")
+                continue
+            if kind.startswith("UNKNOWN_"):
+                self._tally.add("unknown_ids")
+                continue
+            self._tally.add("parsed")
+            sender = Sender(i, addr, msg.get_srcSystem(), msg.get_srcComponent())
+            spec = _DISPATCH.get(msg.get_msgId())
+            if spec is None:
+                if kind not in _QUIET:
+                    self._tally.add("ignored")
+                continue
+            try:
+                spec.handle(self, msg, sender)
+            except Exception:  # a bug in a handler must not stop the loop: count and log it
+                logger.exception("handler for %s raised", kind)
+                self._tally.add("handler_errors")
+
+    def _for_us(self, target_system: int, target_component: int | None = None) -> bool:
+        ok = target_system in (0, self.sysid) and (target_component is None
+                                                   or target_component in (0, self.compid))
+        if not ok:
+            self._tally.add("not_for_us")
+        return ok
+
+    # ------------------------------------------------------------------ sending
+    def _encode(self, i: int, msg: mav.MAVLink_message) -> bytes | None:
+        if msg.get_type() != "PARAM_VALUE":  # an INT32 PARAM_VALUE may look like a NaN: that is its encoding
+            self._scrub(msg)
+        try:
+            self._senders[i].send(msg)
+        except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
+            logger.exception("cannot pack %s", msg.get_type())
+            self._tally.add("encode_errors")
+            return None
+        return self._sinks[i].frame
+
+    def _scrub(self, msg: mav.MAVLink_message) -> None:
+        """Replace non-finite floats of an outgoing message by 0 (counted)."""
+        for name in msg.get_fieldnames():
+            value = getattr(msg, name)
+            if isinstance(value, float) and not math.isfinite(value):
+                setattr(msg, name, 0.0)
+                self._tally.add("nonfinite_sanitized")
+            elif isinstance(value, list):
+                bad = sum(1 for v in value if isinstance(v, float) and not math.isfinite(v))
+                if bad:
+                    self._tally.add("nonfinite_sanitized", bad)
+                    setattr(msg, name, [0.0 if isinstance(v, float) and not math.isfinite(v) else v
+                                        for v in value])
+
+    def _send_to(self, dest: Sender, msg: mav.MAVLink_message) -> None:
+        frame = self._encode(dest.link, msg)
+        if frame is not None:
+            self.links[dest.link].send(frame, dest.addr)
+            self._tally.add("sent")
+
+    def _broadcast(self, msg: mav.MAVLink_message) -> None:
+        sent = False
+        for i, link in enumerate(self.links):
+            frame = self._encode(i, msg)
+            if frame is not None:
+                link.send(frame, None)
+                sent = True
+        if sent:
+            self._tally.add("sent")
+
+    def _ack(self, sender: Sender, command: int, outcome: CommandOutcome) -> None:
+        self._send_to(sender, mav.MAVLink_command_ack_message(command, outcome.result, 0, 0,
+                                                              sender.sysid, sender.compid))
+
+    # ------------------------------------------------------------------ STATUSTEXT
+    def _text(self, severity: int, text: str) -> None:
+        self._texts.append((severity, text))
+
+    def _refuse(self, key: str, text: str = "", *, throttle: bool = False) -> None:
+        """Count a refusal; queue ``text`` as STATUSTEXT (throttled per key if asked)."""
+        self._tally.refuse(key)
+        logger.info("refused (%s): %s", key, text)
+        if not text:
+            return
+        if throttle:
+            last = self._text_times.get(key)
+            if last is not None and self._now_s - last < REFUSAL_TEXT_INTERVAL_S:
+                return
+            self._text_times[key] = self._now_s
+        self._text(SEV_WARNING, text)
+
+    def _flush_texts(self) -> None:
+        budget = TEXT_BATCH
+        events = self._firmware.events
+        while budget > 0 and (events or self._texts):
+            if self._texts:
+                severity, text = self._texts.popleft()
+            else:
+                event = events.popleft()
+                severity, text = event.severity, event.text
+            self._text_id = self._text_id % 0xFFFF + 1
+            for msg in statustext_messages(severity, text, self._text_id):
+                self._broadcast(msg)
+                budget -= 1
+
+    # ------------------------------------------------------------------ replies
+    def _telemetry_input(self, snap: Snapshot) -> TelemetryInput:
+        airframe = getattr(self._firmware, "airframe", None)
+        omega_max = float(getattr(airframe, "omega_max_radps", 0.0) or 0.0)
+        return TelemetryInput(snap, self._firmware.mode, self._firmware.state, self._home,
+                              omega_max if math.isfinite(omega_max) else 0.0)
+
+    def can_send(self, msg_id: int) -> bool:
+        """True if REQUEST_MESSAGE for ``msg_id`` is served (a stream or :data:`ONE_SHOT_MESSAGES`)."""
+        return msg_id in STREAMS_BY_ID or msg_id in ONE_SHOT_MESSAGES
+
+    def set_stream_interval(self, msg_id: int, interval_us: int) -> int | None:
+        """Apply SET_MESSAGE_INTERVAL; the interval now in force (µs), or None if not a stream."""
+        if msg_id not in self._scheduler:
+            return None
+        return self._scheduler.set_interval(msg_id, interval_us)
+
+    def _autopilot_version(self) -> mav.MAVLink_message:
+        return mav.MAVLink_autopilot_version_message(
+            CAPABILITIES, self._flight_sw_version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
+
+    def _send_followup(self, followup: Followup, sender: Sender) -> None:
+        msg_id = followup.msg_id
+        msg: mav.MAVLink_message
+        if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            msg = self._autopilot_version()
+        elif msg_id == mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+            interval = self.interval_us(followup.arg)
+            msg = mav.MAVLink_message_interval_message(followup.arg, OFF if interval == OFF else interval)
+        elif msg_id in STREAMS_BY_ID:
+            if self._source is None:  # nothing to report before the first tick: answer at the first publish
+                self._pending.append((followup, sender))
+                return
+            msg = STREAMS_BY_ID[msg_id].build(self._telemetry_input(self._current()))
+        else:
+            return
+        if followup.broadcast:
+            self._broadcast(msg)
+        else:
+            self._send_to(sender, msg)
+
+    # ------------------------------------------------------------------ handlers
+    def _on_heartbeat(self, msg: Any, sender: Sender) -> None:
+        if msg.type == mav.MAV_TYPE_GCS:
+            self._firmware.gcs_heartbeat()
+
+    def _on_command(self, msg: Any, sender: Sender, req: CommandRequest) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        outcome = handle_command(self, req)
+        self._ack(sender, req.command, outcome)
+        if outcome.refusal:
+            self._refuse(outcome.refusal, outcome.reason)
+        for followup in outcome.followups:
+            self._send_followup(followup, sender)
+
+    def _on_command_long(self, msg: Any, sender: Sender) -> None:
+        params = (float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4),
+                  float(msg.param5), float(msg.param6), float(msg.param7))
+        self._on_command(msg, sender, CommandRequest(msg.command, params))
+
+    def _on_command_int(self, msg: Any, sender: Sender) -> None:
+        params = (float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4),
+                  float(msg.x), float(msg.y), float(msg.z))
+        self._on_command(msg, sender, CommandRequest(msg.command, params, msg.frame))
+
+    def _on_set_mode(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system):
+            return
+        if not msg.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            self._refuse("unknown_mode", "SET_MODE: only custom (PX4) modes are supported")
+            return
+        mode = FlightMode.from_custom_mode(msg.custom_mode)
+        if mode is None:
+            self._refuse("unknown_mode",
+                         f"SET_MODE: PX4 custom_mode 0x{msg.custom_mode:08x} is not available")
+            return
+        result, _why = self._firmware.set_mode(mode)  # a refusal arrives as the firmware's event
+        if result is not CommandResult.ACCEPTED:
+            self._tally.refuse("firmware_refused")
+
+    def _on_set_attitude_target(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        if msg.type_mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            self._refuse("attitude_ignored", "SET_ATTITUDE_TARGET: only the attitude quaternion is used "
+                         "(type_mask ignores it)", throttle=True)
+            return
+        q = normalized_quaternion(tuple(float(c) for c in msg.q))
+        if q is None:
+            self._refuse("bad_quaternion", "SET_ATTITUDE_TARGET: q is not a finite unit quaternion",
+                         throttle=True)
+            return
+        roll, pitch, yaw = paper_euler_from_frd_quaternion(q)
+        if not self._firmware.set_attitude_target(roll, pitch, yaw):
+            self._refuse("firmware_refused", "SET_ATTITUDE_TARGET: refused by the firmware", throttle=True)
+
+    def _on_set_position_target_local_ned(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        frame = msg.coordinate_frame
+        if frame not in (mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED):
+            self._refuse("unsupported_frame", f"SET_POSITION_TARGET_LOCAL_NED: frame {frame} not supported "
+                         "(LOCAL_NED 1 or LOCAL_OFFSET_NED 7)", throttle=True)
+            return
+        if msg.type_mask & mav.POSITION_TARGET_TYPEMASK_Z_IGNORE:
+            self._refuse("z_ignored", "SET_POSITION_TARGET_LOCAL_NED: only the z position is used "
+                         "(type_mask ignores it)", throttle=True)
+            return
+        z = float(msg.z)
+        if not math.isfinite(z):
+            self._refuse("nan_setpoint", "SET_POSITION_TARGET_LOCAL_NED: z must be a number", throttle=True)
+            return
+        z_up = z_up_from_down(z)
+        if frame == mav.MAV_FRAME_LOCAL_OFFSET_NED:
+            z_up += self._current().z_m if self._source is not None else 0.0
+        if not self._firmware.set_z_target(z_up):
+            self._refuse("firmware_refused", "SET_POSITION_TARGET_LOCAL_NED: refused by the firmware",
+                         throttle=True)
+
+    def _on_param_request_list(self, msg: Any, sender: Sender) -> None:
+        if self._for_us(msg.target_system, msg.target_component):
+            self._params.request_list(sender)
+
+    def _on_param_request_read(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        reply = self._params.read(int(msg.param_index), str(msg.param_id))
+        if reply is None:
+            self._refuse("unknown_param")
+            return
+        self._send_to(sender, reply)
+
+    def _on_param_set(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        outcome = self._params.set(str(msg.param_id), float(msg.param_value), int(msg.param_type))
+        if outcome.echo is not None:
+            self._send_to(sender, outcome.echo)
+        if outcome.refusal:
+            self._refuse(outcome.refusal, outcome.reason)
+
+    def _on_mission_request_list(self, msg: Any, sender: Sender) -> None:
+        if self._for_us(msg.target_system, msg.target_component):
+            self._send_to(sender, mav.MAVLink_mission_count_message(sender.sysid, sender.compid, 0,
+                                                                    msg.mission_type))
+
+    def _on_ping(self, msg: Any, sender: Sender) -> None:
+        if msg.target_system == 0 and msg.target_component == 0:  # a request (replies name their target)
+            reply = mav.MAVLink_ping_message(msg.time_usec, msg.seq, sender.sysid, sender.compid)
+            self._send_to(sender, reply)
+
+    def _on_timesync(self, msg: Any, sender: Sender) -> None:
+        if msg.tc1 == 0:  # a request (a reply carries the responder's time in tc1)
+            now_ns = round(self._now_s * 1e9) if math.isfinite(self._now_s) else 0
+            self._send_to(sender, mav.MAVLink_timesync_message(max(1, now_ns), msg.ts1))
+
+    def _on_file_transfer_protocol(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        payload = list(msg.payload)
+        seq, session, opcode = payload[0] | (payload[1] << 8), payload[2], payload[3]
+        if opcode in (FTP_ACK, FTP_NAK):
+            return
+        seq = (seq + 1) & 0xFFFF
+        reply = [seq & 0xFF, seq >> 8, session, FTP_NAK, 1, opcode, 0, 0, 0, 0, 0, 0, FTP_ERR_FILE_NOT_FOUND]
+        reply += [0] * (251 - len(reply))
+        self._send_to(sender, mav.MAVLink_file_transfer_protocol_message(0, sender.sysid, sender.compid,
+                                                                         reply))
+
+
+@dataclass(frozen=True)
+class Accepted:
+    """One accepted message type.
+
+    Attributes
+    ----------
+    name : str
+        MAVLink message name.
+    msg_id : int
+        Message id.
+    does : str
+        What the bridge does with it (for the docs).
+    handle : callable
+        ``(bridge, message, sender) -> None``.
+    """
+
+    name: str
+    msg_id: int
+    does: str
+    handle: Callable[[MavlinkBridge, Any, Sender], None]
+
+
+#: Every message the bridge acts on.
+ACCEPTED: tuple[Accepted, ...] = (
+    Accepted("HEARTBEAT", mav.MAVLINK_MSG_ID_HEARTBEAT,
+             "from a GCS (type 6): resets the firmware's data-link-loss timer", MavlinkBridge._on_heartbeat),
+    Accepted("COMMAND_LONG", mav.MAVLINK_MSG_ID_COMMAND_LONG,
+             "one COMMAND_ACK to the sender; see the command table", MavlinkBridge._on_command_long),
+    Accepted("COMMAND_INT", mav.MAVLINK_MSG_ID_COMMAND_INT,
+             "as COMMAND_LONG (x, y as params 5, 6; z as 7; the frame disambiguates takeoff altitude)",
+             MavlinkBridge._on_command_int),
+    Accepted("SET_MODE", mav.MAVLINK_MSG_ID_SET_MODE,
+             "PX4 custom_mode → flight mode (QGroundControl's mode switch); no ACK",
+             MavlinkBridge._on_set_mode),
+    Accepted("SET_ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
+             "quaternion → offboard attitude setpoint (unit, finite; rates and thrust ignored)",
+             MavlinkBridge._on_set_attitude_target),
+    Accepted("SET_POSITION_TARGET_LOCAL_NED", mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+             "z (LOCAL_NED or LOCAL_OFFSET_NED) → offboard altitude setpoint; other fields ignored",
+             MavlinkBridge._on_set_position_target_local_ned),
+    Accepted("PARAM_REQUEST_LIST", mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+             "every PARAM_VALUE, spread over ticks", MavlinkBridge._on_param_request_list),
+    Accepted("PARAM_REQUEST_READ", mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+             "one PARAM_VALUE by index, or by name with index -1", MavlinkBridge._on_param_request_read),
+    Accepted("PARAM_SET", mav.MAVLINK_MSG_ID_PARAM_SET,
+             "apply via the firmware; echo PARAM_VALUE in force; STATUSTEXT on refusal",
+             MavlinkBridge._on_param_set),
+    Accepted("MISSION_REQUEST_LIST", mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+             "MISSION_COUNT 0 of the same mission_type (no missions)",
+             MavlinkBridge._on_mission_request_list),
+    Accepted("PING", mav.MAVLINK_MSG_ID_PING,
+             "reply with the same time and seq, targeted at the sender", MavlinkBridge._on_ping),
+    Accepted("TIMESYNC", mav.MAVLINK_MSG_ID_TIMESYNC,
+             "request (tc1 = 0): reply tc1 = simulated ns, ts1 echoed", MavlinkBridge._on_timesync),
+    Accepted("FILE_TRANSFER_PROTOCOL", mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
+             "MAVLink-FTP: NAK FileNotFound to every request (no file system)",
+             MavlinkBridge._on_file_transfer_protocol),
+)
+_DISPATCH: Mapping[int, Accepted] = MappingProxyType({a.msg_id: a for a in ACCEPTED})

@@ -1,0 +1,367 @@
+"""Telemetry messages built from a firmware :class:`~fcu.telemetry.Snapshot`, and their table.
+
+:data:`STREAMS` is the one list of what the bridge streams unprompted (name, id,
+default rate, builder); the bridge's scheduler, REQUEST_MESSAGE and
+:mod:`mavlink_bridge.describe` all read it. Builders are pure functions of a
+:class:`TelemetryInput` (a sanitised snapshot plus the live firmware state they need)
+returning a pymavlink message object.
+
+Conventions, for every message:
+
+* Frames via :mod:`mavlink_bridge.frames` only: NED positions/velocities, FRD attitude,
+  quaternions (w, x, y, z).
+* ``time_boot_ms`` / ``time_usec`` are **simulated** time since boot: the snapshot's
+  ``time_s`` — except ATTITUDE_TARGET and POSITION_TARGET_LOCAL_NED, whose
+  ``time_boot_ms`` is the simulated time at which the reported setpoint took effect
+  (``snapshot.setpoint_time_s``, rounded to the ms), so a ground tool reads the step
+  time of a setpoint change directly from the first message that carries the new
+  setpoint. ``time_boot_ms`` wraps at 2**32 ms (49.7 days); SERVO_OUTPUT_RAW's
+  32-bit ``time_usec`` wraps at 2**32 µs (71.6 min), as the spec says.
+* No NaN or inf is ever sent: :func:`sanitize_snapshot` replaces every non-finite
+  float of the snapshot by 0.0 (and counts it) before any builder runs, and integer
+  fields are clamped to their wire range.
+* Angular rates are the snapshot's Euler rates: the paper's model (eq 6) uses them as
+  the body rates.
+
+SYS_STATUS sensor bits (``present`` / ``enabled`` / ``health``), what each stands for
+here — the emulator reads the plant's state exactly, so every emulated sensor is
+healthy:
+
+* ``3D_GYRO`` (0x1), ``3D_ACCEL`` (0x2): the attitude and rate measurement the laws
+  read (exact plant state). Present, enabled, healthy.
+* ``3D_MAG`` (0x4): the heading (yaw) measurement. Present, enabled, healthy.
+* ``ABSOLUTE_PRESSURE`` (0x8): the altitude measurement. Present, enabled, healthy.
+* ``GPS`` (0x20): the position measurement behind GLOBAL_POSITION_INT (local
+  position about the configured home). Present, enabled, healthy.
+* ``ATTITUDE_STABILIZATION`` (0x800), ``YAW_POSITION`` (0x1000),
+  ``Z_ALTITUDE_CONTROL`` (0x2000): the roll/pitch, yaw and z laws. Present; enabled
+  while armed; healthy.
+* ``MOTOR_OUTPUTS`` (0x8000): the mixer's rotor commands (the axis inputs on the
+  paper plants). Present; enabled while armed; healthy (saturation is normal
+  operation, not a fault: it is visible in the rotor speeds).
+* ``SENSOR_BATTERY`` (0x2000000): the constant emulated battery (see below). Present,
+  enabled, healthy.
+* ``PREARM_CHECK`` (0x10000000): present and enabled; healthy when
+  :meth:`fcu.firmware.Firmware.arm` would pass its checks (on the nonlinear plant,
+  tilt within :data:`fcu.firmware.PREARM_MAX_TILT_RAD`; always on the paper plants).
+* ``GEOFENCE`` (0x100000): health only — there is no fence, so it is never breached.
+* Not present: rate control (the laws are attitude laws with no inner rate loop),
+  XY position control, RC receiver, and everything else.
+
+Battery: a constant, never-depleting emulated 4S LiPo at :data:`BATTERY_CELL_MV` per
+cell (16.8 V) with :data:`BATTERY_REMAINING_PCT` remaining and unknown current; it is
+reported only so that ground stations that insist on a battery are satisfied.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+from pymavlink.dialects.v20 import common as mav
+
+from fcu.firmware import PREARM_MAX_TILT_RAD
+from fcu.modes import FlightMode, VehicleState
+from fcu.telemetry import Snapshot
+from mavlink_bridge.frames import (
+    frd_euler_from_paper,
+    frd_quaternion_from_paper,
+    global_from_local,
+    heading_cdeg,
+    ned_from_paper,
+)
+
+#: The emulated battery: cells, mV per cell, and % remaining (constant; see the module docstring).
+BATTERY_CELLS = 4
+BATTERY_CELL_MV = 4200
+BATTERY_REMAINING_PCT = 100
+
+_UINT16_MAX = 0xFFFF
+_INT16_MAX = 0x7FFF
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+
+_ALWAYS_OK = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+              | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+              | mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_SENSOR_BATTERY)
+_CONTROL = (mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+            | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+_PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
+_FENCE = mav.MAV_SYS_STATUS_GEOFENCE
+
+#: ATTITUDE_TARGET.type_mask we send: body rates and thrust not reported.
+ATTITUDE_TARGET_MASK = (mav.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                        | mav.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                        | mav.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+                        | mav.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
+#: POSITION_TARGET_LOCAL_NED.type_mask we send: everything ignored but z.
+POSITION_TARGET_Z_ONLY_MASK = 0xFFF & ~(mav.POSITION_TARGET_TYPEMASK_Z_IGNORE
+                                        | mav.POSITION_TARGET_TYPEMASK_FORCE_SET)
+
+
+def clamp_int(value: float, lo: int, hi: int) -> int:
+    """``round(value)`` clamped to ``[lo, hi]``; 0 for a non-finite value (never sent as such)."""
+    if not math.isfinite(value):
+        return 0
+    return max(lo, min(hi, round(value)))
+
+
+def time_boot_ms(t_s: float) -> int:
+    """Simulated seconds → MAVLink ``time_boot_ms`` (uint32, wraps)."""
+    return clamp_int(t_s * 1e3, 0, 2**62) % 2**32
+
+
+def time_usec(t_s: float) -> int:
+    """Simulated seconds → a 64-bit ``time_usec``."""
+    return clamp_int(t_s * 1e6, 0, 2**63 - 1)
+
+
+def sanitize_snapshot(snap: Snapshot) -> tuple[Snapshot, int]:
+    """``snap`` with every non-finite float replaced by 0.0, and how many were replaced.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from fcu.modes import FlightMode, VehicleState
+    >>> s = Snapshot(0.0, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    ...              (0.0,) * 4, (0.0,) * 4, (0.0,) * 4, 0.0, FlightMode.STABILIZED,
+    ...              VehicleState.DISARMED, 5, False, "paper")
+    >>> clean, n = sanitize_snapshot(s)
+    >>> clean.roll_rad, n
+    (0.0, 1)
+    """
+    changes: dict[str, object] = {}
+    count = 0
+    for f in dataclasses.fields(snap):
+        value = getattr(snap, f.name)
+        if isinstance(value, float) and not math.isfinite(value):
+            changes[f.name] = 0.0
+            count += 1
+        elif isinstance(value, tuple) and any(isinstance(v, float) and not math.isfinite(v) for v in value):
+            bad = sum(1 for v in value if isinstance(v, float) and not math.isfinite(v))
+            changes[f.name] = tuple(0.0 if isinstance(v, float) and not math.isfinite(v) else v
+                                    for v in value)
+            count += bad
+    return (dataclasses.replace(snap, **changes) if changes else snap), count  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class TelemetryInput:
+    """What the builders read.
+
+    Attributes
+    ----------
+    snap : Snapshot
+        The last tick's state, sanitised (every float finite), paper frame.
+    mode : FlightMode
+        The firmware's mode now (commands between ticks show at once).
+    state : VehicleState
+        The firmware's arming/flight state now.
+    home : tuple of float
+        ``(lat_deg, lon_deg, alt_m)`` AMSL of the local origin (the take-off point).
+    omega_max_radps : float
+        Rotor speed that maps to 2000 µs in SERVO_OUTPUT_RAW, rad/s.
+    """
+
+    snap: Snapshot
+    mode: FlightMode
+    state: VehicleState
+    home: tuple[float, float, float]
+    omega_max_radps: float
+
+
+def heartbeat(t: TelemetryInput) -> mav.MAVLink_message:
+    """HEARTBEAT: PX4 quadrotor, mode in PX4 ``custom_mode``, STANDBY / ACTIVE."""
+    armed = t.state.armed
+    base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    status = mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY
+    return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base,
+                                         t.mode.custom_mode, status, 3)
+
+
+def attitude(t: TelemetryInput) -> mav.MAVLink_message:
+    """ATTITUDE: FRD Euler angles (rad) and rates (rad/s)."""
+    s = t.snap
+    roll, pitch, yaw = frd_euler_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
+    p, q, r = frd_euler_from_paper(s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps)
+    return mav.MAVLink_attitude_message(time_boot_ms(s.time_s), roll, pitch, yaw, p, q, r)
+
+
+def attitude_quaternion(t: TelemetryInput) -> mav.MAVLink_message:
+    """ATTITUDE_QUATERNION: FRD/NED quaternion (w, x, y, z) and rates (rad/s)."""
+    s = t.snap
+    w, x, y, z = frd_quaternion_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
+    p, q, r = frd_euler_from_paper(s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps)
+    return mav.MAVLink_attitude_quaternion_message(time_boot_ms(s.time_s), w, x, y, z, p, q, r,
+                                                   [1.0, 0.0, 0.0, 0.0])
+
+
+def local_position_ned(t: TelemetryInput) -> mav.MAVLink_message:
+    """LOCAL_POSITION_NED: position (m) and velocity (m/s) about the take-off point."""
+    s = t.snap
+    n, e, d = ned_from_paper(s.x_m, s.y_m, s.z_m)
+    vn, ve, vd = ned_from_paper(s.vx_mps, s.vy_mps, s.vz_mps)
+    return mav.MAVLink_local_position_ned_message(time_boot_ms(s.time_s), n, e, d, vn, ve, vd)
+
+
+def global_position_int(t: TelemetryInput) -> mav.MAVLink_message:
+    """GLOBAL_POSITION_INT: flat-earth lat/lon (1e-7 deg) about home, alt and relative alt (mm)."""
+    s = t.snap
+    n, e, _ = ned_from_paper(s.x_m, s.y_m, s.z_m)
+    lat, lon, alt = global_from_local(n, e, s.z_m, t.home)
+    vn, ve, vd = ned_from_paper(s.vx_mps, s.vy_mps, s.vz_mps)
+    _, _, yaw = frd_euler_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
+    return mav.MAVLink_global_position_int_message(
+        time_boot_ms(s.time_s), clamp_int(lat * 1e7, -900_000_000, 900_000_000),
+        clamp_int(lon * 1e7, -1_800_000_000, 1_800_000_000), clamp_int(alt * 1e3, _INT32_MIN, _INT32_MAX),
+        clamp_int(s.z_m * 1e3, _INT32_MIN, _INT32_MAX), clamp_int(vn * 100, -_INT16_MAX, _INT16_MAX),
+        clamp_int(ve * 100, -_INT16_MAX, _INT16_MAX), clamp_int(vd * 100, -_INT16_MAX, _INT16_MAX),
+        heading_cdeg(yaw))
+
+
+def _prearm_ok(t: TelemetryInput) -> bool:
+    s = t.snap
+    return s.plant == "paper" or max(abs(s.roll_rad), abs(s.pitch_rad)) <= PREARM_MAX_TILT_RAD
+
+
+def sys_status(t: TelemetryInput) -> mav.MAVLink_message:
+    """SYS_STATUS: sensor bits as in the module docstring; the emulated battery."""
+    present = _ALWAYS_OK | _CONTROL | _PREARM
+    enabled = _ALWAYS_OK | _PREARM | (_CONTROL if t.state.armed else 0)
+    health = _ALWAYS_OK | _CONTROL | _FENCE | (_PREARM if _prearm_ok(t) else 0)
+    return mav.MAVLink_sys_status_message(present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV,
+                                          -1, BATTERY_REMAINING_PCT, 0, 0, 0, 0, 0, 0)
+
+
+def battery_status(t: TelemetryInput) -> mav.MAVLink_message:
+    """BATTERY_STATUS: the constant emulated battery (per-cell voltages, % remaining)."""
+    cells = [BATTERY_CELL_MV] * BATTERY_CELLS + [_UINT16_MAX] * (10 - BATTERY_CELLS)
+    return mav.MAVLink_battery_status_message(
+        0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, _INT16_MAX, cells, -1, -1, -1,
+        BATTERY_REMAINING_PCT, 0, mav.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
+
+
+def landed_state(state: VehicleState, mode: FlightMode) -> int:
+    """MAV_LANDED_STATE for the firmware state: ON_GROUND (disarmed or armed on the ground),
+    TAKEOFF (airborne in AUTO.TAKEOFF), IN_AIR (airborne), LANDING."""
+    if state is VehicleState.LANDING:
+        return int(mav.MAV_LANDED_STATE_LANDING)
+    if state is VehicleState.AIRBORNE:
+        return int(mav.MAV_LANDED_STATE_TAKEOFF if mode is FlightMode.AUTO_TAKEOFF
+                   else mav.MAV_LANDED_STATE_IN_AIR)
+    return int(mav.MAV_LANDED_STATE_ON_GROUND)
+
+
+def extended_sys_state(t: TelemetryInput) -> mav.MAVLink_message:
+    """EXTENDED_SYS_STATE: :func:`landed_state`; no VTOL."""
+    return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, landed_state(t.state, t.mode))
+
+
+def home_position(t: TelemetryInput) -> mav.MAVLink_message:
+    """HOME_POSITION: the configured home at the local origin (0, 0, 0), level."""
+    lat, lon, alt = t.home
+    return mav.MAVLink_home_position_message(
+        clamp_int(lat * 1e7, -900_000_000, 900_000_000), clamp_int(lon * 1e7, -1_800_000_000, 1_800_000_000),
+        clamp_int(alt * 1e3, _INT32_MIN, _INT32_MAX), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+        time_usec(t.snap.time_s))
+
+
+def attitude_target(t: TelemetryInput) -> mav.MAVLink_message:
+    """ATTITUDE_TARGET: the active attitude setpoint as an FRD quaternion.
+
+    ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
+    """
+    s = t.snap
+    q = frd_quaternion_from_paper(s.setpoint[0], s.setpoint[1], s.setpoint[2])
+    return mav.MAVLink_attitude_target_message(time_boot_ms(s.setpoint_time_s), ATTITUDE_TARGET_MASK,
+                                               list(q), 0.0, 0.0, 0.0, 0.0)
+
+
+def position_target_local_ned(t: TelemetryInput) -> mav.MAVLink_message:
+    """POSITION_TARGET_LOCAL_NED: the active z setpoint (down, m); x, y and the rest ignored.
+
+    ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
+    """
+    s = t.snap
+    return mav.MAVLink_position_target_local_ned_message(
+        time_boot_ms(s.setpoint_time_s), mav.MAV_FRAME_LOCAL_NED, POSITION_TARGET_Z_ONLY_MASK,
+        0.0, 0.0, -s.setpoint[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _rotors(t: TelemetryInput) -> tuple[float, ...] | None:
+    """Rotor speeds (rad/s), or None on the paper plants (they have no rotors)."""
+    return None if t.snap.plant == "paper" else t.snap.rotor_radps
+
+
+def servo_output_raw(t: TelemetryInput) -> mav.MAVLink_message:
+    """SERVO_OUTPUT_RAW: rotor speeds as 1000–2000 µs (linear in Ω / ``omega_max_radps``).
+
+    All 0 (unused) on the paper plants.
+    """
+    rotors = _rotors(t)
+    if rotors is None:
+        pwm = [0, 0, 0, 0]
+    else:
+        top = t.omega_max_radps if t.omega_max_radps > 0 else 1.0
+        pwm = [clamp_int(1000.0 + 1000.0 * max(0.0, min(1.0, w / top)), 1000, 2000) for w in rotors]
+    return mav.MAVLink_servo_output_raw_message(time_usec(t.snap.time_s) % 2**32, 0, *pwm, 0, 0, 0, 0)
+
+
+def actuator_output_status(t: TelemetryInput) -> mav.MAVLink_message:
+    """ACTUATOR_OUTPUT_STATUS: rotor speeds Ω1..Ω4 in rad/s, ``active`` = 0b1111 (0 on paper plants)."""
+    rotors = _rotors(t)
+    values = [0.0] * 32
+    if rotors is not None:
+        values[:4] = [float(w) for w in rotors]
+    return mav.MAVLink_actuator_output_status_message(time_usec(t.snap.time_s), 0 if rotors is None else 0xF,
+                                                      values)
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One telemetry stream.
+
+    Attributes
+    ----------
+    name : str
+        MAVLink message name.
+    msg_id : int
+        Message id.
+    default_rate_hz : float
+        Rate before any SET_MESSAGE_INTERVAL, Hz (clamped to the loop rate).
+    build : callable
+        :class:`TelemetryInput` → message.
+    """
+
+    name: str
+    msg_id: int
+    default_rate_hz: float
+    build: Callable[[TelemetryInput], mav.MAVLink_message]
+
+    @property
+    def description(self) -> str:
+        """The builder's one-line summary."""
+        return (self.build.__doc__ or "").strip().splitlines()[0]
+
+
+#: Every stream, in the order they go out when due together (HEARTBEAT first).
+STREAMS: tuple[Stream, ...] = (
+    Stream("HEARTBEAT", mav.MAVLINK_MSG_ID_HEARTBEAT, 1.0, heartbeat),
+    Stream("SYS_STATUS", mav.MAVLINK_MSG_ID_SYS_STATUS, 1.0, sys_status),
+    Stream("BATTERY_STATUS", mav.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, battery_status),
+    Stream("EXTENDED_SYS_STATE", mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0, extended_sys_state),
+    Stream("HOME_POSITION", mav.MAVLINK_MSG_ID_HOME_POSITION, 0.5, home_position),
+    Stream("ATTITUDE", mav.MAVLINK_MSG_ID_ATTITUDE, 50.0, attitude),
+    Stream("ATTITUDE_QUATERNION", mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 50.0, attitude_quaternion),
+    Stream("ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, 50.0, attitude_target),
+    Stream("POSITION_TARGET_LOCAL_NED", mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 50.0,
+           position_target_local_ned),
+    Stream("LOCAL_POSITION_NED", mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 30.0, local_position_ned),
+    Stream("GLOBAL_POSITION_INT", mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 20.0, global_position_int),
+    Stream("SERVO_OUTPUT_RAW", mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 10.0, servo_output_raw),
+    Stream("ACTUATOR_OUTPUT_STATUS", mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, 10.0, actuator_output_status),
+)
+#: The streams by message id.
+STREAMS_BY_ID: Mapping[int, Stream] = MappingProxyType({s.msg_id: s for s in STREAMS})

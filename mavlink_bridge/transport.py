@@ -1,0 +1,381 @@
+"""Datagram transports for the bridge: UDP sockets and an in-memory link for tests.
+
+Device strings are parsed in one place, :func:`parse_device`:
+
+``udpout:HOST:PORT``
+    Send to ``HOST:PORT`` (the default peer) from an ephemeral local port, and also
+    reply to whoever sends to that socket (PX4 SITL's GCS link: ``udpout:127.0.0.1:14550``
+    for QGroundControl and MAVProxy).
+``udpin:HOST:PORT``
+    Bind ``HOST:PORT`` and reply to the most recent senders (up to
+    :data:`MAX_PEERS`); nothing is sent before someone has spoken (MAVSDK's
+    ``udpout://`` connections talk to such a port).
+
+Both are loopback-only unless ``allow_remote=True``: a non-loopback host is refused
+with :class:`plant.errors.ConfigError`.
+
+Every transport implements the :class:`Link` protocol: a non-blocking, bounded
+:meth:`Link.recv`, :meth:`Link.send` (``addr=None`` = every known peer), :meth:`Link.close`
+and :meth:`Link.stats`. Transport errors are counted (and logged, with the log thinned
+to powers of two per kind so a dead peer cannot flood it); they never raise out of
+``recv``/``send``, so the control loop keeps running.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import socket
+from collections import OrderedDict, deque
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+from plant.errors import ConfigError, EmulatorError
+
+logger = logging.getLogger(__name__)
+
+#: A UDP address: ``(host, port)``.
+Addr = tuple[str, int]
+#: Most peers a link remembers (the most recent senders win).
+MAX_PEERS = 8
+#: Default bound of :meth:`Link.recv`: datagrams read per call.
+RECV_BATCH = 64
+#: Largest datagram read (a UDP payload can be this long; MAVLink frames are ≤ 280 bytes).
+MAX_DATAGRAM = 65535
+
+
+class TransportError(EmulatorError):
+    """A socket could not be opened (bad address, port in use)."""
+
+
+@dataclass(frozen=True)
+class Device:
+    """A parsed device string.
+
+    Attributes
+    ----------
+    kind : {'udpin', 'udpout'}
+        ``udpin`` binds ``host:port``; ``udpout`` sends to it.
+    host : str
+        IPv4 address or host name.
+    port : int
+        UDP port, 0..65535 (0 with ``udpin`` picks a free port).
+    """
+
+    kind: Literal["udpin", "udpout"]
+    host: str
+    port: int
+
+    def __str__(self) -> str:
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+def parse_device(text: str) -> Device:
+    """Parse ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``.
+
+    Examples
+    --------
+    >>> parse_device("udpout:127.0.0.1:14550")
+    Device(kind='udpout', host='127.0.0.1', port=14550)
+    """
+    parts = text.strip().split(":")
+    if len(parts) != 3 or parts[0] not in ("udpin", "udpout") or not parts[1]:
+        raise ConfigError(f"device {text!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+    kind, host, port_text = parts
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ConfigError(f"device {text!r}: port {port_text!r} is not an integer") from None
+    if not 0 <= port <= 65535 or (kind == "udpout" and port == 0):
+        raise ConfigError(f"device {text!r}: port {port} out of range")
+    return Device(kind, host, port)  # type: ignore[arg-type]
+
+
+def is_loopback(host: str) -> bool:
+    """True for ``localhost`` and addresses in 127.0.0.0/8 (or ``::1``)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass(frozen=True)
+class LinkStats:
+    """Counters of one link (monotonic since it was opened).
+
+    Attributes
+    ----------
+    datagrams_in, datagrams_out : int
+        Datagrams received / sent.
+    bytes_in, bytes_out : int
+        Payload bytes received / sent.
+    recv_errors, send_errors : int
+        Socket errors other than "would block" (counted, logged, not raised).
+    unreachable : int
+        ICMP port-unreachable reports (nobody listens at a peer yet): normal while a
+        ground station is not running, so counted apart from the errors.
+    no_peer : int
+        Broadcast sends dropped because no peer is known yet (``udpin`` before anyone spoke).
+    """
+
+    datagrams_in: int = 0
+    datagrams_out: int = 0
+    bytes_in: int = 0
+    bytes_out: int = 0
+    recv_errors: int = 0
+    send_errors: int = 0
+    unreachable: int = 0
+    no_peer: int = 0
+
+    @property
+    def errors(self) -> int:
+        """Transport errors: ``recv_errors + send_errors``."""
+        return self.recv_errors + self.send_errors
+
+
+class Link(Protocol):
+    """What the bridge needs of a transport."""
+
+    name: str
+
+    def recv(self, max_datagrams: int = RECV_BATCH) -> list[tuple[bytes, Addr]]:
+        """Up to ``max_datagrams`` waiting datagrams with their senders; never blocks."""
+        ...
+
+    def send(self, data: bytes, addr: Addr | None = None) -> None:
+        """Send one datagram to ``addr``, or to every known peer if None."""
+        ...
+
+    def close(self) -> None:
+        """Release the transport; later calls do nothing."""
+        ...
+
+    def stats(self) -> LinkStats:
+        """A snapshot of the counters."""
+        ...
+
+
+class _Counters:
+    """Mutable counters behind :class:`LinkStats`, with log thinning."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.values = dict.fromkeys(LinkStats.__dataclass_fields__, 0)
+
+    def add(self, key: str, n: int = 1) -> None:
+        self.values[key] += n
+
+    def error(self, key: str, what: str, exc: BaseException | None = None) -> None:
+        """Count an error and log it when its count is a power of two."""
+        self.values[key] += 1
+        count = self.values[key]
+        if count & (count - 1) == 0:
+            level = logging.DEBUG if key in ("unreachable", "no_peer") else logging.WARNING
+            logger.log(level, "%s: %s (%s #%d): %s", self.name, what, key, count, exc or "")
+
+    def snapshot(self) -> LinkStats:
+        return LinkStats(**self.values)
+
+
+class _Peers:
+    """The most recent distinct senders, at most :data:`MAX_PEERS`."""
+
+    def __init__(self) -> None:
+        self._peers: OrderedDict[Addr, None] = OrderedDict()
+
+    def seen(self, addr: Addr) -> None:
+        self._peers[addr] = None
+        self._peers.move_to_end(addr)
+        while len(self._peers) > MAX_PEERS:
+            self._peers.popitem(last=False)
+
+    def all(self) -> list[Addr]:
+        return list(self._peers)
+
+
+class UdpLink:
+    """A UDP socket as a :class:`Link` (see the module docstring for the two kinds).
+
+    Parameters
+    ----------
+    device : str or Device
+        ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``.
+    allow_remote : bool
+        Permit a non-loopback host (default: loopback only).
+
+    Attributes
+    ----------
+    local_addr : Addr
+        The bound address (useful with ``udpin:127.0.0.1:0``).
+    default_peer : Addr or None
+        The ``udpout`` target.
+    """
+
+    def __init__(self, device: str | Device, *, allow_remote: bool = False) -> None:
+        self.device = device if isinstance(device, Device) else parse_device(device)
+        self.name = str(self.device)
+        if not allow_remote and not is_loopback(self.device.host):
+            raise ConfigError(f"{self.name}: not a loopback address (pass allow_remote=True to permit it)")
+        self._counters = _Counters(self.name)
+        self._peers = _Peers()
+        self._closed = False
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setblocking(False)
+            if self.device.kind == "udpin":
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                sock.bind((self.device.host, self.device.port))
+                self.default_peer: Addr | None = None
+            else:
+                bind_host = "127.0.0.1" if is_loopback(self.device.host) else ""
+                sock.bind((bind_host, 0))
+                self.default_peer = (socket.gethostbyname(self.device.host), self.device.port)
+        except OSError as exc:
+            sock.close()
+            raise TransportError(f"{self.name}: cannot open socket: {exc}") from exc
+        self._sock = sock
+        self.local_addr: Addr = sock.getsockname()[:2]
+
+    def peers(self) -> list[Addr]:
+        """Where ``send(data)`` goes: the default peer (``udpout``) and the recent senders."""
+        peers = [self.default_peer] if self.default_peer is not None else []
+        return peers + [p for p in self._peers.all() if p not in peers]
+
+    def recv(self, max_datagrams: int = RECV_BATCH) -> list[tuple[bytes, Addr]]:
+        """Read up to ``max_datagrams`` waiting datagrams; never blocks."""
+        out: list[tuple[bytes, Addr]] = []
+        while not self._closed and len(out) < max_datagrams:
+            try:
+                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+            except BlockingIOError:
+                break
+            except ConnectionRefusedError as exc:  # ICMP from an earlier send: keep reading
+                self._counters.error("unreachable", "peer port unreachable", exc)
+                continue
+            except OSError as exc:
+                self._counters.error("recv_errors", "recvfrom failed", exc)
+                break
+            peer: Addr = (addr[0], addr[1])
+            self._peers.seen(peer)
+            self._counters.add("datagrams_in")
+            self._counters.add("bytes_in", len(data))
+            out.append((data, peer))
+        return out
+
+    def send(self, data: bytes, addr: Addr | None = None) -> None:
+        """Send to ``addr``, or to every peer in :meth:`peers`; errors are counted."""
+        if self._closed:
+            return
+        targets = [addr] if addr is not None else self.peers()
+        if not targets:
+            self._counters.error("no_peer", "no peer to send to")
+            return
+        for target in targets:
+            try:
+                self._sock.sendto(data, target)
+            except ConnectionRefusedError as exc:
+                self._counters.error("unreachable", f"peer {target} unreachable", exc)
+                continue
+            except BlockingIOError as exc:  # socket buffer full: the datagram is lost
+                self._counters.error("send_errors", f"send buffer full for {target}", exc)
+                continue
+            except OSError as exc:
+                self._counters.error("send_errors", f"sendto {target} failed", exc)
+                continue
+            self._counters.add("datagrams_out")
+            self._counters.add("bytes_out", len(data))
+
+    def close(self) -> None:
+        """Close the socket."""
+        if not self._closed:
+            self._closed = True
+            self._sock.close()
+
+    def stats(self) -> LinkStats:
+        """A snapshot of the counters."""
+        return self._counters.snapshot()
+
+    def __enter__(self) -> UdpLink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class MemoryLink:
+    """An in-memory :class:`Link` for tests: the test plays the network.
+
+    The test puts datagrams in with :meth:`deliver` (as if ``addr`` had sent them) and
+    takes what the bridge sent with :meth:`take`. Peers are learned from delivered
+    datagrams exactly as :class:`UdpLink` learns them, plus an optional default peer.
+
+    Parameters
+    ----------
+    name : str
+        A label for logs.
+    default_peer : Addr or None
+        Where broadcasts go before anyone has spoken (like ``udpout``).
+    """
+
+    def __init__(self, name: str = "memory", default_peer: Addr | None = None) -> None:
+        self.name = name
+        self.default_peer = default_peer
+        self._inbox: deque[tuple[bytes, Addr]] = deque()
+        self._outbox: deque[tuple[bytes, Addr]] = deque()
+        self._peers = _Peers()
+        self._counters = _Counters(name)
+        self._closed = False
+
+    def deliver(self, data: bytes, addr: Addr) -> None:
+        """Queue a datagram from ``addr`` for the next :meth:`recv`."""
+        self._inbox.append((bytes(data), addr))
+
+    def take(self) -> list[tuple[bytes, Addr]]:
+        """Everything sent since the last call, as ``(datagram, destination)``."""
+        out = list(self._outbox)
+        self._outbox.clear()
+        return out
+
+    def peers(self) -> list[Addr]:
+        """Where ``send(data)`` goes."""
+        peers = [self.default_peer] if self.default_peer is not None else []
+        return peers + [p for p in self._peers.all() if p not in peers]
+
+    def recv(self, max_datagrams: int = RECV_BATCH) -> list[tuple[bytes, Addr]]:
+        """Up to ``max_datagrams`` delivered datagrams."""
+        out: list[tuple[bytes, Addr]] = []
+        while not self._closed and self._inbox and len(out) < max_datagrams:
+            data, addr = self._inbox.popleft()
+            self._peers.seen(addr)
+            self._counters.add("datagrams_in")
+            self._counters.add("bytes_in", len(data))
+            out.append((data, addr))
+        return out
+
+    def send(self, data: bytes, addr: Addr | None = None) -> None:
+        """Record a datagram for every target (``addr`` or every known peer)."""
+        if self._closed:
+            return
+        targets = [addr] if addr is not None else self.peers()
+        if not targets:
+            self._counters.error("no_peer", "no peer to send to")
+            return
+        for target in targets:
+            self._outbox.append((bytes(data), target))
+            self._counters.add("datagrams_out")
+            self._counters.add("bytes_out", len(data))
+
+    def close(self) -> None:
+        """Stop sending and receiving."""
+        self._closed = True
+
+    def stats(self) -> LinkStats:
+        """A snapshot of the counters."""
+        return self._counters.snapshot()
+
+
+def open_link(device: str, *, allow_remote: bool = False) -> UdpLink:
+    """Open a :class:`UdpLink` from a device string (the composition root's entry point)."""
+    return UdpLink(device, allow_remote=allow_remote)
