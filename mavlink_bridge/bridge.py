@@ -75,6 +75,8 @@ TEXT_BATCH = 16
 REFUSAL_TEXT_INTERVAL_S = 1.0
 #: FTP opcodes and the NAK we send (``shared/MAVLINK.md``).
 FTP_ACK, FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 128, 129, 10
+#: Largest float32: outgoing floats are clamped to ±this (and NaN sent as 0).
+FLOAT32_MAX = 3.4028234663852886e38
 #: Incoming messages of these types are replies or telemetry from other nodes: not counted as ignored.
 _QUIET = frozenset({"COMMAND_ACK", "RADIO_STATUS"})
 
@@ -107,6 +109,13 @@ class _FrameSink:
 
     def write(self, data: bytes | bytearray) -> None:
         self.frame = bytes(data)
+
+
+def _wire_float(value: float) -> float:
+    """``value`` as a float32 field can carry it: NaN, ±inf → 0; beyond ±:data:`FLOAT32_MAX` → clamped."""
+    if not math.isfinite(value):
+        return 0.0
+    return max(-FLOAT32_MAX, min(FLOAT32_MAX, value))
 
 
 def _new_parser() -> mav.MAVLink:
@@ -316,18 +325,18 @@ class MavlinkBridge:
         return self._sinks[i].frame
 
     def _scrub(self, msg: mav.MAVLink_message) -> None:
-        """Replace non-finite floats of an outgoing message by 0 (counted)."""
+        """Make every float of an outgoing message sendable (counted in ``nonfinite_sanitized``):
+        NaN and ±inf become 0, finite values beyond the float32 range are clamped to it."""
         for name in msg.get_fieldnames():
             value = getattr(msg, name)
-            if isinstance(value, float) and not math.isfinite(value):
-                setattr(msg, name, 0.0)
+            if isinstance(value, float) and not -FLOAT32_MAX <= value <= FLOAT32_MAX:
+                setattr(msg, name, _wire_float(value))
                 self._tally.add("nonfinite_sanitized")
             elif isinstance(value, list):
-                bad = sum(1 for v in value if isinstance(v, float) and not math.isfinite(v))
+                bad = sum(1 for v in value if isinstance(v, float) and not -FLOAT32_MAX <= v <= FLOAT32_MAX)
                 if bad:
                     self._tally.add("nonfinite_sanitized", bad)
-                    setattr(msg, name, [0.0 if isinstance(v, float) and not math.isfinite(v) else v
-                                        for v in value])
+                    setattr(msg, name, [_wire_float(v) if isinstance(v, float) else v for v in value])
 
     def _send_to(self, dest: Sender, msg: mav.MAVLink_message) -> None:
         frame = self._encode(dest.link, msg)

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import logging
 from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from mavlink_bridge.transport import LinkStats
-
-logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -44,7 +41,9 @@ class BridgeStats:
     encode_errors : int
         Outgoing messages that could not be packed (dropped; a bug if non-zero).
     nonfinite_sanitized : int
-        Non-finite telemetry values replaced before sending (see ``telemetry``).
+        Telemetry values made sendable: non-finite snapshot values replaced by 0
+        (:func:`~mavlink_bridge.telemetry.sanitize_snapshot`), and outgoing floats
+        beyond the float32 range clamped.
     transport_errors : int
         Send and receive errors of every link (:attr:`LinkStats.errors`).
     links : tuple of LinkStats

@@ -1,0 +1,151 @@
+"""Test rig for the bridge: a real firmware and emulator, a scripted pymavlink peer over MemoryLink."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import replace
+
+from pymavlink.dialects.v20 import common as mav
+
+from fcu.emulator import Emulator
+from fcu.firmware import Firmware
+from fcu.gains import load_gain_set
+from fcu.loop import LoopConfig
+from fcu.modes import FlightMode, VehicleState
+from fcu.params import ParamStore
+from fcu.telemetry import Snapshot
+from mavlink_bridge import MavlinkBridge, MemoryLink
+from mavlink_bridge.transport import Addr
+from plant.airframe import load_airframe
+
+NAN = math.nan
+RATE_HZ = 1000.0
+DT = 1.0 / RATE_HZ
+GCS_ADDR: Addr = ("127.0.0.1", 14550)
+API_ADDR: Addr = ("127.0.0.1", 14540)
+
+
+def new_parser() -> mav.MAVLink:
+    parser = mav.MAVLink(None)
+    parser.robust_parsing = True
+    return parser
+
+
+def decode(data: bytes) -> list[mav.MAVLink_message]:
+    """Every message in one datagram (a fresh parser: datagrams carry whole frames)."""
+    return [m for m in (new_parser().parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
+
+
+class Peer:
+    """A scripted ground station on a MemoryLink: packs with its own ids, reads what is sent to it."""
+
+    def __init__(self, rig: Rig, addr: Addr, sysid: int = 255, compid: int = 190) -> None:
+        self.rig, self.addr = rig, addr
+        self.mav = mav.MAVLink(None, sysid, compid)
+        self.inbox: list[mav.MAVLink_message] = []
+
+    def frame(self, msg: mav.MAVLink_message) -> bytes:
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return bytes(data)
+
+    def send(self, *msgs: mav.MAVLink_message) -> None:
+        for msg in msgs:
+            self.rig.link.deliver(self.frame(msg), self.addr)
+
+    def command_long(self, command: int, *params: float, target: tuple[int, int] = (1, 1)) -> None:
+        """COMMAND_LONG with MAVSDK's NaN for every parameter not given."""
+        p = (list(params) + [NAN] * 7)[:7]
+        self.send(mav.MAVLink_command_long_message(target[0], target[1], command, 0, *p))
+
+    def take(self, kind: str | None = None) -> list[mav.MAVLink_message]:
+        """Messages received so far (optionally of one type), removing them from the inbox."""
+        self.rig.deliver()
+        if kind is None:
+            out, self.inbox = self.inbox, []
+            return out
+        out = [m for m in self.inbox if m.get_type() == kind]
+        self.inbox = [m for m in self.inbox if m.get_type() != kind]
+        return out
+
+    def acks(self) -> list[mav.MAVLink_message]:
+        return self.take("COMMAND_ACK")
+
+    def texts(self) -> list[str]:
+        """STATUSTEXTs received, chunked ones (same non-zero ``id``) reassembled."""
+        out: list[str] = []
+        chunks: dict[int, list[tuple[int, str]]] = {}
+        for m in self.take("STATUSTEXT"):
+            if m.id == 0:
+                out.append(m.text)
+            else:
+                chunks.setdefault(m.id, []).append((m.chunk_seq, m.text))
+        out += ["".join(t for _, t in sorted(parts)) for parts in chunks.values()]
+        return out
+
+
+class Rig:
+    """Firmware (paper plant) + Emulator + MavlinkBridge on one MemoryLink.
+
+    ``peer()`` adds ground stations; ``step(n)`` runs n ticks through the emulator
+    (``poll`` before the firmware tick, ``publish`` after); what the bridge sent is
+    routed to the peers by destination.
+    """
+
+    def __init__(self, *, home: tuple[float, float, float] = (47.397742, 8.545594, 488.0),
+                 plant: str = "paper", **params: float) -> None:
+        gains = load_gain_set("paper" if plant == "paper" else "nonlinear")
+        self.store = ParamStore.from_gains(gains, load_airframe())
+        for name, value in params.items():
+            assert self.store.set(name, value).accepted
+        self.fw = Firmware(self.store, plant)
+        self.link = MemoryLink("test")
+        self.bridge = MavlinkBridge(self.fw, [self.link], home=home, loop_rate_hz=RATE_HZ)
+        self.emu = Emulator(self.fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=self.bridge)
+        self.peers: dict[Addr, Peer] = {}
+        self.sent: list[tuple[Addr, mav.MAVLink_message]] = []
+
+    def peer(self, addr: Addr = GCS_ADDR, sysid: int = 255, compid: int = 190) -> Peer:
+        p = Peer(self, addr, sysid, compid)
+        self.peers[addr] = p
+        return p
+
+    def deliver(self) -> None:
+        for data, dest in self.link.take():
+            for msg in decode(data):
+                self.sent.append((dest, msg))
+                if dest in self.peers:
+                    self.peers[dest].inbox.append(msg)
+
+    def poll(self) -> None:
+        """Only the bridge's poll (no tick): handlers run, replies go out."""
+        self.bridge.poll(self.emu.t_s)
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.emu.tick()
+
+    def run(self, seconds: float) -> None:
+        self.step(round(seconds * RATE_HZ))
+
+
+def snapshot(**overrides: object) -> Snapshot:
+    """A hand-built snapshot (paper frame) with every field settable."""
+    base = Snapshot(
+        time_s=1.0, roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0, roll_rate_radps=0.0, pitch_rate_radps=0.0,
+        yaw_rate_radps=0.0, x_m=0.0, y_m=0.0, z_m=0.0, vx_mps=0.0, vy_mps=0.0, vz_mps=0.0,
+        rotor_radps=(0.0, 0.0, 0.0, 0.0), u=(0.0, 0.0, 0.0, 0.0), setpoint=(0.0, 0.0, 0.0, 0.0),
+        setpoint_time_s=0.0, mode=FlightMode.STABILIZED, state=VehicleState.DISARMED, law_value=5,
+        saturated=False, plant="paper")
+    return replace(base, **overrides)  # type: ignore[arg-type]
+
+
+def all_floats(msg: mav.MAVLink_message) -> Iterable[float]:
+    """Every float (scalar or array element) of a message."""
+    for name in msg.get_fieldnames():
+        value = getattr(msg, name)
+        if isinstance(value, float):
+            yield value
+        elif isinstance(value, list):
+            yield from (v for v in value if isinstance(v, float))

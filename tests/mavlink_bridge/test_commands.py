@@ -1,0 +1,193 @@
+"""COMMAND_LONG / COMMAND_INT: exactly one ACK each, addressed to the sender (issue 3, item 6)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from fcu.modes import FlightMode, VehicleState
+from tests.mavlink_bridge.helpers import API_ADDR, GCS_ADDR, NAN, Peer, Rig
+
+ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED = 0, 1, 2, 3
+
+
+@pytest.fixture
+def rig() -> Rig:
+    r = Rig()
+    r.step(5)
+    return r
+
+
+def _one_ack(peer: Peer, command: int) -> int:
+    acks = peer.acks()
+    assert len(acks) == 1, acks
+    ack = acks[0]
+    assert ack.command == command
+    assert (ack.target_system, ack.target_component) == (peer.mav.srcSystem, peer.mav.srcComponent)
+    assert (ack.get_srcSystem(), ack.get_srcComponent()) == (1, 1)
+    return int(ack.result)
+
+
+def test_arm_mavsdk_style_all_nan_and_the_ack_goes_to_the_sender_only(rig: Rig) -> None:
+    gcs, api = rig.peer(GCS_ADDR), rig.peer(API_ADDR, sysid=245, compid=191)
+    gcs.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))  # both peers known to the link
+    rig.poll()
+    api.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    rig.poll()
+    assert _one_ack(api, mav.MAV_CMD_COMPONENT_ARM_DISARM) == ACCEPTED
+    assert gcs.acks() == []
+    assert rig.fw.state.armed
+    rig.step()
+    assert "armed" in gcs.texts()  # firmware events are broadcast as STATUSTEXT
+
+
+def test_arm_refusals_deny_with_a_reason(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM)  # param1 NaN: a number is required
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM) == DENIED
+    assert any("param1" in t and "must be a number" in t for t in gcs.texts())
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.5)
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM) == DENIED
+    assert any("1 (arm) or 0 (disarm)" in t for t in gcs.texts())
+    assert not rig.fw.state.armed
+    assert rig.bridge.stats().refused == {"nan_param": 1, "bad_param": 1}
+
+
+@pytest.mark.parametrize("force", [21196.0, 2989.0])
+def test_force_disarm_in_flight(rig: Rig, force: float) -> None:
+    gcs = rig.peer()
+    rig.fw.arm()
+    assert rig.fw.state is VehicleState.AIRBORNE
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, force)
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM) == ACCEPTED
+    assert rig.fw.state is VehicleState.DISARMED
+    rig.step()
+    assert "disarmed (forced)" in gcs.texts()
+
+
+def test_takeoff_altitudes(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.command_long(mav.MAV_CMD_NAV_TAKEOFF)  # not armed: the firmware refuses, with its own text
+    rig.step()
+    assert _one_ack(gcs, mav.MAV_CMD_NAV_TAKEOFF) == DENIED
+    assert "takeoff refused: not armed" in gcs.texts()
+    rig.fw.arm()
+    cases = [
+        ((), None, "takeoff to 2.5 m"),              # MAVSDK: all NaN -> MIS_TAKEOFF_ALT
+        ((NAN,) * 6 + (5.0,), None, "takeoff to 5 m"),  # MAVProxy `takeoff 5`: relative
+        ((NAN,) * 6 + (493.0,), None, "takeoff to 5 m"),  # QGC: AMSL above the 488 m home
+    ]
+    for params, _frame, text in cases:
+        rig.fw.set_mode(FlightMode.AUTO_LOITER)
+        gcs.command_long(mav.MAV_CMD_NAV_TAKEOFF, *params)
+        rig.step()
+        assert _one_ack(gcs, mav.MAV_CMD_NAV_TAKEOFF) == ACCEPTED
+        assert text in gcs.texts()
+        assert rig.fw.mode in (FlightMode.AUTO_TAKEOFF, FlightMode.AUTO_LOITER)
+    rig.fw.set_mode(FlightMode.AUTO_LOITER)
+    gcs.send(mav.MAVLink_command_int_message(1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                             mav.MAV_CMD_NAV_TAKEOFF, 0, 0, NAN, NAN, NAN, NAN, 0, 0, 493.0))
+    rig.step()
+    assert _one_ack(gcs, mav.MAV_CMD_NAV_TAKEOFF) == ACCEPTED
+    assert "takeoff to 493 m" in gcs.texts()  # the frame says relative: no guessing
+    gcs.command_long(mav.MAV_CMD_NAV_TAKEOFF, *((NAN,) * 6), math.inf)
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_NAV_TAKEOFF) == DENIED
+    assert any("altitude must be a number" in t for t in gcs.texts())
+
+
+def test_land(rig: Rig) -> None:
+    gcs = rig.peer()
+    rig.fw.arm()
+    gcs.command_long(mav.MAV_CMD_NAV_LAND)
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_NAV_LAND) == ACCEPTED
+    assert rig.fw.mode is FlightMode.AUTO_LAND
+
+
+def test_do_set_mode_offboard_needs_a_setpoint_and_shows_in_the_heartbeat(rig: Rig) -> None:
+    gcs = rig.peer()
+    rig.fw.arm()
+    gcs.command_long(mav.MAV_CMD_DO_SET_MODE, 129.0, 6.0, 0.0)
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_DO_SET_MODE) == TEMP_REJECTED
+    gcs.send(mav.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5))
+    gcs.command_long(mav.MAV_CMD_DO_SET_MODE, 129.0, 6.0)  # sub NaN -> 0
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_DO_SET_MODE) == ACCEPTED
+    assert rig.fw.mode is FlightMode.OFFBOARD
+    rig.run(1.0)
+    hb = gcs.take("HEARTBEAT")[-1]
+    assert hb.custom_mode == 0x00060000 and hb.base_mode & 128
+
+
+@pytest.mark.parametrize(("params", "why"), [
+    ((1.0, NAN), "param2"),
+    ((NAN, 6.0), "param1"),
+    ((0.0, 6.0), "custom (PX4) modes"),
+    ((1.0, 6.5), "not an integer"),
+    ((1.0, 9.0, 0.0), "9.0 is not available"),
+    ((1.0, 4.0, 99.0), "4.99 is not available"),
+])
+def test_do_set_mode_refusals(rig: Rig, params: tuple[float, ...], why: str) -> None:
+    gcs = rig.peer()
+    gcs.command_long(mav.MAV_CMD_DO_SET_MODE, *params)
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_DO_SET_MODE) == DENIED
+    assert any(why in t for t in gcs.texts())
+    assert rig.fw.mode is FlightMode.STABILIZED
+
+
+def test_set_mode_message_like_qgc_has_no_ack(rig: Rig) -> None:
+    gcs = rig.peer()
+    rig.fw.arm()
+    gcs.send(mav.MAVLink_set_mode_message(1, 1 | 128, FlightMode.AUTO_LOITER.custom_mode))
+    rig.poll()
+    assert rig.fw.mode is FlightMode.AUTO_LOITER
+    gcs.send(mav.MAVLink_set_mode_message(1, 1, 0x00990000))
+    rig.poll()
+    assert gcs.acks() == []
+    assert any("not available" in t for t in gcs.texts())
+    gcs.send(mav.MAVLink_set_mode_message(2, 1, FlightMode.AUTO_LAND.custom_mode))  # another vehicle's
+    rig.poll()
+    assert rig.fw.mode is FlightMode.AUTO_LOITER
+
+
+@pytest.mark.parametrize("command", [12345, mav.MAV_CMD_DO_REPOSITION, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION,
+                                     mav.MAV_CMD_PREFLIGHT_CALIBRATION, 0])
+def test_everything_else_is_unsupported(rig: Rig, command: int) -> None:
+    gcs = rig.peer()
+    gcs.command_long(command, 1.0)
+    rig.poll()
+    assert _one_ack(gcs, command) == UNSUPPORTED
+
+
+def test_targets(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, target=(7, 1))  # another system
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, target=(1, 100))  # another component
+    rig.poll()
+    assert gcs.acks() == [] and not rig.fw.state.armed
+    assert rig.bridge.stats().not_for_us == 2
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, target=(1, 0))  # any component of ours
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM) == ACCEPTED
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0, target=(0, 0))  # broadcast
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM) == ACCEPTED
+
+
+def test_command_int(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_command_int_message(1, 1, 0, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0,
+                                             1.0, NAN, NAN, NAN, 0, 0, NAN))
+    rig.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_COMPONENT_ARM_DISARM) == ACCEPTED
+    gcs.send(mav.MAVLink_command_int_message(1, 1, 0, 31337, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+    rig.poll()
+    assert _one_ack(gcs, 31337) == UNSUPPORTED

@@ -1,0 +1,122 @@
+"""The parameter protocol: read, set, refusals, INT32 bytewise encoding (issue 3, item 6)."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from fcu.laws import Law
+from tests.mavlink_bridge.helpers import Peer, Rig
+
+INT32, REAL32 = mav.MAV_PARAM_TYPE_INT32, mav.MAV_PARAM_TYPE_REAL32
+
+
+def bytewise(v: int) -> float:
+    return float(struct.unpack("<f", struct.pack("<i", v))[0])
+
+
+def unbytewise(f: float) -> int:
+    return int(struct.unpack("<i", struct.pack("<f", f))[0])
+
+
+@pytest.fixture
+def rig() -> Rig:
+    r = Rig()
+    r.step(3)
+    return r
+
+
+def _set(gcs: Peer, rig: Rig, name: str, value: float, kind: int) -> mav.MAVLink_message:
+    gcs.send(mav.MAVLink_param_set_message(1, 1, name.encode(), value, kind))
+    rig.poll()
+    (echo,) = gcs.take("PARAM_VALUE")
+    return echo
+
+
+def test_read_by_name_and_by_index(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_param_request_read_message(1, 1, b"MIS_TAKEOFF_ALT", -1))
+    rig.poll()
+    (v,) = gcs.take("PARAM_VALUE")
+    assert (v.param_id, v.param_value, v.param_type) == ("MIS_TAKEOFF_ALT", 2.5, REAL32)
+    assert (v.param_index, v.param_count) == (rig.store.index("MIS_TAKEOFF_ALT"), len(rig.store.names()))
+    gcs.send(mav.MAVLink_param_request_read_message(1, 1, b"", 0))
+    rig.poll()
+    (v,) = gcs.take("PARAM_VALUE")
+    assert (v.param_id, v.param_index) == (rig.store.names()[0], 0)
+    for bad in (mav.MAVLink_param_request_read_message(1, 1, b"NO_SUCH_PARAM", -1),
+                mav.MAVLink_param_request_read_message(1, 1, b"", 30000),
+                mav.MAVLink_param_request_read_message(1, 1, b"", -7)):
+        gcs.send(bad)
+    rig.poll()
+    assert gcs.take("PARAM_VALUE") == []
+    assert rig.bridge.stats().refused == {"unknown_param": 3}
+
+
+def test_int32_travels_bytewise(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_param_request_read_message(1, 1, b"FCU_LAW", -1))
+    rig.poll()
+    (v,) = gcs.take("PARAM_VALUE")
+    assert v.param_type == INT32
+    assert unbytewise(v.param_value) == int(Law.PD2_LQR)
+    assert v.param_value != float(Law.PD2_LQR)  # not a plain float cast
+    echo = _set(gcs, rig, "FCU_LAW", bytewise(int(Law.PD)), INT32)
+    assert (echo.param_type, unbytewise(echo.param_value)) == (INT32, int(Law.PD))
+    assert rig.store.get("FCU_LAW") == int(Law.PD)
+    rig.step()
+    assert any("PD2-LQR -> PD" in t for t in gcs.texts())
+
+
+def test_set_real32_echoes_the_value_in_force(rig: Rig) -> None:
+    gcs = rig.peer()
+    echo = _set(gcs, rig, "MIS_TAKEOFF_ALT", 4.25, REAL32)
+    assert (echo.param_id, echo.param_value, echo.param_type) == ("MIS_TAKEOFF_ALT", 4.25, REAL32)
+    assert rig.store.get("MIS_TAKEOFF_ALT") == 4.25
+    assert gcs.texts() == []
+
+
+def test_refused_set_echoes_the_old_value_and_says_why(rig: Rig) -> None:
+    gcs = rig.peer()
+    echo = _set(gcs, rig, "FCU_LAW", bytewise(7), INT32)
+    assert (echo.param_type, unbytewise(echo.param_value)) == (INT32, 5)
+    assert any("FCU_LAW: 7 is outside [0, 5]" in t for t in gcs.texts())
+    echo = _set(gcs, rig, "MIS_TAKEOFF_ALT", 1e6, REAL32)
+    assert echo.param_value == 2.5
+    assert any("MIS_TAKEOFF_ALT" in t and "outside" in t for t in gcs.texts())
+    echo = _set(gcs, rig, "MIS_TAKEOFF_ALT", math.nan, REAL32)
+    assert echo.param_value == 2.5
+    assert any("must be finite" in t for t in gcs.texts())
+    assert rig.bridge.stats().refused == {"param_refused": 2, "nan_param": 1}
+
+
+def test_wrong_type_is_decoded_by_the_senders_type(rig: Rig) -> None:
+    gcs = rig.peer()
+    echo = _set(gcs, rig, "FCU_LAW", 2.0, REAL32)  # a client that did not fetch the type first
+    assert (echo.param_type, unbytewise(echo.param_value)) == (INT32, 2)  # answered in the param's own type
+    echo = _set(gcs, rig, "MIS_TAKEOFF_ALT", bytewise(3), INT32)
+    assert (echo.param_type, echo.param_value) == (REAL32, 3.0)
+    echo = _set(gcs, rig, "MIS_TAKEOFF_ALT", 1.0, mav.MAV_PARAM_TYPE_REAL64)
+    assert echo.param_value == 3.0
+    assert any("param_type 10 not supported" in t for t in gcs.texts())
+
+
+def test_unknown_name_gets_a_text_but_no_echo(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_param_set_message(1, 1, b"NOPE", 1.0, REAL32))
+    rig.poll()
+    assert gcs.take("PARAM_VALUE") == []
+    assert any("unknown parameter 'NOPE'" in t for t in gcs.texts())
+
+
+def test_params_for_another_system_are_ignored(rig: Rig) -> None:
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_param_set_message(2, 1, b"MIS_TAKEOFF_ALT", 4.0, REAL32),
+             mav.MAVLink_param_request_list_message(2, 0),
+             mav.MAVLink_param_request_read_message(1, 50, b"", 0))
+    rig.step(200)
+    assert gcs.take("PARAM_VALUE") == [] and rig.store.get("MIS_TAKEOFF_ALT") == 2.5
+    assert rig.bridge.stats().not_for_us == 3
