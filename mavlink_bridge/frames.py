@@ -126,7 +126,7 @@ def heading_cdeg(yaw_frd_rad: float) -> int:
     """Compass heading (FRD yaw, clockwise from north) in centidegrees, 0..35999."""
     if not math.isfinite(yaw_frd_rad):
         return 0
-    return round(math.degrees(yaw_frd_rad) * 100.0) % 36000
+    return round(math.degrees(math.fmod(yaw_frd_rad, 2.0 * math.pi)) * 100.0) % 36000
 
 
 def global_from_local(north_m: float, east_m: float, up_m: float,

@@ -102,9 +102,11 @@ POSITION_TARGET_Z_ONLY_MASK = 0xFFF & ~(mav.POSITION_TARGET_TYPEMASK_Z_IGNORE
 
 
 def clamp_int(value: float, lo: int, hi: int) -> int:
-    """``round(value)`` clamped to ``[lo, hi]``; 0 for a non-finite value (never sent as such)."""
-    if not math.isfinite(value):
+    """``round(value)`` clamped to ``[lo, hi]`` (±inf to the bounds); 0 for NaN."""
+    if math.isnan(value):
         return 0
+    if math.isinf(value):
+        return hi if value > 0 else lo
     return max(lo, min(hi, round(value)))
 
 

@@ -84,8 +84,7 @@ def test_message_interval_queries(rig: Rig) -> None:
 
 def _publish_one(snap: object, **bridge_kw: object) -> dict[str, mav.MAVLink_message]:
     """Every stream's message for one hand-built snapshot."""
-    from tests.mavlink_bridge.helpers import Rig as _Rig
-    fw = _Rig().fw
+    fw = Rig().fw
     link = MemoryLink("one", default_peer=GCS_ADDR)
     bridge = MavlinkBridge(fw, [link], loop_rate_hz=1000.0, **bridge_kw)  # type: ignore[arg-type]
     bridge.publish(snap, 1.0)  # type: ignore[arg-type]
