@@ -82,7 +82,7 @@ class Params(Protocol):
 
     def __contains__(self, name: object) -> bool: ...
     def names(self) -> list[str]: ...
-    def get(self, name: str) -> float: ...
+    def get(self, name: str) -> float | int: ...
     def set(self, name: str, value: object) -> SetResultLike: ...
     def drain_changes(self) -> AbstractSet[str]: ...
     def gain_set(self) -> GainSet: ...
@@ -93,10 +93,14 @@ class Params(Protocol):
 class SetResultLike(Protocol):
     """The result of a parameter set (:class:`fcu.params.SetResult`)."""
 
-    accepted: bool
-    name: str
-    value: float | int | None
-    reason: str
+    @property
+    def accepted(self) -> bool: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def value(self) -> float | int | None: ...
+    @property
+    def reason(self) -> str: ...
 
 
 @dataclass(frozen=True)
@@ -181,7 +185,7 @@ class Firmware:
         params.drain_changes()
         #: The parameter values in force (a lock-free mirror of the store for the loop; a
         #: refused rebuild rolls the store back to these).
-        self._applied: dict[str, float] = {name: params.get(name) for name in params.names()}
+        self._applied: dict[str, float | int] = {name: params.get(name) for name in params.names()}
 
     # ----------------------------------------------------------------- building laws
     def _design_models(self) -> Mapping[str, AxisModel]:

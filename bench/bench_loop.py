@@ -1,0 +1,140 @@
+"""Benchmark the emulator loop (issue 3): real-time tick lateness and lockstep speed.
+
+Usage::
+
+    python bench/bench_loop.py [--realtime-s 60] [--lockstep-s 10] [--no-telemetry]
+
+1. Real time at 1 kHz for ``--realtime-s`` simulated seconds with telemetry on (the
+   MAVLink bridge streaming its default set to a loopback UDP sink that this script
+   drains): tick start lateness p50/p99/max, late ticks, overruns, the process's CPU
+   share, and the drift between simulated and wall time. Targets: p99 ≤ 0.5 ms and no
+   drift (the loop never falls behind: simulated time == wall time at the end, within
+   one tick plus the final lateness).
+2. Lockstep (``--speedup max``) on both plants with telemetry on: simulated seconds per
+   wall second, printed as a ratio against real time. Targets: ≥ 100× paper, ≥ 30×
+   nonlinear. The baseline measured in the same run is the same loop without any
+   telemetry, so the cost of the bridge shows as a ratio too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fcu.emulator import Emulator
+from fcu.firmware import Firmware
+from fcu.gains import load_gain_set
+from fcu.loop import LoopConfig
+from fcu.modes import FlightMode
+from fcu.params import ParamStore
+from plant.airframe import load_airframe
+
+
+def _emulator(plant: str, config: LoopConfig, telemetry: bool) -> tuple[Emulator, list[object]]:
+    gains = load_gain_set(plant)
+    if plant == "paper":
+        gains = dataclasses.replace(gains, prefilter=True)
+    fw = Firmware(ParamStore.from_gains(gains, load_airframe()), plant)
+    emu = Emulator(fw, config)
+    closers: list[object] = []
+    if telemetry:
+        from mavlink_bridge.bridge import MavlinkBridge
+        from mavlink_bridge.transport import UdpLink
+
+        sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sink.bind(("127.0.0.1", 0))
+        sink.setblocking(False)
+        link = UdpLink(f"udpout:127.0.0.1:{sink.getsockname()[1]}")
+        emu.io = MavlinkBridge(fw, [link], sysid=1, home=(47.397742, 8.545594, 488.0),
+                               loop_rate_hz=config.rate_hz)
+        closers += [link, sink]
+    emu.step()
+    fw.arm()
+    if plant == "nonlinear":
+        fw.takeoff()
+    else:
+        fw.set_attitude_target(0.1, 0.0, None)
+        fw.set_mode(FlightMode.OFFBOARD)
+    return emu, closers
+
+
+def _drain(sink: socket.socket, stop: threading.Event) -> None:
+    while not stop.is_set():
+        try:
+            sink.recv(65536)
+        except BlockingIOError:
+            time.sleep(0.001)
+
+
+def realtime(seconds: float, telemetry: bool) -> None:
+    emu, closers = _emulator("paper", LoopConfig(rate_hz=1000.0, speedup=1.0, duration_s=seconds), telemetry)
+    stop = threading.Event()
+    sinks = [c for c in closers if isinstance(c, socket.socket)]
+    drains = [threading.Thread(target=_drain, args=(s, stop), daemon=True) for s in sinks]
+    for d in drains:
+        d.start()
+    # Keep the offboard setpoint fresh (a ground station streams it; here every tick).
+    fw = emu.firmware
+
+    def keep(snapshot: object) -> None:
+        fw.set_attitude_target(0.1, 0.0, None)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    stats = emu.run(after_tick=keep)
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    stop.set()
+    drift_ms = (wall - seconds) * 1e3
+    print(f"real time 1 kHz, {seconds:g} s, telemetry {'on' if telemetry else 'off'}:")
+    print(f"  tick lateness p50 {stats.percentile_ms(50):.3f} ms, p99 {stats.percentile_ms(99):.3f} ms, "
+          f"max {max(stats.lateness_s) * 1e3:.3f} ms (target p99 <= 0.5 ms)")
+    print(f"  late ticks {stats.late_ticks} of {stats.ticks}, overruns {stats.overruns}, "
+          f"CPU share {100 * cpu / wall:.0f} % of one core")
+    print(f"  wall - simulated time at the end: {drift_ms:+.2f} ms (target: no drift, |x| < 2 ms)")
+    for c in closers:
+        c.close()
+
+
+def lockstep(plant: str, seconds: float) -> None:
+    rates = {}
+    for telemetry in (False, True):
+        config = LoopConfig(rate_hz=1000.0, speedup=None, duration_s=seconds)
+        emu, closers = _emulator(plant, config, telemetry)
+        t0 = time.perf_counter()
+        if plant == "paper":
+            # Offboard setpoints stream at 50 Hz, as a ground tool would send them.
+            fw = emu.firmware
+            for _ in range(round(seconds * 50)):
+                fw.set_attitude_target(0.1, 0.0, None)
+                for _ in range(20):
+                    emu.tick()
+        else:
+            emu.run()
+        rates[telemetry] = seconds / (time.perf_counter() - t0)
+        for c in closers:
+            c.close()
+    target = 100 if plant == "paper" else 30
+    print(f"lockstep {plant}: {rates[True]:.1f}x real time with telemetry (target >= {target}x; "
+          f"{'met' if rates[True] >= target else 'NOT met'}), baseline without telemetry "
+          f"{rates[False]:.1f}x, ratio {rates[True] / rates[False]:.2f}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--realtime-s", type=float, default=60.0)
+    ap.add_argument("--lockstep-s", type=float, default=10.0)
+    ap.add_argument("--no-telemetry", action="store_true")
+    args = ap.parse_args()
+    for plant in ("paper", "nonlinear"):
+        lockstep(plant, args.lockstep_s)
+    realtime(args.realtime_s, not args.no_telemetry)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
