@@ -25,6 +25,13 @@ solution of eq 29 leaves that range the mixer gives up, in this order (PX4-style
 
 ``MixResult.u_achieved`` reports the wrench the clipped rotors actually produce (eq 28),
 which a controller can use to stop integral windup (ArduPilot ``limit`` flag).
+
+Implementation
+--------------
+:func:`mix` runs once per firmware tick on four numbers, so it works on plain floats
+(numpy's per-call overhead would be most of its cost); the matrix of
+:func:`allocation_inverse` is built from the same precomputed constants. The result
+holds tuples and offers read-only ndarrays built on first access.
 """
 
 from __future__ import annotations
@@ -32,46 +39,104 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from math import isfinite, sqrt
+from typing import NamedTuple
 
 import numpy as np
 
 from plant.airframe import Airframe
 from plant.errors import SimulationError
 
+Vector4 = tuple[float, float, float, float]
+
 
 @dataclass(frozen=True)
 class MixResult:
-    """Output of :func:`mix`; arrays are read-only, rotor order 1 … 4 (eq 28).
+    """Output of :func:`mix`, rotor order 1 … 4 (eq 28).
+
+    The three vectors are stored as tuples of floats (cheap to build, to index and to
+    iterate in the firmware's tick); the properties :attr:`omega_cmd_radps`,
+    :attr:`omega_sq` and :attr:`u_achieved` give them as read-only ndarrays, each built
+    on first access and then kept.
 
     Parameters
     ----------
-    omega_cmd_radps : ndarray, shape (4,)
+    omega_cmd_tuple : tuple of 4 float
         Rotor-speed commands Ω_cmd,i = sqrt(Ω_i²), rad/s, inside the airframe's range.
-    omega_sq : ndarray, shape (4,)
+    omega_sq_tuple : tuple of 4 float
         Squared rotor speeds Ω_i², rad²/s², inside ``[omega_min², omega_max²]``.
     saturated : bool
         True if the unconstrained eq-29 solution left the rotor range, so the saturation
         priority (module docstring) was applied and ``u_achieved`` differs from the demand.
-    u_achieved : ndarray, shape (4,)
+    u_achieved_tuple : tuple of 4 float
         Wrench ``[U1, U2, U3, U4]`` (N, N m, N m, N m) that ``omega_sq`` produces (eq 28).
     """
 
-    omega_cmd_radps: np.ndarray
-    omega_sq: np.ndarray
+    omega_cmd_tuple: Vector4
+    omega_sq_tuple: Vector4
     saturated: bool
-    u_achieved: np.ndarray
+    u_achieved_tuple: Vector4
+
+    @property
+    def omega_cmd_radps(self) -> np.ndarray:
+        """``omega_cmd_tuple`` as a read-only ndarray, shape (4,), rad/s."""
+        return self._array("omega_cmd_tuple")
+
+    @property
+    def omega_sq(self) -> np.ndarray:
+        """``omega_sq_tuple`` as a read-only ndarray, shape (4,), rad²/s²."""
+        return self._array("omega_sq_tuple")
+
+    @property
+    def u_achieved(self) -> np.ndarray:
+        """``u_achieved_tuple`` as a read-only ndarray, shape (4,), N and N m."""
+        return self._array("u_achieved_tuple")
+
+    def _array(self, name: str) -> np.ndarray:
+        # Kept in the instance dict under a non-field key, as functools.cached_property
+        # does (its per-instance lock costs more than the array on Python 3.11).
+        cache = self.__dict__
+        key = "_array_" + name
+        a: np.ndarray | None = cache.get(key)
+        if a is None:
+            a = np.array(cache[name])
+            a.setflags(write=False)
+            cache[key] = a
+        return a
+
+
+class _MixConstants(NamedTuple):
+    """The airframe's numbers as :func:`mix` uses them, computed once per airframe."""
+
+    inv_4b: float  #: 1/(4b), eq 29 column U1, 1/(N s²)
+    inv_2lb: float  #: 1/(2lb), eq 29 columns U2, U3 (arm length restored), 1/(N m s²)
+    inv_4d: float  #: 1/(4d), eq 29 column U4, 1/(N m s²)
+    b: float  #: eq 28, N s²
+    lb: float  #: eq 28, N m s²
+    d: float  #: eq 28, N m s²
+    lo: float  #: omega_min², rad²/s²
+    hi: float  #: omega_max², rad²/s²
+
+
+@lru_cache(maxsize=16)
+def _constants(airframe: Airframe) -> _MixConstants:
+    b, d = airframe.thrust_factor_b, airframe.drag_factor_d
+    lb = airframe.arm_length_m * b
+    return _MixConstants(
+        1 / (4 * b), 1 / (2 * lb), 1 / (4 * d), b, lb, d, airframe.omega_sq_min, airframe.omega_sq_max
+    )
 
 
 @lru_cache(maxsize=16)
 def _inverse(airframe: Airframe) -> np.ndarray:
-    b, d, lb = airframe.thrust_factor_b, airframe.drag_factor_d, airframe.arm_length_m
-    lb *= b
+    c = _constants(airframe)
+    i4b, i2lb, i4d = c.inv_4b, c.inv_2lb, c.inv_4d
     inv = np.array(
         [
-            [1 / (4 * b), 0.0, -1 / (2 * lb), 1 / (4 * d)],
-            [1 / (4 * b), -1 / (2 * lb), 0.0, -1 / (4 * d)],
-            [1 / (4 * b), 0.0, 1 / (2 * lb), 1 / (4 * d)],
-            [1 / (4 * b), 1 / (2 * lb), 0.0, -1 / (4 * d)],
+            [i4b, 0.0, -i2lb, i4d],
+            [i4b, -i2lb, 0.0, -i4d],
+            [i4b, 0.0, i2lb, i4d],
+            [i4b, i2lb, 0.0, -i4d],
         ]
     )
     inv.setflags(write=False)
@@ -94,11 +159,6 @@ def allocation_inverse(airframe: Airframe) -> np.ndarray:
         ``Ω3² = U1/4b + U3/2lb + U4/4d``, ``Ω4² = U1/4b + U2/2lb − U4/4d``.
     """
     return _inverse(airframe)
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 def mix(u: np.ndarray | Sequence[float], airframe: Airframe) -> MixResult:
@@ -134,6 +194,46 @@ def mix(u: np.ndarray | Sequence[float], airframe: Airframe) -> MixResult:
     >>> r.saturated, r.u_achieved.round(4).tolist()
     (True, [11.772, 0.0, 0.0, 0.2821])
     """
+    u1, u2, u3, u4 = _demand(u)
+    c = _constants(airframe)
+    lo, hi = c.lo, c.hi
+    # eq 29 (allocation_inverse), row by row. The sums are grouped as numpy's matrix
+    # product groups them ((col 1 + col 3) + (col 2 + col 4)), so results equal
+    # ``allocation_inverse(af) @ u`` to the last bit.
+    collective, roll, pitch, yaw = c.inv_4b * u1, c.inv_2lb * u2, c.inv_2lb * u3, c.inv_4d * u4
+    q1 = (collective - pitch) + yaw
+    q2 = collective - (roll + yaw)
+    q3 = (collective + pitch) + yaw
+    q4 = collective + (roll - yaw)
+    saturated = (q1 < lo or q2 < lo or q3 < lo or q4 < lo) or (q1 > hi or q2 > hi or q3 > hi or q4 > hi)
+    if saturated:
+        q1, q2, q3, q4 = _prioritise(collective, roll, pitch, yaw, lo, hi)
+    b, lb, d = c.b, c.lb, c.d
+    # eq 28, as ``airframe.allocation_matrix() @ omega_sq`` computes it (products first,
+    # the same grouping): a roll or pitch moment that cancels does so exactly in both.
+    return MixResult(
+        (sqrt(q1), sqrt(q2), sqrt(q3), sqrt(q4)),
+        (q1, q2, q3, q4),
+        saturated,
+        (
+            (b * q1 + b * q3) + (b * q2 + b * q4),
+            lb * q4 - lb * q2,
+            lb * q3 - lb * q1,
+            (d * q1 + d * q3) - (d * q2 + d * q4),
+        ),
+    )
+
+
+def _demand(u: np.ndarray | Sequence[float]) -> Vector4:
+    """``u`` as four finite floats, or :class:`SimulationError`."""
+    if type(u) in (list, tuple) and len(u) == 4:
+        u1, u2, u3, u4 = u
+        # Python floats, the firmware's case: no numpy round trip. A finite sum means
+        # every term is finite; only otherwise look closer (overflow near 1e308).
+        if type(u1) is float and type(u2) is float and type(u3) is float and type(u4) is float:
+            if isfinite(u1 + u2 + u3 + u4) or (isfinite(u1) and isfinite(u2) and isfinite(u3)
+                                               and isfinite(u4)):
+                return u1, u2, u3, u4
     try:
         want = np.asarray(u, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -142,42 +242,49 @@ def mix(u: np.ndarray | Sequence[float], airframe: Airframe) -> MixResult:
         raise SimulationError(f"mix: U must have shape (4,), got {want.shape}")
     if not np.isfinite(want).all():
         raise SimulationError(f"mix: U must be finite, got {want.tolist()}")
-
-    inv = _inverse(airframe)
-    lo, hi = airframe.omega_sq_min, airframe.omega_sq_max
-    sq = inv @ want
-    saturated = bool(sq.min() < lo or sq.max() > hi)
-    if saturated:
-        sq = _prioritise(want, inv, lo, hi)
-    return MixResult(
-        omega_cmd_radps=_readonly(np.sqrt(sq)),
-        omega_sq=_readonly(sq),
-        saturated=saturated,
-        u_achieved=_readonly(airframe.allocation_matrix() @ sq),
-    )
+    u1, u2, u3, u4 = want.tolist()
+    return u1, u2, u3, u4
 
 
-def _prioritise(want: np.ndarray, inv: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Ω² inside ``[lo, hi]`` by the priority roll/pitch > collective > yaw."""
-    collective = inv[0, 0] * want[0]  # the U1 column of eq 29 is uniform: 1/(4b)
-    rp = inv[:, 1] * want[1] + inv[:, 2] * want[2]
-    yaw = inv[:, 3] * want[3]
+def _prioritise(
+    collective: float, roll: float, pitch: float, yaw: float, lo: float, hi: float
+) -> Vector4:
+    """Ω² inside ``[lo, hi]`` by the priority roll/pitch > collective > yaw.
+
+    The arguments are the four eq-29 terms: ``U1/4b``, ``U2/2lb``, ``U3/2lb``, ``U4/4d``.
+    """
+    # The roll/pitch part of each rotor's Ω² (eq 29 columns U2, U3) and the yaw part.
+    r1, r2, r3, r4 = -pitch, -roll, pitch, roll
+    yaws = (yaw, -yaw, yaw, -yaw)
+    r_min, r_max = min(r1, r2, r3, r4), max(r1, r2, r3, r4)
 
     # 1. Roll/pitch: scale the differential down only if it cannot fit at all.
     span = hi - lo
-    spread = float(rp.max() - rp.min())
+    spread = r_max - r_min
     if spread > span:
-        rp = rp * (span / spread)
+        scale = span / spread  # > 0, so the extremes stay the extremes (rounding is monotonic)
+        r1, r2, r3, r4 = r1 * scale, r2 * scale, r3 * scale, r4 * scale
+        r_min, r_max = r_min * scale, r_max * scale
     # 2. Collective: the nearest value that leaves room for the roll/pitch differential.
-    c_lo, c_hi = lo - float(rp.min()), hi - float(rp.max())
-    c = 0.5 * (c_lo + c_hi) if c_lo >= c_hi else min(max(collective, c_lo), c_hi)
-    base = c + rp
+    c_lo, c_hi = lo - r_min, hi - r_max
+    if c_lo >= c_hi:
+        c = 0.5 * (c_lo + c_hi)
+    else:
+        c = min(max(collective, c_lo), c_hi)
+    base = (c + r1, c + r2, c + r3, c + r4)
     # 3. Yaw: the largest scale in [0, 1] that keeps every rotor in range.
     k = 1.0
-    for b_i, y_i in zip(base.tolist(), yaw.tolist(), strict=True):
+    for b_i, y_i in zip(base, yaws, strict=True):
         if y_i > 0.0:
             k = min(k, (hi - b_i) / y_i)
         elif y_i < 0.0:
             k = min(k, (lo - b_i) / y_i)
     k = max(k, 0.0)
-    return np.clip(base + k * yaw, lo, hi)
+    b1, b2, b3, b4 = base
+    q1, q2, q3, q4 = b1 + k * yaw, b2 - k * yaw, b3 + k * yaw, b4 - k * yaw
+    return (
+        lo if q1 < lo else hi if q1 > hi else q1,  # clip to [lo, hi]
+        lo if q2 < lo else hi if q2 > hi else q2,
+        lo if q3 < lo else hi if q3 > hi else q3,
+        lo if q4 < lo else hi if q4 > hi else q4,
+    )

@@ -45,20 +45,33 @@ Ground contact
 The dynamics know no ground. :class:`Quadcopter` applies :func:`project_ground_contact`
 after every integration step: a projection onto the admissible set ``z >= 0`` (no
 penetration, no stiff spring), resting when thrust cannot lift the vehicle.
+
+Implementation
+--------------
+The physics is written once, on plain Python floats: :func:`_plant_rhs` (eq 25, 28, 36
+and the motor lag; the command clipping in :func:`_clip_commands`) and
+:func:`_ground_contact`, with the airframe's numbers precomputed once per airframe
+(:class:`_PlantConstants`). The public ndarray functions :func:`dynamics`,
+:func:`rigid_body_dynamics` and :func:`project_ground_contact` wrap that core for
+``solve_ivp``, linearisation and tests; :meth:`Quadcopter.step` calls it directly through
+:func:`plant.integrate.rk4_step_16`. For a 16-entry state numpy's per-call overhead
+dominates the arithmetic: a step on floats costs about a quarter of the same RK4 on
+ndarrays (``bench/bench_plant.py``) and gives the same results up to rounding.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TypeVar
+from functools import lru_cache
+from math import cos, isfinite, sin
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
-from plant.integrate import rk4_step
+from plant.integrate import rk4_step_16
 
 #: Number of entries of the full state vector (rigid body + 4 rotor speeds).
 N_STATES = 16
@@ -106,6 +119,26 @@ class QuadState:
     rotor_radps: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
+def _quad_state(v: Sequence[float]) -> QuadState:
+    """:func:`unpack_state` for a list of 16 floats, without the dataclass ``__init__``.
+
+    The generated ``__init__`` of a frozen dataclass sets its 13 fields one by one through
+    ``object.__setattr__``, about 2 µs per call, a fifth of a plant step. Filling the
+    instance dictionary directly gives the same (equal, frozen) object in a third of that.
+    ``tests/plant/test_quadcopter.py`` checks that the names below are the fields.
+    """
+    state = object.__new__(QuadState)
+    f = state.__dict__
+    (
+        f["x_m"], f["y_m"], f["z_m"],
+        f["vx_mps"], f["vy_mps"], f["vz_mps"],
+        f["roll_rad"], f["pitch_rad"], f["yaw_rad"],
+        f["roll_rate_radps"], f["pitch_rate_radps"], f["yaw_rate_radps"],
+    ) = v[:12]  # fmt: skip
+    f["rotor_radps"] = (v[12], v[13], v[14], v[15])
+    return state
+
+
 def pack_state(state: QuadState) -> np.ndarray:
     """Flatten a :class:`QuadState` into the 16-entry state vector (module docstring layout).
 
@@ -138,13 +171,7 @@ def unpack_state(x: np.ndarray) -> QuadState:
     v = np.asarray(x, dtype=float).tolist()
     if len(v) != N_STATES:
         raise SimulationError(f"state vector must have {N_STATES} entries, got {len(v)}")
-    return QuadState(
-        x_m=v[0], y_m=v[1], z_m=v[2],
-        vx_mps=v[3], vy_mps=v[4], vz_mps=v[5],
-        roll_rad=v[6], pitch_rad=v[7], yaw_rad=v[8],
-        roll_rate_radps=v[9], pitch_rate_radps=v[10], yaw_rate_radps=v[11],
-        rotor_radps=(v[12], v[13], v[14], v[15]),
-    )  # fmt: skip
+    return _quad_state(v)
 
 
 def hover_state(
@@ -195,37 +222,142 @@ def gyro_rotor_speed(omega_radps: Sequence[float]) -> float:
     return float(-w1 + w2 - w3 + w4)
 
 
-def _rigid_rhs(
-    s: Sequence[float],
-    u1: float,
-    u2: float,
-    u3: float,
-    u4: float,
-    omega_r: float,
-    p: Airframe,
-) -> list[float]:
-    """Eq 36 on plain floats: ``s`` holds at least the 12 rigid-body states."""
-    vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi = s[3:12]
-    sphi, cphi = math.sin(phi), math.cos(phi)
-    sth, cth = math.sin(theta), math.cos(theta)
-    spsi, cpsi = math.sin(psi), math.cos(psi)
-    a = u1 / p.mass_kg
+class _PlantConstants(NamedTuple):
+    """The airframe's numbers as the float core uses them, computed once per airframe."""
+
+    b: float  #: thrust factor, N s²
+    lb: float  #: arm length × thrust factor, N m s²
+    d: float  #: drag factor, N m s²
+    mass_kg: float
+    g_mps2: float
+    ix: float  #: I_x, kg m²
+    iy: float  #: I_y, kg m²
+    iz: float  #: I_z, kg m²
+    iy_minus_iz: float  #: kg m²
+    iz_minus_ix: float  #: kg m²
+    ix_minus_iy: float  #: kg m²
+    jr: float  #: rotor inertia J_r, kg m²
+    omega_min: float  #: rad/s
+    omega_max: float  #: rad/s
+    tau: float  #: motor time constant, s
+    weight_n: float  #: m g, N
+
+
+@lru_cache(maxsize=32)
+def _constants(p: Airframe) -> _PlantConstants:
     ix, iy, iz = p.ixx_kgm2, p.iyy_kgm2, p.izz_kgm2
-    h = p.rotor_inertia_kgm2 * omega_r
+    return _PlantConstants(
+        b=p.thrust_factor_b,
+        lb=p.arm_length_m * p.thrust_factor_b,
+        d=p.drag_factor_d,
+        mass_kg=p.mass_kg,
+        g_mps2=p.g_mps2,
+        ix=ix,
+        iy=iy,
+        iz=iz,
+        iy_minus_iz=iy - iz,
+        iz_minus_ix=iz - ix,
+        ix_minus_iy=ix - iy,
+        jr=p.rotor_inertia_kgm2,
+        omega_min=p.omega_min_radps,
+        omega_max=p.omega_max_radps,
+        tau=p.motor_tau_s,
+        weight_n=p.hover_thrust_n,
+    )
+
+
+def _clip_commands(u: Sequence[float], c: _PlantConstants) -> tuple[float, float, float, float]:
+    """The motor model's input: commands clipped to ``[omega_min, omega_max]``, rad/s."""
+    lo, hi = c.omega_min, c.omega_max
+    u1, u2, u3, u4 = u
+    # min(max(u, lo), hi) without the builtin calls (a NaN passes through either way)
+    return (
+        lo if u1 < lo else hi if u1 > hi else u1,
+        lo if u2 < lo else hi if u2 > hi else u2,
+        lo if u3 < lo else hi if u3 > hi else u3,
+        lo if u4 < lo else hi if u4 > hi else u4,
+    )
+
+
+def _plant_rhs(
+    t: float,
+    s: Sequence[float],
+    cmd: tuple[float, float, float, float],
+    c: _PlantConstants,
+    wrench: tuple[float, float, float, float, float] | None = None,
+) -> list[float]:
+    """The physics, on plain floats: eq 36 driven by the rotors, and the motor lag.
+
+    Parameters
+    ----------
+    t : float
+        Time, s (unused).
+    s : sequence of 16 float
+        Full state (module docstring layout).
+    cmd : tuple of 4 float
+        Rotor-speed commands, already clipped by :func:`_clip_commands` (the command is
+        held over a step, so it is clipped once per step, not in every RK4 stage).
+    c : _PlantConstants
+        The airframe.
+    wrench : tuple of 5 float, optional
+        ``(U1, U2, U3, U4, Ω_r)`` to drive eq 36 with instead of the rotors' eq 28 and
+        eq 25 (:func:`rigid_body_dynamics`).
+
+    Returns
+    -------
+    list of 16 float
+        ``ds/dt``; entries 12-15 (the motor lag) do not depend on ``wrench``.
+    """
+    _, _, _, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi, w1, w2, w3, w4 = s
+    b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, _, _, tau, _ = c  # one op, no lookups
+    if wrench is None:
+        q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+        u1 = b * (q1 + q2 + q3 + q4)  # eq 28
+        u2 = lb * (q4 - q2)
+        u3 = lb * (q3 - q1)
+        u4 = d * (q1 - q2 + q3 - q4)
+        omega_r = -w1 + w2 - w3 + w4  # eq 25
+    else:
+        u1, u2, u3, u4, omega_r = wrench
+    sphi, cphi = sin(phi), cos(phi)
+    sth, cth = sin(theta), cos(theta)
+    spsi, cpsi = sin(psi), cos(psi)
+    a = u1 / mass
+    h = jr * omega_r
+    c1, c2, c3, c4 = cmd
     return [
         vx,
         vy,
         vz,
-        (cphi * cpsi * sth + sphi * spsi) * a,
+        (cphi * cpsi * sth + sphi * spsi) * a,  # eq 36: translation (eq 32) ...
         (cphi * sth * spsi - sphi * cpsi) * a,
-        cth * cphi * a - p.g_mps2,
+        cth * cphi * a - g,
         dphi,
         dtheta,
         dpsi,
-        ((iy - iz) * dtheta * dpsi + h * dtheta + u2) / ix,
-        ((iz - ix) * dphi * dpsi - h * dphi + u3) / iy,
-        ((ix - iy) * dphi * dtheta + u4) / iz,
+        (iy_iz * dtheta * dpsi + h * dtheta + u2) / ix,  # ... rotation (eq 35)
+        (iz_ix * dphi * dpsi - h * dphi + u3) / iy,
+        (ix_iy * dphi * dtheta + u4) / iz,
+        (c1 - w1) / tau,  # motor lag
+        (c2 - w2) / tau,
+        (c3 - w3) / tau,
+        (c4 - w4) / tau,
     ]
+
+
+def _ground_contact(x: list[float], c: _PlantConstants) -> None:
+    """:func:`project_ground_contact` on a list of 16 floats, in place."""
+    if x[2] > 0.0:
+        return
+    x[2] = 0.0
+    if x[5] < 0.0:
+        x[5] = 0.0
+    w1, w2, w3, w4 = x[12:16]
+    thrust = c.b * (w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4)
+    if thrust * cos(x[6]) * cos(x[7]) <= c.weight_n:
+        x[3] = x[4] = x[5] = 0.0
+        x[6] = x[7] = 0.0
+        x[9] = x[10] = x[11] = 0.0
 
 
 def rigid_body_dynamics(
@@ -264,7 +396,10 @@ def rigid_body_dynamics(
     """
     u1, u2, u3, u4 = np.asarray(u, dtype=float).tolist()
     s = np.asarray(x, dtype=float).tolist()
-    return np.array(_rigid_rhs(s, u1, u2, u3, u4, float(omega_r_radps), params))
+    stopped = (0.0, 0.0, 0.0, 0.0)  # rotor entries for the core; their lag is dropped
+    wrench = (u1, u2, u3, u4, float(omega_r_radps))
+    rhs = _plant_rhs(t, [*s[:N_RIGID], *stopped], stopped, _constants(params), wrench)
+    return np.array(rhs[:N_RIGID])
 
 
 def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: Airframe) -> np.ndarray:
@@ -291,14 +426,9 @@ def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: Airframe) -> np.nda
         ``dx/dt``: entries 0-11 from :func:`rigid_body_dynamics` with ``U`` from eq 28 and
         ``Ω_r`` from eq 25, entries 12-15 ``(clip(Ω_cmd) − Ω)/τ_m``.
     """
+    c = _constants(params)
     s = np.asarray(x, dtype=float).tolist()
-    lo, hi, tau = params.omega_min_radps, params.omega_max_radps, params.motor_tau_s
-    rotors = s[12:16]
-    u1, u2, u3, u4 = rotor_wrench(rotors, params).tolist()
-    rhs = _rigid_rhs(s, u1, u2, u3, u4, gyro_rotor_speed(rotors), params)
-    for cmd, w in zip(np.asarray(u, dtype=float).tolist(), rotors, strict=True):
-        rhs.append((min(max(cmd, lo), hi) - w) / tau)
-    return np.array(rhs)
+    return np.array(_plant_rhs(t, s, _clip_commands(np.asarray(u, dtype=float).tolist(), c), c))
 
 
 def project_ground_contact(x: np.ndarray, params: Airframe) -> np.ndarray:
@@ -326,19 +456,9 @@ def project_ground_contact(x: np.ndarray, params: Airframe) -> np.ndarray:
     ndarray, shape (16,)
         The projected state (always a new array).
     """
-    out = np.array(x, dtype=float)
-    if out[2] > 0.0:
-        return out
-    out[2] = 0.0
-    if out[5] < 0.0:
-        out[5] = 0.0
-    rotors = out[12:16]
-    thrust = params.thrust_factor_b * float(rotors @ rotors)
-    if thrust * math.cos(out[6]) * math.cos(out[7]) <= params.hover_thrust_n:
-        out[3:6] = 0.0
-        out[6:8] = 0.0
-        out[9:12] = 0.0
-    return out
+    out = np.asarray(x, dtype=float).tolist()
+    _ground_contact(out, _constants(params))
+    return np.array(out)
 
 
 def linearize(
@@ -458,7 +578,8 @@ class Quadcopter:
     """The simulated vehicle: an :class:`Airframe`, its state, RK4 and ground contact.
 
     Each :meth:`step` integrates :func:`dynamics` with one classic RK4 step (commands
-    held constant) and then applies :func:`project_ground_contact`.
+    held constant) and then applies :func:`project_ground_contact`; both run on the
+    float core of this module (module docstring, "Implementation").
 
     Parameters
     ----------
@@ -478,7 +599,9 @@ class Quadcopter:
 
     def __init__(self, airframe: Airframe | None = None, state: QuadState | None = None) -> None:
         self._airframe = load_airframe() if airframe is None else airframe
-        self._x = np.zeros(N_STATES)
+        self._c = _constants(self._airframe)
+        self._x: list[float] = [0.0] * N_STATES
+        self._state: QuadState | None = None  # built from _x on demand, then kept
         self._t_s = 0.0
         self.reset(state)
 
@@ -495,12 +618,14 @@ class Quadcopter:
     @property
     def state(self) -> QuadState:
         """The current state as a :class:`QuadState`."""
-        return unpack_state(self._x)
+        if self._state is None:
+            self._state = _quad_state(self._x)
+        return self._state
 
     @property
     def state_vector(self) -> np.ndarray:
         """A copy of the current 16-entry state vector (module docstring layout)."""
-        return self._x.copy()
+        return np.array(self._x)
 
     def reset(self, state: QuadState | None = None) -> None:
         """Set the state (default: at rest at the origin, rotors stopped) and time to 0.
@@ -518,7 +643,8 @@ class Quadcopter:
             raise SimulationError(f"Quadcopter.reset: z_m = {x[2]:g} m is below the ground z = 0")
         if (x[12:16] < 0.0).any():
             raise SimulationError(f"Quadcopter.reset: negative rotor speed in {x[12:16].tolist()}")
-        self._x = x
+        self._x = x.tolist()
+        self._state = None
         self._t_s = 0.0
 
     def step(self, omega_cmd: np.ndarray | Sequence[float], dt: float) -> QuadState:
@@ -543,6 +669,41 @@ class Quadcopter:
             If ``omega_cmd`` is not four finite numbers, ``dt`` is not a valid step, or
             the state becomes non-finite.
         """
+        u = self._command(omega_cmd)
+        c = self._c
+        dt_max = 0.5 * c.tau
+        if not (isfinite(dt) and 0.0 < dt <= dt_max):
+            raise SimulationError(
+                f"Quadcopter.step: dt = {dt!r} s must be in (0, {dt_max:g}] "
+                "(at most half the motor time constant)"
+            )
+        try:
+            x_next = rk4_step_16(_plant_rhs, self._t_s, self._x, _clip_commands(u, c), dt, c)
+        except ValueError as exc:  # math.sin(inf) in a stage: the step diverged
+            raise self._diverged(dt, str(exc)) from exc
+        # A finite sum means every entry is finite; only otherwise look closer (overflow).
+        if not isfinite(sum(x_next)) and not all(map(isfinite, x_next)):
+            raise self._diverged(dt, str(x_next))
+        _ground_contact(x_next, c)
+        self._x = x_next
+        self._state = None
+        self._t_s += dt
+        return self.state
+
+    def _diverged(self, dt: float, detail: str) -> SimulationError:
+        return SimulationError(
+            f"Quadcopter.step: state became non-finite at t = {self._t_s + dt:g} s: {detail}"
+        )
+
+    def _command(self, omega_cmd: np.ndarray | Sequence[float]) -> tuple[float, float, float, float]:
+        """``omega_cmd`` as four finite floats, or :class:`SimulationError`."""
+        if type(omega_cmd) in (tuple, list) and len(omega_cmd) == 4:
+            w1, w2, w3, w4 = omega_cmd
+            # Python floats, the firmware's case: no numpy round trip.
+            if type(w1) is float and type(w2) is float and type(w3) is float and type(w4) is float:
+                if isfinite(w1 + w2 + w3 + w4) or (isfinite(w1) and isfinite(w2) and isfinite(w3)
+                                                   and isfinite(w4)):
+                    return w1, w2, w3, w4
         try:
             u = np.asarray(omega_cmd, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -556,18 +717,5 @@ class Quadcopter:
             raise SimulationError(
                 f"Quadcopter.step: omega_cmd must be finite, got {u.tolist()} rad/s {at}"
             )
-        dt_max = 0.5 * self._airframe.motor_tau_s
-        if not (math.isfinite(dt) and 0.0 < dt <= dt_max):
-            raise SimulationError(
-                f"Quadcopter.step: dt = {dt!r} s must be in (0, {dt_max:g}] "
-                "(at most half the motor time constant)"
-            )
-        x_next = rk4_step(dynamics, self._t_s, self._x, u, dt, self._airframe)
-        if not np.isfinite(x_next).all():
-            at = f"at t = {self._t_s + dt:g} s"
-            raise SimulationError(
-                f"Quadcopter.step: state became non-finite {at}: {x_next.tolist()}"
-            )
-        self._x = project_ground_contact(x_next, self._airframe)
-        self._t_s += dt
-        return unpack_state(self._x)
+        w1, w2, w3, w4 = u.tolist()
+        return w1, w2, w3, w4

@@ -149,6 +149,42 @@ def test_result_arrays_are_read_only(af: Airframe) -> None:
             a[0] = 0.0
 
 
+def test_result_arrays_are_built_once_from_the_tuples(af: Airframe) -> None:
+    r = mix([af.hover_thrust_n, 0.02, -0.01, 0.003], af)
+    for a, t in ((r.omega_cmd_radps, r.omega_cmd_tuple), (r.omega_sq, r.omega_sq_tuple),
+                 (r.u_achieved, r.u_achieved_tuple)):
+        assert a.shape == (4,) and a.tolist() == list(t)
+        assert np.asarray(t).tolist() == list(t) and len(t) == 4
+        assert all(type(v) is float for v in t)
+    assert r.omega_cmd_radps is r.omega_cmd_radps  # kept after the first access
+
+
+def test_unsaturated_mix_is_eq_29_with_numpy(af: Airframe) -> None:
+    """Regression guard for the float mixer (issue: 30x real time): same numbers as the
+    matrix form ``allocation_inverse @ U``, sqrt and ``allocation_matrix @ Ω²``."""
+    rng = np.random.default_rng(29)
+    inv, m = allocation_inverse(af), af.allocation_matrix()
+    for _ in range(500):
+        want = rotor_wrench(rng.uniform(50.0, af.omega_max_radps - 1.0, size=4), af)
+        r = mix(want.tolist(), af)
+        sq = inv @ want
+        np.testing.assert_allclose(r.omega_sq, sq, rtol=1e-14, atol=0.0)
+        np.testing.assert_allclose(r.omega_cmd_radps, np.sqrt(sq), rtol=1e-14, atol=0.0)
+        np.testing.assert_allclose(r.u_achieved, m @ r.omega_sq, rtol=1e-14, atol=1e-20)
+
+
+@pytest.mark.parametrize("saturate", [False, True], ids=["unsaturated", "saturated"])
+def test_any_array_like_demand_gives_the_same_result(af: Airframe, saturate: bool) -> None:
+    u = [af.hover_thrust_n, 0.02, -0.01, 1.0 if saturate else 0.003]
+    ref = mix(u, af)
+    assert ref.saturated is saturate
+    for same in (tuple(u), np.array(u), [np.float64(v) for v in u], np.array(u, dtype=np.float32).tolist()):
+        r = mix(same, af)
+        assert r.saturated is saturate
+        np.testing.assert_allclose(r.omega_sq_tuple, ref.omega_sq_tuple, rtol=1e-6)
+    assert mix([12, 0, 0, 0], af) == mix([12.0, 0.0, 0.0, 0.0], af)
+
+
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_non_finite_demand_raises_simulation_error(af: Airframe, bad: float) -> None:
     with pytest.raises(SimulationError, match="U must be finite"):
@@ -158,3 +194,8 @@ def test_non_finite_demand_raises_simulation_error(af: Airframe, bad: float) -> 
 def test_wrong_shape_raises_simulation_error(af: Airframe) -> None:
     with pytest.raises(SimulationError, match=r"shape \(4,\)"):
         mix([1.0, 2.0, 3.0], af)
+
+
+def test_non_numeric_demand_raises_simulation_error(af: Airframe) -> None:
+    with pytest.raises(SimulationError, match="not numeric"):
+        mix(["lift", 0.0, 0.0, 0.0], af)  # type: ignore[list-item]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from scipy.integrate import solve_ivp
 
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
-from plant.integrate import rk4_step
+from plant.integrate import rk4_step, rk4_step_16
 from plant.quadcopter import (
     EQ38_STATE_INDICES,
     N_STATES,
@@ -53,6 +54,16 @@ def test_pack_unpack_round_trip() -> None:
     assert x.shape == (N_STATES,)
     assert x.tolist() == [float(i) for i in range(1, 17)]
     assert unpack_state(x) == s
+
+
+def test_unpacked_state_has_exactly_the_dataclass_fields() -> None:
+    """``unpack_state`` fills the instance directly (speed): it must set every field, once."""
+    s = unpack_state(np.arange(16.0))
+    assert list(vars(s)) == [f.name for f in dataclasses.fields(QuadState)]
+    built = QuadState(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, (12.0, 13.0, 14.0, 15.0))
+    assert s == built and hash(s) == hash(built) and repr(s) == repr(built)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.z_m = 1.0  # type: ignore[misc]
 
 
 def test_unpack_refuses_wrong_length() -> None:
@@ -209,6 +220,107 @@ def test_rk4_matches_an_adaptive_reference_solution(af: Airframe) -> None:
         dynamics, (0.0, 0.5), x0, args=(cmd, af), method="DOP853", rtol=1e-12, atol=1e-12
     )
     np.testing.assert_allclose(x, ref.y[:, -1], rtol=1e-8, atol=1e-8)
+
+
+# --- the float core against numpy ------------------------------------------------------
+
+
+def numpy_rk4_step(x: np.ndarray, cmd: np.ndarray, dt: float, af: Airframe) -> np.ndarray:
+    """The plant step as computed before the float core: classic RK4 of :func:`dynamics`
+    on ndarrays, then the ground projection. The reference of the fast path."""
+    k1 = dynamics(0.0, x, cmd, af)
+    k2 = dynamics(0.5 * dt, x + 0.5 * dt * k1, cmd, af)
+    k3 = dynamics(0.5 * dt, x + 0.5 * dt * k2, cmd, af)
+    k4 = dynamics(dt, x + dt * k3, cmd, af)
+    return project_ground_contact(x + dt / 6.0 * (k1 + 2.0 * (k2 + k3) + k4), af)
+
+
+def random_state(rng: np.random.Generator, af: Airframe) -> np.ndarray:
+    """Anywhere in the flight envelope and beyond it: any attitude, fast rates, rotors
+    up to 10 % over the limit; a fifth of them on the ground, moving down."""
+    x = np.concatenate([
+        rng.uniform(-5.0, 5.0, 2), rng.uniform(0.0, 3.0, 1),  # position, m
+        rng.uniform(-4.0, 4.0, 3),  # velocity, m/s
+        rng.uniform(-math.pi, math.pi, 3),  # attitude, rad
+        rng.uniform(-6.0, 6.0, 3),  # rates, rad/s
+        rng.uniform(0.0, 1.1 * af.omega_max_radps, 4),  # rotors, rad/s
+    ])  # fmt: skip
+    if rng.random() < 0.2:
+        x[2], x[5] = 0.0, -abs(x[5])
+    return x
+
+
+def test_fast_step_equals_the_numpy_rk4_step(af: Airframe) -> None:
+    """Regression guard for the float core (issue: 30x real time on the nonlinear plant):
+    ``Quadcopter.step`` must give the numpy RK4 of ``dynamics`` up to rounding."""
+    rng = np.random.default_rng(20240611)
+    quad = Quadcopter(af)
+    grounded = 0
+    for _ in range(300):
+        x = random_state(rng, af)
+        quad.reset(unpack_state(x))
+        for _ in range(5):
+            # commands beyond both ends of the rotor range exercise the motor clipping
+            cmd = rng.uniform(-50.0, 1.2 * af.omega_max_radps, 4)
+            dt = float(rng.uniform(1e-4, 0.5 * af.motor_tau_s))
+            x = numpy_rk4_step(x, cmd, dt, af)
+            quad.step(cmd.tolist(), dt)
+            grounded += x[2] == 0.0
+            np.testing.assert_allclose(quad.state_vector, x, rtol=1e-12, atol=0.0)
+    assert grounded > 50  # the ground projection was exercised, resting and sliding
+
+
+def test_step_accepts_any_array_like_command_with_the_same_result(af: Airframe) -> None:
+    start = QuadState(z_m=1.0, roll_rad=0.2, rotor_radps=(300.0, 310.0, 290.0, 305.0))
+    cmds = ([320.0, 280.0, 330.0, 290.0], (320.0, 280.0, 330.0, 290.0), np.array([320, 280, 330, 290]),
+            [np.float64(320.0), 280, 330.0, 290.0], (320, 280, 330, 290))
+    results = []
+    for cmd in cmds:
+        quad = Quadcopter(af, start)
+        results.append(quad.step(cmd, DT))
+        assert quad.state is results[-1]  # built once per step, then kept
+    assert all(r == results[0] for r in results)
+    assert all(type(v) is float for v in pack_state(results[0]).tolist())
+
+
+def test_state_vector_is_a_fresh_copy(af: Airframe) -> None:
+    quad = Quadcopter(af, QuadState(z_m=1.0))
+    v = quad.state_vector
+    v[2] = -7.0
+    assert quad.state_vector[2] == 1.0 and quad.state.z_m == 1.0
+    assert quad.state_vector is not quad.state_vector
+
+
+def test_float_rk4_is_the_numpy_rk4_to_the_last_bit() -> None:
+    """Same operations in the same order: the unrolled 16-float RK4 equals ``rk4_step``."""
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(16, 16))
+
+    def f_np(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return np.array([math.sin(v) for v in (p @ x).tolist()]) + u * t
+
+    def f_list(t: float, x: Sequence[float], u: np.ndarray, p: np.ndarray) -> list[float]:
+        return f_np(t, np.array(x), u, p).tolist()
+
+    x0, u = rng.normal(size=16), np.array([2.0])
+    fast = rk4_step_16(f_list, 0.3, x0.tolist(), u, 0.01, a)
+    assert fast == rk4_step(f_np, 0.3, x0, u, 0.01, a).tolist()
+    with pytest.raises(ValueError):
+        rk4_step_16(f_list, 0.0, [0.0] * 12, u, 0.01, a[:12, :12])
+
+
+@pytest.mark.parametrize(
+    "start",
+    [
+        QuadState(z_m=1.0, roll_rate_radps=1e200, yaw_rate_radps=1e200),  # inf angle mid-step
+        QuadState(z_m=1.0, rotor_radps=(1e160, 0.0, 0.0, 0.0)),  # NaN at the end of the step
+    ],
+    ids=["angle", "rotor"],
+)
+def test_non_finite_state_after_a_step_raises_simulation_error(af: Airframe, start: QuadState) -> None:
+    quad = Quadcopter(af, start)
+    with pytest.raises(SimulationError, match="state became non-finite"):
+        quad.step([0.0, 0.0, 0.0, 0.0], DT)
 
 
 # --- linearisation --------------------------------------------------------------------
