@@ -188,6 +188,7 @@ class MavlinkBridge:
         self._text_times: dict[str, float] = {}
         self._now_s = 0.0
         self._flight_sw_version = _flight_sw_version()
+        self._float_fields: dict[type, tuple[str, ...]] = {}  # per message class: its float fields
 
     # ------------------------------------------------------------------ properties
     @property
@@ -327,16 +328,22 @@ class MavlinkBridge:
     def _scrub(self, msg: mav.MAVLink_message) -> None:
         """Make every float of an outgoing message sendable (counted in ``nonfinite_sanitized``):
         NaN and ±inf become 0, finite values beyond the float32 range are clamped to it."""
-        for name in msg.get_fieldnames():
+        cls = type(msg)
+        names = self._float_fields.get(cls)
+        if names is None:
+            names = tuple(n for n, t in zip(cls.fieldnames, cls.fieldtypes, strict=True)
+                          if t in ("float", "double"))
+            self._float_fields[cls] = names
+        for name in names:
             value = getattr(msg, name)
-            if isinstance(value, float) and not -FLOAT32_MAX <= value <= FLOAT32_MAX:
-                setattr(msg, name, _wire_float(value))
-                self._tally.add("nonfinite_sanitized")
-            elif isinstance(value, list):
-                bad = sum(1 for v in value if isinstance(v, float) and not -FLOAT32_MAX <= v <= FLOAT32_MAX)
+            if isinstance(value, list):
+                bad = sum(1 for v in value if not -FLOAT32_MAX <= v <= FLOAT32_MAX)
                 if bad:
                     self._tally.add("nonfinite_sanitized", bad)
-                    setattr(msg, name, [_wire_float(v) if isinstance(v, float) else v for v in value])
+                    setattr(msg, name, [_wire_float(float(v)) for v in value])
+            elif not -FLOAT32_MAX <= value <= FLOAT32_MAX:
+                setattr(msg, name, _wire_float(float(value)))
+                self._tally.add("nonfinite_sanitized")
 
     def _send_to(self, dest: Sender, msg: mav.MAVLink_message) -> None:
         frame = self._encode(dest.link, msg)
@@ -360,6 +367,8 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ STATUSTEXT
     def _text(self, severity: int, text: str) -> None:
+        if len(self._texts) == self._texts.maxlen:
+            self._tally.add("backlog_dropped")
         self._texts.append((severity, text))
 
     def _refuse(self, key: str, text: str = "", *, throttle: bool = False) -> None:
@@ -420,6 +429,8 @@ class MavlinkBridge:
             msg = mav.MAVLink_message_interval_message(followup.arg, OFF if interval == OFF else interval)
         elif msg_id in STREAMS_BY_ID:
             if self._source is None:  # nothing to report before the first tick: answer at the first publish
+                if len(self._pending) == self._pending.maxlen:
+                    self._tally.add("backlog_dropped")
                 self._pending.append((followup, sender))
                 return
             msg = STREAMS_BY_ID[msg_id].build(self._telemetry_input(self._current()))
@@ -544,7 +555,7 @@ class MavlinkBridge:
     def _on_timesync(self, msg: Any, sender: Sender) -> None:
         if msg.tc1 == 0:  # a request (a reply carries the responder's time in tc1)
             now_ns = round(self._now_s * 1e9) if math.isfinite(self._now_s) else 0
-            self._send_to(sender, mav.MAVLink_timesync_message(max(1, now_ns), msg.ts1))
+            self._send_to(sender, mav.MAVLink_timesync_message(max(1, min(now_ns, 2**63 - 1)), msg.ts1))
 
     def _on_file_transfer_protocol(self, msg: Any, sender: Sender) -> None:
         if not self._for_us(msg.target_system, msg.target_component):

@@ -208,8 +208,8 @@ def _request_message(host: CommandHost, req: CommandRequest) -> CommandOutcome:
     if not host.can_send(msg_id):
         return CommandOutcome(mav.MAV_RESULT_UNSUPPORTED, refusal="unsupported_message")
     arg = 0
-    if msg_id == mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
-        arg = _integer(req, 2, "message id of the interval", 0, 2**24 - 1)
+    if msg_id == mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL:  # its message_id field is 16 bits
+        arg = _integer(req, 2, "message id of the interval", 0, 2**16 - 1)
     broadcast = req.params[6] == RESPONSE_BROADCAST
     return CommandOutcome(mav.MAV_RESULT_ACCEPTED, followups=(Followup(msg_id, arg, broadcast),))
 
@@ -228,7 +228,7 @@ def _set_message_interval(host: CommandHost, req: CommandRequest) -> CommandOutc
 
 
 def _get_message_interval(host: CommandHost, req: CommandRequest) -> CommandOutcome:
-    msg_id = _integer(req, 1, "message id", 0, 2**24 - 1)
+    msg_id = _integer(req, 1, "message id", 0, 2**16 - 1)  # MESSAGE_INTERVAL.message_id is 16 bits
     return CommandOutcome(mav.MAV_RESULT_ACCEPTED,
                           followups=(Followup(mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL, msg_id),))
 

@@ -40,6 +40,9 @@ class BridgeStats:
         Messages sent (one per message, whatever the number of peers).
     encode_errors : int
         Outgoing messages that could not be packed (dropped; a bug if non-zero).
+    backlog_dropped : int
+        Queued STATUSTEXTs or early replies dropped because their bounded queue was full
+        (the oldest goes).
     nonfinite_sanitized : int
         Telemetry values made sendable: non-finite snapshot values replaced by 0
         (:func:`~mavlink_bridge.telemetry.sanitize_snapshot`), and outgoing floats
@@ -63,6 +66,7 @@ class BridgeStats:
     handler_errors: int
     sent: int
     encode_errors: int
+    backlog_dropped: int
     nonfinite_sanitized: int
     transport_errors: int
     links: tuple[LinkStats, ...] = field(default=())
@@ -77,7 +81,7 @@ class Tally:
     """The mutable counters behind :class:`BridgeStats` (owned by one bridge)."""
 
     _FIELDS = ("parsed", "bad_crc", "garbage", "truncated", "unknown_ids", "not_for_us", "ignored",
-               "handler_errors", "sent", "encode_errors", "nonfinite_sanitized")
+               "handler_errors", "sent", "encode_errors", "backlog_dropped", "nonfinite_sanitized")
 
     def __init__(self) -> None:
         self.counts: dict[str, int] = dict.fromkeys(self._FIELDS, 0)

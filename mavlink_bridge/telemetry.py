@@ -120,6 +120,10 @@ def time_usec(t_s: float) -> int:
     return clamp_int(t_s * 1e6, 0, 2**63 - 1)
 
 
+#: The scalar float fields of a Snapshot.
+_FLOAT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot) if f.type in ("float", float))
+
+
 def sanitize_snapshot(snap: Snapshot) -> tuple[Snapshot, int]:
     """``snap`` with every non-finite float replaced by 0.0, and how many were replaced.
 
@@ -134,6 +138,9 @@ def sanitize_snapshot(snap: Snapshot) -> tuple[Snapshot, int]:
     >>> clean.roll_rad, n
     (0.0, 1)
     """
+    scalars = [getattr(snap, name) for name in _FLOAT_FIELDS]
+    if math.isfinite(sum(scalars) + sum(snap.rotor_radps) + sum(snap.u) + sum(snap.setpoint)):
+        return snap, 0  # the usual case: every float finite (a huge finite sum only takes the slow path)
     changes: dict[str, object] = {}
     count = 0
     for f in dataclasses.fields(snap):

@@ -80,6 +80,13 @@ def test_message_interval_queries(rig: Rig) -> None:
     replies = [(m.message_id, m.interval_us) for m in gcs.take("MESSAGE_INTERVAL")]
     assert replies == [(mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 33333),
                        (mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0)]  # 0: not a stream
+    # MESSAGE_INTERVAL.message_id is 16 bits: a larger id is refused, not a pack error (found by hypothesis).
+    gcs.acks()
+    gcs.command_long(mav.MAV_CMD_GET_MESSAGE_INTERVAL, 70000.0)
+    gcs.command_long(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL, 70000.0)
+    rig.poll()
+    assert [a.result for a in gcs.acks()] == [DENIED, DENIED]
+    assert gcs.take("MESSAGE_INTERVAL") == [] and rig.bridge.stats().encode_errors == 0
 
 
 def _publish_one(snap: object, **bridge_kw: object) -> dict[str, mav.MAVLink_message]:
