@@ -25,7 +25,7 @@ from tools import paper_tables as pt
 from tools.grading import METRIC_KEYS, StepSpec, check_spec, step_metrics
 
 DOCS_DIR = Path(__file__).resolve().parents[1] / "docs"
-DEFAULT_DOCS = (DOCS_DIR / "reproduction.md", DOCS_DIR / "parameters.md")
+DEFAULT_DOCS = (DOCS_DIR / "reproduction.md", DOCS_DIR / "parameters.md", DOCS_DIR / "mavlink.md")
 _BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
                     re.DOTALL)
 
@@ -141,8 +141,16 @@ def block_params() -> str:
     return markdown_table(build_param_table(gains, load_airframe()))
 
 
+def block_mavlink() -> str:
+    """Messages sent and accepted and the commands handled, from the bridge's tables."""
+    from mavlink_bridge.describe import markdown
+
+    return markdown()
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "params": block_params,
+    "mavlink": block_mavlink,
     "loops": block_loops,
     "tables-1khz": block_tables_1khz,
     "rates": block_rates,
