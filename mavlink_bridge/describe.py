@@ -8,6 +8,7 @@ messages from :data:`mavlink_bridge.bridge.ACCEPTED`, commands from
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from mavlink_bridge.bridge import ACCEPTED, ONE_SHOT_MESSAGES
@@ -53,9 +54,15 @@ class AcceptedMessage:
     does: str
 
 
+def _plain(text: str) -> str:
+    """Docstring markup as Markdown: ``x`` and :func:`x` become `x`."""
+    text = re.sub(r":\w+:`~?([^`]+)`", r"`\1`", text)
+    return text.replace("``", "`")
+
+
 def sent_messages() -> list[SentMessage]:
     """Every stream (with its default rate) followed by the on-request-only messages."""
-    out = [SentMessage(s.name, s.msg_id, s.default_rate_hz, s.description) for s in STREAMS]
+    out = [SentMessage(s.name, s.msg_id, s.default_rate_hz, _plain(s.description)) for s in STREAMS]
     out += [SentMessage(name, msg_id, None, "on request (REQUEST_MESSAGE and its commands)")
             for msg_id, name in ONE_SHOT_MESSAGES.items()]
     return out

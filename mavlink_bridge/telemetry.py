@@ -236,7 +236,10 @@ def _prearm_ok(t: TelemetryInput) -> bool:
 
 
 def sys_status(t: TelemetryInput) -> mav.MAVLink_message:
-    """SYS_STATUS: sensor bits as in the module docstring; the emulated battery."""
+    """SYS_STATUS: emulated sensors and control loops present/enabled/healthy, pre-arm; the emulated battery.
+
+    The meaning of each bit here is in the module docstring.
+    """
     present = _ALWAYS_OK | _CONTROL | _PREARM
     enabled = _ALWAYS_OK | _PREARM | (_CONTROL if t.state.armed else 0)
     health = _ALWAYS_OK | _CONTROL | _FENCE | (_PREARM if _prearm_ok(t) else 0)
@@ -264,7 +267,7 @@ def landed_state(state: VehicleState, mode: FlightMode) -> int:
 
 
 def extended_sys_state(t: TelemetryInput) -> mav.MAVLink_message:
-    """EXTENDED_SYS_STATE: :func:`landed_state`; no VTOL."""
+    """EXTENDED_SYS_STATE: landed state ON_GROUND / TAKEOFF / IN_AIR / LANDING (:func:`landed_state`)."""
     return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, landed_state(t.state, t.mode))
 
 
@@ -278,7 +281,7 @@ def home_position(t: TelemetryInput) -> mav.MAVLink_message:
 
 
 def attitude_target(t: TelemetryInput) -> mav.MAVLink_message:
-    """ATTITUDE_TARGET: the active attitude setpoint as an FRD quaternion.
+    """ATTITUDE_TARGET: the active attitude setpoint (FRD quaternion); ``time_boot_ms`` = when it took effect.
 
     ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
     """
@@ -289,7 +292,7 @@ def attitude_target(t: TelemetryInput) -> mav.MAVLink_message:
 
 
 def position_target_local_ned(t: TelemetryInput) -> mav.MAVLink_message:
-    """POSITION_TARGET_LOCAL_NED: the active z setpoint (down, m); x, y and the rest ignored.
+    """POSITION_TARGET_LOCAL_NED: the active z setpoint (down, m); ``time_boot_ms`` = when it took effect.
 
     ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
     """
@@ -351,8 +354,9 @@ class Stream:
 
     @property
     def description(self) -> str:
-        """The builder's one-line summary."""
-        return (self.build.__doc__ or "").strip().splitlines()[0]
+        """The builder's one-line summary, without the leading ``NAME:``."""
+        line = (self.build.__doc__ or "").strip().splitlines()[0]
+        return line.removeprefix(f"{self.name}: ")
 
 
 #: Every stream, in the order they go out when due together (HEARTBEAT first).

@@ -225,7 +225,8 @@ class UdpLink:
         try:
             sock.setblocking(False)
             if self.device.kind == "udpin":
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                # No SO_REUSEADDR: on Linux it would let a second instance bind the same UDP
+                # port and silently share (steal) its datagrams; a busy port must be an error.
                 sock.bind((self.device.host, self.device.port))
                 self.default_peer: Addr | None = None
             else:

@@ -128,16 +128,10 @@ def test_close_is_idempotent_and_silences_the_link() -> None:
 
 
 def test_port_in_use_is_a_transport_error() -> None:
+    # A second instance on the same udpin port must fail loudly, not share its datagrams.
     with UdpLink("udpin:127.0.0.1:0") as first:
-        busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            busy.bind(("127.0.0.1", 0))
-            port = busy.getsockname()[1]
-            with pytest.raises(TransportError, match="cannot open"):
-                UdpLink(f"udpin:127.0.0.1:{port}")
-        finally:
-            busy.close()
-        assert first.local_addr[1] != 0
+        with pytest.raises(TransportError, match="cannot open"):
+            UdpLink(f"udpin:127.0.0.1:{first.local_addr[1]}")
 
 
 def test_memory_link_learns_peers_like_udp() -> None:
