@@ -31,7 +31,11 @@ _BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- 
 
 
 def _fmt(v: float) -> str:
-    return "nan" if not math.isfinite(v) else f"{v:.4g}"
+    # Values below 1e-9 are rounding noise whose digits differ between runs of
+    # slightly different float code paths; the document says "< 1e-9" instead.
+    if not math.isfinite(v):
+        return "nan"
+    return "< 1e-9" if abs(v) < 1e-9 else f"{v:.4g}"
 
 
 def block_tables_1khz() -> str:
