@@ -31,7 +31,7 @@ from fcu.mixer import MixResult, mix
 from plant.airframe import Airframe
 from plant.errors import ConfigError
 from plant.linear import AXES
-from plant.quadcopter import small_angle_model
+from plant.quadcopter import QuadState, small_angle_model
 
 #: Index of each axis's input in U = [U1, U2, U3, U4] (eq 27).
 U_INDEX: dict[str, int] = {"z": 0, "roll": 1, "pitch": 2, "yaw": 3}
@@ -75,6 +75,14 @@ def axis_measurements(x: np.ndarray) -> dict[str, AxisMeasurement]:
         y, rate = float(x[i]), float(x[j])
         out[axis] = AxisMeasurement(y, (y, rate))
     return out
+
+
+def state_measurements(s: QuadState) -> dict[str, AxisMeasurement]:
+    """As :func:`axis_measurements`, from a :class:`~plant.quadcopter.QuadState` (no array)."""
+    return {"roll": AxisMeasurement(s.roll_rad, (s.roll_rad, s.roll_rate_radps)),
+            "pitch": AxisMeasurement(s.pitch_rad, (s.pitch_rad, s.pitch_rate_radps)),
+            "yaw": AxisMeasurement(s.yaw_rad, (s.yaw_rad, s.yaw_rate_radps)),
+            "z": AxisMeasurement(s.z_m, (s.z_m, s.vz_mps))}
 
 
 class QuadController:

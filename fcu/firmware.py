@@ -366,8 +366,7 @@ class Firmware:
                  laws["z"].update(sp[3], meas["z"], dt, sat))
             if self.plant == "nonlinear":
                 mixed = allocate(u, meas, self.airframe)
-                om = tuple(float(v) for v in mixed.omega_cmd_radps)
-                self._last = Actuation(u, om, mixed.saturated)  # type: ignore[arg-type]
+                self._last = Actuation(u, mixed.omega_cmd_tuple, mixed.saturated)
             else:
                 self._last = Actuation(u, None, False)
         except SimulationError as exc:

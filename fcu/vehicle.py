@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from fcu.controller import axis_measurements
+from fcu.controller import state_measurements
 from fcu.firmware import Actuation
 from fcu.laws import AxisMeasurement
 from plant.airframe import Airframe
@@ -78,7 +78,7 @@ class NonlinearVehicle:
 
     def measurements(self) -> dict[str, AxisMeasurement]:
         """Angle/altitude and rate of each axis (truth)."""
-        return axis_measurements(self.quad.state_vector)
+        return state_measurements(self.quad.state)
 
     def apply(self, act: Actuation) -> None:
         """Integrate one period with the rotor commands (all zero when disarmed)."""
