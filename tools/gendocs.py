@@ -16,6 +16,8 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from fcu.gains import build_law, load_gain_set
 from fcu.laws import Law
 from plant.airframe import load_airframe
@@ -96,6 +98,60 @@ def block_rates() -> str:
     return "\n".join(lines)
 
 
+def block_highgain() -> str:
+    """PD-LQR in the high-loop-gain limit: the first-order lag τ = Kd/Kp the printed ratio fixes."""
+    gains = load_gain_set("paper")
+    paper = pt.paper_results()
+    lines = ["| axis | τ = Kd/Kp (s) | rise τ·ln 9 | settling τ·ln 50 | paper rise / settling | deviation |",
+             "|---|---|---|---|---|---|"]
+    for axis in sorted(AXES, key=pt.TABLE_OF_AXIS.__getitem__):
+        g = gains.gains(Law.PD_LQR, axis)
+        tau = g.kd / g.kp
+        rise, settle = tau * math.log(9.0), tau * math.log(50.0)
+        ref = paper[axis][Law.PD_LQR.label]
+        lines.append(f"| {axis} | {tau:.5f} | {rise:.5f} | {settle:.5f} | {ref[0]} / {ref[1]} | "
+                     f"{pt.deviation_pct(rise, ref[0]):+.1f} % / {pt.deviation_pct(settle, ref[1]):+.1f} % |")
+    return "\n".join(lines)
+
+
+def block_scale() -> str:
+    """The common factor s on the printed outer gains that brings each hybrid row closest."""
+    from dataclasses import replace
+
+    from fcu.simulate import simulate_step
+
+    gains = load_gain_set("paper")
+    plants = paper_plants()
+    paper = pt.paper_results()
+    factors = [float(f) for f in np.geomspace(1.0, 3000.0, 25)]
+    lines = ["| law | axis | best s | rise dev | settling dev | at s = 1 (rise / settling dev) |",
+             "|---|---|---|---|---|---|"]
+    for law in (Law.P_LQR, Law.PD_LQR, Law.PD2_LQR):
+        for axis in sorted(AXES, key=pt.TABLE_OF_AXIS.__getitem__):
+            ref = paper[axis][law.label]
+            g0 = gains.gains(law, axis)
+            best: tuple[float, float, float, float] | None = None
+            first: tuple[float, float] | None = None
+            for f in factors:
+                g = replace(g0, kp=g0.kp * f, kd=g0.kd * f, kd1=g0.kd1 * f, kd2=g0.kd2 * f)
+                try:
+                    run = simulate_step(plants[axis], build_law(law, g, plants[axis]), dt=1e-3)
+                    m = step_metrics(run.t_s, run.y)
+                except EmulatorError:
+                    continue
+                dr, ds = pt.deviation_pct(m.rise_s, ref[0]), pt.deviation_pct(m.settling_s, ref[1])
+                if first is None:
+                    first = (dr, ds)
+                err = max(abs(dr), abs(ds)) if math.isfinite(dr + ds) else math.inf
+                if best is None or err < best[0]:
+                    best = (err, f, dr, ds)
+            if best is None or first is None:
+                continue
+            lines.append(f"| {law.label} | {axis} | {best[1]:.3g} | {best[2]:+.1f} % | {best[3]:+.1f} % | "
+                         f"{first[0]:+.0f} % / {first[1]:+.0f} % |")
+    return "\n".join(lines)
+
+
 def block_prefilter() -> str:
     """Steady-state error |r − y(3 s)| with and without the unit-DC prefilter."""
     gains = load_gain_set("paper")
@@ -159,6 +215,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "tables-1khz": block_tables_1khz,
     "rates": block_rates,
     "prefilter": block_prefilter,
+    "highgain": block_highgain,
+    "scale": block_scale,
     "nonlinear": block_nonlinear,
 }
 

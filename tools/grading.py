@@ -253,7 +253,7 @@ def step_metrics(
         initial_value=y_init,
         reference=r,
         t_step_s=t_ref,
-        rmse_samples=math.sqrt(float(np.mean(err**2))),
+        rmse_samples=_rms(err),
     )
 
 
@@ -323,6 +323,14 @@ def _settling_time(tau: FloatArray, e: FloatArray, band: float) -> float:
     return float(tau[j] + frac * (tau[j + 1] - tau[j]))
 
 
+def _rms(err: FloatArray) -> float:
+    """Root mean square, scaled first so that finite but huge errors do not overflow."""
+    scale = float(np.max(np.abs(err))) if err.size else 0.0
+    if scale == 0.0:
+        return 0.0
+    return scale * math.sqrt(float(np.mean((err / scale) ** 2)))
+
+
 def _uniform_rmse(t: FloatArray, err: FloatArray) -> float:
     dt = np.diff(t)
     dt_min = float(dt.min())
@@ -331,7 +339,7 @@ def _uniform_rmse(t: FloatArray, err: FloatArray) -> float:
         n = min(max(math.ceil(span / dt_min - 1e-9) + 1, t.size), max(MAX_RESAMPLE_POINTS, t.size))
         logger.debug("non-uniform grid: RMSE over %d uniform samples instead of %d", n, t.size)
         err = np.interp(np.linspace(float(t[0]), float(t[-1]), n), t, err)
-    return math.sqrt(float(np.mean(err**2)))
+    return _rms(err)
 
 
 class EnvelopeSegment(NamedTuple):

@@ -557,3 +557,12 @@ def test_passed() -> None:
     assert passed([ok, ok]) and not passed([ok, bad])
     with pytest.raises(ConfigError, match="no spec checks"):
         passed([])
+
+
+def test_huge_finite_response_grades_without_overflow() -> None:
+    # Regression (gain scans hit unstable loops): finite but huge y must not overflow
+    # the RMSE into a RuntimeWarning (an error under filterwarnings=error).
+    t = np.linspace(0.0, 3.0, 301)
+    y = np.exp(np.linspace(0.0, 700.0, 301))  # up to 1e304
+    m = step_metrics(t, y)
+    assert math.isfinite(m.rmse) and m.rmse > 1e300
