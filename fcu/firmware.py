@@ -157,7 +157,10 @@ class Firmware:
             raise ConfigError(f"plant must be 'paper' or 'nonlinear', got {plant!r}")
         self.params = params
         self.plant = plant
+        #: Simulated time of the tick being run (its measurement instant), s.
         self.t_s = 0.0
+        #: Simulated time of the next tick: commands between ticks act, and are stamped, then.
+        self._next_t_s = 0.0
         self.state = VehicleState.DISARMED
         self.mode = FlightMode.STABILIZED
         self.setpoint: list[float] = [0.0, 0.0, 0.0, 0.0]
@@ -298,7 +301,7 @@ class Firmware:
         """Switch flight mode (checks per mode, see the module docstring)."""
         if mode is self.mode:
             return CommandResult.ACCEPTED, ""
-        if mode is FlightMode.OFFBOARD and not self._offboard_fresh():
+        if mode is FlightMode.OFFBOARD and not self._offboard_fresh(self._next_t_s):
             return self._deny("offboard refused: no fresh setpoint", CommandResult.TEMPORARILY_REJECTED)
         if mode is FlightMode.AUTO_TAKEOFF:
             return self.takeoff()
@@ -322,7 +325,7 @@ class Firmware:
             return False
         yaw = self.setpoint[2] if yaw_rad is None else float(yaw_rad)
         self._offboard_att = (float(roll_rad), float(pitch_rad), yaw)
-        self._offboard_t_s = self.t_s
+        self._offboard_t_s = self._next_t_s
         return True
 
     def set_z_target(self, z_m: float) -> bool:
@@ -330,12 +333,12 @@ class Firmware:
         if not math.isfinite(z_m):
             return False
         self._offboard_z = float(z_m)
-        self._offboard_t_s = self.t_s
+        self._offboard_t_s = self._next_t_s
         return True
 
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrived (resets the link-loss timer)."""
-        self._gcs_t_s = self.t_s
+        self._gcs_t_s = self._next_t_s
 
     # ------------------------------------------------------------------------ loop
     def tick(self, meas: Mapping[str, AxisMeasurement], dt: float) -> Actuation:
@@ -346,7 +349,8 @@ class Firmware:
         """
         self._meas = meas  # the vehicle hands over a fresh mapping each tick
         self._dt = dt
-        self.t_s += dt
+        self.t_s = self._next_t_s
+        self._next_t_s += dt
         for axis, est in self._rate.items():
             est.update(meas[axis].y, dt)
         self._failsafes()
@@ -423,7 +427,7 @@ class Firmware:
         return z - self._ground_z_m < TOUCHDOWN_HEIGHT_M and abs(vz) < TOUCHDOWN_SPEED_MPS
 
     def _failsafes(self) -> None:
-        if self.mode is FlightMode.OFFBOARD and not self._offboard_fresh():
+        if self.mode is FlightMode.OFFBOARD and not self._offboard_fresh(self.t_s):
             self._event(SEV_WARNING, "offboard setpoints lost: HOLD")
             self.mode = FlightMode.AUTO_LOITER
         timeout = self._applied["COM_DL_LOSS_T"]
@@ -437,8 +441,8 @@ class Firmware:
                 self._event(SEV_CRITICAL, "GCS link lost: LAND")
                 self.set_mode(FlightMode.AUTO_LAND)
 
-    def _offboard_fresh(self) -> bool:
-        return self.t_s - self._offboard_t_s <= self._applied["COM_OF_LOSS_T"]
+    def _offboard_fresh(self, now_s: float) -> bool:
+        return now_s - self._offboard_t_s <= self._applied["COM_OF_LOSS_T"]
 
     def _disarm(self, why: str) -> None:
         self.state = VehicleState.DISARMED

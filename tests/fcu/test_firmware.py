@@ -54,8 +54,9 @@ def test_offboard_needs_a_fresh_setpoint_and_the_step_applies_next_tick() -> Non
     t_cmd = emu.t_s
     assert fw.set_mode(FlightMode.OFFBOARD)[0] is CommandResult.ACCEPTED
     snap = emu.step()
-    # Given the command between ticks, then the very next tick flies it and stamps it.
-    assert snap.setpoint[0] == 0.1 and snap.setpoint_time_s == pytest.approx(t_cmd + DT)
+    # Given the command between ticks, then the very next tick flies it and is stamped
+    # with that tick's measurement instant (the step instant of an offline run).
+    assert snap.setpoint[0] == 0.1 and snap.setpoint_time_s == pytest.approx(t_cmd)
     for _ in range(2000):
         fw.set_attitude_target(0.1, 0.0, None)
         snap = emu.step()
