@@ -1,0 +1,282 @@
+"""A small MAVLink ground-station client for the tools (heartbeat, commands, params, modes).
+
+It talks to any PX4-style autopilot over a pymavlink connection (``udpin:…``,
+``udpout:…``), not only to this project's emulator. Time is the autopilot's: every
+received ATTITUDE / LOCAL_POSITION_NED carries ``time_boot_ms``, and :attr:`GroundLink.sim_s`
+follows it, so waits can be expressed in the vehicle's (simulated) seconds.
+
+Frames on the wire are MAVLink's: NED, FRD body; the tools grade in that frame, except
+altitude, which is reported up (``z_up = −z_ned``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 only
+
+from pymavlink import mavutil
+
+from mavlink_bridge.frames import quaternion_from_euler
+from plant.errors import EmulatorError
+
+mav = mavutil.mavlink
+
+#: PX4 (main, sub) of the modes the tools use.
+PX4_OFFBOARD = (6, 0)
+PX4_HOLD = (4, 3)
+#: Only z of SET_POSITION_TARGET_LOCAL_NED is used: every other field is ignored.
+Z_ONLY_MASK = 1 | 2 | 8 | 16 | 32 | 64 | 128 | 256 | 1024 | 2048
+#: SET_ATTITUDE_TARGET: ignore the body rates, use the attitude (and thrust).
+ATTITUDE_ONLY_MASK = 1 | 2 | 4
+RECV_BUFFER_BYTES = 8 * 1024 * 1024
+
+
+class GroundError(EmulatorError):
+    """The autopilot did not answer, or refused what the tool needs."""
+
+
+@dataclass
+class Telemetry:
+    """The latest values received (MAVLink frames; altitude up).
+
+    Attributes
+    ----------
+    sim_s : float
+        Vehicle time of the latest ATTITUDE / LOCAL_POSITION_NED, s.
+    roll, pitch, yaw : float
+        FRD Euler angles, rad.
+    z_up_m : float
+        Altitude above the local origin, m (−LOCAL_POSITION_NED.z).
+    armed : bool
+        From the latest HEARTBEAT.
+    custom_mode : int
+        PX4 custom mode from the latest HEARTBEAT.
+    landed_state : int
+        MAV_LANDED_STATE from EXTENDED_SYS_STATE (0 = unknown).
+    """
+
+    sim_s: float = 0.0
+    roll: float = 0.0
+    pitch: float = 0.0
+    yaw: float = 0.0
+    z_up_m: float = 0.0
+    armed: bool = False
+    custom_mode: int = 0
+    landed_state: int = 0
+    statustext: list[str] = field(default_factory=list)
+
+
+class GroundLink:
+    """One ground-station connection to one vehicle.
+
+    Parameters
+    ----------
+    url : str
+        pymavlink device string (``udpin:127.0.0.1:14550``).
+    on_sample : callable, optional
+        Called with every ATTITUDE and LOCAL_POSITION_NED message (recording).
+    """
+
+    def __init__(self, url: str, on_sample: Callable[[Any], None] | None = None) -> None:
+        try:
+            self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190,
+                                                   autoreconnect=False)
+        except (OSError, ValueError) as exc:
+            raise GroundError(f"cannot open {url}: {exc}") from exc
+        port = getattr(self.conn, "port", None)
+        if isinstance(port, socket.socket):
+            # Lockstep runs send telemetry much faster than real time: a large buffer
+            # keeps the kernel from dropping samples while Python parses.
+            port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECV_BUFFER_BYTES)
+        self.url = url
+        self.t = Telemetry()
+        self.on_sample = on_sample
+        self.target_system = 1
+        self.target_component = 1
+        self._last_hb_wall = 0.0
+        self._acks: dict[int, int] = {}
+        self._params: dict[str, tuple[float, int]] = {}
+
+    def close(self) -> None:
+        """Close the connection."""
+        self.conn.close()
+
+    # ---------------------------------------------------------------- receiving
+    def pump(self, timeout_s: float = 0.0) -> int:
+        """Handle every message waiting (blocking up to ``timeout_s`` for the first); count."""
+        n = 0
+        deadline = time.monotonic() + timeout_s
+        while True:
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                if n or time.monotonic() >= deadline:
+                    break
+                time.sleep(0.0005)
+                continue
+            n += 1
+            self._handle(msg)
+        self.heartbeat()
+        return n
+
+    def _handle(self, msg: Any) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA" or (msg.get_srcSystem() != self.target_system and kind != "HEARTBEAT"):
+            return
+        if kind == "ATTITUDE":
+            self.t.sim_s = msg.time_boot_ms / 1000.0
+            self.t.roll, self.t.pitch, self.t.yaw = msg.roll, msg.pitch, msg.yaw
+        elif kind == "LOCAL_POSITION_NED":
+            self.t.sim_s = msg.time_boot_ms / 1000.0
+            self.t.z_up_m = -msg.z
+        elif kind == "HEARTBEAT":
+            if msg.get_srcSystem() == self.target_system and msg.get_srcComponent() == self.target_component:
+                self.t.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+                self.t.custom_mode = msg.custom_mode
+        elif kind == "EXTENDED_SYS_STATE":
+            self.t.landed_state = msg.landed_state
+        elif kind == "COMMAND_ACK":
+            self._acks[msg.command] = msg.result
+        elif kind == "PARAM_VALUE":
+            self._params[msg.param_id] = (msg.param_value, msg.param_type)
+        elif kind == "STATUSTEXT":
+            self.t.statustext.append(msg.text)
+        if self.on_sample is not None and kind in ("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_TARGET",
+                                                   "POSITION_TARGET_LOCAL_NED"):
+            self.on_sample(msg)
+
+    def heartbeat(self, force: bool = False) -> None:
+        """Send our GCS HEARTBEAT once a wall second (the autopilot's link-loss timer)."""
+        now = time.monotonic()
+        if force or now - self._last_hb_wall >= 1.0:
+            self.conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self._last_hb_wall = now
+
+    def wait_heartbeat(self, timeout_s: float, abort: Callable[[], str | None] | None = None) -> None:
+        """Wait for the autopilot's HEARTBEAT; :class:`GroundError` after ``timeout_s`` wall s.
+
+        ``abort`` (optional) is polled while waiting; a string it returns ends the wait
+        with that reason (a spawned emulator that exited).
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            reason = abort() if abort is not None else None
+            if reason:
+                raise GroundError(reason)
+            self.heartbeat()
+            msg = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2)
+            if msg is not None and msg.type != mav.MAV_TYPE_GCS:
+                self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
+                self._handle(msg)
+                return
+        raise GroundError(f"no heartbeat on {self.url} within {timeout_s:g} s")
+
+    def wait(self, predicate: Callable[[], bool], *, wall_timeout_s: float, what: str) -> None:
+        """Pump until ``predicate()`` holds; :class:`GroundError` naming ``what`` on timeout."""
+        deadline = time.monotonic() + wall_timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise GroundError(f"timed out waiting for {what}")
+            self.pump(0.01)
+
+    def wait_sim(self, seconds: float, *, wall_timeout_s: float) -> None:
+        """Pump until the vehicle's clock has advanced ``seconds``."""
+        start = self.t.sim_s
+        self.wait(lambda: self.t.sim_s - start >= seconds, wall_timeout_s=wall_timeout_s,
+                  what=f"{seconds:g} s of vehicle time")
+
+    # ---------------------------------------------------------------- commands
+    def command(self, command: int, *params: float, timeout_s: float = 3.0, retries: int = 3) -> int:
+        """COMMAND_LONG and its ACK (MAV_RESULT); retried as MAVSDK does."""
+        p = [float(v) for v in params] + [0.0] * (7 - len(params))
+        for _ in range(retries):
+            self._acks.pop(command, None)
+            self.conn.mav.command_long_send(self.target_system, self.target_component, command, 0, *p)
+            deadline = time.monotonic() + timeout_s / retries
+            while time.monotonic() < deadline:
+                self.pump(0.01)
+                if command in self._acks:
+                    return self._acks.pop(command)
+        raise GroundError(f"no COMMAND_ACK for command {command}")
+
+    def require(self, command: int, *params: float, what: str) -> None:
+        """:meth:`command` that must be ACCEPTED."""
+        result = self.command(command, *params)
+        if result != mav.MAV_RESULT_ACCEPTED:
+            last = f" ({self.t.statustext[-1]})" if self.t.statustext else ""
+            raise GroundError(f"{what} refused: MAV_RESULT {result}{last}")
+
+    def set_mode(self, main: int, sub: int, what: str) -> None:
+        """PX4 mode by DO_SET_MODE, confirmed by the HEARTBEAT."""
+        self.require(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, what=what)
+        want = (main << 16) | (sub << 24)
+        self.wait(lambda: self.t.custom_mode == want, wall_timeout_s=5.0, what=f"mode {what}")
+
+    def set_interval(self, msg_id: int, rate_hz: float) -> None:
+        """SET_MESSAGE_INTERVAL (ACK checked)."""
+        self.require(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz, what=f"stream {msg_id} rate")
+
+    # ---------------------------------------------------------------- parameters
+    def get_param(self, name: str, timeout_s: float = 3.0) -> tuple[float, int]:
+        """(wire value, MAV_PARAM_TYPE) of a parameter."""
+        self._params.pop(name, None)
+        for _ in range(3):
+            self.conn.mav.param_request_read_send(self.target_system, self.target_component,
+                                                  name.encode(), -1)
+            deadline = time.monotonic() + timeout_s / 3
+            while time.monotonic() < deadline:
+                self.pump(0.01)
+                if name in self._params:
+                    return self._params[name]
+        raise GroundError(f"parameter {name} not answered")
+
+    def get_number(self, name: str) -> float:
+        """A parameter as a number (INT32 decoded bytewise, PX4 style)."""
+        value, kind = self.get_param(name)
+        return float(decode_int(value)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(value)
+
+    def set_number(self, name: str, number: float) -> None:
+        """Set a parameter (its own type) and check the echo."""
+        _, kind = self.get_param(name)
+        wire = encode_int(int(number)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(number)
+        self._params.pop(name, None)
+        self.conn.mav.param_set_send(self.target_system, self.target_component, name.encode(), wire, kind)
+        self.wait(lambda: name in self._params, wall_timeout_s=3.0, what=f"PARAM_VALUE {name}")
+        got = self.get_number(name)
+        if not math.isclose(got, number, rel_tol=1e-6, abs_tol=1e-9):
+            last = f" ({self.t.statustext[-1]})" if self.t.statustext else ""
+            raise GroundError(f"{name} = {number:g} refused, still {got:g}{last}")
+
+    # ---------------------------------------------------------------- setpoints
+    def send_attitude(self, roll: float, pitch: float, yaw: float) -> None:
+        """Offboard attitude setpoint, FRD Euler angles in rad."""
+        q = quaternion_from_euler(roll, pitch, yaw)
+        self.conn.mav.set_attitude_target_send(int(self.t.sim_s * 1000) & 0xFFFFFFFF, self.target_system,
+                                               self.target_component, ATTITUDE_ONLY_MASK, list(q),
+                                               0.0, 0.0, 0.0, 0.5)
+
+    def send_z(self, z_up_m: float) -> None:
+        """Offboard altitude setpoint, m up (sent as NED z = −z_up)."""
+        self.conn.mav.set_position_target_local_ned_send(
+            int(self.t.sim_s * 1000) & 0xFFFFFFFF, self.target_system, self.target_component,
+            mav.MAV_FRAME_LOCAL_NED, Z_ONLY_MASK, 0.0, 0.0, -z_up_m, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def encode_int(v: int) -> float:
+    """INT32 parameter value packed bytewise into the float (PX4's PARAM_ENCODE_BYTEWISE)."""
+    import struct
+
+    return float(struct.unpack("<f", struct.pack("<i", v))[0])
+
+
+def decode_int(wire: float) -> int:
+    """Inverse of :func:`encode_int`."""
+    import struct
+
+    return int(struct.unpack("<i", struct.pack("<f", wire))[0])

@@ -1,0 +1,519 @@
+"""``stepcmd``: command a step over MAVLink and grade the response against a specification.
+
+::
+
+    stepcmd --axis roll|pitch|yaw|z [--amplitude A] [--law L] [--connect URL] [--duration S]
+            [--spec paper|FILE] [--json FILE] [--csv FILE] [--plot FILE.png] [--junit FILE]
+            [--timeout S] [--all] [--spawn [EMULATOR ARGS...]]
+
+Works against this project's emulator and, as far as the protocol allows, any
+PX4-style autopilot. The sequence (progress on stderr):
+
+1. wait for a HEARTBEAT (``--timeout``, exit 2 without one); send GCS heartbeats;
+2. switch ``FCU_LAW`` if ``--law`` is given (restored at the end); stretch
+   ``COM_OF_LOSS_T`` and disable the link-loss action ``NAV_DLL_ACT`` for the run
+   (restored at the end) so a lockstep (``--speedup max``) vehicle, whose clock runs far
+   ahead of this tool's wall-clock streaming, does not fail over to HOLD;
+3. raise the graded stream (ATTITUDE or LOCAL_POSITION_NED) to 250 Hz;
+4. arm if disarmed; take off (MAV_CMD_NAV_TAKEOFF) if the vehicle reports itself on the
+   ground after arming (the nonlinear plant);
+5. stream the pre-step setpoint (level, current heading and altitude), enter OFFBOARD,
+   hold until the graded signal is steady;
+6. step the setpoint by ``--amplitude`` and record ``--duration`` vehicle seconds; the
+   step instant is the ``time_boot_ms`` of the first ATTITUDE_TARGET /
+   POSITION_TARGET_LOCAL_NED echoing the new setpoint;
+7. HOLD; land and disarm if this tool armed.
+
+Grading (:mod:`tools.grading`): the response relative to its pre-step value, a step of
+``amplitude``. Angles are graded in MAVLink's FRD frame in rad (``--amplitude`` is in
+degrees), z in metres up. Exit codes: 0 every spec line passed, 1 a spec line failed,
+2 usage or connection error (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from fcu.laws import Law
+from fcu.simulate import StepRun
+from plant.errors import EmulatorError
+from plant.linear import AXES
+from tools import paper_tables as pt
+from tools.grading import METRIC_KEYS, SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, step_metrics
+from tools.ground import PX4_HOLD, PX4_OFFBOARD, GroundError, GroundLink, mav
+
+GRADED_RATE_HZ = 250.0
+SETPOINT_RATE_HZ = 50.0
+#: Pre-step hold: steady when within this fraction of the amplitude for STEADY_S.
+STEADY_TOL = 0.002
+STEADY_S = 0.3
+MAX_HOLD_S = 10.0
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One graded step.
+
+    Attributes
+    ----------
+    axis, law : str
+        What was stepped and with which law (``FCU_LAW`` label, or "?" if unknown).
+    amplitude : float
+        Step size, rad (attitude, FRD) or m (z, up).
+    t_step_s : float
+        Vehicle time of the step, s.
+    t_s, y, setpoint : ndarray
+        Samples from the step on: time since the step (s), response and setpoint
+        relative to the pre-step value.
+    metrics : StepMetrics
+    checks : list of SpecCheck
+    """
+
+    axis: str
+    law: str
+    amplitude: float
+    t_step_s: float
+    t_s: np.ndarray
+    y: np.ndarray
+    setpoint: np.ndarray
+    metrics: StepMetrics
+    checks: list[SpecCheck]
+
+    @property
+    def passed(self) -> bool:
+        """Every spec line passed."""
+        return all(c.passed for c in self.checks)
+
+    def to_json(self) -> dict[str, Any]:
+        """Metrics under the names of ``paper-tables --json`` plus the spec verdicts."""
+        out: dict[str, Any] = {"axis": self.axis, "law": self.law, "amplitude": self.amplitude,
+                               "unit": "m" if self.axis == "z" else "rad", "t_step_s": self.t_step_s}
+        out.update({k: (v if math.isfinite(v) else None) for k, v in self.metrics.as_dict().items()})
+        out["spec"] = [{"name": c.name, "passed": c.passed, "detail": c.detail,
+                        "t_violation_s": c.t_violation_s, "value": c.value} for c in self.checks]
+        out["passed"] = self.passed
+        return out
+
+
+class Recorder:
+    """Collects graded samples and setpoint echoes (vehicle time) during a step."""
+
+    def __init__(self, axis: str) -> None:
+        self.axis = axis
+        self.samples: list[tuple[float, float]] = []
+        self.echoes: list[tuple[float, float]] = []
+        self.active = False
+
+    def __call__(self, msg: Any) -> None:
+        """pymavlink message callback (see :class:`tools.ground.GroundLink`)."""
+        if not self.active:
+            return
+        kind = msg.get_type()
+        t = msg.time_boot_ms / 1000.0
+        if self.axis == "z":
+            if kind == "LOCAL_POSITION_NED":
+                self.samples.append((t, -msg.z))
+            elif kind == "POSITION_TARGET_LOCAL_NED":
+                self.echoes.append((t, -msg.z))
+        elif kind == "ATTITUDE":
+            self.samples.append((t, getattr(msg, self.axis)))
+        elif kind == "ATTITUDE_TARGET":
+            from mavlink_bridge.frames import euler_from_quaternion
+
+            r, p, y = euler_from_quaternion(tuple(msg.q))
+            self.echoes.append((t, {"roll": r, "pitch": p, "yaw": y}[self.axis]))
+
+
+def _progress(text: str) -> None:
+    sys.stderr.write(f"stepcmd: {text}\n")
+    sys.stderr.flush()
+
+
+def _value(link: GroundLink, axis: str) -> float:
+    return {"roll": link.t.roll, "pitch": link.t.pitch, "yaw": link.t.yaw, "z": link.t.z_up_m}[axis]
+
+
+class Session:
+    """A connected vehicle prepared for steps (arming, modes, parameters restored on close)."""
+
+    def __init__(self, link: GroundLink, *, wall_per_sim: float = 1.0) -> None:
+        """``wall_per_sim``: wall seconds per vehicle second to allow for (1 = real time)."""
+        self.link = link
+        self.restore: dict[str, float] = {}
+        self.armed_by_us = False
+        self.hold = [0.0, 0.0, 0.0, 0.0]  # roll, pitch, yaw (FRD rad), z up (m)
+        self.wall_per_sim = wall_per_sim
+
+    def set_param(self, name: str, value: float) -> None:
+        """Set a parameter, remembering the old value for :meth:`close`."""
+        if name not in self.restore:
+            self.restore[name] = self.link.get_number(name)
+        self.link.set_number(name, value)
+
+    def prepare(self, axis: str) -> None:
+        """Streams, failsafe settings, arming and take-off (once per session)."""
+        link = self.link
+        for name, value in (("COM_OF_LOSS_T", 60.0), ("NAV_DLL_ACT", 0)):
+            try:
+                self.set_param(name, value)
+            except GroundError as exc:
+                _progress(f"warning: {exc}")
+        link.set_interval(mav.MAVLINK_MSG_ID_ATTITUDE, GRADED_RATE_HZ)
+        link.set_interval(mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, GRADED_RATE_HZ)
+        link.pump(0.2)
+        if not link.t.armed:
+            _progress("arming")
+            link.require(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
+            link.wait(lambda: link.t.armed, wall_timeout_s=5.0, what="armed heartbeat")
+            self.armed_by_us = True
+            link.pump(0.3)
+        if link.t.landed_state == mav.MAV_LANDED_STATE_ON_GROUND:
+            _progress("on the ground: taking off")
+            link.require(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan,
+                         what="takeoff")
+            link.wait(lambda: link.t.custom_mode == (PX4_HOLD[0] << 16 | PX4_HOLD[1] << 24)
+                      and link.t.landed_state == mav.MAV_LANDED_STATE_IN_AIR,
+                      wall_timeout_s=60.0 * self.wall_per_sim + 30.0, what="takeoff to complete")
+            link.wait_sim(1.0, wall_timeout_s=30.0)
+        self.hold = [0.0, 0.0, link.t.yaw, link.t.z_up_m]
+
+    def stream(self, sp: Sequence[float]) -> None:
+        """Send the attitude and altitude setpoints once."""
+        self.link.send_attitude(sp[0], sp[1], sp[2])
+        self.link.send_z(sp[3])
+
+    def offboard(self) -> None:
+        """Stream the hold setpoint, then enter OFFBOARD (PX4 wants setpoints first)."""
+        for _ in range(10):
+            self.stream(self.hold)
+            self.link.pump(1.0 / SETPOINT_RATE_HZ)
+        self.link.set_mode(*PX4_OFFBOARD, what="OFFBOARD")
+
+    def step(self, axis: str, amplitude: float, duration_s: float, law_label: str,
+             spec: StepSpec) -> StepResult:
+        """Hold until steady, step, record and grade (the vehicle is in OFFBOARD)."""
+        link = self.link
+        i = AXES.index(axis)
+        before = list(self.hold)
+        _progress(f"holding the pre-step setpoint until {axis} is steady")
+        steady_since: float | None = None
+        start = link.t.sim_s
+        deadline = time.monotonic() + MAX_HOLD_S * self.wall_per_sim + 30.0
+        while link.t.sim_s - start < MAX_HOLD_S and time.monotonic() < deadline:
+            self.stream(before)
+            link.pump(1.0 / SETPOINT_RATE_HZ)
+            near = abs(_value(link, axis) - before[i]) <= STEADY_TOL * max(abs(amplitude), 1e-3)
+            if near and steady_since is None:
+                steady_since = link.t.sim_s
+            elif not near:
+                steady_since = None
+            if steady_since is not None and link.t.sim_s - steady_since >= STEADY_S:
+                break
+        else:
+            _progress(f"warning: {axis} not steady after {MAX_HOLD_S:g} s; stepping anyway")
+        recorder = Recorder(axis)
+        link.on_sample = recorder
+        recorder.active = True
+        after = list(before)
+        after[i] += amplitude
+        _progress(f"step {axis} {amplitude:+.4g} {'m' if axis == 'z' else 'rad'}; recording {duration_s:g} s")
+        t_cmd = link.t.sim_s
+        wall_deadline = time.monotonic() + duration_s * self.wall_per_sim * 4 + 30.0
+        last_pct = -1
+        while True:
+            self.stream(after)
+            link.pump(1.0 / SETPOINT_RATE_HZ)
+            t_step = _step_time(recorder.echoes, before[i], after[i])
+            elapsed = (recorder.samples[-1][0] - t_step) if (t_step is not None and recorder.samples) else 0.0
+            pct = int(100 * min(max(elapsed, 0.0) / duration_s, 1.0))
+            if pct // 25 != last_pct // 25:
+                _progress(f"recording {pct} %")
+                last_pct = pct
+            if t_step is not None and elapsed >= duration_s:
+                break
+            if time.monotonic() > wall_deadline:
+                seen = "not seen" if t_step is None else "seen"
+                raise GroundError(f"recording {duration_s:g} s of {axis} timed out "
+                                  f"(step {seen} since t = {t_cmd:.3f} s)")
+        recorder.active = False
+        link.on_sample = None
+        self.hold = before
+        assert t_step is not None
+        return grade(axis, law_label, amplitude, t_step, before[i], recorder.samples, duration_s, spec)
+
+    def close(self) -> None:
+        """HOLD, land and disarm if we armed, restore parameters (best effort, reported)."""
+        link = self.link
+        try:
+            link.set_mode(*PX4_HOLD, what="HOLD")
+            if self.armed_by_us:
+                _progress("landing")
+                link.require(mav.MAV_CMD_NAV_LAND, what="land")
+                link.wait(lambda: not link.t.armed, wall_timeout_s=60.0 * self.wall_per_sim + 30.0,
+                          what="disarm after landing")
+        except GroundError as exc:
+            _progress(f"warning: {exc}")
+        for name, value in self.restore.items():
+            try:
+                link.set_number(name, value)
+            except GroundError as exc:
+                _progress(f"warning: could not restore {name}: {exc}")
+
+
+def _step_time(echoes: Sequence[tuple[float, float]], before: float, after: float) -> float | None:
+    """Vehicle time of the first setpoint echo that carries the new setpoint."""
+    tol = 1e-4 * max(abs(after - before), 1e-6)
+    for t, v in echoes:
+        if abs(v - after) <= tol + 1e-6:
+            return t
+    return None
+
+
+def grade(axis: str, law: str, amplitude: float, t_step: float, y0: float,
+          samples: Sequence[tuple[float, float]], duration_s: float, spec: StepSpec) -> StepResult:
+    """Grade the samples recorded from ``t_step`` on (``duration_s`` of them)."""
+    data = sorted({t: v for t, v in samples}.items())
+    t = np.array([s[0] for s in data])
+    y = np.array([s[1] for s in data])
+    if axis == "yaw":
+        y = np.unwrap(y)
+    keep = (t >= t_step - 1e-9) & (t <= t_step + duration_s + 1e-9)
+    t, y = t[keep] - t_step, y[keep] - y0
+    if t.size < 3:
+        raise GroundError(f"only {t.size} samples of {axis} after the step: telemetry too slow?")
+    metrics = step_metrics(t, y, reference=amplitude, t_step=0.0)
+    checks = check_spec(t, y, metrics, spec)
+    return StepResult(axis, law, amplitude, t_step, t, y, np.full_like(t, amplitude), metrics, checks)
+
+
+# ------------------------------------------------------------------------ outputs
+def print_result(r: StepResult) -> None:
+    """The metrics table and the spec lines on stdout."""
+    unit = "m" if r.axis == "z" else "rad"
+    print(f"{r.axis} step {r.amplitude:+.5g} {unit}, law {r.law}, step at t = {r.t_step_s:.3f} s")
+    m = r.metrics.as_dict()
+    for key in METRIC_KEYS:
+        print(f"  {key:20s} {m[key]:.6g}")
+    for c in r.checks:
+        print(f"  [{'pass' if c.passed else 'FAIL'}] {c.name}: {c.detail}")
+    print(f"  verdict: {'PASS' if r.passed else 'FAIL'}")
+
+
+def write_csv(results: Sequence[StepResult], path: Path) -> None:
+    """One row per sample: axis, law, time since the step (s), setpoint and response."""
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["axis", "law", "t_s", "setpoint", "response"])
+        for r in results:
+            for t, sp, y in zip(r.t_s, r.setpoint, r.y, strict=True):
+                w.writerow([r.axis, r.law, f"{t:.6f}", f"{sp:.9g}", f"{y:.9g}"])
+
+
+def write_junit(results: Sequence[StepResult], path: Path) -> None:
+    """JUnit XML: one test case per graded step; failures carry the failed spec lines."""
+    suite = ET.Element("testsuite", name="stepcmd", tests=str(len(results)),
+                       failures=str(sum(not r.passed for r in results)))
+    for r in results:
+        case = ET.SubElement(suite, "testcase", classname=f"stepcmd.{r.axis}", name=f"{r.axis} {r.law}",
+                             time=f"{r.t_s[-1]:.3f}")
+        if not r.passed:
+            failed = [f"{c.name}: {c.detail}" for c in r.checks if not c.passed]
+            ET.SubElement(case, "failure", message="; ".join(failed)).text = "\n".join(failed)
+        ET.SubElement(case, "system-out").text = json.dumps(r.to_json())
+    ET.ElementTree(suite).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def write_plot(results: Sequence[StepResult], path: Path, spec: StepSpec) -> None:
+    """PNG of each response with its setpoint and the spec's envelope (scaled to the step)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=100)
+    for r in results:
+        a = r.amplitude
+        ax.plot(r.t_s, r.y / a, label=f"{r.axis} {r.law}")
+    t_end = max(r.t_s[-1] for r in results)
+    ax.step([0.0, t_end], [1.0, 1.0], "k:", linewidth=0.8, label="setpoint")
+    ax.hlines(spec.upper_bound, 0.0, t_end, colors="r", linestyles="--", linewidth=0.8, label="envelope")
+    for seg in spec.lower_envelope:
+        ax.hlines(seg.y_min, seg.t0_s, seg.t1_s, colors="r", linestyles="--", linewidth=0.8)
+    ax.set(xlabel="time since the step (s)", ylabel="response / step amplitude", xlim=(0.0, t_end),
+           title="stepcmd: graded step response")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _paper_style(results: Sequence[StepResult]) -> str:
+    cells: dict[str, dict[Law, pt.Cell]] = {}
+    for r in results:
+        run = StepRun(r.t_s, r.y / r.amplitude, np.zeros_like(r.t_s), 1.0)
+        m = step_metrics(r.t_s, r.y / r.amplitude, reference=1.0)
+        cells.setdefault(r.axis, {})[Law.parse(r.law)] = pt.Cell(run, m)
+    complete = {a: row for a, row in cells.items() if len(row) == len(Law)}
+    if len(complete) != len(AXES):
+        return ""
+    ordered = {a: {law: complete[a][law] for law in pt.PAPER_ORDER} for a in AXES}
+    return pt.format_tables(ordered, title="Graded over MAVLink (normalised to a unit step)")
+
+
+# ------------------------------------------------------------------------ main
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="stepcmd", description=__doc__.split("\n\n")[0])
+    p.add_argument("--axis", choices=AXES, help="axis to step (required unless --all)")
+    p.add_argument("--amplitude", type=float,
+                   help="step size: degrees for attitude (default 10), m for z (1)")
+    p.add_argument("--law", help="switch FCU_LAW to this law first (pid|pd|lqr|plqr|pdlqr|pd2lqr); "
+                                 "restored after")
+    p.add_argument("--connect", default="udpin:127.0.0.1:14550", metavar="URL",
+                   help="MAVLink connection (default udpin:127.0.0.1:14550)")
+    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="recording after the step, s (3)")
+    p.add_argument("--spec", default="paper",
+                   help="paper, or a YAML of your own bands (the paper's spec schema)")
+    p.add_argument("--json", type=Path, metavar="FILE")
+    p.add_argument("--csv", type=Path, metavar="FILE")
+    p.add_argument("--plot", type=Path, metavar="FILE.png")
+    p.add_argument("--junit", type=Path, metavar="FILE")
+    p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="heartbeat wait, wall s (10)")
+    p.add_argument("--all", action="store_true",
+                   help="every axis x law (switching FCU_LAW); paper-style tables")
+    return p
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _spawn(emulator_args: Sequence[str], connect: str | None) -> tuple[subprocess.Popen[bytes], str]:
+    """Start ``python -m fcu`` sending to a free loopback port; return it and our URL."""
+    port = _free_port()
+    url = connect or f"udpin:127.0.0.1:{port}"
+    if connect is not None:
+        port = int(connect.rsplit(":", 1)[1])
+    cmd = [sys.executable, "-m", "fcu", "--mavlink", f"udpout:127.0.0.1:{port}", *emulator_args]
+    _progress(f"spawning: {' '.join(cmd[1:])}")
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), url
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> str:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    return err
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code (0 pass, 1 spec failed, 2 error)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    spawn_args: list[str] | None = None
+    if "--spawn" in argv:
+        i = argv.index("--spawn")
+        argv, spawn_args = argv[:i], argv[i + 1:]
+    args = _parser().parse_args(argv)
+    if not args.all and args.axis is None:
+        sys.stderr.write("stepcmd: error: --axis is required (or --all)\n")
+        return 2
+    proc: subprocess.Popen[bytes] | None = None
+    link: GroundLink | None = None
+    try:
+        spec = load_spec(args.spec)
+        if not (math.isfinite(args.duration) and 0.1 <= args.duration <= 600):
+            raise EmulatorError(f"--duration must be 0.1..600 s, got {args.duration!r}")
+        laws = [Law.parse(args.law)] if args.law else []
+        connect = args.connect if "--connect" in argv else None
+        if spawn_args is not None:
+            proc, url = _spawn(spawn_args, connect)
+        else:
+            url = args.connect
+        link = GroundLink(url)
+        _progress(f"waiting for a heartbeat on {url}")
+        spawned = proc
+
+        def exited() -> str | None:
+            if spawned is None or spawned.poll() is None:
+                return None
+            err = _stop(spawned).strip().splitlines()
+            return f"the spawned emulator exited: {err[-1] if err else spawned.returncode}"
+        link.wait_heartbeat(args.timeout, abort=exited)
+        _progress(f"connected to system {link.target_system}")
+        session = Session(link)
+        results: list[StepResult] = []
+        try:
+            original_law = Law(int(link.get_number("FCU_LAW")))
+        except (GroundError, ValueError):
+            original_law = None
+        if args.all:
+            if original_law is None:
+                raise GroundError("--all needs the FCU_LAW parameter (this project's emulator)")
+            plan: list[tuple[str, Law | None]] = [(axis, law) for axis in AXES for law in pt.PAPER_ORDER]
+        else:
+            plan = [(args.axis, laws[0] if laws else original_law)]
+        try:
+            session.prepare(plan[0][0])
+            session.offboard()
+            current = original_law
+            for axis, law in plan:
+                if law is not None and law is not current:
+                    session.set_param("FCU_LAW", int(law))
+                    current = law
+                amp = args.amplitude if args.amplitude is not None else (1.0 if axis == "z" else 10.0)
+                amplitude = amp if axis == "z" else math.radians(amp)
+                label = law.label if law is not None else "?"
+                results.append(session.step(axis, amplitude, args.duration, label, spec))
+                if not args.all:
+                    print_result(results[-1])
+        finally:
+            session.close()
+        if args.all:
+            table = _paper_style(results)
+            print(table)
+            print(f"{sum(r.passed for r in results)} of {len(results)} steps passed the spec")
+        if args.json:
+            data: Any = results[0].to_json() if not args.all else {
+                a: {r.law: r.to_json() for r in results if r.axis == a} for a in AXES}
+            args.json.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+        if args.csv:
+            write_csv(results, args.csv)
+        if args.junit:
+            write_junit(results, args.junit)
+        if args.plot:
+            write_plot(results, args.plot, spec)
+        return 0 if all(r.passed for r in results) else 1
+    except (EmulatorError, OSError, ValueError) as exc:
+        sys.stderr.write(f"stepcmd: error: {exc}\n")
+        return 2
+    finally:
+        if link is not None:
+            link.close()
+        if proc is not None:
+            err = _stop(proc)
+            if proc.returncode not in (0, None) and err:
+                sys.stderr.write(f"stepcmd: emulator: {err.strip().splitlines()[-1]}\n")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
