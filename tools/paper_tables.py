@@ -260,6 +260,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
             raise EmulatorError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
         gains = load_gain_set(args.gains)
+        if gains.plant != "paper":
+            raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant; "
+                                f"paper-tables flies the paper plants")
         results = run_all(gains, rate_hz=args.rate, prefilter=args.prefilter)
         title = (f"Paper plants, gains '{gains.name}', {args.rate:g} Hz loop, unit step, "
                  f"{HORIZON_S:g} s horizon, prefilter "

@@ -109,6 +109,7 @@ def test_prefilter_changes_only_the_steady_state(results_1k: Any) -> None:
 
 @pytest.mark.parametrize(("argv", "match"), [
     (["--gains", "nosuch"], "no shipped gain set"),
+    (["--gains", "nonlinear"], "is for the nonlinear plant"),
     (["--rate", "0"], "--rate must be"),
     (["--rate", "nan"], "--rate must be"),
 ])
