@@ -1,0 +1,202 @@
+"""QGroundControl's connection sequence replayed by a pymavlink peer over loopback UDP (issue 3).
+
+QGC cannot run headless here, so a scripted peer sends what QGC sends, in QGC's order
+(``src/Vehicle/InitialConnectStateMachine.cc``: AUTOPILOT_VERSION, standard modes,
+component information, parameters, mission, then geofence and rally only if the
+capabilities announce them), then switches modes the way QGC does on PX4 (the SET_MODE
+message, no ACK; it watches the HEARTBEAT) and pings. Every answer is checked against
+what QGC needs (shared/MAVLINK.md). Everything runs against ``python -m fcu`` in real time.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import time
+from collections import Counter
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil
+
+from tests.clients.conftest import EmulatorProcess, StartEmulator
+
+mav = mavutil.mavlink
+QGC_SYSID, QGC_COMPID = 255, mav.MAV_COMP_ID_MISSIONPLANNER  # 190
+PX4_HOLD = 0x03040000  # AUTO.LOITER: main 4, sub 3
+PX4_LAND = 0x06040000  # AUTO.LAND: main 4, sub 6
+REQUIRED_CAPABILITIES = (
+    mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2, mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,
+    mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT, mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+    mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET,
+    mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
+    mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+)
+
+
+class QgcPeer:
+    """A pymavlink ground station with QGC's ids that keeps its 1 Hz HEARTBEAT going while it waits."""
+
+    def __init__(self, vehicle: EmulatorProcess) -> None:
+        self.vehicle = vehicle
+        port = vehicle.ports[0]
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=QGC_SYSID,
+                                               source_component=QGC_COMPID)
+        self.received: list[Any] = []
+        self.commands_sent: Counter[int] = Counter()
+        self._next_heartbeat = 0.0
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def _heartbeat_if_due(self) -> None:
+        # udpin learns the emulator's address from its first datagram: send only after that.
+        if self.received and time.monotonic() >= self._next_heartbeat:
+            self.conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         mav.MAV_STATE_ACTIVE)
+            self._next_heartbeat = time.monotonic() + 1.0
+
+    def wait(self, match: Callable[[Any], bool], timeout_s: float, what: str) -> Any:
+        """The first message from now on for which ``match`` holds; fails after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        seen: Counter[str] = Counter()
+        while time.monotonic() < deadline:
+            self._heartbeat_if_due()
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            self.received.append(msg)
+            seen[msg.get_type()] += 1
+            if match(msg):
+                return msg
+        pytest.fail(f"no {what} within {timeout_s} s; received meanwhile: {dict(seen)}; "
+                    f"emulator log:\n{self.vehicle.log()[-3000:]}")
+
+    def drain(self, seconds: float) -> None:
+        """Receive (and record) whatever arrives for ``seconds``."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self._heartbeat_if_due()
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is not None and msg.get_type() != "BAD_DATA":
+                self.received.append(msg)
+
+    def wait_type(self, kind: str, timeout_s: float, match: Callable[[Any], bool] = lambda m: True) -> Any:
+        return self.wait(lambda m: m.get_type() == kind and match(m), timeout_s, kind)
+
+    def command_long(self, command: int, *params: float) -> Any:
+        """COMMAND_LONG to the autopilot (1, 1) as QGC sends it; returns its COMMAND_ACK."""
+        p = (list(params) + [0.0] * 7)[:7]
+        self.conn.mav.command_long_send(1, mav.MAV_COMP_ID_AUTOPILOT1, command, 0, *p)
+        self.commands_sent[command] += 1
+        ack = self.wait_type("COMMAND_ACK", 3.0, lambda m: m.command == command)  # QGC waits ~3 s
+        assert (ack.target_system, ack.target_component) == (QGC_SYSID, QGC_COMPID)
+        assert (ack.get_srcSystem(), ack.get_srcComponent()) == (1, 1)
+        return ack
+
+    def request_message(self, msg_id: int) -> Any:
+        return self.command_long(mav.MAV_CMD_REQUEST_MESSAGE, float(msg_id))
+
+
+@pytest.fixture
+def vehicle(emulator: StartEmulator) -> EmulatorProcess:
+    return emulator("paper")
+
+
+@pytest.fixture
+def qgc(vehicle: EmulatorProcess) -> Iterator[QgcPeer]:
+    peer = QgcPeer(vehicle)
+    yield peer
+    peer.close()
+
+
+def _int_from_param_float(value: float) -> int:
+    """PX4's PARAM_ENCODE_BYTEWISE: the int32's bytes carried in the float."""
+    return int(struct.unpack("<i", struct.pack("<f", value))[0])
+
+
+def test_qgc_initial_connect_then_mode_switch_and_ping(vehicle: EmulatorProcess, qgc: QgcPeer) -> None:
+    # The vehicle's HEARTBEAT: a PX4 quadrotor, MAVLink 2, sysid 1 / compid 1.
+    hb = qgc.wait_type("HEARTBEAT", 15.0)
+    assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, mav.MAV_COMP_ID_AUTOPILOT1)
+    assert (hb.type, hb.autopilot) == (mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4)
+    assert hb.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.system_status == mav.MAV_STATE_STANDBY
+    assert hb.get_msgbuf()[0] == 0xFD, "not a MAVLink 2 frame"
+    qgc.wait_type("HEARTBEAT", 3.0)  # and again, at 1 Hz, now that our GCS HEARTBEAT went out
+
+    # 1. REQUEST_MESSAGE AUTOPILOT_VERSION: ACK ACCEPTED, then the message.
+    assert qgc.request_message(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION).result == mav.MAV_RESULT_ACCEPTED
+    av = qgc.wait_type("AUTOPILOT_VERSION", 2.0)
+    for bit in REQUIRED_CAPABILITIES:
+        assert av.capabilities & bit, f"AUTOPILOT_VERSION.capabilities lacks {bit:#x}"
+    # No MISSION_FENCE / MISSION_RALLY: QGC then skips the geofence and rally downloads.
+    assert not av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    assert not av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+
+    # 2. Standard modes, 3. component metadata (then its older COMPONENT_INFORMATION): UNSUPPORTED.
+    for msg_id in (435, 397, 395):  # AVAILABLE_MODES, COMPONENT_METADATA, COMPONENT_INFORMATION
+        assert qgc.request_message(msg_id).result == mav.MAV_RESULT_UNSUPPORTED, msg_id
+
+    # 4. PARAM_REQUEST_LIST (to MAV_COMP_ID_ALL): every index 0..N-1 exactly once, one param_count.
+    qgc.conn.mav.param_request_list_send(1, 0)
+    params: dict[int, Any] = {}
+    counts: set[int] = set()
+
+    def collect(m: Any) -> bool:
+        if m.get_type() == "PARAM_VALUE":
+            assert m.param_index not in params, f"index {m.param_index} sent twice"
+            params[m.param_index] = m
+            counts.add(m.param_count)
+        return bool(counts) and len(params) >= max(counts)
+
+    qgc.wait(collect, 10.0, "complete parameter list")
+    (n,) = counts
+    assert n > 50 and sorted(params) == list(range(n))
+    by_name = {m.param_id: m for m in params.values()}
+    assert len(by_name) == n and all(len(name) <= 16 for name in by_name)
+    law = by_name["FCU_LAW"]
+    assert law.param_type == mav.MAV_PARAM_TYPE_INT32
+    assert _int_from_param_float(law.param_value) == 5  # PD2-LQR, the default --law, bytewise
+    assert by_name["MIS_TAKEOFF_ALT"].param_type == mav.MAV_PARAM_TYPE_REAL32
+
+    # 5. Mission download: MISSION_COUNT 0 of the same mission_type, addressed to us.
+    qgc.conn.mav.mission_request_list_send(1, mav.MAV_COMP_ID_AUTOPILOT1, mav.MAV_MISSION_TYPE_MISSION)
+    count = qgc.wait_type("MISSION_COUNT", 3.0)
+    assert (count.count, count.mission_type) == (0, mav.MAV_MISSION_TYPE_MISSION)
+    assert (count.target_system, count.target_component) == (QGC_SYSID, QGC_COMPID)
+
+    # Arm (QGC: COMPONENT_ARM_DISARM), then mode changes with the SET_MODE message as QGC
+    # sends them on PX4 (base_mode CUSTOM_MODE_ENABLED plus the armed bit it sees).
+    assert qgc.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0).result == mav.MAV_RESULT_ACCEPTED
+    qgc.wait_type("HEARTBEAT", 3.0, lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    armed_base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_SAFETY_ARMED
+    qgc.conn.mav.set_mode_send(1, armed_base, PX4_HOLD)
+    hb = qgc.wait_type("HEARTBEAT", 3.0, lambda m: m.custom_mode == PX4_HOLD)
+    assert hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == mav.MAV_STATE_ACTIVE
+    qgc.conn.mav.set_mode_send(1, armed_base, PX4_LAND)
+    # The paper plant has no ground: AUTO.LAND ends (disarmed) within one HEARTBEAT period,
+    # so the LAND HEARTBEAT itself may never be sent; the landing shows in the STATUSTEXT.
+    qgc.wait_type("HEARTBEAT", 10.0, lambda m: not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    texts = [m.text for m in qgc.received if m.get_type() == "STATUSTEXT"]
+    assert any("LAND" in t for t in texts), texts
+
+    # PING request (target 0/0): answered with the same time and seq, targeted at us.
+    t_usec = int(time.time() * 1e6)
+    qgc.conn.mav.ping_send(t_usec, 42, 0, 0)
+    pong = qgc.wait_type("PING", 3.0, lambda m: m.seq == 42)
+    assert (pong.time_usec, pong.target_system, pong.target_component) == (t_usec, QGC_SYSID, QGC_COMPID)
+    assert (pong.get_srcSystem(), pong.get_srcComponent()) == (1, 1)
+
+    # Exactly one COMMAND_ACK per COMMAND_LONG (late duplicates would confuse QGC's retry logic).
+    qgc.drain(1.0)
+    acks = Counter(m.command for m in qgc.received if m.get_type() == "COMMAND_ACK")
+    assert acks == qgc.commands_sent
+    # Everything the vehicle sent came from 1/1 as MAVLink 2.
+    assert {(m.get_srcSystem(), m.get_srcComponent()) for m in qgc.received} == {(1, 1)}
+    assert all(m.get_msgbuf()[0] == 0xFD for m in qgc.received)
+    vehicle.assert_healthy()
