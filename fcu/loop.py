@@ -30,6 +30,8 @@ from plant.errors import ConfigError
 SPIN_S = 0.0015
 #: Falling further behind than this many ticks re-anchors the schedule (an overrun).
 MAX_BEHIND_TICKS = 50
+#: A tick that starts later than this after its deadline counts as late (s).
+LATE_S = 0.0005
 
 
 @dataclass(frozen=True)
@@ -73,7 +75,7 @@ class LoopStats:
     ticks : int
         Ticks run.
     late_ticks : int
-        Ticks that started after their deadline (paced runs only).
+        Ticks that started more than :data:`LATE_S` after their deadline (paced runs only).
     overruns : int
         Times the schedule was re-anchored after falling :data:`MAX_BEHIND_TICKS` behind.
     lateness_s : list of float
@@ -118,7 +120,7 @@ def run_loop(step: Callable[[], object], config: LoopConfig, stop: threading.Eve
                     pass
                 now = clock()
             late = now - due
-            if late > 0.0:
+            if late > LATE_S:
                 stats.late_ticks += 1
             if record_lateness:
                 stats.lateness_s.append(max(late, 0.0))
