@@ -1,0 +1,701 @@
+"""``fcu-tune``: tune one law's gains by SQP under the paper's §4 step-response envelope.
+
+The paper (§4) tuned every law by gradient-descent SQP (MATLAB Simulink Design
+Optimization style) with the gains bounded to ±150 and the unit-step response kept
+inside an envelope. This tool does the same with :func:`scipy.optimize.minimize`
+(``method="SLSQP"``), on the firmware's own code path: each evaluation builds the law
+with :func:`fcu.gains.build_law` and flies a step with :func:`fcu.simulate.simulate_step`
+(paper plants) or :func:`tools.nonlinear_gains.fly` (the nonlinear quadcopter).
+
+Usage::
+
+    fcu-tune --plant paper|nonlinear --axis roll|pitch|yaw|z --law L [--from gains.yaml]
+             [--out gains.yaml] [--seed N] [--starts K] [--spec paper|FILE] [--rate HZ]
+             [--maxiter N] [--tune-q] [--effort-weight RHO] [--stride N] [--margin M]
+
+Decision variables (:func:`decision_variables`)
+    PD: Kp, Kd · PID: Kp, Ki, Kd · P-LQR: Kp · PD-LQR: Kp, Kd · PD2-LQR: Kp, Kd1, Kd2,
+    each within the paper's gain bounds (``spec.tuning.gain_bounds`` of
+    ``paper_data.yaml``, ±150; a ``--spec FILE`` may give its own). LQR: the diagonal of
+    Q in log10 space, each ``log10 q`` in [-4, 4], with R = 1 fixed (R only scales Q).
+    With ``--tune-q`` the hybrids P-LQR, PD-LQR and PD2-LQR tune their own log10 Q
+    diagonal as well as the outer gains (R = 1); without it Q and R stay those of the
+    starting entry. The derivative filter bandwidth, PID's ``u_limit`` and the prefilter
+    stay those of the starting gain set. The optimiser works on scaled variables
+    ``z = x / s`` with ``s = max(|x0|, 0.01)`` (the reference start's magnitudes) so
+    that SLSQP's identity initial Hessian suits gains of very different sizes.
+
+Constraints (:func:`envelope_margins`), ``g(x) >= 0`` on the normalised step
+``y / r`` sampled at the loop period (every ``--stride``-th sample; default 1, every
+sample of the 1 kHz run):
+    * upper envelope: ``bound_up - margin - y_k >= 0`` at every sample;
+    * lower envelope: ``y_k - y_min - margin >= 0`` at the samples strictly inside each
+      segment's open interval ``t0 < t < t1`` (no margin on segments with ``y_min <= 0``:
+      the first samples of a relative-degree-3 plant are ~0 and must stay allowed);
+    * precision: ``precision - margin - |1 - y_T| >= 0`` at the last sample, as two
+      smooth constraints ``± (1 - y_T)``;
+    * overshoot: ``overshoot_max - margin_pct - overshoot(y) >= 0`` (one constraint).
+    The margin (``--margin``, default 1e-4 of the step) keeps SLSQP's tolerance from
+    landing a hair outside; the verdict is always the exact :func:`tools.grading.check_spec`
+    on every sample of the full-rate run.
+
+Objective (:func:`objective`)
+    ``J = ISE / ISE0 + rho * E / E0`` with ``ISE = ∫ (1 - y/r)² dt`` and the control
+    effort above trim ``E = ∫ (u - u_T)² dt`` (``u_T`` the final input), both divided by
+    their values at the reference start (start 0), so J is dimensionless, 1 + rho at the
+    start, and comparable across axes. ``rho`` is ``--effort-weight`` (default 0.01).
+
+Gradients
+    Forward differences on the whole vector ``(J, g)`` from one batch of ``n + 1``
+    simulations (shared by the objective and the constraints, cached by ``x``), with the
+    step ``h_i = 1e-6 · max(|z_i|, 1)`` in scaled units: the simulation is a smooth,
+    deterministic function of the gains with relative rounding noise near 1e-13, so the
+    truncation error (∝ h) and the rounding error (∝ 1e-13 / h) balance near h ≈ 1e-6.
+
+Multi-start
+    Start 0 is the entry of ``--from`` (default: the shipped gain set of the plant,
+    ``paper`` or ``nonlinear``); starts 1…K−1 multiply each variable by
+    ``exp(0.5 N(0, 1))`` (log10 Q variables: add ``0.5 N(0, 1)``) from a
+    :class:`numpy.random.Generator` seeded by ``--seed``, clipped to the bounds, so a
+    run is deterministic for a given seed. The best *feasible* result (lowest J among
+    those passing every check) is kept.
+
+Exit codes: 0 tuned and feasible; 1 infeasible (the worst violation is printed: which
+constraint, when, by how much); 2 bad usage or input (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+import scipy.optimize
+import yaml
+from numpy.typing import NDArray
+
+from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
+from fcu.laws import Law
+from fcu.simulate import StepRun, simulate_step
+from plant.config import load_package_yaml, load_yaml
+from plant.errors import ConfigError, EmulatorError
+from plant.linear import AXES, AxisPlant, paper_plants
+from tools.grading import SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, passed, step_metrics
+
+__all__ = [
+    "Evaluation",
+    "Problem",
+    "TuneResult",
+    "Violation",
+    "decision_variables",
+    "envelope_margins",
+    "gain_bounds",
+    "main",
+    "tune",
+    "worst_violation",
+]
+
+logger = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+
+#: Bounds on log10 of each LQR Q entry (R = 1).
+LOG_Q_BOUNDS: tuple[float, float] = (-4.0, 4.0)
+#: Floor of the variable scale s (gain units), so a zero start gain still moves.
+SCALE_FLOOR = 1e-2
+#: Forward-difference step in scaled units, relative to max(|z|, 1).
+FD_STEP = 1e-6
+#: Spread of the random starts: gains times exp(SPREAD N(0,1)); log10 Q plus SPREAD N(0,1).
+SPREAD = 0.5
+#: Constraint values are clipped to ±CLIP (fractions of the step) so a diverging trial
+#: does not swamp SLSQP's least-squares subproblem with 1e300s.
+CLIP = 1e3
+DEFAULT_EFFORT_WEIGHT = 0.01
+DEFAULT_MARGIN = 1e-4
+
+_GAIN_FIELDS: dict[Law, tuple[str, ...]] = {
+    Law.PD: ("kp", "kd"),
+    Law.PID: ("kp", "ki", "kd"),
+    Law.LQR: (),
+    Law.P_LQR: ("kp",),
+    Law.PD_LQR: ("kp", "kd"),
+    Law.PD2_LQR: ("kp", "kd1", "kd2"),
+}
+_YAML_LABEL = {"kp": "Kp", "ki": "Ki", "kd": "Kd", "kd1": "Kd1", "kd2": "Kd2"}
+
+
+def gain_bounds(spec_source: str | Path = "paper") -> tuple[float, float]:
+    """The gain bounds: ``spec.tuning.gain_bounds`` of a spec YAML, else the paper's (±150).
+
+    Parameters
+    ----------
+    spec_source : str or Path
+        ``"paper"`` or a spec YAML (see :func:`tools.grading.load_spec`); a file without
+        ``tuning.gain_bounds`` falls back to the paper's.
+    """
+    paper = load_package_yaml("plant", "paper_data.yaml")["spec"]["tuning"]["gain_bounds"]
+    data: Any = {}
+    if not (isinstance(spec_source, str) and spec_source == "paper"):
+        data = load_yaml(spec_source)
+        data = data.get("spec", data)
+    raw = data.get("tuning", {}).get("gain_bounds", paper) if isinstance(data, Mapping) else paper
+    try:
+        lo, hi = (float(v) for v in raw)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{spec_source}: tuning.gain_bounds must be [lo, hi], got {raw!r}") from exc
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ConfigError(f"{spec_source}: tuning.gain_bounds must be finite with lo < hi, got {raw!r}")
+    return lo, hi
+
+
+def decision_variables(law: Law, entry: AxisGains, *, tune_q: bool = False) -> list[str]:
+    """Names of the tuned variables, in vector order (``log10_q0`` … for Q entries).
+
+    LQR always tunes its log10 Q diagonal; the hybrids do so only with ``tune_q``.
+    """
+    names = list(_GAIN_FIELDS[law])
+    if law is Law.LQR or (tune_q and law.uses_lqr):
+        if entry.q_diag is None:
+            raise ConfigError(f"{law.label}: the starting entry has no Q_diag to tune")
+        names += [f"log10_q{i}" for i in range(len(entry.q_diag))]
+    return names
+
+
+def _to_vector(entry: AxisGains, names: Sequence[str]) -> FloatArray:
+    out = []
+    for name in names:
+        if name.startswith("log10_q"):
+            assert entry.q_diag is not None
+            out.append(math.log10(max(entry.q_diag[int(name[7:])], 10.0 ** LOG_Q_BOUNDS[0])))
+        else:
+            out.append(float(getattr(entry, name)))
+    return np.asarray(out, dtype=np.float64)
+
+
+def _to_entry(entry: AxisGains, names: Sequence[str], x: FloatArray) -> AxisGains:
+    """``entry`` with the tuned variables replaced (plain floats, for YAML)."""
+    values: dict[str, Any] = {}
+    q = list(entry.q_diag) if entry.q_diag is not None else []
+    tuned_q = False
+    for name, v in zip(names, x, strict=True):
+        if name.startswith("log10_q"):
+            q[int(name[7:])] = float(10.0 ** float(v))
+            tuned_q = True
+        else:
+            values[name] = float(v)
+    if tuned_q:
+        values["q_diag"] = tuple(q)
+        values["r"] = 1.0
+    return replace(entry, **values)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One law × axis tuning problem: how to fly a trial and what it must satisfy.
+
+    Attributes
+    ----------
+    law : Law
+        The law tuned.
+    axis : str
+        ``roll``, ``pitch``, ``yaw`` or ``z``.
+    start : AxisGains
+        The starting entry; untuned fields (filter, u_limit, prefilter) come from it.
+    names : tuple of str
+        The decision variables (:func:`decision_variables`).
+    lower, upper : ndarray
+        Bounds of the (unscaled) variables.
+    fly : callable
+        ``fly(entry) -> StepRun``: one closed-loop step, sampled at the loop period.
+    spec : StepSpec
+        The envelope, as fractions of the step.
+    dt_s : float
+        The loop period ``fly`` samples at, s.
+    stride : int
+        Constraints on every ``stride``-th sample (the verdict uses every sample).
+    margin : float
+        Constraint tightening, fraction of the step.
+    effort_weight : float
+        rho of the objective.
+    """
+
+    law: Law
+    axis: str
+    start: AxisGains
+    names: tuple[str, ...]
+    lower: FloatArray
+    upper: FloatArray
+    fly: Callable[[AxisGains], StepRun]
+    spec: StepSpec
+    dt_s: float
+    stride: int = 1
+    margin: float = DEFAULT_MARGIN
+    effort_weight: float = DEFAULT_EFFORT_WEIGHT
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The worst violated check of a response (negative margin = violated).
+
+    Attributes
+    ----------
+    constraint : str
+        ``upper envelope``, ``lower envelope [t0, t1]``, ``precision`` or ``overshoot``.
+    t_s : float
+        Time of the worst sample, s from the step.
+    amount : float
+        By how much it is violated, fraction of the step (overshoot: %).
+    """
+
+    constraint: str
+    t_s: float
+    amount: float
+
+    def describe(self) -> str:
+        """One line for the report."""
+        unit = "% (overshoot)" if self.constraint == "overshoot" else " of the step"
+        return f"{self.constraint} violated by {self.amount:.4g}{unit} at t = {self.t_s:.4g} s"
+
+
+def envelope_margins(t_s: FloatArray, y: FloatArray, spec: StepSpec, *, margin: float = 0.0,
+                     stride: int = 1) -> tuple[FloatArray, list[tuple[str, float]]]:
+    """The constraint vector ``g >= 0`` of a normalised step ``y`` (1 = the step) at times ``t_s``.
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Sample times, s from the step.
+    y : ndarray
+        The response as a fraction of the step.
+    spec : StepSpec
+        The envelope.
+    margin : float
+        Tightening, fraction of the step (overshoot: ``100 margin`` %); not applied to
+        lower segments with ``y_min <= 0``.
+    stride : int
+        Use every ``stride``-th sample for the envelopes (the last sample always).
+
+    Returns
+    -------
+    g : ndarray
+        Upper-envelope samples, then each lower segment's samples, then the two
+        precision constraints and the overshoot constraint.
+    labels : list of (str, float)
+        The constraint and sample time of each entry of ``g``.
+    """
+    idx = np.arange(0, t_s.size, stride)
+    if idx[-1] != t_s.size - 1:
+        idx = np.append(idx, t_s.size - 1)
+    tt, yy = t_s[idx], y[idx]
+    parts = [spec.upper_bound - margin - yy]
+    labels: list[tuple[str, float]] = [("upper envelope", float(t)) for t in tt]
+    for seg in spec.lower_envelope:
+        inside = (tt > seg.t0_s) & (tt < seg.t1_s)
+        m = margin if seg.y_min > 0.0 else 0.0
+        parts.append(yy[inside] - seg.y_min - m)
+        name = f"lower envelope [{seg.t0_s:g}, {seg.t1_s:g}]"
+        labels += [(name, float(t)) for t in tt[inside]]
+    y_end = float(y[-1])
+    tol = spec.precision_pct / 100.0 - margin
+    parts.append(np.array([tol - (1.0 - y_end), tol + (1.0 - y_end)]))
+    labels += [("precision", float(t_s[-1]))] * 2
+    ovs = 100.0 * (float(y.max()) - y_end) / y_end if y_end > 0.0 else CLIP
+    parts.append(np.array([spec.overshoot_max_pct - 100.0 * margin - max(ovs, 0.0)]))
+    labels.append(("overshoot", float(t_s[int(np.argmax(y))])))
+    g = np.concatenate(parts)
+    return np.clip(np.nan_to_num(g, nan=-CLIP, posinf=CLIP, neginf=-CLIP), -CLIP, CLIP), labels
+
+
+def worst_violation(t_s: FloatArray, y: FloatArray, spec: StepSpec) -> Violation | None:
+    """The most violated constraint on every sample (no margin), or None if all hold."""
+    g, labels = envelope_margins(t_s, y, spec)
+    k = int(np.argmin(g))
+    if g[k] >= 0.0:
+        return None
+    name, t = labels[k]
+    return Violation(name, t, float(-g[k]))
+
+
+def objective(run: StepRun, ise0: float = 1.0, effort0: float = 1.0, rho: float = 0.0) -> float:
+    """``ISE / ise0 + rho · E / effort0`` (see the module docstring); inf if not finite."""
+    y = run.y / run.reference
+    dt = float(run.t_s[1] - run.t_s[0])
+    ise = float(np.sum((1.0 - y) ** 2)) * dt
+    effort = float(np.sum((run.u - run.u[-1]) ** 2)) * dt
+    value = ise / ise0 + rho * effort / effort0
+    return value if math.isfinite(value) else math.inf
+
+
+def _raw_terms(run: StepRun) -> tuple[float, float]:
+    y = run.y / run.reference
+    dt = float(run.t_s[1] - run.t_s[0])
+    return float(np.sum((1.0 - y) ** 2)) * dt, float(np.sum((run.u - run.u[-1]) ** 2)) * dt
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A graded trial: its gains, response, objective, metrics and spec checks."""
+
+    x: FloatArray
+    entry: AxisGains
+    run: StepRun | None
+    j: float
+    metrics: StepMetrics | None
+    checks: list[SpecCheck] = field(default_factory=list)
+    violation: Violation | None = None
+    feasible: bool = False
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The outcome of :func:`tune`.
+
+    Attributes
+    ----------
+    best : Evaluation
+        The best feasible start, or when none is feasible the least infeasible one.
+    feasible : bool
+        Whether ``best`` passes every check of the spec.
+    starts : list of Evaluation
+        Every start's final point, in start order.
+    evaluations : int
+        Closed-loop simulations run (all starts, including finite differences).
+    wall_s : float
+        Wall time, s.
+    """
+
+    best: Evaluation
+    feasible: bool
+    starts: list[Evaluation]
+    evaluations: int
+    wall_s: float
+
+
+class _Oracle:
+    """Caches one simulation per x and one forward-difference batch per x."""
+
+    def __init__(self, problem: Problem, scale: FloatArray, ise0: float, effort0: float,
+                 report: Callable[[str], None], start: int) -> None:
+        self.p = problem
+        self.scale = scale
+        self.ise0 = ise0
+        self.effort0 = effort0
+        self.report = report
+        self.start = start
+        self.evaluations = 0
+        self.batches = 0
+        self._values: dict[bytes, tuple[float, FloatArray]] = {}
+        self._jac: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+
+    def values(self, z: FloatArray) -> tuple[float, FloatArray]:
+        key = np.asarray(z, dtype=np.float64).tobytes()
+        if key not in self._values:
+            if len(self._values) > 256:
+                self._values.clear()
+            self._values[key] = self._simulate(np.asarray(z, dtype=np.float64))
+        return self._values[key]
+
+    def _simulate(self, z: FloatArray) -> tuple[float, FloatArray]:
+        self.evaluations += 1
+        x = np.clip(z * self.scale, self.p.lower, self.p.upper)
+        try:
+            run = self.p.fly(_to_entry(self.p.start, self.p.names, x))
+        except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError):
+            run = None
+        if run is None or not np.all(np.isfinite(run.y)):
+            n = self._n_constraints()
+            return 1e6, np.full(n, -CLIP)
+        y = run.y / run.reference
+        g, _ = envelope_margins(run.t_s, y, self.p.spec, margin=self.p.margin, stride=self.p.stride)
+        j = objective(run, self.ise0, self.effort0, self.p.effort_weight)
+        return (j if math.isfinite(j) else 1e6), g
+
+    def _n_constraints(self) -> int:
+        n = round(self.p.spec.horizon_s / self.p.dt_s) + 1
+        t = np.arange(n, dtype=np.float64) * self.p.dt_s
+        return envelope_margins(t, np.ones(n), self.p.spec, stride=self.p.stride)[0].size
+
+    def jacobians(self, z: FloatArray) -> tuple[FloatArray, FloatArray]:
+        z = np.asarray(z, dtype=np.float64)
+        key = z.tobytes()
+        if key not in self._jac:
+            j0, g0 = self.values(z)
+            dj = np.empty(z.size)
+            dg = np.empty((g0.size, z.size))
+            for i in range(z.size):
+                h = FD_STEP * max(abs(float(z[i])), 1.0)
+                zi = z.copy()
+                zi[i] += h
+                ji, gi = self.values(zi)
+                dj[i] = (ji - j0) / h
+                dg[:, i] = (gi - g0) / h
+            self._jac[key] = (dj, dg)
+            self.batches += 1
+            x = z * self.scale
+            gains = ", ".join(f"{n}={v:.5g}" for n, v in zip(self.p.names, x, strict=True))
+            self.report(f"  start {self.start} batch {self.batches}: J={j0:.6g} "
+                        f"min g={float(g0.min()):+.3e} [{gains}] ({self.evaluations} evals)")
+        return self._jac[key]
+
+
+def _grade(problem: Problem, x: FloatArray, j: float) -> Evaluation:
+    """Fly ``x`` and grade it exactly on every sample (no margin)."""
+    entry = _to_entry(problem.start, problem.names, x)
+    try:
+        run = problem.fly(entry)
+        metrics = step_metrics(run.t_s, run.y, reference=run.reference)
+        checks = check_spec(run.t_s, run.y, metrics, problem.spec)
+    except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        return Evaluation(x, entry, None, math.inf, None, [],
+                          Violation(f"simulation failed: {exc}", math.nan, math.inf), False)
+    violation = worst_violation(run.t_s, run.y / run.reference, problem.spec)
+    ok = passed(checks)
+    return Evaluation(x, entry, run, j, metrics, checks, violation, ok)
+
+
+def _starts(problem: Problem, k: int, rng: np.random.Generator) -> list[FloatArray]:
+    x0 = np.clip(_to_vector(problem.start, problem.names), problem.lower, problem.upper)
+    out = [x0]
+    is_q = np.array([n.startswith("log10_q") for n in problem.names], dtype=bool)
+    for _ in range(k - 1):
+        noise = rng.standard_normal(x0.size)
+        x = np.where(is_q, x0 + SPREAD * noise, x0 * np.exp(SPREAD * noise))
+        out.append(np.clip(x, problem.lower, problem.upper))
+    return out
+
+
+def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
+         report: Callable[[str], None] | None = None) -> TuneResult:
+    """Run the multi-start SLSQP of the module docstring on ``problem``.
+
+    Parameters
+    ----------
+    problem : Problem
+        What to tune and how to fly it.
+    starts : int
+        K, the number of starts (>= 1): the starting entry, then K − 1 random ones.
+    seed : int
+        Seed of the :class:`numpy.random.Generator` drawing the random starts.
+    maxiter : int
+        SLSQP iterations per start.
+    report : callable, optional
+        Receives one progress line per start and per finite-difference batch.
+
+    Returns
+    -------
+    TuneResult
+        The best feasible start (or the least infeasible one, with ``feasible=False``).
+    """
+    if starts < 1 or maxiter < 1:
+        raise ConfigError(f"need starts >= 1 and maxiter >= 1, got {starts}, {maxiter}")
+    say = report or (lambda line: logger.info("%s", line))
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    xs = _starts(problem, starts, rng)
+    scale = np.maximum(np.abs(xs[0]), SCALE_FLOOR)
+    is_q = np.array([n.startswith("log10_q") for n in problem.names], dtype=bool)
+    scale[is_q] = 1.0
+    ref_run = None
+    try:
+        ref_run = problem.fly(_to_entry(problem.start, problem.names, xs[0]))
+    except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError):
+        pass
+    ise0, effort0 = _raw_terms(ref_run) if ref_run is not None else (1.0, 1.0)
+    ise0 = ise0 if math.isfinite(ise0) and ise0 > 0.0 else 1.0
+    effort0 = effort0 if math.isfinite(effort0) and effort0 > 0.0 else 1.0
+    bounds = scipy.optimize.Bounds(problem.lower / scale, problem.upper / scale)
+    evaluations = 1
+    finals: list[Evaluation] = []
+    for i, x_start in enumerate(xs):
+        oracle = _Oracle(problem, scale, ise0, effort0, say, i + 1)
+        gains = ", ".join(f"{n}={v:.5g}" for n, v in zip(problem.names, x_start, strict=True))
+        say(f"start {i + 1}/{starts}: {problem.law.label} {problem.axis} from [{gains}]")
+        constraint = {"type": "ineq", "fun": lambda z, o=oracle: o.values(z)[1],
+                      "jac": lambda z, o=oracle: o.jacobians(z)[1]}
+        res = scipy.optimize.minimize(
+            lambda z, o=oracle: o.values(z)[0], x_start / scale,
+            jac=lambda z, o=oracle: o.jacobians(z)[0], method="SLSQP", bounds=bounds,
+            constraints=[constraint], options={"maxiter": maxiter, "ftol": 1e-6})
+        x = np.clip(np.asarray(res.x, dtype=np.float64) * scale, problem.lower, problem.upper)
+        j = oracle.values(np.asarray(res.x, dtype=np.float64))[0]
+        evaluations += oracle.evaluations
+        graded = _grade(problem, x, j)
+        evaluations += 1
+        finals.append(graded)
+        verdict = "feasible" if graded.feasible else (
+            "infeasible: " + (graded.violation.describe() if graded.violation else "a check fails"))
+        say(f"start {i + 1}/{starts} done: J={j:.6g}, {verdict} ({res.message}; "
+            f"{oracle.evaluations} evals)")
+    feasible = [e for e in finals if e.feasible]
+    if feasible:
+        best = min(feasible, key=lambda e: e.j)
+    else:
+        best = min(finals, key=lambda e: e.violation.amount if e.violation else math.inf)
+    return TuneResult(best, bool(feasible), finals, evaluations, time.perf_counter() - t0)
+
+
+# --- command line ------------------------------------------------------------------------
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(message)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="fcu-tune", description=(__doc__ or "").split("\n\n")[0])
+    p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper",
+                   help="paper transfer functions or the nonlinear quadcopter (default paper)")
+    p.add_argument("--axis", choices=AXES, required=True, help="axis to tune")
+    p.add_argument("--law", required=True, help="control law: pd, pid, lqr, plqr, pdlqr, pd2lqr")
+    p.add_argument("--from", dest="source", metavar="GAINS",
+                   help="starting gain set (shipped name or YAML; default: the plant's shipped set)")
+    p.add_argument("--out", type=Path, metavar="FILE", help="write the full gain set with the tuned entry")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    p.add_argument("--starts", type=int, default=1, metavar="K", help="number of starts (default 1)")
+    p.add_argument("--spec", default="paper", metavar="paper|FILE", help="step spec (default paper)")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
+    p.add_argument("--maxiter", type=int, default=30, help="SLSQP iterations per start (default 30)")
+    p.add_argument("--tune-q", action="store_true", help="hybrid LQR laws: tune log10 Q too (R = 1)")
+    p.add_argument("--effort-weight", type=float, default=DEFAULT_EFFORT_WEIGHT, metavar="RHO",
+                   help=f"weight of the normalised control effort (default {DEFAULT_EFFORT_WEIGHT:g})")
+    p.add_argument("--stride", type=int, default=1, metavar="N",
+                   help="envelope constraints on every N-th sample (default 1: every sample)")
+    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
+                   help=f"constraint tightening, fraction of the step (default {DEFAULT_MARGIN:g})")
+    return p
+
+
+def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: StepSpec,
+                  bounds: tuple[float, float], rate_hz: float = 1000.0, tune_q: bool = False,
+                  stride: int = 1, margin: float = DEFAULT_MARGIN,
+                  effort_weight: float = DEFAULT_EFFORT_WEIGHT) -> Problem:
+    """Assemble the :class:`Problem` for one law × axis of ``plant`` from a starting gain set."""
+    if axis not in AXES:
+        raise ConfigError(f"unknown axis {axis!r}; expected one of {AXES}")
+    if gains.plant != plant:
+        raise ConfigError(f"gain set '{gains.name}' is for the {gains.plant} plant, not {plant}")
+    if stride < 1:
+        raise ConfigError(f"--stride must be >= 1, got {stride}")
+    if not (math.isfinite(margin) and 0.0 <= margin < 0.01):
+        raise ConfigError(f"--margin must be in [0, 0.01), got {margin!r}")
+    if not (math.isfinite(effort_weight) and effort_weight >= 0.0):
+        raise ConfigError(f"--effort-weight must be >= 0, got {effort_weight!r}")
+    start = gains.gains(law, axis)
+    names = tuple(decision_variables(law, start, tune_q=tune_q))
+    lo = np.array([LOG_Q_BOUNDS[0] if n.startswith("log10_q") else bounds[0] for n in names])
+    hi = np.array([LOG_Q_BOUNDS[1] if n.startswith("log10_q") else bounds[1] for n in names])
+    dt = 1.0 / rate_hz
+    fly: Callable[[AxisGains], StepRun]
+    if plant == "paper":
+        model: AxisPlant = paper_plants()[axis]
+        prefilter = gains.prefilter
+
+        def fly(entry: AxisGains) -> StepRun:
+            return simulate_step(model, build_law(law, entry, model, prefilter=prefilter), dt=dt,
+                                 horizon_s=spec.horizon_s)
+    else:
+        from plant.airframe import load_airframe
+        from tools import nonlinear_gains
+
+        af = load_airframe()
+
+        def fly(entry: AxisGains) -> StepRun:
+            return nonlinear_gains.fly(law, axis, entry, af, dt=dt, horizon_s=spec.horizon_s)
+    return Problem(law, axis, start, names, lo, hi, fly, spec, dt, stride, margin, effort_weight)
+
+
+def format_report(result: TuneResult, problem: Problem) -> str:
+    """The achieved gains, metrics (:mod:`tools.grading`) and each spec line's pass/fail."""
+    best = result.best
+    lines = [f"{problem.law.label} {problem.axis}: "
+             f"{'feasible' if result.feasible else 'INFEASIBLE'} after {len(result.starts)} start(s), "
+             f"{result.evaluations} evaluations, {result.wall_s:.2f} s"]
+    lines.append("gains: " + ", ".join(
+        f"{n}={v:.6g}" for n, v in zip(problem.names, best.x, strict=True)))
+    if best.metrics is not None:
+        lines.append("metric               value")
+        for key, value in best.metrics.as_dict().items():
+            lines.append(f"{key:20s} {value:.6g}")
+    for c in best.checks:
+        lines.append(f"{'PASS' if c.passed else 'FAIL'}  {c.name:18s} {c.detail}")
+    if not result.feasible:
+        worst = best.violation.describe() if best.violation else "a check fails"
+        lines.append(f"infeasible: worst violation: {worst}")
+    return "\n".join(lines) + "\n"
+
+
+def write_gain_set(gains: GainSet, law: Law, axis: str, entry: AxisGains, path: Path,
+                   note: str) -> GainSet:
+    """Write ``gains`` with ``(law, axis)`` replaced by ``entry``; return the set loaded back."""
+    entries = dict(gains.entries)
+    entries[law, axis] = entry
+    tuned = replace(gains, entries=entries)
+    header = f"# Gain set written by fcu-tune: {note}\n"
+    path.write_text(header + yaml.safe_dump(tuned.to_mapping(), sort_keys=False), encoding="utf-8")
+    loaded = load_gain_set(path if "/" in str(path) else f"./{path}")
+    if loaded.gains(law, axis) != entry:
+        raise ConfigError(f"{path}: the written entry does not load back identically")
+    return loaded
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code (0 tuned, 1 infeasible, 2 bad input)."""
+    out = sys.stdout
+
+    def say(line: str) -> None:
+        out.write(line + "\n")
+        out.flush()
+
+    try:
+        args = _parser().parse_args(argv)
+        if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
+            raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
+        if args.starts < 1 or args.maxiter < 1:
+            raise ConfigError("--starts and --maxiter must be >= 1")
+        law = Law.parse(args.law)
+        gains = load_gain_set(args.source or args.plant)
+        spec = load_spec(args.spec)
+        problem = build_problem(plant=args.plant, axis=args.axis, law=law, gains=gains, spec=spec,
+                                bounds=gain_bounds(args.spec), rate_hz=args.rate, tune_q=args.tune_q,
+                                stride=args.stride, margin=args.margin,
+                                effort_weight=args.effort_weight)
+    except _UsageError as exc:
+        sys.stderr.write(f"fcu-tune: error: {exc}\n")
+        return 2
+    except (EmulatorError, OSError) as exc:
+        sys.stderr.write(f"fcu-tune: error: {exc}\n")
+        return 2
+    try:
+        result = tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter, report=say)
+    except EmulatorError as exc:
+        sys.stderr.write(f"fcu-tune: error: {exc}\n")
+        return 2
+    out.write(format_report(result, problem))
+    if not result.feasible:
+        return 1
+    if args.out is not None:
+        note = (f"{law.label} {args.axis} tuned on the {args.plant} plant from '{gains.name}' "
+                f"(seed {args.seed}, {args.starts} start(s), spec {args.spec}, {args.rate:g} Hz)")
+        try:
+            write_gain_set(gains, law, args.axis, result.best.entry, args.out, note)
+        except (EmulatorError, OSError) as exc:
+            sys.stderr.write(f"fcu-tune: error: {exc}\n")
+            return 2
+        say(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
