@@ -218,7 +218,8 @@ def test_nonlinear_plant_takeoff_offboard_step_hold_land(emulator: StartEmulator
             await first(drone.telemetry.subscribe_armed(), lambda a: not a, 20.0, "disarmed after land")
             await first(drone.telemetry.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND,
                         5.0, "landed state ON_GROUND after landing")
-            assert not await drone.telemetry.in_air()
+            # The polled in_air() can lag the subscription by an update (seen in CI): wait on it.
+            await first(drone.telemetry.subscribe_in_air(), lambda a: not a, 5.0, "not in air after landing")
 
     run(scenario())
     emu.assert_healthy()
