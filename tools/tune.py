@@ -52,6 +52,12 @@ Gradients
     deterministic function of the gains with relative rounding noise near 1e-13, so the
     truncation error (∝ h) and the rounding error (∝ 1e-13 / h) balance near h ≈ 1e-6.
 
+Feasibility phase
+    A start that violates a (tightened) constraint first runs SLSQP on
+    ``min s  s.t.  g(x) + s >= 0, s >= 0`` (same gradients), stopping at the first
+    feasible iterate; the main SLSQP on J continues from there (or from the least
+    infeasible point seen).
+
 Multi-start
     Start 0 is the entry of ``--from`` (default: the shipped gain set of the plant,
     ``paper`` or ``nonlinear``); starts 1…K−1 multiply each variable by
@@ -306,7 +312,8 @@ def envelope_margins(t_s: FloatArray, y: FloatArray, spec: StepSpec, *, margin: 
     tol = spec.precision_pct / 100.0 - margin
     parts.append(np.array([tol - (1.0 - y_end), tol + (1.0 - y_end)]))
     labels += [("precision", float(t_s[-1]))] * 2
-    ovs = 100.0 * (float(y.max()) - y_end) / y_end if y_end > 0.0 else CLIP
+    with np.errstate(over="ignore", invalid="ignore"):
+        ovs = 100.0 * (float(y.max()) - y_end) / y_end if y_end > 0.0 else CLIP
     parts.append(np.array([spec.overshoot_max_pct - 100.0 * margin - max(ovs, 0.0)]))
     labels.append(("overshoot", float(t_s[int(np.argmax(y))])))
     g = np.concatenate(parts)
@@ -325,18 +332,19 @@ def worst_violation(t_s: FloatArray, y: FloatArray, spec: StepSpec) -> Violation
 
 def objective(run: StepRun, ise0: float = 1.0, effort0: float = 1.0, rho: float = 0.0) -> float:
     """``ISE / ise0 + rho · E / effort0`` (see the module docstring); inf if not finite."""
-    y = run.y / run.reference
-    dt = float(run.t_s[1] - run.t_s[0])
-    ise = float(np.sum((1.0 - y) ** 2)) * dt
-    effort = float(np.sum((run.u - run.u[-1]) ** 2)) * dt
+    ise, effort = _raw_terms(run)
     value = ise / ise0 + rho * effort / effort0
     return value if math.isfinite(value) else math.inf
 
 
 def _raw_terms(run: StepRun) -> tuple[float, float]:
+    """``(ISE, E)``: ∫ (1 − y/r)² dt in s and ∫ (u − u_T)² dt in u²·s; inf on overflow."""
     y = run.y / run.reference
     dt = float(run.t_s[1] - run.t_s[0])
-    return float(np.sum((1.0 - y) ** 2)) * dt, float(np.sum((run.u - run.u[-1]) ** 2)) * dt
+    with np.errstate(over="ignore", invalid="ignore"):
+        ise = float(np.sum((1.0 - y) ** 2)) * dt
+        effort = float(np.sum((run.u - run.u[-1]) ** 2)) * dt
+    return (ise if math.isfinite(ise) else math.inf), (effort if math.isfinite(effort) else math.inf)
 
 
 @dataclass(frozen=True)
@@ -471,6 +479,44 @@ def _starts(problem: Problem, k: int, rng: np.random.Generator) -> list[FloatArr
     return out
 
 
+def _phase_one(oracle: _Oracle, z0: FloatArray, bounds: scipy.optimize.Bounds,
+               maxiter: int) -> FloatArray:
+    """SLSQP feasibility phase from an infeasible start: minimise a slack s with g(z) + s >= 0.
+
+    Stops at the first iterate with every (tightened) constraint met; returns the best z
+    seen (largest min g) otherwise, from which the main SLSQP continues.
+    """
+    n = z0.size
+    s0 = max(0.0, -float(oracle.values(z0)[1].min()))
+    best_z, best_g = [z0], [-s0]
+
+    def cons(w: FloatArray) -> FloatArray:
+        g = oracle.values(w[:n])[1]
+        return g + w[n]
+
+    def cons_jac(w: FloatArray) -> FloatArray:
+        dg = oracle.jacobians(w[:n])[1]
+        return np.hstack([dg, np.ones((dg.shape[0], 1))])
+
+    def stop(w: FloatArray) -> None:
+        worst = float(oracle.values(w[:n])[1].min())
+        if worst > best_g[0]:
+            best_z[0], best_g[0] = np.array(w[:n], dtype=np.float64), worst
+        if worst >= 0.0:
+            raise StopIteration
+
+    oracle.report(f"  start {oracle.start}: infeasible start (min g = {-s0:+.3e}), feasibility phase")
+    lo = np.append(bounds.lb, 0.0)
+    hi = np.append(bounds.ub, CLIP)
+    scipy.optimize.minimize(lambda w: float(w[n]), np.append(z0, s0),
+                            jac=lambda w: np.append(np.zeros(n), 1.0), method="SLSQP",
+                            bounds=scipy.optimize.Bounds(lo, hi),
+                            constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                            callback=stop, options={"maxiter": maxiter, "ftol": 1e-9})
+    oracle.report(f"  start {oracle.start}: feasibility phase ends at min g = {best_g[0]:+.3e}")
+    return best_z[0]
+
+
 def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
          report: Callable[[str], None] | None = None) -> TuneResult:
     """Run the multi-start SLSQP of the module docstring on ``problem``.
@@ -517,10 +563,13 @@ def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
         oracle = _Oracle(problem, scale, ise0, effort0, say, i + 1)
         gains = ", ".join(f"{n}={v:.5g}" for n, v in zip(problem.names, x_start, strict=True))
         say(f"start {i + 1}/{starts}: {problem.law.label} {problem.axis} from [{gains}]")
+        z_start = x_start / scale
+        if float(oracle.values(z_start)[1].min()) < 0.0:
+            z_start = _phase_one(oracle, z_start, bounds, maxiter)
         constraint = {"type": "ineq", "fun": lambda z, o=oracle: o.values(z)[1],
                       "jac": lambda z, o=oracle: o.jacobians(z)[1]}
         res = scipy.optimize.minimize(
-            lambda z, o=oracle: o.values(z)[0], x_start / scale,
+            lambda z, o=oracle: o.values(z)[0], z_start,
             jac=lambda z, o=oracle: o.jacobians(z)[0], method="SLSQP", bounds=bounds,
             constraints=[constraint], options={"maxiter": maxiter, "ftol": 1e-6})
         x = np.clip(np.asarray(res.x, dtype=np.float64) * scale, problem.lower, problem.upper)
