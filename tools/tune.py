@@ -9,7 +9,7 @@ with :func:`fcu.gains.build_law` and flies a step with :func:`fcu.simulate.simul
 
 Usage::
 
-    fcu-tune --plant paper|nonlinear --axis roll|pitch|yaw|z --law L [--from gains.yaml]
+    fcu-tune --plant paper|nonlinear (--axis roll|pitch|yaw|z --law L | --all) [--from gains.yaml]
              [--out gains.yaml] [--seed N] [--starts K] [--spec paper|FILE] [--rate HZ]
              [--maxiter N] [--tune-q] [--effort-weight RHO] [--stride N] [--margin M]
 
@@ -65,6 +65,9 @@ Multi-start
     :class:`numpy.random.Generator` seeded by ``--seed``, clipped to the bounds, so a
     run is deterministic for a given seed. The best *feasible* result (lowest J among
     those passing every check) is kept.
+
+``--all`` (instead of ``--axis``/``--law``) tunes the 24 law × axis entries in turn and
+writes ``--out`` (gain set named ``tuned``) only if every one is feasible.
 
 Exit codes: 0 tuned and feasible; 1 infeasible (the worst violation is printed: which
 constraint, when, by how much); 2 bad usage or input (one line on stderr).
@@ -606,8 +609,10 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="fcu-tune", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper",
                    help="paper transfer functions or the nonlinear quadcopter (default paper)")
-    p.add_argument("--axis", choices=AXES, required=True, help="axis to tune")
-    p.add_argument("--law", required=True, help="control law: pd, pid, lqr, plqr, pdlqr, pd2lqr")
+    p.add_argument("--axis", choices=AXES, help="axis to tune")
+    p.add_argument("--law", help="control law: pd, pid, lqr, plqr, pdlqr, pd2lqr")
+    p.add_argument("--all", action="store_true",
+                   help="tune all 24 law × axis entries; --out is written only if all are feasible")
     p.add_argument("--from", dest="source", metavar="GAINS",
                    help="starting gain set (shipped name or YAML; default: the plant's shipped set)")
     p.add_argument("--out", type=Path, metavar="FILE", help="write the full gain set with the tuned entry")
@@ -694,8 +699,8 @@ def write_gain_set(gains: GainSet, law: Law, axis: str, entry: AxisGains, path: 
     header = f"# Gain set written by fcu-tune: {note}\n"
     path.write_text(header + yaml.safe_dump(tuned.to_mapping(), sort_keys=False), encoding="utf-8")
     loaded = load_gain_set(path if "/" in str(path) else f"./{path}")
-    if loaded.gains(law, axis) != entry:
-        raise ConfigError(f"{path}: the written entry does not load back identically")
+    if dict(loaded.entries) != entries:
+        raise ConfigError(f"{path}: the written gain set does not load back identically")
     return loaded
 
 
@@ -713,32 +718,56 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
         if args.starts < 1 or args.maxiter < 1:
             raise ConfigError("--starts and --maxiter must be >= 1")
-        law = Law.parse(args.law)
+        if args.all == (args.axis is not None or args.law is not None) or (
+                not args.all and (args.axis is None or args.law is None)):
+            raise _UsageError("give either --all or both --axis and --law")
         gains = load_gain_set(args.source or args.plant)
         spec = load_spec(args.spec)
-        problem = build_problem(plant=args.plant, axis=args.axis, law=law, gains=gains, spec=spec,
-                                bounds=gain_bounds(args.spec), rate_hz=args.rate, tune_q=args.tune_q,
-                                stride=args.stride, margin=args.margin,
-                                effort_weight=args.effort_weight)
+        bounds = gain_bounds(args.spec)
+        combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
+            (Law.parse(args.law), args.axis)]
+        problems = [build_problem(plant=args.plant, axis=axis, law=law, gains=gains, spec=spec,
+                                  bounds=bounds, rate_hz=args.rate, tune_q=args.tune_q,
+                                  stride=args.stride, margin=args.margin,
+                                  effort_weight=args.effort_weight) for law, axis in combos]
     except _UsageError as exc:
         sys.stderr.write(f"fcu-tune: error: {exc}\n")
         return 2
     except (EmulatorError, OSError) as exc:
         sys.stderr.write(f"fcu-tune: error: {exc}\n")
         return 2
+    results: list[TuneResult] = []
     try:
-        result = tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter, report=say)
+        for problem in problems:
+            result = tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter, report=say)
+            out.write(format_report(result, problem))
+            results.append(result)
     except EmulatorError as exc:
         sys.stderr.write(f"fcu-tune: error: {exc}\n")
         return 2
-    out.write(format_report(result, problem))
-    if not result.feasible:
+    failed = [p for p, r in zip(problems, results, strict=True) if not r.feasible]
+    if args.all:
+        say(f"summary: {len(problems) - len(failed)} of {len(problems)} feasible"
+            + (f"; infeasible: {', '.join(f'{p.law.label} {p.axis}' for p in failed)}" if failed else ""))
+    if failed:
+        if args.out is not None:
+            say(f"not writing {args.out}: infeasible result(s)")
         return 1
     if args.out is not None:
-        note = (f"{law.label} {args.axis} tuned on the {args.plant} plant from '{gains.name}' "
-                f"(seed {args.seed}, {args.starts} start(s), spec {args.spec}, {args.rate:g} Hz)")
+        what = "all 24 entries" if args.all else f"{problems[0].law.label} {problems[0].axis}"
+        note = (f"{what} tuned on the {args.plant} plant from '{gains.name}' "
+                f"(seed {args.seed}, {args.starts} start(s), maxiter {args.maxiter}, spec {args.spec}, "
+                f"{args.rate:g} Hz{', --tune-q' if args.tune_q else ''})")
         try:
-            write_gain_set(gains, law, args.axis, result.best.entry, args.out, note)
+            tuned = gains
+            for problem, result in zip(problems, results, strict=True):
+                entries = dict(tuned.entries)
+                entries[problem.law, problem.axis] = result.best.entry
+                tuned = replace(tuned, entries=entries)
+            if args.all:
+                tuned = replace(tuned, name="tuned")
+            last = problems[-1]
+            write_gain_set(tuned, last.law, last.axis, results[-1].best.entry, args.out, note)
         except (EmulatorError, OSError) as exc:
             sys.stderr.write(f"fcu-tune: error: {exc}\n")
             return 2

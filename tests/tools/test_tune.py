@@ -126,6 +126,8 @@ def test_envelope_margins_match_check_spec() -> None:
     ["--axis", "roll", "--law", "pd", "--from", "/nonexistent/g.yaml"],
     ["--axis", "roll", "--law", "pd", "--rate", "0"],
     ["--axis", "roll", "--law", "pd", "--plant", "nonlinear", "--from", "paper"],
+    ["--all", "--axis", "roll"],
+    ["--law", "pd"],
 ])
 def test_bad_input_is_one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert tn.main(argv) == 2
