@@ -140,3 +140,14 @@ def test_launcher_runs_from_a_checkout() -> None:
                            "bogus"], capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 2
     assert "unknown control law" in proc.stderr
+
+
+def test_nonlinear_plant_pd_roll(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--plant nonlinear flies tools.nonlinear_gains.fly and writes a nonlinear gain set."""
+    out = tmp_path / "nl.yaml"
+    code = tn.main(["--plant", "nonlinear", "--axis", "roll", "--law", "pd", "--maxiter", "3",
+                    "--out", str(out)])
+    assert code == 0, capsys.readouterr().out
+    gs = load_gain_set(out)
+    assert gs.plant == "nonlinear"
+    assert gs.gains(Law.PD, "roll") != load_gain_set("nonlinear").gains(Law.PD, "roll")
