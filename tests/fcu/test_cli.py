@@ -112,3 +112,23 @@ def test_params_file_is_loaded_and_a_mavlink_set_is_persisted(tmp_path: Path) ->
         proc.communicate(timeout=20)
     assert proc.returncode == 0
     assert yaml.safe_load(f.read_text())["FCU_LAW"] == 2
+
+
+def test_instance_offsets_the_api_port_and_the_system_id() -> None:
+    from fcu.__main__ import _links, parser
+
+    assert _links(parser().parse_args(["--instance", "3"])) == ["udpout:127.0.0.1:14550",
+                                                                "udpout:127.0.0.1:14543"]
+    port = _free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "fcu", "--instance", "3", "--mavlink",
+                             f"udpout:127.0.0.1:{port}", "--duration", "30"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+        hb = gcs.wait_heartbeat(timeout=15)
+        assert hb is not None and hb.get_srcSystem() == 4  # PX4 SITL: sysid = instance + 1
+        gcs.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+    assert proc.returncode == 0
