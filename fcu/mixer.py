@@ -39,15 +39,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from math import isfinite, sqrt
+from math import sqrt
 from typing import NamedTuple
 
 import numpy as np
 
 from plant.airframe import Airframe
-from plant.errors import SimulationError
-
-Vector4 = tuple[float, float, float, float]
+from plant.vector import Vector4, four_finite
 
 
 @dataclass(frozen=True)
@@ -226,24 +224,7 @@ def mix(u: np.ndarray | Sequence[float], airframe: Airframe) -> MixResult:
 
 def _demand(u: np.ndarray | Sequence[float]) -> Vector4:
     """``u`` as four finite floats, or :class:`SimulationError`."""
-    if type(u) in (list, tuple) and len(u) == 4:
-        u1, u2, u3, u4 = u
-        # Python floats, the firmware's case: no numpy round trip. A finite sum means
-        # every term is finite; only otherwise look closer (overflow near 1e308).
-        if type(u1) is float and type(u2) is float and type(u3) is float and type(u4) is float:
-            if isfinite(u1 + u2 + u3 + u4) or (isfinite(u1) and isfinite(u2) and isfinite(u3)
-                                               and isfinite(u4)):
-                return u1, u2, u3, u4
-    try:
-        want = np.asarray(u, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise SimulationError(f"mix: U is not numeric: {u!r}") from exc
-    if want.shape != (4,):
-        raise SimulationError(f"mix: U must have shape (4,), got {want.shape}")
-    if not np.isfinite(want).all():
-        raise SimulationError(f"mix: U must be finite, got {want.tolist()}")
-    u1, u2, u3, u4 = want.tolist()
-    return u1, u2, u3, u4
+    return four_finite(u, "mix: U")
 
 
 def _prioritise(

@@ -195,6 +195,14 @@ class _Peers:
         return list(self._peers)
 
 
+def _targets(addr: Addr | None, peers: list[Addr], counters: _Counters) -> list[Addr]:
+    """Where a send goes: ``addr``, else every known peer; counts a send with no peer."""
+    targets = [addr] if addr is not None else peers
+    if not targets:
+        counters.error("no_peer", "no peer to send to")
+    return targets
+
+
 class UdpLink:
     """A UDP socket as a :class:`Link` (see the module docstring for the two kinds).
 
@@ -269,11 +277,7 @@ class UdpLink:
         """Send to ``addr``, or to every peer in :meth:`peers`; errors are counted."""
         if self._closed:
             return
-        targets = [addr] if addr is not None else self.peers()
-        if not targets:
-            self._counters.error("no_peer", "no peer to send to")
-            return
-        for target in targets:
+        for target in _targets(addr, self.peers(), self._counters):
             try:
                 self._sock.sendto(data, target)
             except ConnectionRefusedError as exc:
@@ -359,11 +363,7 @@ class MemoryLink:
         """Record a datagram for every target (``addr`` or every known peer)."""
         if self._closed:
             return
-        targets = [addr] if addr is not None else self.peers()
-        if not targets:
-            self._counters.error("no_peer", "no peer to send to")
-            return
-        for target in targets:
+        for target in _targets(addr, self.peers(), self._counters):
             self._outbox.append((bytes(data), target))
             self._counters.add("datagrams_out")
             self._counters.add("bytes_out", len(data))

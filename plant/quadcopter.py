@@ -72,6 +72,7 @@ import numpy as np
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
 from plant.integrate import rk4_step_16
+from plant.vector import four_finite
 
 #: Number of entries of the full state vector (rigid body + 4 rotor speeds).
 N_STATES = 16
@@ -697,25 +698,4 @@ class Quadcopter:
 
     def _command(self, omega_cmd: np.ndarray | Sequence[float]) -> tuple[float, float, float, float]:
         """``omega_cmd`` as four finite floats, or :class:`SimulationError`."""
-        if type(omega_cmd) in (tuple, list) and len(omega_cmd) == 4:
-            w1, w2, w3, w4 = omega_cmd
-            # Python floats, the firmware's case: no numpy round trip.
-            if type(w1) is float and type(w2) is float and type(w3) is float and type(w4) is float:
-                if isfinite(w1 + w2 + w3 + w4) or (isfinite(w1) and isfinite(w2) and isfinite(w3)
-                                                   and isfinite(w4)):
-                    return w1, w2, w3, w4
-        try:
-            u = np.asarray(omega_cmd, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise SimulationError(
-                f"Quadcopter.step: omega_cmd is not numeric: {omega_cmd!r}"
-            ) from exc
-        if u.shape != (4,):
-            raise SimulationError(f"Quadcopter.step: omega_cmd must have shape (4,), got {u.shape}")
-        if not np.isfinite(u).all():
-            at = f"at t = {self._t_s:g} s"
-            raise SimulationError(
-                f"Quadcopter.step: omega_cmd must be finite, got {u.tolist()} rad/s {at}"
-            )
-        w1, w2, w3, w4 = u.tolist()
-        return w1, w2, w3, w4
+        return four_finite(omega_cmd, "Quadcopter.step: omega_cmd", lambda: f" rad/s at t = {self._t_s:g} s")
