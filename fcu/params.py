@@ -781,7 +781,7 @@ def encode_value(spec: ParamSpec, value: float | int) -> float:
         return _float32(float(value))
     if isinstance(value, bool) or not float(value).is_integer() or not _INT32_MIN <= value <= _INT32_MAX:
         raise ConfigError(f"{spec.name}: {value!r} is not an int32")
-    return float(struct.unpack("<f", struct.pack("<i", int(value)))[0])
+    return int32_to_wire(int(value))
 
 
 def decode_value(spec: ParamSpec, wire: float) -> float | int:
@@ -793,6 +793,17 @@ def decode_value(spec: ParamSpec, wire: float) -> float | int:
     """
     if spec.kind == "REAL32":
         return _float32(float(wire))
+    return wire_to_int32(wire)
+
+
+def int32_to_wire(v: int) -> float:
+    """An int32 parameter's four bytes read as the float32 ``param_value`` (PX4's
+    PARAM_ENCODE_BYTEWISE); ``v`` must be in the int32 range."""
+    return float(struct.unpack("<f", struct.pack("<i", v))[0])
+
+
+def wire_to_int32(wire: float) -> int:
+    """The int32 carried bytewise in a ``param_value`` (inverse of :func:`int32_to_wire`)."""
     return int(struct.unpack("<i", struct.pack("<f", float(wire)))[0])
 
 

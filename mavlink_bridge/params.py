@@ -36,6 +36,7 @@ from fcu.params import (
     decode_value,
     encode_value,
     mav_type,
+    wire_to_int32,
 )
 from mavlink_bridge.interfaces import ParamResultLike, ParamStoreLike
 
@@ -58,7 +59,7 @@ def decode_wire(spec: ParamSpec, wire: float, wire_type: int) -> float | int | N
         return float(wire)
     if wire_type == MAV_PARAM_TYPE_INT32:
         try:
-            return int(struct.unpack("<i", struct.pack("<f", wire))[0])
+            return wire_to_int32(wire)
         except (OverflowError, struct.error):
             return None
     return None

@@ -23,6 +23,7 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink
 
 from pymavlink import mavutil
 
+from fcu.params import int32_to_wire, wire_to_int32
 from mavlink_bridge.frames import quaternion_from_euler
 from plant.errors import EmulatorError
 
@@ -239,12 +240,12 @@ class GroundLink:
     def get_number(self, name: str) -> float:
         """A parameter as a number (INT32 decoded bytewise, PX4 style)."""
         value, kind = self.get_param(name)
-        return float(decode_int(value)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(value)
+        return float(wire_to_int32(value)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(value)
 
     def set_number(self, name: str, number: float) -> None:
         """Set a parameter (its own type) and check the echo."""
         _, kind = self.get_param(name)
-        wire = encode_int(int(number)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(number)
+        wire = int32_to_wire(int(number)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(number)
         self._params.pop(name, None)
         self.conn.mav.param_set_send(self.target_system, self.target_component, name.encode(), wire, kind)
         self.wait(lambda: name in self._params, wall_timeout_s=3.0, what=f"PARAM_VALUE {name}")
@@ -266,17 +267,3 @@ class GroundLink:
         self.conn.mav.set_position_target_local_ned_send(
             int(self.t.sim_s * 1000) & 0xFFFFFFFF, self.target_system, self.target_component,
             mav.MAV_FRAME_LOCAL_NED, Z_ONLY_MASK, 0.0, 0.0, -z_up_m, 0, 0, 0, 0, 0, 0, 0, 0)
-
-
-def encode_int(v: int) -> float:
-    """INT32 parameter value packed bytewise into the float (PX4's PARAM_ENCODE_BYTEWISE)."""
-    import struct
-
-    return float(struct.unpack("<f", struct.pack("<i", v))[0])
-
-
-def decode_int(wire: float) -> int:
-    """Inverse of :func:`encode_int`."""
-    import struct
-
-    return int(struct.unpack("<i", struct.pack("<f", wire))[0])
