@@ -51,6 +51,7 @@ import numpy as np
 
 from fcu.laws import Law
 from fcu.simulate import StepRun
+from mavlink_bridge.frames import euler_from_quaternion
 from plant.errors import EmulatorError
 from plant.linear import AXES
 from tools import paper_tables as pt
@@ -133,8 +134,6 @@ class Recorder:
         elif kind == "ATTITUDE":
             self.samples.append((t, getattr(msg, self.axis)))
         elif kind == "ATTITUDE_TARGET":
-            from mavlink_bridge.frames import euler_from_quaternion
-
             r, p, y = euler_from_quaternion(tuple(msg.q))
             self.echoes.append((t, {"roll": r, "pitch": p, "yaw": y}[self.axis]))
 
