@@ -17,7 +17,7 @@ Decision variables (:func:`decision_variables`)
     PD: Kp, Kd · PID: Kp, Ki, Kd · P-LQR: Kp · PD-LQR: Kp, Kd · PD2-LQR: Kp, Kd1, Kd2,
     each within the paper's gain bounds (``spec.tuning.gain_bounds`` of
     ``paper_data.yaml``, ±150; a ``--spec FILE`` may give its own). LQR: the diagonal of
-    Q in log10 space, each ``log10 q`` in [-4, 4], with R = 1 fixed (R only scales Q).
+    Q in log10 space, each ``log10 q`` in [-4, 10] (see :data:`LOG_Q_BOUNDS`), with R = 1 fixed (R only scales Q).
     With ``--tune-q`` the hybrids P-LQR, PD-LQR and PD2-LQR tune their own log10 Q
     diagonal as well as the outer gains (R = 1); without it Q and R stay those of the
     starting entry. The derivative filter bandwidth, PID's ``u_limit`` and the prefilter
@@ -115,8 +115,13 @@ logger = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 
-#: Bounds on log10 of each LQR Q entry (R = 1).
-LOG_Q_BOUNDS: tuple[float, float] = (-4.0, 4.0)
+#: Bounds on log10 of each LQR Q entry (R = 1). The upper end must reach ~1e7: with a
+#: diagonal Q on the plant's controllable-canonical states the closed-loop polynomial
+#: obeys Δc(s)Δc(-s) = Δ(s)Δ(-s) + Σ ±q_i s^(2(n-i)), so on yaw (Δ = s² + 413 s) a
+#: dominant pole at 4.6 rad/s -- the slowest that reaches 0.9 by 0.5 s -- needs
+#: q_2 = (413 · 4.6)² ≈ 3.6e6, and on roll poles (-100, -10, -10) need q_3 ≈ 9e7.
+#: Q that makes the 1 kHz loop diverge is rejected by the simulated envelope itself.
+LOG_Q_BOUNDS: tuple[float, float] = (-4.0, 10.0)
 #: Floor of the variable scale s (gain units), so a zero start gain still moves.
 SCALE_FLOOR = 1e-2
 #: Forward-difference step in scaled units, relative to max(|z|, 1).
