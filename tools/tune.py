@@ -11,17 +11,21 @@ Usage::
 
     fcu-tune --plant paper|nonlinear (--axis roll|pitch|yaw|z --law L | --all) [--from gains.yaml]
              [--out gains.yaml] [--seed N] [--starts K] [--spec paper|FILE] [--rate HZ]
-             [--maxiter N] [--tune-q] [--effort-weight RHO] [--stride N] [--margin M]
+             [--maxiter N] [--tune-q] [--prefilter|--no-prefilter] [--effort-weight RHO]
+             [--stride N] [--margin M]
 
 Decision variables (:func:`decision_variables`)
     PD: Kp, Kd · PID: Kp, Ki, Kd · P-LQR: Kp · PD-LQR: Kp, Kd · PD2-LQR: Kp, Kd1, Kd2,
     each within the paper's gain bounds (``spec.tuning.gain_bounds`` of
     ``paper_data.yaml``, ±150; a ``--spec FILE`` may give its own). LQR: the diagonal of
-    Q in log10 space, each ``log10 q`` in [-4, 10] (see :data:`LOG_Q_BOUNDS`), with R = 1 fixed (R only scales Q).
+    Q in log10 space, each ``log10 q`` in [-4, 10] (see :data:`LOG_Q_BOUNDS`), with R = 1
+    fixed (R only scales Q).
     With ``--tune-q`` the hybrids P-LQR, PD-LQR and PD2-LQR tune their own log10 Q
     diagonal as well as the outer gains (R = 1); without it Q and R stay those of the
     starting entry. The derivative filter bandwidth, PID's ``u_limit`` and the prefilter
-    stay those of the starting gain set. The optimiser works on scaled variables
+    stay those of the starting gain set (``--prefilter`` / ``--no-prefilter`` override the
+    set's prefilter flag, so ``--from paper --prefilter`` starts from the printed gains
+    with the unit-DC prefilter on, the firmware's default). The optimiser works on scaled variables
     ``z = x / s`` with ``s = max(|x0|, 0.01)`` (the reference start's magnitudes) so
     that SLSQP's identity initial Hessian suits gains of very different sizes.
 
@@ -40,10 +44,19 @@ sample of the 1 kHz run):
     on every sample of the full-rate run.
 
 Objective (:func:`objective`)
-    ``J = ISE / ISE0 + rho * E / E0`` with ``ISE = ∫ (1 - y/r)² dt`` and the control
-    effort above trim ``E = ∫ (u - u_T)² dt`` (``u_T`` the final input), both divided by
-    their values at the reference start (start 0), so J is dimensionless, 1 + rho at the
-    start, and comparable across axes. ``rho`` is ``--effort-weight`` (default 0.01).
+    ``J = ISE / ISE_ref + rho * E / E_ref`` with ``ISE = ∫ (1 - y/r)² dt`` and the
+    control effort above trim ``E = ∫ (u - u_T)² dt`` (``u_T`` the final input), both
+    divided by their values for a fixed *reference design* of the axis
+    (:func:`reference_terms`): the PD entry of the shipped ``paper`` set (Table 3, which
+    meets the envelope on every paper axis; flown with the starting set's prefilter flag)
+    on the paper plants, and the pole-placement
+    PD of :func:`tools.nonlinear_gains.hold_gains` on the nonlinear plant. The reference
+    depends on neither the law nor the start, so J is dimensionless, the same function
+    for all six laws of an axis (a fair comparison: every law minimises the same cost),
+    and the effort term keeps its intended weight whatever the start. (Normalising by
+    the start's own effort, as an earlier version did, made J ≈ 7e4 from the paper's
+    near-zero-effort LQR gains: the effort term then swamped the ISE.) ``rho`` is
+    ``--effort-weight`` (default 0.01).
 
 Gradients
     Forward differences on the whole vector ``(J, g)`` from one batch of ``n + 1``
@@ -238,6 +251,10 @@ class Problem:
         Constraint tightening, fraction of the step.
     effort_weight : float
         rho of the objective.
+    ise_ref : float
+        ISE of the reference design, s (:func:`reference_terms`); divides the ISE.
+    effort_ref : float
+        Effort of the reference design, u²·s; divides the effort.
     """
 
     law: Law
@@ -252,6 +269,8 @@ class Problem:
     stride: int = 1
     margin: float = DEFAULT_MARGIN
     effort_weight: float = DEFAULT_EFFORT_WEIGHT
+    ise_ref: float = 1.0
+    effort_ref: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -338,15 +357,48 @@ def worst_violation(t_s: FloatArray, y: FloatArray, spec: StepSpec) -> Violation
     return Violation(name, t, float(-g[k]))
 
 
-def objective(run: StepRun, ise0: float = 1.0, effort0: float = 1.0, rho: float = 0.0) -> float:
-    """``ISE / ise0 + rho · E / effort0`` (see the module docstring); inf if not finite."""
-    ise, effort = _raw_terms(run)
-    value = ise / ise0 + rho * effort / effort0
+def objective(run: StepRun, ise_ref: float = 1.0, effort_ref: float = 1.0, rho: float = 0.0) -> float:
+    """``ISE / ise_ref + rho · E / effort_ref`` (dimensionless; see the module docstring).
+
+    ``ISE`` (s) and ``E`` (u²·s) are those of ``run`` (:func:`raw_terms`); ``ise_ref``
+    and ``effort_ref`` are the reference design's (:func:`reference_terms`). Returns inf
+    if the value is not finite.
+    """
+    ise, effort = raw_terms(run)
+    value = ise / ise_ref + rho * effort / effort_ref
     return value if math.isfinite(value) else math.inf
 
 
-def _raw_terms(run: StepRun) -> tuple[float, float]:
-    """``(ISE, E)``: ∫ (1 − y/r)² dt in s and ∫ (u − u_T)² dt in u²·s; inf on overflow."""
+def reference_terms(fly: Callable[[AxisGains], StepRun], reference: AxisGains) -> tuple[float, float]:
+    """``(ISE_ref, E_ref)`` of the reference design: ``fly(reference)``'s :func:`raw_terms`.
+
+    Parameters
+    ----------
+    fly : callable
+        ``fly(entry) -> StepRun`` of the *reference* law (PD) on the axis.
+    reference : AxisGains
+        The reference PD entry.
+
+    Raises
+    ------
+    ConfigError
+        If the reference run fails or gives a non-finite or zero term: J would be
+        meaningless, so no tuning starts.
+    """
+    try:
+        ise, effort = raw_terms(fly(reference))
+    except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        raise ConfigError(f"the reference design of the objective cannot be flown: {exc}") from exc
+    if not (math.isfinite(ise) and ise > 0.0 and math.isfinite(effort) and effort > 0.0):
+        raise ConfigError(f"the reference design of the objective gives ISE={ise!r}, E={effort!r}")
+    return ise, effort
+
+
+def raw_terms(run: StepRun) -> tuple[float, float]:
+    """``(ISE, E)`` of a step: ∫ (1 − y/r)² dt in s and ∫ (u − u_T)² dt in u²·s; inf on overflow.
+
+    ``u_T`` is the last sample of ``run.u`` (the trim input that holds the step).
+    """
     y = run.y / run.reference
     dt = float(run.t_s[1] - run.t_s[0])
     with np.errstate(over="ignore", invalid="ignore"):
@@ -397,12 +449,10 @@ class TuneResult:
 class _Oracle:
     """Caches one simulation per x and one forward-difference batch per x."""
 
-    def __init__(self, problem: Problem, scale: FloatArray, ise0: float, effort0: float,
-                 report: Callable[[str], None], start: int) -> None:
+    def __init__(self, problem: Problem, scale: FloatArray, report: Callable[[str], None],
+                 start: int) -> None:
         self.p = problem
         self.scale = scale
-        self.ise0 = ise0
-        self.effort0 = effort0
         self.report = report
         self.start = start
         self.evaluations = 0
@@ -430,7 +480,7 @@ class _Oracle:
             return 1e6, np.full(n, -CLIP)
         y = run.y / run.reference
         g, _ = envelope_margins(run.t_s, y, self.p.spec, margin=self.p.margin, stride=self.p.stride)
-        j = objective(run, self.ise0, self.effort0, self.p.effort_weight)
+        j = objective(run, self.p.ise_ref, self.p.effort_ref, self.p.effort_weight)
         return (j if math.isfinite(j) else 1e6), g
 
     def _n_constraints(self) -> int:
@@ -556,19 +606,11 @@ def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
     scale = np.maximum(np.abs(xs[0]), SCALE_FLOOR)
     is_q = np.array([n.startswith("log10_q") for n in problem.names], dtype=bool)
     scale[is_q] = 1.0
-    ref_run = None
-    try:
-        ref_run = problem.fly(_to_entry(problem.start, problem.names, xs[0]))
-    except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError):
-        pass
-    ise0, effort0 = _raw_terms(ref_run) if ref_run is not None else (1.0, 1.0)
-    ise0 = ise0 if math.isfinite(ise0) and ise0 > 0.0 else 1.0
-    effort0 = effort0 if math.isfinite(effort0) and effort0 > 0.0 else 1.0
     bounds = scipy.optimize.Bounds(problem.lower / scale, problem.upper / scale)
     evaluations = 1
     finals: list[Evaluation] = []
     for i, x_start in enumerate(xs):
-        oracle = _Oracle(problem, scale, ise0, effort0, say, i + 1)
+        oracle = _Oracle(problem, scale, say, i + 1)
         gains = ", ".join(f"{n}={v:.5g}" for n, v in zip(problem.names, x_start, strict=True))
         say(f"start {i + 1}/{starts}: {problem.law.label} {problem.axis} from [{gains}]")
         z_start = x_start / scale
@@ -627,6 +669,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
     p.add_argument("--maxiter", type=int, default=30, help="SLSQP iterations per start (default 30)")
     p.add_argument("--tune-q", action="store_true", help="hybrid LQR laws: tune log10 Q too (R = 1)")
+    p.add_argument("--prefilter", action=argparse.BooleanOptionalAction, default=None,
+                   help="force the starting set's unit-DC reference prefilter on or off "
+                        "(default: the set's own flag)")
     p.add_argument("--effort-weight", type=float, default=DEFAULT_EFFORT_WEIGHT, metavar="RHO",
                    help=f"weight of the normalised control effort (default {DEFAULT_EFFORT_WEIGHT:g})")
     p.add_argument("--stride", type=int, default=1, metavar="N",
@@ -656,23 +701,34 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
     lo = np.array([LOG_Q_BOUNDS[0] if n.startswith("log10_q") else bounds[0] for n in names])
     hi = np.array([LOG_Q_BOUNDS[1] if n.startswith("log10_q") else bounds[1] for n in names])
     dt = 1.0 / rate_hz
-    fly: Callable[[AxisGains], StepRun]
+    fly_law: Callable[[Law, AxisGains], StepRun]
+    reference: AxisGains
     if plant == "paper":
         model: AxisPlant = paper_plants()[axis]
         prefilter = gains.prefilter
 
-        def fly(entry: AxisGains) -> StepRun:
-            return simulate_step(model, build_law(law, entry, model, prefilter=prefilter), dt=dt,
+        def fly_law(which: Law, entry: AxisGains) -> StepRun:
+            return simulate_step(model, build_law(which, entry, model, prefilter=prefilter), dt=dt,
                                  horizon_s=spec.horizon_s)
+
+        reference = replace(load_gain_set("paper").gains(Law.PD, axis), prefilter=None)
     else:
         from plant.airframe import load_airframe
         from tools import nonlinear_gains
 
         af = load_airframe()
 
-        def fly(entry: AxisGains) -> StepRun:
-            return nonlinear_gains.fly(law, axis, entry, af, dt=dt, horizon_s=spec.horizon_s)
-    return Problem(law, axis, start, names, lo, hi, fly, spec, dt, stride, margin, effort_weight)
+        def fly_law(which: Law, entry: AxisGains) -> StepRun:
+            return nonlinear_gains.fly(which, axis, entry, af, dt=dt, horizon_s=spec.horizon_s)
+
+        reference = nonlinear_gains.hold_gains(axis, af)
+
+    def fly(entry: AxisGains) -> StepRun:
+        return fly_law(law, entry)
+
+    ise_ref, effort_ref = reference_terms(lambda entry: fly_law(Law.PD, entry), reference)
+    return Problem(law, axis, start, names, lo, hi, fly, spec, dt, stride, margin, effort_weight,
+                   ise_ref, effort_ref)
 
 
 def format_report(result: TuneResult, problem: Problem) -> str:
@@ -727,6 +783,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 not args.all and (args.axis is None or args.law is None)):
             raise _UsageError("give either --all or both --axis and --law")
         gains = load_gain_set(args.source or args.plant)
+        if args.prefilter is not None:
+            gains = replace(gains, prefilter=args.prefilter)
         spec = load_spec(args.spec)
         bounds = gain_bounds(args.spec)
         combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
@@ -762,7 +820,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         what = "all 24 entries" if args.all else f"{problems[0].law.label} {problems[0].axis}"
         note = (f"{what} tuned on the {args.plant} plant from '{gains.name}' "
                 f"(seed {args.seed}, {args.starts} start(s), maxiter {args.maxiter}, spec {args.spec}, "
-                f"{args.rate:g} Hz{', --tune-q' if args.tune_q else ''})")
+                f"{args.rate:g} Hz{', --tune-q' if args.tune_q else ''}, "
+                f"prefilter {'on' if gains.prefilter else 'off'}, "
+                f"effort weight {args.effort_weight:g}, margin {args.margin:g})\n"
+                f"# Regenerate: fcu-tune {' '.join(sys.argv[1:] if argv is None else argv)}")
         try:
             tuned = gains
             for problem, result in zip(problems, results, strict=True):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -151,3 +152,31 @@ def test_nonlinear_plant_pd_roll(tmp_path: Path, capsys: pytest.CaptureFixture[s
     gs = load_gain_set(out)
     assert gs.plant == "nonlinear"
     assert gs.gains(Law.PD, "roll") != load_gain_set("nonlinear").gains(Law.PD, "roll")
+
+
+def test_objective_is_normalised_by_a_fixed_reference_design() -> None:
+    """J divides by the paper PD's ISE and effort on the axis, whatever the law and start.
+
+    Regression (issue 5): normalising by the start's own effort made J ≈ 7e4 from the
+    paper's near-zero-effort LQR gains, the effort term swamping the ISE.
+    """
+    gains = replace(load_gain_set("paper"), prefilter=True)
+    spec, bounds = StepSpec.paper(), tn.gain_bounds()
+    pd = tn.build_problem(plant="paper", axis="roll", law=Law.PD, gains=gains, spec=spec, bounds=bounds)
+    lqr = tn.build_problem(plant="paper", axis="roll", law=Law.LQR, gains=gains, spec=spec, bounds=bounds)
+    assert (pd.ise_ref, pd.effort_ref) == (lqr.ise_ref, lqr.effort_ref)
+    j_pd = tn.objective(pd.fly(pd.start), pd.ise_ref, pd.effort_ref, pd.effort_weight)
+    assert j_pd == pytest.approx(1.0 + tn.DEFAULT_EFFORT_WEIGHT)
+    j_lqr = tn.objective(lqr.fly(lqr.start), lqr.ise_ref, lqr.effort_ref, lqr.effort_weight)
+    assert 1.0 < j_lqr < 10.0  # the slow paper LQR: more error, hardly any effort
+
+
+def test_prefilter_option_is_written_with_the_command(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "g.yaml"
+    assert tn.main(["--axis", "yaw", "--law", "pd", "--prefilter", "--maxiter", "2", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert load_gain_set(out).prefilter is True
+    text = out.read_text()
+    assert "prefilter on" in text
+    assert "# Regenerate: fcu-tune --axis yaw --law pd --prefilter --maxiter 2 --out" in text

@@ -1,0 +1,118 @@
+"""``tools.robustness``: the tuned gains against a perturbed plant (issue 5, item 4)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from fcu.gains import build_law, load_gain_set
+from fcu.laws import Law
+from fcu.simulate import simulate_step
+from plant.airframe import load_airframe
+from plant.errors import ConfigError
+from plant.linear import AxisPlant, paper_plants
+from tools import nonlinear_gains as ng
+from tools import robustness as rb
+
+NOMINAL = rb.CASES[0]
+
+
+def _case(name: str) -> rb.Case:
+    return next(c for c in rb.CASES if c.name == name)
+
+
+def test_the_issue_cases() -> None:
+    assert [(c.mass_scale, c.inertia_scale, c.motor_tau_scale) for c in rb.CASES] == [
+        (1.0, 1.0, 1.0), (1.2, 1.0, 1.0), (0.8, 1.0, 1.0), (1.0, 1.2, 1.0), (1.0, 0.8, 1.0), (1.0, 1.0, 2.0)]
+
+
+@pytest.mark.parametrize("law", [Law.PD, Law.LQR, Law.PD2_LQR])
+@pytest.mark.parametrize("axis", ["roll", "z"])
+def test_nominal_case_is_the_firmware_run(law: Law, axis: str) -> None:
+    """Given the nominal case, the perturbed flight is exactly fcu.simulate.simulate_step."""
+    g = load_gain_set("paper").gains(law, axis)
+    plant = paper_plants()[axis]
+    ours = rb.fly_paper(law, axis, g, NOMINAL, prefilter=True)
+    ref = simulate_step(plant, build_law(law, g, plant, prefilter=True), dt=1e-3)
+    assert np.array_equal(ours.y, ref.y) and np.array_equal(ours.u, ref.u)
+
+
+def test_mass_scales_only_z_and_inertia_only_attitude() -> None:
+    heavy, wide = _case("mass +20%"), _case("inertia +20%")
+    assert rb.paper_input_gain("z", heavy) == pytest.approx(1 / 1.2)
+    assert rb.paper_input_gain("roll", heavy) == 1.0
+    assert rb.paper_input_gain("yaw", wide) == pytest.approx(1 / 1.2)
+    assert rb.paper_input_gain("z", wide) == 1.0
+    assert rb.paper_motor_lag_s(NOMINAL, load_airframe()) == 0.0
+    assert rb.paper_motor_lag_s(_case("motor τ ×2"), load_airframe()) == pytest.approx(0.04)
+
+
+def test_input_gain_is_the_transfer_function_scaled() -> None:
+    """Scaling B by 1/1.2 flies like the transfer function with its numerator divided by 1.2."""
+    plant = paper_plants()["pitch"]
+    g = load_gain_set("paper").gains(Law.PD, "pitch")
+    ours = rb.simulate_perturbed_step(plant, build_law(Law.PD, g, plant), dt=1e-3, input_gain=1 / 1.2)
+    scaled = AxisPlant.from_tf("pitch", [v / 1.2 for v in plant.num], plant.den)
+    ref = simulate_step(scaled, build_law(Law.PD, g, plant), dt=1e-3)
+    assert np.allclose(ours.y, ref.y, rtol=0.0, atol=1e-12)
+
+
+def test_motor_lag_slows_the_response_and_vanishes_when_short() -> None:
+    plant = paper_plants()["roll"]
+    g = load_gain_set("paper").gains(Law.PD, "roll")
+    law = build_law(Law.PD, g, plant)
+    nominal = simulate_step(plant, law, dt=1e-3)
+    tiny = rb.simulate_perturbed_step(plant, law, dt=1e-3, motor_lag_s=1e-7)
+    slow = rb.simulate_perturbed_step(plant, law, dt=1e-3, motor_lag_s=0.04)
+    assert np.allclose(tiny.y, nominal.y, atol=1e-4)
+    assert slow.y[10] < 0.5 * nominal.y[10]  # held back at 10 ms (it then overshoots: less damping)
+    assert slow.y[-1] == pytest.approx(nominal.y[-1], abs=1e-6)  # the lag has unit DC gain
+
+
+def test_perturbed_airframe() -> None:
+    af = load_airframe()
+    p = rb.perturbed_airframe(af, rb.Case("x", mass_scale=1.2, inertia_scale=0.8, motor_tau_scale=2.0))
+    assert p.mass_kg == pytest.approx(1.2 * af.mass_kg)
+    assert (p.ixx_kgm2, p.iyy_kgm2, p.izz_kgm2) == pytest.approx(
+        (0.8 * af.ixx_kgm2, 0.8 * af.iyy_kgm2, 0.8 * af.izz_kgm2))
+    assert p.motor_tau_s == pytest.approx(2 * af.motor_tau_s)
+    assert p.thrust_factor_b == af.thrust_factor_b
+    with pytest.raises(ConfigError, match="positive"):
+        rb.Case("bad", mass_scale=0.0)
+    with pytest.raises(ConfigError, match="cannot lift"):  # too heavy for the rotors
+        rb.perturbed_airframe(af, rb.Case("lead", mass_scale=5.0))
+
+
+def test_nonlinear_nominal_case_is_nonlinear_gains_fly() -> None:
+    af = load_airframe()
+    g = ng.hold_gains("roll", af)
+    ours = rb.fly_nonlinear(Law.PD, "roll", g, NOMINAL, horizon_s=0.5)
+    ref = ng.fly(Law.PD, "roll", g, af, dt=1e-3, horizon_s=0.5)
+    assert np.array_equal(ours.y, ref.y)
+
+
+def test_nonlinear_mass_off_keeps_the_controller_nominal() -> None:
+    """A heavier vehicle with the nominal thrust feed-forward sinks on a z step's start."""
+    af = load_airframe()
+    g = ng.hold_gains("z", af)
+    heavy = rb.fly_nonlinear(Law.PD, "z", g, _case("mass +20%"), horizon_s=0.3)
+    nominal = rb.fly_nonlinear(Law.PD, "z", g, NOMINAL, horizon_s=0.3)
+    assert heavy.y[-1] < nominal.y[-1]
+
+
+def test_robustness_grades_every_case() -> None:
+    gains = replace(load_gain_set("paper"), prefilter=True)
+    out = rb.robustness(gains, cases=rb.CASES[:2])
+    assert set(out) == {"roll", "pitch", "yaw", "z"}
+    pd_roll = out["roll"][Law.PD]
+    assert set(pd_roll) == {"nominal", "mass +20%"}
+    assert pd_roll["nominal"].passed and pd_roll["nominal"].metrics is not None
+    assert "Runs meeting the §4 specification" in rb.format_table(out, rb.CASES[:2])
+
+
+def test_cli_bad_input_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    assert rb.main(["--gains", "/nonexistent.yaml"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("robustness: error: ") and err.count("\n") == 1
