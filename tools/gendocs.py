@@ -23,11 +23,13 @@ from fcu.laws import Law
 from plant.airframe import load_airframe
 from plant.errors import EmulatorError
 from plant.linear import AXES, paper_plants
+from tools import comparison
 from tools import paper_tables as pt
 from tools.grading import METRIC_KEYS, StepSpec, check_spec, step_metrics
 
 DOCS_DIR = Path(__file__).resolve().parents[1] / "docs"
-DEFAULT_DOCS = (DOCS_DIR / "reproduction.md", DOCS_DIR / "parameters.md", DOCS_DIR / "mavlink.md")
+DEFAULT_DOCS = (DOCS_DIR / "reproduction.md", DOCS_DIR / "parameters.md", DOCS_DIR / "mavlink.md",
+                DOCS_DIR / "comparison.md")
 _BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
                     re.DOTALL)
 
@@ -218,6 +220,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "highgain": block_highgain,
     "scale": block_scale,
     "nonlinear": block_nonlinear,
+    **comparison.BLOCKS,  # docs/comparison.md (issue 5)
 }
 
 

@@ -347,6 +347,8 @@ def _cell(o: Outcome) -> str:
     if o.metrics is None:
         return "diverged"
     m = o.metrics
+    if not m.steady_state_error < 1.0:  # off by more than the step after 3 s
+        return f"diverges (error {m.steady_state_error:.2g} at the end) · **FAIL**"
     verdict = "pass" if o.passed else "**FAIL** " + ", ".join(_SHORT.get(n, n) for n in o.failed)
     sse = "0" if m.steady_state_error < 1e-9 else f"{m.steady_state_error:.2g}"
     return f"{m.settling_s:.3f} s / {m.overshoot_pct:.2f} % / {sse} · {verdict}"

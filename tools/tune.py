@@ -824,6 +824,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"prefilter {'on' if gains.prefilter else 'off'}, "
                 f"effort weight {args.effort_weight:g}, margin {args.margin:g})\n"
                 f"# Regenerate: fcu-tune {' '.join(sys.argv[1:] if argv is None else argv)}")
+        if args.all and args.plant == "paper":
+            note += ("\n# Step metrics, the comparison of the six laws and their robustness: "
+                     "docs/comparison.md (python -m tools.gendocs)")
         try:
             tuned = gains
             for problem, result in zip(problems, results, strict=True):

@@ -1,0 +1,50 @@
+"""The shipped "tuned" gain set (issue 5, item 2): every entry meets the paper's §4 spec.
+
+Each of the 24 law × axis entries is flown on its paper plant at the firmware's 1 kHz
+(the firmware's own law code, :func:`fcu.simulate.simulate_step`) and graded by
+:func:`tools.grading.check_spec`; no metric is hard-coded.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from fcu.gains import build_law, load_gain_set
+from fcu.laws import Law
+from fcu.simulate import simulate_step
+from plant.linear import AXES, paper_plants
+from tools import tune as tn
+from tools.grading import StepSpec, check_spec, step_metrics
+
+TUNED = load_gain_set("tuned")
+
+
+def test_the_set_loads_by_name_for_the_paper_plant() -> None:
+    assert TUNED.name == "tuned"
+    assert TUNED.plant == "paper"
+    assert TUNED.prefilter is True
+
+
+@pytest.mark.parametrize("law", list(Law), ids=lambda law: law.label)
+@pytest.mark.parametrize("axis", AXES)
+def test_every_entry_meets_the_spec(law: Law, axis: str) -> None:
+    plant = paper_plants()[axis]
+    entry = TUNED.gains(law, axis)
+    run = simulate_step(plant, build_law(law, entry, plant, prefilter=TUNED.prefilter), dt=1e-3)
+    checks = check_spec(run.t_s, run.y, step_metrics(run.t_s, run.y), StepSpec.paper())
+    failed = [f"{c.name}: {c.detail}" for c in checks if not c.passed]
+    assert not failed, failed
+    lo, hi = tn.gain_bounds()
+    for name in ("kp", "ki", "kd", "kd1", "kd2"):
+        assert lo <= getattr(entry, name) <= hi
+    if law.uses_lqr:
+        assert entry.q_diag is not None and entry.r == 1.0
+        assert all(10.0 ** tn.LOG_Q_BOUNDS[0] * 0.999 <= q <= 10.0 ** tn.LOG_Q_BOUNDS[1] * 1.001
+                   for q in entry.q_diag)
+
+
+def test_untuned_fields_are_the_paper_sets() -> None:
+    """The derivative filters come from the starting set (the paper's), as documented."""
+    paper = load_gain_set("paper")
+    for (law, axis), entry in TUNED.entries.items():
+        assert entry.deriv_filter_radps == paper.gains(law, axis).deriv_filter_radps
