@@ -18,16 +18,17 @@ PX4-style autopilot. The sequence (progress on stderr):
 4. arm if disarmed; take off (MAV_CMD_NAV_TAKEOFF) if the vehicle reports itself on the
    ground after arming (the nonlinear plant);
 5. stream the pre-step setpoint (level, current heading and altitude), enter OFFBOARD,
-   hold until the graded signal is steady;
+   hold until the graded signal is at rest (:func:`at_rest`);
 6. step the setpoint by ``--amplitude`` and record ``--duration`` vehicle seconds; the
    step instant is the ``time_boot_ms`` of the first ATTITUDE_TARGET /
    POSITION_TARGET_LOCAL_NED echoing the new setpoint;
 7. HOLD; land and disarm if this tool armed.
 
-Grading (:mod:`tools.grading`): the response relative to its pre-step value, a step of
-``amplitude``. Angles are graded in MAVLink's FRD frame in rad (``--amplitude`` is in
-degrees), z in metres up. Exit codes: 0 every spec line passed, 1 a spec line failed,
-2 usage or connection error (one line on stderr).
+Grading (:mod:`tools.grading`): the response relative to its value at the step instant
+(the last sample at or before it), a step of ``amplitude``. Angles are graded in
+MAVLink's FRD frame in rad (``--amplitude`` is in degrees), z in metres up. Exit codes:
+0 every spec line passed, 1 a spec line failed, 2 usage or connection error (one line
+on stderr).
 """
 
 from __future__ import annotations
@@ -60,8 +61,13 @@ from tools.ground import PX4_HOLD, PX4_OFFBOARD, GroundError, GroundLink, mav
 
 GRADED_RATE_HZ = 250.0
 SETPOINT_RATE_HZ = 50.0
-#: Pre-step hold: steady when within this fraction of the amplitude for STEADY_S.
+#: Pre-step hold: at rest when, over the last STEADY_S of vehicle time, every graded
+#: sample is within STEADY_TOL of the setpoint and they span at most REST_TOL (both
+#: fractions of the amplitude). REST_TOL bounds the drift carried into the step to
+#: ~7e-5 of the step per second, below what the first samples of the response rise by
+#: (the spec's lower bound 0 on the first 0.5 s tolerates no dip at all).
 STEADY_TOL = 0.002
+REST_TOL = 2e-5
 STEADY_S = 0.3
 MAX_HOLD_S = 10.0
 
@@ -143,10 +149,6 @@ def _progress(text: str) -> None:
     sys.stderr.flush()
 
 
-def _value(link: GroundLink, axis: str) -> float:
-    return {"roll": link.t.roll, "pitch": link.t.pitch, "yaw": link.t.yaw, "z": link.t.z_up_m}[axis]
-
-
 class Session:
     """A connected vehicle prepared for steps (arming, modes, parameters restored on close)."""
 
@@ -205,29 +207,29 @@ class Session:
 
     def step(self, axis: str, amplitude: float, duration_s: float, law_label: str,
              spec: StepSpec) -> StepResult:
-        """Hold until steady, step, record and grade (the vehicle is in OFFBOARD)."""
+        """Hold until at rest, step, record and grade (the vehicle is in OFFBOARD)."""
         link = self.link
         i = AXES.index(axis)
         before = list(self.hold)
-        _progress(f"holding the pre-step setpoint until {axis} is steady")
-        steady_since: float | None = None
+        _progress(f"holding the pre-step setpoint until {axis} is at rest")
+        # Every graded sample (not the polled latest value): in lockstep one poll spans
+        # many vehicle samples.
+        recorder = Recorder(axis)
+        link.on_sample = recorder
+        recorder.active = True
         start = link.t.sim_s
         deadline = time.monotonic() + MAX_HOLD_S * self.wall_per_sim + 30.0
         while link.t.sim_s - start < MAX_HOLD_S and time.monotonic() < deadline:
             self.stream(before)
             link.pump(1.0 / SETPOINT_RATE_HZ)
-            near = abs(_value(link, axis) - before[i]) <= STEADY_TOL * max(abs(amplitude), 1e-3)
-            if near and steady_since is None:
-                steady_since = link.t.sim_s
-            elif not near:
-                steady_since = None
-            if steady_since is not None and link.t.sim_s - steady_since >= STEADY_S:
+            if at_rest(recorder.samples, before[i], amplitude):
                 break
         else:
-            _progress(f"warning: {axis} not steady after {MAX_HOLD_S:g} s; stepping anyway")
-        recorder = Recorder(axis)
-        link.on_sample = recorder
-        recorder.active = True
+            _progress(f"warning: {axis} not at rest after {MAX_HOLD_S:g} s; stepping anyway")
+        if recorder.samples:  # keep the last STEADY_S: the value at the step comes from them
+            t_end = recorder.samples[-1][0]
+            recorder.samples = [s for s in recorder.samples if s[0] >= t_end - STEADY_S]
+        recorder.echoes = []  # the hold's first echoes may still carry the previous step
         after = list(before)
         after[i] += amplitude
         _progress(f"step {axis} {amplitude:+.4g} {'m' if axis == 'z' else 'rad'}; recording {duration_s:g} s")
@@ -274,6 +276,22 @@ class Session:
                 _progress(f"warning: could not restore {name}: {exc}")
 
 
+def at_rest(samples: Sequence[tuple[float, float]], target: float, amplitude: float) -> bool:
+    """Whether the last :data:`STEADY_S` s of ``(t_s, value)`` samples are at rest at ``target``.
+
+    At rest: the samples cover at least STEADY_S of vehicle time and, over the last
+    STEADY_S, each is within ``STEADY_TOL·|amplitude|`` of ``target`` and together they
+    span at most ``REST_TOL·|amplitude|`` (values and amplitude in rad or m).
+    """
+    if not samples or samples[-1][0] - samples[0][0] < STEADY_S:
+        return False
+    t_end = samples[-1][0]
+    recent = [v for t, v in samples if t >= t_end - STEADY_S]
+    scale = max(abs(amplitude), 1e-3)
+    return (max(abs(v - target) for v in recent) <= STEADY_TOL * scale
+            and max(recent) - min(recent) <= REST_TOL * scale)
+
+
 def _step_time(echoes: Sequence[tuple[float, float]], before: float, after: float) -> float | None:
     """Vehicle time of the first setpoint echo that carries the new setpoint."""
     tol = 1e-4 * max(abs(after - before), 1e-6)
@@ -285,12 +303,22 @@ def _step_time(echoes: Sequence[tuple[float, float]], before: float, after: floa
 
 def grade(axis: str, law: str, amplitude: float, t_step: float, y0: float,
           samples: Sequence[tuple[float, float]], duration_s: float, spec: StepSpec) -> StepResult:
-    """Grade the samples recorded from ``t_step`` on (``duration_s`` of them)."""
+    """Grade the samples recorded from ``t_step`` on (``duration_s`` of them).
+
+    The response is taken relative to the vehicle's own value at the step: the last
+    sample at or before ``t_step`` (``y0``, the pre-step setpoint, only if none was
+    recorded), so a residual of the pre-step hold (for example 0.4 mm left of a
+    previous step or law switch) is not graded as an undershoot of the new step: the
+    spec's lower bound 0 on the first 0.5 s tolerates none.
+    """
     data = sorted({t: v for t, v in samples}.items())
     t = np.array([s[0] for s in data])
     y = np.array([s[1] for s in data])
     if axis == "yaw":
         y = np.unwrap(y)
+    pre = np.flatnonzero(t <= t_step + 1e-9)
+    if pre.size:
+        y0 = float(y[pre[-1]])
     keep = (t >= t_step - 1e-9) & (t <= t_step + duration_s + 1e-9)
     t, y = t[keep] - t_step, y[keep] - y0
     if t.size < 3:
