@@ -1,6 +1,8 @@
 """Benchmark: wall time and evaluations of ``fcu-tune`` per law × axis on the paper plants.
 
-Usage: ``python bench/bench_tune.py [--all] [--starts K] [--maxiter N] [--seed N]``.
+Usage: ``python bench/bench_tune.py [--all] [--starts K] [--maxiter N] [--seed N]
+[--tune-q] [--prefilter]``; ``--all --starts 8 --seed 1 --tune-q --prefilter`` times the
+run that produced the shipped ``tuned`` set.
 
 For each law × axis (a representative handful by default, all 24 with ``--all``) it
 runs :func:`tools.tune.tune` from the shipped ``paper`` gains under the paper's §4 spec
@@ -17,6 +19,7 @@ import argparse
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -40,8 +43,12 @@ def main() -> int:
     ap.add_argument("--maxiter", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeat", type=int, default=5, help="baseline simulations per combination")
+    ap.add_argument("--tune-q", action="store_true", help="hybrids tune Q too (as for the tuned set)")
+    ap.add_argument("--prefilter", action="store_true", help="start with the unit-DC prefilter on")
     args = ap.parse_args()
     gains = load_gain_set("paper")
+    if args.prefilter:
+        gains = replace(gains, prefilter=True)
     spec = StepSpec.paper()
     bounds = tn.gain_bounds()
     combos = [(law, axis) for law in Law for axis in AXES] if args.all else list(REPRESENTATIVE)
@@ -50,7 +57,7 @@ def main() -> int:
     total = 0.0
     for law, axis in combos:
         problem = tn.build_problem(plant="paper", axis=axis, law=law, gains=gains, spec=spec,
-                                   bounds=bounds)
+                                   bounds=bounds, tune_q=args.tune_q)
         sims = []
         for _ in range(args.repeat):
             t0 = time.perf_counter()
