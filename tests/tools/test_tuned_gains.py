@@ -7,6 +7,8 @@ Each of the 24 law × axis entries is flown on its paper plant at the firmware's
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from fcu.gains import build_law, load_gain_set
@@ -48,3 +50,14 @@ def test_untuned_fields_are_the_paper_sets() -> None:
     paper = load_gain_set("paper")
     for (law, axis), entry in TUNED.entries.items():
         assert entry.deriv_filter_radps == paper.gains(law, axis).deriv_filter_radps
+
+
+def test_the_documented_command_is_the_one_that_wrote_the_set() -> None:
+    """The YAML header's command is the one README and docs/comparison.md tell users to run."""
+    root = Path(__file__).resolve().parents[2]
+    header = (root / "fcu" / "data" / "gains_tuned.yaml").read_text(encoding="utf-8").splitlines()
+    command = next(line for line in header if line.startswith("# Regenerate: "))[len("# Regenerate: "):]
+    assert "--all --plant paper --tune-q --prefilter" in command
+    assert command.endswith("--out fcu/data/gains_tuned.yaml")
+    for doc in (root / "README.md", root / "docs" / "comparison.md"):
+        assert command in doc.read_text(encoding="utf-8"), doc
