@@ -5,11 +5,11 @@ Usage::
     python bench/bench_loop.py [--realtime-s 60] [--lockstep-s 10] [--no-telemetry]
 
 1. Real time at 1 kHz for ``--realtime-s`` simulated seconds with telemetry on (the
-   MAVLink bridge streaming its default set to a loopback UDP sink that this script
-   drains): tick start lateness p50/p99/max, late ticks, overruns, the process's CPU
-   share, and the drift between simulated and wall time. Targets: p99 ≤ 0.5 ms and no
-   drift (the loop never falls behind: simulated time == wall time at the end, within
-   one tick plus the final lateness).
+   MAVLink bridge streaming its default set on two links, as ``fcu`` does, to
+   loopback UDP sinks that this script drains): tick start lateness p50/p99/max,
+   late ticks, overruns, the process's CPU share, and the drift between simulated and
+   wall time. Targets: p99 ≤ 0.5 ms and no drift (the loop never falls behind:
+   simulated time == wall time at the end, within one tick plus the final lateness).
 2. Lockstep (``--speedup max``) on both plants with telemetry on: simulated seconds per
    wall second, printed as a ratio against real time. Targets: ≥ 100× paper, ≥ 30×
    nonlinear. The baseline measured in the same run is the same loop without any
@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fcu.emulator import Emulator
 from fcu.firmware import Firmware
 from fcu.gains import load_gain_set
-from fcu.loop import LoopConfig
+from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
 from fcu.modes import FlightMode
 from fcu.params import ParamStore
 from plant.airframe import load_airframe
@@ -48,13 +48,16 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool) -> tuple[Emulator
         from mavlink_bridge.bridge import MavlinkBridge
         from mavlink_bridge.transport import UdpLink
 
-        sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sink.bind(("127.0.0.1", 0))
-        sink.setblocking(False)
-        link = UdpLink(f"udpout:127.0.0.1:{sink.getsockname()[1]}")
-        emu.io = MavlinkBridge(fw, [link], sysid=1, home=(47.397742, 8.545594, 488.0),
+        # Two links, as ``fcu`` opens by default (GCS and API), each to a drained sink.
+        links = []
+        for _ in range(2):
+            sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sink.bind(("127.0.0.1", 0))
+            sink.setblocking(False)
+            links.append(UdpLink(f"udpout:127.0.0.1:{sink.getsockname()[1]}"))
+            closers += [links[-1], sink]
+        emu.io = MavlinkBridge(fw, links, sysid=1, home=(47.397742, 8.545594, 488.0),
                                loop_rate_hz=config.rate_hz)
-        closers += [link, sink]
     emu.step()
     fw.arm()
     if plant == "nonlinear":
@@ -103,7 +106,7 @@ def realtime(seconds: float, telemetry: bool) -> None:
 def lockstep(plant: str, seconds: float) -> None:
     rates = {}
     for telemetry in (False, True):
-        config = LoopConfig(rate_hz=1000.0, speedup=None, duration_s=seconds)
+        config = LoopConfig(rate_hz=1000.0, speedup=None, duration_s=seconds, io_every=LOCKSTEP_IO_EVERY)
         emu, closers = _emulator(plant, config, telemetry)
         t0 = time.perf_counter()
         if plant == "paper":

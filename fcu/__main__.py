@@ -29,7 +29,7 @@ from fcu.emulator import Emulator
 from fcu.firmware import Firmware
 from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
-from fcu.loop import LoopConfig
+from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
 from fcu.params import ParamStore
 from plant.airframe import load_airframe
 from plant.errors import EmulatorError
@@ -107,7 +107,8 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
         store.load(args.params)
         if args.law is not None:  # an explicit --law wins over the file
             store.set("FCU_LAW", int(law))
-    config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration)
+    config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
+                        io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
     firmware = Firmware(store, args.plant)
     return Emulator(firmware, config), store
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcu.laws import AxisMeasurement, ControlLaw
+from fcu.laws import AxisMeasurement, ControlLaw, Measurement
 from fcu.mixer import MixResult, mix
 from plant.airframe import Airframe
 from plant.errors import ConfigError
@@ -73,16 +73,16 @@ def axis_measurements(x: np.ndarray) -> dict[str, AxisMeasurement]:
     out = {}
     for axis, (i, j) in STATE_INDEX.items():
         y, rate = float(x[i]), float(x[j])
-        out[axis] = AxisMeasurement(y, (y, rate))
+        out[axis] = AxisMeasurement(y, (y, rate), rate)
     return out
 
 
 def state_measurements(s: QuadState) -> dict[str, AxisMeasurement]:
     """As :func:`axis_measurements`, from a :class:`~plant.quadcopter.QuadState` (no array)."""
-    return {"roll": AxisMeasurement(s.roll_rad, (s.roll_rad, s.roll_rate_radps)),
-            "pitch": AxisMeasurement(s.pitch_rad, (s.pitch_rad, s.pitch_rate_radps)),
-            "yaw": AxisMeasurement(s.yaw_rad, (s.yaw_rad, s.yaw_rate_radps)),
-            "z": AxisMeasurement(s.z_m, (s.z_m, s.vz_mps))}
+    return {"roll": AxisMeasurement(s.roll_rad, (s.roll_rad, s.roll_rate_radps), s.roll_rate_radps),
+            "pitch": AxisMeasurement(s.pitch_rad, (s.pitch_rad, s.pitch_rate_radps), s.pitch_rate_radps),
+            "yaw": AxisMeasurement(s.yaw_rad, (s.yaw_rad, s.yaw_rate_radps), s.yaw_rate_radps),
+            "z": AxisMeasurement(s.z_m, (s.z_m, s.vz_mps), s.vz_mps)}
 
 
 class QuadController:
@@ -131,7 +131,7 @@ class QuadController:
         return result
 
 
-def allocate(u_axes: Sequence[float], meas: Mapping[str, AxisMeasurement], airframe: Airframe) -> MixResult:
+def allocate(u_axes: Sequence[float], meas: Mapping[str, Measurement], airframe: Airframe) -> MixResult:
     """Axis law outputs (roll, pitch, yaw in N m; z in N) → wrench U → mixer.
 
     ``U1 = (m g + u_z) / max(cos φ cos θ, MIN_TILT_COS)``, ``U2..U4`` the moments (see

@@ -26,7 +26,7 @@ from typing import Protocol
 
 from fcu.firmware import Firmware
 from fcu.loop import LoopConfig, LoopStats, run_loop
-from fcu.telemetry import Snapshot
+from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle
 
 
@@ -37,8 +37,9 @@ class GroundIO(Protocol):
         """Handle pending input; bounded work."""
         ...
 
-    def publish(self, snapshot: Callable[[], Snapshot], now_s: float) -> None:
-        """Send the telemetry due at ``now_s``; ``snapshot()`` gives the state (built lazily)."""
+    def publish(self, snapshot: Callable[[], Snapshot], now_s: float, *, flush: bool = True) -> None:
+        """Send the telemetry due at ``now_s``; ``snapshot()`` gives the state (built lazily).
+        With ``flush`` False broadcasts may stay queued until a later publish or poll."""
         ...
 
 
@@ -78,6 +79,7 @@ class Emulator:
         self._script = sorted(script, key=lambda c: c.t_s)
         self._k = 0
         self._snap: Snapshot | None = None
+        self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source
 
     @property
     def snapshot(self) -> Snapshot:
@@ -99,17 +101,25 @@ class Emulator:
 
     def tick(self) -> None:
         """Run one tick (see the module docstring)."""
-        now = self.t_s
-        if self.io is not None:
-            self.io.poll(now)
-        while self._script and self._script[0].t_s <= now + 1e-12:
-            self._script.pop(0).action(self.firmware)
-        act = self.firmware.tick(self.vehicle.measurements(), self.config.dt)
-        self.vehicle.apply(act)
+        dt = self.config.dt
+        io = self.io
+        every = self.config.io_every
+        if io is not None and self._k % every == 0:
+            io.poll(self._k * dt)
+        if self._script:
+            now = self._k * dt
+            while self._script and self._script[0].t_s <= now + 1e-12:
+                self._script.pop(0).action(self.firmware)
+        self.vehicle.apply(self.firmware.tick(self.vehicle.measurements(), dt))
         self._k += 1
         self._snap = None
-        if self.io is not None:
-            self.io.publish(lambda: self.snapshot, self.t_s)
+        if io is not None:
+            # Queued broadcasts go out before the next read of the links (every tick when paced).
+            io.publish(self._snapshot_fn, self._k * dt, flush=self._k % every == 0)
+
+    def _snapshot_source(self) -> Snapshot:
+        # A bound method handed to the bridge: no closure is built per tick.
+        return self.snapshot
 
     def run(self, stop: threading.Event | None = None,
             after_tick: Callable[[Snapshot], object] | None = None) -> LoopStats:
@@ -127,16 +137,14 @@ class Emulator:
         s = self.vehicle.kinematics()
         fw = self.firmware
         last = fw.last
-        rotors = tuple(s.rotor_radps)
-        return Snapshot(
-            time_s=self.t_s, roll_rad=s.roll_rad, pitch_rad=s.pitch_rad, yaw_rad=s.yaw_rad,
-            roll_rate_radps=s.roll_rate_radps, pitch_rate_radps=s.pitch_rate_radps,
-            yaw_rate_radps=s.yaw_rate_radps, x_m=s.x_m, y_m=s.y_m, z_m=s.z_m, vx_mps=s.vx_mps,
-            vy_mps=s.vy_mps, vz_mps=s.vz_mps,
-            rotor_radps=(rotors[0], rotors[1], rotors[2], rotors[3]),
-            u=last.u, setpoint=(fw.setpoint[0], fw.setpoint[1], fw.setpoint[2], fw.setpoint[3]),
-            setpoint_time_s=fw.setpoint_t_s, mode=fw.mode, state=fw.state, law_value=int(fw.law),
-            saturated=last.saturated, plant=fw.plant)
+        rotors = s.rotor_radps
+        sp = fw.setpoint
+        return build_snapshot((
+            self._k * self.config.dt, s.roll_rad, s.pitch_rad, s.yaw_rad,
+            s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps, s.x_m, s.y_m, s.z_m,
+            s.vx_mps, s.vy_mps, s.vz_mps, (rotors[0], rotors[1], rotors[2], rotors[3]),
+            last.u, (sp[0], sp[1], sp[2], sp[3]), fw.setpoint_t_s, fw.mode, fw.state, int(fw.law),
+            last.saturated, fw.plant))
 
 
 def finite_snapshot(s: Snapshot) -> bool:

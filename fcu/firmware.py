@@ -33,10 +33,13 @@ GCS link loss: with no GCS heartbeat for ``COM_DL_LOSS_T`` (after one was seen),
 
 Live parameter changes go through :meth:`Firmware.set_param`: a change of a gain, Q or
 R of the active law rebuilds it (re-solving the LQR); a change of ``FCU_LAW`` switches
-law. Both are **bumpless**: the new law is reset with the current measurement (so its
-derivative filters start without a kick) and a PID's integral is preset so that its
-first output equals the previous command; other laws' first output is simply what
-the new law computes for the current error and state.
+law. Both are **bumpless**: the new law is installed at the next tick and reset there
+with that tick's measurement — its derivative filters are seeded as if they had been
+running (previous sample ``y − ẏ·dt`` with ``ẏ`` the measured rate, filter state ``ẏ``),
+so the first derivative is the measured rate, not a kick — and a PID's integral is
+preset so that its first output equals the previous command; other laws' first output
+is simply what the new law computes for the current error and state. Arming resets
+the laws the same way.
 """
 
 from __future__ import annotations
@@ -52,7 +55,7 @@ from typing import Protocol
 from fcu.controller import allocate, hover_axis_models
 from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
-from fcu.laws import PID, AxisMeasurement, ControlLaw, FilteredDerivative, Law
+from fcu.laws import PID, AxisMeasurement, ControlLaw, Law, Measurement
 from fcu.modes import CommandResult, FlightMode, VehicleState
 from plant.airframe import Airframe
 from plant.errors import ConfigError, SimulationError
@@ -71,8 +74,11 @@ TOUCHDOWN_SPEED_MPS = 0.2
 TOUCHDOWN_TIME_S = 0.5
 #: Pre-arm: the nonlinear vehicle must be within this tilt (rad) to arm.
 PREARM_MAX_TILT_RAD = 0.5
-#: Bandwidth (rad/s) of the firmware's output-rate estimate used to seed switched-in laws.
-RATE_ESTIMATE_RADPS = 300.0
+# The members the 1 kHz tick tests, as module constants: an Enum class attribute lookup
+# goes through the metaclass (~75 ns each), and the tick makes a dozen of them.
+_STABILIZED, _ALTCTL, _OFFBOARD = FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.OFFBOARD
+_DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
+
 #: Severity of events, as MAVLink MAV_SEVERITY.
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
 
@@ -113,9 +119,10 @@ class ParamResult:
     reason: str
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Actuation:
-    """The firmware's output for one tick.
+    """The firmware's output for one tick (read-only by convention: not frozen because
+    one is built per tick and a frozen dataclass costs ~4x more to build).
 
     Attributes
     ----------
@@ -177,10 +184,11 @@ class Firmware:
         self._prev_z: float | None = None
         self._dt = 0.0
         self._last = Actuation((0.0, 0.0, 0.0, 0.0), None, False)
-        self._meas: Mapping[str, AxisMeasurement] | None = None
+        #: The last tick's measurements (live objects on the paper plant: current state).
+        self._meas: Mapping[str, Measurement] | None = None
+        #: The laws were (re)built or the vehicle armed: reset them at the next tick.
+        self._reset_due = True
         self.events: deque[Event] = deque(maxlen=64)
-        #: The firmware's own estimate of each output's rate (seeds switched-in laws).
-        self._rate = {axis: FilteredDerivative(RATE_ESTIMATE_RADPS) for axis in AXES}
         self.law = params.law()
         self.airframe = params.airframe()
         self._models = self._design_models()
@@ -203,15 +211,22 @@ class Firmware:
                 for axis in AXES}
 
     def _install(self, laws: dict[str, ControlLaw]) -> None:
-        """Swap in new laws bumplessly (see the module docstring)."""
-        for i, (axis, law) in enumerate(laws.items()):
-            meas = self._meas[axis] if self._meas is not None else None
-            rate = self._rate[axis].value
-            law.reset(meas, rate)
-            if isinstance(law, PID) and meas is not None and law.ki != 0.0:
-                e = law.prefilter * self.setpoint[i] - meas.y
-                law.integral = self._last.u[i] - law.kp * e + law.kd * rate
+        """Swap in new laws; they are reset bumplessly at the next tick (:meth:`_reset_laws`)."""
         self.laws = laws
+        self._reset_due = True
+
+    def _reset_laws(self, meas: Mapping[str, Measurement], dt: float) -> None:
+        """Bumpless start of the laws at this tick (see the module docstring)."""
+        for i, axis in enumerate(AXES):
+            law, m = self.laws[axis], meas[axis]
+            rate = m.rate
+            # The previous sample one period ago on the measured rate: the first
+            # derivative the filters output this tick is then exactly that rate.
+            law.reset(AxisMeasurement(m.y - rate * dt, m.x, rate), rate)
+            if isinstance(law, PID) and law.ki != 0.0:
+                e = law.prefilter * self.setpoint[i] - m.y
+                law.integral = self._last.u[i] - law.kp * e + law.kd * rate
+        self._reset_due = False
 
     def set_param(self, name: str, value: float) -> ParamResult:
         """Set a parameter live; refused values leave the old one in force.
@@ -341,7 +356,7 @@ class Firmware:
         self._gcs_t_s = self._next_t_s
 
     # ------------------------------------------------------------------------ loop
-    def tick(self, meas: Mapping[str, AxisMeasurement], dt: float) -> Actuation:
+    def tick(self, meas: Mapping[str, Measurement], dt: float) -> Actuation:
         """Run one loop period ``dt`` s: mode logic, the four laws, allocation.
 
         ``meas`` maps each axis to its measurement (y, and the design-model state x).
@@ -351,18 +366,17 @@ class Firmware:
         self._dt = dt
         self.t_s = self._next_t_s
         self._next_t_s += dt
-        for axis, est in self._rate.items():
-            est.update(meas[axis].y, dt)
         self._failsafes()
         self._mode_logic(dt)
         if self._pending is not None:
             self.setpoint, self._pending = self._pending, None
             self.setpoint_t_s = self.t_s
-        if not self.state.armed:
-            self._last = Actuation((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0) if self.plant == "nonlinear"
-                                   else None, False)
+        if self.state is _DISARMED:
+            self._last = self._motors_off()
             return self._last
         try:
+            if self._reset_due:
+                self._reset_laws(meas, dt)
             sat, sp, laws = self._last.saturated, self.setpoint, self.laws
             u = (laws["roll"].update(sp[0], meas["roll"], dt, sat),
                  laws["pitch"].update(sp[1], meas["pitch"], dt, sat),
@@ -376,9 +390,12 @@ class Firmware:
         except SimulationError as exc:
             self._event(SEV_CRITICAL, f"control failure ({exc}): motors stopped")
             self._disarm("failsafe disarm")
-            self._last = Actuation((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0) if self.plant == "nonlinear"
-                                   else None, False)
+            self._last = self._motors_off()
         return self._last
+
+    def _motors_off(self) -> Actuation:
+        omega = (0.0, 0.0, 0.0, 0.0) if self.plant == "nonlinear" else None
+        return Actuation((0.0, 0.0, 0.0, 0.0), omega, False)
 
     def _set(self, sp: Sequence[float]) -> None:
         """Stage a setpoint change; it takes effect at the next tick (and is stamped then)."""
@@ -387,12 +404,30 @@ class Firmware:
             self._pending = new
 
     def _mode_logic(self, dt: float) -> None:
-        sp = list(self._pending or self.setpoint)
         z = self._meas["z"].y if self._meas is not None else 0.0
-        if self.mode is FlightMode.OFFBOARD and self._offboard_att is not None:
-            sp[0], sp[1], sp[2] = self._offboard_att
-        if self.mode is FlightMode.OFFBOARD and self._offboard_z is not None:
-            sp[3] = self._offboard_z
+        mode = self.mode
+        if mode is _STABILIZED or mode is _ALTCTL:
+            pass  # hold the setpoints: nothing to stage (the common case, kept cheap)
+        elif mode is _OFFBOARD:
+            self._offboard_setpoint()
+        else:
+            self._auto_setpoint(z, dt)
+        if self.state is _ARMED and z - self._ground_z_m > AIRBORNE_HEIGHT_M:
+            self.state = VehicleState.AIRBORNE
+        self._prev_z = z
+
+    def _offboard_setpoint(self) -> None:
+        """OFFBOARD: stage the streamed attitude / z targets if they differ (no list per tick)."""
+        base = self._pending or self.setpoint
+        att, zt = self._offboard_att, self._offboard_z
+        r, p, y = att if att is not None else (base[0], base[1], base[2])
+        z = base[3] if zt is None else zt
+        if r != base[0] or p != base[1] or y != base[2] or z != base[3]:
+            self._pending = [r, p, y, z]
+
+    def _auto_setpoint(self, z: float, dt: float) -> None:
+        """The AUTO modes' setpoints (takeoff ramp, hold, land descent, touchdown)."""
+        sp = list(self._pending or self.setpoint)
         if self.mode is FlightMode.AUTO_TAKEOFF and self.state.armed:
             sp[0] = sp[1] = 0.0
             sp[3] = min(self._takeoff_target_m, max(sp[3], z) + TAKEOFF_SPEED_MPS * dt) \
@@ -414,10 +449,7 @@ class Firmware:
                     self._disarm("landed: disarmed")
             else:
                 self._touchdown_since = None
-        if self.state is VehicleState.ARMED and z - self._ground_z_m > AIRBORNE_HEIGHT_M:
-            self.state = VehicleState.AIRBORNE
         self._set(sp)
-        self._prev_z = z
 
     def _landed(self) -> bool:
         if self._meas is None:
@@ -427,11 +459,11 @@ class Firmware:
         return z - self._ground_z_m < TOUCHDOWN_HEIGHT_M and abs(vz) < TOUCHDOWN_SPEED_MPS
 
     def _failsafes(self) -> None:
-        if self.mode is FlightMode.OFFBOARD and not self._offboard_fresh(self.t_s):
+        if self.mode is _OFFBOARD and not self._offboard_fresh(self.t_s):
             self._event(SEV_WARNING, "offboard setpoints lost: HOLD")
             self.mode = FlightMode.AUTO_LOITER
-        timeout = self._applied["COM_DL_LOSS_T"]
-        if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > timeout and self.state.armed:
+        if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > self._applied["COM_DL_LOSS_T"] \
+                and self.state is not _DISARMED:
             action = int(self._applied["NAV_DLL_ACT"])
             self._gcs_t_s = None  # act once per loss
             if action == 1 and self.mode is not FlightMode.AUTO_LOITER:

@@ -80,9 +80,13 @@ class Law(IntEnum):
         raise ConfigError(f"unknown control law {text!r}; expected one of {names}")
 
 
-@dataclass(frozen=True, slots=True)
-class AxisMeasurement:
-    """What a law reads each tick for one axis.
+class Measurement(Protocol):
+    """What a law reads each tick for one axis (any object with these attributes).
+
+    The vehicles hand the firmware either :class:`AxisMeasurement` records or, on the
+    paper plants, the plant's own per-axis objects (no allocation on the 1 kHz path);
+    either way a measurement is read during the tick and not kept past the next plant
+    step.
 
     Attributes
     ----------
@@ -92,10 +96,32 @@ class AxisMeasurement:
         The state in the realisation the LQR was designed on (the canonical state of
         a paper plant; ``(angle, rate)`` or ``(z, ż)`` on the nonlinear plant). Empty
         for laws that do not use it.
+    rate : float
+        The estimate of ẏ (rad/s or m/s): the gyro / climb-rate estimate. It seeds the
+        derivative filters of a law switched in mid-flight.
+    """
+
+    @property
+    def y(self) -> float: ...
+
+    @property
+    def x(self) -> tuple[float, ...]: ...
+
+    @property
+    def rate(self) -> float: ...
+
+
+@dataclass(slots=True)
+class AxisMeasurement:
+    """A plain :class:`Measurement` record (y, x, rate; see there for units).
+
+    Not frozen on purpose: a frozen dataclass costs ~4x more to build (``object.__setattr__``
+    per field) and four are built per tick on the nonlinear plant; treat it as read-only.
     """
 
     y: float
     x: tuple[float, ...] = field(default=())
+    rate: float = 0.0
 
 
 class ControlLaw(Protocol):
@@ -105,12 +131,12 @@ class ControlLaw(Protocol):
     #: Static reference gain F (1 = off); set by :func:`fcu.gains.build_law`.
     prefilter: float
 
-    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+    def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
         """Run one tick of ``dt`` s and return the axis control input ``u``."""
         ...
 
-    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+    def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Forget all history; seed the derivative filters with ``measurement.y`` and its
         current ``rate`` (unit/s) if given, so a law switched in mid-flight does not kick."""
         ...
@@ -220,12 +246,12 @@ class PID:
         self._deriv = FilteredDerivative(deriv_filter_radps)
         self.integral = 0.0
 
-    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+    def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Zero the integral and seed the derivative with ``measurement.y`` and ``rate``."""
         self.integral = 0.0
         self._deriv.reset(None if measurement is None else measurement.y, rate)
 
-    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+    def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
         """One tick: returns u; ``limit`` says the actuator saturated on the last tick."""
         y = measurement.y
@@ -267,11 +293,11 @@ class PD:
         self.prefilter = _gain(prefilter, "prefilter")
         self._deriv = FilteredDerivative(deriv_filter_radps)
 
-    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+    def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Seed the derivative with ``measurement.y`` and ``rate``."""
         self._deriv.reset(None if measurement is None else measurement.y, rate)
 
-    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+    def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
         """One tick: returns u (``limit`` is accepted for the common interface)."""
         y = measurement.y
@@ -303,21 +329,28 @@ class _LQRCascade:
         self._d1 = FilteredDerivative(deriv_filter_radps)
         self._d2 = FilteredDerivative(deriv_filter_radps)
 
-    def reset(self, measurement: AxisMeasurement | None = None, rate: float = 0.0) -> None:
+    def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Seed the first derivative with ``measurement.y`` and ``rate``; the second
         derivative starts from ``rate`` with zero output."""
         self._d1.reset(None if measurement is None else measurement.y, rate)
         self._d2.reset(None if measurement is None else rate)
 
-    def update(self, reference: float, measurement: AxisMeasurement, dt: float,
+    def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
         """One tick: returns u (``limit`` is accepted for the common interface)."""
         y, x, k = measurement.y, measurement.x, self.k
-        if len(x) != len(k):
-            raise SimulationError(f"{self.law.label} needs a state of {len(k)} values, got {len(x)}")
-        kx = 0.0
-        for ki, xi in zip(k, x, strict=True):
-            kx += ki * xi
+        n = len(k)
+        if len(x) != n:
+            raise SimulationError(f"{self.law.label} needs a state of {n} values, got {len(x)}")
+        # Unrolled for the 2- and 3-state axes: this runs four times per tick.
+        if n == 3:
+            kx = k[0] * x[0] + k[1] * x[1] + k[2] * x[2]
+        elif n == 2:
+            kx = k[0] * x[0] + k[1] * x[1]
+        else:
+            kx = 0.0
+            for ki, xi in zip(k, x, strict=True):
+                kx += ki * xi
         # One check for all inputs (this runs 4000 times a second): a sum is finite
         # exactly when every term is, short of overflow near 1e308.
         if not math.isfinite(reference + y + kx):

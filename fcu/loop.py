@@ -33,6 +33,9 @@ SPIN_S = 0.0003
 MAX_BEHIND_TICKS = 50
 #: A tick that starts later than this after its deadline counts as late (s).
 LATE_S = 0.0005
+#: Lockstep reads (and flushes) the ground links every this many ticks
+#: (:attr:`LoopConfig.io_every`): one 50 Hz telemetry period at 1 kHz.
+LOCKSTEP_IO_EVERY = 20
 
 
 @dataclass(frozen=True)
@@ -47,11 +50,21 @@ class LoopConfig:
         Simulated seconds per wall second; None = lockstep (as fast as possible).
     duration_s : float or None
         Stop after this much simulated time, s; None = until stopped.
+    io_every : int
+        Service the ground links every this many ticks (1 = every tick): read them, and
+        send the telemetry queued since the last time. Telemetry is still built and
+        stamped at the tick it is due; only its sending is gathered. Paced runs use 1;
+        lockstep runs from ``fcu`` use :data:`LOCKSTEP_IO_EVERY` — at lockstep speed that
+        is a fraction of a millisecond of wall time, so replies stay prompt, while the
+        syscalls (one ``poll(2)`` per read, one ``sendto`` per datagram) no longer cost
+        a large share of the loop. A command then acts at the tick after the read that
+        picked it up, and the echoed setpoint still gives its exact simulated time.
     """
 
     rate_hz: float = 1000.0
     speedup: float | None = 1.0
     duration_s: float | None = None
+    io_every: int = 1
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate_hz) and 1.0 <= self.rate_hz <= 100_000.0):
@@ -60,6 +73,9 @@ class LoopConfig:
             raise ConfigError(f"speedup must be between 0.01 and 1e6 (or 'max'), got {self.speedup!r}")
         if self.duration_s is not None and not (np.isfinite(self.duration_s) and self.duration_s > 0):
             raise ConfigError(f"duration must be a positive number of seconds, got {self.duration_s!r}")
+        every = self.io_every
+        if isinstance(every, bool) or not isinstance(every, int) or not 1 <= every <= 1000:
+            raise ConfigError(f"io_every must be an integer from 1 to 1000 ticks, got {self.io_every!r}")
 
     @property
     def dt(self) -> float:

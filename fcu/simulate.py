@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcu.controller import STATE_INDEX, U_INDEX, QuadController
-from fcu.laws import AxisMeasurement, ControlLaw
+from fcu.laws import ControlLaw
 from plant.errors import ConfigError
 from plant.linear import AXES, AxisPlant, DiscreteAxis
 from plant.quadcopter import Quadcopter, hover_state
@@ -59,7 +59,7 @@ def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: fl
     y = axis.y
     for k in range(n + 1):
         ys[k] = y
-        u = law.update(reference, AxisMeasurement(y, axis.x), dt)
+        u = law.update(reference, axis, dt)  # the plant axis is the measurement (y, x, rate)
         us[k] = u
         y = axis.step(u)
     return StepRun(np.arange(n + 1) * dt, ys, us, float(reference))

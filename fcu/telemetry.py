@@ -9,6 +9,8 @@ y left, z up; Euler angles roll φ, pitch θ, yaw ψ about those axes (eq 1–4)
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from fcu.modes import FlightMode, VehicleState
@@ -70,3 +72,23 @@ class Snapshot:
     law_value: int
     saturated: bool
     plant: str
+
+
+#: Snapshot's field names in declaration order (what :func:`build_snapshot` takes).
+SNAPSHOT_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Snapshot))
+
+
+def build_snapshot(values: Sequence[object]) -> Snapshot:
+    """A :class:`Snapshot` from its field values in :data:`SNAPSHOT_FIELDS` order (units there).
+
+    Equal to ``Snapshot(*values)`` but without the frozen dataclass ``__init__``, which
+    sets its 22 fields one by one through ``object.__setattr__`` (~7 µs, most of the
+    telemetry cost per lockstep tick); filling the instance dictionary directly gives
+    the same frozen object in a fraction of that. ``tests/fcu/test_telemetry_snapshot.py``
+    checks it against the constructor.
+    """
+    if len(values) != len(SNAPSHOT_FIELDS):
+        raise ValueError(f"Snapshot has {len(SNAPSHOT_FIELDS)} fields, got {len(values)} values")
+    snap = object.__new__(Snapshot)
+    snap.__dict__.update(zip(SNAPSHOT_FIELDS, values, strict=True))
+    return snap

@@ -4,22 +4,26 @@ Two adapters over ``plant/`` with one interface, so the loop does not care which
 it flies:
 
 * :class:`PaperVehicle`: the four paper plants (eq 44–47), stepped exactly by ZOH.
-  Measurements: y = C x and the canonical state x; the reported rate (telemetry
-  only) is ẏ = C A x + C B u, exact for the held input u.
+  Measurements: y = C x, the canonical state x and the rate ẏ = C A x + C B u, exact
+  for the held input u. They are the plant's own per-axis objects, read live: no
+  record is built per tick (this is the 1 kHz path), so they are valid until the
+  next :meth:`PaperVehicle.apply`.
 * :class:`NonlinearVehicle`: the 6-DOF quadcopter (eq 36), RK4 at the loop period,
-  starting at rest on the ground. Measurements are truth (no estimator yet).
+  starting at rest on the ground. Measurements are truth (no estimator yet): angle or
+  altitude, ``(y, rate)`` as the LQR state, and the rate.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Protocol
 
 from fcu.controller import state_measurements
 from fcu.firmware import Actuation
-from fcu.laws import AxisMeasurement
+from fcu.laws import Measurement
 from plant.airframe import Airframe
 from plant.linear import LinearPlant, paper_plants
-from plant.quadcopter import Quadcopter, QuadState
+from plant.quadcopter import Quadcopter, QuadState, state_from_values
 
 
 class Vehicle(Protocol):
@@ -27,8 +31,8 @@ class Vehicle(Protocol):
 
     plant: str
 
-    def measurements(self) -> dict[str, AxisMeasurement]:
-        """Per-axis measurement for the firmware's laws."""
+    def measurements(self) -> Mapping[str, Measurement]:
+        """Per-axis measurement for the firmware's laws (valid until the next :meth:`apply`)."""
         ...
 
     def apply(self, act: Actuation) -> None:
@@ -50,9 +54,9 @@ class PaperVehicle:
         self._lin = LinearPlant(paper_plants(), dt)
         self._u = (0.0, 0.0, 0.0, 0.0)
 
-    def measurements(self) -> dict[str, AxisMeasurement]:
-        """y and the canonical state x of each axis."""
-        return {axis: AxisMeasurement(ax.y, ax.x) for axis, ax in self._lin.axes.items()}
+    def measurements(self) -> Mapping[str, Measurement]:
+        """y, the canonical state x and the rate of each axis: the live plant axes."""
+        return self._lin.axes
 
     def apply(self, act: Actuation) -> None:
         """Step every axis with its input ``act.u``."""
@@ -61,10 +65,14 @@ class PaperVehicle:
 
     def kinematics(self) -> QuadState:
         """Angles and z from the plant outputs; x, y and horizontal speeds are 0."""
-        y = self._lin.outputs()
-        rates = [ax.rate(u) for ax, u in zip(self._lin.axes.values(), self._u, strict=True)]
-        return QuadState(z_m=y[3], vz_mps=rates[3], roll_rad=y[0], pitch_rad=y[1], yaw_rad=y[2],
-                         roll_rate_radps=rates[0], pitch_rate_radps=rates[1], yaw_rate_radps=rates[2])
+        a = self._lin.axes
+        roll, pitch, yaw, z = a["roll"], a["pitch"], a["yaw"], a["z"]
+        u = self._u
+        r_roll, r_pitch, r_yaw, r_z = (roll.output_rate(u[0]), pitch.output_rate(u[1]),
+                                       yaw.output_rate(u[2]), z.output_rate(u[3]))
+        # The state-vector layout of plant.quadcopter (x, v, angles, rates, rotors).
+        return state_from_values((0.0, 0.0, z.y, 0.0, 0.0, r_z, roll.y, pitch.y, yaw.y,
+                                  r_roll, r_pitch, r_yaw, 0.0, 0.0, 0.0, 0.0))
 
 
 class NonlinearVehicle:
@@ -76,7 +84,7 @@ class NonlinearVehicle:
         self.dt = dt
         self.quad = Quadcopter(airframe)
 
-    def measurements(self) -> dict[str, AxisMeasurement]:
+    def measurements(self) -> Mapping[str, Measurement]:
         """Angle/altitude and rate of each axis (truth)."""
         return state_measurements(self.quad.state)
 

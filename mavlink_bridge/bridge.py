@@ -4,7 +4,9 @@
 :class:`~mavlink_bridge.transport.Link` s. The loop calls two methods each tick, both
 bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``publish``):
 
-* :meth:`MavlinkBridge.poll` reads at most ``recv_batch`` datagrams per link, parses
+* :meth:`MavlinkBridge.poll` asks the OS once which links have input (one
+  ``poll(2)`` over every socket, so an idle tick costs one syscall however many links
+  there are), reads at most ``recv_batch`` datagrams per ready link, parses
   them (pymavlink, robust mode), and dispatches each message to its handler in
   :data:`ACCEPTED`. Replies go to the link and address the request came from, with
   ``target_system``/``target_component`` set to its sender.
@@ -12,6 +14,15 @@ bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``pub
   :data:`mavlink_bridge.telemetry.STREAMS` that are due by simulated time, pending
   one-shot replies, the next batch of a parameter list, and STATUSTEXT for the
   firmware's events.
+
+Broadcasts (telemetry, STATUSTEXT) are **packetised** as ArduPilot's UDP links do:
+the frames one :meth:`~MavlinkBridge.poll` or :meth:`~MavlinkBridge.publish` call
+broadcasts go out together, several whole frames per datagram (at most
+:data:`DATAGRAM_BUDGET` bytes, never splitting a frame), which every MAVLink parser
+(pymavlink, MAVSDK, QGroundControl) reads as a byte stream. This cuts the
+``sendto`` calls per simulated second by ~3x at the default rates, which is what
+lets lockstep run far faster than real time. Directed replies go out at once, one
+frame per datagram.
 
 Identity (``shared/MAVLINK.md``): a PX4 quadrotor, MAVLink 2 only — pymavlink's
 ``dialects.v20.common`` is used directly (it always frames MAVLink 2, so no
@@ -31,6 +42,7 @@ from __future__ import annotations
 
 import logging
 import math
+import select
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -52,9 +64,14 @@ from mavlink_bridge.stats import BridgeStats, Tally
 from mavlink_bridge.statustext import statustext_messages
 from mavlink_bridge.telemetry import STREAMS, STREAMS_BY_ID, TelemetryInput, sanitize_snapshot
 from mavlink_bridge.transport import RECV_BATCH, Addr, Link
+from mavlink_bridge.wire import FrameEncoder, Prepared
 from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)
+
+#: Largest broadcast datagram, bytes: a 1500-byte Ethernet MTU less IPv4 and UDP headers
+#: (1472) with room to spare, so packetised telemetry is never IP-fragmented off loopback.
+DATAGRAM_BUDGET = 1400
 
 #: PX4 SITL's default home (Zurich): QGroundControl ignores lat = lon = 0.
 DEFAULT_HOME: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
@@ -75,8 +92,6 @@ TEXT_BATCH = 16
 REFUSAL_TEXT_INTERVAL_S = 1.0
 #: FTP opcodes and the NAK we send (``shared/MAVLINK.md``).
 FTP_ACK, FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 128, 129, 10
-#: Largest float32: outgoing floats are clamped to ±this (and NaN sent as 0).
-FLOAT32_MAX = 3.4028234663852886e38
 #: Incoming messages of these types are replies or telemetry from other nodes: not counted as ignored.
 _QUIET = frozenset({"COMMAND_ACK", "RADIO_STATUS"})
 
@@ -99,23 +114,6 @@ class Sender:
     addr: Addr
     sysid: int
     compid: int
-
-
-class _FrameSink:
-    """The ``file`` of a pymavlink sender: keeps the last packed frame."""
-
-    def __init__(self) -> None:
-        self.frame = b""
-
-    def write(self, data: bytes | bytearray) -> None:
-        self.frame = bytes(data)
-
-
-def _wire_float(value: float) -> float:
-    """``value`` as a float32 field can carry it: NaN, ±inf → 0; beyond ±:data:`FLOAT32_MAX` → clamped."""
-    if not math.isfinite(value):
-        return 0.0
-    return max(-FLOAT32_MAX, min(FLOAT32_MAX, value))
 
 
 def _new_parser() -> mav.MAVLink:
@@ -172,8 +170,21 @@ class MavlinkBridge:
         self.sysid, self.compid = sysid, compid
         self.links: tuple[Link, ...] = tuple(links)
         self._parsers = [_new_parser() for _ in self.links]
-        self._sinks = [_FrameSink() for _ in self.links]
-        self._senders = [mav.MAVLink(sink, sysid, compid) for sink in self._sinks]
+        self._encoders = [FrameEncoder(sysid, compid) for _ in self.links]
+        #: Broadcast frames waiting for the end of this poll/publish, per link.
+        self._outbox: list[list[bytes]] = [[] for _ in self.links]
+        self._queued = False
+        # One poll(2) set over every link with a descriptor; the others are read every poll.
+        self._poller = select.poll()
+        self._fd_link: dict[int, int] = {}
+        self._unpolled: list[int] = []
+        for i, link in enumerate(self.links):
+            fd = link.fileno()
+            if fd is None:
+                self._unpolled.append(i)
+            else:
+                self._poller.register(fd, select.POLLIN)
+                self._fd_link[fd] = i
         self._recv_batch = max(1, int(recv_batch))
         self._tally = Tally()
         self._scheduler = StreamScheduler((StreamRate(s.msg_id, s.default_rate_hz) for s in STREAMS),
@@ -188,7 +199,6 @@ class MavlinkBridge:
         self._text_times: dict[str, float] = {}
         self._now_s = 0.0
         self._flight_sw_version = _flight_sw_version()
-        self._float_fields: dict[type, tuple[str, ...]] = {}  # per message class: its float fields
 
     # ------------------------------------------------------------------ properties
     @property
@@ -224,12 +234,22 @@ class MavlinkBridge:
             Simulated time, s (TIMESYNC replies and refusal-text throttling use it).
         """
         self._now_s = now_s
-        for i, link in enumerate(self.links):
+        ready = self._unpolled
+        if self._fd_link:
+            events = self._poller.poll(0)
+            if events:
+                fd_link = self._fd_link
+                ready = sorted({*ready, *(fd_link[fd] for fd, _ in events if fd in fd_link)})
+        for i in ready:
+            link = self.links[i]
             for data, addr in link.recv(self._recv_batch):
                 self._on_datagram(i, data, addr)
         self._flush_texts()
+        if self._queued:
+            self._flush_outbox()
 
-    def publish(self, snapshot: Snapshot | Callable[[], Snapshot], now_s: float) -> None:
+    def publish(self, snapshot: Snapshot | Callable[[], Snapshot], now_s: float, *,
+                flush: bool = True) -> None:
         """Send what is due at simulated time ``now_s`` (see the module docstring).
 
         Parameters
@@ -242,6 +262,10 @@ class MavlinkBridge:
             Non-finite values are replaced by 0 and counted (``nonfinite_sanitized``).
         now_s : float
             Simulated time, s: the stream schedule's clock.
+        flush : bool
+            Send the queued broadcasts now (default). False lets a lockstep loop gather
+            several ticks' telemetry into fewer datagrams (:attr:`fcu.loop.LoopConfig.io_every`);
+            the next flushing publish or :meth:`poll` sends them.
         """
         self._now_s = now_s
         self._source = snapshot if callable(snapshot) else (lambda: snapshot)
@@ -251,14 +275,17 @@ class MavlinkBridge:
             inp = self._telemetry_input(self._current())
             for msg_id in due:
                 self._broadcast(STREAMS_BY_ID[msg_id].build(inp))
-        while self._pending:
-            followup, sender = self._pending.popleft()
-            self._send_followup(followup, sender)
-        if self._params.busy:
-            for dest, msg in self._params.pump():
-                self._send_to(dest, msg)
-        if self._texts or self._firmware.events:
-            self._flush_texts()
+        if self._pending or self._params.busy or self._texts or self._firmware.events:
+            while self._pending:
+                followup, sender = self._pending.popleft()
+                self._send_followup(followup, sender)
+            if self._params.busy:
+                for dest, msg in self._params.pump():
+                    self._send_to(dest, msg)
+            if self._texts or self._firmware.events:
+                self._flush_texts()
+        if flush and self._queued:
+            self._flush_outbox()
 
     def _current(self) -> Snapshot:
         """The sanitised state after the last tick (resolved once per publish); needs a publish first."""
@@ -314,52 +341,58 @@ class MavlinkBridge:
         return ok
 
     # ------------------------------------------------------------------ sending
-    def _encode(self, i: int, msg: mav.MAVLink_message) -> bytes | None:
-        if msg.get_type() != "PARAM_VALUE":  # an INT32 PARAM_VALUE may look like a NaN: that is its encoding
-            self._scrub(msg)
+    def _prepare(self, msg: mav.MAVLink_message) -> Prepared | None:
+        """Pack ``msg`` once for any link; every float made sendable (counted in
+        ``nonfinite_sanitized``): NaN and ±inf become 0, finite values beyond the float32
+        range are clamped to it. None (counted, logged) if it cannot be packed."""
+        # An INT32 PARAM_VALUE carries its integer in a float's bytes and may look like a NaN.
+        sanitize = msg.get_msgId() != mav.MAVLINK_MSG_ID_PARAM_VALUE
         try:
-            self._senders[i].send(msg)
+            prepared = self._encoders[0].prepare(msg, sanitize=sanitize)
         except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
             logger.exception("cannot pack %s", msg.get_type())
             self._tally.add("encode_errors")
             return None
-        return self._sinks[i].frame
-
-    def _scrub(self, msg: mav.MAVLink_message) -> None:
-        """Make every float of an outgoing message sendable (counted in ``nonfinite_sanitized``):
-        NaN and ±inf become 0, finite values beyond the float32 range are clamped to it."""
-        cls = type(msg)
-        names = self._float_fields.get(cls)
-        if names is None:
-            names = tuple(n for n, t in zip(cls.fieldnames, cls.fieldtypes, strict=True)
-                          if t in ("float", "double"))
-            self._float_fields[cls] = names
-        for name in names:
-            value = getattr(msg, name)
-            if isinstance(value, list):
-                bad = sum(1 for v in value if not -FLOAT32_MAX <= v <= FLOAT32_MAX)
-                if bad:
-                    self._tally.add("nonfinite_sanitized", bad)
-                    setattr(msg, name, [_wire_float(float(v)) for v in value])
-            elif not -FLOAT32_MAX <= value <= FLOAT32_MAX:
-                setattr(msg, name, _wire_float(float(value)))
-                self._tally.add("nonfinite_sanitized")
+        if prepared.sanitized:
+            self._tally.add("nonfinite_sanitized", prepared.sanitized)
+        return prepared
 
     def _send_to(self, dest: Sender, msg: mav.MAVLink_message) -> None:
-        frame = self._encode(dest.link, msg)
-        if frame is not None:
-            self.links[dest.link].send(frame, dest.addr)
+        prepared = self._prepare(msg)
+        if prepared is not None:
+            self.links[dest.link].send(self._encoders[dest.link].frame(prepared), dest.addr)
             self._tally.add("sent")
 
     def _broadcast(self, msg: mav.MAVLink_message) -> None:
-        sent = False
-        for i, link in enumerate(self.links):
-            frame = self._encode(i, msg)
-            if frame is not None:
-                link.send(frame, None)
-                sent = True
-        if sent:
-            self._tally.add("sent")
+        """Queue ``msg`` for every link; :meth:`_flush_outbox` sends it (packetised)."""
+        prepared = self._prepare(msg)
+        if prepared is None or not self.links:
+            return
+        for enc, box in zip(self._encoders, self._outbox, strict=True):
+            box.append(enc.frame(prepared))
+        self._queued = True
+        self._tally.add("sent")
+
+    def _flush_outbox(self) -> None:
+        """Send the queued broadcast frames: whole frames, up to :data:`DATAGRAM_BUDGET` bytes a datagram."""
+        for i, box in enumerate(self._outbox):
+            if not box:
+                continue
+            link = self.links[i]
+            if len(box) == 1:
+                link.send(box[0], None)
+            else:
+                chunk: list[bytes] = []
+                size = 0
+                for frame in box:
+                    if chunk and size + len(frame) > DATAGRAM_BUDGET:
+                        link.send(b"".join(chunk), None)
+                        chunk, size = [], 0
+                    chunk.append(frame)
+                    size += len(frame)
+                link.send(b"".join(chunk), None)
+            box.clear()
+        self._queued = False
 
     def _ack(self, sender: Sender, command: int, outcome: CommandOutcome) -> None:
         self._send_to(sender, mav.MAVLink_command_ack_message(command, outcome.result, 0, 0,

@@ -152,6 +152,10 @@ class Link(Protocol):
         """Release the transport; later calls do nothing."""
         ...
 
+    def fileno(self) -> int | None:
+        """The OS file descriptor to wait on for input (None: call :meth:`recv` every poll)."""
+        ...
+
     def stats(self) -> LinkStats:
         """A snapshot of the counters."""
         ...
@@ -292,6 +296,10 @@ class UdpLink:
             self._counters.add("datagrams_out")
             self._counters.add("bytes_out", len(data))
 
+    def fileno(self) -> int | None:
+        """The socket's file descriptor (None once closed): the bridge polls all links in one syscall."""
+        return None if self._closed else self._sock.fileno()
+
     def close(self) -> None:
         """Close the socket."""
         if not self._closed:
@@ -371,6 +379,10 @@ class MemoryLink:
     def close(self) -> None:
         """Stop sending and receiving."""
         self._closed = True
+
+    def fileno(self) -> int | None:
+        """None: there is no descriptor; the bridge calls :meth:`recv` every poll."""
+        return None
 
     def stats(self) -> LinkStats:
         """A snapshot of the counters."""

@@ -157,7 +157,7 @@ class DiscreteAxis:
         Step period in s.
     """
 
-    __slots__ = ("_ad", "_bd", "_c", "_ca", "_cb", "_y", "dt", "n", "plant", "x")
+    __slots__ = ("_ad", "_bd", "_c", "_ca", "_cb", "_u", "_y", "dt", "n", "plant", "x")
 
     def __init__(self, plant: AxisPlant, dt: float) -> None:
         ad, bd = plant.discretize(dt)
@@ -172,18 +172,32 @@ class DiscreteAxis:
         #: Canonical state (see the module docstring), as a tuple of floats.
         self.x: tuple[float, ...] = (0.0,) * self.n
         self._y = 0.0
+        self._u = 0.0
 
     @property
     def y(self) -> float:
         """Output ``C x``: angle in rad or altitude in m."""
         return self._y
 
-    def rate(self, u: float) -> float:
+    def output_rate(self, u: float) -> float:
         """Output rate ``ẏ = C A x + C B u`` (unit/s) for the input ``u`` held now."""
-        return sum(c * xi for c, xi in zip(self._ca, self.x, strict=True)) + self._cb * u
+        ca, x = self._ca, self.x
+        if self.n == 3:  # unrolled for the paper's plants, as in :meth:`step`
+            return ca[0] * x[0] + ca[1] * x[1] + ca[2] * x[2] + self._cb * u
+        if self.n == 2:
+            return ca[0] * x[0] + ca[1] * x[1] + self._cb * u
+        return sum(c * xi for c, xi in zip(ca, x, strict=True)) + self._cb * u
+
+    @property
+    def rate(self) -> float:
+        """Output rate ẏ now (unit/s), with the input of the last :meth:`step` still held
+        (the left limit; the paper plants have relative degree ≥ 2, so C B = 0 and the
+        input does not enter)."""
+        return self.output_rate(self._u)
 
     def reset(self, x: Sequence[float] | None = None) -> None:
         """Set the state (zeros when omitted)."""
+        self._u = 0.0
         if x is None:
             self.x = (0.0,) * self.n
             self._y = 0.0
@@ -198,6 +212,7 @@ class DiscreteAxis:
         """Advance one period with input ``u`` held constant; return the new output."""
         if not math.isfinite(u):
             raise SimulationError(f"{self.plant.name} plant input is not finite: {u!r}")
+        self._u = u
         x = self.x
         ad, bd, c = self._ad, self._bd, self._c
         # Unrolled for the paper's 2- and 3-state plants: this is the loop's hot path.
@@ -243,6 +258,7 @@ class LinearPlant:
             raise ConfigError(f"linear plant needs all axes {AXES}, missing {missing}")
         self.dt = float(dt)
         self.axes: dict[str, DiscreteAxis] = {axis: DiscreteAxis(plants[axis], dt) for axis in AXES}
+        self._ordered = tuple(self.axes[axis] for axis in AXES)
 
     def outputs(self) -> tuple[float, ...]:
         """Outputs in :data:`AXES` order: roll, pitch, yaw in rad, z in m."""
@@ -262,4 +278,5 @@ class LinearPlant:
         # A sum is finite exactly when every term is (short of overflow): one check.
         if len(u) != len(AXES) or not math.isfinite(sum(u)):
             raise SimulationError(f"plant input must be {len(AXES)} finite numbers, got {u!r}")
-        return tuple(ax.step(float(ui)) for ax, ui in zip(self.axes.values(), u, strict=True))
+        roll, pitch, yaw, z = self._ordered  # unrolled: the loop's hot path
+        return (roll.step(float(u[0])), pitch.step(float(u[1])), yaw.step(float(u[2])), z.step(float(u[3])))

@@ -120,8 +120,8 @@ class QuadState:
     rotor_radps: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
-def _quad_state(v: Sequence[float]) -> QuadState:
-    """:func:`unpack_state` for a list of 16 floats, without the dataclass ``__init__``.
+def state_from_values(v: Sequence[float]) -> QuadState:
+    """:func:`unpack_state` for 16 floats in the state-vector layout, without the dataclass ``__init__``.
 
     The generated ``__init__`` of a frozen dataclass sets its 13 fields one by one through
     ``object.__setattr__``, about 2 µs per call, a fifth of a plant step. Filling the
@@ -172,7 +172,7 @@ def unpack_state(x: np.ndarray) -> QuadState:
     v = np.asarray(x, dtype=float).tolist()
     if len(v) != N_STATES:
         raise SimulationError(f"state vector must have {N_STATES} entries, got {len(v)}")
-    return _quad_state(v)
+    return state_from_values(v)
 
 
 def hover_state(
@@ -620,7 +620,7 @@ class Quadcopter:
     def state(self) -> QuadState:
         """The current state as a :class:`QuadState`."""
         if self._state is None:
-            self._state = _quad_state(self._x)
+            self._state = state_from_values(self._x)
         return self._state
 
     @property

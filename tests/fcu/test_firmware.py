@@ -10,7 +10,7 @@ import pytest
 from fcu.emulator import Emulator, ScriptedCommand, finite_snapshot
 from fcu.firmware import Firmware
 from fcu.gains import build_law, load_gain_set
-from fcu.laws import Law
+from fcu.laws import AxisMeasurement, Law
 from fcu.loop import LoopConfig
 from fcu.modes import CommandResult, FlightMode, VehicleState
 from fcu.params import ParamStore
@@ -131,14 +131,15 @@ def test_law_switch_mid_flight_is_bumpless() -> None:
         fw.set_attitude_target(0.2, 0.1, None)
         emu.step()
     u_before = emu.snapshot.u
-    # Switching to PID presets its integral: the first command equals the last one
-    # up to the change of the error over one tick.
+    # Switching to PID presets its integral at the tick it takes over: its first
+    # command equals the last one exactly (up to rounding).
     assert fw.set_param("FCU_LAW", int(Law.PID)).accepted
     emu.step()
     for before, after in zip(u_before, emu.snapshot.u, strict=True):
-        assert after == pytest.approx(before, abs=0.02 * max(1.0, abs(before)))
-    # Switching to LQR: the first command is exactly what a fresh LQR computes now.
-    meas = emu.vehicle.measurements()
+        assert after == pytest.approx(before, rel=1e-9, abs=1e-12)
+    # Switching to LQR: the first command is exactly what a fresh LQR computes now
+    # (a copy: the paper vehicle's measurements are the live plant axes).
+    meas = {a: AxisMeasurement(m.y, m.x, m.rate) for a, m in emu.vehicle.measurements().items()}
     assert fw.set_param("FCU_LAW", int(Law.LQR)).accepted
     emu.step()
     gs = fw.params.gain_set()
@@ -167,14 +168,14 @@ def test_out_of_range_and_nan_params_are_refused() -> None:
     assert fw.params.get("FCU_LAW") == int(Law.PD2_LQR)
 
 
-def _trajectory(speedup: float | None) -> list[tuple[float, ...]]:
+def _trajectory(speedup: float | None, io_every: int = 1) -> list[tuple[float, ...]]:
     script = (ScriptedCommand(0.01, lambda fw: fw.arm()),
               ScriptedCommand(0.02, lambda fw: fw.set_attitude_target(0.1, -0.05, 0.2)),
               ScriptedCommand(0.02, lambda fw: fw.set_mode(FlightMode.OFFBOARD)),
               ScriptedCommand(0.30, lambda fw: fw.set_param("FCU_LAW", int(Law.PID))),
               ScriptedCommand(0.35, lambda fw: fw.set_attitude_target(0.0, 0.0, 0.2)))
     emu = _emulator(script=script)
-    emu.config = LoopConfig(rate_hz=1000.0, speedup=speedup, duration_s=0.4)
+    emu.config = LoopConfig(rate_hz=1000.0, speedup=speedup, duration_s=0.4, io_every=io_every)
     out: list[tuple[float, ...]] = []
     emu.run(after_tick=lambda s: out.append((s.time_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.z_m, *s.u)))
     return out
@@ -185,3 +186,4 @@ def test_same_script_gives_bit_identical_trajectories_at_any_speedup() -> None:
     assert len(lockstep) == 400
     assert _trajectory(4.0) == lockstep
     assert _trajectory(1.0) == lockstep
+    assert _trajectory(None, io_every=20) == lockstep

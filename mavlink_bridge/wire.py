@@ -1,0 +1,219 @@
+"""MAVLink 2 framing of outgoing messages: the bytes pymavlink would send, several times faster.
+
+The bridge frames every telemetry message it sends, hundreds per simulated second; in
+lockstep that is a large share of the loop's wall time. pymavlink's own ``pack`` builds
+a header object and, unless the optional ``fastcrc`` package is installed, runs the
+X.25 checksum byte by byte in Python (~4–10 µs a message). :class:`FrameEncoder`
+produces the identical frame (``tests/mavlink_bridge/test_wire.py`` compares them byte
+for byte) from the message class's own metadata:
+
+* payload: the fields in wire order (``ordered_fieldnames``, arrays flattened) packed
+  with the class's ``struct`` format, trailing zero bytes stripped (MAVLink 2, at least
+  one byte kept);
+* header ``0xFD, len, incompat 0, compat 0, seq, sysid, compid, msgid (24 bit)``;
+* checksum CRC-16/MCRF4XX over header (without the magic byte), payload and the
+  message's ``crc_extra`` byte, computed by :func:`x25_crc` with the C-speed
+  :func:`binascii.crc_hqx` (see there).
+
+Messages with ``char`` fields (STATUSTEXT, PARAM_VALUE, ...) are rare and go through
+pymavlink's packer, sharing the same sequence counter. Signing is not implemented (as
+in the rest of the bridge). Float fields can be sanitised on the way (NaN/inf → 0,
+beyond the float32 range → clamped), which is how the bridge guarantees that no
+non-finite value is ever sent.
+"""
+
+from __future__ import annotations
+
+import binascii
+import math
+import struct
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mav
+
+#: The largest finite float32, for clamping float fields.
+FLOAT32_MAX = 3.4028234663852886e38
+
+#: Every byte with its bit order reversed.
+_REVERSED = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
+_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_MAGIC_V2 = 0xFD
+
+
+def _reverse16(v: int) -> int:
+    return (_REVERSED[v & 0xFF] << 8) | _REVERSED[v >> 8]
+
+
+def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
+    """MAVLink's checksum (CRC-16/MCRF4XX, "X.25") of ``data``, continuing from ``crc``.
+
+    MCRF4XX is the bit-reflected form of the CCITT CRC that :func:`binascii.crc_hqx`
+    computes (polynomial 0x1021, no final xor): reflecting the input bytes and the
+    initial value, running the unreflected CRC and reflecting the 16-bit result gives
+    the reflected CRC, so the work runs in C.
+
+    Examples
+    --------
+    >>> hex(x25_crc(b"123456789"))  # the catalogue check value of CRC-16/MCRF4XX
+    '0x6f91'
+    """
+    return _reverse16(binascii.crc_hqx(data.translate(_REVERSED), _reverse16(crc)))
+
+
+def wire_float(value: float) -> float:
+    """``value`` as a float32 field can carry it: NaN, ±inf → 0; beyond ±:data:`FLOAT32_MAX` → clamped."""
+    if not math.isfinite(value):
+        return 0.0
+    return max(-FLOAT32_MAX, min(FLOAT32_MAX, value))
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """How to frame one message class (from its pymavlink metadata)."""
+
+    names: tuple[str, ...]  # fields in wire order
+    arrays: tuple[int, ...]  # array length per field (0: scalar)
+    floats: tuple[int, ...]  # positions of float/double values in the flattened list
+    packer: struct.Struct
+    crc_extra: bytes
+    msg_id: int
+
+
+def _plan(cls: type[mav.MAVLink_message]) -> _Plan | None:
+    """The framing plan of ``cls``, or None if it has char fields (pymavlink packs those)."""
+    names = tuple(cls.ordered_fieldnames)
+    by_name = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
+    types = [by_name[n] for n in names]
+    if any(t == "char" for t in types):
+        return None
+    arrays = tuple(int(n) for n in cls.array_lengths)
+    floats: list[int] = []
+    pos = 0
+    for t, n in zip(types, arrays, strict=True):
+        width = max(n, 1)
+        if t in ("float", "double"):
+            floats.extend(range(pos, pos + width))
+        pos += width
+    return _Plan(names, arrays, tuple(floats), cls.unpacker, bytes([cls.crc_extra]), int(cls.id))
+
+
+class _Sink:
+    """The ``file`` of the fallback pymavlink sender: keeps the last frame."""
+
+    def __init__(self) -> None:
+        self.frame = b""
+
+    def write(self, data: bytes | bytearray) -> None:
+        self.frame = bytes(data)
+
+
+class FrameEncoder:
+    """Frames messages for one link: its sequence counter and our system/component id.
+
+    Parameters
+    ----------
+    sysid, compid : int
+        Our MAVLink system and component id (1..255).
+    """
+
+    def __init__(self, sysid: int, compid: int) -> None:
+        self.sysid, self.compid = int(sysid), int(compid)
+        #: Sequence number of the next frame (0..255, wraps).
+        self.seq = 0
+        self._plans: dict[type, _Plan | None] = {}
+        self._sink = _Sink()
+        self._fallback = mav.MAVLink(self._sink, self.sysid, self.compid)
+
+    def encode(self, msg: mav.MAVLink_message, *, sanitize: bool = True) -> tuple[bytes, int]:
+        """The MAVLink 2 frame of ``msg`` and how many float values were sanitised.
+
+        With ``sanitize`` every float field is made sendable (:func:`wire_float`) and the
+        replacements are counted; without it floats go out bit for bit (an INT32
+        PARAM_VALUE travels in a float's bytes and may look like a NaN).
+        Raises ``struct.error`` / ``OverflowError`` for an integer field out of its
+        wire range (a builder bug: the caller counts and drops the message).
+        """
+        prepared = self.prepare(msg, sanitize=sanitize)
+        return self.frame(prepared), prepared.sanitized
+
+    def prepare(self, msg: mav.MAVLink_message, *, sanitize: bool = True) -> Prepared:
+        """The link-independent part of framing ``msg`` (payload, sanitising; see :meth:`encode`).
+
+        A broadcast prepares once and frames the result for every link (:meth:`frame`).
+        """
+        cls = type(msg)
+        try:
+            plan = self._plans[cls]
+        except KeyError:
+            plan = self._plans[cls] = _plan(cls)
+        if plan is None:
+            return Prepared(msg, None, b"", _sanitize_fields(msg) if sanitize else 0)
+        values: list[object] = []
+        for name, n in zip(plan.names, plan.arrays, strict=True):
+            v = getattr(msg, name)
+            if n:
+                values.extend(v)
+            else:
+                values.append(v)
+        bad = 0
+        if sanitize:
+            for i in plan.floats:
+                v = values[i]
+                if not -FLOAT32_MAX <= v <= FLOAT32_MAX:  # type: ignore[operator]
+                    values[i] = wire_float(float(v))  # type: ignore[arg-type]
+                    bad += 1
+        return Prepared(msg, plan, plan.packer.pack(*values).rstrip(b"\0") or b"\0", bad)
+
+    def frame(self, prepared: Prepared) -> bytes:
+        """Frame a prepared message with this link's next sequence number."""
+        plan, payload = prepared.plan, prepared.payload
+        if plan is None:
+            self._fallback.seq = self.seq
+            self._fallback.send(prepared.msg)
+            self.seq = self._fallback.seq
+            return self._sink.frame
+        body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, self.seq, self.sysid, self.compid,
+                            plan.msg_id & 0xFFFF, plan.msg_id >> 16) + payload
+        self.seq = (self.seq + 1) & 0xFF
+        return body + _CRC.pack(x25_crc(plan.crc_extra, x25_crc(body[1:])))
+
+
+@dataclass(slots=True)
+class Prepared:
+    """A message ready to frame on any link (:meth:`FrameEncoder.prepare`).
+
+    Attributes
+    ----------
+    msg : MAVLink_message
+        The message (sanitised in place if it has char fields).
+    plan : _Plan or None
+        The framing plan; None: pymavlink frames it.
+    payload : bytes
+        The packed, zero-trimmed payload (empty when ``plan`` is None).
+    sanitized : int
+        How many float values were replaced.
+    """
+
+    msg: mav.MAVLink_message
+    plan: _Plan | None
+    payload: bytes
+    sanitized: int
+
+
+def _sanitize_fields(msg: mav.MAVLink_message) -> int:
+    """Make the float fields of ``msg`` sendable in place (:func:`wire_float`); how many changed."""
+    bad = 0
+    for name, t in zip(type(msg).fieldnames, type(msg).fieldtypes, strict=True):
+        if t not in ("float", "double"):
+            continue
+        value = getattr(msg, name)
+        if isinstance(value, list):
+            n_bad = sum(1 for v in value if not -FLOAT32_MAX <= v <= FLOAT32_MAX)
+            if n_bad:
+                setattr(msg, name, [wire_float(float(v)) for v in value])
+                bad += n_bad
+        elif not -FLOAT32_MAX <= value <= FLOAT32_MAX:
+            setattr(msg, name, wire_float(float(value)))
+            bad += 1
+    return bad

@@ -1,0 +1,101 @@
+"""The fast frame encoder sends exactly the bytes pymavlink would."""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as mav
+
+from mavlink_bridge.telemetry import STREAMS
+from mavlink_bridge.wire import FLOAT32_MAX, FrameEncoder, x25_crc
+
+from .helpers import Rig, decode
+
+
+class _Sink:
+    def __init__(self) -> None:
+        self.frame = b""
+
+    def write(self, data: bytes) -> None:
+        self.frame = bytes(data)
+
+
+def _reference(msg: mav.MAVLink_message, seq: int, sysid: int = 1, compid: int = 1) -> bytes:
+    sink = _Sink()
+    sender = mav.MAVLink(sink, sysid, compid)
+    sender.seq = seq
+    sender.send(msg)
+    return sink.frame
+
+
+def test_crc_matches_pymavlink_on_random_data() -> None:
+    for n in range(0, 300, 7):
+        data = os.urandom(n)
+        assert x25_crc(data) == mav.x25crc(data).crc
+    assert x25_crc(b"123456789") == 0x6F91  # the CRC-16/MCRF4XX check value
+
+
+def test_every_stream_message_is_framed_byte_for_byte_like_pymavlink() -> None:
+    rig = Rig()
+    rig.run(0.05)
+    inp = rig.bridge._telemetry_input(rig.emu.snapshot)
+    enc = FrameEncoder(7, 1)
+    for seq, stream in enumerate(STREAMS):
+        msg = stream.build(inp)
+        frame, bad = enc.encode(msg)
+        assert bad == 0
+        assert frame == _reference(msg, seq, 7, 1), stream.name
+        assert [m.get_type() for m in decode(frame)] == [stream.name]
+
+
+def test_char_messages_go_through_pymavlink_and_share_the_sequence() -> None:
+    enc = FrameEncoder(1, 1)
+    enc.seq = 254
+    text = mav.MAVLink_statustext_message(6, b"hello", 0, 0)
+    frame, _ = enc.encode(text)
+    assert frame == _reference(text, 254)
+    att = mav.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+    frame, _ = enc.encode(att)
+    assert frame == _reference(att, 255) and enc.seq == 0  # wraps
+
+
+def test_trailing_zeros_are_stripped_but_one_byte_kept() -> None:
+    msg = mav.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    frame, _ = FrameEncoder(1, 1).encode(msg)
+    assert frame == _reference(msg, 0) and frame[1] == 1
+
+
+_floats = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([1e39, -1e39, FLOAT32_MAX])
+
+
+@settings(max_examples=200, deadline=None)
+@given(vals=st.lists(_floats, min_size=7, max_size=7), t=st.integers(0, 2**32 - 1))
+def test_hostile_floats_are_sanitised_and_counted(vals: list[float], t: int) -> None:
+    q = vals[:4]
+    msg = mav.MAVLink_attitude_quaternion_message(t, *q, vals[4], vals[5], vals[6], [vals[0]] * 4)
+    expected_bad = sum(1 for v in [*vals, vals[0], vals[0], vals[0], vals[0]]
+                       if not -FLOAT32_MAX <= v <= FLOAT32_MAX)
+    frame, bad = FrameEncoder(1, 1).encode(msg)
+    assert bad == expected_bad
+    (out,) = decode(frame)
+    for name in ("q1", "q2", "q3", "q4", "rollspeed", "pitchspeed", "yawspeed"):
+        assert math.isfinite(getattr(out, name))
+    assert all(math.isfinite(v) for v in out.repr_offset_q)
+    assert out.time_boot_ms == t
+
+
+def test_unsanitised_floats_go_out_bit_for_bit() -> None:
+    msg = mav.MAVLink_attitude_message(0, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0)
+    frame, bad = FrameEncoder(1, 1).encode(msg, sanitize=False)
+    assert bad == 0 and frame == _reference(msg, 0)
+
+
+def test_integer_out_of_range_raises_for_the_caller_to_count() -> None:
+    msg = mav.MAVLink_attitude_message(-1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(struct.error):
+        FrameEncoder(1, 1).encode(msg)
