@@ -70,8 +70,9 @@ def test_bad_gain_sets_are_refused(mutate: Any, match: str | None) -> None:
 
 
 def test_unknown_shipped_set_and_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="no shipped gain set 'tuned'"):
-        load_gain_set("tuned")
+    shipped = r"no shipped gain set 'tunde'; shipped: \['nonlinear', 'paper', 'tuned'\]"
+    with pytest.raises(ConfigError, match=shipped):
+        load_gain_set("tunde")
     with pytest.raises(ConfigError, match="cannot read"):
         load_gain_set(str(tmp_path / "nope.yaml"))
     bad = tmp_path / "bad.yaml"
