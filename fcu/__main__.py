@@ -4,7 +4,7 @@
 
     fcu [--plant paper|nonlinear] [--law pid|pd|lqr|plqr|pdlqr|pd2lqr] [--gains NAME|FILE]
         [--rate HZ] [--speedup X|max] [--duration S] [--mavlink URL]... [--instance N]
-        [--params FILE] [--home LAT,LON,ALT] [-v]
+        [--params FILE] [--seed N] [--home LAT,LON,ALT] [-v]
 
 This is the only module that wires the layers together: parameters and firmware
 (``fcu``), the vehicle (``plant``), and the MAVLink bridge (``mavlink_bridge``).
@@ -80,6 +80,8 @@ def parser() -> argparse.ArgumentParser:
                    help="PX4-style multi-vehicle instance: sysid N+1, API port 14540+N")
     p.add_argument("--params", type=Path, metavar="FILE",
                    help="load parameters from FILE and persist them there")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of the measurement noise (SIM_NOISE_* parameters, off by default); default 0")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="home position for GLOBAL_POSITION_INT (default PX4 SITL's Zurich home)")
     p.add_argument("-v", "--verbose", action="store_true", help="log firmware events")
@@ -99,6 +101,8 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
     if gains.plant != args.plant:
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant, "
                             f"not --plant {args.plant}")
+    if args.seed < 0:
+        raise EmulatorError(f"--seed must be a non-negative integer, got {args.seed}")
     if not 0 <= args.instance <= 254:
         raise EmulatorError(f"--instance must be 0..254, got {args.instance}")
     store = ParamStore.from_gains(gains, load_airframe())
@@ -110,7 +114,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
     config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
                         io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
     firmware = Firmware(store, args.plant)
-    return Emulator(firmware, config), store
+    return Emulator(firmware, config, seed=args.seed), store
 
 
 def _links(args: argparse.Namespace) -> list[str]:

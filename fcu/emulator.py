@@ -26,8 +26,10 @@ from typing import Protocol
 
 from fcu.firmware import Firmware
 from fcu.loop import LoopConfig, LoopStats, run_loop
+from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle
+from plant.errors import ConfigError
 
 
 class GroundIO(Protocol):
@@ -67,16 +69,22 @@ class Emulator:
         The MAVLink bridge, or None.
     script : iterable of ScriptedCommand
         Commands at fixed simulated times.
+    seed : int
+        Seed of the measurement noise (:mod:`fcu.sensors`; used only while a
+        ``SIM_NOISE_*`` parameter is non-zero).
     """
 
     def __init__(self, firmware: Firmware, config: LoopConfig, io: GroundIO | None = None,
-                 script: Iterable[ScriptedCommand] = ()) -> None:
+                 script: Iterable[ScriptedCommand] = (), seed: int = 0) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
         self.firmware = firmware
         self.config = config
         self.io = io
         self.vehicle: Vehicle = (PaperVehicle(config.dt) if firmware.plant == "paper"
                                  else NonlinearVehicle(firmware.airframe, config.dt))
         self._script = sorted(script, key=lambda c: c.t_s)
+        self._sensors = NoisySensors(seed, state_is_output_and_rate=firmware.plant == "nonlinear")
         self._k = 0
         self._snap: Snapshot | None = None
         self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source
@@ -110,7 +118,11 @@ class Emulator:
             now = self._k * dt
             while self._script and self._script[0].t_s <= now + 1e-12:
                 self._script.pop(0).action(self.firmware)
-        self.vehicle.apply(self.firmware.tick(self.vehicle.measurements(), dt))
+        fw = self.firmware
+        meas = self.vehicle.measurements()
+        if fw.sensor_noise.enabled:
+            meas = self._sensors.read(meas, fw.sensor_noise)
+        self.vehicle.apply(fw.tick(meas, dt))
         self._k += 1
         self._snap = None
         if io is not None:

@@ -57,6 +57,7 @@ from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
 from fcu.laws import PID, AxisMeasurement, ControlLaw, Law, Measurement
 from fcu.modes import CommandResult, FlightMode, VehicleState
+from fcu.sensors import SensorNoise
 from plant.airframe import Airframe
 from plant.errors import ConfigError, SimulationError
 from plant.linear import AXES, paper_plants
@@ -78,6 +79,9 @@ PREARM_MAX_TILT_RAD = 0.5
 # goes through the metaclass (~75 ns each), and the tick makes a dozen of them.
 _STABILIZED, _ALTCTL, _OFFBOARD = FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.OFFBOARD
 _DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
+
+#: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
+_NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_")
 
 #: Severity of events, as MAVLink MAV_SEVERITY.
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
@@ -191,6 +195,8 @@ class Firmware:
         self.events: deque[Event] = deque(maxlen=64)
         self.law = params.law()
         self.airframe = params.airframe()
+        #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
+        self.sensor_noise = SensorNoise.from_params(params.get)
         self._models = self._design_models()
         self.laws = self._build(self.law)
         params.drain_changes()
@@ -252,6 +258,11 @@ class Firmware:
         if not changed:
             return
         pending = {name: self.params.get(name) for name in changed}
+        if any(n.startswith("SIM_") for n in changed):
+            self.sensor_noise = SensorNoise.from_params(self.params.get)
+        if all(n.startswith(_NOT_LAW_PREFIXES) for n in changed):
+            self._applied.update(pending)  # nothing a law depends on: keep the laws running
+            return
         if any(n.startswith("AF_") for n in changed):
             airframe = self.params.airframe()
             models = hover_axis_models(airframe) if self.plant == "nonlinear" else self._models

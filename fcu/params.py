@@ -15,6 +15,8 @@ The table, in its stable order (the MAVLink ``param_index``):
   ``COM_OF_LOSS_T`` (offboard setpoint loss → HOLD), ``COM_DL_LOSS_T`` (GCS heartbeat
   loss) and ``NAV_DLL_ACT`` (action on GCS loss, PX4 encoding 0 disabled, 1 hold,
   3 land; 2 is refused).
+* **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
+  standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
 * **Gains** of every law on every axis; the axis letter is R, P, Y, Z for roll, pitch,
   yaw, z. ``<A>`` below is that letter, ``Q1..Qn`` the diagonal of the LQR weight Q
   (n = the gain set's state count for that axis: 3 for roll and pitch of the paper
@@ -372,6 +374,14 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> tuple[ParamSpec, ..
         ParamSpec("NAV_DLL_ACT", "INT32", 3, 0, 3, "",
                   "action on GCS data link loss (PX4 encoding; 2 return is not supported)", "Navigator",
                   ((0, "disabled"), (1, "hold"), (3, "land"))),
+        ParamSpec("SIM_NOISE_ANG", "REAL32", 0.0, 0.0, 0.1, "rad",
+                  "attitude measurement noise, standard deviation (seeded by --seed)", "Simulator"),
+        ParamSpec("SIM_NOISE_RATE", "REAL32", 0.0, 0.0, 1.0, "rad/s",
+                  "angular rate measurement noise, standard deviation", "Simulator"),
+        ParamSpec("SIM_NOISE_Z", "REAL32", 0.0, 0.0, 1.0, "m",
+                  "altitude measurement noise, standard deviation", "Simulator"),
+        ParamSpec("SIM_NOISE_VZ", "REAL32", 0.0, 0.0, 1.0, "m/s",
+                  "climb rate measurement noise, standard deviation", "Simulator"),
     ]
     for law in Law:
         for axis in AXES:

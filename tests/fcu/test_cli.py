@@ -51,6 +51,7 @@ def test_duration_lockstep_exits_zero() -> None:
     (["--duration", "-1"], "duration must be"),
     (["--mavlink", "tcp:1.2.3.4:5"], ""),
     (["--gains", "/nonexistent.yaml"], "cannot read"),
+    (["--seed", "-1"], "--seed must be a non-negative integer"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args: list[str], match: str) -> None:
     proc = _fcu("--duration", "0.1", "--speedup", "max", *args)
