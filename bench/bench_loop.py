@@ -6,7 +6,7 @@ Usage::
 
 1. Real time at 1 kHz for ``--realtime-s`` simulated seconds with telemetry on (the
    MAVLink bridge streaming its default set on two links, as ``fcu`` does, to
-   loopback UDP sinks that this script drains): tick start lateness p50/p99/max,
+   loopback UDP ports that a separate ground-station process drains): tick start lateness p50/p99/max,
    late ticks, overruns, the process's CPU share, and the drift between simulated and
    wall time. Targets: p99 ≤ 0.5 ms and no drift (the loop never falls behind:
    simulated time == wall time at the end, within one tick plus the final lateness).
@@ -20,9 +20,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import socket
+import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -36,6 +35,43 @@ from fcu.modes import FlightMode
 from fcu.params import ParamStore
 from plant.airframe import load_airframe
 
+#: The ground station stand-in: a separate process (as a real GCS is) that binds two UDP
+#: ports, prints them, and reads and discards datagrams until its stdin closes. Draining
+#: in a thread of this process would compete with the loop for the GIL.
+_SINK_CODE = """
+import select, socket, sys
+socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+for s in socks:
+    s.bind(("127.0.0.1", 0))
+    s.setblocking(False)
+print(*(s.getsockname()[1] for s in socks), flush=True)
+while True:
+    ready, _, _ = select.select([*socks, sys.stdin], [], [], 1.0)
+    if sys.stdin in ready:
+        break
+    for s in ready:
+        try:
+            while True:
+                s.recv(65536)
+        except BlockingIOError:
+            pass
+"""
+
+
+class _Sinks:
+    """Two drained loopback UDP ports in a child process (``ports``); ``close()`` ends it."""
+
+    def __init__(self) -> None:
+        self._proc = subprocess.Popen([sys.executable, "-c", _SINK_CODE], stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, text=True)
+        assert self._proc.stdout is not None
+        self.ports = [int(v) for v in self._proc.stdout.readline().split()]
+
+    def close(self) -> None:
+        assert self._proc.stdin is not None
+        self._proc.stdin.close()
+        self._proc.wait(timeout=10)
+
 
 def _emulator(plant: str, config: LoopConfig, telemetry: bool) -> tuple[Emulator, list[object]]:
     gains = load_gain_set(plant)
@@ -48,14 +84,10 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool) -> tuple[Emulator
         from mavlink_bridge.bridge import MavlinkBridge
         from mavlink_bridge.transport import UdpLink
 
-        # Two links, as ``fcu`` opens by default (GCS and API), each to a drained sink.
-        links = []
-        for _ in range(2):
-            sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sink.bind(("127.0.0.1", 0))
-            sink.setblocking(False)
-            links.append(UdpLink(f"udpout:127.0.0.1:{sink.getsockname()[1]}"))
-            closers += [links[-1], sink]
+        # Two links, as ``fcu`` opens by default (GCS and API), to a ground-station process.
+        sinks = _Sinks()
+        links = [UdpLink(f"udpout:127.0.0.1:{port}") for port in sinks.ports]
+        closers += [*links, sinks]
         emu.io = MavlinkBridge(fw, links, sysid=1, home=(47.397742, 8.545594, 488.0),
                                loop_rate_hz=config.rate_hz)
     emu.step()
@@ -68,21 +100,8 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool) -> tuple[Emulator
     return emu, closers
 
 
-def _drain(sink: socket.socket, stop: threading.Event) -> None:
-    while not stop.is_set():
-        try:
-            sink.recv(65536)
-        except BlockingIOError:
-            time.sleep(0.001)
-
-
 def realtime(seconds: float, telemetry: bool) -> None:
     emu, closers = _emulator("paper", LoopConfig(rate_hz=1000.0, speedup=1.0, duration_s=seconds), telemetry)
-    stop = threading.Event()
-    sinks = [c for c in closers if isinstance(c, socket.socket)]
-    drains = [threading.Thread(target=_drain, args=(s, stop), daemon=True) for s in sinks]
-    for d in drains:
-        d.start()
     # Keep the offboard setpoint fresh (a ground station streams it; here every tick).
     fw = emu.firmware
 
@@ -91,7 +110,6 @@ def realtime(seconds: float, telemetry: bool) -> None:
     cpu0, wall0 = time.process_time(), time.perf_counter()
     stats = emu.run(after_tick=keep)
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    stop.set()
     drift_ms = (wall - seconds) * 1e3
     print(f"real time 1 kHz, {seconds:g} s, telemetry {'on' if telemetry else 'off'}:")
     print(f"  tick lateness p50 {stats.percentile_ms(50):.3f} ms, p99 {stats.percentile_ms(99):.3f} ms, "

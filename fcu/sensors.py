@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -56,9 +57,9 @@ class SensorNoise:
     z_m: float = 0.0
     vz_mps: float = 0.0
 
-    @property
+    @cached_property
     def enabled(self) -> bool:
-        """True if any standard deviation is non-zero."""
+        """True if any standard deviation is non-zero (cached: the loop asks every tick)."""
         return any((self.angle_rad, self.rate_radps, self.z_m, self.vz_mps))
 
     @classmethod
