@@ -25,7 +25,7 @@ from plant.errors import EmulatorError
 from plant.linear import AXES, paper_plants
 from tools import comparison
 from tools import paper_tables as pt
-from tools.grading import METRIC_KEYS, StepSpec, check_spec, step_metrics
+from tools.grading import METRIC_KEYS, step_metrics
 
 DOCS_DIR = Path(__file__).resolve().parents[1] / "docs"
 DEFAULT_DOCS = (DOCS_DIR / "reproduction.md", DOCS_DIR / "parameters.md", DOCS_DIR / "mavlink.md",
@@ -168,29 +168,31 @@ def block_prefilter() -> str:
 
 
 def block_nonlinear() -> str:
-    """The shipped nonlinear gain set graded on the nonlinear plant at 1 kHz."""
-    from tools.nonlinear_gains import STEP_AMPLITUDE, fly, yaw_reach_bound
+    """The shipped nonlinear set graded as the firmware flies it (one law on all axes), 1 kHz."""
+    from tools.nonlinear_gains import STEP_AMPLITUDE, STEPCMD_AMPLITUDE, grade_set, yaw_reach_bound
 
     af = load_airframe()
     gs = load_gain_set("nonlinear")
-    spec = StepSpec.paper()
-    lines = ["| law | axis | step | " + " | ".join(METRIC_KEYS) + " | §4 spec |", "|---|" * 1 + "---|" * 8]
+    tuned = {(g.law, g.axis): g for g in grade_set(gs, af, amplitudes=(STEP_AMPLITUDE,))}
+    small = {(g.law, g.axis): g for g in grade_set(gs, af, amplitudes=(STEPCMD_AMPLITUDE,))}
+    lines = ["| law | axis | step | " + " | ".join(METRIC_KEYS) + " | §4 spec | at 10° / 1 m |",
+             "|---|" * 1 + "---|" * 9]
     for law in pt.PAPER_ORDER:
         for axis in AXES:
-            run = fly(law, axis, gs.gains(law, axis), af, dt=1e-3)
-            m = step_metrics(run.t_s, run.y, reference=run.reference)
-            checks = check_spec(run.t_s, run.y, m, spec)
-            failed = [c.name for c in checks if not c.passed]
-            amp = STEP_AMPLITUDE[axis]
-            step = f"{amp:g} m" if axis == "z" else f"{math.degrees(amp):.4g}°"
-            verdict = "pass" if not failed else "FAIL: " + ", ".join(failed)
-            values = " | ".join(_fmt(v) for v in m.as_dict().values())
-            lines.append(f"| {law.label} | {axis} | {step} | {values} | {verdict} |")
+            g, s = tuned[law, axis], small[law, axis]
+            step = f"{g.amplitude:g} m" if axis == "z" else f"{math.degrees(g.amplitude):.4g}°"
+            verdict, v_small = (_verdict(x.failed) for x in (g, s))
+            values = " | ".join(_fmt(v) for v in g.metrics.as_dict().values())
+            lines.append(f"| {law.label} | {axis} | {step} | {values} | {verdict} | {v_small} |")
     lines.append("")
     lines.append(f"Yaw bound: from rest at full yaw authority the vehicle reaches at most "
                  f"{yaw_reach_bound(af):.3f} rad in 0.5 s, below the 0.9 rad the envelope demands of a "
                  f"1 rad step.")
     return "\n".join(lines)
+
+
+def _verdict(failed: Sequence[tuple[str, str]]) -> str:
+    return "pass" if not failed else "FAIL: " + ", ".join(name for name, _ in failed)
 
 
 def block_params() -> str:

@@ -1,31 +1,44 @@
-"""Regenerate the shipped ``nonlinear`` gain set: ``python -m tools.nonlinear_gains --out FILE``.
+"""Regenerate the shipped ``nonlinear`` gain set with the SLSQP tuner of :mod:`tools.tune`.
 
-How the gains are tuned (documented in ``docs/reproduction.md`` and the YAML header):
+::
 
-1. **Start** from pole placement on the per-axis hover linearisation (a double
-   integrator ``ÿ = b·u``, b = 1/I or 1/m): closed-loop poles at ``-ω`` with ω = 12
-   rad/s (critically damped, fast enough for the §4 envelope: y(0.5 s) ≈ 0.98).
-   For the LQR hybrids the outer gains start at what brings the inner LQR loop's
-   total angle/rate gains to those values.
-2. **Refine** with Nelder–Mead on the full nonlinear plant (eq 36, rotors, mixer, the
-   firmware's own law code at the loop rate), minimising the integral of the squared
-   error of the normalised step plus a large penalty on every violation of the §4
-   envelope tightened by a 0.5 % margin (upper bound 1.005 instead of 1.01, lower
-   bounds +0.005), so that the shipped gains pass the paper's spec with room.
-3. **Check**: every law × axis is graded against the paper's spec at 1 kHz
-   (``tests/fcu/test_nonlinear_gains.py``).
+    python -m tools.nonlinear_gains --out fcu/data/gains_nonlinear.yaml [--seed N] [--starts K]
+                                    [--maxiter N] [--margin M]
 
-Which gains are tuned: PD (Kp, Kd), PID (Kp, Ki, Kd), and for the LQR family the
-diagonal of Q (R = 1) together with the outer gains of P-LQR (Kp), PD-LQR (Kp, Kd) and
-PD2-LQR (Kp, Kd1, Kd2). Q must be tuned: with the paper's Q and R
+How the gains are made (documented in ``docs/reproduction.md`` and the YAML header):
+
+1. **Start** (start 0 of the tuner) from pole placement on the per-axis hover
+   linearisation (a double integrator ``ÿ = b·u``, b = 1/I or 1/m): closed-loop poles
+   at ``-ω`` with ω = :data:`OMEGA_RADPS` (critically damped, fast enough for the §4
+   envelope). For the LQR family Q is chosen so that the LQR alone puts both poles at
+   ``-ω`` (R = 1) and the outer gains start at a tenth of the PD's. Starts 1…K−1 are the tuner's seeded
+   random perturbations of start 0 (``--starts``, ``--seed``).
+2. **Tune** with :func:`tools.tune.tune` (SLSQP under the §4 envelope, the paper's
+   gain bounds ±150 with Ki >= 0, :data:`MARGIN` constraint tightening so that the
+   gains also hold over MAVLink), each law × axis on the full nonlinear plant (eq 36, rotors, mixer,
+   the firmware's own law code at 1 kHz) **flying the same law on all four axes, as the
+   firmware does**: the other axes fly their current entries of the set being made.
+   The four axes of a law are tuned in turn (roll, pitch, yaw, z) and the sweep is
+   repeated (at most :data:`SWEEPS` times) until all four pass together.
+3. **Grade** every law × axis as the firmware flies the set (:func:`grade_set`): at the
+   tuning steps (:data:`STEP_AMPLITUDE`) and at ``stepcmd``'s default steps
+   (:data:`STEPCMD_AMPLITUDE`). The set is written only if every grade passes (else
+   exit 1). ``tests/fcu/test_nonlinear_gains.py`` repeats the grades offline and
+   ``tests/tools/test_stepcmd_nonlinear.py`` over MAVLink against the running emulator.
+
+Which gains are tuned: PD (Kp, Kd), PID (Kp, Ki, Kd), LQR (log10 of the diagonal of
+Q, R = 1), and P-LQR, PD-LQR, PD2-LQR their outer gains together with their own
+log10 Q diagonal (``fcu-tune --tune-q``). Q must be tuned: with the paper's Q and R
 (:data:`PAPER_Q_PHYSICAL`) the LQR alone rises in 0.76 s on roll and fails the
-envelope, and P-LQR cannot add damping, so on z it can meet either the overshoot
-bound or the rise bound, never both. The derivative filter is
-:data:`DERIV_FILTER_RADPS` for every law; the reference prefilter is on.
+envelope. The derivative filter is :data:`DERIV_FILTER_RADPS` for every law; the
+reference prefilter is on.
 
 Step amplitudes (:data:`STEP_AMPLITUDE`): a unit step (1 rad, 1 m) on roll, pitch and
 z; 10° on yaw, because a 1 rad yaw step within the envelope is physically impossible
 with Table 1's I_z and d (see :func:`yaw_reach_bound`).
+
+Exit codes: 0 written; 1 an entry infeasible or a grade failed (nothing written);
+2 bad usage or input (one line on stderr).
 """
 
 from __future__ import annotations
@@ -33,34 +46,47 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Sequence
-from dataclasses import replace
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
-import scipy.optimize
 import yaml
 
 from fcu.controller import QuadController, hover_axis_models
-from fcu.gains import AxisGains, GainSet, build_law
+from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
 from fcu.laws import Law
 from fcu.mixer import mix
 from fcu.simulate import StepRun, simulate_nonlinear_step
 from plant.airframe import Airframe, load_airframe
-from plant.errors import EmulatorError
+from plant.errors import ConfigError, EmulatorError
 from plant.linear import AXES
-from tools.grading import StepSpec
+from tools import tune as tuner
+from tools.grading import StepMetrics, StepSpec, check_spec, step_metrics
 
 #: The paper's two-state Q (yaw and z rows of Table 4) in the physical state order
 #: (y, ẏ): the canonical state of Table 4 lists the derivative first.
 PAPER_Q_PHYSICAL: tuple[float, float] = (32.14, 3.8)
 DERIV_FILTER_RADPS = 200.0
-#: Step graded per axis, rad or m.
+#: Step tuned and graded per axis, rad or m.
 STEP_AMPLITUDE: dict[str, float] = {"roll": 1.0, "pitch": 1.0, "yaw": math.radians(10.0), "z": 1.0}
-#: What the other axes fly while one is stepped.
+#: ``stepcmd``'s default step per axis (10° on every angle, 1 m on z), rad or m: the set
+#: is graded at these too, since that is what ``stepcmd`` flies over MAVLink.
+STEPCMD_AMPLITUDE: dict[str, float] = {"roll": math.radians(10.0), "pitch": math.radians(10.0),
+                                       "yaw": math.radians(10.0), "z": 1.0}
+#: What the other axes fly in :func:`fly` unless told otherwise.
 HOLD_LAW = Law.PD
+#: Pole-placement bandwidth of the start, rad/s.
 OMEGA_RADPS = 12.0
-MARGIN = 0.005
+#: The hybrids' outer gains start at this fraction of the PD pole-placement gains.
+OUTER_START_FRACTION = 0.1
+#: Constraint tightening of the tuner, fraction of the step (0.2 %).
+MARGIN = 2e-3
+#: Largest number of roll-pitch-yaw-z tuning sweeps per law.
+SWEEPS = 2
+#: Loop rate the set is tuned and graded at, Hz (the firmware's default).
+RATE_HZ = 1000.0
 
 
 def yaw_reach_bound(airframe: Airframe, t_s: float = 0.5) -> float:
@@ -74,54 +100,74 @@ def yaw_reach_bound(airframe: Airframe, t_s: float = 0.5) -> float:
     return 0.5 * (u4 / airframe.izz_kgm2) * t_s**2
 
 
-def _start(law: Law, axis: str, af: Airframe) -> list[float]:
-    """Initial parameter vector: logs of the positive PD/PID gains and of Q; raw outer gains."""
+def start_gains(law: Law, axis: str, af: Airframe) -> AxisGains:
+    """Pole-placement start of ``law`` on ``axis`` (step 1 of the module docstring).
+
+    PD: ``Kp = ω²/b``, ``Kd = 2ω/b`` (N m/rad and N m s/rad on the angles, N/m and
+    N s/m on z). PID: poles ``(s + ω)²(s + ω/10)``, the integral's zero next to the slow
+    pole. LQR family: ``Q = diag(q1, q2)``, R = 1 on ``ÿ = b u`` gives
+    ``K = (√q1, √(q2 + 2√q1/b))``; ``q1 = (ω²/b)²``, ``q2 = 2ω²/b²`` put both poles at
+    ``-ω``; the outer gains (added to the LQR's) start at :data:`OUTER_START_FRACTION`
+    of the PD's ``ω²/b``, ``2ω/b`` and, for Kd2, ``1/b`` (N m s²/rad, N s²/m), so that
+    the tuner, which scales each variable by its start, moves them on the axis's scale.
+    Every entry carries the derivative filter :data:`DERIV_FILTER_RADPS` where the law
+    has one.
+    """
     b = float(hover_axis_models(af)[axis].b[1, 0])
     w = OMEGA_RADPS
-    if law is Law.PD:
-        return [math.log(w * w / b), math.log(2.0 * w / b)]
-    if law is Law.PID:
-        # Poles (s + w)²(s + w/10): the integral's zero sits next to the slow pole,
-        # so the slow mode barely shows (little overshoot).
-        p = np.poly([-w, -w, -w / 10])
-        return [math.log(p[2] / b), math.log(p[3] / b), math.log(p[1] / b)]
-    # LQR family: Q = diag(q1, q2), R = 1 on ÿ = b u gives K = (√q1, √(q2 + 2√q1/b));
-    # q1 = (w²/b)², q2 = 2w²/b² put both closed-loop poles at -w. Outer gains start at 0.
-    lq = [math.log((w * w / b) ** 2), math.log(2.0 * w * w / b**2)]
-    return lq + [0.0] * {Law.LQR: 0, Law.P_LQR: 1, Law.PD_LQR: 2, Law.PD2_LQR: 3}[law]
-
-
-def _gains(law: Law, v: Sequence[float]) -> AxisGains:
-    """Gains from a parameter vector of :func:`_start`'s layout (plain floats, for YAML)."""
-    v = [float(x) for x in v]
     n = DERIV_FILTER_RADPS
     if law is Law.PD:
-        return AxisGains(kp=math.exp(v[0]), kd=math.exp(v[1]), deriv_filter_radps=n)
+        return AxisGains(kp=w * w / b, kd=2.0 * w / b, deriv_filter_radps=n)
     if law is Law.PID:
-        # Positive gains only: a negative Ki destabilises slowly, beyond the 3 s horizon.
-        return AxisGains(kp=math.exp(v[0]), ki=math.exp(v[1]), kd=math.exp(v[2]),
-                         deriv_filter_radps=n)
-    q = (math.exp(v[0]), math.exp(v[1]))
+        p = np.poly([-w, -w, -w / 10])
+        return AxisGains(kp=float(p[2] / b), ki=float(p[3] / b), kd=float(p[1] / b), deriv_filter_radps=n)
+    q = ((w * w / b) ** 2, 2.0 * w * w / b**2)
+    f = OUTER_START_FRACTION
     if law is Law.LQR:
         return AxisGains(q_diag=q, r=1.0)
     if law is Law.P_LQR:
-        return AxisGains(kp=v[2], q_diag=q, r=1.0)
+        return AxisGains(kp=f * w * w / b, q_diag=q, r=1.0)
     if law is Law.PD_LQR:
-        return AxisGains(kp=v[2], kd=v[3], q_diag=q, r=1.0, deriv_filter_radps=n)
-    return AxisGains(kp=v[2], kd1=v[3], kd2=v[4], q_diag=q, r=1.0, deriv_filter_radps=n)
+        return AxisGains(kp=f * w * w / b, kd=f * 2.0 * w / b, q_diag=q, r=1.0, deriv_filter_radps=n)
+    return AxisGains(kp=f * w * w / b, kd1=f * 2.0 * w / b, kd2=f / b, q_diag=q, r=1.0,
+                     deriv_filter_radps=n)
+
+
+def start_set(af: Airframe) -> GainSet:
+    """All 24 pole-placement starts as a ``nonlinear`` gain set (prefilter on)."""
+    return GainSet("nonlinear", "nonlinear", True,
+                   {(law, axis): start_gains(law, axis, af) for law in Law for axis in AXES})
 
 
 def hold_gains(axis: str, af: Airframe) -> AxisGains:
-    """The PD gains the non-stepped axes fly (the PD start point)."""
-    return _gains(Law.PD, _start(Law.PD, axis, af))
+    """The PD gains the non-stepped axes fly by default in :func:`fly` (the PD start)."""
+    return start_gains(Law.PD, axis, af)
 
 
 def fly(law: Law, axis: str, gains: AxisGains, af: Airframe, *, dt: float,
-        others: dict[str, AxisGains] | None = None, horizon_s: float = 3.0) -> StepRun:
-    """One step of ``law`` on ``axis`` of the nonlinear plant, the other axes held by PD.
+        others: Mapping[str, AxisGains] | None = None, horizon_s: float = 3.0,
+        others_law: Law = HOLD_LAW, amplitude: float | None = None) -> StepRun:
+    """One step of ``law`` on ``axis`` of the nonlinear plant from hover at 10 m.
 
-    ``others`` gives the other axes' gains (default :func:`hold_gains`); they fly
-    :data:`HOLD_LAW`. All laws use the unit-DC prefilter.
+    Parameters
+    ----------
+    law, axis, gains : Law, str, AxisGains
+        What is stepped, with which gains.
+    af : Airframe
+        The vehicle.
+    dt : float
+        Loop period, s.
+    others : mapping of axis to AxisGains, optional
+        The other axes' gains, flying ``others_law`` (default :func:`hold_gains`, PD).
+    horizon_s : float
+        Run length after the step, s.
+    others_law : Law
+        The law the other axes fly (default :data:`HOLD_LAW`; the firmware flies one
+        law on all axes, see :func:`fly_set`).
+    amplitude : float, optional
+        Step, rad or m (default :data:`STEP_AMPLITUDE` of the axis).
+
+    All laws use the unit-DC prefilter.
     """
     models = hover_axis_models(af)
     laws = {}
@@ -130,69 +176,180 @@ def fly(law: Law, axis: str, gains: AxisGains, af: Airframe, *, dt: float,
             laws[a] = build_law(law, gains, models[a], prefilter=True)
         else:
             g = (others or {}).get(a) or hold_gains(a, af)
-            laws[a] = build_law(HOLD_LAW, g, models[a], prefilter=True)
+            laws[a] = build_law(others_law, g, models[a], prefilter=True)
+    step = STEP_AMPLITUDE[axis] if amplitude is None else amplitude
     return simulate_nonlinear_step(QuadController(laws, af), axis, dt=dt, horizon_s=horizon_s,
-                                   reference=STEP_AMPLITUDE[axis])
+                                   reference=step)
 
 
-def _cost(run: StepRun, spec: StepSpec) -> float:
-    y = run.y / run.reference
-    t = run.t_s
-    if not np.all(np.isfinite(y)):
-        return 1e9
-    ise = float(np.sum((1.0 - y) ** 2) * (t[1] - t[0]))
-    over = np.maximum(y - (spec.upper_bound - MARGIN), 0.0)
-    under = np.zeros_like(y)
-    for seg in spec.lower_envelope:
-        inside = (t > seg.t0_s) & (t < seg.t1_s)
-        under[inside] = np.maximum(seg.y_min + MARGIN - y[inside], 0.0) if seg.y_min > 0 else 0.0
-    return ise + 1e4 * float(np.sum(over**2) + np.sum(under**2)) * (t[1] - t[0]) * 100
+def fly_set(gains: GainSet, law: Law, axis: str, af: Airframe, *, dt: float = 1.0 / RATE_HZ,
+            amplitude: float | None = None, horizon_s: float = 3.0) -> StepRun:
+    """A step of ``axis`` as the firmware flies ``gains``: ``law`` on all four axes.
+
+    ``dt`` in s, ``amplitude`` in rad or m (default :data:`STEP_AMPLITUDE`), from hover.
+    """
+    others = {a: gains.gains(law, a) for a in AXES}
+    return fly(law, axis, gains.gains(law, axis), af, dt=dt, others=others, others_law=law,
+               amplitude=amplitude, horizon_s=horizon_s)
 
 
-def tune(law: Law, axis: str, af: Airframe, *, dt: float = 2e-3, maxfev: int = 150) -> AxisGains:
-    """Tune one law × axis (see the module docstring); deterministic (no randomness)."""
+@dataclass(frozen=True)
+class Grade:
+    """One graded step of :func:`grade_set`.
+
+    Attributes
+    ----------
+    law, axis : Law, str
+    amplitude : float
+        The step, rad or m.
+    metrics : tools.grading.StepMetrics
+    failed : list of (str, str)
+        Name and detail of every failed spec line (empty: pass).
+    """
+
+    law: Law
+    axis: str
+    amplitude: float
+    metrics: StepMetrics
+    failed: list[tuple[str, str]]
+
+    @property
+    def passed(self) -> bool:
+        """Every spec line passed."""
+        return not self.failed
+
+
+def grade_set(gains: GainSet, af: Airframe, *, laws: Sequence[Law] = tuple(Law),
+              amplitudes: Sequence[Mapping[str, float]] = (STEP_AMPLITUDE, STEPCMD_AMPLITUDE),
+              spec: StepSpec | None = None, dt: float = 1.0 / RATE_HZ) -> list[Grade]:
+    """Grade ``laws`` × every axis of ``gains`` against ``spec`` (default the paper's).
+
+    Each law flies all four axes (:func:`fly_set`) at each amplitude map (rad or m per
+    axis) at period ``dt`` s; the exact :func:`tools.grading.check_spec` on every sample.
+    """
+    spec = spec or StepSpec.paper()
+    out = []
+    for amps in amplitudes:
+        for law in laws:
+            for axis in AXES:
+                run = fly_set(gains, law, axis, af, dt=dt, amplitude=amps[axis], horizon_s=spec.horizon_s)
+                m = step_metrics(run.t_s, run.y, reference=run.reference)
+                failed = [(c.name, c.detail) for c in check_spec(run.t_s, run.y, m, spec) if not c.passed]
+                out.append(Grade(law, axis, amps[axis], m, failed))
+    return out
+
+
+def tune_entry(law: Law, axis: str, entries: Mapping[str, AxisGains], af: Airframe, *,
+               seed: int = 0, starts: int = 1, maxiter: int = 30, margin: float = MARGIN,
+               report: Callable[[str], None] | None = None) -> tuner.TuneResult:
+    """SLSQP-tune ``law`` on ``axis`` from ``entries[axis]``, the other axes flying ``entries``.
+
+    Builds the problem with :func:`tools.tune.build_problem` (paper gain bounds, log10 Q
+    tuned for every LQR-family law, ``margin`` as a fraction of the step) and replaces
+    its flight by :func:`fly` with the other axes on the same law (the firmware's
+    configuration). Returns the :class:`tools.tune.TuneResult`.
+    """
+    base = start_set(af)
+    start = replace(base, entries=dict(base.entries) | {(law, a): entries[a] for a in AXES})
     spec = StepSpec.paper()
-    x0 = np.asarray(_start(law, axis, af), dtype=float)
+    problem = tuner.build_problem(plant="nonlinear", axis=axis, law=law, gains=start, spec=spec,
+                                  bounds=tuner.gain_bounds("paper"), rate_hz=RATE_HZ,
+                                  tune_q=law.uses_lqr, margin=margin)
+    dt = 1.0 / RATE_HZ
+    others = dict(entries)
 
-    def cost(v: np.ndarray) -> float:
-        try:
-            return _cost(fly(law, axis, _gains(law, v.tolist()), af, dt=dt), spec)
-        except (EmulatorError, ArithmeticError, ValueError):
-            return 1e9  # an unstable or undesignable trial gain is just a bad point
+    def fly_firmware(entry: AxisGains) -> StepRun:
+        return fly(law, axis, entry, af, dt=dt, others=others, others_law=law, horizon_s=spec.horizon_s)
 
-    # Log-parameters move by 0.3 (a factor 1.35); raw outer gains by 0.3 of the
-    # pole-placement size of a P, D and D² gain on this axis.
-    b = float(hover_axis_models(af)[axis].b[1, 0])
-    w = OMEGA_RADPS
-    outer = [w * w / b, 2.0 * w / b, 1.0 / b]
-    step = np.array([0.3] * 2 + [0.3 * s for s in outer][: x0.size - 2]) if law.uses_lqr \
-        else np.full(x0.size, 0.3)
-    simplex = np.vstack([x0] + [x0 + np.eye(x0.size)[i] * step[i] for i in range(x0.size)])
-    res = scipy.optimize.minimize(cost, x0, method="Nelder-Mead",
-                                  options={"maxfev": maxfev, "initial_simplex": simplex,
-                                           "xatol": 1e-4, "fatol": 1e-7})
-    return _gains(law, res.x)
+    # Ki >= 0: a negative integral gain leaves a slow real pole in the right half plane
+    # (near -Ki/Kp rad/s), invisible within the 3 s horizon but unstable in flight.
+    lower = np.where(np.array(problem.names) == "ki", np.maximum(problem.lower, 0.0), problem.lower)
+    problem = replace(problem, fly=fly_firmware, lower=lower)
+    return tuner.tune(problem, starts=starts, seed=seed, maxiter=maxiter, report=report)
+
+
+def tune_set(af: Airframe, *, seed: int = 0, starts: int = 1, maxiter: int = 30, margin: float = MARGIN,
+             laws: Sequence[Law] = tuple(Law), report: Callable[[str], None] | None = None
+             ) -> tuple[GainSet, list[str]]:
+    """Tune ``laws`` on all four axes (step 2 of the module docstring).
+
+    Returns the gain set (pole-placement starts for laws not tuned) and the list of
+    ``"LAW axis: why"`` problems (empty when every entry is feasible).
+    """
+    say = report or (lambda line: None)
+    entries = dict(start_set(af).entries)
+    problems: list[str] = []
+    for law in laws:
+        current = {a: entries[law, a] for a in AXES}
+        for sweep in range(1, SWEEPS + 1):
+            infeasible = []
+            for axis in AXES:
+                say(f"{law.label} {axis}: sweep {sweep}")
+                result = tune_entry(law, axis, current, af, seed=seed, starts=starts, maxiter=maxiter,
+                                    margin=margin, report=say)
+                current[axis] = replace(result.best.entry, prefilter=None)
+                if not result.feasible:
+                    infeasible.append(axis)
+            trial = GainSet("nonlinear", "nonlinear", True, entries | {(law, a): current[a] for a in AXES})
+            fails = [g for g in grade_set(trial, af, laws=[law]) if not g.passed]
+            say(f"{law.label}: sweep {sweep}: {len(infeasible)} infeasible, {len(fails)} failed grade(s)")
+            if not infeasible and not fails:
+                break
+        entries.update({(law, a): current[a] for a in AXES})
+        problems += [f"{law.label} {a}: infeasible" for a in infeasible]
+        problems += [f"{g.law.label} {g.axis} at {g.amplitude:g}: {g.failed[0][0]}" for g in fails]
+    return GainSet("nonlinear", "nonlinear", True, entries), problems
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(message)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Tune all 24 law × axis entries and write the gain-set YAML."""
-    p = argparse.ArgumentParser(prog="python -m tools.nonlinear_gains", description=__doc__.split("\n\n")[0])
+    """Tune all 24 law × axis entries and write the gain-set YAML (see the module docstring)."""
+    p = _Parser(prog="python -m tools.nonlinear_gains", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True, help="gain-set YAML to write")
-    p.add_argument("--maxfev", type=int, default=150, help="cost evaluations per law × axis")
-    args = p.parse_args(argv)
-    af = load_airframe()
-    entries = {}
-    for law in Law:
-        for axis in AXES:
-            entries[law, axis] = replace(tune(law, axis, af, maxfev=args.maxfev), prefilter=None)
-            sys.stdout.write(f"{law.label:8s} {axis:5s} {entries[law, axis]}\n")
+    p.add_argument("--seed", type=int, default=0, help="seed of the tuner's random starts (default 0)")
+    p.add_argument("--starts", type=int, default=1, metavar="K", help="tuner starts per entry (default 1)")
+    p.add_argument("--maxiter", type=int, default=30, help="SLSQP iterations per start (default 30)")
+    p.add_argument("--margin", type=float, default=MARGIN,
+                   help=f"constraint tightening, fraction of the step (default {MARGIN:g})")
+    try:
+        args = p.parse_args(argv)
+        if args.starts < 1 or args.maxiter < 1:
+            raise ConfigError("--starts and --maxiter must be >= 1")
+        if not args.out.parent.is_dir():
+            raise ConfigError(f"--out: no directory {args.out.parent}")
+
+        def say(line: str) -> None:
+            sys.stdout.write(line + "\n")
             sys.stdout.flush()
-    gs = GainSet("nonlinear", "nonlinear", True, entries)
-    header = ("# Gain set \"nonlinear\": generated by `python -m tools.nonlinear_gains --out "
-              "fcu/data/gains_nonlinear.yaml`.\n# Tuning method: see tools/nonlinear_gains.py and "
-              "docs/reproduction.md. Do not edit by hand.\n")
-    args.out.write_text(header + yaml.safe_dump(gs.to_mapping(), sort_keys=False))
-    return 0
+
+        af = load_airframe()
+        gains, problems = tune_set(af, seed=args.seed, starts=args.starts, maxiter=args.maxiter,
+                                   margin=args.margin, report=say)
+        if problems:
+            say(f"not writing {args.out}: " + "; ".join(problems))
+            return 1
+        command = (f"python -m tools.nonlinear_gains --out {args.out} --seed {args.seed} "
+                   f"--starts {args.starts} --maxiter {args.maxiter} --margin {args.margin:g}")
+        header = (f"# Gain set \"nonlinear\": generated by `{command}`\n"
+                  "# (the SLSQP tuner of tools/tune.py from pole-placement starts; method:\n"
+                  "# tools/nonlinear_gains.py, docs/reproduction.md). Do not edit by hand.\n")
+        args.out.write_text(header + yaml.safe_dump(gains.to_mapping(), sort_keys=False), encoding="utf-8")
+        loaded = load_gain_set(args.out if "/" in str(args.out) else f"./{args.out}")
+        if dict(loaded.entries) != dict(gains.entries):
+            raise ConfigError(f"{args.out}: the written gain set does not load back identically")
+        say(f"wrote {args.out}")
+        return 0
+    except (_UsageError, EmulatorError, OSError) as exc:
+        sys.stderr.write(f"python -m tools.nonlinear_gains: error: {exc}\n")
+        return 2
 
 
 if __name__ == "__main__":
