@@ -23,6 +23,7 @@ import dataclasses
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -121,21 +122,24 @@ def realtime(seconds: float, telemetry: bool) -> None:
         c.close()
 
 
+def _feeder(emu: Emulator, plant: str) -> Callable[[], None]:
+    """The per-tick hook: offboard setpoints at 50 Hz on the paper plant, as a ground tool sends them."""
+    fw = emu.firmware
+    ticks = iter(range(1 << 62))
+
+    def feed() -> None:
+        if plant == "paper" and next(ticks) % 20 == 0:
+            fw.set_attitude_target(0.1, 0.0, None)
+    return feed
+
+
 def lockstep(plant: str, seconds: float) -> None:
     rates = {}
     for telemetry in (False, True):
         config = LoopConfig(rate_hz=1000.0, speedup=None, duration_s=seconds, io_every=LOCKSTEP_IO_EVERY)
         emu, closers = _emulator(plant, config, telemetry)
         t0 = time.perf_counter()
-        if plant == "paper":
-            # Offboard setpoints stream at 50 Hz, as a ground tool would send them.
-            fw = emu.firmware
-            for _ in range(round(seconds * 50)):
-                fw.set_attitude_target(0.1, 0.0, None)
-                for _ in range(20):
-                    emu.tick()
-        else:
-            emu.run()
+        emu.run(on_tick=_feeder(emu, plant))  # the loop fcu --speedup max runs (it persists in on_tick)
         rates[telemetry] = seconds / (time.perf_counter() - t0)
         for c in closers:
             c.close()

@@ -156,7 +156,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     saved_version = store.version
     every = max(1, round(PERSIST_EVERY_S * args.rate))
 
-    def persist(snapshot: object) -> None:
+    def persist() -> None:
         # Save changed parameters every PERSIST_EVERY_S of simulated time, atomically.
         nonlocal saved_version
         if args.params is not None and round(emulator.t_s * args.rate) % every == 0 \
@@ -166,7 +166,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     status = 0
     try:
-        stats = emulator.run(stop, after_tick=persist)
+        stats = emulator.run(stop, on_tick=persist)
         logger.info("stopped after %d ticks, %d late, %d overruns",
                     stats.ticks, stats.late_ticks, stats.overruns)
     except EmulatorError as exc:

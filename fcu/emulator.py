@@ -134,16 +134,29 @@ class Emulator:
         return self.snapshot
 
     def run(self, stop: threading.Event | None = None,
-            after_tick: Callable[[Snapshot], object] | None = None) -> LoopStats:
+            after_tick: Callable[[Snapshot], object] | None = None,
+            on_tick: Callable[[], object] | None = None) -> LoopStats:
         """Run the loop with this emulator's :class:`LoopConfig` until done or ``stop`` is set.
 
-        ``after_tick`` (optional) receives each tick's snapshot (persisting parameters,
-        recording a trajectory).
+        ``after_tick`` (optional) receives each tick's snapshot (recording a trajectory);
+        ``on_tick`` (optional) is called after each tick without one (persisting
+        parameters, feeding setpoints): building a snapshot every tick would cost a
+        third of a lockstep tick. At most one of the two may be given.
         """
-        if after_tick is None:
-            return run_loop(self.tick, self.config, stop)
-        hook = after_tick
-        return run_loop(lambda: hook(self.step()), self.config, stop)
+        if after_tick is not None and on_tick is not None:
+            raise ConfigError("give after_tick or on_tick, not both")
+        if after_tick is not None:
+            hook = after_tick
+            return run_loop(lambda: hook(self.step()), self.config, stop)
+        if on_tick is not None:
+            plain = on_tick
+            tick = self.tick
+
+            def step() -> None:
+                tick()
+                plain()
+            return run_loop(step, self.config, stop)
+        return run_loop(self.tick, self.config, stop)
 
     def _snapshot(self) -> Snapshot:
         s = self.vehicle.kinematics()

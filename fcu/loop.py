@@ -34,8 +34,10 @@ MAX_BEHIND_TICKS = 50
 #: A tick that starts later than this after its deadline counts as late (s).
 LATE_S = 0.0005
 #: Lockstep reads (and flushes) the ground links every this many ticks
-#: (:attr:`LoopConfig.io_every`): one 50 Hz telemetry period at 1 kHz.
-LOCKSTEP_IO_EVERY = 20
+#: (:attr:`LoopConfig.io_every`): 50 ms of simulated time at 1 kHz, about 0.5 ms of wall
+#: time at 100x. Each service wakes the ground station's process once per link; at the
+#: default rates the telemetry of 50 ticks fits one datagram per link.
+LOCKSTEP_IO_EVERY = 50
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mav
 
-from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
+from fcu.loop import LoopConfig
 from mavlink_bridge.bridge import DATAGRAM_BUDGET
 
 from .helpers import RATE_HZ, Rig, decode
@@ -29,13 +29,14 @@ def test_one_publish_sends_its_frames_together_within_the_budget() -> None:
 
 def test_lockstep_io_every_gathers_ticks_and_reads_commands_only_on_io_ticks() -> None:
     rig = Rig()
-    rig.emu.config = LoopConfig(rate_hz=RATE_HZ, speedup=None, io_every=LOCKSTEP_IO_EVERY)
+    every = 20
+    rig.emu.config = LoopConfig(rate_hz=RATE_HZ, speedup=None, io_every=every)
     gcs = rig.peer()
     gcs.send(_heartbeat())
-    rig.step(LOCKSTEP_IO_EVERY)  # ticks 0..19: read at tick 0, flushed after tick 19
+    rig.step(every)  # ticks 0..19: read at tick 0, flushed after tick 19
     first = rig.link.take()
     gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-    rig.step(LOCKSTEP_IO_EVERY - 1)  # ticks 20..38: read at tick 20
+    rig.step(every - 1)  # ticks 20..38: read at tick 20
     assert [a.result for a in gcs.acks()] == [mav.MAV_RESULT_ACCEPTED]
     rig.step(1)
     gathered = rig.link.take()
