@@ -15,7 +15,6 @@ saved, sockets closed), 2 for bad usage or input (one line on stderr).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import math
 import signal
@@ -27,7 +26,7 @@ from types import FrameType
 
 from fcu.emulator import Emulator
 from fcu.firmware import Firmware
-from fcu.gains import GainSet, load_gain_set
+from fcu.gains import GainSet, default_gain_set, load_gain_set
 from fcu.laws import Law
 from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
 from fcu.params import ParamStore
@@ -66,8 +65,8 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fcu", description="Emulated quadcopter autopilot (MAVLink 2 over UDP).")
     p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper")
     p.add_argument("--law", help="pid|pd|lqr|plqr|pdlqr|pd2lqr (default pd2lqr, or FCU_LAW of --params)")
-    p.add_argument("--gains", help="gain set name or YAML (default: 'paper' with the reference prefilter on "
-                                   "for the paper plant, 'nonlinear' for the nonlinear plant; "
+    p.add_argument("--gains", help="gain set name or YAML (default: 'tuned' for the paper plant, the six "
+                                   "laws tuned by fcu-tune; 'nonlinear' for the nonlinear plant; "
                                    "--gains paper flies the printed laws exactly)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate (default 1000)")
     p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max",
@@ -93,9 +92,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
     law = Law.parse(args.law or "pd2lqr")
     gains: GainSet
     if args.gains is None:
-        gains = load_gain_set("paper" if args.plant == "paper" else "nonlinear")
-        if args.plant == "paper":
-            gains = dataclasses.replace(gains, prefilter=True)
+        gains = default_gain_set(args.plant)
     else:
         gains = load_gain_set(args.gains)
     if gains.plant != args.plant:

@@ -200,6 +200,23 @@ class GainSet:
         return {"name": self.name, "plant": self.plant, "prefilter": self.prefilter, "laws": laws}
 
 
+#: The emulator's default gain set per plant (see :func:`default_gain_set`).
+DEFAULT_GAIN_SETS = {"paper": "tuned", "nonlinear": "nonlinear"}
+
+
+def default_gain_set(plant: str) -> GainSet:
+    """The gain set ``fcu`` flies when ``--gains`` is not given.
+
+    Paper plants: ``tuned`` — the six laws tuned by ``fcu-tune`` under the §4 envelope
+    with the unit-DC prefilter on (every entry meets the paper's spec; the printed
+    ``paper`` gains do not all track without steady-state error). Nonlinear plant:
+    ``nonlinear``. ``--gains paper`` flies the printed laws exactly.
+    """
+    if plant not in DEFAULT_GAIN_SETS:
+        raise ConfigError(f"plant must be one of {sorted(DEFAULT_GAIN_SETS)}, got {plant!r}")
+    return load_gain_set(DEFAULT_GAIN_SETS[plant])
+
+
 def load_gain_set(source: str | Path) -> GainSet:
     """Load a shipped gain set by name (``paper``) or a gain-set YAML file by path."""
     text = str(source)

@@ -196,13 +196,11 @@ def _verdict(failed: Sequence[tuple[str, str]]) -> str:
 
 
 def block_params() -> str:
-    """The firmware's parameter table for the default gain set (paper gains, prefilter on)."""
-    from dataclasses import replace
-
+    """The firmware's parameter table for the default gain set (``tuned`` on the paper plant)."""
+    from fcu.gains import default_gain_set
     from fcu.params import build_param_table, markdown_table
 
-    gains = replace(load_gain_set("paper"), prefilter=True)
-    return markdown_table(build_param_table(gains, load_airframe()))
+    return markdown_table(build_param_table(default_gain_set("paper"), load_airframe()))
 
 
 def block_mavlink() -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import signal
 import socket
@@ -15,7 +14,7 @@ from xml.etree import ElementTree as ET
 import pytest
 import yaml
 
-from fcu.gains import load_gain_set
+from fcu.gains import default_gain_set
 from fcu.laws import Law
 from tools import paper_tables as pt
 from tools import stepcmd
@@ -25,8 +24,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def offline() -> dict[str, dict[Law, pt.Cell]]:
-    """paper-tables with the emulator's default gains (paper, prefilter on), 1 kHz."""
-    return pt.run_all(dataclasses.replace(load_gain_set("paper"), prefilter=True), rate_hz=1000.0)
+    """paper-tables with the emulator's default gains (``tuned`` on the paper plant), 1 kHz."""
+    return pt.run_all(default_gain_set("paper"), rate_hz=1000.0)
 
 
 def _run(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess[str]:
