@@ -216,13 +216,16 @@ def fly_paper(law: Law, axis: str, entry: AxisGains, case: Case, *, prefilter: b
 
 
 def fly_nonlinear(law: Law, axis: str, entry: AxisGains, case: Case, *, dt: float = 1e-3,
-                  airframe: Airframe | None = None, horizon_s: float = 3.0) -> StepRun:
+                  airframe: Airframe | None = None, horizon_s: float = 3.0,
+                  others: Mapping[str, AxisGains] | None = None, others_law: Law | None = None) -> StepRun:
     """A step of ``law`` on ``axis`` of the nonlinear quadcopter perturbed by ``case``.
 
-    As :func:`tools.nonlinear_gains.fly` (the other axes held by its PD, unit-DC
-    prefilter on, the step of its ``STEP_AMPLITUDE``), except that the vehicle flown is
-    :func:`perturbed_airframe` while every law, the thrust feed-forward and the mixer
-    keep ``airframe`` (default ``plant/data/airframe.yaml``). ``dt`` s.
+    As :func:`tools.nonlinear_gains.fly` (unit-DC prefilter on, the step of its
+    ``STEP_AMPLITUDE``; the other axes fly ``others_law`` with ``others``, by default its
+    PD hold gains), except that the vehicle flown is :func:`perturbed_airframe` while
+    every law, the thrust feed-forward and the mixer keep ``airframe`` (default
+    ``plant/data/airframe.yaml``). ``dt`` s. :func:`robustness` flies a set the
+    firmware's way: ``law`` on all four axes with the set's gains.
     """
     from fcu.controller import STATE_INDEX, U_INDEX, QuadController, hover_axis_models
     from plant.quadcopter import Quadcopter, hover_state
@@ -233,8 +236,10 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, case: Case, *, dt: floa
                           f"horizon={horizon_s!r}")
     af = airframe or load_airframe()
     models = hover_axis_models(af)
+    hold_law = ng.HOLD_LAW if others_law is None else others_law
     laws = {a: (build_law(law, entry, models[a], prefilter=True) if a == axis else
-                build_law(ng.HOLD_LAW, ng.hold_gains(a, af), models[a], prefilter=True)) for a in AXES}
+                build_law(hold_law, (others or {}).get(a) or ng.hold_gains(a, af), models[a],
+                          prefilter=True)) for a in AXES}
     controller = QuadController(laws, af)
     # As fcu.simulate.simulate_nonlinear_step, but the vehicle is the perturbed airframe:
     # it starts in its own hover (rotors at its hover speed) at 10 m.
@@ -325,7 +330,8 @@ def robustness(gains: GainSet, *, cases: Sequence[Case] = CASES, rate_hz: float 
                                         airframe=af, horizon_s=spec.horizon_s)
                     else:
                         run = fly_nonlinear(law, axis, entry, case, dt=dt, airframe=af,
-                                            horizon_s=spec.horizon_s)
+                                            horizon_s=spec.horizon_s, others_law=law,
+                                            others={a: gains.gains(law, a) for a in AXES})
                     if not np.all(np.isfinite(run.y)):
                         raise SimulationError("the response is not finite")
                     metrics = step_metrics(run.t_s, run.y, reference=run.reference)

@@ -93,6 +93,17 @@ def test_nonlinear_nominal_case_is_nonlinear_gains_fly() -> None:
     assert np.array_equal(ours.y, ref.y)
 
 
+def test_nonlinear_set_is_flown_the_firmware_way() -> None:
+    """Nominal robustness of a nonlinear set = tools.nonlinear_gains.fly_set (one law on all axes)."""
+    af = load_airframe()
+    gs = load_gain_set("nonlinear")
+    entry = gs.gains(Law.PID, "pitch")
+    ours = rb.fly_nonlinear(Law.PID, "pitch", entry, NOMINAL, horizon_s=0.5, others_law=Law.PID,
+                            others={a: gs.gains(Law.PID, a) for a in ("roll", "pitch", "yaw", "z")})
+    ref = ng.fly_set(gs, Law.PID, "pitch", af, dt=1e-3, horizon_s=0.5)
+    assert np.array_equal(ours.y, ref.y)
+
+
 def test_nonlinear_mass_off_keeps_the_controller_nominal() -> None:
     """A heavier vehicle with the nominal thrust feed-forward sinks on a z step's start."""
     af = load_airframe()
