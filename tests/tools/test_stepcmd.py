@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import socket
@@ -14,7 +15,7 @@ from xml.etree import ElementTree as ET
 import pytest
 import yaml
 
-from fcu.gains import default_gain_set
+from fcu.gains import load_gain_set
 from fcu.laws import Law
 from tools import paper_tables as pt
 from tools import stepcmd
@@ -22,10 +23,24 @@ from tools import stepcmd
 ROOT = Path(__file__).resolve().parents[2]
 
 
+#: The fidelity tests fly the paper's gains with the prefilter on: their responses take
+#: 0.25-0.35 s, so 1 % of a time is several loop ticks (the tuned set settles in ~30 ms,
+#: where 1 % is a third of a tick).
+FIDELITY_SET = dataclasses.replace(load_gain_set("paper"), name="paper-prefilter", prefilter=True)
+
+
+@pytest.fixture(scope="module")
+def fidelity_gains(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """:data:`FIDELITY_SET` as a YAML file for ``fcu --gains``."""
+    path = tmp_path_factory.mktemp("gains") / "paper_prefilter.yaml"
+    path.write_text(yaml.safe_dump(FIDELITY_SET.to_mapping(), sort_keys=False), encoding="utf-8")
+    return str(path)
+
+
 @pytest.fixture(scope="module")
 def offline() -> dict[str, dict[Law, pt.Cell]]:
-    """paper-tables with the emulator's default gains (``tuned`` on the paper plant), 1 kHz."""
-    return pt.run_all(default_gain_set("paper"), rate_hz=1000.0)
+    """paper-tables with :data:`FIDELITY_SET`, 1 kHz."""
+    return pt.run_all(FIDELITY_SET, rate_hz=1000.0)
 
 
 def _run(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess[str]:
@@ -35,12 +50,12 @@ def _run(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess[str]
 
 @pytest.mark.parametrize(("axis", "law"), [("roll", Law.PD), ("pitch", Law.PID), ("yaw", Law.PD),
                                            ("z", Law.PD)])
-def test_each_axis_lockstep_matches_offline_within_1pct(tmp_path: Path, offline: Any, axis: str,
-                                                        law: Law) -> None:
+def test_each_axis_lockstep_matches_offline_within_1pct(tmp_path: Path, offline: Any, fidelity_gains: str,
+                                                        axis: str, law: Law) -> None:
     out = tmp_path / "r.json"
     amp = "1" if axis == "z" else "5"
     proc = _run("--axis", axis, "--law", law.cli, "--amplitude", amp, "--json", str(out),
-                "--spawn", "--speedup", "max")
+                "--spawn", "--speedup", "max", "--gains", fidelity_gains)
     assert proc.returncode in (0, 1), proc.stderr
     got = json.loads(out.read_text())
     ref = offline[axis][law].metrics
@@ -50,10 +65,11 @@ def test_each_axis_lockstep_matches_offline_within_1pct(tmp_path: Path, offline:
     assert got["law"] == law.label and got["axis"] == axis
 
 
-def test_real_time_fidelity_and_every_output(tmp_path: Path, offline: Any) -> None:
+def test_real_time_fidelity_and_every_output(tmp_path: Path, offline: Any, fidelity_gains: str) -> None:
     files = {k: tmp_path / f"r.{k}" for k in ("json", "csv", "png", "xml")}
     proc = _run("--axis", "roll", "--law", "pd", "--json", str(files["json"]), "--csv", str(files["csv"]),
-                "--plot", str(files["png"]), "--junit", str(files["xml"]), "--spawn", "--speedup", "1")
+                "--plot", str(files["png"]), "--junit", str(files["xml"]), "--spawn", "--speedup", "1",
+                "--gains", fidelity_gains)
     assert proc.returncode == 0, proc.stderr  # PD roll meets the paper's spec
     assert "verdict: PASS" in proc.stdout and "rise_s" in proc.stdout
     got = json.loads(files["json"].read_text())
