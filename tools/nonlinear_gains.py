@@ -7,19 +7,18 @@
 
 How the gains are made (documented in ``docs/reproduction.md`` and the YAML header):
 
-1. **Start** (start 0 of the tuner) from pole placement on the per-axis hover
-   linearisation (a double integrator ``ÿ = b·u``, b = 1/I or 1/m): closed-loop poles
-   at ``-ω`` with ω = :data:`OMEGA_RADPS` (critically damped, fast enough for the §4
-   envelope). For the LQR family Q is chosen so that the LQR alone puts both poles at
-   ``-ω`` (R = 1) and the outer gains start at a tenth of the PD's. Starts 1…K−1 are the tuner's seeded
-   random perturbations of start 0 (``--starts``, ``--seed``).
-2. **Tune** with :func:`tools.tune.tune` (SLSQP under the §4 envelope, the paper's
-   gain bounds ±150 with Ki >= 0, :data:`MARGIN` constraint tightening so that the
-   gains also hold over MAVLink), each law × axis on the full nonlinear plant (eq 36, rotors, mixer,
-   the firmware's own law code at 1 kHz) **flying the same law on all four axes, as the
-   firmware does**: the other axes fly their current entries of the set being made.
-   The four axes of a law are tuned in turn (roll, pitch, yaw, z) and the sweep is
-   repeated (at most :data:`SWEEPS` times) until all four pass together.
+1. **Start** (start 0 of the tuner, clipped to the bounds) from pole placement on the
+   per-axis hover linearisation (a double integrator ``ÿ = b·u``, b = 1/I or 1/m):
+   closed-loop poles at ``-ω`` with ω = :data:`OMEGA_RADPS` (critically damped, fast
+   enough for the §4 envelope); see :func:`start_gains`. Starts 1…K−1 are the tuner's
+   seeded random perturbations of start 0 (``--starts``, ``--seed``).
+2. **Tune** with :func:`tools.tune.tune` (SLSQP under the §4 envelope, the paper's gain
+   bounds ±150 with Ki >= 0, :data:`MARGIN` constraint tightening so that the gains
+   also hold over MAVLink), each law × axis on the full nonlinear plant (eq 36, rotors,
+   mixer, the firmware's own law code at 1 kHz) **flying the same law on all four
+   axes, as the firmware does**: the other axes fly their current entries of the set
+   being made. The four axes of a law are tuned in turn (roll, pitch, yaw, z) and the
+   sweep is repeated (at most :data:`SWEEPS` times) until all four pass together.
 3. **Grade** every law × axis as the firmware flies the set (:func:`grade_set`): at the
    tuning steps (:data:`STEP_AMPLITUDE`) and at ``stepcmd``'s default steps
    (:data:`STEPCMD_AMPLITUDE`). The set is written only if every grade passes (else
@@ -323,6 +322,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = p.parse_args(argv)
         if args.starts < 1 or args.maxiter < 1:
             raise ConfigError("--starts and --maxiter must be >= 1")
+        if not (math.isfinite(args.margin) and 0.0 <= args.margin < 0.01):
+            raise ConfigError(f"--margin must be in [0, 0.01), got {args.margin!r}")
         if not args.out.parent.is_dir():
             raise ConfigError(f"--out: no directory {args.out.parent}")
 

@@ -103,6 +103,7 @@ def test_unit_yaw_step_is_physically_impossible_inside_the_envelope() -> None:
     (["--out", "/nonexistent-dir/g.yaml"], "no directory"),
     (["--out", "g.yaml", "--maxiter", "0"], "--maxiter"),
     (["--out", "g.yaml", "--seed", "x"], "invalid int"),
+    (["--out", "g.yaml", "--margin", "nan"], "--margin"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args: list[str], match: str, tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "tools.nonlinear_gains", *args], capture_output=True,
