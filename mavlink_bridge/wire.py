@@ -158,6 +158,13 @@ class FrameEncoder:
                 values.append(v)
         bad = 0
         if sanitize:
+            # Fast path: a sum is finite exactly when every term is (short of overflow, which
+            # takes the slow path too), and packing refuses floats beyond the float32 range.
+            try:
+                if math.isfinite(sum(values)):  # type: ignore[arg-type]
+                    return Prepared(msg, plan, plan.packer.pack(*values).rstrip(b"\0") or b"\0", 0)
+            except (OverflowError, TypeError):
+                pass
             for i in plan.floats:
                 v = values[i]
                 if not -FLOAT32_MAX <= v <= FLOAT32_MAX:  # type: ignore[operator]
