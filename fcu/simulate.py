@@ -13,6 +13,7 @@ import numpy as np
 
 from fcu.controller import STATE_INDEX, U_INDEX, QuadController
 from fcu.laws import ControlLaw
+from plant.airframe import Airframe
 from plant.errors import ConfigError
 from plant.linear import AXES, AxisPlant, DiscreteAxis
 from plant.quadcopter import Quadcopter, hover_state
@@ -67,20 +68,23 @@ def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: fl
 
 def simulate_nonlinear_step(controller: QuadController, axis: str, *, dt: float,
                             horizon_s: float = 3.0, reference: float = 1.0,
-                            altitude_m: float = 10.0) -> StepRun:
+                            altitude_m: float = 10.0, vehicle: Airframe | None = None) -> StepRun:
     """Fly a step on one axis of the nonlinear quadcopter, the others holding their hover setpoint.
 
     The vehicle starts in hover at ``altitude_m`` (m, up; clear of the ground) with the
     rotors at hover speed. At t = 0 the setpoint of ``axis`` steps by ``reference`` (rad
     or m) and the run lasts ``horizon_s``. The reported ``y`` and ``reference`` are the
     deviation from the start value, so the grading is that of a unit step from 0.
+    ``vehicle`` is the airframe flown (default the controller's own): a robustness study
+    flies a perturbed vehicle under the nominal controller; it starts in its own hover.
     """
     if axis not in AXES:
         raise ConfigError(f"unknown axis {axis!r}; expected one of {AXES}")
     if not (np.isfinite(dt) and dt > 0.0) or not (np.isfinite(horizon_s) and horizon_s >= 2 * dt):
         raise ConfigError(f"need dt > 0 and a horizon of at least two periods, got dt={dt!r}, "
                           f"horizon={horizon_s!r}")
-    quad = Quadcopter(controller.airframe, hover_state(controller.airframe, z_m=altitude_m))
+    flown = controller.airframe if vehicle is None else vehicle
+    quad = Quadcopter(flown, hover_state(flown, z_m=altitude_m))
     x = quad.state_vector
     controller.reset(x)
     base = [0.0, 0.0, 0.0, altitude_m]

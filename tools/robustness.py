@@ -53,7 +53,7 @@ import numpy as np
 
 from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
 from fcu.laws import AxisMeasurement, ControlLaw, Law
-from fcu.simulate import StepRun, simulate_step
+from fcu.simulate import StepRun, simulate_nonlinear_step, simulate_step
 from plant.airframe import Airframe, load_airframe
 from plant.errors import ConfigError, EmulatorError, SimulationError
 from plant.linear import AXES, AxisPlant, paper_plants, zoh_discretize
@@ -227,8 +227,7 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, case: Case, *, dt: floa
     ``plant/data/airframe.yaml``). ``dt`` s. :func:`robustness` flies a set the
     firmware's way: ``law`` on all four axes with the set's gains.
     """
-    from fcu.controller import STATE_INDEX, U_INDEX, QuadController, hover_axis_models
-    from plant.quadcopter import Quadcopter, hover_state
+    from fcu.controller import QuadController, hover_axis_models
     from tools import nonlinear_gains as ng
 
     if not (math.isfinite(dt) and dt > 0.0 and math.isfinite(horizon_s) and horizon_s >= 2 * dt):
@@ -241,29 +240,8 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, case: Case, *, dt: floa
                 build_law(hold_law, (others or {}).get(a) or ng.hold_gains(a, af), models[a],
                           prefilter=True)) for a in AXES}
     controller = QuadController(laws, af)
-    # As fcu.simulate.simulate_nonlinear_step, but the vehicle is the perturbed airframe:
-    # it starts in its own hover (rotors at its hover speed) at 10 m.
-    vehicle = perturbed_airframe(af, case)
-    altitude_m = 10.0
-    quad = Quadcopter(vehicle, hover_state(vehicle, z_m=altitude_m))
-    x = quad.state_vector
-    controller.reset(x)
-    base = [0.0, 0.0, 0.0, altitude_m]
-    setpoint = list(base)
-    k_axis = AXES.index(axis)
-    reference = ng.STEP_AMPLITUDE[axis]
-    setpoint[k_axis] += reference
-    i_state = STATE_INDEX[axis][0]
-    n = round(horizon_s / dt)
-    ys = np.empty(n + 1)
-    us = np.empty(n + 1)
-    for k in range(n + 1):
-        ys[k] = x[i_state] - base[k_axis]
-        result = controller.update(setpoint, x, dt)
-        us[k] = result.u_achieved[U_INDEX[axis]]
-        quad.step(result.omega_cmd_radps, dt)
-        x = quad.state_vector
-    return StepRun(np.arange(n + 1) * dt, ys, us, float(reference))
+    return simulate_nonlinear_step(controller, axis, dt=dt, horizon_s=horizon_s,
+                                   reference=ng.STEP_AMPLITUDE[axis], vehicle=perturbed_airframe(af, case))
 
 
 @dataclass(frozen=True)
