@@ -79,7 +79,7 @@ class Emulator:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
         self.firmware = firmware
-        self.config = config
+        self.config = config  # the property below also caches dt and io_every for the tick
         self.io = io
         self.vehicle: Vehicle = (PaperVehicle(config.dt) if firmware.plant == "paper"
                                  else NonlinearVehicle(firmware.airframe, config.dt))
@@ -88,6 +88,17 @@ class Emulator:
         self._k = 0
         self._snap: Snapshot | None = None
         self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source
+
+    @property
+    def config(self) -> LoopConfig:
+        """Rate, pacing and duration (settable: a new config applies from the next tick)."""
+        return self._config
+
+    @config.setter
+    def config(self, config: LoopConfig) -> None:
+        self._config = config
+        self._dt = config.dt  # LoopConfig.dt divides on every access: once here, not per tick
+        self._io_every = config.io_every
 
     @property
     def snapshot(self) -> Snapshot:
@@ -100,7 +111,7 @@ class Emulator:
     @property
     def t_s(self) -> float:
         """Simulated time of the next tick, s (exactly ``k·dt``)."""
-        return self._k * self.config.dt
+        return self._k * self._dt
 
     def step(self) -> Snapshot:
         """Run one tick (see the module docstring) and return the new snapshot."""
@@ -109,9 +120,9 @@ class Emulator:
 
     def tick(self) -> None:
         """Run one tick (see the module docstring)."""
-        dt = self.config.dt
+        dt = self._dt
         io = self.io
-        every = self.config.io_every
+        every = self._io_every
         if io is not None and self._k % every == 0:
             io.poll(self._k * dt)
         if self._script:
@@ -165,7 +176,7 @@ class Emulator:
         rotors = s.rotor_radps
         sp = fw.setpoint
         return build_snapshot((
-            self._k * self.config.dt, s.roll_rad, s.pitch_rad, s.yaw_rad,
+            self._k * self._dt, s.roll_rad, s.pitch_rad, s.yaw_rad,
             s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps, s.x_m, s.y_m, s.z_m,
             s.vx_mps, s.vy_mps, s.vz_mps, (rotors[0], rotors[1], rotors[2], rotors[3]),
             last.u, (sp[0], sp[1], sp[2], sp[3]), fw.setpoint_t_s, fw.mode, fw.state, int(fw.law),

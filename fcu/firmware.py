@@ -168,6 +168,7 @@ class Firmware:
             raise ConfigError(f"plant must be 'paper' or 'nonlinear', got {plant!r}")
         self.params = params
         self.plant = plant
+        self._nonlinear = plant == "nonlinear"
         #: Simulated time of the tick being run (its measurement instant), s.
         self.t_s = 0.0
         #: Simulated time of the next tick: commands between ticks act, and are stamped, then.
@@ -198,7 +199,7 @@ class Firmware:
         #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
         self.sensor_noise = SensorNoise.from_params(params.get)
         self._models = self._design_models()
-        self.laws = self._build(self.law)
+        self._install(self._build(self.law))
         params.drain_changes()
         #: The parameter values in force (a lock-free mirror of the store for the loop; a
         #: refused rebuild rolls the store back to these).
@@ -219,6 +220,8 @@ class Firmware:
     def _install(self, laws: dict[str, ControlLaw]) -> None:
         """Swap in new laws; they are reset bumplessly at the next tick (:meth:`_reset_laws`)."""
         self.laws = laws
+        # The four update methods in AXES order, bound once (the tick calls them 4000 times a second).
+        self._updates = tuple(laws[axis].update for axis in AXES)
         self._reset_due = True
 
     def _reset_laws(self, meas: Mapping[str, Measurement], dt: float) -> None:
@@ -388,12 +391,11 @@ class Firmware:
         try:
             if self._reset_due:
                 self._reset_laws(meas, dt)
-            sat, sp, laws = self._last.saturated, self.setpoint, self.laws
-            u = (laws["roll"].update(sp[0], meas["roll"], dt, sat),
-                 laws["pitch"].update(sp[1], meas["pitch"], dt, sat),
-                 laws["yaw"].update(sp[2], meas["yaw"], dt, sat),
-                 laws["z"].update(sp[3], meas["z"], dt, sat))
-            if self.plant == "nonlinear":
+            sat, sp = self._last.saturated, self.setpoint
+            roll, pitch, yaw, z = self._updates
+            u = (roll(sp[0], meas["roll"], dt, sat), pitch(sp[1], meas["pitch"], dt, sat),
+                 yaw(sp[2], meas["yaw"], dt, sat), z(sp[3], meas["z"], dt, sat))
+            if self._nonlinear:
                 mixed = allocate(u, meas, self.airframe)
                 self._last = Actuation(u, mixed.omega_cmd_tuple, mixed.saturated)
             else:

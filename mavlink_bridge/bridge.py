@@ -44,7 +44,7 @@ import logging
 import math
 import select
 from collections import deque
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from importlib import metadata
 from types import MappingProxyType
@@ -173,6 +173,8 @@ class MavlinkBridge:
         self._encoders = [FrameEncoder(sysid, compid) for _ in self.links]
         #: Broadcast frames waiting for the end of this poll/publish, per link.
         self._outbox: list[list[bytes]] = [[] for _ in self.links]
+        #: Per keyed stream (``Stream.key``): the key and the packed message last sent.
+        self._stream_cache: dict[int, tuple[Hashable, Prepared]] = {}
         self._queued = False
         # One poll(2) set over every link with a descriptor; the others are read every poll.
         self._poller = select.poll()
@@ -273,8 +275,22 @@ class MavlinkBridge:
         due = self._scheduler.due(now_s)
         if due:
             inp = self._telemetry_input(self._current())
+            cache = self._stream_cache
             for msg_id in due:
-                self._broadcast(STREAMS_BY_ID[msg_id].build(inp))
+                stream = STREAMS_BY_ID[msg_id]
+                if stream.key is None:
+                    self._broadcast(stream.build(inp))
+                    continue
+                key = stream.key(inp)
+                hit = cache.get(msg_id)
+                if hit is not None and hit[0] == key:
+                    self._broadcast_prepared(hit[1])
+                    continue
+                prepared = self._prepare(stream.build(inp))
+                if prepared is not None:
+                    self._broadcast_prepared(prepared)
+                    if not prepared.sanitized:
+                        cache[msg_id] = (key, prepared)
         if self._pending or self._params.busy or self._texts or self._firmware.events:
             while self._pending:
                 followup, sender = self._pending.popleft()
@@ -366,7 +382,11 @@ class MavlinkBridge:
     def _broadcast(self, msg: mav.MAVLink_message) -> None:
         """Queue ``msg`` for every link; :meth:`_flush_outbox` sends it (packetised)."""
         prepared = self._prepare(msg)
-        if prepared is None or not self.links:
+        if prepared is not None:
+            self._broadcast_prepared(prepared)
+
+    def _broadcast_prepared(self, prepared: Prepared) -> None:
+        if not self.links:
             return
         for enc, box in zip(self._encoders, self._outbox, strict=True):
             box.append(enc.frame(prepared))

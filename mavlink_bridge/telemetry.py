@@ -57,7 +57,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -345,12 +345,19 @@ class Stream:
         Rate before any SET_MESSAGE_INTERVAL, Hz (clamped to the loop rate).
     build : callable
         :class:`TelemetryInput` → message.
+    key : callable or None
+        :class:`TelemetryInput` → everything ``build`` reads, or None. While the key is
+        unchanged the message would be identical, so the bridge re-sends its packed
+        payload instead of building and packing it again (the setpoint echoes go out at
+        50 Hz but change only at a step). ``tests/mavlink_bridge/test_telemetry.py``
+        checks that inputs with equal keys build equal messages.
     """
 
     name: str
     msg_id: int
     default_rate_hz: float
     build: Callable[[TelemetryInput], mav.MAVLink_message]
+    key: Callable[[TelemetryInput], Hashable] | None = None
 
     @property
     def description(self) -> str:
@@ -361,16 +368,18 @@ class Stream:
 
 #: Every stream, in the order they go out when due together (HEARTBEAT first).
 STREAMS: tuple[Stream, ...] = (
-    Stream("HEARTBEAT", mav.MAVLINK_MSG_ID_HEARTBEAT, 1.0, heartbeat),
-    Stream("SYS_STATUS", mav.MAVLINK_MSG_ID_SYS_STATUS, 1.0, sys_status),
-    Stream("BATTERY_STATUS", mav.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, battery_status),
-    Stream("EXTENDED_SYS_STATE", mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0, extended_sys_state),
+    Stream("HEARTBEAT", mav.MAVLINK_MSG_ID_HEARTBEAT, 1.0, heartbeat, lambda t: (t.mode, t.state)),
+    Stream("SYS_STATUS", mav.MAVLINK_MSG_ID_SYS_STATUS, 1.0, sys_status, lambda t: (t.state, _prearm_ok(t))),
+    Stream("BATTERY_STATUS", mav.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, battery_status, lambda t: ()),
+    Stream("EXTENDED_SYS_STATE", mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0, extended_sys_state,
+           lambda t: (t.state, t.mode)),
     Stream("HOME_POSITION", mav.MAVLINK_MSG_ID_HOME_POSITION, 0.5, home_position),
     Stream("ATTITUDE", mav.MAVLINK_MSG_ID_ATTITUDE, 50.0, attitude),
     Stream("ATTITUDE_QUATERNION", mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 50.0, attitude_quaternion),
-    Stream("ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, 50.0, attitude_target),
+    Stream("ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, 50.0, attitude_target,
+           lambda t: (t.snap.setpoint[:3], time_boot_ms(t.snap.setpoint_time_s))),
     Stream("POSITION_TARGET_LOCAL_NED", mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 50.0,
-           position_target_local_ned),
+           position_target_local_ned, lambda t: (t.snap.setpoint[3], time_boot_ms(t.snap.setpoint_time_s))),
     Stream("LOCAL_POSITION_NED", mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 30.0, local_position_ned),
     Stream("GLOBAL_POSITION_INT", mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 20.0, global_position_int),
     Stream("SERVO_OUTPUT_RAW", mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 10.0, servo_output_raw),

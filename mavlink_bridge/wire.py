@@ -41,10 +41,6 @@ _CRC = struct.Struct("<H")
 _MAGIC_V2 = 0xFD
 
 
-def _reverse16(v: int) -> int:
-    return (_REVERSED[v & 0xFF] << 8) | _REVERSED[v >> 8]
-
-
 def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
     """MAVLink's checksum (CRC-16/MCRF4XX, "X.25") of ``data``, continuing from ``crc``.
 
@@ -58,7 +54,8 @@ def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
     >>> hex(x25_crc(b"123456789"))  # the catalogue check value of CRC-16/MCRF4XX
     '0x6f91'
     """
-    return _reverse16(binascii.crc_hqx(data.translate(_REVERSED), _reverse16(crc)))
+    r = binascii.crc_hqx(data.translate(_REVERSED), (_REVERSED[crc & 0xFF] << 8) | _REVERSED[crc >> 8])
+    return (_REVERSED[r & 0xFF] << 8) | _REVERSED[r >> 8]
 
 
 def wire_float(value: float) -> float:
@@ -173,17 +170,30 @@ class FrameEncoder:
         return Prepared(msg, plan, plan.packer.pack(*values).rstrip(b"\0") or b"\0", bad)
 
     def frame(self, prepared: Prepared) -> bytes:
-        """Frame a prepared message with this link's next sequence number."""
+        """Frame a prepared message with this link's next sequence number.
+
+        The frame is a pure function of the payload, the ids and the sequence number, so
+        the last one built from ``prepared`` is reused when those match (a broadcast to
+        links whose counters agree frames once).
+        """
         plan, payload = prepared.plan, prepared.payload
+        if prepared.frame_key == (self.seq, self.sysid, self.compid):
+            self.seq = (self.seq + 1) & 0xFF
+            return prepared.frame
+        key = (self.seq, self.sysid, self.compid)
         if plan is None:
             self._fallback.seq = self.seq
             self._fallback.send(prepared.msg)
             self.seq = self._fallback.seq
-            return self._sink.frame
-        body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, self.seq, self.sysid, self.compid,
-                            plan.msg_id & 0xFFFF, plan.msg_id >> 16) + payload
-        self.seq = (self.seq + 1) & 0xFF
-        return body + _CRC.pack(x25_crc(plan.crc_extra, x25_crc(body[1:])))
+            frame = self._sink.frame
+        else:
+            body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, self.seq, self.sysid, self.compid,
+                                plan.msg_id & 0xFFFF, plan.msg_id >> 16) + payload
+            self.seq = (self.seq + 1) & 0xFF
+            # One checksum over header (without the magic byte), payload and crc_extra.
+            frame = body + _CRC.pack(x25_crc(body[1:] + plan.crc_extra))
+        prepared.frame_key, prepared.frame = key, frame
+        return frame
 
 
 @dataclass(slots=True)
@@ -200,12 +210,17 @@ class Prepared:
         The packed, zero-trimmed payload (empty when ``plan`` is None).
     sanitized : int
         How many float values were replaced.
+    frame_key, frame : tuple and bytes
+        The last frame built from it and its ``(seq, sysid, compid)`` (see
+        :meth:`FrameEncoder.frame`).
     """
 
     msg: mav.MAVLink_message
     plan: _Plan | None
     payload: bytes
     sanitized: int
+    frame_key: tuple[int, int, int] = (-1, -1, -1)
+    frame: bytes = b""
 
 
 def _sanitize_fields(msg: mav.MAVLink_message) -> int:

@@ -157,7 +157,7 @@ class DiscreteAxis:
         Step period in s.
     """
 
-    __slots__ = ("_ad", "_bd", "_c", "_ca", "_cb", "_u", "_y", "dt", "n", "plant", "x")
+    __slots__ = ("_ad", "_bd", "_c", "_ca", "_cb", "_u", "dt", "n", "plant", "x", "y")
 
     def __init__(self, plant: AxisPlant, dt: float) -> None:
         ad, bd = plant.discretize(dt)
@@ -171,13 +171,10 @@ class DiscreteAxis:
         self._cb = float((plant.c @ plant.b)[0, 0])
         #: Canonical state (see the module docstring), as a tuple of floats.
         self.x: tuple[float, ...] = (0.0,) * self.n
-        self._y = 0.0
+        #: Output ``C x``: angle in rad or altitude in m (a plain attribute, not a property:
+        #: the laws read it every tick; like ``x``, set only by :meth:`step` and :meth:`reset`).
+        self.y = 0.0
         self._u = 0.0
-
-    @property
-    def y(self) -> float:
-        """Output ``C x``: angle in rad or altitude in m."""
-        return self._y
 
     def output_rate(self, u: float) -> float:
         """Output rate ``ẏ = C A x + C B u`` (unit/s) for the input ``u`` held now."""
@@ -200,13 +197,13 @@ class DiscreteAxis:
         self._u = 0.0
         if x is None:
             self.x = (0.0,) * self.n
-            self._y = 0.0
+            self.y = 0.0
             return
         vals = tuple(float(v) for v in x)
         if len(vals) != self.n or not all(np.isfinite(vals)):
             raise SimulationError(f"{self.plant.name} state must be {self.n} finite numbers, got {x!r}")
         self.x = vals
-        self._y = sum(c * xi for c, xi in zip(self._c, vals, strict=True))
+        self.y = sum(c * xi for c, xi in zip(self._c, vals, strict=True))
 
     def step(self, u: float) -> float:
         """Advance one period with input ``u`` held constant; return the new output."""
@@ -223,7 +220,7 @@ class DiscreteAxis:
             n1 = r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + bd[1] * u
             n2 = r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + bd[2] * u
             self.x = (n0, n1, n2)
-            self._y = y = c[0] * n0 + c[1] * n1 + c[2] * n2
+            self.y = y = c[0] * n0 + c[1] * n1 + c[2] * n2
             return y
         if self.n == 2:
             x0, x1 = x
@@ -231,14 +228,14 @@ class DiscreteAxis:
             n0 = r0[0] * x0 + r0[1] * x1 + bd[0] * u
             n1 = r1[0] * x0 + r1[1] * x1 + bd[1] * u
             self.x = (n0, n1)
-            self._y = y = c[0] * n0 + c[1] * n1
+            self.y = y = c[0] * n0 + c[1] * n1
             return y
         self.x = tuple(
             sum(a * xi for a, xi in zip(row, x, strict=True)) + b * u
             for row, b in zip(ad, bd, strict=True)
         )
-        self._y = sum(ci * xi for ci, xi in zip(c, self.x, strict=True))
-        return self._y
+        self.y = sum(ci * xi for ci, xi in zip(c, self.x, strict=True))
+        return self.y
 
 
 class LinearPlant:

@@ -212,3 +212,44 @@ def test_non_finite_snapshot_values_never_reach_the_wire() -> None:
     for msg in out.values():
         assert all(math.isfinite(f) for f in all_floats(msg)), msg
     assert out["GLOBAL_POSITION_INT"].relative_alt == 2**31 - 1  # huge but finite: clamped to the field
+
+
+_keyed = [s for s in STREAMS if s.key is not None]
+
+
+@pytest.mark.parametrize("stream", _keyed, ids=lambda s: s.name)
+def test_equal_keys_build_equal_messages(stream: object) -> None:
+    """A keyed stream's message depends on nothing but its key (the bridge re-sends it)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from mavlink_bridge.telemetry import Stream, TelemetryInput
+
+    assert isinstance(stream, Stream) and stream.key is not None
+    finite = st.floats(-10.0, 10.0)
+    quad = st.tuples(finite, finite, finite, finite)
+    modes, states = st.sampled_from(list(FlightMode)), st.sampled_from(list(VehicleState))
+
+    @settings(max_examples=60, deadline=None)
+    @given(a=st.tuples(finite, finite, finite, quad, quad, st.floats(0.0, 100.0), modes, states),
+           b=st.tuples(finite, finite, finite, quad, quad, st.floats(0.0, 100.0), modes, states),
+           plant=st.sampled_from(["paper", "nonlinear"]))
+    def check(a: tuple, b: tuple, plant: str) -> None:  # type: ignore[type-arg]
+        def inp(v: tuple) -> TelemetryInput:  # type: ignore[type-arg]
+            snap = snapshot(time_s=v[5] + 1.0, roll_rad=v[0], pitch_rad=v[1], yaw_rad=v[2], rotor_radps=v[3],
+                            setpoint=v[4], setpoint_time_s=v[5], plant=plant)
+            return TelemetryInput(snap, v[6], v[7], (47.0, 8.0, 400.0), 575.0)
+        ia, ib = inp(a), inp(b)
+        assert stream.key is not None
+        if stream.key(ia) == stream.key(ib):
+            ma, mb = stream.build(ia), stream.build(ib)
+            assert [getattr(ma, f) for f in ma.fieldnames] == [getattr(mb, f) for f in mb.fieldnames]
+
+    check()
+    # The key does see a change of what the message carries.
+    base = TelemetryInput(snapshot(setpoint=(0.1, 0.2, 0.3, 4.0), setpoint_time_s=1.0), FlightMode.OFFBOARD,
+                          VehicleState.AIRBORNE, (47.0, 8.0, 400.0), 575.0)
+    moved = TelemetryInput(snapshot(setpoint=(0.2, 0.2, 0.3, 5.0), setpoint_time_s=2.0),
+                           FlightMode.AUTO_LOITER, VehicleState.LANDING, (47.0, 8.0, 400.0), 575.0)
+    if stream.name != "BATTERY_STATUS":  # a constant
+        assert stream.key(base) != stream.key(moved)

@@ -99,3 +99,15 @@ def test_integer_out_of_range_raises_for_the_caller_to_count() -> None:
     msg = mav.MAVLink_attitude_message(-1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     with pytest.raises(struct.error):
         FrameEncoder(1, 1).encode(msg)
+
+
+def test_a_prepared_message_framed_on_several_links_matches_pymavlink_each_time() -> None:
+    a, b = FrameEncoder(1, 1), FrameEncoder(1, 1)
+    b.seq = 9
+    msg = mav.MAVLink_attitude_message(5, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+    prepared = a.prepare(msg)
+    assert a.frame(prepared) == _reference(msg, 0)   # built
+    assert b.frame(prepared) == _reference(msg, 9)   # other sequence: built again
+    b.seq = 0
+    assert b.frame(prepared) == _reference(msg, 0)   # same sequence and ids: reused
+    assert (a.seq, b.seq) == (1, 1)
