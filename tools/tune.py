@@ -5,7 +5,8 @@ Optimization style) with the gains bounded to ±150 and the unit-step response k
 inside an envelope. This tool does the same with :func:`scipy.optimize.minimize`
 (``method="SLSQP"``), on the firmware's own code path: each evaluation builds the law
 with :func:`fcu.gains.build_law` and flies a step with :func:`fcu.simulate.simulate_step`
-(paper plants) or :func:`tools.nonlinear_gains.fly` (the nonlinear quadcopter).
+(paper plants) or :func:`tools.nonlinear_gains.fly` (the nonlinear quadcopter, the law on
+all four axes with the starting set's gains on the others, as the firmware flies it).
 
 Usage::
 
@@ -702,6 +703,7 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
     hi = np.array([LOG_Q_BOUNDS[1] if n.startswith("log10_q") else bounds[1] for n in names])
     dt = 1.0 / rate_hz
     fly_law: Callable[[Law, AxisGains], StepRun]
+    fly_reference: Callable[[AxisGains], StepRun]
     reference: AxisGains
     if plant == "paper":
         model: AxisPlant = paper_plants()[axis]
@@ -711,22 +713,33 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
             return simulate_step(model, build_law(which, entry, model, prefilter=prefilter), dt=dt,
                                  horizon_s=spec.horizon_s)
 
+        def fly_reference(entry: AxisGains) -> StepRun:
+            return fly_law(Law.PD, entry)
+
         reference = replace(load_gain_set("paper").gains(Law.PD, axis), prefilter=None)
     else:
         from plant.airframe import load_airframe
         from tools import nonlinear_gains
 
         af = load_airframe()
+        # As the firmware flies it: the tuned law on all four axes, the others with the
+        # starting set's gains (tools.nonlinear_gains.fly_set).
+        others = {a: gains.gains(law, a) for a in AXES}
 
         def fly_law(which: Law, entry: AxisGains) -> StepRun:
-            return nonlinear_gains.fly(which, axis, entry, af, dt=dt, horizon_s=spec.horizon_s)
+            return nonlinear_gains.fly(which, axis, entry, af, dt=dt, horizon_s=spec.horizon_s,
+                                       others=others, others_law=which)
+
+        def fly_reference(entry: AxisGains) -> StepRun:
+            # The objective's fixed reference design: PD, the other axes on the PD hold gains.
+            return nonlinear_gains.fly(Law.PD, axis, entry, af, dt=dt, horizon_s=spec.horizon_s)
 
         reference = nonlinear_gains.hold_gains(axis, af)
 
     def fly(entry: AxisGains) -> StepRun:
         return fly_law(law, entry)
 
-    ise_ref, effort_ref = reference_terms(lambda entry: fly_law(Law.PD, entry), reference)
+    ise_ref, effort_ref = reference_terms(fly_reference, reference)
     return Problem(law, axis, start, names, lo, hi, fly, spec, dt, stride, margin, effort_weight,
                    ise_ref, effort_ref)
 

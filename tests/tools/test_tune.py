@@ -180,3 +180,16 @@ def test_prefilter_option_is_written_with_the_command(tmp_path: Path,
     text = out.read_text()
     assert "prefilter on" in text
     assert "# Regenerate: fcu-tune --axis yaw --law pd --prefilter --maxiter 2 --out" in text
+
+
+def test_nonlinear_problem_flies_the_law_on_every_axis_as_the_firmware_does() -> None:
+    """fcu-tune --plant nonlinear evaluates a candidate the way fly_set (the firmware) flies the set."""
+    from plant.airframe import load_airframe
+    from tools import nonlinear_gains as ng
+
+    gs = load_gain_set("nonlinear")
+    problem = tn.build_problem(plant="nonlinear", axis="roll", law=Law.PID, gains=gs, spec=StepSpec.paper(),
+                               bounds=tn.gain_bounds("paper"))
+    run = problem.fly(gs.gains(Law.PID, "roll"))
+    ref = ng.fly_set(gs, Law.PID, "roll", load_airframe(), dt=problem.dt_s)
+    assert np.array_equal(run.y, ref.y)
