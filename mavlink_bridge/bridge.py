@@ -62,7 +62,7 @@ from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
 from mavlink_bridge.stats import BridgeStats, Tally
 from mavlink_bridge.statustext import statustext_messages
-from mavlink_bridge.telemetry import STREAMS, STREAMS_BY_ID, TelemetryInput, sanitize_snapshot
+from mavlink_bridge.telemetry import STREAMS, STREAMS_BY_ID, Stream, TelemetryInput, sanitize_snapshot
 from mavlink_bridge.transport import RECV_BATCH, Addr, Link
 from mavlink_bridge.wire import FrameEncoder, Prepared
 from plant.errors import ConfigError
@@ -171,6 +171,7 @@ class MavlinkBridge:
         self.links: tuple[Link, ...] = tuple(links)
         self._parsers = [_new_parser() for _ in self.links]
         self._encoders = [FrameEncoder(sysid, compid) for _ in self.links]
+        self._packer = FrameEncoder(sysid, compid)  # packs payloads once for every link (never frames)
         #: Broadcast frames waiting for the end of this poll/publish, per link.
         self._outbox: list[list[bytes]] = [[] for _ in self.links]
         #: Per keyed stream (``Stream.key``): the key and the packed message last sent.
@@ -278,18 +279,16 @@ class MavlinkBridge:
             cache = self._stream_cache
             for msg_id in due:
                 stream = STREAMS_BY_ID[msg_id]
-                if stream.key is None:
-                    self._broadcast(stream.build(inp))
-                    continue
-                key = stream.key(inp)
-                hit = cache.get(msg_id)
-                if hit is not None and hit[0] == key:
-                    self._broadcast_prepared(hit[1])
-                    continue
-                prepared = self._prepare(stream.build(inp))
+                key = None if stream.key is None else stream.key(inp)
+                if key is not None:
+                    hit = cache.get(msg_id)
+                    if hit is not None and hit[0] == key:
+                        self._broadcast_prepared(hit[1])
+                        continue
+                prepared = self._prepare_stream(stream, inp)
                 if prepared is not None:
                     self._broadcast_prepared(prepared)
-                    if not prepared.sanitized:
+                    if key is not None and not prepared.sanitized:
                         cache[msg_id] = (key, prepared)
         if self._pending or self._params.busy or self._texts or self._firmware.events:
             while self._pending:
@@ -364,7 +363,7 @@ class MavlinkBridge:
         # An INT32 PARAM_VALUE carries its integer in a float's bytes and may look like a NaN.
         sanitize = msg.get_msgId() != mav.MAVLINK_MSG_ID_PARAM_VALUE
         try:
-            prepared = self._encoders[0].prepare(msg, sanitize=sanitize)
+            prepared = self._packer.prepare(msg, sanitize=sanitize)
         except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
             logger.exception("cannot pack %s", msg.get_type())
             self._tally.add("encode_errors")
@@ -378,6 +377,18 @@ class MavlinkBridge:
         if prepared is not None:
             self.links[dest.link].send(self._encoders[dest.link].frame(prepared), dest.addr)
             self._tally.add("sent")
+
+    def _prepare_stream(self, stream: Stream, inp: TelemetryInput) -> Prepared | None:
+        """:meth:`_prepare` for a stream's message, packed from its field values (no message object)."""
+        try:
+            prepared = self._packer.prepare_fields(stream.cls, stream.values(inp))
+        except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
+            logger.exception("cannot pack %s", stream.name)
+            self._tally.add("encode_errors")
+            return None
+        if prepared.sanitized:
+            self._tally.add("nonfinite_sanitized", prepared.sanitized)
+        return prepared
 
     def _broadcast(self, msg: mav.MAVLink_message) -> None:
         """Queue ``msg`` for every link; :meth:`_flush_outbox` sends it (packetised)."""

@@ -4,7 +4,10 @@
 default rate, builder); the bridge's scheduler, REQUEST_MESSAGE and
 :mod:`mavlink_bridge.describe` all read it. Builders are pure functions of a
 :class:`TelemetryInput` (a sanitised snapshot plus the live firmware state they need)
-returning a pymavlink message object.
+returning the message's field values in the order of its pymavlink constructor;
+:meth:`Stream.build` makes the message object (REQUEST_MESSAGE, tests), while the
+bridge's stream path packs the values directly (:meth:`mavlink_bridge.wire.FrameEncoder.prepare_fields`),
+skipping the object — the same bytes, about a third of the work per message.
 
 Conventions, for every message:
 
@@ -181,48 +184,48 @@ class TelemetryInput:
     omega_max_radps: float
 
 
-def heartbeat(t: TelemetryInput) -> mav.MAVLink_message:
+def heartbeat(t: TelemetryInput) -> tuple[object, ...]:
     """HEARTBEAT: PX4 quadrotor, mode in PX4 ``custom_mode``, STANDBY / ACTIVE."""
     armed = t.state.armed
     base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
     status = mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY
-    return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base,
+    return (mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base,
                                          t.mode.custom_mode, status, 3)
 
 
-def attitude(t: TelemetryInput) -> mav.MAVLink_message:
+def attitude(t: TelemetryInput) -> tuple[object, ...]:
     """ATTITUDE: FRD Euler angles (rad) and rates (rad/s)."""
     s = t.snap
     roll, pitch, yaw = frd_euler_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
     p, q, r = frd_euler_from_paper(s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps)
-    return mav.MAVLink_attitude_message(time_boot_ms(s.time_s), roll, pitch, yaw, p, q, r)
+    return (time_boot_ms(s.time_s), roll, pitch, yaw, p, q, r)
 
 
-def attitude_quaternion(t: TelemetryInput) -> mav.MAVLink_message:
+def attitude_quaternion(t: TelemetryInput) -> tuple[object, ...]:
     """ATTITUDE_QUATERNION: FRD/NED quaternion (w, x, y, z) and rates (rad/s)."""
     s = t.snap
     w, x, y, z = frd_quaternion_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
     p, q, r = frd_euler_from_paper(s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps)
-    return mav.MAVLink_attitude_quaternion_message(time_boot_ms(s.time_s), w, x, y, z, p, q, r,
+    return (time_boot_ms(s.time_s), w, x, y, z, p, q, r,
                                                    [1.0, 0.0, 0.0, 0.0])
 
 
-def local_position_ned(t: TelemetryInput) -> mav.MAVLink_message:
+def local_position_ned(t: TelemetryInput) -> tuple[object, ...]:
     """LOCAL_POSITION_NED: position (m) and velocity (m/s) about the take-off point."""
     s = t.snap
     n, e, d = ned_from_paper(s.x_m, s.y_m, s.z_m)
     vn, ve, vd = ned_from_paper(s.vx_mps, s.vy_mps, s.vz_mps)
-    return mav.MAVLink_local_position_ned_message(time_boot_ms(s.time_s), n, e, d, vn, ve, vd)
+    return (time_boot_ms(s.time_s), n, e, d, vn, ve, vd)
 
 
-def global_position_int(t: TelemetryInput) -> mav.MAVLink_message:
+def global_position_int(t: TelemetryInput) -> tuple[object, ...]:
     """GLOBAL_POSITION_INT: flat-earth lat/lon (1e-7 deg) about home, alt and relative alt (mm)."""
     s = t.snap
     n, e, _ = ned_from_paper(s.x_m, s.y_m, s.z_m)
     lat, lon, alt = global_from_local(n, e, s.z_m, t.home)
     vn, ve, vd = ned_from_paper(s.vx_mps, s.vy_mps, s.vz_mps)
     _, _, yaw = frd_euler_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
-    return mav.MAVLink_global_position_int_message(
+    return (
         time_boot_ms(s.time_s), clamp_int(lat * 1e7, -900_000_000, 900_000_000),
         clamp_int(lon * 1e7, -1_800_000_000, 1_800_000_000), clamp_int(alt * 1e3, _INT32_MIN, _INT32_MAX),
         clamp_int(s.z_m * 1e3, _INT32_MIN, _INT32_MAX), clamp_int(vn * 100, -_INT16_MAX, _INT16_MAX),
@@ -235,7 +238,7 @@ def _prearm_ok(t: TelemetryInput) -> bool:
     return s.plant == "paper" or max(abs(s.roll_rad), abs(s.pitch_rad)) <= PREARM_MAX_TILT_RAD
 
 
-def sys_status(t: TelemetryInput) -> mav.MAVLink_message:
+def sys_status(t: TelemetryInput) -> tuple[object, ...]:
     """SYS_STATUS: emulated sensors and control loops present/enabled/healthy, pre-arm; the emulated battery.
 
     The meaning of each bit here is in the module docstring.
@@ -243,14 +246,14 @@ def sys_status(t: TelemetryInput) -> mav.MAVLink_message:
     present = _ALWAYS_OK | _CONTROL | _PREARM
     enabled = _ALWAYS_OK | _PREARM | (_CONTROL if t.state.armed else 0)
     health = _ALWAYS_OK | _CONTROL | _FENCE | (_PREARM if _prearm_ok(t) else 0)
-    return mav.MAVLink_sys_status_message(present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV,
+    return (present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV,
                                           -1, BATTERY_REMAINING_PCT, 0, 0, 0, 0, 0, 0)
 
 
-def battery_status(t: TelemetryInput) -> mav.MAVLink_message:
+def battery_status(t: TelemetryInput) -> tuple[object, ...]:
     """BATTERY_STATUS: the constant emulated battery (per-cell voltages, % remaining)."""
     cells = [BATTERY_CELL_MV] * BATTERY_CELLS + [_UINT16_MAX] * (10 - BATTERY_CELLS)
-    return mav.MAVLink_battery_status_message(
+    return (
         0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, _INT16_MAX, cells, -1, -1, -1,
         BATTERY_REMAINING_PCT, 0, mav.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
 
@@ -266,38 +269,38 @@ def landed_state(state: VehicleState, mode: FlightMode) -> int:
     return int(mav.MAV_LANDED_STATE_ON_GROUND)
 
 
-def extended_sys_state(t: TelemetryInput) -> mav.MAVLink_message:
+def extended_sys_state(t: TelemetryInput) -> tuple[object, ...]:
     """EXTENDED_SYS_STATE: landed state ON_GROUND / TAKEOFF / IN_AIR / LANDING (:func:`landed_state`)."""
-    return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, landed_state(t.state, t.mode))
+    return (mav.MAV_VTOL_STATE_UNDEFINED, landed_state(t.state, t.mode))
 
 
-def home_position(t: TelemetryInput) -> mav.MAVLink_message:
+def home_position(t: TelemetryInput) -> tuple[object, ...]:
     """HOME_POSITION: the configured home at the local origin (0, 0, 0), level."""
     lat, lon, alt = t.home
-    return mav.MAVLink_home_position_message(
+    return (
         clamp_int(lat * 1e7, -900_000_000, 900_000_000), clamp_int(lon * 1e7, -1_800_000_000, 1_800_000_000),
         clamp_int(alt * 1e3, _INT32_MIN, _INT32_MAX), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
         time_usec(t.snap.time_s))
 
 
-def attitude_target(t: TelemetryInput) -> mav.MAVLink_message:
+def attitude_target(t: TelemetryInput) -> tuple[object, ...]:
     """ATTITUDE_TARGET: the active attitude setpoint (FRD quaternion); ``time_boot_ms`` = when it took effect.
 
     ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
     """
     s = t.snap
     q = frd_quaternion_from_paper(s.setpoint[0], s.setpoint[1], s.setpoint[2])
-    return mav.MAVLink_attitude_target_message(time_boot_ms(s.setpoint_time_s), ATTITUDE_TARGET_MASK,
+    return (time_boot_ms(s.setpoint_time_s), ATTITUDE_TARGET_MASK,
                                                list(q), 0.0, 0.0, 0.0, 0.0)
 
 
-def position_target_local_ned(t: TelemetryInput) -> mav.MAVLink_message:
+def position_target_local_ned(t: TelemetryInput) -> tuple[object, ...]:
     """POSITION_TARGET_LOCAL_NED: the active z setpoint (down, m); ``time_boot_ms`` = when it took effect.
 
     ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
     """
     s = t.snap
-    return mav.MAVLink_position_target_local_ned_message(
+    return (
         time_boot_ms(s.setpoint_time_s), mav.MAV_FRAME_LOCAL_NED, POSITION_TARGET_Z_ONLY_MASK,
         0.0, 0.0, -s.setpoint[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -307,7 +310,7 @@ def _rotors(t: TelemetryInput) -> tuple[float, ...] | None:
     return None if t.snap.plant == "paper" else t.snap.rotor_radps
 
 
-def servo_output_raw(t: TelemetryInput) -> mav.MAVLink_message:
+def servo_output_raw(t: TelemetryInput) -> tuple[object, ...]:
     """SERVO_OUTPUT_RAW: rotor speeds as 1000–2000 µs (linear in Ω / ``omega_max_radps``).
 
     All 0 (unused) on the paper plants.
@@ -318,16 +321,16 @@ def servo_output_raw(t: TelemetryInput) -> mav.MAVLink_message:
     else:
         top = t.omega_max_radps if t.omega_max_radps > 0 else 1.0
         pwm = [clamp_int(1000.0 + 1000.0 * max(0.0, min(1.0, w / top)), 1000, 2000) for w in rotors]
-    return mav.MAVLink_servo_output_raw_message(time_usec(t.snap.time_s) % 2**32, 0, *pwm, 0, 0, 0, 0)
+    return (time_usec(t.snap.time_s) % 2**32, 0, *pwm, 0, 0, 0, 0)
 
 
-def actuator_output_status(t: TelemetryInput) -> mav.MAVLink_message:
+def actuator_output_status(t: TelemetryInput) -> tuple[object, ...]:
     """ACTUATOR_OUTPUT_STATUS: rotor speeds Ω1..Ω4 in rad/s, ``active`` = 0b1111 (0 on paper plants)."""
     rotors = _rotors(t)
     values = [0.0] * 32
     if rotors is not None:
         values[:4] = [float(w) for w in rotors]
-    return mav.MAVLink_actuator_output_status_message(time_usec(t.snap.time_s), 0 if rotors is None else 0xF,
+    return (time_usec(t.snap.time_s), 0 if rotors is None else 0xF,
                                                       values)
 
 
@@ -343,10 +346,10 @@ class Stream:
         Message id.
     default_rate_hz : float
         Rate before any SET_MESSAGE_INTERVAL, Hz (clamped to the loop rate).
-    build : callable
-        :class:`TelemetryInput` → message.
+    values : callable
+        :class:`TelemetryInput` → the message's field values, in its constructor's order.
     key : callable or None
-        :class:`TelemetryInput` → everything ``build`` reads, or None. While the key is
+        :class:`TelemetryInput` → everything ``values`` reads, or None. While the key is
         unchanged the message would be identical, so the bridge re-sends its packed
         payload instead of building and packing it again (the setpoint echoes go out at
         50 Hz but change only at a step). ``tests/mavlink_bridge/test_telemetry.py``
@@ -356,13 +359,22 @@ class Stream:
     name: str
     msg_id: int
     default_rate_hz: float
-    build: Callable[[TelemetryInput], mav.MAVLink_message]
+    values: Callable[[TelemetryInput], tuple[object, ...]]
     key: Callable[[TelemetryInput], Hashable] | None = None
+
+    @property
+    def cls(self) -> type[mav.MAVLink_message]:
+        """The pymavlink message class."""
+        return mav.mavlink_map[self.msg_id]
+
+    def build(self, t: TelemetryInput) -> mav.MAVLink_message:
+        """The message object for ``t``."""
+        return self.cls(*self.values(t))
 
     @property
     def description(self) -> str:
         """The builder's one-line summary, without the leading ``NAME:``."""
-        line = (self.build.__doc__ or "").strip().splitlines()[0]
+        line = (self.values.__doc__ or "").strip().splitlines()[0]
         return line.removeprefix(f"{self.name}: ")
 
 

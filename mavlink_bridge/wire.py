@@ -25,8 +25,10 @@ non-finite value is ever sent.
 from __future__ import annotations
 
 import binascii
+import inspect
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mav
@@ -70,6 +72,8 @@ class _Plan:
     """How to frame one message class (from its pymavlink metadata)."""
 
     names: tuple[str, ...]  # fields in wire order
+    declared: tuple[int, ...]  # per wire position: the field's index in constructor order
+    defaults: tuple[object, ...]  # the constructor's default per field (extensions have one)
     arrays: tuple[int, ...]  # array length per field (0: scalar)
     floats: tuple[int, ...]  # positions of float/double values in the flattened list
     packer: struct.Struct
@@ -92,7 +96,11 @@ def _plan(cls: type[mav.MAVLink_message]) -> _Plan | None:
         if t in ("float", "double"):
             floats.extend(range(pos, pos + width))
         pos += width
-    return _Plan(names, arrays, tuple(floats), cls.unpacker, bytes([cls.crc_extra]), int(cls.id))
+    declared = tuple(cls.fieldnames.index(n) for n in names)
+    params = inspect.signature(cls.__init__).parameters
+    defaults = tuple(params[n].default if n in params else inspect.Parameter.empty for n in cls.fieldnames)
+    return _Plan(names, declared, defaults, arrays, tuple(floats), cls.unpacker, bytes([cls.crc_extra]),
+                 int(cls.id))
 
 
 class _Sink:
@@ -139,11 +147,7 @@ class FrameEncoder:
 
         A broadcast prepares once and frames the result for every link (:meth:`frame`).
         """
-        cls = type(msg)
-        try:
-            plan = self._plans[cls]
-        except KeyError:
-            plan = self._plans[cls] = _plan(cls)
+        plan = self._plan_of(type(msg))
         if plan is None:
             return Prepared(msg, None, b"", _sanitize_fields(msg) if sanitize else 0)
         values: list[object] = []
@@ -153,6 +157,41 @@ class FrameEncoder:
                 values.extend(v)
             else:
                 values.append(v)
+        return self._pack(plan, values, sanitize, msg)
+
+    def prepare_fields(self, cls: type[mav.MAVLink_message], fields: Sequence[object], *,
+                       sanitize: bool = True) -> Prepared:
+        """As :meth:`prepare` for ``cls(*fields)``, without building the message object.
+
+        ``fields`` are the values in the constructor's order (arrays as sequences). The
+        telemetry streams take this path; the bytes are those of :meth:`prepare`
+        (``tests/mavlink_bridge/test_wire.py``).
+        """
+        plan = self._plan_of(cls)
+        if plan is None:
+            return self.prepare(cls(*fields), sanitize=sanitize)
+        if len(fields) < len(plan.defaults):  # trailing extension fields left at their defaults
+            fields = (*fields, *plan.defaults[len(fields):])
+            if inspect.Parameter.empty in fields:
+                raise TypeError(f"{cls.__name__}: a field without a default is missing")
+        values: list[object] = []
+        for i, n in zip(plan.declared, plan.arrays, strict=True):
+            if n:
+                values.extend(fields[i])  # type: ignore[arg-type]
+            else:
+                values.append(fields[i])
+        return self._pack(plan, values, sanitize, None)
+
+    def _plan_of(self, cls: type[mav.MAVLink_message]) -> _Plan | None:
+        try:
+            return self._plans[cls]
+        except KeyError:
+            plan = self._plans[cls] = _plan(cls)
+            return plan
+
+    @staticmethod
+    def _pack(plan: _Plan, values: list[object], sanitize: bool, msg: mav.MAVLink_message | None) -> Prepared:
+        """Sanitise (see :meth:`encode`) and pack the wire-order ``values``."""
         bad = 0
         if sanitize:
             # Fast path: a sum is finite exactly when every term is (short of overflow, which
@@ -182,6 +221,7 @@ class FrameEncoder:
             return prepared.frame
         key = (self.seq, self.sysid, self.compid)
         if plan is None:
+            assert prepared.msg is not None  # a plan-less Prepared always carries its message
             self._fallback.seq = self.seq
             self._fallback.send(prepared.msg)
             self.seq = self._fallback.seq
@@ -202,8 +242,9 @@ class Prepared:
 
     Attributes
     ----------
-    msg : MAVLink_message
-        The message (sanitised in place if it has char fields).
+    msg : MAVLink_message or None
+        The message (sanitised in place if it has char fields; pymavlink frames it then);
+        None when prepared from field values.
     plan : _Plan or None
         The framing plan; None: pymavlink frames it.
     payload : bytes
@@ -215,7 +256,7 @@ class Prepared:
         :meth:`FrameEncoder.frame`).
     """
 
-    msg: mav.MAVLink_message
+    msg: mav.MAVLink_message | None
     plan: _Plan | None
     payload: bytes
     sanitized: int

@@ -111,3 +111,15 @@ def test_a_prepared_message_framed_on_several_links_matches_pymavlink_each_time(
     b.seq = 0
     assert b.frame(prepared) == _reference(msg, 0)   # same sequence and ids: reused
     assert (a.seq, b.seq) == (1, 1)
+
+
+def test_streams_packed_from_field_values_equal_packing_the_message() -> None:
+    rig = Rig()
+    rig.run(0.05)
+    inp = rig.bridge._telemetry_input(rig.emu.snapshot)
+    enc = FrameEncoder(1, 1)
+    for stream in STREAMS:
+        fast = enc.prepare_fields(stream.cls, stream.values(inp))
+        slow = enc.prepare(stream.build(inp))
+        assert (fast.payload, fast.sanitized) == (slow.payload, slow.sanitized), stream.name
+        assert enc.frame(fast) == _reference(stream.build(inp), enc.seq - 1 if enc.seq else 255), stream.name
