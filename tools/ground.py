@@ -37,6 +37,9 @@ Z_ONLY_MASK = 1 | 2 | 8 | 16 | 32 | 64 | 128 | 256 | 1024 | 2048
 #: SET_ATTITUDE_TARGET: ignore the body rates, use the attitude (and thrust).
 ATTITUDE_ONLY_MASK = 1 | 2 | 4
 RECV_BUFFER_BYTES = 8 * 1024 * 1024
+#: Longest one :meth:`GroundLink.pump` keeps parsing while messages keep arriving, s
+#: (well inside the 60 s of vehicle time stepcmd allows between setpoints, even at 100x).
+PUMP_SLICE_S = 0.02
 
 
 class GroundError(EmulatorError):
@@ -111,9 +114,17 @@ class GroundLink:
 
     # ---------------------------------------------------------------- receiving
     def pump(self, timeout_s: float = 0.0) -> int:
-        """Handle every message waiting (blocking up to ``timeout_s`` for the first); count."""
+        """Handle the messages waiting (blocking up to ``timeout_s`` s for the first); count.
+
+        Returns within ``max(timeout_s, PUMP_SLICE_S)`` of wall time even while messages
+        keep arriving: a lockstep emulator can send faster than this tool parses, and
+        the caller must get back to streaming its setpoints (or the vehicle fails over
+        to HOLD). Unread messages wait in the socket buffer for the next call.
+        """
         n = 0
-        deadline = time.monotonic() + timeout_s
+        start = time.monotonic()
+        deadline = start + timeout_s
+        stop = start + max(timeout_s, PUMP_SLICE_S)
         while True:
             msg = self.conn.recv_match(blocking=False)
             if msg is None:
@@ -123,6 +134,8 @@ class GroundLink:
                 continue
             n += 1
             self._handle(msg)
+            if n % 64 == 0 and time.monotonic() >= stop:
+                break
         self.heartbeat()
         return n
 
