@@ -236,9 +236,13 @@ class Session:
         t_cmd = link.t.sim_s
         wall_deadline = time.monotonic() + duration_s * self.wall_per_sim * 4 + 30.0
         last_pct = -1
+        offboard = PX4_OFFBOARD[0] << 16 | PX4_OFFBOARD[1] << 24
         while True:
             self.stream(after)
             link.pump(1.0 / SETPOINT_RATE_HZ)
+            if link.t.custom_mode != offboard:
+                raise GroundError(f"the vehicle left OFFBOARD during the {axis} step (custom_mode "
+                                  f"0x{link.t.custom_mode:08x}): were its setpoints streamed fast enough?")
             t_step = _step_time(recorder.echoes, before[i], after[i])
             elapsed = (recorder.samples[-1][0] - t_step) if (t_step is not None and recorder.samples) else 0.0
             pct = int(100 * min(max(elapsed, 0.0) / duration_s, 1.0))
