@@ -39,6 +39,10 @@ class GroundIO(Protocol):
         """Handle pending input; bounded work."""
         ...
 
+    #: Before this simulated time (s) a :meth:`publish` without ``flush`` would do nothing
+    #: unless the firmware has new events; the loop then skips the call.
+    next_publish_s: float
+
     def publish(self, snapshot: Callable[[], Snapshot], now_s: float, *, flush: bool = True) -> None:
         """Send the telemetry due at ``now_s``; ``snapshot()`` gives the state (built lazily).
         With ``flush`` False broadcasts may stay queued until a later publish or poll."""
@@ -137,8 +141,12 @@ class Emulator:
         self._k += 1
         self._snap = None
         if io is not None:
-            # Queued broadcasts go out before the next read of the links (every tick when paced).
-            io.publish(self._snapshot_fn, self._k * dt, flush=self._k % every == 0)
+            # Queued broadcasts go out before the next read of the links (every tick when paced);
+            # between those, publish only when something is due or the firmware has news.
+            t = self._k * dt
+            flush = self._k % every == 0
+            if flush or t >= io.next_publish_s or fw.events:
+                io.publish(self._snapshot_fn, t, flush=flush)
 
     def _snapshot_source(self) -> Snapshot:
         # A bound method handed to the bridge: no closure is built per tick.

@@ -195,7 +195,11 @@ class MavlinkBridge:
         store: ParamStoreLike = firmware.params
         self._params: ParamServer[Sender] = ParamServer(store, firmware.set_param, param_batch)
         self._source: Callable[[], Snapshot] | None = None
+        self._raw: Snapshot | None = None  # the snapshot _clean was made from
         self._clean: Snapshot | None = None
+        #: The loop may skip :meth:`publish` before this simulated time (s) when it is not
+        #: flushing and the firmware has no new events: nothing is due or queued until then.
+        self.next_publish_s = -math.inf
         self._pending: deque[tuple[Followup, Sender]] = deque(maxlen=64)
         self._texts: deque[tuple[int, str]] = deque(maxlen=64)
         self._text_id = 0
@@ -250,6 +254,7 @@ class MavlinkBridge:
         self._flush_texts()
         if self._queued:
             self._flush_outbox()
+        self._plan_next_publish()
 
     def publish(self, snapshot: Snapshot | Callable[[], Snapshot], now_s: float, *,
                 flush: bool = True) -> None:
@@ -272,7 +277,6 @@ class MavlinkBridge:
         """
         self._now_s = now_s
         self._source = snapshot if callable(snapshot) else (lambda: snapshot)
-        self._clean = None
         due = self._scheduler.due(now_s)
         if due:
             inp = self._telemetry_input(self._current())
@@ -301,16 +305,26 @@ class MavlinkBridge:
                 self._flush_texts()
         if flush and self._queued:
             self._flush_outbox()
+        self._plan_next_publish()
 
     def _current(self) -> Snapshot:
-        """The sanitised state after the last tick (resolved once per publish); needs a publish first."""
-        if self._clean is None:
-            assert self._source is not None
-            clean, bad = sanitize_snapshot(self._source())
+        """The sanitised state after the last tick (sanitised once per snapshot); needs a publish first."""
+        assert self._source is not None
+        raw = self._source()
+        if raw is not self._raw or self._clean is None:
+            clean, bad = sanitize_snapshot(raw)
             if bad:
                 self._tally.add("nonfinite_sanitized", bad)
-            self._clean = clean
+            self._raw, self._clean = raw, clean
         return self._clean
+
+    def _plan_next_publish(self) -> None:
+        """Set :attr:`next_publish_s`: now if work is queued, else when the next stream is due."""
+        if self._pending or self._params.busy or self._texts:
+            self.next_publish_s = -math.inf
+        else:
+            # 1 µs early: the scheduler rounds the publish time to whole µs.
+            self.next_publish_s = (self._scheduler.next_due_us - 1.0) / 1e6
 
     # ------------------------------------------------------------------ receiving
     def _on_datagram(self, i: int, data: bytes, addr: Addr) -> None:

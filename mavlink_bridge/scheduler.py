@@ -101,6 +101,11 @@ class StreamScheduler:
             self._earliest = -math.inf
         return new
 
+    @property
+    def next_due_us(self) -> float:
+        """No stream is due before this simulated time, µs (−inf: unknown until the next :meth:`due`)."""
+        return self._earliest
+
     def due(self, now_s: float) -> list[int]:
         """The streams due at simulated time ``now_s``, in stream order; advances their schedule."""
         now = round(now_s * 1e6)

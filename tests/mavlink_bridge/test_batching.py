@@ -57,3 +57,20 @@ def test_a_bad_io_every_is_refused() -> None:
     for bad in (0, -1, 1001, 2.5, True):
         with pytest.raises(ConfigError, match="io_every"):
             LoopConfig(io_every=bad)  # type: ignore[arg-type]
+
+
+def test_a_request_between_due_ticks_answers_with_the_latest_state() -> None:
+    """Idle ticks skip publish; a REQUEST_MESSAGE must still see the newest snapshot."""
+    rig = Rig()
+    every = 20
+    rig.emu.config = LoopConfig(rate_hz=RATE_HZ, speedup=None, io_every=every)
+    gcs = rig.peer()
+    gcs.send(_heartbeat())
+    rig.step(2 * every - 5)  # the last ATTITUDE went out at t = 21 ms; ticks up to 35 ms run
+    gcs.take()
+    gcs.command_long(mav.MAV_CMD_REQUEST_MESSAGE, float(mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED))
+    rig.step(every)  # read at tick 40 and answered there, from the state after tick 39
+    times = [m.time_boot_ms for m in gcs.take("LOCAL_POSITION_NED")]
+    # The stream's own message at 35 ms, then the reply with the newest state (40 ms), not
+    # the 35 ms snapshot the last publish had sanitised.
+    assert times == [35, 40]
