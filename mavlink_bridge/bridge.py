@@ -371,15 +371,23 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ sending
     def _prepare(self, msg: mav.MAVLink_message) -> Prepared | None:
-        """Pack ``msg`` once for any link; every float made sendable (counted in
-        ``nonfinite_sanitized``): NaN and ±inf become 0, finite values beyond the float32
-        range are clamped to it. None (counted, logged) if it cannot be packed."""
+        """Pack ``msg`` once for any link (see :meth:`_packed`)."""
         # An INT32 PARAM_VALUE carries its integer in a float's bytes and may look like a NaN.
         sanitize = msg.get_msgId() != mav.MAVLINK_MSG_ID_PARAM_VALUE
+        return self._packed(msg.get_type(), lambda: self._packer.prepare(msg, sanitize=sanitize))
+
+    def _prepare_stream(self, stream: Stream, inp: TelemetryInput) -> Prepared | None:
+        """:meth:`_prepare` for a stream's message, packed from its field values (no message object)."""
+        return self._packed(stream.name, lambda: self._packer.prepare_fields(stream.cls, stream.values(inp)))
+
+    def _packed(self, name: str, pack: Callable[[], Prepared]) -> Prepared | None:
+        """``pack()``, with every float made sendable (counted in ``nonfinite_sanitized``: NaN
+        and ±inf become 0, finite values beyond the float32 range are clamped to it); None
+        (counted in ``encode_errors``, logged) if the message cannot be packed."""
         try:
-            prepared = self._packer.prepare(msg, sanitize=sanitize)
+            prepared = pack()
         except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
-            logger.exception("cannot pack %s", msg.get_type())
+            logger.exception("cannot pack %s", name)
             self._tally.add("encode_errors")
             return None
         if prepared.sanitized:
@@ -391,18 +399,6 @@ class MavlinkBridge:
         if prepared is not None:
             self.links[dest.link].send(self._encoders[dest.link].frame(prepared), dest.addr)
             self._tally.add("sent")
-
-    def _prepare_stream(self, stream: Stream, inp: TelemetryInput) -> Prepared | None:
-        """:meth:`_prepare` for a stream's message, packed from its field values (no message object)."""
-        try:
-            prepared = self._packer.prepare_fields(stream.cls, stream.values(inp))
-        except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
-            logger.exception("cannot pack %s", stream.name)
-            self._tally.add("encode_errors")
-            return None
-        if prepared.sanitized:
-            self._tally.add("nonfinite_sanitized", prepared.sanitized)
-        return prepared
 
     def _broadcast(self, msg: mav.MAVLink_message) -> None:
         """Queue ``msg`` for every link; :meth:`_flush_outbox` sends it (packetised)."""

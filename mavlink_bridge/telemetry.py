@@ -189,8 +189,7 @@ def heartbeat(t: TelemetryInput) -> tuple[object, ...]:
     armed = t.state.armed
     base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
     status = mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY
-    return (mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base,
-                                         t.mode.custom_mode, status, 3)
+    return (mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, t.mode.custom_mode, status, 3)
 
 
 def attitude(t: TelemetryInput) -> tuple[object, ...]:
@@ -206,8 +205,7 @@ def attitude_quaternion(t: TelemetryInput) -> tuple[object, ...]:
     s = t.snap
     w, x, y, z = frd_quaternion_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
     p, q, r = frd_euler_from_paper(s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps)
-    return (time_boot_ms(s.time_s), w, x, y, z, p, q, r,
-                                                   [1.0, 0.0, 0.0, 0.0])
+    return (time_boot_ms(s.time_s), w, x, y, z, p, q, r, [1.0, 0.0, 0.0, 0.0])
 
 
 def local_position_ned(t: TelemetryInput) -> tuple[object, ...]:
@@ -246,8 +244,8 @@ def sys_status(t: TelemetryInput) -> tuple[object, ...]:
     present = _ALWAYS_OK | _CONTROL | _PREARM
     enabled = _ALWAYS_OK | _PREARM | (_CONTROL if t.state.armed else 0)
     health = _ALWAYS_OK | _CONTROL | _FENCE | (_PREARM if _prearm_ok(t) else 0)
-    return (present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV,
-                                          -1, BATTERY_REMAINING_PCT, 0, 0, 0, 0, 0, 0)
+    return (present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV, -1, BATTERY_REMAINING_PCT,
+            0, 0, 0, 0, 0, 0)
 
 
 def battery_status(t: TelemetryInput) -> tuple[object, ...]:
@@ -290,8 +288,7 @@ def attitude_target(t: TelemetryInput) -> tuple[object, ...]:
     """
     s = t.snap
     q = frd_quaternion_from_paper(s.setpoint[0], s.setpoint[1], s.setpoint[2])
-    return (time_boot_ms(s.setpoint_time_s), ATTITUDE_TARGET_MASK,
-                                               list(q), 0.0, 0.0, 0.0, 0.0)
+    return (time_boot_ms(s.setpoint_time_s), ATTITUDE_TARGET_MASK, list(q), 0.0, 0.0, 0.0, 0.0)
 
 
 def position_target_local_ned(t: TelemetryInput) -> tuple[object, ...]:
@@ -330,8 +327,7 @@ def actuator_output_status(t: TelemetryInput) -> tuple[object, ...]:
     values = [0.0] * 32
     if rotors is not None:
         values[:4] = [float(w) for w in rotors]
-    return (time_usec(t.snap.time_s), 0 if rotors is None else 0xF,
-                                                      values)
+    return (time_usec(t.snap.time_s), 0 if rotors is None else 0xF, values)
 
 
 @dataclass(frozen=True)
