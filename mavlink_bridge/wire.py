@@ -15,8 +15,10 @@ for byte) from the message class's own metadata:
   message's ``crc_extra`` byte, computed by :func:`x25_crc` with the C-speed
   :func:`binascii.crc_hqx` (see there).
 
-Messages with ``char`` fields (STATUSTEXT, PARAM_VALUE, ...) are rare and go through
-pymavlink's packer, sharing the same sequence counter. Signing is not implemented (as
+Messages with ``char`` fields (STATUSTEXT, PARAM_VALUE, ...) are rare: pymavlink packs
+their payload, and they are framed like every other message. A :class:`Prepared`
+message is plain data (id, ``crc_extra``, payload), so another process can frame it
+(:mod:`mavlink_bridge.offload`). Signing is not implemented (as
 in the rest of the bridge). Float fields can be sanitised on the way (NaN/inf → 0,
 beyond the float32 range → clamped), which is how the bridge guarantees that no
 non-finite value is ever sent.
@@ -41,6 +43,8 @@ _REVERSED = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _MAGIC_V2 = 0xFD
+#: Bytes before the payload in an unsigned MAVLink 2 frame.
+HEADER_LEN = 10
 
 
 def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
@@ -77,7 +81,7 @@ class _Plan:
     arrays: tuple[int, ...]  # array length per field (0: scalar)
     floats: tuple[int, ...]  # positions of float/double values in the flattened list
     packer: struct.Struct
-    crc_extra: bytes
+    crc_extra: int
     msg_id: int
 
 
@@ -99,18 +103,8 @@ def _plan(cls: type[mav.MAVLink_message]) -> _Plan | None:
     declared = tuple(cls.fieldnames.index(n) for n in names)
     params = inspect.signature(cls.__init__).parameters
     defaults = tuple(params[n].default if n in params else inspect.Parameter.empty for n in cls.fieldnames)
-    return _Plan(names, declared, defaults, arrays, tuple(floats), cls.unpacker, bytes([cls.crc_extra]),
+    return _Plan(names, declared, defaults, arrays, tuple(floats), cls.unpacker, int(cls.crc_extra),
                  int(cls.id))
-
-
-class _Sink:
-    """The ``file`` of the fallback pymavlink sender: keeps the last frame."""
-
-    def __init__(self) -> None:
-        self.frame = b""
-
-    def write(self, data: bytes | bytearray) -> None:
-        self.frame = bytes(data)
 
 
 class FrameEncoder:
@@ -127,8 +121,7 @@ class FrameEncoder:
         #: Sequence number of the next frame (0..255, wraps).
         self.seq = 0
         self._plans: dict[type, _Plan | None] = {}
-        self._sink = _Sink()
-        self._fallback = mav.MAVLink(self._sink, self.sysid, self.compid)
+        self._fallback = mav.MAVLink(None, self.sysid, self.compid)  # packs char-field payloads
 
     def encode(self, msg: mav.MAVLink_message, *, sanitize: bool = True) -> tuple[bytes, int]:
         """The MAVLink 2 frame of ``msg`` and how many float values were sanitised.
@@ -149,7 +142,10 @@ class FrameEncoder:
         """
         plan = self._plan_of(type(msg))
         if plan is None:
-            return Prepared(msg, None, b"", _sanitize_fields(msg) if sanitize else 0)
+            bad = _sanitize_fields(msg) if sanitize else 0
+            # pymavlink frames it (header, payload, CRC); only the payload is kept.
+            payload = bytes(msg.pack(self._fallback)[HEADER_LEN:-2])
+            return Prepared(int(msg.get_msgId()), int(msg.crc_extra), payload, bad)
         values: list[object] = []
         for name, n in zip(plan.names, plan.arrays, strict=True):
             v = getattr(msg, name)
@@ -157,7 +153,7 @@ class FrameEncoder:
                 values.extend(v)
             else:
                 values.append(v)
-        return self._pack(plan, values, sanitize, msg)
+        return self._pack(plan, values, sanitize)
 
     def prepare_fields(self, cls: type[mav.MAVLink_message], fields: Sequence[object], *,
                        sanitize: bool = True) -> Prepared:
@@ -180,7 +176,7 @@ class FrameEncoder:
                 values.extend(fields[i])  # type: ignore[arg-type]
             else:
                 values.append(fields[i])
-        return self._pack(plan, values, sanitize, None)
+        return self._pack(plan, values, sanitize)
 
     def _plan_of(self, cls: type[mav.MAVLink_message]) -> _Plan | None:
         try:
@@ -190,7 +186,7 @@ class FrameEncoder:
             return plan
 
     @staticmethod
-    def _pack(plan: _Plan, values: list[object], sanitize: bool, msg: mav.MAVLink_message | None) -> Prepared:
+    def _pack(plan: _Plan, values: list[object], sanitize: bool) -> Prepared:
         """Sanitise (see :meth:`encode`) and pack the wire-order ``values``."""
         bad = 0
         if sanitize:
@@ -198,7 +194,8 @@ class FrameEncoder:
             # takes the slow path too), and packing refuses floats beyond the float32 range.
             try:
                 if math.isfinite(sum(values)):  # type: ignore[arg-type]
-                    return Prepared(msg, plan, plan.packer.pack(*values).rstrip(b"\0") or b"\0", 0)
+                    payload = plan.packer.pack(*values).rstrip(b"\0") or b"\0"
+                    return Prepared(plan.msg_id, plan.crc_extra, payload, 0)
             except (OverflowError, TypeError):
                 pass
             for i in plan.floats:
@@ -206,7 +203,7 @@ class FrameEncoder:
                 if not -FLOAT32_MAX <= v <= FLOAT32_MAX:  # type: ignore[operator]
                     values[i] = wire_float(float(v))  # type: ignore[arg-type]
                     bad += 1
-        return Prepared(msg, plan, plan.packer.pack(*values).rstrip(b"\0") or b"\0", bad)
+        return Prepared(plan.msg_id, plan.crc_extra, plan.packer.pack(*values).rstrip(b"\0") or b"\0", bad)
 
     def frame(self, prepared: Prepared) -> bytes:
         """Frame a prepared message with this link's next sequence number.
@@ -215,40 +212,38 @@ class FrameEncoder:
         the last one built from ``prepared`` is reused when those match (a broadcast to
         links whose counters agree frames once).
         """
-        plan, payload = prepared.plan, prepared.payload
-        if prepared.frame_key == (self.seq, self.sysid, self.compid):
-            self.seq = (self.seq + 1) & 0xFF
-            return prepared.frame
         key = (self.seq, self.sysid, self.compid)
-        if plan is None:
-            assert prepared.msg is not None  # a plan-less Prepared always carries its message
-            self._fallback.seq = self.seq
-            self._fallback.send(prepared.msg)
-            self.seq = self._fallback.seq
-            frame = self._sink.frame
-        else:
-            body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, self.seq, self.sysid, self.compid,
-                                plan.msg_id & 0xFFFF, plan.msg_id >> 16) + payload
-            self.seq = (self.seq + 1) & 0xFF
-            # One checksum over header (without the magic byte), payload and crc_extra.
-            frame = body + _CRC.pack(x25_crc(body[1:] + plan.crc_extra))
+        self.seq = (self.seq + 1) & 0xFF
+        if prepared.frame_key == key:
+            return prepared.frame
+        frame = frame_payload(prepared.msg_id, prepared.crc_extra, prepared.payload, *key)
         prepared.frame_key, prepared.frame = key, frame
         return frame
 
 
+def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
+    """The unsigned MAVLink 2 frame of ``payload`` (already packed and zero-trimmed).
+
+    ``msg_id`` is 24 bit, ``crc_extra`` the message's CRC seed byte, ``seq`` 0..255.
+    """
+    body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid,
+                        msg_id & 0xFFFF, msg_id >> 16) + payload
+    # One checksum over header (without the magic byte), payload and crc_extra.
+    return body + _CRC.pack(x25_crc(body[1:] + bytes((crc_extra,))))
+
+
 @dataclass(slots=True)
 class Prepared:
-    """A message ready to frame on any link (:meth:`FrameEncoder.prepare`).
+    """A message ready to frame on any link (:meth:`FrameEncoder.prepare`): plain data.
 
     Attributes
     ----------
-    msg : MAVLink_message or None
-        The message (sanitised in place if it has char fields; pymavlink frames it then);
-        None when prepared from field values.
-    plan : _Plan or None
-        The framing plan; None: pymavlink frames it.
+    msg_id : int
+        The message id (24 bit).
+    crc_extra : int
+        The message's CRC seed byte (``crc_extra`` of its pymavlink class).
     payload : bytes
-        The packed, zero-trimmed payload (empty when ``plan`` is None).
+        The packed, zero-trimmed payload (at least one byte).
     sanitized : int
         How many float values were replaced.
     frame_key, frame : tuple and bytes
@@ -256,10 +251,10 @@ class Prepared:
         :meth:`FrameEncoder.frame`).
     """
 
-    msg: mav.MAVLink_message | None
-    plan: _Plan | None
+    msg_id: int
+    crc_extra: int
     payload: bytes
-    sanitized: int
+    sanitized: int = 0
     frame_key: tuple[int, int, int] = (-1, -1, -1)
     frame: bytes = b""
 
