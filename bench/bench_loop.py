@@ -74,7 +74,8 @@ class _Sinks:
         self._proc.wait(timeout=10)
 
 
-def _emulator(plant: str, config: LoopConfig, telemetry: bool) -> tuple[Emulator, list[object]]:
+def _emulator(plant: str, config: LoopConfig, telemetry: bool,
+              send_process: bool = True) -> tuple[Emulator, list[object]]:
     gains = load_gain_set(plant)
     if plant == "paper":
         gains = dataclasses.replace(gains, prefilter=True)
@@ -82,15 +83,19 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool) -> tuple[Emulator
     emu = Emulator(fw, config)
     closers: list[object] = []
     if telemetry:
+        from fcu.__main__ import _outbound
         from mavlink_bridge.bridge import MavlinkBridge
         from mavlink_bridge.transport import UdpLink
 
-        # Two links, as ``fcu`` opens by default (GCS and API), to a ground-station process.
+        # Two links, as ``fcu`` opens by default (GCS and API), to a ground-station process,
+        # sent from a child process as ``fcu`` does unless --no-send-process.
         sinks = _Sinks()
         links = [UdpLink(f"udpout:127.0.0.1:{port}") for port in sinks.ports]
-        closers += [*links, sinks]
-        emu.io = MavlinkBridge(fw, links, sysid=1, home=(47.397742, 8.545594, 488.0),
-                               loop_rate_hz=config.rate_hz)
+        bridge = MavlinkBridge(fw, links, sysid=1, home=(47.397742, 8.545594, 488.0),
+                               loop_rate_hz=config.rate_hz,
+                               outbound=_outbound(send_process, lockstep=config.speedup is None))
+        closers += [bridge, sinks]
+        emu.io = bridge
     emu.step()
     fw.arm()
     if plant == "nonlinear":

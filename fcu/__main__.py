@@ -4,7 +4,7 @@
 
     fcu [--plant paper|nonlinear] [--law pid|pd|lqr|plqr|pdlqr|pd2lqr] [--gains NAME|FILE]
         [--rate HZ] [--speedup X|max] [--duration S] [--mavlink URL]... [--instance N]
-        [--params FILE] [--seed N] [--home LAT,LON,ALT] [-v]
+        [--params FILE] [--seed N] [--home LAT,LON,ALT] [--no-send-process] [-v]
 
 This is the only module that wires the layers together: parameters and firmware
 (``fcu``), the vehicle (``plant``), and the MAVLink bridge (``mavlink_bridge``).
@@ -20,9 +20,10 @@ import math
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
 
 from fcu.emulator import Emulator
 from fcu.firmware import Firmware
@@ -32,6 +33,10 @@ from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
 from fcu.params import ParamStore
 from plant.airframe import load_airframe
 from plant.errors import EmulatorError
+
+if TYPE_CHECKING:
+    from mavlink_bridge.outbound import Outbound
+    from mavlink_bridge.transport import Link
 
 logger = logging.getLogger("fcu")
 
@@ -83,6 +88,9 @@ def parser() -> argparse.ArgumentParser:
                    help="seed of the measurement noise (SIM_NOISE_* parameters, off by default); default 0")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="home position for GLOBAL_POSITION_INT (default PX4 SITL's Zurich home)")
+    p.add_argument("--no-send-process", action="store_true",
+                   help="frame and send MAVLink in the loop process (default: a child process does, "
+                        "off the loop's core; see docs/architecture.md)")
     p.add_argument("-v", "--verbose", action="store_true", help="log firmware events")
     return p
 
@@ -128,12 +136,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     from mavlink_bridge.transport import UdpLink
 
     links: list[UdpLink] = []
+    bridge: MavlinkBridge | None = None
     try:
         emulator, store = build(args)
         links = [UdpLink(url) for url in _links(args)]
         if links:
-            emulator.io = MavlinkBridge(emulator.firmware, links, sysid=args.instance + 1, home=args.home,
-                                        loop_rate_hz=args.rate)
+            outbound = _outbound(not args.no_send_process, lockstep=args.speedup is None)
+            bridge = MavlinkBridge(emulator.firmware, links, sysid=args.instance + 1, home=args.home,
+                                   loop_rate_hz=args.rate, outbound=outbound)
+            emulator.io = bridge
     except (EmulatorError, OSError) as exc:
         for link in links:
             link.close()
@@ -176,9 +187,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             except EmulatorError as exc:
                 sys.stderr.write(f"fcu: error: {exc}\n")
                 status = 2
-        for link in links:
-            link.close()
+        if bridge is not None:
+            bridge.close()  # sends what is queued, stops the send process, closes the links
     return status
+
+
+def _outbound(send_process: bool, *, lockstep: bool) -> Callable[[tuple[Link, ...], int, int], Outbound]:
+    """The bridge's sender: a child process (blocking when it lags in lockstep, where nothing is
+    paced), or this process if asked, or if the child cannot start (logged)."""
+    from mavlink_bridge.offload import OffloadedOutbound
+    from mavlink_bridge.outbound import InlineOutbound
+
+    def make(links: tuple[Link, ...], sysid: int, compid: int) -> Outbound:
+        if send_process:
+            try:
+                return OffloadedOutbound(links, sysid, compid, block=lockstep)
+            except EmulatorError as exc:
+                logger.warning("%s: sending from the loop process", exc)
+        return InlineOutbound(links, sysid, compid)
+    return make
 
 
 if __name__ == "__main__":

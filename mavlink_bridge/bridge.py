@@ -15,14 +15,17 @@ bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``pub
   one-shot replies, the next batch of a parameter list, and STATUSTEXT for the
   firmware's events.
 
-Broadcasts (telemetry, STATUSTEXT) are **packetised** as ArduPilot's UDP links do:
-the frames one :meth:`~MavlinkBridge.poll` or :meth:`~MavlinkBridge.publish` call
-broadcasts go out together, several whole frames per datagram (at most
-:data:`DATAGRAM_BUDGET` bytes, never splitting a frame), which every MAVLink parser
-(pymavlink, MAVSDK, QGroundControl) reads as a byte stream. This cuts the
-``sendto`` calls per simulated second by ~3x at the default rates, which is what
-lets lockstep run far faster than real time. Directed replies go out at once, one
-frame per datagram.
+The bridge packs each outgoing message once (:class:`~mavlink_bridge.wire.Prepared`)
+and hands it to its :class:`~mavlink_bridge.outbound.Outbound`, which frames it per
+link and sends it. Broadcasts (telemetry, STATUSTEXT) are **packetised** as
+ArduPilot's UDP links do: the frames one :meth:`~MavlinkBridge.poll` or
+:meth:`~MavlinkBridge.publish` call broadcasts go out together, several whole frames
+per datagram (at most :data:`~mavlink_bridge.outbound.DATAGRAM_BUDGET` bytes, never
+splitting a frame). This cuts the ``sendto`` calls per simulated second by ~3x at the
+default rates. Directed replies go out at once, one frame per datagram. The default
+outbound (:class:`~mavlink_bridge.outbound.InlineOutbound`) sends from this process;
+``fcu`` passes :class:`~mavlink_bridge.offload.OffloadedOutbound`, which frames and
+sends from a child process, off the control loop's core.
 
 Identity (``shared/MAVLINK.md``): a PX4 quadrotor, MAVLink 2 only — pymavlink's
 ``dialects.v20.common`` is used directly (it always frames MAVLink 2, so no
@@ -40,6 +43,7 @@ STATUSTEXT per reason per :data:`REFUSAL_TEXT_INTERVAL_S` of simulated time.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import select
@@ -58,6 +62,7 @@ from fcu.telemetry import Snapshot
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
 from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
 from mavlink_bridge.interfaces import FirmwareLike, ParamStoreLike
+from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
 from mavlink_bridge.stats import BridgeStats, Tally
@@ -68,10 +73,6 @@ from mavlink_bridge.wire import FrameEncoder, Prepared
 from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)
-
-#: Largest broadcast datagram, bytes: a 1500-byte Ethernet MTU less IPv4 and UDP headers
-#: (1472) with room to spare, so packetised telemetry is never IP-fragmented off loopback.
-DATAGRAM_BUDGET = 1400
 
 #: PX4 SITL's default home (Zurich): QGroundControl ignores lat = lon = 0.
 DEFAULT_HOME: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
@@ -155,11 +156,15 @@ class MavlinkBridge:
         Datagrams read per link per :meth:`poll`.
     param_batch : int
         PARAM_VALUEs sent per :meth:`publish` while a list is requested.
+    outbound : callable
+        ``(links, sysid, compid) -> Outbound``: frames and sends (default
+        :class:`~mavlink_bridge.outbound.InlineOutbound`, in this process).
     """
 
     def __init__(self, firmware: FirmwareLike, links: Iterable[Link], *, sysid: int = 1, compid: int = 1,
                  home: tuple[float, float, float] = DEFAULT_HOME, loop_rate_hz: float,
-                 recv_batch: int = RECV_BATCH, param_batch: int = PARAM_BATCH) -> None:
+                 recv_batch: int = RECV_BATCH, param_batch: int = PARAM_BATCH,
+                 outbound: Callable[[tuple[Link, ...], int, int], Outbound] = InlineOutbound) -> None:
         if not (1 <= sysid <= 255 and 1 <= compid <= 255):
             raise ConfigError(f"sysid and compid must be 1..255, got {sysid}, {compid}")
         if len(home) != 3 or not all(math.isfinite(v) for v in home) or not (
@@ -170,13 +175,9 @@ class MavlinkBridge:
         self.sysid, self.compid = sysid, compid
         self.links: tuple[Link, ...] = tuple(links)
         self._parsers = [_new_parser() for _ in self.links]
-        self._encoders = [FrameEncoder(sysid, compid) for _ in self.links]
         self._packer = FrameEncoder(sysid, compid)  # packs payloads once for every link (never frames)
-        #: Broadcast frames waiting for the end of this poll/publish, per link.
-        self._outbox: list[list[bytes]] = [[] for _ in self.links]
         #: Per keyed stream (``Stream.key``): the key and the packed message last sent.
         self._stream_cache: dict[int, tuple[Hashable, Prepared]] = {}
-        self._queued = False
         # One poll(2) set over every link with a descriptor; the others are read every poll.
         self._poller = select.poll()
         self._fd_link: dict[int, int] = {}
@@ -206,6 +207,8 @@ class MavlinkBridge:
         self._text_times: dict[str, float] = {}
         self._now_s = 0.0
         self._flight_sw_version = _flight_sw_version()
+        # Built last: an offloaded outbound starts a process, which a later error would leak.
+        self._out: Outbound = outbound(self.links, sysid, compid)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -220,16 +223,16 @@ class MavlinkBridge:
 
     def stats(self) -> BridgeStats:
         """A frozen snapshot of every counter (see :class:`~mavlink_bridge.stats.BridgeStats`)."""
-        return self._tally.snapshot(tuple(link.stats() for link in self.links))
+        snap = self._tally.snapshot(self._out.link_stats())
+        return dataclasses.replace(snap, backlog_dropped=snap.backlog_dropped + self._out.dropped)
 
     def interval_us(self, msg_id: int) -> int:
         """A stream's interval now in force, µs (−1 off, 0 if ``msg_id`` is not a stream)."""
         return self._scheduler.interval_us(msg_id) if msg_id in self._scheduler else 0
 
     def close(self) -> None:
-        """Close every link."""
-        for link in self.links:
-            link.close()
+        """Send what is queued, stop the outbound (its process, if any) and close every link."""
+        self._out.close()
 
     # ------------------------------------------------------------------ loop entry points
     def poll(self, now_s: float) -> None:
@@ -252,8 +255,8 @@ class MavlinkBridge:
             for data, addr in link.recv(self._recv_batch):
                 self._on_datagram(i, data, addr)
         self._flush_texts()
-        if self._queued:
-            self._flush_outbox()
+        if self._out.queued:
+            self._out.flush()
         self._plan_next_publish()
 
     def publish(self, snapshot: Snapshot | Callable[[], Snapshot], now_s: float, *,
@@ -303,8 +306,8 @@ class MavlinkBridge:
                     self._send_to(dest, msg)
             if self._texts or self._firmware.events:
                 self._flush_texts()
-        if flush and self._queued:
-            self._flush_outbox()
+        if flush and self._out.queued:
+            self._out.flush()
         self._plan_next_publish()
 
     def _current(self) -> Snapshot:
@@ -397,43 +400,19 @@ class MavlinkBridge:
     def _send_to(self, dest: Sender, msg: mav.MAVLink_message) -> None:
         prepared = self._prepare(msg)
         if prepared is not None:
-            self.links[dest.link].send(self._encoders[dest.link].frame(prepared), dest.addr)
+            self._out.send_to(dest.link, dest.addr, prepared)
             self._tally.add("sent")
 
     def _broadcast(self, msg: mav.MAVLink_message) -> None:
-        """Queue ``msg`` for every link; :meth:`_flush_outbox` sends it (packetised)."""
+        """Queue ``msg`` for every link; the next flush sends it (packetised)."""
         prepared = self._prepare(msg)
         if prepared is not None:
             self._broadcast_prepared(prepared)
 
     def _broadcast_prepared(self, prepared: Prepared) -> None:
-        if not self.links:
-            return
-        for enc, box in zip(self._encoders, self._outbox, strict=True):
-            box.append(enc.frame(prepared))
-        self._queued = True
-        self._tally.add("sent")
-
-    def _flush_outbox(self) -> None:
-        """Send the queued broadcast frames: whole frames, up to :data:`DATAGRAM_BUDGET` bytes a datagram."""
-        for i, box in enumerate(self._outbox):
-            if not box:
-                continue
-            link = self.links[i]
-            if len(box) == 1:
-                link.send(box[0], None)
-            else:
-                chunk: list[bytes] = []
-                size = 0
-                for frame in box:
-                    if chunk and size + len(frame) > DATAGRAM_BUDGET:
-                        link.send(b"".join(chunk), None)
-                        chunk, size = [], 0
-                    chunk.append(frame)
-                    size += len(frame)
-                link.send(b"".join(chunk), None)
-            box.clear()
-        self._queued = False
+        if self.links:
+            self._out.broadcast(prepared)
+            self._tally.add("sent")
 
     def _ack(self, sender: Sender, command: int, outcome: CommandOutcome) -> None:
         self._send_to(sender, mav.MAVLink_command_ack_message(command, outcome.result, 0, 0,

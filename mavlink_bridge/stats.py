@@ -42,7 +42,8 @@ class BridgeStats:
         Outgoing messages that could not be packed (dropped; a bug if non-zero).
     backlog_dropped : int
         Queued STATUSTEXTs or early replies dropped because their bounded queue was full
-        (the oldest goes).
+        (the oldest goes), and messages the send process could not take
+        (:class:`~mavlink_bridge.offload.OffloadedOutbound`: it lagged in paced mode, or died).
     nonfinite_sanitized : int
         Telemetry values made sendable: non-finite snapshot values replaced by 0
         (:func:`~mavlink_bridge.telemetry.sanitize_snapshot`), and outgoing floats

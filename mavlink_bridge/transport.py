@@ -134,6 +134,14 @@ class LinkStats:
         """Transport errors: ``recv_errors + send_errors``."""
         return self.recv_errors + self.send_errors
 
+    def __add__(self, other: LinkStats) -> LinkStats:
+        """Field-wise sum (one link's counters kept by two processes: receiving and sending)."""
+        return LinkStats(*(getattr(self, f) + getattr(other, f) for f in LINK_STAT_FIELDS))
+
+
+#: The counters of :class:`LinkStats`, in declaration order (a fixed layout for shared memory).
+LINK_STAT_FIELDS: tuple[str, ...] = tuple(LinkStats.__dataclass_fields__)
+
 
 class Link(Protocol):
     """What the bridge needs of a transport."""
@@ -198,6 +206,9 @@ class _Peers:
     def all(self) -> list[Addr]:
         return list(self._peers)
 
+    def replace(self, addrs: list[Addr]) -> None:
+        self._peers = OrderedDict.fromkeys(addrs[-MAX_PEERS:])
+
 
 def _targets(addr: Addr | None, peers: list[Addr], counters: _Counters) -> list[Addr]:
     """Where a send goes: ``addr``, else every known peer; counts a send with no peer."""
@@ -250,6 +261,31 @@ class UdpLink:
             raise TransportError(f"{self.name}: cannot open socket: {exc}") from exc
         self._sock = sock
         self.local_addr: Addr = sock.getsockname()[:2]
+
+    @classmethod
+    def adopt(cls, sock: socket.socket, device: Device, default_peer: Addr | None) -> UdpLink:
+        """A link over an already open UDP socket (the send process of
+        :mod:`mavlink_bridge.offload` shares the loop process's sockets, so that replies
+        from ground stations come back to the same port).
+
+        ``device`` is what the socket was opened for; ``default_peer`` is the resolved
+        ``udpout`` target, or None.
+        """
+        self = cls.__new__(cls)
+        self.device = device
+        self.name = str(device)
+        self._counters = _Counters(self.name)
+        self._peers = _Peers()
+        self._closed = False
+        sock.setblocking(False)
+        self._sock = sock
+        self.local_addr = sock.getsockname()[:2]
+        self.default_peer = default_peer
+        return self
+
+    def set_peers(self, addrs: list[Addr]) -> None:
+        """Replace the learned peers (the send process mirrors what the receiving side learned)."""
+        self._peers.replace([a for a in addrs if a != self.default_peer])
 
     def peers(self) -> list[Addr]:
         """Where ``send(data)`` goes: the default peer (``udpout``) and the recent senders."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import common as mav
 
 from fcu.loop import LoopConfig
-from mavlink_bridge.bridge import DATAGRAM_BUDGET
+from mavlink_bridge.outbound import DATAGRAM_BUDGET
 
 from .helpers import RATE_HZ, Rig, decode
 

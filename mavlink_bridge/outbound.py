@@ -1,0 +1,131 @@
+"""The send side of the bridge: per-link framing, packetised broadcasts, the datagrams.
+
+:class:`InlineOutbound` frames and sends in the calling process. It owns each link's
+MAVLink sequence counter (:class:`~mavlink_bridge.wire.FrameEncoder`) and an outbox
+of broadcast frames per link; :meth:`InlineOutbound.flush` sends each outbox
+**packetised** as ArduPilot's UDP links do: several whole frames per datagram, at
+most :data:`DATAGRAM_BUDGET` bytes, never splitting a frame, which every MAVLink
+parser (pymavlink, MAVSDK, QGroundControl) reads as a byte stream. Directed replies
+go out at once, one frame per datagram, to the link and address of the request.
+
+:class:`mavlink_bridge.offload.OffloadedOutbound` has the same interface
+(:class:`Outbound`) and runs an :class:`InlineOutbound` in a child process, so the
+framing and the ``sendto`` calls leave the control loop's core.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+from mavlink_bridge.transport import Addr, Link, LinkStats
+from mavlink_bridge.wire import FrameEncoder, Prepared
+
+#: Largest broadcast datagram, bytes: a 1500-byte Ethernet MTU less IPv4 and UDP headers
+#: (1472) with room to spare, so packetised telemetry is never IP-fragmented off loopback.
+DATAGRAM_BUDGET = 1400
+
+
+class Outbound(Protocol):
+    """Where the bridge's prepared messages go (every method is non-blocking and never raises)."""
+
+    #: Messages dropped because they could not be handed over (counted in ``backlog_dropped``).
+    dropped: int
+
+    def broadcast(self, prepared: Prepared) -> None:
+        """Queue ``prepared`` for every link's peers; :meth:`flush` sends the queue."""
+        ...
+
+    def send_to(self, link: int, addr: Addr, prepared: Prepared) -> None:
+        """Send ``prepared`` now to ``addr`` on link ``link`` (a reply), in order with the broadcasts."""
+        ...
+
+    @property
+    def queued(self) -> bool:
+        """True if broadcasts wait for :meth:`flush`."""
+        ...
+
+    def flush(self) -> None:
+        """Send the queued broadcasts."""
+        ...
+
+    def link_stats(self) -> tuple[LinkStats, ...]:
+        """Per-link counters, in link order (receive side included)."""
+        ...
+
+    def close(self) -> None:
+        """Send what is queued and release the links."""
+        ...
+
+
+def packetise(frames: Sequence[bytes], budget: int = DATAGRAM_BUDGET) -> list[bytes]:
+    """Whole ``frames`` joined into datagrams of at most ``budget`` bytes (a longer frame alone)."""
+    out: list[bytes] = []
+    chunk: list[bytes] = []
+    size = 0
+    for frame in frames:
+        if chunk and size + len(frame) > budget:
+            out.append(b"".join(chunk))
+            chunk, size = [], 0
+        chunk.append(frame)
+        size += len(frame)
+    if chunk:
+        out.append(b"".join(chunk))
+    return out
+
+
+class InlineOutbound:
+    """Frames and sends in this process (see the module docstring).
+
+    Parameters
+    ----------
+    links : sequence of Link
+        The transports; :meth:`close` closes them.
+    sysid, compid : int
+        Our MAVLink system and component id.
+    """
+
+    def __init__(self, links: Sequence[Link], sysid: int, compid: int) -> None:
+        self.links = tuple(links)
+        self._encoders = [FrameEncoder(sysid, compid) for _ in self.links]
+        self._outbox: list[list[bytes]] = [[] for _ in self.links]
+        self._queued = False
+        self.dropped = 0  # nothing is ever dropped here: the links count their own errors
+
+    @property
+    def queued(self) -> bool:
+        """True if broadcasts wait for :meth:`flush`."""
+        return self._queued
+
+    def broadcast(self, prepared: Prepared) -> None:
+        """Frame ``prepared`` for every link (each with its own sequence number) and queue it."""
+        if not self.links:
+            return
+        for enc, box in zip(self._encoders, self._outbox, strict=True):
+            box.append(enc.frame(prepared))
+        self._queued = True
+
+    def send_to(self, link: int, addr: Addr, prepared: Prepared) -> None:
+        """Frame ``prepared`` with link ``link``'s next sequence number and send it to ``addr``."""
+        self.links[link].send(self._encoders[link].frame(prepared), addr)
+
+    def flush(self) -> None:
+        """Send each link's queued frames, packetised (:func:`packetise`), to its peers."""
+        for link, box in zip(self.links, self._outbox, strict=True):
+            if len(box) == 1:
+                link.send(box[0], None)
+            elif box:
+                for datagram in packetise(box):
+                    link.send(datagram, None)
+            box.clear()
+        self._queued = False
+
+    def link_stats(self) -> tuple[LinkStats, ...]:
+        """Each link's own counters."""
+        return tuple(link.stats() for link in self.links)
+
+    def close(self) -> None:
+        """Flush, then close every link."""
+        self.flush()
+        for link in self.links:
+            link.close()
