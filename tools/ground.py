@@ -40,6 +40,9 @@ RECV_BUFFER_BYTES = 8 * 1024 * 1024
 #: Longest one :meth:`GroundLink.pump` keeps parsing while messages keep arriving, s
 #: (well inside the 60 s of vehicle time stepcmd allows between setpoints, even at 100x).
 PUMP_SLICE_S = 0.02
+#: Longest one :meth:`GroundLink.catch_up` keeps discarding, s (a lockstep backlog of several
+#: MiB takes a few ms).
+CATCH_UP_SLICE_S = 0.05
 
 
 class GroundError(EmulatorError):
@@ -95,6 +98,10 @@ class GroundLink:
         except (OSError, ValueError) as exc:
             raise GroundError(f"cannot open {url}: {exc}") from exc
         port = getattr(self.conn, "port", None)
+        #: UDP: datagrams are read and parsed whole (see :meth:`_next_messages`).
+        self._datagrams = isinstance(self.conn, mavutil.mavudp) and isinstance(port, socket.socket)
+        self._parser = mav.MAVLink(None)
+        self._parser.robust_parsing = True
         if isinstance(port, socket.socket):
             # Lockstep runs send telemetry much faster than real time: a large buffer
             # keeps the kernel from dropping samples while Python parses.
@@ -107,12 +114,37 @@ class GroundLink:
         self._last_hb_wall = 0.0
         self._acks: dict[int, int] = {}
         self._params: dict[str, tuple[float, int]] = {}
+        #: Called at the end of every :meth:`pump`, so also while a command or parameter
+        #: waits for its answer: a session in OFFBOARD streams its setpoints from here, as
+        #: MAVSDK's offboard plugin streams in the background. A lockstep emulator's clock
+        #: runs ~100x faster than this tool's, and its telemetry can queue up ahead of an
+        #: ACK for a second or more; no wait may starve the vehicle of setpoints meanwhile.
+        self.keepalive: Callable[[], None] | None = None
 
     def close(self) -> None:
         """Close the connection."""
         self.conn.close()
 
     # ---------------------------------------------------------------- receiving
+    def catch_up(self) -> int:
+        """Discard, unparsed, every datagram already waiting (at most :data:`CATCH_UP_SLICE_S`
+        of wall time); the number discarded.
+
+        A lockstep emulator sends telemetry faster than this tool parses it, so whatever
+        waits in the socket can be many vehicle seconds old. Called before a request (the
+        answer then queues behind fresh telemetry only) and before a step's hold (the
+        hold judges fresh samples). Reading a datagram without parsing it costs ~1 µs.
+        """
+        if not self._datagrams:
+            return 0
+        n = 0
+        stop = time.monotonic() + CATCH_UP_SLICE_S
+        while (n % 256 or time.monotonic() < stop) and self.conn.recv():
+            n += 1
+        if self.keepalive is not None:
+            self.keepalive()
+        return n
+
     def pump(self, timeout_s: float = 0.0) -> int:
         """Handle the messages waiting (blocking up to ``timeout_s`` s for the first); count.
 
@@ -126,18 +158,40 @@ class GroundLink:
         deadline = start + timeout_s
         stop = start + max(timeout_s, PUMP_SLICE_S)
         while True:
-            msg = self.conn.recv_match(blocking=False)
-            if msg is None:
+            msgs = self._next_messages()
+            if msgs is None:
                 if n or time.monotonic() >= deadline:
                     break
                 time.sleep(0.0005)
                 continue
-            n += 1
-            self._handle(msg)
-            if n % 64 == 0 and time.monotonic() >= stop:
+            for msg in msgs:
+                n += 1
+                self._handle(msg)
+            if time.monotonic() >= stop:
                 break
         self.heartbeat()
+        if self.keepalive is not None:
+            self.keepalive()
         return n
+
+    def _next_messages(self) -> list[Any] | None:
+        """The messages of the next datagram (UDP), or the next message; None if nothing waits.
+
+        Over UDP every datagram is parsed whole: pymavlink's ``recv_match`` reads a datagram
+        per message it returns, so with packetised telemetry (several messages a datagram)
+        its buffer grows without bound whenever data keeps arriving, and what it returns
+        falls further and further behind.
+        """
+        if not self._datagrams:
+            msg = self.conn.recv_match(blocking=False)
+            return None if msg is None else [msg]
+        data = self.conn.recv()
+        if not data:
+            return None
+        parser = self._parser
+        msgs = parser.parse_buffer(data) or []
+        parser.buf, parser.buf_index = bytearray(), 0  # a datagram carries whole frames
+        return msgs
 
     def _handle(self, msg: Any) -> None:
         kind = msg.get_type()
@@ -209,6 +263,7 @@ class GroundLink:
     def command(self, command: int, *params: float, timeout_s: float = 3.0, retries: int = 3) -> int:
         """COMMAND_LONG and its ACK (MAV_RESULT); retried as MAVSDK does."""
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
+        self.catch_up()
         for _ in range(retries):
             self._acks.pop(command, None)
             self.conn.mav.command_long_send(self.target_system, self.target_component, command, 0, *p)
@@ -240,6 +295,7 @@ class GroundLink:
     def get_param(self, name: str, timeout_s: float = 3.0) -> tuple[float, int]:
         """(wire value, MAV_PARAM_TYPE) of a parameter."""
         self._params.pop(name, None)
+        self.catch_up()
         for _ in range(3):
             self.conn.mav.param_request_read_send(self.target_system, self.target_component,
                                                   name.encode(), -1)

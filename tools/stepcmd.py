@@ -159,6 +159,9 @@ class Session:
         self.armed_by_us = False
         self.hold = [0.0, 0.0, 0.0, 0.0]  # roll, pitch, yaw (FRD rad), z up (m)
         self.wall_per_sim = wall_per_sim
+        self._streaming: list[float] | None = None  # the setpoint kept streamed (None: none)
+        self._streamed_at = -math.inf  # wall time of the last stream
+        link.keepalive = self._keepalive
 
     def set_param(self, name: str, value: float) -> None:
         """Set a parameter, remembering the old value for :meth:`close`."""
@@ -194,9 +197,16 @@ class Session:
         self.hold = [0.0, 0.0, link.t.yaw, link.t.z_up_m]
 
     def stream(self, sp: Sequence[float]) -> None:
-        """Send the attitude and altitude setpoints once."""
+        """Send the attitude and altitude setpoints now, and keep streaming them at
+        :data:`SETPOINT_RATE_HZ` during every later wait (until the next call or :meth:`close`)."""
+        self._streaming = list(sp)
+        self._streamed_at = time.monotonic()
         self.link.send_attitude(sp[0], sp[1], sp[2])
         self.link.send_z(sp[3])
+
+    def _keepalive(self) -> None:
+        if self._streaming is not None and time.monotonic() - self._streamed_at >= 1.0 / SETPOINT_RATE_HZ:
+            self.stream(self._streaming)
 
     def offboard(self) -> None:
         """Stream the hold setpoint, then enter OFFBOARD (PX4 wants setpoints first)."""
@@ -212,6 +222,7 @@ class Session:
         i = AXES.index(axis)
         before = list(self.hold)
         _progress(f"holding the pre-step setpoint until {axis} is at rest")
+        link.catch_up()  # judge rest on fresh samples, not on a lockstep backlog
         # Every graded sample (not the polled latest value): in lockstep one poll spans
         # many vehicle samples.
         recorder = Recorder(axis)
@@ -266,6 +277,7 @@ class Session:
         link = self.link
         try:
             link.set_mode(*PX4_HOLD, what="HOLD")
+            self._streaming = None  # out of OFFBOARD: setpoints no longer needed
             if self.armed_by_us:
                 _progress("landing")
                 link.require(mav.MAV_CMD_NAV_LAND, what="land")

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import socket
 import time
 
 from pymavlink.dialects.v20 import common as mav
 
-from tools.ground import PUMP_SLICE_S, GroundLink
+from tools.ground import PUMP_SLICE_S, GroundError, GroundLink
 
 
 class _Flood:
@@ -15,16 +16,19 @@ class _Flood:
     def __init__(self) -> None:
         self.until = time.monotonic() + 3.0  # then dry up, so an unbounded pump fails instead of hanging
         self.mav = mav.MAVLink(None, 255, 190)
+        self.vehicle = mav.MAVLink(None, 1, 1)
         self.mav.heartbeat_send = lambda *a, **k: None  # type: ignore[method-assign]
         self.n = 0
 
-    def recv_match(self, blocking: bool = False) -> mav.MAVLink_message | None:
+    def recv(self, n: int | None = None) -> bytes:
+        """A datagram of ten ATTITUDE frames from system 1, as a packetising autopilot sends them."""
         if time.monotonic() > self.until:
-            return None
-        self.n += 1
-        msg = mav.MAVLink_attitude_message(self.n, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        msg._header.srcSystem = 1
-        return msg
+            return b""
+        out = b""
+        for _ in range(10):
+            self.n += 1
+            out += mav.MAVLink_attitude_message(self.n, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(self.vehicle)
+        return out
 
     def close(self) -> None:
         pass
@@ -42,4 +46,68 @@ def test_pump_is_bounded_in_wall_time_under_a_flood() -> None:
         assert link.t.sim_s > 0.0  # the messages were handled
     finally:
         link.conn = real
+        link.close()
+
+
+def test_setpoints_keep_streaming_while_a_command_waits_for_its_ack() -> None:
+    """A flooded link delays the ACK; the keepalive (stepcmd's setpoint stream) runs meanwhile."""
+    link = GroundLink("udpin:127.0.0.1:0")
+    real = link.conn
+    flood = _Flood()
+    flood.until = time.monotonic() + 0.6
+    flood.mav.command_long_send = lambda *a, **k: None  # type: ignore[method-assign]
+    link.conn = flood  # type: ignore[assignment]
+    calls: list[float] = []
+    link.keepalive = lambda: calls.append(time.monotonic())
+    try:
+        t0 = time.monotonic()
+        try:
+            link.command(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3, timeout_s=0.6)  # never acknowledged
+        except GroundError:
+            pass
+        else:
+            raise AssertionError("no ACK was ever sent")
+        gaps = [b - a for a, b in zip([t0, *calls], [*calls, time.monotonic()], strict=True)]
+        assert len(calls) >= 10 and max(gaps) < 0.2  # never a wait without the stream
+    finally:
+        link.conn = real
+        link.close()
+
+
+def test_catch_up_discards_the_backlog_so_the_next_answer_is_fresh() -> None:
+    link = GroundLink("udpin:127.0.0.1:0")
+    port = link.conn.port.getsockname()[1]  # type: ignore[attr-defined]
+    vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sender = mav.MAVLink(None, 1, 1)
+    try:
+        for i in range(500):  # stale telemetry queued ahead of anything new
+            vehicle.sendto(mav.MAVLink_attitude_message(i, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(sender),
+                           ("127.0.0.1", port))
+        time.sleep(0.05)
+        assert link.catch_up() == 500
+        assert link.catch_up() == 0
+        vehicle.sendto(mav.MAVLink_attitude_message(9999, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(sender),
+                       ("127.0.0.1", port))
+        link.pump(1.0)
+        assert link.t.sim_s == 9.999  # the first message parsed is the fresh one
+    finally:
+        vehicle.close()
+        link.close()
+
+
+def test_every_message_of_a_packetised_datagram_is_handled_at_once() -> None:
+    """pymavlink's recv_match would return one message per datagram read and fall behind."""
+    link = GroundLink("udpin:127.0.0.1:0")
+    port = link.conn.port.getsockname()[1]  # type: ignore[attr-defined]
+    vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sender = mav.MAVLink(None, 1, 1)
+    try:
+        for k in range(50):
+            datagram = b"".join(mav.MAVLink_attitude_message(20 * k + i, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                                .pack(sender) for i in range(20))
+            vehicle.sendto(datagram, ("127.0.0.1", port))
+        time.sleep(0.05)
+        assert link.pump(0.5) == 1000 and link.t.sim_s == 0.999  # all of them, the newest last
+    finally:
+        vehicle.close()
         link.close()
