@@ -2,7 +2,7 @@
 
 Usage::
 
-    python bench/bench_loop.py [--realtime-s 60] [--lockstep-s 10] [--no-telemetry]
+    python bench/bench_loop.py [--realtime-s 60] [--lockstep-s 30] [--repeats 3] [--no-telemetry]
 
 1. Real time at 1 kHz for ``--realtime-s`` simulated seconds with telemetry on (the
    MAVLink bridge streaming its default set on two links, as ``fcu`` does, to
@@ -10,16 +10,18 @@ Usage::
    late ticks, overruns, the process's CPU share, and the drift between simulated and
    wall time. Targets: p99 ≤ 0.5 ms and no drift (the loop never falls behind:
    simulated time == wall time at the end, within one tick plus the final lateness).
-2. Lockstep (``--speedup max``) on both plants with telemetry on: simulated seconds per
-   wall second, printed as a ratio against real time. Targets: ≥ 100× paper, ≥ 30×
-   nonlinear. The baseline measured in the same run is the same loop without any
-   telemetry, so the cost of the bridge shows as a ratio too.
+2. Lockstep (``--speedup max``) on both plants with telemetry on (sent by the send
+   process, as ``fcu`` does): simulated seconds per wall second, printed as a ratio
+   against real time, best and median of ``--repeats`` runs. Targets (on the median):
+   ≥ 100× paper, ≥ 30× nonlinear. The baseline measured in the same run is the same
+   loop without any telemetry, so the cost of the bridge shows as a ratio too.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import statistics
 import subprocess
 import sys
 import time
@@ -138,30 +140,38 @@ def _feeder(emu: Emulator, plant: str) -> Callable[[], None]:
     return feed
 
 
-def lockstep(plant: str, seconds: float) -> None:
-    rates = {}
-    for telemetry in (False, True):
-        config = LoopConfig(rate_hz=1000.0, speedup=None, duration_s=seconds, io_every=LOCKSTEP_IO_EVERY)
-        emu, closers = _emulator(plant, config, telemetry)
-        t0 = time.perf_counter()
-        emu.run(on_tick=_feeder(emu, plant))  # the loop fcu --speedup max runs (it persists in on_tick)
-        rates[telemetry] = seconds / (time.perf_counter() - t0)
-        for c in closers:
-            c.close()
+def lockstep(plant: str, seconds: float, repeats: int) -> None:
+    """Best and median of ``repeats`` runs each, alternating with and without telemetry (the
+    host is shared: a run can lose a third of its speed to a neighbour; the best run is the
+    loop's own speed, the median what to expect)."""
+    rates: dict[bool, list[float]] = {False: [], True: []}
+    for _ in range(repeats):
+        for telemetry in (False, True):
+            config = LoopConfig(rate_hz=1000.0, speedup=None, duration_s=seconds, io_every=LOCKSTEP_IO_EVERY)
+            emu, closers = _emulator(plant, config, telemetry)
+            t0 = time.perf_counter()
+            emu.run(on_tick=_feeder(emu, plant))  # the loop fcu --speedup max runs (it persists in on_tick)
+            rates[telemetry].append(seconds / (time.perf_counter() - t0))
+            for c in closers:
+                c.close()
     target = 100 if plant == "paper" else 30
-    print(f"lockstep {plant}: {rates[True]:.1f}x real time with telemetry (target >= {target}x; "
-          f"{'met' if rates[True] >= target else 'NOT met'}), baseline without telemetry "
-          f"{rates[False]:.1f}x, ratio {rates[True] / rates[False]:.2f}")
+    best = {k: max(v) for k, v in rates.items()}
+    median = {k: statistics.median(v) for k, v in rates.items()}
+    print(f"lockstep {plant}: {best[True]:.1f}x real time with telemetry, best of {repeats} (median "
+          f"{median[True]:.1f}x; target >= {target}x: {'met' if median[True] >= target else 'NOT met'}), "
+          f"baseline without telemetry {best[False]:.1f}x (median {median[False]:.1f}x), "
+          f"ratio {best[True] / best[False]:.2f}")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--realtime-s", type=float, default=60.0)
-    ap.add_argument("--lockstep-s", type=float, default=10.0)
+    ap.add_argument("--lockstep-s", type=float, default=30.0)
+    ap.add_argument("--repeats", type=int, default=3, help="lockstep runs per configuration (best, median)")
     ap.add_argument("--no-telemetry", action="store_true")
     args = ap.parse_args()
     for plant in ("paper", "nonlinear"):
-        lockstep(plant, args.lockstep_s)
+        lockstep(plant, args.lockstep_s, max(1, args.repeats))
     realtime(args.realtime_s, not args.no_telemetry)
     return 0
 

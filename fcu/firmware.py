@@ -56,7 +56,7 @@ from fcu.controller import allocate, hover_axis_models
 from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
 from fcu.laws import PID, AxisMeasurement, ControlLaw, Law, Measurement
-from fcu.modes import CommandResult, FlightMode, VehicleState
+from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
 from fcu.sensors import SensorNoise
 from plant.airframe import Airframe
 from plant.errors import ConfigError, SimulationError
@@ -73,8 +73,6 @@ TOUCHDOWN_HEIGHT_M = 0.05
 TOUCHDOWN_SPEED_MPS = 0.2
 #: ... for this long (s) before disarming.
 TOUCHDOWN_TIME_S = 0.5
-#: Pre-arm: the nonlinear vehicle must be within this tilt (rad) to arm.
-PREARM_MAX_TILT_RAD = 0.5
 # The members the 1 kHz tick tests, as module constants: an Enum class attribute lookup
 # goes through the metaclass (~75 ns each), and the tick makes a dozen of them.
 _STABILIZED, _ALTCTL, _OFFBOARD = FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.OFFBOARD

@@ -65,6 +65,11 @@ class VehicleState(Enum):
         return self is not VehicleState.DISARMED
 
 
+#: Pre-arm: the nonlinear vehicle must be within this tilt (rad) to arm (here, not in
+#: :mod:`fcu.firmware`, so that telemetry can report the check without importing the laws).
+PREARM_MAX_TILT_RAD = 0.5
+
+
 class CommandResult(IntEnum):
     """Outcome of a firmware command; values are MAVLink's MAV_RESULT."""
 

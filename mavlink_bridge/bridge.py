@@ -48,7 +48,7 @@ import logging
 import math
 import select
 from collections import deque
-from collections.abc import Callable, Hashable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from importlib import metadata
 from types import MappingProxyType
@@ -67,9 +67,16 @@ from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
 from mavlink_bridge.stats import BridgeStats, Tally
 from mavlink_bridge.statustext import statustext_messages
-from mavlink_bridge.telemetry import STREAMS, STREAMS_BY_ID, Stream, TelemetryInput, sanitize_snapshot
+from mavlink_bridge.telemetry import (
+    PACKER_COUNTS,
+    STREAMS,
+    STREAMS_BY_ID,
+    StreamPacker,
+    TelemetryInput,
+    sanitize_snapshot,
+)
 from mavlink_bridge.transport import RECV_BATCH, Addr, Link
-from mavlink_bridge.wire import FrameEncoder, Prepared
+from mavlink_bridge.wire import Prepared
 from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)
@@ -175,9 +182,7 @@ class MavlinkBridge:
         self.sysid, self.compid = sysid, compid
         self.links: tuple[Link, ...] = tuple(links)
         self._parsers = [_new_parser() for _ in self.links]
-        self._packer = FrameEncoder(sysid, compid)  # packs payloads once for every link (never frames)
-        #: Per keyed stream (``Stream.key``): the key and the packed message last sent.
-        self._stream_cache: dict[int, tuple[Hashable, Prepared]] = {}
+        self._packer = StreamPacker(sysid, compid)  # one-shot messages (the outbound packs the streams)
         # One poll(2) set over every link with a descriptor; the others are read every poll.
         self._poller = select.poll()
         self._fd_link: dict[int, int] = {}
@@ -224,7 +229,9 @@ class MavlinkBridge:
     def stats(self) -> BridgeStats:
         """A frozen snapshot of every counter (see :class:`~mavlink_bridge.stats.BridgeStats`)."""
         snap = self._tally.snapshot(self._out.link_stats())
-        return dataclasses.replace(snap, backlog_dropped=snap.backlog_dropped + self._out.dropped)
+        out = self._out.counters()  # the streams are packed (and counted) by the outbound
+        counts = {k: getattr(snap, k) + self._packer.counts[k] + out[k] for k in PACKER_COUNTS}
+        return dataclasses.replace(snap, backlog_dropped=snap.backlog_dropped + self._out.dropped, **counts)
 
     def interval_us(self, msg_id: int) -> int:
         """A stream's interval now in force, µs (−1 off, 0 if ``msg_id`` is not a stream)."""
@@ -281,22 +288,8 @@ class MavlinkBridge:
         self._now_s = now_s
         self._source = snapshot if callable(snapshot) else (lambda: snapshot)
         due = self._scheduler.due(now_s)
-        if due:
-            inp = self._telemetry_input(self._current())
-            cache = self._stream_cache
-            for msg_id in due:
-                stream = STREAMS_BY_ID[msg_id]
-                key = None if stream.key is None else stream.key(inp)
-                if key is not None:
-                    hit = cache.get(msg_id)
-                    if hit is not None and hit[0] == key:
-                        self._broadcast_prepared(hit[1])
-                        continue
-                prepared = self._prepare_stream(stream, inp)
-                if prepared is not None:
-                    self._broadcast_prepared(prepared)
-                    if key is not None and not prepared.sanitized:
-                        cache[msg_id] = (key, prepared)
+        if due and self.links:
+            self._out.broadcast_streams(due, self._telemetry_input(self._current()))
         if self._pending or self._params.busy or self._texts or self._firmware.events:
             while self._pending:
                 followup, sender = self._pending.popleft()
@@ -374,28 +367,8 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ sending
     def _prepare(self, msg: mav.MAVLink_message) -> Prepared | None:
-        """Pack ``msg`` once for any link (see :meth:`_packed`)."""
-        # An INT32 PARAM_VALUE carries its integer in a float's bytes and may look like a NaN.
-        sanitize = msg.get_msgId() != mav.MAVLINK_MSG_ID_PARAM_VALUE
-        return self._packed(msg.get_type(), lambda: self._packer.prepare(msg, sanitize=sanitize))
-
-    def _prepare_stream(self, stream: Stream, inp: TelemetryInput) -> Prepared | None:
-        """:meth:`_prepare` for a stream's message, packed from its field values (no message object)."""
-        return self._packed(stream.name, lambda: self._packer.prepare_fields(stream.cls, stream.values(inp)))
-
-    def _packed(self, name: str, pack: Callable[[], Prepared]) -> Prepared | None:
-        """``pack()``, with every float made sendable (counted in ``nonfinite_sanitized``: NaN
-        and ±inf become 0, finite values beyond the float32 range are clamped to it); None
-        (counted in ``encode_errors``, logged) if the message cannot be packed."""
-        try:
-            prepared = pack()
-        except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
-            logger.exception("cannot pack %s", name)
-            self._tally.add("encode_errors")
-            return None
-        if prepared.sanitized:
-            self._tally.add("nonfinite_sanitized", prepared.sanitized)
-        return prepared
+        """Pack ``msg`` once for any link (:meth:`StreamPacker.message`: sanitised, counted)."""
+        return self._packer.message(msg)
 
     def _send_to(self, dest: Sender, msg: mav.MAVLink_message) -> None:
         prepared = self._prepare(msg)

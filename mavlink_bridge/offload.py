@@ -1,11 +1,12 @@
-"""Frame and send MAVLink from a child process, off the control loop's core.
+"""Pack, frame and send MAVLink from a child process, off the control loop's core.
 
-Why: in lockstep the loop is CPU-bound on one core, and framing every message per
-link plus the ``sendto`` calls (each one waking the ground station's process) cost
-about a third of the telemetry budget (``bench/bench_loop.py``). A second core is
-idle. :class:`OffloadedOutbound` is an :class:`~mavlink_bridge.outbound.Outbound`
-that hands each packed message (:class:`~mavlink_bridge.wire.Prepared`: id,
-``crc_extra``, payload) to a **send process** (``python -m mavlink_bridge.offload``),
+Why: in lockstep the loop is CPU-bound on one core, and packing the telemetry,
+framing every message per link and the ``sendto`` calls (each one waking the ground
+station's process) cost the loop ~40 % of its speed (``bench/bench_loop.py``), while
+the second core idles. :class:`OffloadedOutbound` is an
+:class:`~mavlink_bridge.outbound.Outbound` that hands the due streams with their
+input, and every other message packed (:class:`~mavlink_bridge.wire.Prepared`: id,
+``crc_extra``, payload), to a **send process** (``python -m mavlink_bridge.offload``),
 which runs an :class:`~mavlink_bridge.outbound.InlineOutbound` over the same sockets
 (inherited file descriptors, so ground stations still see one port and their
 replies reach the loop process, which keeps reading them).
@@ -15,15 +16,20 @@ The hand-over is a pipe carrying :data:`RECORD` records, written once per flush 
 reads it every :data:`POLL_S` without blocking, so a write never wakes it (a wake-up
 costs the writer more than the write). Records:
 
+* ``STREAMS``: the telemetry streams due now and their input (the snapshot, mode, state,
+  home): the send process packs them (:class:`~mavlink_bridge.telemetry.StreamPacker`,
+  whose unchanged-key cache lives there) and queues them like a BROADCAST;
 * ``BROADCAST``: a prepared message for every link's peers (queued until ``FLUSH``);
 * ``DIRECTED``: a prepared message for one link and address (a reply);
 * ``PEERS``: the peers a link's receiving side has learned (sent when they change);
 * ``FLUSH``: send the queued broadcasts, packetised.
 
 One process frames everything, so each link keeps one MAVLink sequence and the
-loop's order of replies and telemetry. The send side's link counters are in a small
-shared file mapping (:data:`~mavlink_bridge.transport.LINK_STAT_FIELDS` per link)
-that :meth:`OffloadedOutbound.link_stats` adds to the receiving side's.
+loop's order of replies and telemetry. The send side's link counters and its stream
+packer's counts are in a small shared file mapping
+(:data:`~mavlink_bridge.transport.LINK_STAT_FIELDS` per link, then
+:data:`~mavlink_bridge.telemetry.PACKER_COUNTS`) that :meth:`OffloadedOutbound.link_stats`
+adds to the receiving side's.
 
 Back-pressure: with ``block=True`` (lockstep: simulated time waits for nothing
 else) a flush waits until the pipe has taken everything; paced (``block=False``)
@@ -39,6 +45,7 @@ import argparse
 import fcntl
 import logging
 import mmap
+import operator
 import os
 import select
 import socket
@@ -47,10 +54,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from fcu.modes import FlightMode, VehicleState
+from fcu.telemetry import SNAPSHOT_FIELDS, build_snapshot
 from mavlink_bridge.outbound import InlineOutbound
+from mavlink_bridge.telemetry import PACKER_COUNTS, TelemetryInput
 from mavlink_bridge.transport import LINK_STAT_FIELDS, Addr, Link, LinkStats, UdpLink, parse_device
 from mavlink_bridge.wire import Prepared
 from plant.errors import ConfigError
@@ -61,7 +71,7 @@ logger = logging.getLogger(__name__)
 RECORD = struct.Struct("<BBIBB")
 #: An IPv4 address and port in a record.
 ADDR = struct.Struct("<4sH")
-BROADCAST, DIRECTED, PEERS, FLUSH = 1, 2, 3, 4
+BROADCAST, DIRECTED, PEERS, FLUSH, STREAMS = 1, 2, 3, 4, 5
 _FLUSH_RECORD = RECORD.pack(FLUSH, 0, 0, 0, 0)
 #: How often the send process looks at the pipe, s (a reply waits at most this long).
 POLL_S = 0.001
@@ -82,6 +92,18 @@ STALL_TIMEOUT_S = 5.0
 START_TIMEOUT_S = 10.0
 _READY = b"R"
 _STAT_SLOTS = len(LINK_STAT_FIELDS)
+_MODES = tuple(FlightMode)
+_STATES = tuple(VehicleState)
+_PLANTS = ("paper", "nonlinear")
+_MODE_INDEX = {m: i for i, m in enumerate(_MODES)}
+_STATE_INDEX = {s: i for i, s in enumerate(_STATES)}
+_PLANT_INDEX = {p: i for i, p in enumerate(_PLANTS)}
+#: A STREAMS record's telemetry input: the snapshot's 13 scalars, rotor speeds, inputs,
+#: setpoint (4 each) and setpoint time; its mode, state, law, saturated and plant; the
+#: firmware's mode and state now; home (lat, lon, alt) and the top rotor speed.
+_INPUT = struct.Struct("<13d4d4d4dd" "BBiBB" "BB" "3dd")
+_ID = struct.Struct("<I")
+_SNAPSHOT_VALUES = operator.attrgetter(*SNAPSHOT_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -92,6 +114,8 @@ class Record:
     link: int
     prepared: Prepared | None = None
     addrs: tuple[Addr, ...] = ()
+    due: tuple[int, ...] = ()
+    inp: TelemetryInput | None = None
 
 
 def _addr_bytes(addr: Addr) -> bytes:
@@ -109,6 +133,25 @@ def encode_peers(link: int, addrs: Sequence[Addr]) -> bytes:
     """A PEERS record: the broadcast targets of link ``link`` (at most 255)."""
     addrs = list(addrs)[:255]
     return RECORD.pack(PEERS, link, 0, 0, len(addrs)) + b"".join(_addr_bytes(a) for a in addrs)
+
+
+def encode_streams(due: Sequence[int], inp: TelemetryInput) -> bytes:
+    """A STREAMS record: the ids of the ``due`` streams (at most 255) and their input."""
+    (t, roll, pitch, yaw, p, q, r, x, y, z, vx, vy, vz, rotors, u, sp, sp_t, mode, state, law, sat,
+     plant) = _SNAPSHOT_VALUES(inp.snap)
+    due = list(due)[:255]
+    return (RECORD.pack(STREAMS, 0, 0, 0, len(due))
+            + _INPUT.pack(t, roll, pitch, yaw, p, q, r, x, y, z, vx, vy, vz, *rotors, *u, *sp, sp_t,
+                          _MODE_INDEX[mode], _STATE_INDEX[state], law, bool(sat), _PLANT_INDEX[plant],
+                          _MODE_INDEX[inp.mode], _STATE_INDEX[inp.state], *inp.home, inp.omega_max_radps)
+            + b"".join(_ID.pack(i) for i in due))
+
+
+def _decode_input(buf: bytes, pos: int) -> TelemetryInput:
+    v = _INPUT.unpack_from(buf, pos)
+    snap = build_snapshot((*v[:13], v[13:17], v[17:21], v[21:25], v[25], _MODES[v[26]], _STATES[v[27]],
+                           v[28], bool(v[29]), _PLANTS[v[30]]))
+    return TelemetryInput(snap, _MODES[v[31]], _STATES[v[32]], (v[33], v[34], v[35]), v[36])
 
 
 def encode_flush() -> bytes:
@@ -148,6 +191,13 @@ def decode_records(buf: bytes) -> tuple[list[Record], int]:
         elif kind == FLUSH:
             stop = body
             out.append(Record(kind, link))
+        elif kind == STREAMS:
+            ids = body + _INPUT.size
+            stop = ids + n * _ID.size
+            if stop > end:
+                break
+            due = tuple(_ID.unpack_from(buf, ids + i * _ID.size)[0] for i in range(n))
+            out.append(Record(kind, link, due=due, inp=_decode_input(buf, body)))
         else:
             raise ValueError(f"record kind {kind} at byte {pos}: the stream is corrupt")
         pos = stop
@@ -163,6 +213,9 @@ def apply_records(out: InlineOutbound, records: Sequence[Record]) -> None:
         elif rec.kind == DIRECTED:
             assert rec.prepared is not None
             out.send_to(rec.link, rec.addrs[0], rec.prepared)
+        elif rec.kind == STREAMS:
+            assert rec.inp is not None
+            out.broadcast_streams(rec.due, rec.inp)
         elif rec.kind == PEERS:
             link = out.links[rec.link]
             if isinstance(link, UdpLink):
@@ -172,10 +225,11 @@ def apply_records(out: InlineOutbound, records: Sequence[Record]) -> None:
 
 
 class _SharedStats:
-    """Per-link send counters in a file mapping shared by the two processes."""
+    """The send process's counters in a file mapping shared by the two processes: per link
+    :data:`LINK_STAT_FIELDS`, then :data:`PACKER_COUNTS`."""
 
     def __init__(self, n_links: int, fd: int | None = None) -> None:
-        self._struct = struct.Struct(f"<{max(n_links, 1) * _STAT_SLOTS}q")
+        self._struct = struct.Struct(f"<{n_links * _STAT_SLOTS + len(PACKER_COUNTS)}q")
         self._n = n_links
         self._file = None
         if fd is None:
@@ -185,13 +239,14 @@ class _SharedStats:
         self.fd = fd
         self._map = mmap.mmap(fd, self._struct.size)
 
-    def write(self, stats: Sequence[LinkStats]) -> None:
+    def write(self, stats: Sequence[LinkStats], counts: Mapping[str, int]) -> None:
         values = [getattr(s, f) for s in stats for f in LINK_STAT_FIELDS]
-        self._struct.pack_into(self._map, 0, *values, *([0] * (self._struct.size // 8 - len(values))))
+        self._struct.pack_into(self._map, 0, *values, *(counts[k] for k in PACKER_COUNTS))
 
-    def read(self) -> tuple[LinkStats, ...]:
+    def read(self) -> tuple[tuple[LinkStats, ...], dict[str, int]]:
         values = self._struct.unpack_from(self._map, 0)
-        return tuple(LinkStats(*values[i * _STAT_SLOTS:(i + 1) * _STAT_SLOTS]) for i in range(self._n))
+        links = tuple(LinkStats(*values[i * _STAT_SLOTS:(i + 1) * _STAT_SLOTS]) for i in range(self._n))
+        return links, dict(zip(PACKER_COUNTS, values[self._n * _STAT_SLOTS:], strict=True))
 
     def close(self) -> None:
         self._map.close()
@@ -229,7 +284,7 @@ class OffloadedOutbound:
         self._peers: list[list[Addr]] = [[] for _ in self.links]
         self._inline: InlineOutbound | None = None
         self._closed = False
-        self._final: tuple[LinkStats, ...] | None = None
+        self._final: tuple[tuple[LinkStats, ...], dict[str, int]] | None = None
         #: Messages dropped because the send process lagged (paced mode) or died.
         self.dropped = 0
         self._stats = _SharedStats(len(self.links))
@@ -288,6 +343,20 @@ class OffloadedOutbound:
             self._inline.broadcast(prepared)
         elif self._room():
             self._buf += encode_prepared(prepared)
+
+    def broadcast_streams(self, due: Sequence[int], inp: TelemetryInput) -> None:
+        """Hand the due streams' ids and input to the send process, which packs and queues them."""
+        if self._inline is not None:
+            self._inline.broadcast_streams(due, inp)
+        elif self._room():
+            self._buf += encode_streams(due, inp)
+
+    def counters(self) -> Mapping[str, int]:
+        """The stream packer's counts (the send process's, plus this process's after a fall-back)."""
+        sent = self._final[1] if self._final is not None else self._stats.read()[1]
+        if self._inline is None:
+            return sent
+        return {k: v + self._inline.counters()[k] for k, v in sent.items()}
 
     def send_to(self, link: int, addr: Addr, prepared: Prepared) -> None:
         """Hand a reply for ``addr`` on link ``link`` to the send process (sent at the next flush,
@@ -367,7 +436,7 @@ class OffloadedOutbound:
 
     def link_stats(self) -> tuple[LinkStats, ...]:
         """Each link's counters: its receiving side (this process) plus the send process's."""
-        sent = self._final if self._final is not None else self._stats.read()
+        sent = self._final[0] if self._final is not None else self._stats.read()[0]
         return tuple(link.stats() + s for link, s in zip(self.links, sent, strict=True))
 
     def close(self) -> None:
@@ -405,9 +474,9 @@ def serve(fd: int, out: InlineOutbound, stats: _SharedStats, poll_s: float = POL
         records, used = decode_records(buf)
         pending = buf[used:]
         apply_records(out, records)
-        stats.write(out.link_stats())
+        stats.write(out.link_stats(), out.counters())
     out.flush()
-    stats.write(out.link_stats())
+    stats.write(out.link_stats(), out.counters())
 
 
 def _link_spec(text: str) -> tuple[int, str, Addr | None]:

@@ -1,23 +1,26 @@
-"""The send side of the bridge: per-link framing, packetised broadcasts, the datagrams.
+"""The send side of the bridge: stream packing, per-link framing, packetised broadcasts.
 
-:class:`InlineOutbound` frames and sends in the calling process. It owns each link's
-MAVLink sequence counter (:class:`~mavlink_bridge.wire.FrameEncoder`) and an outbox
-of broadcast frames per link; :meth:`InlineOutbound.flush` sends each outbox
-**packetised** as ArduPilot's UDP links do: several whole frames per datagram, at
-most :data:`DATAGRAM_BUDGET` bytes, never splitting a frame, which every MAVLink
-parser (pymavlink, MAVSDK, QGroundControl) reads as a byte stream. Directed replies
+:class:`InlineOutbound` packs the due telemetry streams
+(:class:`~mavlink_bridge.telemetry.StreamPacker`), frames and sends in the calling
+process. It owns each link's MAVLink sequence counter
+(:class:`~mavlink_bridge.wire.FrameEncoder`) and an outbox of broadcast frames per
+link; :meth:`InlineOutbound.flush` sends each outbox **packetised** as ArduPilot's UDP
+links do: several whole frames per datagram, at most :data:`DATAGRAM_BUDGET` bytes,
+never splitting a frame, which every MAVLink parser (pymavlink, MAVSDK,
+QGroundControl) reads as a byte stream. Directed replies
 go out at once, one frame per datagram, to the link and address of the request.
 
 :class:`mavlink_bridge.offload.OffloadedOutbound` has the same interface
 (:class:`Outbound`) and runs an :class:`InlineOutbound` in a child process, so the
-framing and the ``sendto`` calls leave the control loop's core.
+stream packing, the framing and the ``sendto`` calls leave the control loop's core.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Protocol
 
+from mavlink_bridge.telemetry import StreamPacker, TelemetryInput
 from mavlink_bridge.transport import Addr, Link, LinkStats
 from mavlink_bridge.wire import FrameEncoder, Prepared
 
@@ -36,8 +39,17 @@ class Outbound(Protocol):
         """Queue ``prepared`` for every link's peers; :meth:`flush` sends the queue."""
         ...
 
+    def broadcast_streams(self, due: Sequence[int], inp: TelemetryInput) -> None:
+        """Pack the ``due`` telemetry streams for ``inp`` (:class:`~mavlink_bridge.telemetry.StreamPacker`)
+        and queue them as :meth:`broadcast` does."""
+        ...
+
     def send_to(self, link: int, addr: Addr, prepared: Prepared) -> None:
         """Send ``prepared`` now to ``addr`` on link ``link`` (a reply), in order with the broadcasts."""
+        ...
+
+    def counters(self) -> Mapping[str, int]:
+        """The stream packer's counts (:data:`~mavlink_bridge.telemetry.PACKER_COUNTS`)."""
         ...
 
     @property
@@ -88,6 +100,7 @@ class InlineOutbound:
     def __init__(self, links: Sequence[Link], sysid: int, compid: int) -> None:
         self.links = tuple(links)
         self._encoders = [FrameEncoder(sysid, compid) for _ in self.links]
+        self._streams = StreamPacker(sysid, compid)
         self._outbox: list[list[bytes]] = [[] for _ in self.links]
         self._queued = False
         self.dropped = 0  # nothing is ever dropped here: the links count their own errors
@@ -104,6 +117,16 @@ class InlineOutbound:
         for enc, box in zip(self._encoders, self._outbox, strict=True):
             box.append(enc.frame(prepared))
         self._queued = True
+
+    def broadcast_streams(self, due: Sequence[int], inp: TelemetryInput) -> None:
+        """Pack the due streams (their unchanged-key cache lives here) and queue them for every link."""
+        if self.links:
+            for prepared in self._streams.streams(due, inp):
+                self.broadcast(prepared)
+
+    def counters(self) -> Mapping[str, int]:
+        """The stream packer's counts."""
+        return self._streams.counts
 
     def send_to(self, link: int, addr: Addr, prepared: Prepared) -> None:
         """Frame ``prepared`` with link ``link``'s next sequence number and send it to ``addr``."""

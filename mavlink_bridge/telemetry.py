@@ -46,7 +46,7 @@ healthy:
   enabled, healthy.
 * ``PREARM_CHECK`` (0x10000000): present and enabled; healthy when
   :meth:`fcu.firmware.Firmware.arm` would pass its checks (on the nonlinear plant,
-  tilt within :data:`fcu.firmware.PREARM_MAX_TILT_RAD`; always on the paper plants).
+  tilt within :data:`fcu.modes.PREARM_MAX_TILT_RAD`; always on the paper plants).
 * ``GEOFENCE`` (0x100000): health only — there is no fence, so it is never breached.
 * Not present: rate control (the laws are attitude laws with no inner rate loop),
   XY position control, RC receiver, and everything else.
@@ -59,15 +59,16 @@ reported only so that ground stations that insist on a battery are satisfied.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
-from collections.abc import Callable, Hashable, Mapping
+import operator
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
 from pymavlink.dialects.v20 import common as mav
 
-from fcu.firmware import PREARM_MAX_TILT_RAD
-from fcu.modes import FlightMode, VehicleState
+from fcu.modes import PREARM_MAX_TILT_RAD, FlightMode, VehicleState
 from fcu.telemetry import Snapshot
 from mavlink_bridge.frames import (
     frd_euler_from_paper,
@@ -76,6 +77,9 @@ from mavlink_bridge.frames import (
     heading_cdeg,
     ned_from_paper,
 )
+from mavlink_bridge.wire import FrameEncoder, Prepared
+
+logger = logging.getLogger(__name__)
 
 #: The emulated battery: cells, mV per cell, and % remaining (constant; see the module docstring).
 BATTERY_CELLS = 4
@@ -123,8 +127,9 @@ def time_usec(t_s: float) -> int:
     return clamp_int(t_s * 1e6, 0, 2**63 - 1)
 
 
-#: The scalar float fields of a Snapshot.
+#: The scalar float fields of a Snapshot, and a getter of all of them at once (C speed).
 _FLOAT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot) if f.type in ("float", float))
+_FLOATS = operator.attrgetter(*_FLOAT_FIELDS)
 
 
 def sanitize_snapshot(snap: Snapshot) -> tuple[Snapshot, int]:
@@ -141,8 +146,7 @@ def sanitize_snapshot(snap: Snapshot) -> tuple[Snapshot, int]:
     >>> clean.roll_rad, n
     (0.0, 1)
     """
-    scalars = [getattr(snap, name) for name in _FLOAT_FIELDS]
-    if math.isfinite(sum(scalars) + sum(snap.rotor_radps) + sum(snap.u) + sum(snap.setpoint)):
+    if math.isfinite(sum(_FLOATS(snap)) + sum(snap.rotor_radps) + sum(snap.u) + sum(snap.setpoint)):
         return snap, 0  # the usual case: every float finite (a huge finite sum only takes the slow path)
     changes: dict[str, object] = {}
     count = 0
@@ -395,3 +399,73 @@ STREAMS: tuple[Stream, ...] = (
 )
 #: The streams by message id.
 STREAMS_BY_ID: Mapping[int, Stream] = MappingProxyType({s.msg_id: s for s in STREAMS})
+
+
+#: The counters a :class:`StreamPacker` keeps (names as in :class:`~mavlink_bridge.stats.BridgeStats`).
+PACKER_COUNTS: tuple[str, ...] = ("sent", "encode_errors", "nonfinite_sanitized")
+
+
+class StreamPacker:
+    """Packs messages once for every link (:class:`~mavlink_bridge.wire.Prepared`), counting.
+
+    :meth:`streams` packs the due streams straight from their field values, and re-uses
+    the last packed payload of a keyed stream whose key is unchanged (:attr:`Stream.key`).
+    Every float is made sendable (NaN and ±inf → 0, beyond the float32 range → clamped;
+    counted in ``nonfinite_sanitized``); a message that cannot be packed (an integer out
+    of its wire range: a builder bug) is dropped, logged and counted in ``encode_errors``.
+    ``sent`` counts the stream messages packed by :meth:`streams`.
+
+    Parameters
+    ----------
+    sysid, compid : int
+        Our MAVLink ids (the packer never frames: they only label its encoder).
+    """
+
+    def __init__(self, sysid: int, compid: int) -> None:
+        self._enc = FrameEncoder(sysid, compid)
+        self._cache: dict[int, tuple[Hashable, Prepared]] = {}
+        #: Monotonic counts, by the names of :data:`PACKER_COUNTS`.
+        self.counts: dict[str, int] = dict.fromkeys(PACKER_COUNTS, 0)
+
+    def message(self, msg: mav.MAVLink_message) -> Prepared | None:
+        """``msg`` packed (see the class docstring); None if it cannot be."""
+        # An INT32 PARAM_VALUE carries its integer in a float's bytes and may look like a NaN.
+        sanitize = msg.get_msgId() != mav.MAVLINK_MSG_ID_PARAM_VALUE
+        return self._guarded(msg.get_type(), self._pack_message, msg, sanitize)
+
+    def streams(self, due: Iterable[int], inp: TelemetryInput) -> list[Prepared]:
+        """The messages of the ``due`` streams (ids of :data:`STREAMS`) for ``inp``, in that order."""
+        out: list[Prepared] = []
+        cache = self._cache
+        for msg_id in due:
+            stream = STREAMS_BY_ID[msg_id]
+            key = None if stream.key is None else stream.key(inp)
+            if key is not None:
+                hit = cache.get(msg_id)
+                if hit is not None and hit[0] == key:
+                    out.append(hit[1])
+                    continue
+            prepared = self._guarded(stream.name, self._pack_stream, stream, inp)
+            if prepared is not None:
+                out.append(prepared)
+                if key is not None and not prepared.sanitized:
+                    cache[msg_id] = (key, prepared)
+        self.counts["sent"] += len(out)
+        return out
+
+    def _pack_message(self, msg: mav.MAVLink_message, sanitize: bool) -> Prepared:
+        return self._enc.prepare(msg, sanitize=sanitize)
+
+    def _pack_stream(self, stream: Stream, inp: TelemetryInput) -> Prepared:
+        return self._enc.prepare_fields(stream.cls, stream.values(inp))
+
+    def _guarded(self, name: str, pack: Callable[..., Prepared], *args: object) -> Prepared | None:
+        try:
+            prepared = pack(*args)
+        except Exception:  # struct.error, OverflowError...: a builder bug; drop the message, count, log
+            logger.exception("cannot pack %s", name)
+            self.counts["encode_errors"] += 1
+            return None
+        if prepared.sanitized:
+            self.counts["nonfinite_sanitized"] += prepared.sanitized
+        return prepared

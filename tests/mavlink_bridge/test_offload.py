@@ -17,6 +17,8 @@ from pymavlink.dialects.v20 import common as mav
 
 from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
+from fcu.modes import FlightMode, VehicleState
+from fcu.telemetry import Snapshot
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge import offload as off
 from mavlink_bridge.offload import (
@@ -26,8 +28,10 @@ from mavlink_bridge.offload import (
     encode_flush,
     encode_peers,
     encode_prepared,
+    encode_streams,
 )
 from mavlink_bridge.outbound import InlineOutbound
+from mavlink_bridge.telemetry import STREAMS, TelemetryInput
 from mavlink_bridge.wire import FrameEncoder, Prepared
 from plant.errors import ConfigError
 from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser
@@ -37,7 +41,16 @@ WALL_LIMIT_S = 10.0
 _prepared = st.builds(Prepared, st.integers(0, 2**24 - 1), st.integers(0, 255),
                       st.binary(min_size=1, max_size=255))
 _addr = st.tuples(st.ip_addresses(v=4).map(str), st.integers(0, 65535))
+_f = st.floats(allow_nan=False, allow_infinity=False)
+_f4 = st.tuples(_f, _f, _f, _f)
+_snapshot = st.builds(Snapshot, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f4, _f4, _f4, _f,
+                      st.sampled_from(FlightMode), st.sampled_from(VehicleState), st.integers(0, 5),
+                      st.booleans(), st.sampled_from(["paper", "nonlinear"]))
+_inputs = st.builds(TelemetryInput, _snapshot, st.sampled_from(FlightMode), st.sampled_from(VehicleState),
+                    st.tuples(_f, _f, _f), _f)
 _record = st.one_of(
+    st.builds(lambda due, inp: Record(off.STREAMS, 0, due=tuple(due), inp=inp),
+              st.lists(st.sampled_from([s.msg_id for s in STREAMS]), max_size=13), _inputs),
     st.builds(lambda p: Record(off.BROADCAST, 0, p), _prepared),
     st.builds(lambda link, p, a: Record(off.DIRECTED, link, p, (a,)), st.integers(0, 255), _prepared, _addr),
     st.builds(lambda link, a: Record(off.PEERS, link, None, tuple(a)), st.integers(0, 255),
@@ -55,12 +68,16 @@ def _encode(rec: Record) -> bytes:
         return encode_prepared(rec.prepared, rec.link, rec.addrs[0])
     if rec.kind == off.PEERS:
         return encode_peers(rec.link, rec.addrs)
+    if rec.kind == off.STREAMS:
+        assert rec.inp is not None
+        return encode_streams(rec.due, rec.inp)
     return encode_flush()
 
 
 def _key(rec: Record) -> tuple[object, ...]:
     p = rec.prepared
-    return rec.kind, rec.link, None if p is None else (p.msg_id, p.crc_extra, p.payload), rec.addrs
+    return (rec.kind, rec.link, None if p is None else (p.msg_id, p.crc_extra, p.payload), rec.addrs,
+            rec.due, rec.inp)
 
 
 @settings(max_examples=200, deadline=None)
@@ -157,6 +174,9 @@ def test_the_send_process_sends_the_bytes_inline_sending_would(sinks: list[socke
         assert stats["process"].links[i].datagrams_out == stats["inline"].links[i].datagrams_out > 0
         assert stats["process"].links[i].bytes_out == stats["inline"].links[i].bytes_out
     assert stats["process"].backlog_dropped == 0
+    for name in ("sent", "encode_errors", "nonfinite_sanitized"):  # counted by the send process
+        assert getattr(stats["process"], name) == getattr(stats["inline"], name), name
+    assert stats["process"].sent > 100
 
 
 def test_a_dead_send_process_falls_back_to_sending_inline(sinks: list[socket.socket],
