@@ -15,17 +15,18 @@ bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``pub
   one-shot replies, the next batch of a parameter list, and STATUSTEXT for the
   firmware's events.
 
-The bridge packs each outgoing message once (:class:`~mavlink_bridge.wire.Prepared`)
-and hands it to its :class:`~mavlink_bridge.outbound.Outbound`, which frames it per
-link and sends it. Broadcasts (telemetry, STATUSTEXT) are **packetised** as
+The bridge hands the due streams with their input (the sanitised snapshot, mode,
+state, home), and every other message packed once (:class:`~mavlink_bridge.wire.Prepared`),
+to its :class:`~mavlink_bridge.outbound.Outbound`, which packs the streams, frames
+every message per link and sends it. Broadcasts (telemetry, STATUSTEXT) are **packetised** as
 ArduPilot's UDP links do: the frames one :meth:`~MavlinkBridge.poll` or
 :meth:`~MavlinkBridge.publish` call broadcasts go out together, several whole frames
 per datagram (at most :data:`~mavlink_bridge.outbound.DATAGRAM_BUDGET` bytes, never
 splitting a frame). This cuts the ``sendto`` calls per simulated second by ~3x at the
 default rates. Directed replies go out at once, one frame per datagram. The default
 outbound (:class:`~mavlink_bridge.outbound.InlineOutbound`) sends from this process;
-``fcu`` passes :class:`~mavlink_bridge.offload.OffloadedOutbound`, which frames and
-sends from a child process, off the control loop's core.
+``fcu`` passes :class:`~mavlink_bridge.offload.OffloadedOutbound`, which does all of
+that in a child process, off the control loop's core.
 
 Identity (``shared/MAVLINK.md``): a PX4 quadrotor, MAVLink 2 only — pymavlink's
 ``dialects.v20.common`` is used directly (it always frames MAVLink 2, so no

@@ -255,7 +255,7 @@ class _SharedStats:
 
 
 class OffloadedOutbound:
-    """An :class:`~mavlink_bridge.outbound.Outbound` whose framing and sending run in a child process.
+    """An :class:`~mavlink_bridge.outbound.Outbound` that packs, frames and sends in a child process.
 
     Parameters
     ----------

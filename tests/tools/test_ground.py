@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Iterator
 
+import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from tools.ground import PUMP_SLICE_S, GroundError, GroundLink
@@ -74,40 +76,46 @@ def test_setpoints_keep_streaming_while_a_command_waits_for_its_ack() -> None:
         link.close()
 
 
-def test_catch_up_discards_the_backlog_so_the_next_answer_is_fresh() -> None:
-    link = GroundLink("udpin:127.0.0.1:0")
-    port = link.conn.port.getsockname()[1]  # type: ignore[attr-defined]
-    vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sender = mav.MAVLink(None, 1, 1)
-    try:
-        for i in range(500):  # stale telemetry queued ahead of anything new
-            vehicle.sendto(mav.MAVLink_attitude_message(i, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(sender),
-                           ("127.0.0.1", port))
-        time.sleep(0.05)
-        assert link.catch_up() == 500
-        assert link.catch_up() == 0
-        vehicle.sendto(mav.MAVLink_attitude_message(9999, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(sender),
-                       ("127.0.0.1", port))
-        link.pump(1.0)
-        assert link.t.sim_s == 9.999  # the first message parsed is the fresh one
-    finally:
-        vehicle.close()
-        link.close()
+class _Vehicle:
+    """A ground link on a free port and a socket that sends it ATTITUDEs from system 1."""
+
+    def __init__(self) -> None:
+        self.link = GroundLink("udpin:127.0.0.1:0")
+        self.port = self.link.conn.port.getsockname()[1]  # type: ignore[attr-defined]
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.mav = mav.MAVLink(None, 1, 1)
+
+    def send(self, *time_boot_ms: int) -> None:
+        """One datagram with an ATTITUDE per time stamp (packetised, as the emulator sends)."""
+        self.sock.sendto(b"".join(mav.MAVLink_attitude_message(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(self.mav)
+                                  for t in time_boot_ms), ("127.0.0.1", self.port))
+
+    def close(self) -> None:
+        self.sock.close()
+        self.link.close()
 
 
-def test_every_message_of_a_packetised_datagram_is_handled_at_once() -> None:
+@pytest.fixture
+def vehicle() -> Iterator[_Vehicle]:
+    v = _Vehicle()
+    yield v
+    v.close()
+
+
+def test_catch_up_discards_the_backlog_so_the_next_answer_is_fresh(vehicle: _Vehicle) -> None:
+    for i in range(500):  # stale telemetry queued ahead of anything new
+        vehicle.send(i)
+    time.sleep(0.05)
+    assert vehicle.link.catch_up() == 500
+    assert vehicle.link.catch_up() == 0
+    vehicle.send(9999)
+    vehicle.link.pump(1.0)
+    assert vehicle.link.t.sim_s == 9.999  # the first message parsed is the fresh one
+
+
+def test_every_message_of_a_packetised_datagram_is_handled_at_once(vehicle: _Vehicle) -> None:
     """pymavlink's recv_match would return one message per datagram read and fall behind."""
-    link = GroundLink("udpin:127.0.0.1:0")
-    port = link.conn.port.getsockname()[1]  # type: ignore[attr-defined]
-    vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sender = mav.MAVLink(None, 1, 1)
-    try:
-        for k in range(50):
-            datagram = b"".join(mav.MAVLink_attitude_message(20 * k + i, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-                                .pack(sender) for i in range(20))
-            vehicle.sendto(datagram, ("127.0.0.1", port))
-        time.sleep(0.05)
-        assert link.pump(0.5) == 1000 and link.t.sim_s == 0.999  # all of them, the newest last
-    finally:
-        vehicle.close()
-        link.close()
+    for k in range(50):
+        vehicle.send(*(20 * k + i for i in range(20)))
+    time.sleep(0.05)
+    assert vehicle.link.pump(0.5) == 1000 and vehicle.link.t.sim_s == 0.999  # all of them, the newest last
