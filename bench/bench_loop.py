@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import resource
 import statistics
 import subprocess
 import sys
@@ -115,18 +116,29 @@ def realtime(seconds: float, telemetry: bool) -> None:
 
     def keep(snapshot: object) -> None:
         fw.set_attitude_target(0.1, 0.0, None)
+    children0 = _children_cpu_s()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     stats = emu.run(after_tick=keep)
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    if closers:
+        closers[0].close()  # the bridge: its send process exits and is reaped, so its CPU is counted
+    sender = _children_cpu_s() - children0
     drift_ms = (wall - seconds) * 1e3
     print(f"real time 1 kHz, {seconds:g} s, telemetry {'on' if telemetry else 'off'}:")
     print(f"  tick lateness p50 {stats.percentile_ms(50):.3f} ms, p99 {stats.percentile_ms(99):.3f} ms, "
           f"max {max(stats.lateness_s) * 1e3:.3f} ms (target p99 <= 0.5 ms)")
     print(f"  late ticks {stats.late_ticks} of {stats.ticks}, overruns {stats.overruns}, "
-          f"CPU share {100 * cpu / wall:.0f} % of one core")
+          f"CPU share {100 * cpu / wall:.0f} % of one core"
+          + (f", send process {100 * sender / wall:.0f} %" if telemetry else ""))
     print(f"  wall - simulated time at the end: {drift_ms:+.2f} ms (target: no drift, |x| < 2 ms)")
-    for c in closers:
+    for c in closers[1:]:
         c.close()
+
+
+def _children_cpu_s() -> float:
+    """CPU time (user + system, s) of this process's reaped children."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _feeder(emu: Emulator, plant: str) -> Callable[[], None]:
