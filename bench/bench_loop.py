@@ -86,7 +86,7 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool,
     emu = Emulator(fw, config)
     closers: list[object] = []
     if telemetry:
-        from fcu.__main__ import _outbound
+        from fcu.__main__ import outbound_factory
         from mavlink_bridge.bridge import MavlinkBridge
         from mavlink_bridge.transport import UdpLink
 
@@ -96,7 +96,7 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool,
         links = [UdpLink(f"udpout:127.0.0.1:{port}") for port in sinks.ports]
         bridge = MavlinkBridge(fw, links, sysid=1, home=(47.397742, 8.545594, 488.0),
                                loop_rate_hz=config.rate_hz,
-                               outbound=_outbound(send_process, lockstep=config.speedup is None))
+                               outbound=outbound_factory(send_process, lockstep=config.speedup is None))
         closers += [bridge, sinks]
         emu.io = bridge
     emu.step()

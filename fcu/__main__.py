@@ -141,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         emulator, store = build(args)
         links = [UdpLink(url) for url in _links(args)]
         if links:
-            outbound = _outbound(not args.no_send_process, lockstep=args.speedup is None)
+            outbound = outbound_factory(not args.no_send_process, lockstep=args.speedup is None)
             bridge = MavlinkBridge(emulator.firmware, links, sysid=args.instance + 1, home=args.home,
                                    loop_rate_hz=args.rate, outbound=outbound)
             emulator.io = bridge
@@ -192,9 +192,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return status
 
 
-def _outbound(send_process: bool, *, lockstep: bool) -> Callable[[tuple[Link, ...], int, int], Outbound]:
-    """The bridge's sender: a child process (blocking when it lags in lockstep, where nothing is
-    paced), or this process if asked, or if the child cannot start (logged)."""
+def outbound_factory(send_process: bool, *,
+                     lockstep: bool) -> Callable[[tuple[Link, ...], int, int], Outbound]:
+    """The ``outbound`` for :class:`~mavlink_bridge.bridge.MavlinkBridge` that ``fcu`` uses:
+    the send process (waiting for it when it lags in lockstep, where nothing is paced),
+    or this process if ``send_process`` is False or the child cannot start (logged)."""
     from mavlink_bridge.offload import OffloadedOutbound
     from mavlink_bridge.outbound import InlineOutbound
 

@@ -77,7 +77,7 @@ from mavlink_bridge.telemetry import (
     sanitize_snapshot,
 )
 from mavlink_bridge.transport import RECV_BATCH, Addr, Link
-from mavlink_bridge.wire import Prepared
+from mavlink_bridge.wire import Prepared, parse_datagram
 from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)
@@ -325,19 +325,14 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ receiving
     def _on_datagram(self, i: int, data: bytes, addr: Addr) -> None:
-        parser = self._parsers[i]
         try:
-            msgs = parser.parse_buffer(data) or []
+            msgs, truncated = parse_datagram(self._parsers[i], data)
         except Exception:  # pymavlink raised despite robust mode: drop the datagram, count, log
             logger.warning("parser raised on a datagram from %s", addr, exc_info=True)
             self._tally.add("garbage")
-            msgs = []
-        if parser.buf_len() > 0:  # the datagram ended inside a frame
+            msgs, truncated = [], False
+        if truncated:  # the datagram ended inside a frame
             self._tally.add("truncated")
-        # Start every datagram afresh: a partial frame must not swallow the next datagram.
-        parser.buf = bytearray()
-        parser.buf_index = 0
-        parser.expected_length = mav.HEADER_LEN_V1 + 2
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":

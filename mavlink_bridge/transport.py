@@ -237,30 +237,34 @@ class UdpLink:
     """
 
     def __init__(self, device: str | Device, *, allow_remote: bool = False) -> None:
-        self.device = device if isinstance(device, Device) else parse_device(device)
-        self.name = str(self.device)
-        if not allow_remote and not is_loopback(self.device.host):
-            raise ConfigError(f"{self.name}: not a loopback address (pass allow_remote=True to permit it)")
+        device = device if isinstance(device, Device) else parse_device(device)
+        if not allow_remote and not is_loopback(device.host):
+            raise ConfigError(f"{device}: not a loopback address (pass allow_remote=True to permit it)")
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            if device.kind == "udpin":
+                # No SO_REUSEADDR: on Linux it would let a second instance bind the same UDP
+                # port and silently share (steal) its datagrams; a busy port must be an error.
+                sock.bind((device.host, device.port))
+                default_peer: Addr | None = None
+            else:
+                sock.bind(("127.0.0.1" if is_loopback(device.host) else "", 0))
+                default_peer = (socket.gethostbyname(device.host), device.port)
+        except OSError as exc:
+            sock.close()
+            raise TransportError(f"{device}: cannot open socket: {exc}") from exc
+        self._attach(sock, device, default_peer)
+
+    def _attach(self, sock: socket.socket, device: Device, default_peer: Addr | None) -> None:
+        self.device = device
+        self.name = str(device)
         self._counters = _Counters(self.name)
         self._peers = _Peers()
         self._closed = False
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            sock.setblocking(False)
-            if self.device.kind == "udpin":
-                # No SO_REUSEADDR: on Linux it would let a second instance bind the same UDP
-                # port and silently share (steal) its datagrams; a busy port must be an error.
-                sock.bind((self.device.host, self.device.port))
-                self.default_peer: Addr | None = None
-            else:
-                bind_host = "127.0.0.1" if is_loopback(self.device.host) else ""
-                sock.bind((bind_host, 0))
-                self.default_peer = (socket.gethostbyname(self.device.host), self.device.port)
-        except OSError as exc:
-            sock.close()
-            raise TransportError(f"{self.name}: cannot open socket: {exc}") from exc
+        sock.setblocking(False)
         self._sock = sock
         self.local_addr: Addr = sock.getsockname()[:2]
+        self.default_peer = default_peer
 
     @classmethod
     def adopt(cls, sock: socket.socket, device: Device, default_peer: Addr | None) -> UdpLink:
@@ -272,15 +276,7 @@ class UdpLink:
         ``udpout`` target, or None.
         """
         self = cls.__new__(cls)
-        self.device = device
-        self.name = str(device)
-        self._counters = _Counters(self.name)
-        self._peers = _Peers()
-        self._closed = False
-        sock.setblocking(False)
-        self._sock = sock
-        self.local_addr = sock.getsockname()[:2]
-        self.default_peer = default_peer
+        self._attach(sock, device, default_peer)
         return self
 
     def set_peers(self, addrs: list[Addr]) -> None:

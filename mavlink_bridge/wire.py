@@ -1,4 +1,5 @@
-"""MAVLink 2 framing of outgoing messages: the bytes pymavlink would send, several times faster.
+"""MAVLink 2 on the wire: framing outgoing messages (the bytes pymavlink would send, several
+times faster) and reading whole datagrams (:func:`parse_datagram`).
 
 The bridge frames every telemetry message it sends, hundreds per simulated second; in
 lockstep that is a large share of the loop's wall time. pymavlink's own ``pack`` builds
@@ -62,6 +63,25 @@ def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
     """
     r = binascii.crc_hqx(data.translate(_REVERSED), (_REVERSED[crc & 0xFF] << 8) | _REVERSED[crc >> 8])
     return (_REVERSED[r & 0xFF] << 8) | _REVERSED[r >> 8]
+
+
+def parse_datagram(parser: mav.MAVLink, data: bytes) -> tuple[list[mav.MAVLink_message], bool]:
+    """Every message in one UDP datagram, and whether it ended inside a frame.
+
+    A datagram carries whole frames, so the parser then starts afresh: a partial frame
+    (dropped) must not swallow the next datagram, and nothing waits in the parser for a
+    later read (pymavlink's own reading returns one message per datagram read and, fed
+    packetised datagrams, keeps the rest in an ever-growing buffer). Exceptions of
+    ``parse_buffer`` propagate, after the reset.
+    """
+    try:
+        msgs = parser.parse_buffer(data) or []
+    finally:
+        truncated = parser.buf_len() > 0
+        parser.buf = bytearray()
+        parser.buf_index = 0
+        parser.expected_length = mav.HEADER_LEN_V1 + 2
+    return msgs, truncated
 
 
 def wire_float(value: float) -> float:

@@ -25,6 +25,7 @@ from pymavlink import mavutil
 
 from fcu.params import int32_to_wire, wire_to_int32
 from mavlink_bridge.frames import quaternion_from_euler
+from mavlink_bridge.wire import parse_datagram
 from plant.errors import EmulatorError
 
 mav = mavutil.mavlink
@@ -188,10 +189,7 @@ class GroundLink:
         data = self.conn.recv()
         if not data:
             return None
-        parser = self._parser
-        msgs = parser.parse_buffer(data) or []
-        parser.buf, parser.buf_index = bytearray(), 0  # a datagram carries whole frames
-        return msgs
+        return parse_datagram(self._parser, data)[0]
 
     def _handle(self, msg: Any) -> None:
         kind = msg.get_type()

@@ -267,13 +267,13 @@ def test_the_send_process_needs_udp_links() -> None:
 
 def test_fcu_falls_back_to_inline_when_the_process_cannot_start(monkeypatch: pytest.MonkeyPatch,
                                                                 caplog: pytest.LogCaptureFixture) -> None:
-    from fcu.__main__ import _outbound
+    from fcu.__main__ import outbound_factory
 
     def fail(*args: object, **kwargs: object) -> None:
         raise ConfigError("cannot start the send process: test")
     monkeypatch.setattr(off, "OffloadedOutbound", fail)
     link = MemoryLink()
     with caplog.at_level(logging.WARNING, logger="fcu"):
-        out = _outbound(True, lockstep=False)((link,), 1, 1)
+        out = outbound_factory(True, lockstep=False)((link,), 1, 1)
     assert isinstance(out, InlineOutbound) and "sending from the loop process" in caplog.text
-    assert isinstance(_outbound(False, lockstep=True)((link,), 1, 1), InlineOutbound)
+    assert isinstance(outbound_factory(False, lockstep=True)((link,), 1, 1), InlineOutbound)
