@@ -91,6 +91,8 @@ STALL_TIMEOUT_S = 5.0
 #: Longest the constructor waits for the send process to report ready, wall s.
 START_TIMEOUT_S = 10.0
 _READY = b"R"
+#: Niceness the send process adds to its own: when it shares a core with the loop, the loop wins.
+NICE = 5
 _STAT_SLOTS = len(LINK_STAT_FIELDS)
 _MODES = tuple(FlightMode)
 _STATES = tuple(VehicleState)
@@ -501,6 +503,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     links = [UdpLink.adopt(socket.socket(fileno=fd), parse_device(device), peer)
              for fd, device, peer in args.links]
     stats = _SharedStats(len(links), args.stats_fd)
+    os.nice(NICE)  # yield to the loop process when the two share a core
     sys.stdout.buffer.write(_READY)  # the loop process waits for this
     sys.stdout.flush()
     sys.stdout.close()
