@@ -41,6 +41,8 @@ FLOAT32_MAX = 3.4028234663852886e38
 
 #: Every byte with its bit order reversed.
 _REVERSED = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
+#: Every byte value as a one-byte ``bytes`` (a message's crc_extra, appended per frame).
+_BYTE = tuple(bytes((b,)) for b in range(256))
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _MAGIC_V2 = 0xFD
@@ -249,7 +251,7 @@ def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: 
     body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid,
                         msg_id & 0xFFFF, msg_id >> 16) + payload
     # One checksum over header (without the magic byte), payload and crc_extra.
-    return body + _CRC.pack(x25_crc(body[1:] + bytes((crc_extra,))))
+    return body + _CRC.pack(x25_crc(body[1:] + _BYTE[crc_extra]))
 
 
 @dataclass(slots=True)
