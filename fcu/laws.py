@@ -141,6 +141,13 @@ class ControlLaw(Protocol):
         current ``rate`` (unit/s) if given, so a law switched in mid-flight does not kick."""
         ...
 
+    def start(self, reference: float, measurement: Measurement, u_prev: float, dt: float) -> None:
+        """Bumpless start at this tick: as :meth:`reset`, with the previous sample taken
+        one period ``dt`` (s) ago on the measured rate, so the first derivative is that
+        rate, not a kick; a law with integral action also presets it so that its first
+        output for ``reference`` equals ``u_prev`` (the command held until now)."""
+        ...
+
     def dc_form(self) -> tuple[float, float, tuple[float, ...]] | None:
         """Steady-state form for the prefilter, or None if the law has integral action."""
         ...
@@ -156,6 +163,13 @@ def _gain(value: float, name: str) -> float:
     if not math.isfinite(v):
         raise ConfigError(f"gain {name} must be finite, got {value!r}")
     return v
+
+
+def _start_filters(law: ControlLaw, measurement: Measurement, dt: float) -> None:
+    """Reset ``law`` as if its filters had been running on the measured rate (see
+    :meth:`ControlLaw.start`): previous sample ``y − ẏ·dt``, filter state ``ẏ``."""
+    rate = measurement.rate
+    law.reset(AxisMeasurement(measurement.y - rate * dt, measurement.x, rate), rate)
 
 
 class FilteredDerivative:
@@ -251,6 +265,14 @@ class PID:
         self.integral = 0.0
         self._deriv.reset(None if measurement is None else measurement.y, rate)
 
+    def start(self, reference: float, measurement: Measurement, u_prev: float, dt: float) -> None:
+        """Bumpless start (:meth:`ControlLaw.start`): the integral is preset so that the
+        first output for ``reference`` is ``u_prev``."""
+        _start_filters(self, measurement, dt)
+        if self.ki != 0.0:
+            e = self.prefilter * reference - measurement.y
+            self.integral = u_prev - self.kp * e + self.kd * measurement.rate
+
     def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
         """One tick: returns u; ``limit`` says the actuator saturated on the last tick."""
@@ -297,6 +319,10 @@ class PD:
         """Seed the derivative with ``measurement.y`` and ``rate``."""
         self._deriv.reset(None if measurement is None else measurement.y, rate)
 
+    def start(self, reference: float, measurement: Measurement, u_prev: float, dt: float) -> None:
+        """Bumpless start (:meth:`ControlLaw.start`); no integral to preset."""
+        _start_filters(self, measurement, dt)
+
     def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
         """One tick: returns u (``limit`` is accepted for the common interface)."""
@@ -334,6 +360,10 @@ class _LQRCascade:
         derivative starts from ``rate`` with zero output."""
         self._d1.reset(None if measurement is None else measurement.y, rate)
         self._d2.reset(None if measurement is None else rate)
+
+    def start(self, reference: float, measurement: Measurement, u_prev: float, dt: float) -> None:
+        """Bumpless start (:meth:`ControlLaw.start`); no integral to preset."""
+        _start_filters(self, measurement, dt)
 
     def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
