@@ -8,8 +8,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
-import control
 import numpy as np
+import scipy.linalg
 
 from plant.errors import ConfigError
 
@@ -32,8 +32,11 @@ class AxisModel(Protocol):
 def lqr_gain(model: AxisModel, q_diag: Sequence[float], r: float) -> tuple[float, ...]:
     """Optimal state-feedback gain K of eq 55–57 for ``Q = diag(q_diag)``, ``R = r``.
 
-    Solves the continuous algebraic Riccati equation (eq 56) with ``control.lqr``, as
-    the paper did with MATLAB's ``lqr``; on the paper plants this reproduces Table 4.
+    Solves the continuous algebraic Riccati equation (eq 56) with SciPy's
+    ``solve_continuous_are`` and forms ``K = R⁻¹ Bᵀ P`` (eq 57), as the paper did with
+    MATLAB's ``lqr``; on the paper plants this reproduces Table 4. These are the calls
+    ``control.lqr`` makes when Slycot is absent (bit for bit the same K), without
+    importing python-control (about a second) into the vehicle process.
 
     Parameters
     ----------
@@ -63,9 +66,13 @@ def lqr_gain(model: AxisModel, q_diag: Sequence[float], r: float) -> tuple[float
         raise ConfigError(f"LQR Q weights must be finite and >= 0, got {q}")
     if not (np.isfinite(r) and r > 0.0):
         raise ConfigError(f"LQR R must be finite and > 0, got {r!r}")
+    a = np.array(model.a, ndmin=2, dtype=float)
+    b = np.array(model.b, ndmin=2, dtype=float)
+    rm = np.array([[float(r)]])
     try:
-        k, _, _ = control.lqr(model.a, model.b, np.diag(q), np.array([[float(r)]]))
-    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
+        p = scipy.linalg.solve_continuous_are(a, b, np.diag(q), rm)
+        k = np.linalg.solve(rm, b.T @ p)
+    except (ValueError, np.linalg.LinAlgError) as exc:
         raise ConfigError(f"LQR design failed for Q=diag({q}), R={r}: {exc}") from exc
     gains = tuple(float(v) for v in np.asarray(k).ravel())
     if not all(np.isfinite(gains)):
