@@ -23,7 +23,7 @@ from fcu.laws import Law
 from plant.airframe import load_airframe
 from plant.errors import EmulatorError
 from plant.linear import AXES, paper_plants
-from tools import comparison
+from tools import cli, comparison
 from tools import paper_tables as pt
 from tools.grading import METRIC_KEYS, step_metrics
 
@@ -241,14 +241,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help=f"documents (default: {[d.name for d in DEFAULT_DOCS]})")
     p.add_argument("--check", action="store_true", help="exit 1 if a document is stale")
     args = p.parse_args(argv)
+    return cli.run("gendocs", lambda: _main(args))
+
+
+def _main(args: argparse.Namespace) -> int:
     status = 0
     for doc in args.docs or DEFAULT_DOCS:
-        try:
-            text = doc.read_text(encoding="utf-8")
-            new = render(text)
-        except (OSError, EmulatorError) as exc:
-            sys.stderr.write(f"gendocs: error: {exc}\n")
-            return 2
+        text = doc.read_text(encoding="utf-8")
+        new = render(text)
         if not args.check:
             doc.write_text(new, encoding="utf-8")
         elif new != text:

@@ -30,6 +30,7 @@ from fcu.simulate import StepRun, simulate_step
 from plant.config import load_package_yaml
 from plant.errors import EmulatorError
 from plant.linear import AXES, paper_plants
+from tools import cli
 from tools.grading import METRIC_KEYS, StepMetrics, StepSpec, step_metrics
 
 #: The paper's table number for each axis.
@@ -256,28 +257,28 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
     args = _parser().parse_args(argv)
-    try:
-        if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
-            raise EmulatorError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
-        gains = load_gain_set(args.gains)
-        if gains.plant != "paper":
-            raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant; "
-                                f"paper-tables flies the paper plants")
-        results = run_all(gains, rate_hz=args.rate, prefilter=args.prefilter)
-        title = (f"Paper plants, gains '{gains.name}', {args.rate:g} Hz loop, unit step, "
-                 f"{HORIZON_S:g} s horizon, prefilter "
-                 f"{'on' if (gains.prefilter if args.prefilter is None else args.prefilter) else 'off'}")
-        sys.stdout.write(format_tables(results, title=title))
-        if args.json:
-            args.json.write_text(json.dumps(to_json(results), indent=2, allow_nan=False) + "\n")
-        if args.markdown:
-            args.markdown.write_text(format_tables(results, markdown=True, title=title))
-        if args.plot:
-            for path in write_plots(results, args.plot):
-                sys.stdout.write(f"wrote {path}\n")
-    except (EmulatorError, OSError) as exc:
-        sys.stderr.write(f"paper-tables: error: {exc}\n")
-        return 2
+    return cli.run("paper-tables", lambda: _main(args))
+
+
+def _main(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
+        raise EmulatorError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
+    gains = load_gain_set(args.gains)
+    if gains.plant != "paper":
+        raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant; "
+                            f"paper-tables flies the paper plants")
+    results = run_all(gains, rate_hz=args.rate, prefilter=args.prefilter)
+    title = (f"Paper plants, gains '{gains.name}', {args.rate:g} Hz loop, unit step, "
+             f"{HORIZON_S:g} s horizon, prefilter "
+             f"{'on' if (gains.prefilter if args.prefilter is None else args.prefilter) else 'off'}")
+    sys.stdout.write(format_tables(results, title=title))
+    if args.json:
+        args.json.write_text(json.dumps(to_json(results), indent=2, allow_nan=False) + "\n")
+    if args.markdown:
+        args.markdown.write_text(format_tables(results, markdown=True, title=title))
+    if args.plot:
+        for path in write_plots(results, args.plot):
+            sys.stdout.write(f"wrote {path}\n")
     return 0
 
 

@@ -57,6 +57,7 @@ from fcu.simulate import StepRun, simulate_nonlinear_step, simulate_step
 from plant.airframe import Airframe, load_airframe
 from plant.errors import ConfigError, EmulatorError, SimulationError
 from plant.linear import AXES, AxisPlant, paper_plants, zoh_discretize
+from tools import cli
 from tools.grading import StepMetrics, StepSpec, check_spec, step_metrics
 
 __all__ = [
@@ -367,14 +368,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--gains", default="tuned", help="shipped gain set name or YAML (default tuned)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
     args = p.parse_args(argv)
-    try:
-        if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
-            raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
-        gains = load_gain_set(args.gains)
-        sys.stdout.write(format_table(robustness(gains, rate_hz=args.rate)))
-    except (EmulatorError, OSError) as exc:
-        sys.stderr.write(f"robustness: error: {exc}\n")
-        return 2
+    return cli.run("robustness", lambda: _main(args))
+
+
+def _main(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
+        raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
+    gains = load_gain_set(args.gains)
+    sys.stdout.write(format_table(robustness(gains, rate_hz=args.rate)))
     return 0
 
 

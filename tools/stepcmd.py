@@ -55,6 +55,7 @@ from fcu.simulate import StepRun
 from mavlink_bridge.frames import euler_from_quaternion
 from plant.errors import EmulatorError
 from plant.linear import AXES
+from tools import cli
 from tools import paper_tables as pt
 from tools.grading import METRIC_KEYS, SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, step_metrics
 from tools.ground import PX4_HOLD, PX4_OFFBOARD, GroundError, GroundLink, mav
@@ -478,8 +479,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv, spawn_args = argv[:i], argv[i + 1:]
     args = _parser().parse_args(argv)
     if not args.all and args.axis is None:
-        sys.stderr.write("stepcmd: error: --axis is required (or --all)\n")
-        return 2
+        return cli.fail("stepcmd", cli.UsageError("--axis is required (or --all)"))
     proc: subprocess.Popen[bytes] | None = None
     link: GroundLink | None = None
     try:
@@ -546,9 +546,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.plot:
             write_plot(results, args.plot, spec)
         return 0 if all(r.passed for r in results) else 1
-    except (EmulatorError, OSError, ValueError) as exc:
-        sys.stderr.write(f"stepcmd: error: {exc}\n")
-        return 2
+    except (cli.UsageError, EmulatorError, OSError, ValueError) as exc:
+        return cli.fail("stepcmd", exc)
     finally:
         if link is not None:
             link.close()

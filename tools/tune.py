@@ -97,7 +97,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 import scipy.optimize
@@ -110,6 +110,7 @@ from fcu.simulate import StepRun, simulate_step
 from plant.config import load_package_yaml, load_yaml
 from plant.errors import ConfigError, EmulatorError
 from plant.linear import AXES, AxisPlant, paper_plants
+from tools import cli
 from tools.grading import SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, passed, step_metrics
 
 __all__ = [
@@ -644,17 +645,12 @@ def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
 # --- command line ------------------------------------------------------------------------
 
 
-class _UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise _UsageError(message)
+#: The tool's name in messages.
+PROG = "fcu-tune"
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="fcu-tune", description=(__doc__ or "").split("\n\n")[0])
+    p = cli.Parser(prog=PROG, description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper",
                    help="paper transfer functions or the nonlinear quadcopter (default paper)")
     p.add_argument("--axis", choices=AXES, help="axis to tune")
@@ -780,47 +776,40 @@ def write_gain_set(gains: GainSet, law: Law, axis: str, entry: AxisGains, path: 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (0 tuned, 1 infeasible, 2 bad input)."""
+    return cli.run(PROG, lambda: _main(argv))
+
+
+def _main(argv: Sequence[str] | None) -> int:
     out = sys.stdout
 
     def say(line: str) -> None:
         out.write(line + "\n")
         out.flush()
 
-    try:
-        args = _parser().parse_args(argv)
-        if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
-            raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
-        if args.starts < 1 or args.maxiter < 1:
-            raise ConfigError("--starts and --maxiter must be >= 1")
-        if args.all == (args.axis is not None or args.law is not None) or (
-                not args.all and (args.axis is None or args.law is None)):
-            raise _UsageError("give either --all or both --axis and --law")
-        gains = load_gain_set(args.source or args.plant)
-        if args.prefilter is not None:
-            gains = replace(gains, prefilter=args.prefilter)
-        spec = load_spec(args.spec)
-        bounds = gain_bounds(args.spec)
-        combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
-            (Law.parse(args.law), args.axis)]
-        problems = [build_problem(plant=args.plant, axis=axis, law=law, gains=gains, spec=spec,
-                                  bounds=bounds, rate_hz=args.rate, tune_q=args.tune_q,
-                                  stride=args.stride, margin=args.margin,
-                                  effort_weight=args.effort_weight) for law, axis in combos]
-    except _UsageError as exc:
-        sys.stderr.write(f"fcu-tune: error: {exc}\n")
-        return 2
-    except (EmulatorError, OSError) as exc:
-        sys.stderr.write(f"fcu-tune: error: {exc}\n")
-        return 2
+    args = _parser().parse_args(argv)
+    if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
+        raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
+    if args.starts < 1 or args.maxiter < 1:
+        raise ConfigError("--starts and --maxiter must be >= 1")
+    if args.all == (args.axis is not None or args.law is not None) or (
+            not args.all and (args.axis is None or args.law is None)):
+        raise cli.UsageError("give either --all or both --axis and --law")
+    gains = load_gain_set(args.source or args.plant)
+    if args.prefilter is not None:
+        gains = replace(gains, prefilter=args.prefilter)
+    spec = load_spec(args.spec)
+    bounds = gain_bounds(args.spec)
+    combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
+        (Law.parse(args.law), args.axis)]
+    problems = [build_problem(plant=args.plant, axis=axis, law=law, gains=gains, spec=spec,
+                              bounds=bounds, rate_hz=args.rate, tune_q=args.tune_q,
+                              stride=args.stride, margin=args.margin,
+                              effort_weight=args.effort_weight) for law, axis in combos]
     results: list[TuneResult] = []
-    try:
-        for problem in problems:
-            result = tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter, report=say)
-            out.write(format_report(result, problem))
-            results.append(result)
-    except EmulatorError as exc:
-        sys.stderr.write(f"fcu-tune: error: {exc}\n")
-        return 2
+    for problem in problems:
+        result = tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter, report=say)
+        out.write(format_report(result, problem))
+        results.append(result)
     failed = [p for p, r in zip(problems, results, strict=True) if not r.feasible]
     if args.all:
         say(f"summary: {len(problems) - len(failed)} of {len(problems)} feasible"
@@ -840,19 +829,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.all and args.plant == "paper":
             note += ("\n# Step metrics, the comparison of the six laws and their robustness: "
                      "docs/comparison.md (python -m tools.gendocs)")
-        try:
-            tuned = gains
-            for problem, result in zip(problems, results, strict=True):
-                entries = dict(tuned.entries)
-                entries[problem.law, problem.axis] = result.best.entry
-                tuned = replace(tuned, entries=entries)
-            if args.all:
-                tuned = replace(tuned, name="tuned")
-            last = problems[-1]
-            write_gain_set(tuned, last.law, last.axis, results[-1].best.entry, args.out, note)
-        except (EmulatorError, OSError) as exc:
-            sys.stderr.write(f"fcu-tune: error: {exc}\n")
-            return 2
+        tuned = gains
+        for problem, result in zip(problems, results, strict=True):
+            entries = dict(tuned.entries)
+            entries[problem.law, problem.axis] = result.best.entry
+            tuned = replace(tuned, entries=entries)
+        if args.all:
+            tuned = replace(tuned, name="tuned")
+        last = problems[-1]
+        write_gain_set(tuned, last.law, last.axis, results[-1].best.entry, args.out, note)
         say(f"wrote {args.out}")
     return 0
 

@@ -1,0 +1,77 @@
+"""What every command-line tool of ``tools/`` shares: bad input is one line on stderr and exit 2.
+
+A tool's ``main`` runs its body through :func:`run` (or reports a caught exception with
+:func:`fail`): a :class:`UsageError`, any :class:`plant.errors.EmulatorError` and an
+``OSError`` become ``PROG: error: MESSAGE`` on one line of stderr and exit code
+:data:`EXIT_ERROR`, never a traceback. Tools whose usage errors are reported the same
+way (one line, no usage text) parse with :class:`Parser`; the others keep
+:class:`argparse.ArgumentParser`'s own usage message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import NoReturn
+
+from plant.errors import EmulatorError
+
+__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "fail", "run"]
+
+#: Exit code of bad usage or input.
+EXIT_ERROR = 2
+
+
+class UsageError(Exception):
+    """The command line is malformed or inconsistent (reported like any bad input)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors raise :class:`UsageError` instead of exiting.
+
+    ``--help`` still prints and exits 0; a malformed command line reaches :func:`run` or
+    :func:`fail` like any other bad input, so it is one line on stderr.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        """Raise :class:`UsageError` with argparse's ``message``."""
+        raise UsageError(message)
+
+
+#: What :func:`run` reports as bad input: usage, the project's own errors, file access.
+ERRORS: tuple[type[Exception], ...] = (UsageError, EmulatorError, OSError)
+
+
+def fail(prog: str, exc: BaseException) -> int:
+    """Write ``PROG: error: MESSAGE`` on one line of stderr and return :data:`EXIT_ERROR`.
+
+    Parameters
+    ----------
+    prog : str
+        The tool's name as users type it (``fcu-tune``, ``python -m tools.nonlinear_gains``).
+    exc : BaseException
+        The error; a message spanning several lines is joined into one.
+    """
+    message = " ".join(str(exc).splitlines())
+    sys.stderr.write(f"{prog}: error: {message}\n")
+    return EXIT_ERROR
+
+
+def run(prog: str, body: Callable[[], int], *,
+        errors: tuple[type[BaseException], ...] = ERRORS) -> int:
+    """Run a tool's ``body`` and return its exit code; ``errors`` become :func:`fail`'s one line.
+
+    Parameters
+    ----------
+    prog : str
+        The name in the error line.
+    body : callable
+        The tool's work; returns the exit code.
+    errors : tuple of exception types
+        What counts as bad input (default :data:`ERRORS`); anything else propagates.
+    """
+    try:
+        return body()
+    except errors as exc:
+        return fail(prog, exc)
