@@ -11,19 +11,12 @@ Frames and angles (written down once, the paper's §2 convention)
   the body rates (p, q, r). This is the paper's small-angle approximation of eq 5 and is
   implemented exactly as eq 36 is written, also at large angles.
 
-State vector (16 entries, :data:`N_STATES`)
--------------------------------------------
-====== ================================ ========
-index  component                        unit
-====== ================================ ========
-0-2    position x, y, z in E            m
-3-5    velocity ẋ, ẏ, ż in E            m/s
-6-8    roll φ, pitch θ, yaw ψ            rad
-9-11   Euler rates φ̇, θ̇, ψ̇              rad/s
-12-15  rotor speeds Ω1 … Ω4 (>= 0)       rad/s
-====== ================================ ========
-
-The first 12 entries are the rigid-body state of :func:`rigid_body_dynamics`.
+State vector
+------------
+16 entries: position, velocity, Euler angles, Euler rates, rotor speeds. Their layout,
+named indices (:class:`~plant.state.StateIndex`) and the named view :class:`QuadState`
+are :mod:`plant.state`'s; this module re-exports the names it uses. The first 12
+entries are the rigid-body state of :func:`rigid_body_dynamics`.
 
 Rotors
 ------
@@ -62,7 +55,6 @@ ndarrays (``bench/bench_plant.py``) and gives the same results up to rounding.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from functools import lru_cache
 from math import cos, isfinite, sin
 from typing import NamedTuple, TypeVar
@@ -72,93 +64,34 @@ import numpy as np
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
 from plant.integrate import rk4_step_16
+from plant.state import (
+    N_RIGID,
+    N_STATES,
+    ROTORS,
+    QuadState,
+    StateIndex,
+    state_from_values,
+    state_values,
+)
 from plant.vector import four_finite
 
-#: Number of entries of the full state vector (rigid body + 4 rotor speeds).
-N_STATES = 16
-#: Number of entries of the rigid-body state vector (:func:`rigid_body_dynamics`).
-N_RIGID = 12
-#: Indices, into the rigid-body (or full) state vector, of the paper's eq-38 state
-#: ``[z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇]``, in that order.
-EQ38_STATE_INDICES: tuple[int, ...] = (2, 5, 6, 9, 7, 10, 8, 11)
-
 _P = TypeVar("_P")
-
-
-@dataclass(frozen=True)
-class QuadState:
-    """The vehicle state, as named fields (see the module docstring for frames).
-
-    Parameters
-    ----------
-    x_m, y_m, z_m : float
-        Position of the centre of gravity in the inertial frame E (z up), m.
-    vx_mps, vy_mps, vz_mps : float
-        Velocity in E, m/s.
-    roll_rad, pitch_rad, yaw_rad : float
-        Euler angles φ, θ, ψ (eq 1-4), rad.
-    roll_rate_radps, pitch_rate_radps, yaw_rate_radps : float
-        Euler rates φ̇, θ̇, ψ̇, rad/s (used as body rates p, q, r, eq 6).
-    rotor_radps : tuple of 4 float
-        Rotor speeds Ω1 … Ω4, rad/s.
-
-    The default is the vehicle at rest at the origin with the rotors stopped.
-    """
-
-    x_m: float = 0.0
-    y_m: float = 0.0
-    z_m: float = 0.0
-    vx_mps: float = 0.0
-    vy_mps: float = 0.0
-    vz_mps: float = 0.0
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    yaw_rad: float = 0.0
-    roll_rate_radps: float = 0.0
-    pitch_rate_radps: float = 0.0
-    yaw_rate_radps: float = 0.0
-    rotor_radps: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-
-
-def state_from_values(v: Sequence[float]) -> QuadState:
-    """:func:`unpack_state` for 16 floats in the state-vector layout, without the dataclass ``__init__``.
-
-    The generated ``__init__`` of a frozen dataclass sets its 13 fields one by one through
-    ``object.__setattr__``, about 2 µs per call, a fifth of a plant step. Filling the
-    instance dictionary directly gives the same (equal, frozen) object in a third of that.
-    ``tests/plant/test_quadcopter.py`` checks that the names below are the fields.
-    """
-    state = object.__new__(QuadState)
-    f = state.__dict__
-    (
-        f["x_m"], f["y_m"], f["z_m"],
-        f["vx_mps"], f["vy_mps"], f["vz_mps"],
-        f["roll_rad"], f["pitch_rad"], f["yaw_rad"],
-        f["roll_rate_radps"], f["pitch_rate_radps"], f["yaw_rate_radps"],
-    ) = v[:12]  # fmt: skip
-    f["rotor_radps"] = (v[12], v[13], v[14], v[15])
-    return state
+# The entries the ground contact reads and writes.
+_Z, _VX, _VY, _VZ = StateIndex.Z_M, StateIndex.VX_MPS, StateIndex.VY_MPS, StateIndex.VZ_MPS
+_ROLL, _PITCH = StateIndex.ROLL_RAD, StateIndex.PITCH_RAD
+_P_RATE, _Q_RATE, _R_RATE = StateIndex.ROLL_RATE_RADPS, StateIndex.PITCH_RATE_RADPS, StateIndex.YAW_RATE_RADPS
 
 
 def pack_state(state: QuadState) -> np.ndarray:
-    """Flatten a :class:`QuadState` into the 16-entry state vector (module docstring layout).
+    """Flatten a :class:`QuadState` into the 16-entry state vector (:mod:`plant.state` layout).
 
     Examples
     --------
-    >>> pack_state(QuadState(z_m=2.0, rotor_radps=(1.0, 2.0, 3.0, 4.0)))[[2, 12, 15]]
-    array([2., 1., 4.])
+    >>> x = pack_state(QuadState(z_m=2.0, rotor_radps=(1.0, 2.0, 3.0, 4.0)))
+    >>> float(x[StateIndex.Z_M]), x[ROTORS].tolist()
+    (2.0, [1.0, 2.0, 3.0, 4.0])
     """
-    s = state
-    return np.array(
-        [
-            s.x_m, s.y_m, s.z_m,
-            s.vx_mps, s.vy_mps, s.vz_mps,
-            s.roll_rad, s.pitch_rad, s.yaw_rad,
-            s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps,
-            *s.rotor_radps,
-        ],
-        dtype=float,
-    )  # fmt: skip
+    return np.array(state_values(state), dtype=float)
 
 
 def unpack_state(x: np.ndarray) -> QuadState:
@@ -294,7 +227,7 @@ def _plant_rhs(
     t : float
         Time, s (unused).
     s : sequence of 16 float
-        Full state (module docstring layout).
+        Full state (:mod:`plant.state` layout).
     cmd : tuple of 4 float
         Rotor-speed commands, already clipped by :func:`_clip_commands` (the command is
         held over a step, so it is clipped once per step, not in every RK4 stage).
@@ -307,8 +240,10 @@ def _plant_rhs(
     Returns
     -------
     list of 16 float
-        ``ds/dt``; entries 12-15 (the motor lag) do not depend on ``wrench``.
+        ``ds/dt``; the rotor entries (the motor lag) do not depend on ``wrench``.
     """
+    # One unpacking in StateIndex order (named locals, no index per entry); the list
+    # returned below is in the same order.
     _, _, _, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi, w1, w2, w3, w4 = s
     b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, _, _, tau, _ = c  # one op, no lookups
     if wrench is None:
@@ -348,17 +283,17 @@ def _plant_rhs(
 
 def _ground_contact(x: list[float], c: _PlantConstants) -> None:
     """:func:`project_ground_contact` on a list of 16 floats, in place."""
-    if x[2] > 0.0:
+    if x[_Z] > 0.0:
         return
-    x[2] = 0.0
-    if x[5] < 0.0:
-        x[5] = 0.0
-    w1, w2, w3, w4 = x[12:16]
+    x[_Z] = 0.0
+    if x[_VZ] < 0.0:
+        x[_VZ] = 0.0
+    w1, w2, w3, w4 = x[ROTORS]
     thrust = c.b * (w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4)
-    if thrust * cos(x[6]) * cos(x[7]) <= c.weight_n:
-        x[3] = x[4] = x[5] = 0.0
-        x[6] = x[7] = 0.0
-        x[9] = x[10] = x[11] = 0.0
+    if thrust * cos(x[_ROLL]) * cos(x[_PITCH]) <= c.weight_n:
+        x[_VX] = x[_VY] = x[_VZ] = 0.0
+        x[_ROLL] = x[_PITCH] = 0.0
+        x[_P_RATE] = x[_Q_RATE] = x[_R_RATE] = 0.0
 
 
 def rigid_body_dynamics(
@@ -414,7 +349,7 @@ def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: Airframe) -> np.nda
     t : float
         Time, s (unused).
     x : ndarray, shape (16,)
-        Full state, layout in the module docstring (rotor speeds in entries 12-15).
+        Full state (:mod:`plant.state` layout; rotor speeds in :data:`~plant.state.ROTORS`).
     u : ndarray, shape (4,)
         Commanded rotor speeds Ω_cmd,1 … Ω_cmd,4, rad/s; clipped to
         ``[omega_min_radps, omega_max_radps]``.
@@ -424,8 +359,8 @@ def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: Airframe) -> np.nda
     Returns
     -------
     ndarray, shape (16,)
-        ``dx/dt``: entries 0-11 from :func:`rigid_body_dynamics` with ``U`` from eq 28 and
-        ``Ω_r`` from eq 25, entries 12-15 ``(clip(Ω_cmd) − Ω)/τ_m``.
+        ``dx/dt``: the rigid-body entries from :func:`rigid_body_dynamics` with ``U`` from
+        eq 28 and ``Ω_r`` from eq 25, the rotor entries ``(clip(Ω_cmd) − Ω)/τ_m``.
     """
     c = _constants(params)
     s = np.asarray(x, dtype=float).tolist()
@@ -448,7 +383,7 @@ def project_ground_contact(x: np.ndarray, params: Airframe) -> np.ndarray:
     Parameters
     ----------
     x : ndarray, shape (16,)
-        Full state (module docstring layout).
+        Full state (:mod:`plant.state` layout).
     params : Airframe
         The vehicle (mass, g, thrust factor).
 
@@ -516,13 +451,13 @@ def linearize_hover(airframe: Airframe) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     A : ndarray, shape (16, 16)
-        State matrix of the 16-entry state (module docstring layout), including the
+        State matrix of the 16-entry state (:mod:`plant.state` layout), including the
         motor lag ``−1/τ_m`` and the thrust/moment sensitivity ``2bΩ`` to rotor speed.
     B : ndarray, shape (16, 4)
         Input matrix for the commanded rotor speeds, rad/s.
     """
     x0 = pack_state(hover_state(airframe))
-    u0 = x0[12:16].copy()
+    u0 = x0[ROTORS].copy()
     return linearize(dynamics, x0, u0, airframe)
 
 
@@ -536,7 +471,7 @@ def linearize_hover_rigid_body(airframe: Airframe) -> tuple[np.ndarray, np.ndarr
     B : ndarray, shape (12, 4)
         Input matrix for the wrench deviation ``[U1, U2, U3, U4]`` (N, N m).
 
-    Rows/columns :data:`EQ38_STATE_INDICES` of ``A`` and rows of ``B`` give the paper's
+    Rows/columns :data:`~plant.state.EQ38_STATE_INDICES` of ``A`` and rows of ``B`` give the paper's
     eq-38 state and equal :func:`small_angle_model`.
     """
     u0 = np.array([airframe.hover_thrust_n, 0.0, 0.0, 0.0])
@@ -625,7 +560,7 @@ class Quadcopter:
 
     @property
     def state_vector(self) -> np.ndarray:
-        """A copy of the current 16-entry state vector (module docstring layout)."""
+        """A copy of the current 16-entry state vector (:mod:`plant.state` layout)."""
         return np.array(self._x)
 
     def reset(self, state: QuadState | None = None) -> None:
@@ -640,10 +575,10 @@ class Quadcopter:
         x = pack_state(QuadState() if state is None else state)
         if not np.isfinite(x).all():
             raise SimulationError(f"Quadcopter.reset: state must be finite, got {state}")
-        if x[2] < 0.0:
-            raise SimulationError(f"Quadcopter.reset: z_m = {x[2]:g} m is below the ground z = 0")
-        if (x[12:16] < 0.0).any():
-            raise SimulationError(f"Quadcopter.reset: negative rotor speed in {x[12:16].tolist()}")
+        if x[_Z] < 0.0:
+            raise SimulationError(f"Quadcopter.reset: z_m = {x[_Z]:g} m is below the ground z = 0")
+        if (x[ROTORS] < 0.0).any():
+            raise SimulationError(f"Quadcopter.reset: negative rotor speed in {x[ROTORS].tolist()}")
         self._x = x.tolist()
         self._state = None
         self._t_s = 0.0

@@ -14,7 +14,6 @@ from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
 from plant.integrate import rk4_step, rk4_step_16
 from plant.quadcopter import (
-    EQ38_STATE_INDICES,
     N_STATES,
     Quadcopter,
     QuadState,
@@ -30,6 +29,15 @@ from plant.quadcopter import (
     small_angle_model,
     unpack_state,
 )
+from plant.state import (
+    ATTITUDE,
+    EQ38_STATE_INDICES,
+    RATES,
+    RIGID_BODY,
+    ROTORS,
+    VELOCITY,
+)
+from plant.state import StateIndex as S
 
 DT = 1e-3  # the real-time loop's 1 kHz step
 
@@ -95,22 +103,22 @@ def test_translational_acceleration_is_thrust_along_body_z_rotated_by_eq_1_to_3(
     rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
     expected = rz @ ry @ rx @ np.array([0.0, 0.0, u1]) / af.mass_kg - [0.0, 0.0, af.g_mps2]
     x = np.zeros(12)
-    x[6:9] = phi, theta, psi
+    x[ATTITUDE] = phi, theta, psi
     dx = rigid_body_dynamics(0.0, x, np.array([u1, 0.0, 0.0, 0.0]), af)
-    np.testing.assert_allclose(dx[3:6], expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(dx[VELOCITY], expected, rtol=1e-12, atol=1e-12)
 
 
 def test_rotational_acceleration_is_eq_35(af: Airframe) -> None:
     x = np.zeros(12)
-    x[9:12] = 0.7, -1.3, 2.1
+    x[RATES] = 0.7, -1.3, 2.1
     u = np.array([10.0, 0.02, -0.03, 0.004])
     dx = rigid_body_dynamics(0.0, x, u, af, omega_r_radps=40.0)
     ix, iy, iz, jr = af.ixx_kgm2, af.iyy_kgm2, af.izz_kgm2, af.rotor_inertia_kgm2
-    p, q, r = x[9:12]
-    assert dx[9] == pytest.approx((iy - iz) / ix * q * r + jr * 40.0 / ix * q + u[1] / ix)
-    assert dx[10] == pytest.approx((iz - ix) / iy * p * r - jr * 40.0 / iy * p + u[2] / iy)
-    assert dx[11] == pytest.approx((ix - iy) / iz * p * q + u[3] / iz)
-    np.testing.assert_array_equal(dx[6:9], x[9:12])
+    p, q, r = x[RATES]
+    assert dx[S.ROLL_RATE_RADPS] == pytest.approx((iy - iz) / ix * q * r + jr * 40.0 / ix * q + u[1] / ix)
+    assert dx[S.PITCH_RATE_RADPS] == pytest.approx((iz - ix) / iy * p * r - jr * 40.0 / iy * p + u[2] / iy)
+    assert dx[S.YAW_RATE_RADPS] == pytest.approx((ix - iy) / iz * p * q + u[3] / iz)
+    np.testing.assert_array_equal(dx[ATTITUDE], x[RATES])
 
 
 @pytest.mark.parametrize(
@@ -131,29 +139,29 @@ def test_torque_free_rotation_conserves_energy_and_angular_momentum(
         QuadState(z_m=100.0, roll_rate_radps=1.0, pitch_rate_radps=-0.5, yaw_rate_radps=0.3)
     )
     off = np.zeros(4)  # rotors stopped: no thrust, no moment
-    e0, h0 = rotational_energy_and_momentum(body, x[9:12])
+    e0, h0 = rotational_energy_and_momentum(body, x[RATES])
     rates_moved = 0.0
     for k in range(2000):
         x = rk4_step(dynamics, k * DT, x, off, DT, body)
-        e, h = rotational_energy_and_momentum(body, x[9:12])
+        e, h = rotational_energy_and_momentum(body, x[RATES])
         assert e == pytest.approx(e0, rel=1e-9)
         assert h == pytest.approx(h0, rel=1e-9)
-        rates_moved = max(rates_moved, float(np.abs(x[9:12] - [1.0, -0.5, 0.3]).max()))
+        rates_moved = max(rates_moved, float(np.abs(x[RATES] - [1.0, -0.5, 0.3]).max()))
     assert rates_moved > 0.1  # the rates really do exchange: the test is not vacuous
 
 
 def test_gyroscopic_term_does_no_work(af: Airframe) -> None:
     """+J_r Ω_r θ̇ on φ̈ and −J_r Ω_r φ̇ on θ̈ (eq 35) cancel in the power ½ d(Σ I ω²)/dt."""
     x = np.zeros(12)
-    x[9:12] = 1.0, -0.5, 0.3
+    x[RATES] = 1.0, -0.5, 0.3
     free = np.zeros(4)
-    e0, _ = rotational_energy_and_momentum(af, x[9:12])
+    e0, _ = rotational_energy_and_momentum(af, x[RATES])
     for _ in range(1000):
         x = rk4_step(
             lambda t, s, u, p: rigid_body_dynamics(t, s, u, p, omega_r_radps=500.0),
             0.0, x, free, DT, af,
         )  # fmt: skip
-    e, _ = rotational_energy_and_momentum(af, x[9:12])
+    e, _ = rotational_energy_and_momentum(af, x[RATES])
     assert e == pytest.approx(e0, rel=1e-9)
 
 
@@ -165,12 +173,13 @@ def test_gyroscopic_term_sign_follows_eq_35(af: Airframe) -> None:
     pitching = pack_state(QuadState(pitch_rate_radps=2.0, rotor_radps=rotors))
     rolling = pack_state(QuadState(roll_rate_radps=2.0, rotor_radps=rotors))
     cmd = np.array(rotors)
-    assert dynamics(0.0, pitching, cmd, af)[9] == pytest.approx(+jr * 600.0 * 2.0 / ix, rel=1e-12)
-    assert dynamics(0.0, rolling, cmd, af)[10] == pytest.approx(-jr * 600.0 * 2.0 / iy, rel=1e-12)
+    p_accel, q_accel = S.ROLL_RATE_RADPS, S.PITCH_RATE_RADPS
+    assert dynamics(0.0, pitching, cmd, af)[p_accel] == pytest.approx(+jr * 600.0 * 2.0 / ix, rel=1e-12)
+    assert dynamics(0.0, rolling, cmd, af)[q_accel] == pytest.approx(-jr * 600.0 * 2.0 / iy, rel=1e-12)
     # Rotors 1 and 3 faster: Ω_r = −600 rad/s, both terms flip.
     flipped = (300.0, 0.0, 300.0, 0.0)
     pitching = pack_state(QuadState(pitch_rate_radps=2.0, rotor_radps=flipped))
-    assert dynamics(0.0, pitching, np.array(flipped), af)[9] == pytest.approx(
+    assert dynamics(0.0, pitching, np.array(flipped), af)[p_accel] == pytest.approx(
         -jr * 600.0 * 2.0 / ix, rel=1e-12
     )
 
@@ -182,9 +191,9 @@ def test_rotor_moments_turn_the_body_the_way_eq_21_to_24_say(af: Airframe) -> No
     def accel(rotors: tuple[float, float, float, float]) -> np.ndarray:
         return dynamics(0.0, pack_state(QuadState(rotor_radps=rotors)), np.array(rotors), af)
 
-    assert accel((w, w, w, w + 10))[9] > 0.0
-    assert accel((w, w, w + 10, w))[10] > 0.0
-    assert accel((w + 10, w, w + 10, w))[11] > 0.0
+    assert accel((w, w, w, w + 10))[S.ROLL_RATE_RADPS] > 0.0
+    assert accel((w, w, w + 10, w))[S.PITCH_RATE_RADPS] > 0.0
+    assert accel((w + 10, w, w + 10, w))[S.YAW_RATE_RADPS] > 0.0
     np.testing.assert_allclose(
         rotor_wrench([w, w, w, w + 10], af),
         af.allocation_matrix() @ np.array([w, w, w, w + 10]) ** 2,
@@ -201,7 +210,7 @@ def test_motor_is_a_first_order_lag_with_clipped_command(af: Airframe) -> None:
     dx = dynamics(0.0, x, np.array([1e6, -50.0, 100.0, af.omega_max_radps]), af)
     tau = af.motor_tau_s
     np.testing.assert_allclose(
-        dx[12:16],
+        dx[ROTORS],
         [(af.omega_max_radps - 100) / tau, -100 / tau, 0.0, (af.omega_max_radps - 100) / tau],
     )
 
@@ -246,7 +255,7 @@ def random_state(rng: np.random.Generator, af: Airframe) -> np.ndarray:
         rng.uniform(0.0, 1.1 * af.omega_max_radps, 4),  # rotors, rad/s
     ])  # fmt: skip
     if rng.random() < 0.2:
-        x[2], x[5] = 0.0, -abs(x[5])
+        x[S.Z_M], x[S.VZ_MPS] = 0.0, -abs(x[S.VZ_MPS])
     return x
 
 
@@ -265,7 +274,7 @@ def test_fast_step_equals_the_numpy_rk4_step(af: Airframe) -> None:
             dt = float(rng.uniform(1e-4, 0.5 * af.motor_tau_s))
             x = numpy_rk4_step(x, cmd, dt, af)
             quad.step(cmd.tolist(), dt)
-            grounded += x[2] == 0.0
+            grounded += x[S.Z_M] == 0.0
             np.testing.assert_allclose(quad.state_vector, x, rtol=1e-12, atol=0.0)
     assert grounded > 50  # the ground projection was exercised, resting and sliding
 
@@ -286,8 +295,8 @@ def test_step_accepts_any_array_like_command_with_the_same_result(af: Airframe) 
 def test_state_vector_is_a_fresh_copy(af: Airframe) -> None:
     quad = Quadcopter(af, QuadState(z_m=1.0))
     v = quad.state_vector
-    v[2] = -7.0
-    assert quad.state_vector[2] == 1.0 and quad.state.z_m == 1.0
+    v[S.Z_M] = -7.0
+    assert quad.state_vector[S.Z_M] == 1.0 and quad.state.z_m == 1.0
     assert quad.state_vector is not quad.state_vector
 
 
@@ -333,8 +342,8 @@ def test_hover_linearisation_equals_the_small_angle_model(af: Airframe) -> None:
     np.testing.assert_allclose(a12[np.ix_(idx, idx)], a8, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(b12[idx, :], b8, rtol=1e-6, atol=1e-9)
     # The coupling eq 38 drops: tilting accelerates horizontally by g per rad (eq 32).
-    assert a12[3, 7] == pytest.approx(af.g_mps2, rel=1e-6)
-    assert a12[4, 6] == pytest.approx(-af.g_mps2, rel=1e-6)
+    assert a12[S.VX_MPS, S.PITCH_RAD] == pytest.approx(af.g_mps2, rel=1e-6)
+    assert a12[S.VY_MPS, S.ROLL_RAD] == pytest.approx(-af.g_mps2, rel=1e-6)
 
 
 def test_small_angle_model_entries(af: Airframe) -> None:
@@ -351,14 +360,14 @@ def test_full_linearisation_is_the_rigid_body_one_through_rotors_and_motor_lag(
     a16, b16 = linearize_hover(af)
     a12, b12 = linearize_hover_rigid_body(af)
     tau, w = af.motor_tau_s, af.hover_omega_radps
-    np.testing.assert_allclose(a16[:12, :12], a12, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(a16[RIGID_BODY, RIGID_BODY], a12, rtol=1e-6, atol=1e-9)
     # dU/dΩ = M · diag(2Ω) at hover (eq 28); the gyro term vanishes because all rates are 0
     np.testing.assert_allclose(
-        a16[:12, 12:], b12 @ af.allocation_matrix() * (2 * w), rtol=1e-6, atol=1e-9
+        a16[RIGID_BODY, ROTORS], b12 @ af.allocation_matrix() * (2 * w), rtol=1e-6, atol=1e-9
     )
-    np.testing.assert_allclose(a16[12:, 12:], -np.eye(4) / tau, rtol=1e-6)
-    np.testing.assert_allclose(b16[12:], np.eye(4) / tau, rtol=1e-6)
-    np.testing.assert_array_equal(b16[:12], 0.0)
+    np.testing.assert_allclose(a16[ROTORS, ROTORS], -np.eye(4) / tau, rtol=1e-6)
+    np.testing.assert_allclose(b16[ROTORS], np.eye(4) / tau, rtol=1e-6)
+    np.testing.assert_array_equal(b16[RIGID_BODY], 0.0)
 
 
 # --- ground contact ----------------------------------------------------------------
@@ -410,7 +419,7 @@ def test_ground_projection_only_acts_at_or_below_z_0(af: Airframe) -> None:
     w = 1.2 * af.hover_omega_radps
     landing = pack_state(QuadState(z_m=-1e-4, vz_mps=-1.0, vx_mps=1.0, rotor_radps=(w, w, w, w)))
     out = project_ground_contact(landing, af)
-    assert (out[2], out[5], out[3]) == (0.0, 0.0, 1.0)
+    assert (out[S.Z_M], out[S.VZ_MPS], out[S.VX_MPS]) == (0.0, 0.0, 1.0)
 
 
 # --- errors --------------------------------------------------------------------------
