@@ -145,7 +145,7 @@ class Emulator:
             # between those, publish only when something is due or the firmware has news.
             t = self._k * dt
             flush = self._k % every == 0
-            if flush or t >= io.next_publish_s or fw.events:
+            if flush or t >= io.next_publish_s or fw.has_events:
                 io.publish(self._snapshot_fn, t, flush=flush)
 
     def _snapshot_source(self) -> Snapshot:

@@ -54,6 +54,7 @@ from typing import Protocol
 
 from fcu.controller import allocate, hover_axis_models
 from fcu.design import AxisModel
+from fcu.events import Event, Severity
 from fcu.gains import GainSet, build_law
 from fcu.laws import PID, AxisMeasurement, ControlLaw, Law, Measurement
 from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
@@ -80,10 +81,6 @@ _DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
 _NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_")
-
-#: Severity of events, as MAVLink MAV_SEVERITY.
-SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
-
 
 class Params(Protocol):
     """What the firmware needs of the parameter store (:class:`fcu.params.ParamStore`)."""
@@ -142,14 +139,6 @@ class Actuation:
     saturated: bool
 
 
-@dataclass(frozen=True)
-class Event:
-    """A status message for the ground station (STATUSTEXT)."""
-
-    severity: int
-    text: str
-
-
 class Firmware:
     """The autopilot logic (see the module docstring).
 
@@ -191,7 +180,10 @@ class Firmware:
         self._meas: Mapping[str, Measurement] | None = None
         #: The laws were (re)built or the vehicle armed: reset them at the next tick.
         self._reset_due = True
-        self.events: deque[Event] = deque(maxlen=64)
+        self._events: deque[Event] = deque(maxlen=64)
+        #: True while :meth:`drain_events` has something to return (read-only; a plain
+        #: attribute because the loop reads it every tick, see :class:`fcu.events.EventSource`).
+        self.has_events = False
         self.law = params.law()
         self.airframe = params.airframe()
         #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
@@ -271,7 +263,7 @@ class Firmware:
         law = self.params.law()
         laws = self._build(law)  # raises ConfigError on an unsolvable LQR: caller rolls back
         if law is not self.law:
-            self._event(SEV_INFO, f"control law {self.law.label} -> {law.label}")
+            self._event(Severity.INFO, f"control law {self.law.label} -> {law.label}")
         self.law = law
         self._install(laws)
         self._applied.update(pending)
@@ -294,7 +286,7 @@ class Firmware:
             self._ground_z_m = meas["z"].y
         self._install(self.laws)
         self.state = VehicleState.AIRBORNE if self.plant == "paper" else VehicleState.ARMED
-        self._event(SEV_INFO, "armed")
+        self._event(Severity.INFO, "armed")
         return CommandResult.ACCEPTED, ""
 
     def disarm(self, force: bool = False) -> tuple[CommandResult, str]:
@@ -317,7 +309,7 @@ class Firmware:
         z0 = self._meas["z"].y if self._meas is not None else 0.0
         self._takeoff_target_m = z0 + alt
         self.mode = FlightMode.AUTO_TAKEOFF
-        self._event(SEV_INFO, f"takeoff to {alt:g} m")
+        self._event(Severity.INFO, f"takeoff to {alt:g} m")
         return CommandResult.ACCEPTED, ""
 
     def land(self) -> tuple[CommandResult, str]:
@@ -342,7 +334,7 @@ class Firmware:
                 self.state = VehicleState.LANDING
             self._touchdown_since = None
         self.mode = mode
-        self._event(SEV_INFO, f"mode {mode.label}")
+        self._event(Severity.INFO, f"mode {mode.label}")
         return CommandResult.ACCEPTED, ""
 
     def set_attitude_target(self, roll_rad: float, pitch_rad: float, yaw_rad: float | None) -> bool:
@@ -399,7 +391,7 @@ class Firmware:
             else:
                 self._last = Actuation(u, None, False)
         except SimulationError as exc:
-            self._event(SEV_CRITICAL, f"control failure ({exc}): motors stopped")
+            self._event(Severity.CRITICAL, f"control failure ({exc}): motors stopped")
             self._disarm("failsafe disarm")
             self._last = self._motors_off()
         return self._last
@@ -445,7 +437,7 @@ class Firmware:
                 if self.plant == "nonlinear" else self._takeoff_target_m
             if z >= self._takeoff_target_m - 0.1 * max(self._takeoff_target_m - self._ground_z_m, 0.1):
                 self.mode = FlightMode.AUTO_LOITER
-                self._event(SEV_INFO, "takeoff complete: HOLD")
+                self._event(Severity.INFO, "takeoff complete: HOLD")
         if self.mode is FlightMode.AUTO_LOITER:
             sp[0] = sp[1] = 0.0
         if self.mode is FlightMode.AUTO_LAND and self.state.armed:
@@ -471,17 +463,17 @@ class Firmware:
 
     def _failsafes(self) -> None:
         if self.mode is _OFFBOARD and not self._offboard_fresh(self.t_s):
-            self._event(SEV_WARNING, "offboard setpoints lost: HOLD")
+            self._event(Severity.WARNING, "offboard setpoints lost: HOLD")
             self.mode = FlightMode.AUTO_LOITER
         if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > self._applied["COM_DL_LOSS_T"] \
                 and self.state is not _DISARMED:
             action = int(self._applied["NAV_DLL_ACT"])
             self._gcs_t_s = None  # act once per loss
             if action == 1 and self.mode is not FlightMode.AUTO_LOITER:
-                self._event(SEV_CRITICAL, "GCS link lost: HOLD")
+                self._event(Severity.CRITICAL, "GCS link lost: HOLD")
                 self.mode = FlightMode.AUTO_LOITER
             elif action == 3 and self.mode is not FlightMode.AUTO_LAND:
-                self._event(SEV_CRITICAL, "GCS link lost: LAND")
+                self._event(Severity.CRITICAL, "GCS link lost: LAND")
                 self.set_mode(FlightMode.AUTO_LAND)
 
     def _offboard_fresh(self, now_s: float) -> bool:
@@ -492,15 +484,27 @@ class Firmware:
         if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD):
             self.mode = FlightMode.AUTO_LOITER
         self._touchdown_since = None
-        self._event(SEV_INFO, why)
+        self._event(Severity.INFO, why)
 
     def _deny(self, why: str, result: CommandResult = CommandResult.DENIED) -> tuple[CommandResult, str]:
-        self._event(SEV_WARNING, why)
+        self._event(Severity.WARNING, why)
         return result, why
 
-    def _event(self, severity: int, text: str) -> None:
+    def _event(self, severity: Severity, text: str) -> None:
         logger.info("%s", text)
-        self.events.append(Event(severity, text))
+        self._events.append(Event(severity, text))  # the oldest goes when 64 are unread
+        self.has_events = True
+
+    def drain_events(self) -> tuple[Event, ...]:
+        """Every event since the last drain, oldest first (at most the last 64); then none.
+
+        The firmware's half of :class:`fcu.events.EventSource`: the MAVLink bridge sends
+        each as STATUSTEXT.
+        """
+        events = tuple(self._events)
+        self._events.clear()
+        self.has_events = False
+        return events
 
     @property
     def last(self) -> Actuation:

@@ -79,9 +79,7 @@ import contextlib
 import difflib
 import logging
 import math
-import numbers
 import os
-import re
 import stat
 import struct
 import tempfile
@@ -90,26 +88,24 @@ from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import yaml
 
 from fcu.gains import AxisGains, GainSet
 from fcu.laws import Law
+from fcu.paramspec import MAX_NAME_LEN, ParamKind, ParamSpec
+from fcu.paramspec import format_value as _fmt
 from plant.airframe import Airframe
 from plant.errors import ConfigError
 from plant.linear import AXES
 
 logger = logging.getLogger(__name__)
 
-#: The two parameter types, named as MAVLink's MAV_PARAM_TYPE.
-ParamKind = Literal["INT32", "REAL32"]
 #: MAVLink ``MAV_PARAM_TYPE_INT32``.
 MAV_PARAM_TYPE_INT32 = 6
 #: MAVLink ``MAV_PARAM_TYPE_REAL32``.
 MAV_PARAM_TYPE_REAL32 = 9
-#: Longest parameter name: MAVLink's ``param_id`` is 16 characters.
-MAX_NAME_LEN = 16
 
 #: Bound on every proportional / integral / derivative gain (see the module docstring).
 GAIN_LIMIT = 1e6
@@ -120,7 +116,6 @@ LQR_R_MIN = 1e-9
 #: Upper bound of a derivative-filter bandwidth, rad/s.
 DFLT_MAX_RADPS = 1e5
 
-_NAME_RE = re.compile(r"[A-Z0-9_]+")
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 
 _LAW_PREFIX: dict[Law, str] = {Law.PID: "PID", Law.PD: "PD", Law.LQR: "LQR", Law.P_LQR: "PLQR",
@@ -155,135 +150,6 @@ _AIRFRAME: dict[str, tuple[str, str, float, float, str]] = {
     "AF_MOTOR_TAU": ("motor_tau_s", "s", 1e-5, 10.0, "first-order motor time constant"),
     "AF_G": ("g_mps2", "m/s^2", 0.0, 100.0, "gravitational acceleration g"),
 }
-
-
-def _fmt(x: float | int) -> str:
-    """A number for a message or a table: integers plainly, floats to 10 significant digits."""
-    if isinstance(x, bool) or not isinstance(x, float):
-        return str(x)
-    return f"{x:.10g}"
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """The declaration of one parameter.
-
-    Attributes
-    ----------
-    name : str
-        MAVLink ``param_id``: at most 16 characters of ``A-Z``, ``0-9`` and ``_``.
-    kind : {"INT32", "REAL32"}
-        Value type; INT32 values are Python ``int``, REAL32 values ``float``.
-    default : float or int
-        Value before any change; within ``[min, max]``.
-    min, max : float or int
-        Inclusive range of accepted values.
-    unit : str
-        SI unit (``"rad/s"``, ``"m"``, ``"s"``, ``"kg"``…), ``""`` if dimensionless or
-        axis-dependent.
-    description : str
-        One line for humans (GCS, docs).
-    group : str
-        Where the parameter belongs (``"PID roll"``, ``"Airframe"``…).
-    values : tuple of (int, str)
-        For enumerated INT32 parameters, the allowed values with their meaning; empty
-        means every integer in range is allowed.
-
-    Raises
-    ------
-    ConfigError
-        If the name, kind, range or default is invalid.
-    """
-
-    name: str
-    kind: ParamKind
-    default: float | int
-    min: float | int
-    max: float | int
-    unit: str
-    description: str
-    group: str
-    values: tuple[tuple[int, str], ...] = ()
-
-    def __post_init__(self) -> None:
-        if len(self.name) > MAX_NAME_LEN or not _NAME_RE.fullmatch(self.name):
-            raise ConfigError(f"parameter name {self.name!r}: expected 1-{MAX_NAME_LEN} characters "
-                              "of A-Z, 0-9 and _")
-        if self.kind not in ("INT32", "REAL32"):
-            raise ConfigError(f"{self.name}: kind must be INT32 or REAL32, got {self.kind!r}")
-        for bound in (self.min, self.max):
-            if isinstance(bound, bool) or not isinstance(bound, (int, float)) or not math.isfinite(bound):
-                raise ConfigError(f"{self.name}: range bounds must be finite numbers, got {bound!r}")
-        if self.min > self.max:
-            raise ConfigError(f"{self.name}: min {_fmt(self.min)} is above max {_fmt(self.max)}")
-        if self.kind == "INT32":
-            if not (float(self.min).is_integer() and float(self.max).is_integer()):
-                raise ConfigError(f"{self.name}: an INT32 range needs integer bounds")
-            object.__setattr__(self, "min", int(self.min))
-            object.__setattr__(self, "max", int(self.max))
-        else:
-            if self.values:
-                raise ConfigError(f"{self.name}: only INT32 parameters can list allowed values")
-            object.__setattr__(self, "min", float(self.min))
-            object.__setattr__(self, "max", float(self.max))
-        try:
-            default = self.check(self.default)
-        except ConfigError as exc:
-            raise ConfigError(f"default refused: {exc}") from exc
-        object.__setattr__(self, "default", default)
-
-    def check(self, value: object) -> float | int:
-        """Validate ``value`` for this parameter and return it normalised.
-
-        Parameters
-        ----------
-        value : object
-            Candidate value: a real number (bool and str are refused).
-
-        Returns
-        -------
-        float or int
-            ``int`` for INT32 (``3.0`` becomes ``3``), ``float`` for REAL32.
-
-        Raises
-        ------
-        ConfigError
-            With a reason naming the parameter: not a number, not finite, not an
-            integer (INT32), outside ``[min, max]`` or not an allowed value.
-        """
-        name = self.name
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise ConfigError(f"{name}: expected a number, got {value!r}")
-        normal: float | int
-        if isinstance(value, numbers.Integral):
-            normal = int(value) if self.kind == "INT32" else _int_to_float(int(value))
-        else:
-            x = float(value)
-            if not math.isfinite(x):
-                raise ConfigError(f"{name}: must be finite, got {x!r}")
-            if self.kind == "INT32":
-                if not x.is_integer():
-                    raise ConfigError(f"{name}: {_fmt(x)} is not an integer (INT32)")
-                normal = int(x)
-            else:
-                normal = x
-        if not self.min <= normal <= self.max:
-            raise ConfigError(f"{name}: {_fmt(normal)} is outside [{_fmt(self.min)}, {_fmt(self.max)}]")
-        if self.values and normal not in {v for v, _ in self.values}:
-            raise ConfigError(f"{name}: {_fmt(normal)} is not one of {self.values_text()}")
-        return normal
-
-    def values_text(self) -> str:
-        """The allowed values as text, ``"0 (disabled), 1 (hold), 3 (land)"``; ``""`` if any."""
-        return ", ".join(f"{v} ({label})" for v, label in self.values)
-
-
-def _int_to_float(v: int) -> float:
-    """``float(v)``, with an integer too large for a double mapped to ±inf (refused later as out of range)."""
-    try:
-        return float(v)
-    except OverflowError:
-        return math.inf if v > 0 else -math.inf
 
 
 def _gain_name(law: Law, axis: str, suffix: str) -> str:

@@ -57,12 +57,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
-from fcu.firmware import SEV_WARNING
+from fcu.events import Severity
 from fcu.modes import CommandResult, FlightMode
 from fcu.telemetry import Snapshot
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
 from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
-from mavlink_bridge.interfaces import FirmwareLike, ParamStoreLike
+from mavlink_bridge.interfaces import FirmwareLike
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
@@ -199,8 +199,7 @@ class MavlinkBridge:
         self._tally = Tally()
         self._scheduler = StreamScheduler((StreamRate(s.msg_id, s.default_rate_hz) for s in STREAMS),
                                           loop_rate_hz)
-        store: ParamStoreLike = firmware.params
-        self._params: ParamServer[Sender] = ParamServer(store, firmware.set_param, param_batch)
+        self._params: ParamServer[Sender] = ParamServer(firmware.params, firmware.set_param, param_batch)
         self._source: Callable[[], Snapshot] | None = None
         self._raw: Snapshot | None = None  # the snapshot _clean was made from
         self._clean: Snapshot | None = None
@@ -291,14 +290,14 @@ class MavlinkBridge:
         due = self._scheduler.due(now_s)
         if due and self.links:
             self._out.broadcast_streams(due, self._telemetry_input(self._current()))
-        if self._pending or self._params.busy or self._texts or self._firmware.events:
+        if self._pending or self._params.busy or self._texts or self._firmware.has_events:
             while self._pending:
                 followup, sender = self._pending.popleft()
                 self._send_followup(followup, sender)
             if self._params.busy:
                 for dest, msg in self._params.pump():
                     self._send_to(dest, msg)
-            if self._texts or self._firmware.events:
+            if self._texts or self._firmware.has_events:
                 self._flush_texts()
         if flush and self._out.queued:
             self._out.flush()
@@ -404,17 +403,15 @@ class MavlinkBridge:
             if last is not None and self._now_s - last < REFUSAL_TEXT_INTERVAL_S:
                 return
             self._text_times[key] = self._now_s
-        self._text(SEV_WARNING, text)
+        self._text(Severity.WARNING, text)
 
     def _flush_texts(self) -> None:
+        if self._firmware.has_events:  # behind the texts already queued: in the order they happened
+            for event in self._firmware.drain_events():
+                self._text(event.severity, event.text)
         budget = TEXT_BATCH
-        events = self._firmware.events
-        while budget > 0 and (events or self._texts):
-            if self._texts:
-                severity, text = self._texts.popleft()
-            else:
-                event = events.popleft()
-                severity, text = event.severity, event.text
+        while budget > 0 and self._texts:
+            severity, text = self._texts.popleft()
             self._text_id = self._text_id % 0xFFFF + 1
             for msg in statustext_messages(severity, text, self._text_id):
                 self._broadcast(msg)
@@ -422,8 +419,7 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ replies
     def _telemetry_input(self, snap: Snapshot) -> TelemetryInput:
-        airframe = getattr(self._firmware, "airframe", None)
-        omega_max = float(getattr(airframe, "omega_max_radps", 0.0) or 0.0)
+        omega_max = float(self._firmware.airframe.omega_max_radps)
         return TelemetryInput(snap, self._firmware.mode, self._firmware.state, self._home,
                               omega_max if math.isfinite(omega_max) else 0.0)
 

@@ -1,17 +1,19 @@
-"""What the bridge needs of the firmware and of its parameter store (structural types).
+"""What the bridge needs of the firmware, its parameter store and its airframe (structural types).
 
-:class:`fcu.firmware.Firmware` and :class:`fcu.params.ParamStore` satisfy these; tests
-may pass small fakes.
+:class:`fcu.firmware.Firmware`, :class:`fcu.params.ParamStore` and
+:class:`plant.airframe.Airframe` satisfy these; tests may pass small fakes. Only
+vocabulary types appear here (:mod:`fcu.modes`, :mod:`fcu.events`,
+:mod:`fcu.paramspec`), so importing the bridge does not import the firmware or its
+numerical stack.
 """
 
 from __future__ import annotations
 
-from collections import deque
-from typing import Any, Protocol
+from typing import Protocol
 
-from fcu.firmware import Event
+from fcu.events import EventSource
 from fcu.modes import CommandResult, FlightMode, VehicleState
-from fcu.params import ParamSpec
+from fcu.paramspec import ParamSpec
 
 
 class ParamResultLike(Protocol):
@@ -45,14 +47,31 @@ class ParamStoreLike(Protocol):
         ...
 
 
-class FirmwareLike(Protocol):
-    """The firmware's command surface (:class:`fcu.firmware.Firmware`)."""
+class AirframeLike(Protocol):
+    """What telemetry reads of the airframe in force (:class:`plant.airframe.Airframe`)."""
 
-    events: deque[Event]
-    #: The parameter store (a :class:`ParamStoreLike`).
-    params: Any
-    #: The airframe (:class:`plant.airframe.Airframe`; ``omega_max_radps`` is read).
-    airframe: Any
+    @property
+    def omega_max_radps(self) -> float:
+        """Highest rotor speed, rad/s: full scale of SERVO_OUTPUT_RAW."""
+        ...
+
+
+class FirmwareLike(EventSource, Protocol):
+    """The firmware's command surface (:class:`fcu.firmware.Firmware`).
+
+    Its events reach the bridge through :class:`fcu.events.EventSource`
+    (``has_events``, ``drain_events``); the bridge sends each as STATUSTEXT.
+    """
+
+    @property
+    def params(self) -> ParamStoreLike:
+        """The parameter store the parameter protocol serves."""
+        ...
+
+    @property
+    def airframe(self) -> AirframeLike:
+        """The airframe in force."""
+        ...
 
     @property
     def mode(self) -> FlightMode: ...

@@ -74,7 +74,7 @@ def test_offboard_setpoint_loss_falls_back_to_hold() -> None:
     assert fw.mode is FlightMode.OFFBOARD
     _run(emu, 0.02)
     assert fw.mode is FlightMode.AUTO_LOITER
-    assert any("offboard setpoints lost" in e.text for e in fw.events)
+    assert any("offboard setpoints lost" in e.text for e in fw.drain_events())
 
 
 @pytest.mark.parametrize(("action", "mode"), [(3, FlightMode.AUTO_LAND), (1, FlightMode.AUTO_LOITER)])

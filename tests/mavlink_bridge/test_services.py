@@ -7,7 +7,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from fcu.firmware import Event
+from fcu.events import Severity
 from fcu.modes import FlightMode
 from tests.mavlink_bridge.helpers import Rig
 
@@ -119,10 +119,10 @@ def test_long_firmware_events_are_chunked(rig: Rig) -> None:
     gcs.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
     rig.poll()
     text = "control failure (a very long explanation that does not fit in fifty bytes): motors stopped"
-    rig.fw.events.append(Event(2, text))
+    rig.fw._event(Severity.CRITICAL, text)  # queued as the firmware's own failsafe queues it
     rig.step()
     msgs = gcs.take("STATUSTEXT")
     assert len(msgs) == 2 and {m.id for m in msgs} != {0} and [m.chunk_seq for m in msgs] == [0, 1]
     assert {m.severity for m in msgs} == {2}
     assert "".join(m.text for m in msgs) == text
-    assert not rig.fw.events  # drained
+    assert not rig.fw.has_events  # drained
