@@ -1,8 +1,10 @@
 """Step-response grading: MATLAB ``stepinfo`` metrics and the paper's design specification.
 
 One concept per function: :func:`step_metrics` measures a sampled step response,
-:func:`check_spec` grades it against a :class:`StepSpec` (the paper's §4 specification or
-a user's own bands), and :func:`passed` folds the checks into one verdict. Nothing here
+:func:`spec_margins` measures how far it lies inside each line of a :class:`StepSpec`
+(the paper's §4 specification or a user's own bands; the tuner's constraints are these
+margins), :func:`check_spec` grades it from those margins, and :func:`passed` folds the
+checks into one verdict. Nothing here
 simulates; the arrays come from a simulation, a flight log or ``control.step_response``.
 
 Definitions (the "Metrics", "Steady-state error" and "RMSE" findings of
@@ -43,11 +45,13 @@ __all__ = [
     "METRIC_KEYS",
     "EnvelopeSegment",
     "SpecCheck",
+    "SpecMargins",
     "StepMetrics",
     "StepSpec",
     "check_spec",
     "load_spec",
     "passed",
+    "spec_margins",
     "step_metrics",
 ]
 
@@ -537,6 +541,94 @@ class SpecCheck:
     value: float | None = None
 
 
+@dataclass(frozen=True)
+class SpecMargins:
+    """How far a step response lies inside each line of a :class:`StepSpec` (negative: outside).
+
+    The one implementation of the spec's envelope: :func:`check_spec` grades from it and
+    the tuner (:mod:`tools.tune`) builds its SLSQP constraints from it. Margins are in the
+    unit of ``y`` along the step, ``d = s (y - y0)`` with ``D = reference - y0`` and
+    ``s = sign(D)``, each bound tightened by ``margin`` (a fraction of the step; see
+    :func:`spec_margins`).
+
+    Attributes
+    ----------
+    tau_s : ndarray, shape (n,)
+        Sample times from the step, s.
+    upper : ndarray, shape (n,)
+        ``(upper_bound - margin) |D| - d`` at every sample; the spec needs ``>= 0``.
+    lower : ndarray, shape (n,)
+        ``d - y_min |D| - m |D|`` at the samples a lower segment constrains (open
+        intervals ``t0 < tau < t1``), ``+inf`` elsewhere; the spec needs ``>= 0``.
+        ``m = margin`` on segments with ``y_min > 0``, else 0 (the first samples of a
+        slow plant are ~0 and stay allowed).
+    segment : ndarray of int, shape (n,)
+        Index in ``spec.lower_envelope`` of the segment constraining each sample, -1 none.
+    precision : tuple of float
+        ``(tol - e, tol + e)`` with ``e = reference - y[-1]`` and
+        ``tol = (precision_pct / 100 - margin) |D|``: both ``>= 0`` exactly when the
+        steady-state error is within the precision.
+    overshoot : float
+        ``overshoot_max_pct - 100 margin - overshoot_pct``, percentage points; the spec
+        needs ``> 0`` (overshoot strictly below its maximum).
+    """
+
+    tau_s: FloatArray
+    upper: FloatArray
+    lower: FloatArray
+    segment: NDArray[np.intp]
+    precision: tuple[float, float]
+    overshoot: float
+
+
+def spec_margins(t: ArrayLike, y: ArrayLike, metrics: StepMetrics, spec: StepSpec, *,
+                 margin: float = 0.0) -> SpecMargins:
+    """The margins of a step response to every line of ``spec`` (see :class:`SpecMargins`).
+
+    Parameters
+    ----------
+    t, y : array_like, shape (n,)
+        The response ``metrics`` was measured on: times, s, and values.
+    metrics : StepMetrics
+        From :func:`step_metrics` on ``t``, ``y``: its ``initial_value``, ``reference``,
+        ``t_step_s`` and ``overshoot_pct`` place the step.
+    spec : StepSpec
+        The bands, as fractions of the step.
+    margin : float
+        Tightening of every bound, fraction of the step (overshoot: ``100 margin``
+        percentage points); 0 grades the spec itself.
+
+    Raises
+    ------
+    SimulationError
+        If ``t``, ``y`` are invalid (as in :func:`step_metrics`).
+    ConfigError
+        If ``metrics.reference`` equals ``y0`` (the envelopes would have no scale).
+    """
+    tt, yy = _series(t, y)
+    y0, r = metrics.initial_value, metrics.reference
+    step = r - y0
+    if step == 0.0:
+        raise ConfigError(f"reference {r!r} equals the initial value y0: the envelopes "
+                          "have no scale")
+    size = abs(step)
+    sign = math.copysign(1.0, step)
+    tau = tt - metrics.t_step_s
+    d = sign * (yy - y0)  # along the step; the bounds below are in these units
+    upper = (spec.upper_bound - margin) * size - d
+    lower = np.full(tau.shape, np.inf)
+    segment = np.full(tau.shape, -1, dtype=np.intp)
+    for i, seg in enumerate(spec.lower_envelope):
+        inside = (tau > seg.t0_s) & (tau < seg.t1_s)
+        m = margin if seg.y_min > 0.0 else 0.0
+        lower[inside] = (d[inside] - seg.y_min * size) - m * size
+        segment[inside] = i
+    tol = (spec.precision_pct / 100.0 - margin) * size
+    e = r - float(yy[-1])
+    overshoot = spec.overshoot_max_pct - 100.0 * margin - metrics.overshoot_pct
+    return SpecMargins(tau, upper, lower, segment, (tol - e, tol + e), overshoot)
+
+
 def check_spec(
     t: ArrayLike,
     y: ArrayLike,
@@ -548,7 +640,8 @@ def check_spec(
     """Grade a step response against ``spec``.
 
     With ``D = reference - y0`` (``y0 = metrics.initial_value``), ``s = sign(D)`` and
-    ``tau = t - t_step``, comparisons are exact (no tolerance) and use:
+    ``tau = t - t_step``, comparisons are exact (no tolerance) and use the margins of
+    :func:`spec_margins` (no tightening):
 
     * ``"overshoot < X%"``: ``metrics.overshoot_pct < spec.overshoot_max_pct``;
     * ``"precision ±P%"``: ``metrics.steady_state_error <= P/100 |D|``;
@@ -612,32 +705,28 @@ def check_spec(
     if t_ref != metrics.t_step_s:
         raise ConfigError(f"t_step {t_ref!r} differs from the {metrics.t_step_s!r} "
                           "the metrics were measured from")
+    margins = spec_margins(tt, yy, metrics, spec)
     y0 = metrics.initial_value
     step = r - y0
-    if step == 0.0:
-        raise ConfigError(f"reference {r!r} equals the initial value y0: the envelopes "
-                          "have no scale")
     size = abs(step)
     sign = math.copysign(1.0, step)
-    tau = tt - t_ref
-    d = sign * (yy - y0)  # along the step; the bounds below are in these units
 
     checks = []
     ovs, ovs_max = metrics.overshoot_pct, spec.overshoot_max_pct
-    checks.append(SpecCheck(f"overshoot < {ovs_max:g}%", bool(ovs < ovs_max),
-                            f"overshoot {ovs:.6g}% {'<' if ovs < ovs_max else '>='} {ovs_max:g}%",
-                            value=ovs))
+    ok = bool(margins.overshoot > 0.0)
+    checks.append(SpecCheck(f"overshoot < {ovs_max:g}%", ok,
+                            f"overshoot {ovs:.6g}% {'<' if ok else '>='} {ovs_max:g}%", value=ovs))
     sse, sse_max = metrics.steady_state_error, spec.precision_pct / 100.0 * size
-    checks.append(SpecCheck(f"precision ±{spec.precision_pct:g}%", bool(sse <= sse_max),
-                            f"steady-state error {sse:.6g} {'<=' if sse <= sse_max else '>'} "
+    ok = bool(min(margins.precision) >= 0.0)
+    checks.append(SpecCheck(f"precision ±{spec.precision_pct:g}%", ok,
+                            f"steady-state error {sse:.6g} {'<=' if ok else '>'} "
                             f"{sse_max:.6g} ({spec.precision_pct:g}% of the step {size:.6g})",
                             value=sse))
-    upper = spec.upper_bound * size
-    checks.append(_envelope("upper envelope", tau, yy, upper - d, y0 + sign * upper))
-    lower = np.full(tau.shape, -np.inf)
-    for seg in spec.lower_envelope:
-        lower[(tau > seg.t0_s) & (tau < seg.t1_s)] = seg.y_min * size
-    checks.append(_envelope("lower envelope", tau, yy, d - lower, y0 + sign * lower))
+    tau = margins.tau_s
+    checks.append(_envelope("upper envelope", tau, yy, margins.upper,
+                            y0 + sign * (spec.upper_bound * size)))
+    y_min = np.array([seg.y_min for seg in spec.lower_envelope] + [-np.inf])[margins.segment]
+    checks.append(_envelope("lower envelope", tau, yy, margins.lower, y0 + sign * (y_min * size)))
     return checks
 
 

@@ -30,9 +30,10 @@ Decision variables (:func:`decision_variables`)
     ``z = x / s`` with ``s = max(|x0|, 0.01)`` (the reference start's magnitudes) so
     that SLSQP's identity initial Hessian suits gains of very different sizes.
 
-Constraints (:func:`envelope_margins`), ``g(x) >= 0`` on the normalised step
+Constraints (:func:`constraints`), ``g(x) >= 0`` on the normalised step
 ``y / r`` sampled at the loop period (every ``--stride``-th sample; default 1, every
-sample of the 1 kHz run):
+sample of the 1 kHz run): the margins of :func:`tools.grading.spec_margins`, the same
+envelope :func:`tools.grading.check_spec` grades, tightened by the margin:
     * upper envelope: ``bound_up - margin - y_k >= 0`` at every sample;
     * lower envelope: ``y_k - y_min - margin >= 0`` at the samples strictly inside each
       segment's open interval ``t0 < t < t1`` (no margin on segments with ``y_min <= 0``:
@@ -111,15 +112,26 @@ from plant.config import load_package_yaml, load_yaml
 from plant.errors import ConfigError, EmulatorError
 from plant.linear import AXES, AxisPlant, paper_plants
 from tools import cli
-from tools.grading import SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, passed, step_metrics
+from tools.grading import (
+    SpecCheck,
+    SpecMargins,
+    StepMetrics,
+    StepSpec,
+    check_spec,
+    load_spec,
+    passed,
+    spec_margins,
+    step_metrics,
+)
 
 __all__ = [
     "Evaluation",
     "Problem",
     "TuneResult",
     "Violation",
+    "constraint_labels",
+    "constraints",
     "decision_variables",
-    "envelope_margins",
     "gain_bounds",
     "main",
     "tune",
@@ -299,16 +311,35 @@ class Violation:
         return f"{self.constraint} violated by {self.amount:.4g}{unit} at t = {self.t_s:.4g} s"
 
 
-def envelope_margins(t_s: FloatArray, y: FloatArray, spec: StepSpec, *, margin: float = 0.0,
-                     stride: int = 1) -> tuple[FloatArray, list[tuple[str, float]]]:
+def _margins(t_s: FloatArray, y: FloatArray, spec: StepSpec, margin: float) -> SpecMargins:
+    """:func:`tools.grading.spec_margins` of a normalised step (0 → 1 from ``t_s[0]``)."""
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging trial: clipped below
+        return spec_margins(t_s, y, step_metrics(t_s, y), spec, margin=margin)
+
+
+def _selection(margins: SpecMargins, spec: StepSpec, stride: int) -> list[NDArray[np.intp]]:
+    """Sample indices of the envelope parts of ``g``: the upper envelope, then each lower segment."""
+    n = margins.tau_s.size
+    idx = np.arange(0, n, stride)
+    if idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    segment = margins.segment[idx]
+    return [idx, *(idx[segment == i] for i in range(len(spec.lower_envelope)))]
+
+
+def constraints(t_s: FloatArray, y: FloatArray, spec: StepSpec, *, margin: float = 0.0,
+                stride: int = 1) -> FloatArray:
     """The constraint vector ``g >= 0`` of a normalised step ``y`` (1 = the step) at times ``t_s``.
+
+    The entries are the margins of :func:`tools.grading.spec_margins` (the envelope
+    :func:`tools.grading.check_spec` grades), clipped to ±:data:`CLIP`.
 
     Parameters
     ----------
     t_s : ndarray
         Sample times, s from the step.
     y : ndarray
-        The response as a fraction of the step.
+        The response as a fraction of the step (finite).
     spec : StepSpec
         The envelope.
     margin : float
@@ -319,43 +350,42 @@ def envelope_margins(t_s: FloatArray, y: FloatArray, spec: StepSpec, *, margin: 
 
     Returns
     -------
-    g : ndarray
+    ndarray
         Upper-envelope samples, then each lower segment's samples, then the two
-        precision constraints and the overshoot constraint.
-    labels : list of (str, float)
-        The constraint and sample time of each entry of ``g``.
+        precision constraints and the overshoot constraint (labelled by
+        :func:`constraint_labels`).
+
+    Raises
+    ------
+    SimulationError
+        If ``y`` ends exactly at 0 (no step to measure) or is not finite.
     """
-    idx = np.arange(0, t_s.size, stride)
-    if idx[-1] != t_s.size - 1:
-        idx = np.append(idx, t_s.size - 1)
-    tt, yy = t_s[idx], y[idx]
-    parts = [spec.upper_bound - margin - yy]
-    labels: list[tuple[str, float]] = [("upper envelope", float(t)) for t in tt]
-    for seg in spec.lower_envelope:
-        inside = (tt > seg.t0_s) & (tt < seg.t1_s)
-        m = margin if seg.y_min > 0.0 else 0.0
-        parts.append(yy[inside] - seg.y_min - m)
+    m = _margins(t_s, y, spec, margin)
+    upper, *lower = _selection(m, spec, stride)
+    g = np.concatenate([m.upper[upper], *(m.lower[idx] for idx in lower), m.precision, [m.overshoot]])
+    return np.clip(np.nan_to_num(g, nan=-CLIP, posinf=CLIP, neginf=-CLIP), -CLIP, CLIP)
+
+
+def constraint_labels(t_s: FloatArray, y: FloatArray, spec: StepSpec, *,
+                      stride: int = 1) -> list[tuple[str, float]]:
+    """The constraint and sample time (s from the step) of each entry of :func:`constraints`."""
+    upper, *lower = _selection(_margins(t_s, y, spec, 0.0), spec, stride)
+    labels = [("upper envelope", float(t)) for t in t_s[upper]]
+    for seg, idx in zip(spec.lower_envelope, lower, strict=True):
         name = f"lower envelope [{seg.t0_s:g}, {seg.t1_s:g}]"
-        labels += [(name, float(t)) for t in tt[inside]]
-    y_end = float(y[-1])
-    tol = spec.precision_pct / 100.0 - margin
-    parts.append(np.array([tol - (1.0 - y_end), tol + (1.0 - y_end)]))
+        labels += [(name, float(t)) for t in t_s[idx]]
     labels += [("precision", float(t_s[-1]))] * 2
-    with np.errstate(over="ignore", invalid="ignore"):
-        ovs = 100.0 * (float(y.max()) - y_end) / y_end if y_end > 0.0 else CLIP
-    parts.append(np.array([spec.overshoot_max_pct - 100.0 * margin - max(ovs, 0.0)]))
     labels.append(("overshoot", float(t_s[int(np.argmax(y))])))
-    g = np.concatenate(parts)
-    return np.clip(np.nan_to_num(g, nan=-CLIP, posinf=CLIP, neginf=-CLIP), -CLIP, CLIP), labels
+    return labels
 
 
 def worst_violation(t_s: FloatArray, y: FloatArray, spec: StepSpec) -> Violation | None:
     """The most violated constraint on every sample (no margin), or None if all hold."""
-    g, labels = envelope_margins(t_s, y, spec)
+    g = constraints(t_s, y, spec)
     k = int(np.argmin(g))
     if g[k] >= 0.0:
         return None
-    name, t = labels[k]
+    name, t = constraint_labels(t_s, y, spec)[k]
     return Violation(name, t, float(-g[k]))
 
 
@@ -475,20 +505,18 @@ class _Oracle:
         x = np.clip(z * self.scale, self.p.lower, self.p.upper)
         try:
             run = self.p.fly(_to_entry(self.p.start, self.p.names, x))
+            # A run that diverged to non-finite values or never left 0 has no margins.
+            g = constraints(run.t_s, run.y / run.reference, self.p.spec, margin=self.p.margin,
+                            stride=self.p.stride)
         except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError):
-            run = None
-        if run is None or not np.all(np.isfinite(run.y)):
-            n = self._n_constraints()
-            return 1e6, np.full(n, -CLIP)
-        y = run.y / run.reference
-        g, _ = envelope_margins(run.t_s, y, self.p.spec, margin=self.p.margin, stride=self.p.stride)
+            return 1e6, np.full(self._n_constraints(), -CLIP)
         j = objective(run, self.p.ise_ref, self.p.effort_ref, self.p.effort_weight)
         return (j if math.isfinite(j) else 1e6), g
 
     def _n_constraints(self) -> int:
         n = round(self.p.spec.horizon_s / self.p.dt_s) + 1
         t = np.arange(n, dtype=np.float64) * self.p.dt_s
-        return envelope_margins(t, np.ones(n), self.p.spec, stride=self.p.stride)[0].size
+        return constraints(t, np.ones(n), self.p.spec, stride=self.p.stride).size
 
     def jacobians(self, z: FloatArray) -> tuple[FloatArray, FloatArray]:
         z = np.asarray(z, dtype=np.float64)

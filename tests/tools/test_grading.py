@@ -566,3 +566,46 @@ def test_huge_finite_response_grades_without_overflow() -> None:
     y = np.exp(np.linspace(0.0, 700.0, 301))  # up to 1e304
     m = step_metrics(t, y)
     assert math.isfinite(m.rmse) and m.rmse > 1e300
+
+
+# -- spec_margins -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("y0", "reference", "t_step"), [(0.0, 1.0, 0.0), (2.0, -1.0, 5.0)])
+@pytest.mark.parametrize("tau", [0.05, 0.25])
+@pytest.mark.parametrize("ring", [0.0, 0.3])
+def test_check_spec_verdicts_are_the_signs_of_the_margins(spec: StepSpec, y0: float, reference: float,
+                                                          t_step: float, tau: float, ring: float) -> None:
+    """Every check passes exactly when its margins are inside (the one envelope implementation)."""
+    t = np.linspace(0.0, spec.horizon_s, 3001)
+    shape = 1.0 - np.exp(-t / tau) * np.cos(ring * 40.0 * t)
+    y = y0 + (reference - y0) * shape
+    m = step_metrics(t + t_step, y, y0=y0, reference=reference, t_step=t_step)
+    margins = grading.spec_margins(t + t_step, y, m, spec)
+    c = {c.name.split()[0]: c.passed for c in check_spec(t + t_step, y, m, spec)}
+    assert np.allclose(margins.tau_s, t, rtol=0.0, atol=1e-12)
+    assert c["overshoot"] is bool(margins.overshoot > 0.0)
+    assert c["precision"] is bool(min(margins.precision) >= 0.0)
+    assert c["upper"] is bool(margins.upper.min() >= 0.0)
+    assert c["lower"] is bool(margins.lower.min() >= 0.0)
+
+
+def test_margins_say_which_segment_constrains_each_sample(spec: StepSpec) -> None:
+    t = _grid(spec)
+    margins = grading.spec_margins(t, np.ones_like(t), step_metrics(t, np.ones_like(t)), spec)
+    for k, i in enumerate(margins.segment):
+        inside = [j for j, seg in enumerate(spec.lower_envelope) if seg.t0_s < t[k] < seg.t1_s]
+        assert [int(i)] == inside if inside else i == -1
+        assert math.isinf(margins.lower[k]) is bool(i == -1)
+
+
+def test_margin_tightens_every_bound_by_a_fraction_of_the_step(spec: StepSpec) -> None:
+    t = _grid(spec)
+    y = 0.5 * (1.0 - np.exp(-t / 0.05))  # a step of 0.5 from 0
+    m = step_metrics(t, y, reference=0.5)
+    loose, tight = (grading.spec_margins(t, y, m, spec, margin=v) for v in (0.0, 0.01))
+    assert np.allclose(loose.upper - tight.upper, 0.005)
+    positive = np.array([spec.lower_envelope[i].y_min > 0.0 if i >= 0 else False for i in loose.segment])
+    assert np.allclose(loose.lower[positive] - tight.lower[positive], 0.005)
+    assert np.array_equal(loose.lower[~positive], tight.lower[~positive])
+    assert np.allclose(np.subtract(loose.precision, tight.precision), 0.005)
+    assert loose.overshoot - tight.overshoot == pytest.approx(1.0)  # 100 × 0.01 percentage points

@@ -106,13 +106,13 @@ def test_decision_variables() -> None:
         "kp", "log10_q0", "log10_q1"]
 
 
-def test_envelope_margins_match_check_spec() -> None:
-    """The constraint vector is >= 0 exactly when check_spec passes the envelopes."""
+def test_constraints_match_check_spec() -> None:
+    """The constraint vector (grading.spec_margins, strided) is >= 0 exactly when check_spec passes."""
     t = np.linspace(0.0, 3.0, 3001)
     spec = StepSpec.paper()
     for tau in (0.1, 0.25):
         y = 1.0 - np.exp(-t / tau)
-        g, labels = tn.envelope_margins(t, y, spec)
+        g, labels = tn.constraints(t, y, spec), tn.constraint_labels(t, y, spec)
         assert len(labels) == g.size
         ok = passed(check_spec(t, y, step_metrics(t, y), spec))
         assert bool(g.min() >= 0.0) == ok
