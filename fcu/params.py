@@ -1,11 +1,11 @@
-"""The firmware's parameter table: one declaration drives defaults, validation, YAML and MAVLink.
+"""The firmware's parameter table: one declaration drives defaults, validation, YAML and docs.
 
 Issue 3, item 4. As in PX4, parameters are data: :func:`build_param_table` declares
 every parameter once (:class:`ParamSpec`: name, type, default, min, max, unit,
 description) and everything else reads that declaration: :class:`ParamStore` validates
 and holds the values, :meth:`ParamStore.load` / :meth:`ParamStore.save` persist them
-(``--params FILE``), :func:`encode_value` / :func:`decode_value` / :func:`mav_type` put
-them on the MAVLink parameter protocol, and :func:`markdown_table` documents them.
+(``--params FILE``), and :func:`markdown_table` documents them; the MAVLink parameter
+protocol (and its wire encoding of the values) is the bridge's.
 
 The table, in its stable order (the MAVLink ``param_index``):
 
@@ -52,12 +52,9 @@ the :class:`~plant.airframe.Airframe`. LQR weights get range checks only: the fi
 re-solves the LQR when they change and may still reject the result.
 
 Values are stored as Python ``float`` (REAL32) or ``int`` (INT32), never numpy
-scalars. On MAVLink a REAL32 travels as a float32, so a PARAM_SET should store the
-float32-rounded value, which makes the PARAM_VALUE echo equal to what was sent::
-
-    spec = store.spec(name)
-    result = store.set(name, decode_value(spec, msg.param_value))
-    echo = encode_value(spec, result.value)    # == msg.param_value when accepted
+scalars. On MAVLink a REAL32 travels as a float32, so the bridge stores the
+float32-rounded value a PARAM_SET carries, which makes the PARAM_VALUE echo equal to
+what was sent.
 
 Examples
 --------
@@ -78,10 +75,8 @@ import builtins
 import contextlib
 import difflib
 import logging
-import math
 import os
 import stat
-import struct
 import tempfile
 import threading
 from collections import Counter
@@ -102,11 +97,6 @@ from plant.linear import AXES
 
 logger = logging.getLogger(__name__)
 
-#: MAVLink ``MAV_PARAM_TYPE_INT32``.
-MAV_PARAM_TYPE_INT32 = 6
-#: MAVLink ``MAV_PARAM_TYPE_REAL32``.
-MAV_PARAM_TYPE_REAL32 = 9
-
 #: Bound on every proportional / integral / derivative gain (see the module docstring).
 GAIN_LIMIT = 1e6
 #: Upper bound of an LQR weight (Q entries and R).
@@ -115,8 +105,6 @@ LQR_WEIGHT_MAX = 1e12
 LQR_R_MIN = 1e-9
 #: Upper bound of a derivative-filter bandwidth, rad/s.
 DFLT_MAX_RADPS = 1e5
-
-_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 
 _LAW_PREFIX: dict[Law, str] = {Law.PID: "PID", Law.PD: "PD", Law.LQR: "LQR", Law.P_LQR: "PLQR",
                                Law.PD_LQR: "PDLQR", Law.PD2_LQR: "PD2"}
@@ -621,68 +609,6 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-# -- MAVLink encoding ----------------------------------------------------------------
-def mav_type(spec: ParamSpec) -> int:
-    """The MAVLink ``param_type``: ``MAV_PARAM_TYPE_INT32`` (6) or ``MAV_PARAM_TYPE_REAL32`` (9)."""
-    return MAV_PARAM_TYPE_INT32 if spec.kind == "INT32" else MAV_PARAM_TYPE_REAL32
-
-
-def _float32(x: float) -> float:
-    """``x`` rounded to the nearest float32 (±inf beyond its range)."""
-    try:
-        return float(struct.unpack("<f", struct.pack("<f", x))[0])
-    except OverflowError:
-        return math.copysign(math.inf, x)
-
-
-def encode_value(spec: ParamSpec, value: float | int) -> float:
-    """The ``param_value`` float that carries ``value`` on MAVLink.
-
-    REAL32: the value rounded to float32. INT32: the integer's four bytes read as a
-    float32 (``struct.unpack('<f', struct.pack('<i', v))``), as PX4 sends them; the
-    result is often a denormal or a NaN, which is intended.
-
-    Raises
-    ------
-    ConfigError
-        If an INT32 value is not an integer in the int32 range.
-
-    Examples
-    --------
-    >>> spec = ParamSpec("X", "INT32", 0, -10, 10, "", "", "")
-    >>> decode_value(spec, encode_value(spec, -3))
-    -3
-    """
-    if spec.kind == "REAL32":
-        return _float32(float(value))
-    if isinstance(value, bool) or not float(value).is_integer() or not _INT32_MIN <= value <= _INT32_MAX:
-        raise ConfigError(f"{spec.name}: {value!r} is not an int32")
-    return int32_to_wire(int(value))
-
-
-def decode_value(spec: ParamSpec, wire: float) -> float | int:
-    """The value carried by a received ``param_value`` (the inverse of :func:`encode_value`).
-
-    REAL32 gives the float32-rounded float, INT32 the integer in the float's bytes.
-    Integers whose bytes form a signalling NaN (0x7F800001–0x7FBFFFFF and their
-    negatives) do not survive a Python float; no parameter's range contains them.
-    """
-    if spec.kind == "REAL32":
-        return _float32(float(wire))
-    return wire_to_int32(wire)
-
-
-def int32_to_wire(v: int) -> float:
-    """An int32 parameter's four bytes read as the float32 ``param_value`` (PX4's
-    PARAM_ENCODE_BYTEWISE); ``v`` must be in the int32 range."""
-    return float(struct.unpack("<f", struct.pack("<i", v))[0])
-
-
-def wire_to_int32(wire: float) -> int:
-    """The int32 carried bytewise in a ``param_value`` (inverse of :func:`int32_to_wire`)."""
-    return int(struct.unpack("<i", struct.pack("<f", float(wire)))[0])
-
-
 # -- documentation -------------------------------------------------------------------
 def markdown_table(specs: Iterable[ParamSpec]) -> str:
     """A Markdown table of the parameters (name, type, default, min, max, unit, description).
@@ -707,16 +633,11 @@ __all__ = [
     "GAIN_LIMIT",
     "LQR_R_MIN",
     "LQR_WEIGHT_MAX",
-    "MAV_PARAM_TYPE_INT32",
-    "MAV_PARAM_TYPE_REAL32",
     "MAX_NAME_LEN",
     "ParamKind",
     "ParamSpec",
     "ParamStore",
     "SetResult",
     "build_param_table",
-    "decode_value",
-    "encode_value",
     "markdown_table",
-    "mav_type",
 ]

@@ -5,7 +5,7 @@ in-memory links), :mod:`~mavlink_bridge.frames` (paper frame ⇄ NED/FRD),
 :mod:`~mavlink_bridge.telemetry` (the streamed messages), :mod:`~mavlink_bridge.scheduler`
 (stream rates by simulated time), :mod:`~mavlink_bridge.commands` (MAV_CMD handling),
 :mod:`~mavlink_bridge.params` (parameter protocol), :mod:`~mavlink_bridge.statustext`,
-:mod:`~mavlink_bridge.stats`, :mod:`~mavlink_bridge.wire` (framing),
+:mod:`~mavlink_bridge.stats`, :mod:`~mavlink_bridge.codec` (MAVLink: parsing, framing),
 :mod:`~mavlink_bridge.outbound` and :mod:`~mavlink_bridge.offload` (sending, in this
 process or a child), :mod:`~mavlink_bridge.bridge` (the bridge) and
 :mod:`~mavlink_bridge.describe` (what is sent and accepted, for the docs).

@@ -7,7 +7,7 @@ bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``pub
 * :meth:`MavlinkBridge.poll` asks the OS once which links have input (one
   ``poll(2)`` over every socket, so an idle tick costs one syscall however many links
   there are), reads at most ``recv_batch`` datagrams per ready link, parses
-  them (pymavlink, robust mode), and dispatches each message to its handler in
+  them (:func:`~mavlink_bridge.codec.parse_datagram`), and dispatches each message to its handler in
   :data:`ACCEPTED`. Replies go to the link and address the request came from, with
   ``target_system``/``target_component`` set to its sender.
 * :meth:`MavlinkBridge.publish` sends the streams of
@@ -16,7 +16,7 @@ bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``pub
   firmware's events.
 
 The bridge hands the due streams with their input (the sanitised snapshot, mode,
-state, home), and every other message packed once (:class:`~mavlink_bridge.wire.Prepared`),
+state, home), and every other message packed once (:class:`~mavlink_bridge.codec.Prepared`),
 to its :class:`~mavlink_bridge.outbound.Outbound`, which packs the streams, frames
 every message per link and sends it. Broadcasts (telemetry, STATUSTEXT) are **packetised** as
 ArduPilot's UDP links do: the frames one :meth:`~MavlinkBridge.poll` or
@@ -28,10 +28,9 @@ outbound (:class:`~mavlink_bridge.outbound.InlineOutbound`) sends from this proc
 ``fcu`` passes :class:`~mavlink_bridge.offload.OffloadedOutbound`, which does all of
 that in a child process, off the control loop's core.
 
-Identity (``shared/MAVLINK.md``): a PX4 quadrotor, MAVLink 2 only — pymavlink's
-``dialects.v20.common`` is used directly (it always frames MAVLink 2, so no
-``MAVLINK20`` environment variable is needed). Each link has its own sequence
-counter. Signing (SETUP_SIGNING) is not implemented.
+Identity (``docs/mavlink.md``): a PX4 quadrotor, MAVLink 2 only (the messages of
+:mod:`mavlink_bridge.codec`). Each link has its own sequence counter. Signing
+(SETUP_SIGNING) is not implemented.
 
 Robustness: garbage, bad CRCs, truncated frames and unknown ids are dropped and
 counted (a datagram that ends inside a frame drops the partial frame: UDP datagrams
@@ -55,11 +54,10 @@ from importlib import metadata
 from types import MappingProxyType
 from typing import Any
 
-from pymavlink.dialects.v20 import common as mav
-
 from fcu.events import Severity
 from fcu.modes import CommandResult, FlightMode
 from fcu.telemetry import Snapshot
+from mavlink_bridge.codec import Prepared, mav, parse_datagram
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
 from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
 from mavlink_bridge.interfaces import FirmwareLike
@@ -77,14 +75,13 @@ from mavlink_bridge.telemetry import (
     sanitize_snapshot,
 )
 from mavlink_bridge.transport import RECV_BATCH, Addr, Link
-from mavlink_bridge.wire import Prepared, parse_datagram
 from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)
 
 #: PX4 SITL's default home (Zurich): QGroundControl ignores lat = lon = 0.
 DEFAULT_HOME: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
-#: AUTOPILOT_VERSION capabilities (``shared/MAVLINK.md``); not FTP, MISSION_FENCE or MISSION_RALLY.
+#: AUTOPILOT_VERSION capabilities; not FTP, MISSION_FENCE or MISSION_RALLY.
 CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
@@ -99,7 +96,7 @@ ONE_SHOT_MESSAGES: Mapping[int, str] = MappingProxyType({
 TEXT_BATCH = 16
 #: Least simulated time between two STATUSTEXTs for the same streamed-setpoint refusal, s.
 REFUSAL_TEXT_INTERVAL_S = 1.0
-#: FTP opcodes and the NAK we send (``shared/MAVLINK.md``).
+#: FTP opcodes and the NAK we send.
 FTP_ACK, FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 128, 129, 10
 #: Incoming messages of these types are replies or telemetry from other nodes: not counted as ignored.
 _QUIET = frozenset({"COMMAND_ACK", "RADIO_STATUS"})
@@ -123,12 +120,6 @@ class Sender:
     addr: Addr
     sysid: int
     compid: int
-
-
-def _new_parser() -> mav.MAVLink:
-    parser = mav.MAVLink(None)
-    parser.robust_parsing = True
-    return parser
 
 
 def _flight_sw_version() -> int:
@@ -182,7 +173,6 @@ class MavlinkBridge:
         self._home = (float(home[0]), float(home[1]), float(home[2]))
         self.sysid, self.compid = sysid, compid
         self.links: tuple[Link, ...] = tuple(links)
-        self._parsers = [_new_parser() for _ in self.links]
         self._packer = StreamPacker(sysid, compid)  # one-shot messages (the outbound packs the streams)
         # One poll(2) set over every link with a descriptor; the others are read every poll.
         self._poller = select.poll()
@@ -325,7 +315,7 @@ class MavlinkBridge:
     # ------------------------------------------------------------------ receiving
     def _on_datagram(self, i: int, data: bytes, addr: Addr) -> None:
         try:
-            msgs, truncated = parse_datagram(self._parsers[i], data)
+            msgs, truncated = parse_datagram(data)
         except Exception:  # pymavlink raised despite robust mode: drop the datagram, count, log
             logger.warning("parser raised on a datagram from %s", addr, exc_info=True)
             self._tally.add("garbage")

@@ -32,9 +32,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Protocol
 
-from pymavlink.dialects.v20 import common as mav
-
 from fcu.modes import CommandResult, FlightMode
+from mavlink_bridge.codec import mav
 from mavlink_bridge.interfaces import FirmwareLike
 
 #: ARM_DISARM param2 values that force (PX4's 21196; 2989 is ArduPilot's).

@@ -5,7 +5,7 @@ framing every message per link and the ``sendto`` calls (each one waking the gro
 station's process) cost the loop ~40 % of its speed (``bench/bench_loop.py``), while
 the second core idles. :class:`OffloadedOutbound` is an
 :class:`~mavlink_bridge.outbound.Outbound` that hands the due streams with their
-input, and every other message packed (:class:`~mavlink_bridge.wire.Prepared`: id,
+input, and every other message packed (:class:`~mavlink_bridge.codec.Prepared`: id,
 ``crc_extra``, payload), to a **send process** (``python -m mavlink_bridge.offload``),
 which runs an :class:`~mavlink_bridge.outbound.InlineOutbound` over the same sockets
 (inherited file descriptors, so ground stations still see one port and their
@@ -59,10 +59,10 @@ from dataclasses import dataclass
 
 from fcu.modes import FlightMode, VehicleState
 from fcu.telemetry import SNAPSHOT_FIELDS, build_snapshot
+from mavlink_bridge.codec import Prepared
 from mavlink_bridge.outbound import InlineOutbound
 from mavlink_bridge.telemetry import PACKER_COUNTS, TelemetryInput
 from mavlink_bridge.transport import LINK_STAT_FIELDS, Addr, Link, LinkStats, UdpLink, parse_device
-from mavlink_bridge.wire import Prepared
 from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)

@@ -3,7 +3,7 @@
 :class:`InlineOutbound` packs the due telemetry streams
 (:class:`~mavlink_bridge.telemetry.StreamPacker`), frames and sends in the calling
 process. It owns each link's MAVLink sequence counter
-(:class:`~mavlink_bridge.wire.FrameEncoder`) and an outbox of broadcast frames per
+(:class:`~mavlink_bridge.codec.FrameEncoder`) and an outbox of broadcast frames per
 link; :meth:`InlineOutbound.flush` sends each outbox **packetised** as ArduPilot's UDP
 links do: several whole frames per datagram, at most :data:`DATAGRAM_BUDGET` bytes,
 never splitting a frame, which every MAVLink parser (pymavlink, MAVSDK,
@@ -20,9 +20,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Protocol
 
+from mavlink_bridge.codec import FrameEncoder, Prepared
 from mavlink_bridge.telemetry import StreamPacker, TelemetryInput
 from mavlink_bridge.transport import Addr, Link, LinkStats
-from mavlink_bridge.wire import FrameEncoder, Prepared
 
 #: Largest broadcast datagram, bytes: a 1500-byte Ethernet MTU less IPv4 and UDP headers
 #: (1472) with room to spare, so packetised telemetry is never IP-fragmented off loopback.

@@ -12,10 +12,13 @@
   on refusal a STATUSTEXT with the reason. An unknown name gets only the STATUSTEXT
   (there is no value to echo).
 
-Values travel as :func:`fcu.params.encode_value` says: REAL32 as float32, INT32
-bytewise in the float (PX4's PARAM_ENCODE_BYTEWISE). A PARAM_SET whose
-``param_type`` differs from the parameter's own is decoded by the sender's type (a
-REAL32 ``5.0`` for an INT32 parameter means 5), then validated by the store.
+Values travel as :func:`encode_value` says: REAL32 as float32, INT32 bytewise in the
+float (PX4's PARAM_ENCODE_BYTEWISE); this module is the one place that encodes them,
+for the bridge and for the ground link (:mod:`tools.ground`). A REAL32 PARAM_SET is
+decoded to the float32-rounded value, so the store holds exactly what was sent and the
+PARAM_VALUE echo equals it. A PARAM_SET whose ``param_type`` differs from the
+parameter's own is decoded by the sender's type (a REAL32 ``5.0`` for an INT32
+parameter means 5), then validated by the store.
 """
 
 from __future__ import annotations
@@ -27,24 +30,85 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from pymavlink.dialects.v20 import common as mav
-
-from fcu.params import (
-    MAV_PARAM_TYPE_INT32,
-    MAV_PARAM_TYPE_REAL32,
-    ParamSpec,
-    decode_value,
-    encode_value,
-    mav_type,
-    wire_to_int32,
-)
+from fcu.paramspec import ParamSpec
+from mavlink_bridge.codec import mav
 from mavlink_bridge.interfaces import ParamResultLike, ParamStoreLike
+from plant.errors import ConfigError
 
 #: PARAM_VALUEs a list request may send per :meth:`ParamServer.pump` call (per tick).
 PARAM_BATCH = 10
+#: MAVLink ``MAV_PARAM_TYPE_INT32`` and ``MAV_PARAM_TYPE_REAL32``: the two types of the table.
+MAV_PARAM_TYPE_INT32 = int(mav.MAV_PARAM_TYPE_INT32)
+MAV_PARAM_TYPE_REAL32 = int(mav.MAV_PARAM_TYPE_REAL32)
 
 #: Where a list goes (the bridge's reply address); opaque here.
 D = TypeVar("D", bound=Hashable)
+
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+_F32 = struct.Struct("<f")
+_I32 = struct.Struct("<i")
+
+
+# -- the wire encoding ----------------------------------------------------------------
+def mav_type(spec: ParamSpec) -> int:
+    """The MAVLink ``param_type``: ``MAV_PARAM_TYPE_INT32`` (6) or ``MAV_PARAM_TYPE_REAL32`` (9)."""
+    return MAV_PARAM_TYPE_INT32 if spec.kind == "INT32" else MAV_PARAM_TYPE_REAL32
+
+
+def _float32(x: float) -> float:
+    """``x`` rounded to the nearest float32 (±inf beyond its range)."""
+    try:
+        return float(_F32.unpack(_F32.pack(x))[0])
+    except OverflowError:
+        return math.copysign(math.inf, x)
+
+
+def encode_value(spec: ParamSpec, value: float | int) -> float:
+    """The ``param_value`` float that carries ``value`` on MAVLink.
+
+    REAL32: the value rounded to float32. INT32: the integer's four bytes read as a
+    float32 (``struct.unpack('<f', struct.pack('<i', v))``), as PX4 sends them; the
+    result is often a denormal or a NaN, which is intended.
+
+    Raises
+    ------
+    ConfigError
+        If an INT32 value is not an integer in the int32 range.
+
+    Examples
+    --------
+    >>> spec = ParamSpec("X", "INT32", 0, -10, 10, "", "", "")
+    >>> decode_value(spec, encode_value(spec, -3))
+    -3
+    """
+    if spec.kind == "REAL32":
+        return _float32(float(value))
+    if isinstance(value, bool) or not float(value).is_integer() or not _INT32_MIN <= value <= _INT32_MAX:
+        raise ConfigError(f"{spec.name}: {value!r} is not an int32")
+    return int32_to_wire(int(value))
+
+
+def decode_value(spec: ParamSpec, wire: float) -> float | int:
+    """The value carried by a received ``param_value`` (the inverse of :func:`encode_value`).
+
+    REAL32 gives the float32-rounded float, INT32 the integer in the float's bytes.
+    Integers whose bytes form a signalling NaN (0x7F800001–0x7FBFFFFF and their
+    negatives) do not survive a Python float; no parameter's range contains them.
+    """
+    if spec.kind == "REAL32":
+        return _float32(float(wire))
+    return wire_to_int32(wire)
+
+
+def int32_to_wire(v: int) -> float:
+    """An int32 parameter's four bytes read as the float32 ``param_value`` (PX4's
+    PARAM_ENCODE_BYTEWISE); ``v`` must be in the int32 range."""
+    return float(_F32.unpack(_I32.pack(v))[0])
+
+
+def wire_to_int32(wire: float) -> int:
+    """The int32 carried bytewise in a ``param_value`` (inverse of :func:`int32_to_wire`)."""
+    return int(_I32.unpack(_F32.pack(float(wire)))[0])
 
 
 def decode_wire(spec: ParamSpec, wire: float, wire_type: int) -> float | int | None:

@@ -9,7 +9,7 @@ chunk follows. At most :data:`MAX_CHUNKS` chunks are sent; longer texts are cut.
 
 from __future__ import annotations
 
-from pymavlink.dialects.v20 import common as mav
+from mavlink_bridge.codec import mav
 
 #: STATUSTEXT.text length, bytes.
 CHUNK_BYTES = 50

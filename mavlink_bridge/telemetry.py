@@ -6,7 +6,7 @@ default rate, builder); the bridge's scheduler, REQUEST_MESSAGE and
 :class:`TelemetryInput` (a sanitised snapshot plus the live firmware state they need)
 returning the message's field values in the order of its pymavlink constructor;
 :meth:`Stream.build` makes the message object (REQUEST_MESSAGE, tests), while the
-bridge's stream path packs the values directly (:meth:`mavlink_bridge.wire.FrameEncoder.prepare_fields`),
+bridge's stream path packs the values directly (:meth:`mavlink_bridge.codec.FrameEncoder.prepare_fields`),
 skipping the object — the same bytes, about a third of the work per message.
 
 Conventions, for every message:
@@ -66,10 +66,9 @@ from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from pymavlink.dialects.v20 import common as mav
-
 from fcu.modes import PREARM_MAX_TILT_RAD, FlightMode, VehicleState
 from fcu.telemetry import Snapshot
+from mavlink_bridge.codec import FrameEncoder, Prepared, mav
 from mavlink_bridge.frames import (
     frd_euler_from_paper,
     frd_quaternion_from_paper,
@@ -77,7 +76,6 @@ from mavlink_bridge.frames import (
     heading_cdeg,
     ned_from_paper,
 )
-from mavlink_bridge.wire import FrameEncoder, Prepared
 
 logger = logging.getLogger(__name__)
 
@@ -406,7 +404,7 @@ PACKER_COUNTS: tuple[str, ...] = ("sent", "encode_errors", "nonfinite_sanitized"
 
 
 class StreamPacker:
-    """Packs messages once for every link (:class:`~mavlink_bridge.wire.Prepared`), counting.
+    """Packs messages once for every link (:class:`~mavlink_bridge.codec.Prepared`), counting.
 
     :meth:`streams` packs the due streams straight from their field values, and re-uses
     the last packed payload of a keyed stream whose key is unchanged (:attr:`Stream.key`).

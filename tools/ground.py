@@ -1,7 +1,14 @@
 """A small MAVLink ground-station client for the tools (heartbeat, commands, params, modes).
 
-It talks to any PX4-style autopilot over a pymavlink connection (``udpin:…``,
-``udpout:…``), not only to this project's emulator. Time is the autopilot's: every
+It talks to any PX4-style autopilot, not only to this project's emulator. pymavlink's
+``mavutil`` opens the connection from a device string (``udpin:…``, ``udpout:…``,
+``tcp:…``, a serial port) and carries raw bytes; the MAVLink itself is the bridge's
+codec (:mod:`mavlink_bridge.codec`): messages are parsed by
+:func:`~mavlink_bridge.codec.parse_datagram` (a UDP datagram whole) or a
+:class:`~mavlink_bridge.codec.StreamParser`, and framed by a
+:class:`~mavlink_bridge.codec.FrameEncoder` (our ids 255/190, bit for bit: no float
+is sanitised on the way out). Parameter values use the bridge's wire encoding
+(:mod:`mavlink_bridge.params`). Time is the autopilot's: every
 received ATTITUDE / LOCAL_POSITION_NED carries ``time_boot_ms``, and :attr:`GroundLink.sim_s`
 follows it, so waits can be expressed in the vehicle's (simulated) seconds.
 
@@ -12,23 +19,18 @@ altitude, which is reported up (``z_up = −z_ned``).
 from __future__ import annotations
 
 import math
-import os
 import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 only
-
 from pymavlink import mavutil
 
-from fcu.params import int32_to_wire, wire_to_int32
+from mavlink_bridge.codec import FrameEncoder, StreamParser, mav, parse_datagram
 from mavlink_bridge.frames import quaternion_from_euler
-from mavlink_bridge.wire import parse_datagram
+from mavlink_bridge.params import int32_to_wire, wire_to_int32
 from plant.errors import EmulatorError
-
-mav = mavutil.mavlink
 
 #: PX4 (main, sub) of the modes the tools use.
 PX4_OFFBOARD = (6, 0)
@@ -44,6 +46,8 @@ PUMP_SLICE_S = 0.02
 #: Longest one :meth:`GroundLink.catch_up` keeps discarding, s (a lockstep backlog of several
 #: MiB takes a few ms).
 CATCH_UP_SLICE_S = 0.05
+#: Our MAVLink ids: a ground station (255) and MAV_COMP_ID_MISSIONPLANNER (190).
+SOURCE_SYSTEM, SOURCE_COMPONENT = 255, 190
 
 
 class GroundError(EmulatorError):
@@ -87,22 +91,22 @@ class GroundLink:
     Parameters
     ----------
     url : str
-        pymavlink device string (``udpin:127.0.0.1:14550``).
+        ``mavutil`` device string (``udpin:127.0.0.1:14550``).
     on_sample : callable, optional
         Called with every ATTITUDE and LOCAL_POSITION_NED message (recording).
     """
 
     def __init__(self, url: str, on_sample: Callable[[Any], None] | None = None) -> None:
         try:
-            self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190,
-                                                   autoreconnect=False)
+            self.conn = mavutil.mavlink_connection(url, source_system=SOURCE_SYSTEM,
+                                                   source_component=SOURCE_COMPONENT, autoreconnect=False)
         except (OSError, ValueError) as exc:
             raise GroundError(f"cannot open {url}: {exc}") from exc
         port = getattr(self.conn, "port", None)
         #: UDP: datagrams are read and parsed whole (see :meth:`_next_messages`).
         self._datagrams = isinstance(self.conn, mavutil.mavudp) and isinstance(port, socket.socket)
-        self._parser = mav.MAVLink(None)
-        self._parser.robust_parsing = True
+        self._stream = StreamParser()
+        self._encoder = FrameEncoder(SOURCE_SYSTEM, SOURCE_COMPONENT)
         if isinstance(port, socket.socket):
             # Lockstep runs send telemetry much faster than real time: a large buffer
             # keeps the kernel from dropping samples while Python parses.
@@ -176,20 +180,23 @@ class GroundLink:
         return n
 
     def _next_messages(self) -> list[Any] | None:
-        """The messages of the next datagram (UDP), or the next message; None if nothing waits.
+        """The messages of the next datagram (UDP) or read (a byte stream); None if nothing waits.
 
         Over UDP every datagram is parsed whole: pymavlink's ``recv_match`` reads a datagram
         per message it returns, so with packetised telemetry (several messages a datagram)
         its buffer grows without bound whenever data keeps arriving, and what it returns
         falls further and further behind.
         """
-        if not self._datagrams:
-            msg = self.conn.recv_match(blocking=False)
-            return None if msg is None else [msg]
         data = self.conn.recv()
         if not data:
             return None
-        return parse_datagram(self._parser, data)[0]
+        if self._datagrams:
+            return parse_datagram(data)[0]
+        return self._stream.feed(data)
+
+    def _send(self, msg: Any) -> None:
+        """Frame ``msg`` with our ids and the next sequence number and send it."""
+        self.conn.write(self._encoder.encode(msg, sanitize=False)[0])
 
     def _handle(self, msg: Any) -> None:
         kind = msg.get_type()
@@ -221,7 +228,7 @@ class GroundLink:
         """Send our GCS HEARTBEAT once a wall second (the autopilot's link-loss timer)."""
         now = time.monotonic()
         if force or now - self._last_hb_wall >= 1.0:
-            self.conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self._send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
             self._last_hb_wall = now
 
     def wait_heartbeat(self, timeout_s: float, abort: Callable[[], str | None] | None = None) -> None:
@@ -236,11 +243,16 @@ class GroundLink:
             if reason:
                 raise GroundError(reason)
             self.heartbeat()
-            msg = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2)
-            if msg is not None and msg.type != mav.MAV_TYPE_GCS:
-                self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
-                self._handle(msg)
-                return
+            msgs = self._next_messages()
+            if msgs is None:
+                self.conn.select(0.2)
+                continue
+            for i, msg in enumerate(msgs):
+                if msg.get_type() == "HEARTBEAT" and msg.type != mav.MAV_TYPE_GCS:
+                    self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
+                    for rest in msgs[i:]:  # the vehicle's messages that came with its heartbeat
+                        self._handle(rest)
+                    return
         raise GroundError(f"no heartbeat on {self.url} within {timeout_s:g} s")
 
     def wait(self, predicate: Callable[[], bool], *, wall_timeout_s: float, what: str) -> None:
@@ -264,7 +276,8 @@ class GroundLink:
         self.catch_up()
         for _ in range(retries):
             self._acks.pop(command, None)
-            self.conn.mav.command_long_send(self.target_system, self.target_component, command, 0, *p)
+            self._send(mav.MAVLink_command_long_message(self.target_system, self.target_component, command, 0,
+                                                        *p))
             deadline = time.monotonic() + timeout_s / retries
             while time.monotonic() < deadline:
                 self.pump(0.01)
@@ -295,8 +308,8 @@ class GroundLink:
         self._params.pop(name, None)
         self.catch_up()
         for _ in range(3):
-            self.conn.mav.param_request_read_send(self.target_system, self.target_component,
-                                                  name.encode(), -1)
+            self._send(mav.MAVLink_param_request_read_message(self.target_system, self.target_component,
+                                                              name.encode(), -1))
             deadline = time.monotonic() + timeout_s / 3
             while time.monotonic() < deadline:
                 self.pump(0.01)
@@ -314,7 +327,8 @@ class GroundLink:
         _, kind = self.get_param(name)
         wire = int32_to_wire(int(number)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(number)
         self._params.pop(name, None)
-        self.conn.mav.param_set_send(self.target_system, self.target_component, name.encode(), wire, kind)
+        self._send(mav.MAVLink_param_set_message(self.target_system, self.target_component, name.encode(),
+                                                 wire, kind))
         self.wait(lambda: name in self._params, wall_timeout_s=3.0, what=f"PARAM_VALUE {name}")
         got = self.get_number(name)
         if not math.isclose(got, number, rel_tol=1e-6, abs_tol=1e-9):
@@ -325,12 +339,12 @@ class GroundLink:
     def send_attitude(self, roll: float, pitch: float, yaw: float) -> None:
         """Offboard attitude setpoint, FRD Euler angles in rad."""
         q = quaternion_from_euler(roll, pitch, yaw)
-        self.conn.mav.set_attitude_target_send(int(self.t.sim_s * 1000) & 0xFFFFFFFF, self.target_system,
-                                               self.target_component, ATTITUDE_ONLY_MASK, list(q),
-                                               0.0, 0.0, 0.0, 0.5)
+        self._send(mav.MAVLink_set_attitude_target_message(
+            int(self.t.sim_s * 1000) & 0xFFFFFFFF, self.target_system, self.target_component,
+            ATTITUDE_ONLY_MASK, list(q), 0.0, 0.0, 0.0, 0.5))
 
     def send_z(self, z_up_m: float) -> None:
         """Offboard altitude setpoint, m up (sent as NED z = −z_up)."""
-        self.conn.mav.set_position_target_local_ned_send(
+        self._send(mav.MAVLink_set_position_target_local_ned_message(
             int(self.t.sim_s * 1000) & 0xFFFFFFFF, self.target_system, self.target_component,
-            mav.MAV_FRAME_LOCAL_NED, Z_ONLY_MASK, 0.0, 0.0, -z_up_m, 0, 0, 0, 0, 0, 0, 0, 0)
+            mav.MAV_FRAME_LOCAL_NED, Z_ONLY_MASK, 0.0, 0.0, -z_up_m, 0, 0, 0, 0, 0, 0, 0, 0))

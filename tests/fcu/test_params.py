@@ -1,11 +1,10 @@
-"""The parameter table: defaults, validation, persistence, MAVLink encoding (issue 3, item 4)."""
+"""The parameter table: defaults, validation, persistence (issue 3, item 4)."""
 
 from __future__ import annotations
 
 import math
 import os
 import re
-import struct
 from dataclasses import fields, replace
 from importlib import resources
 from pathlib import Path
@@ -20,16 +19,11 @@ from fcu.gains import GainSet, build_law, load_gain_set
 from fcu.laws import Law
 from fcu.params import (
     GAIN_LIMIT,
-    MAV_PARAM_TYPE_INT32,
-    MAV_PARAM_TYPE_REAL32,
     ParamSpec,
     ParamStore,
     SetResult,
     build_param_table,
-    decode_value,
-    encode_value,
     markdown_table,
-    mav_type,
 )
 from plant.airframe import Airframe, load_airframe
 from plant.errors import ConfigError
@@ -96,9 +90,7 @@ def test_defaults_of_the_firmware_parameters() -> None:
     assert store.get("FCU_PREFILT") == 0
     assert (store.get("MIS_TAKEOFF_ALT"), store.get("COM_OF_LOSS_T"), store.get("COM_DL_LOSS_T"),
             store.get("NAV_DLL_ACT"), store.get("MPC_LAND_SPEED")) == (2.5, 1.0, 10.0, 3, 0.7)
-    spec = store.spec("NAV_DLL_ACT")
-    assert (spec.kind, mav_type(spec)) == ("INT32", MAV_PARAM_TYPE_INT32)
-    assert mav_type(store.spec("MIS_TAKEOFF_ALT")) == MAV_PARAM_TYPE_REAL32
+    assert store.spec("NAV_DLL_ACT").kind == "INT32" and store.spec("MIS_TAKEOFF_ALT").kind == "REAL32"
     assert store.spec("MIS_TAKEOFF_ALT").unit == "m" and store.spec("PID_R_DFLT").unit == "rad/s"
     assert all(isinstance(store.get(n), int if store.spec(n).kind == "INT32" else float)
                for n in store.names())
@@ -380,42 +372,6 @@ def test_save_keeps_the_file_mode(tmp_path: Path) -> None:
     path.chmod(0o600)
     _store().save(path)
     assert path.stat().st_mode & 0o777 == 0o600
-
-
-# --- MAVLink encoding -----------------------------------------------------------------
-@pytest.mark.parametrize("value", [0, 1, 5, -1, -7, -(2**31), 2**31 - 1, 123456])
-def test_int32_goes_bytewise_in_the_float(value: int) -> None:
-    spec = ParamSpec("X", "INT32", 0, -(2**31), 2**31 - 1, "", "", "")
-    wire = encode_value(spec, value)
-    assert struct.pack("<f", wire) == struct.pack("<i", value)
-    assert decode_value(spec, wire) == value and type(decode_value(spec, wire)) is int
-
-
-def test_int32_encoding_refuses_a_non_int32() -> None:
-    spec = ParamSpec("X", "INT32", 0, 0, 1, "", "", "")
-    for bad in (2.5, 2**31, math.nan):
-        with pytest.raises(ConfigError, match="is not an int32"):
-            encode_value(spec, bad)
-
-
-def test_real32_rounds_to_float32_and_the_echo_equals_the_set() -> None:
-    store = _store()
-    spec = store.spec("PID_R_P")
-    assert encode_value(spec, 0.1) == float(np.float32(0.1)) != 0.1
-    wire = float(np.float32(4.2))           # what a GCS sends for 4.2
-    result = store.set("PID_R_P", decode_value(spec, wire))
-    assert result.accepted and store.get("PID_R_P") == wire
-    assert encode_value(spec, result.value or 0.0) == wire
-    assert decode_value(spec, 1e300) == math.inf   # beyond float32: refused by set() later
-    assert not store.set("PID_R_P", decode_value(spec, 1e300)).accepted
-
-
-def test_mavlink_echo_for_an_int_parameter() -> None:
-    store = _store()
-    spec = store.spec("FCU_LAW")
-    result = store.set("FCU_LAW", decode_value(spec, encode_value(spec, 4)))
-    assert result.accepted and store.law() is Law.PD_LQR
-    assert decode_value(spec, encode_value(spec, store.get("FCU_LAW"))) == 4
 
 
 # --- documentation --------------------------------------------------------------------

@@ -21,6 +21,7 @@ from fcu.modes import FlightMode, VehicleState
 from fcu.telemetry import Snapshot
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge import offload as off
+from mavlink_bridge.codec import FrameEncoder, Prepared
 from mavlink_bridge.offload import (
     OffloadedOutbound,
     Record,
@@ -32,7 +33,6 @@ from mavlink_bridge.offload import (
 )
 from mavlink_bridge.outbound import InlineOutbound
 from mavlink_bridge.telemetry import STREAMS, TelemetryInput
-from mavlink_bridge.wire import FrameEncoder, Prepared
 from plant.errors import ConfigError
 from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser
 

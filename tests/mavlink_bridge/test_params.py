@@ -1,14 +1,26 @@
-"""The parameter protocol: read, set, refusals, INT32 bytewise encoding (issue 3, item 6)."""
+"""The parameter protocol: read, set, refusals; the wire encoding (INT32 bytewise, REAL32 float32)."""
 
 from __future__ import annotations
 
 import math
 import struct
 
+import numpy as np
 import pytest
-from pymavlink.dialects.v20 import common as mav
 
+from fcu.gains import load_gain_set
 from fcu.laws import Law
+from fcu.params import ParamSpec, ParamStore, build_param_table
+from mavlink_bridge.codec import mav
+from mavlink_bridge.params import (
+    MAV_PARAM_TYPE_INT32,
+    MAV_PARAM_TYPE_REAL32,
+    decode_value,
+    encode_value,
+    mav_type,
+)
+from plant.airframe import load_airframe
+from plant.errors import ConfigError
 from tests.mavlink_bridge.helpers import Peer, Rig
 
 INT32, REAL32 = mav.MAV_PARAM_TYPE_INT32, mav.MAV_PARAM_TYPE_REAL32
@@ -120,3 +132,53 @@ def test_params_for_another_system_are_ignored(rig: Rig) -> None:
     rig.step(200)
     assert gcs.take("PARAM_VALUE") == [] and rig.store.get("MIS_TAKEOFF_ALT") == 2.5
     assert rig.bridge.stats().not_for_us == 3
+
+
+def _store() -> ParamStore:
+    return ParamStore(build_param_table(load_gain_set("paper"), load_airframe()))
+
+
+# --- the wire encoding -----------------------------------------------------------------
+@pytest.mark.parametrize("value", [0, 1, 5, -1, -7, -(2**31), 2**31 - 1, 123456])
+def test_int32_goes_bytewise_in_the_float(value: int) -> None:
+    spec = ParamSpec("X", "INT32", 0, -(2**31), 2**31 - 1, "", "", "")
+    wire = encode_value(spec, value)
+    assert struct.pack("<f", wire) == struct.pack("<i", value)
+    assert decode_value(spec, wire) == value and type(decode_value(spec, wire)) is int
+
+
+def test_int32_encoding_refuses_a_non_int32() -> None:
+    spec = ParamSpec("X", "INT32", 0, 0, 1, "", "", "")
+    for bad in (2.5, 2**31, math.nan):
+        with pytest.raises(ConfigError, match="is not an int32"):
+            encode_value(spec, bad)
+
+
+def test_real32_rounds_to_float32_and_the_echo_equals_the_set() -> None:
+    store = _store()
+    spec = store.spec("PID_R_P")
+    assert encode_value(spec, 0.1) == float(np.float32(0.1)) != 0.1
+    wire = float(np.float32(4.2))           # what a GCS sends for 4.2
+    result = store.set("PID_R_P", decode_value(spec, wire))
+    assert result.accepted and store.get("PID_R_P") == wire
+    assert encode_value(spec, result.value or 0.0) == wire
+    assert decode_value(spec, 1e300) == math.inf   # beyond float32: refused by set() later
+    assert not store.set("PID_R_P", decode_value(spec, 1e300)).accepted
+
+
+def test_mavlink_echo_for_an_int_parameter() -> None:
+    store = _store()
+    spec = store.spec("FCU_LAW")
+    result = store.set("FCU_LAW", decode_value(spec, encode_value(spec, 4)))
+    assert result.accepted and store.law() is Law.PD_LQR
+    assert decode_value(spec, encode_value(spec, store.get("FCU_LAW"))) == 4
+
+
+def test_param_types_are_mavlinks() -> None:
+    store = _store()
+    spec = store.spec("NAV_DLL_ACT")
+    assert (spec.kind, mav_type(spec)) == ("INT32", MAV_PARAM_TYPE_INT32)
+    assert mav_type(store.spec("MIS_TAKEOFF_ALT")) == MAV_PARAM_TYPE_REAL32
+    assert (MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32) == (mav.MAV_PARAM_TYPE_INT32,
+                                                             mav.MAV_PARAM_TYPE_REAL32)
+

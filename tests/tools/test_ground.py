@@ -7,8 +7,8 @@ import time
 from collections.abc import Iterator
 
 import pytest
-from pymavlink.dialects.v20 import common as mav
 
+from mavlink_bridge.codec import mav, parse_datagram
 from tools.ground import PUMP_SLICE_S, GroundError, GroundLink
 
 
@@ -17,10 +17,13 @@ class _Flood:
 
     def __init__(self) -> None:
         self.until = time.monotonic() + 3.0  # then dry up, so an unbounded pump fails instead of hanging
-        self.mav = mav.MAVLink(None, 255, 190)
         self.vehicle = mav.MAVLink(None, 1, 1)
-        self.mav.heartbeat_send = lambda *a, **k: None  # type: ignore[method-assign]
         self.n = 0
+        self.sent: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        """What the ground link sends (heartbeats, commands): kept, never answered."""
+        self.sent.append(data)
 
     def recv(self, n: int | None = None) -> bytes:
         """A datagram of ten ATTITUDE frames from system 1, as a packetising autopilot sends them."""
@@ -57,7 +60,6 @@ def test_setpoints_keep_streaming_while_a_command_waits_for_its_ack() -> None:
     real = link.conn
     flood = _Flood()
     flood.until = time.monotonic() + 0.6
-    flood.mav.command_long_send = lambda *a, **k: None  # type: ignore[method-assign]
     link.conn = flood  # type: ignore[assignment]
     calls: list[float] = []
     link.keepalive = lambda: calls.append(time.monotonic())
@@ -119,3 +121,27 @@ def test_every_message_of_a_packetised_datagram_is_handled_at_once(vehicle: _Veh
         vehicle.send(*(20 * k + i for i in range(20)))
     time.sleep(0.05)
     assert vehicle.link.pump(0.5) == 1000 and vehicle.link.t.sim_s == 0.999  # all of them, the newest last
+
+
+def test_the_ground_link_frames_like_pymavlink_with_its_own_ids() -> None:
+    """The codec frames what the tools send: a PX4 autopilot reads what pymavlink would send."""
+    link = GroundLink("udpin:127.0.0.1:0")
+    real = link.conn
+    flood = _Flood()
+    flood.until = 0.0  # nothing arrives
+    link.conn = flood  # type: ignore[assignment]
+    try:
+        link.heartbeat(force=True)
+        link.send_z(2.0)
+        reference = mav.MAVLink(None, 255, 190)
+        expected = [mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3),
+                    mav.MAVLink_set_position_target_local_ned_message(
+                        0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0xDFB, 0.0, 0.0, -2.0, 0, 0, 0, 0, 0, 0, 0, 0)]
+        for seq, (data, msg) in enumerate(zip(flood.sent, expected, strict=True)):
+            reference.seq = seq
+            assert data == msg.pack(reference)
+            (got,), truncated = parse_datagram(data)
+            assert not truncated and (got.get_srcSystem(), got.get_srcComponent()) == (255, 190)
+    finally:
+        link.conn = real
+        link.close()

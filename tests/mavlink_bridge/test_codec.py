@@ -1,4 +1,4 @@
-"""The fast frame encoder sends exactly the bytes pymavlink would."""
+"""The codec: its frame encoder sends exactly the bytes pymavlink would; datagrams are parsed whole."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mav
 
+from mavlink_bridge.codec import FLOAT32_MAX, FrameEncoder, StreamParser, parse_datagram, x25_crc
 from mavlink_bridge.telemetry import STREAMS
-from mavlink_bridge.wire import FLOAT32_MAX, FrameEncoder, x25_crc
 
 from .helpers import Rig, decode
 
@@ -123,3 +123,32 @@ def test_streams_packed_from_field_values_equal_packing_the_message() -> None:
         slow = enc.prepare(stream.build(inp))
         assert (fast.payload, fast.sanitized) == (slow.payload, slow.sanitized), stream.name
         assert enc.frame(fast) == _reference(stream.build(inp), enc.seq - 1 if enc.seq else 255), stream.name
+
+
+def test_a_datagram_is_parsed_whole_and_a_partial_frame_is_dropped() -> None:
+    enc = FrameEncoder(1, 1)
+    att = enc.encode(mav.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))[0]
+    hb = enc.encode(mav.MAVLink_heartbeat_message(2, 12, 0, 0, 0, 3))[0]
+    msgs, truncated = parse_datagram(att + hb)
+    assert [m.get_type() for m in msgs] == ["ATTITUDE", "HEARTBEAT"] and not truncated
+    msgs, truncated = parse_datagram(att + hb[:5])
+    assert [m.get_type() for m in msgs] == ["ATTITUDE"] and truncated
+    msgs, truncated = parse_datagram(hb)  # the partial frame did not swallow the next datagram
+    assert [m.get_type() for m in msgs] == ["HEARTBEAT"] and not truncated
+
+
+def test_bad_input_comes_back_as_bad_data() -> None:
+    frame = bytearray(FrameEncoder(1, 1).encode(mav.MAVLink_attitude_message(1, 0.1, 0, 0, 0, 0, 0))[0])
+    frame[-1] ^= 0xFF
+    msgs, _ = parse_datagram(b"\x00garbage" + bytes(frame))
+    assert [m.get_type() for m in msgs] == ["BAD_DATA", "BAD_DATA"]
+    assert "CRC" in str(msgs[1].reason)
+
+
+def test_a_stream_parser_joins_frames_across_reads() -> None:
+    enc = FrameEncoder(1, 1)
+    data = b"".join(enc.encode(mav.MAVLink_attitude_message(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))[0]
+                    for t in range(3))
+    parser = StreamParser()
+    got = parser.feed(data[:20]) + parser.feed(data[20:50]) + parser.feed(data[50:])
+    assert [m.time_boot_ms for m in got] == [0, 1, 2]

@@ -1,46 +1,56 @@
-"""MAVLink 2 on the wire: framing outgoing messages (the bytes pymavlink would send, several
-times faster) and reading whole datagrams (:func:`parse_datagram`).
+"""MAVLink 2 for the bridge: the one module that imports pymavlink.
 
-The bridge frames every telemetry message it sends, hundreds per simulated second; in
-lockstep that is a large share of the loop's wall time. pymavlink's own ``pack`` builds
-a header object and, unless the optional ``fastcrc`` package is installed, runs the
-X.25 checksum byte by byte in Python (~4–10 µs a message). :class:`FrameEncoder`
-produces the identical frame (``tests/mavlink_bridge/test_wire.py`` compares them byte
-for byte) from the message class's own metadata:
+Everything else in :mod:`mavlink_bridge` (and the ground link, :mod:`tools.ground`)
+takes its MAVLink from here:
+
+* :data:`mav`: pymavlink's ``common`` dialect for MAVLink 2 (message classes
+  ``mav.MAVLink_<name>_message``, ids ``mav.MAVLINK_MSG_ID_<NAME>``, enums). It always
+  frames MAVLink 2, so no ``MAVLINK20`` environment variable is needed.
+* Reading: :func:`parse_datagram` (a UDP datagram carries whole frames) and
+  :class:`StreamParser` (a byte stream, where frames span reads), both pymavlink's
+  robust parser.
+* Sending: :class:`FrameEncoder` packs and frames messages for one link, the bytes
+  pymavlink would send (``tests/mavlink_bridge/test_codec.py`` compares them byte for
+  byte); :class:`Prepared` is a packed message as plain data (id, ``crc_extra``,
+  payload), so one packing serves every link and another process can frame it
+  (:func:`frame_payload`, :mod:`mavlink_bridge.offload`).
+
+Why a framer of our own: pymavlink packs a message object into one frame for one
+sequence counter. The bridge packs each telemetry message once from its field values,
+without building the object (:meth:`FrameEncoder.prepare_fields`), and frames that
+payload per link, in this process or the send process; pymavlink has no public way to
+frame a payload packed earlier. From field values this is about 1.5x faster than
+building the object and packing it with pymavlink (``bench/bench_codec.py``). The frame:
 
 * payload: the fields in wire order (``ordered_fieldnames``, arrays flattened) packed
   with the class's ``struct`` format, trailing zero bytes stripped (MAVLink 2, at least
   one byte kept);
 * header ``0xFD, len, incompat 0, compat 0, seq, sysid, compid, msgid (24 bit)``;
 * checksum CRC-16/MCRF4XX over header (without the magic byte), payload and the
-  message's ``crc_extra`` byte, computed by :func:`x25_crc` with the C-speed
-  :func:`binascii.crc_hqx` (see there).
+  message's ``crc_extra`` byte (:func:`x25_crc`: ``fastcrc``, the C implementation
+  pymavlink itself uses).
 
 Messages with ``char`` fields (STATUSTEXT, PARAM_VALUE, ...) are rare: pymavlink packs
-their payload, and they are framed like every other message. A :class:`Prepared`
-message is plain data (id, ``crc_extra``, payload), so another process can frame it
-(:mod:`mavlink_bridge.offload`). Signing is not implemented (as
-in the rest of the bridge). Float fields can be sanitised on the way (NaN/inf → 0,
-beyond the float32 range → clamped), which is how the bridge guarantees that no
-non-finite value is ever sent.
+their payload, and they are framed like every other message. Signing is not
+implemented (as in the rest of the bridge). Float fields can be sanitised on the way
+(NaN/inf → 0, beyond the float32 range → clamped), which is how the bridge guarantees
+that no non-finite value is ever sent.
 """
 
 from __future__ import annotations
 
-import binascii
 import inspect
 import math
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from fastcrc import crc16
 from pymavlink.dialects.v20 import common as mav
 
 #: The largest finite float32, for clamping float fields.
 FLOAT32_MAX = 3.4028234663852886e38
 
-#: Every byte with its bit order reversed.
-_REVERSED = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
 #: Every byte value as a one-byte ``bytes`` (a message's crc_extra, appended per frame).
 _BYTE = tuple(bytes((b,)) for b in range(256))
 _HEADER = struct.Struct("<BBBBBBBHB")
@@ -48,42 +58,52 @@ _CRC = struct.Struct("<H")
 _MAGIC_V2 = 0xFD
 #: Bytes before the payload in an unsigned MAVLink 2 frame.
 HEADER_LEN = 10
+_mcrf4xx = crc16.mcrf4xx
 
 
 def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
     """MAVLink's checksum (CRC-16/MCRF4XX, "X.25") of ``data``, continuing from ``crc``.
-
-    MCRF4XX is the bit-reflected form of the CCITT CRC that :func:`binascii.crc_hqx`
-    computes (polynomial 0x1021, no final xor): reflecting the input bytes and the
-    initial value, running the unreflected CRC and reflecting the 16-bit result gives
-    the reflected CRC, so the work runs in C.
 
     Examples
     --------
     >>> hex(x25_crc(b"123456789"))  # the catalogue check value of CRC-16/MCRF4XX
     '0x6f91'
     """
-    r = binascii.crc_hqx(data.translate(_REVERSED), (_REVERSED[crc & 0xFF] << 8) | _REVERSED[crc >> 8])
-    return (_REVERSED[r & 0xFF] << 8) | _REVERSED[r >> 8]
+    return _mcrf4xx(data, crc)
 
 
-def parse_datagram(parser: mav.MAVLink, data: bytes) -> tuple[list[mav.MAVLink_message], bool]:
+def _robust_parser() -> mav.MAVLink:
+    """A pymavlink parser that reports bad input as BAD_DATA messages instead of raising."""
+    parser = mav.MAVLink(None)
+    parser.robust_parsing = True
+    return parser
+
+
+def parse_datagram(data: bytes) -> tuple[list[mav.MAVLink_message], bool]:
     """Every message in one UDP datagram, and whether it ended inside a frame.
 
-    A datagram carries whole frames, so the parser then starts afresh: a partial frame
-    (dropped) must not swallow the next datagram, and nothing waits in the parser for a
-    later read (pymavlink's own reading returns one message per datagram read and, fed
-    packetised datagrams, keeps the rest in an ever-growing buffer). Exceptions of
-    ``parse_buffer`` propagate, after the reset.
+    A datagram carries whole frames, so each is parsed by a parser of its own (~2 µs,
+    a tenth of decoding one message): a partial frame (dropped) cannot swallow the next
+    datagram, and nothing waits in the parser for a later read (pymavlink's own reading
+    returns one message per datagram read and, fed packetised datagrams, keeps the rest
+    in an ever-growing buffer). Bad input comes back as ``BAD_DATA`` messages (their
+    ``reason`` names a bad CRC) and unknown ids as ``UNKNOWN_<id>``.
     """
-    try:
-        msgs = parser.parse_buffer(data) or []
-    finally:
-        truncated = parser.buf_len() > 0
-        parser.buf = bytearray()
-        parser.buf_index = 0
-        parser.expected_length = mav.HEADER_LEN_V1 + 2
-    return msgs, truncated
+    parser = _robust_parser()
+    msgs = parser.parse_buffer(data) or []
+    return msgs, parser.buf_len() > 0
+
+
+class StreamParser:
+    """Messages from a byte stream (TCP, serial), where a frame may span reads."""
+
+    def __init__(self) -> None:
+        self._parser = _robust_parser()
+
+    def feed(self, data: bytes) -> list[mav.MAVLink_message]:
+        """The messages completed by ``data`` (bad input as ``BAD_DATA`` messages, as
+        :func:`parse_datagram`); a partial frame waits for the next call."""
+        return self._parser.parse_buffer(data) or []
 
 
 def wire_float(value: float) -> float:
@@ -183,7 +203,7 @@ class FrameEncoder:
 
         ``fields`` are the values in the constructor's order (arrays as sequences). The
         telemetry streams take this path; the bytes are those of :meth:`prepare`
-        (``tests/mavlink_bridge/test_wire.py``).
+        (``tests/mavlink_bridge/test_codec.py``).
         """
         plan = self._plan_of(cls)
         if plan is None:
@@ -251,7 +271,7 @@ def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: 
     body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid,
                         msg_id & 0xFFFF, msg_id >> 16) + payload
     # One checksum over header (without the magic byte), payload and crc_extra.
-    return body + _CRC.pack(x25_crc(body[1:] + _BYTE[crc_extra]))
+    return body + _CRC.pack(_mcrf4xx(body[1:] + _BYTE[crc_extra]))
 
 
 @dataclass(slots=True)
