@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import ast
 import math
 import os
 import struct
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -152,3 +154,15 @@ def test_a_stream_parser_joins_frames_across_reads() -> None:
     parser = StreamParser()
     got = parser.feed(data[:20]) + parser.feed(data[20:50]) + parser.feed(data[50:])
     assert [m.time_boot_ms for m in got] == [0, 1, 2]
+
+
+def test_only_the_codec_imports_pymavlink_on_the_vehicle_side() -> None:
+    root = Path(__file__).resolve().parents[2]
+    importers = []
+    for path in sorted(p for pkg in ("plant", "fcu", "mavlink_bridge") for p in (root / pkg).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n == "pymavlink" or n.startswith("pymavlink.") for n in names):
+                importers.append(path.relative_to(root).as_posix())
+    assert sorted(set(importers)) == ["mavlink_bridge/codec.py"]
