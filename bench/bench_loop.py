@@ -83,19 +83,20 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool,
     gains = load_gain_set(plant)
     if plant == "paper":
         gains = dataclasses.replace(gains, prefilter=True)
-    fw = Firmware(ParamStore.from_gains(gains, load_airframe()), plant)
+    store = ParamStore.from_gains(gains, load_airframe())
+    fw = Firmware(store, plant)
     emu = Emulator(fw, config)
     closers: list[object] = []
     if telemetry:
-        from fcu.__main__ import outbound_factory
         from mavlink_bridge.bridge import MavlinkBridge
         from mavlink_bridge.transport import UdpLink
+        from tools.fcu_main import outbound_factory
 
         # Two links, as ``fcu`` opens by default (GCS and API), to a ground-station process,
         # sent from a child process as ``fcu`` does unless --no-send-process.
         sinks = _Sinks()
         links = [UdpLink(f"udpout:127.0.0.1:{port}") for port in sinks.ports]
-        bridge = MavlinkBridge(fw, links, sysid=1, home=(47.397742, 8.545594, 488.0),
+        bridge = MavlinkBridge(fw, links, params=store, sysid=1, home=(47.397742, 8.545594, 488.0),
                                loop_rate_hz=config.rate_hz,
                                outbound=outbound_factory(send_process, lockstep=config.speedup is None))
         closers += [bridge, sinks]

@@ -64,11 +64,6 @@ class FirmwareLike(EventSource, Protocol):
     """
 
     @property
-    def params(self) -> ParamStoreLike:
-        """The parameter store the parameter protocol serves."""
-        ...
-
-    @property
     def airframe(self) -> AirframeLike:
         """The airframe in force."""
         ...

@@ -116,7 +116,7 @@ def test_params_file_is_loaded_and_a_mavlink_set_is_persisted(tmp_path: Path) ->
 
 
 def test_instance_offsets_the_api_port_and_the_system_id() -> None:
-    from fcu.__main__ import _links, parser
+    from tools.fcu_main import _links, parser
 
     assert _links(parser().parse_args(["--instance", "3"])) == ["udpout:127.0.0.1:14550",
                                                                 "udpout:127.0.0.1:14543"]

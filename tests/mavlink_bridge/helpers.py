@@ -101,7 +101,7 @@ class Rig:
             assert self.store.set(name, value).accepted
         self.fw = Firmware(self.store, plant)
         self.link = MemoryLink("test")
-        self.bridge = MavlinkBridge(self.fw, [self.link], home=home, loop_rate_hz=RATE_HZ)
+        self.bridge = MavlinkBridge(self.fw, [self.link], params=self.store, home=home, loop_rate_hz=RATE_HZ)
         self.emu = Emulator(self.fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=self.bridge)
         self.peers: dict[Addr, Peer] = {}
         self.sent: list[tuple[Addr, mav.MAVLink_message]] = []

@@ -156,7 +156,8 @@ def test_the_send_process_sends_the_bytes_inline_sending_would(sinks: list[socke
     try:
         for name, factory in (("inline", InlineOutbound), ("process", OffloadedOutbound)):
             rig = Rig()
-            bridge = MavlinkBridge(rig.fw, _links(sinks), loop_rate_hz=RATE_HZ, outbound=factory)
+            bridge = MavlinkBridge(rig.fw, _links(sinks), params=rig.store, loop_rate_hz=RATE_HZ,
+                                   outbound=factory)
             _run(bridge, rig, 0.5, asker)
             bridge.close()  # the send process drains before close returns
             stats[name] = bridge.stats()
@@ -267,11 +268,12 @@ def test_the_send_process_needs_udp_links() -> None:
 
 def test_fcu_falls_back_to_inline_when_the_process_cannot_start(monkeypatch: pytest.MonkeyPatch,
                                                                 caplog: pytest.LogCaptureFixture) -> None:
-    from fcu.__main__ import outbound_factory
+    from tools import fcu_main
+    from tools.fcu_main import outbound_factory
 
     def fail(*args: object, **kwargs: object) -> None:
         raise ConfigError("cannot start the send process: test")
-    monkeypatch.setattr(off, "OffloadedOutbound", fail)
+    monkeypatch.setattr(fcu_main, "OffloadedOutbound", fail)
     link = MemoryLink()
     with caplog.at_level(logging.WARNING, logger="fcu"):
         out = outbound_factory(True, lockstep=False)((link,), 1, 1)

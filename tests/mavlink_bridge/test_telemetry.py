@@ -91,9 +91,10 @@ def test_message_interval_queries(rig: Rig) -> None:
 
 def _publish_one(snap: object, **bridge_kw: object) -> dict[str, mav.MAVLink_message]:
     """Every stream's message for one hand-built snapshot."""
-    fw = Rig().fw
+    rig = Rig()
     link = MemoryLink("one", default_peer=GCS_ADDR)
-    bridge = MavlinkBridge(fw, [link], loop_rate_hz=1000.0, **bridge_kw)  # type: ignore[arg-type]
+    bridge = MavlinkBridge(rig.fw, [link], params=rig.store, loop_rate_hz=1000.0,
+                           **bridge_kw)  # type: ignore[arg-type]
     bridge.publish(snap, 1.0)  # type: ignore[arg-type]
     out = {}
     for data, _ in link.take():

@@ -1,0 +1,210 @@
+"""The ``fcu`` command: run the emulated autopilot (the composition root).
+
+::
+
+    fcu [--plant paper|nonlinear] [--law pid|pd|lqr|plqr|pdlqr|pd2lqr] [--gains NAME|FILE]
+        [--rate HZ] [--speedup X|max] [--duration S] [--mavlink URL]... [--instance N]
+        [--params FILE] [--seed N] [--home LAT,LON,ALT] [--no-send-process] [-v]
+
+This is the only module that wires the layers together: parameters and firmware
+(``fcu``), the vehicle (``plant``), and the MAVLink bridge (``mavlink_bridge``). It
+lives in ``tools`` because that is the layer above both ``fcu`` and the bridge: ``fcu``
+never imports the bridge, so a root inside ``fcu`` would be an import running up the
+layers. ``python -m fcu`` reaches it through the entry shim :mod:`fcu.__main__`.
+
+Exit codes: 0 after a clean stop (``--duration`` reached, Ctrl-C or SIGTERM; params
+saved, sockets closed), 2 for bad usage or input (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from types import FrameType
+
+from fcu.emulator import Emulator
+from fcu.firmware import Firmware
+from fcu.gains import GainSet, default_gain_set, load_gain_set
+from fcu.laws import Law
+from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
+from fcu.params import ParamStore
+from mavlink_bridge.bridge import MavlinkBridge
+from mavlink_bridge.offload import OffloadedOutbound
+from mavlink_bridge.outbound import InlineOutbound, Outbound
+from mavlink_bridge.transport import Link, UdpLink
+from plant.airframe import load_airframe
+from plant.errors import EmulatorError
+from tools.cli import fail
+
+logger = logging.getLogger("fcu")
+
+GCS_PORT = 14550
+API_PORT = 14540
+#: Simulated seconds between checks for changed parameters to persist.
+PERSIST_EVERY_S = 0.5
+
+
+def _speedup(text: str) -> float | None:
+    if text == "max":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'max', got {text!r}") from None
+
+
+def _home(text: str) -> tuple[float, float, float]:
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LAT,LON,ALT in degrees and m, got {text!r}") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180 and math.isfinite(alt)):
+        raise argparse.ArgumentTypeError(f"home {text!r} is out of range")
+    return lat, lon, alt
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    p = argparse.ArgumentParser(prog="fcu", description="Emulated quadcopter autopilot (MAVLink 2 over UDP).")
+    p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper")
+    p.add_argument("--law", help="pid|pd|lqr|plqr|pdlqr|pd2lqr (default pd2lqr, or FCU_LAW of --params)")
+    p.add_argument("--gains", help="gain set name or YAML (default: 'tuned' for the paper plant, the six "
+                                   "laws tuned by fcu-tune; 'nonlinear' for the nonlinear plant; "
+                                   "--gains paper flies the printed laws exactly)")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate (default 1000)")
+    p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max",
+                   help="simulated seconds per wall second, or max (lockstep); default 1")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    p.add_argument("--mavlink", action="append", metavar="URL",
+                   help=f"link (repeatable); default udpout:127.0.0.1:{GCS_PORT} and "
+                        f"udpout:127.0.0.1:{API_PORT}+N; 'none' for no MAVLink")
+    p.add_argument("--instance", type=int, default=0, metavar="N",
+                   help="PX4-style multi-vehicle instance: sysid N+1, API port 14540+N")
+    p.add_argument("--params", type=Path, metavar="FILE",
+                   help="load parameters from FILE and persist them there")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of the measurement noise (SIM_NOISE_* parameters, off by default); default 0")
+    p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
+                   help="home position for GLOBAL_POSITION_INT (default PX4 SITL's Zurich home)")
+    p.add_argument("--no-send-process", action="store_true",
+                   help="frame and send MAVLink in the loop process (default: a child process does, "
+                        "off the loop's core; see docs/architecture.md)")
+    p.add_argument("-v", "--verbose", action="store_true", help="log firmware events")
+    return p
+
+
+def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
+    """Parameters, firmware and emulator from the parsed arguments (no I/O opened)."""
+    law = Law.parse(args.law or "pd2lqr")
+    gains: GainSet
+    if args.gains is None:
+        gains = default_gain_set(args.plant)
+    else:
+        gains = load_gain_set(args.gains)
+    if gains.plant != args.plant:
+        raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant, "
+                            f"not --plant {args.plant}")
+    if args.seed < 0:
+        raise EmulatorError(f"--seed must be a non-negative integer, got {args.seed}")
+    if not 0 <= args.instance <= 254:
+        raise EmulatorError(f"--instance must be 0..254, got {args.instance}")
+    store = ParamStore.from_gains(gains, load_airframe())
+    store.set("FCU_LAW", int(law))
+    if args.params is not None and args.params.exists():
+        store.load(args.params)
+        if args.law is not None:  # an explicit --law wins over the file
+            store.set("FCU_LAW", int(law))
+    config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
+                        io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
+    firmware = Firmware(store, args.plant)
+    return Emulator(firmware, config, seed=args.seed), store
+
+
+def _links(args: argparse.Namespace) -> list[str]:
+    urls = args.mavlink or [f"udpout:127.0.0.1:{GCS_PORT}", f"udpout:127.0.0.1:{API_PORT + args.instance}"]
+    return [] if urls == ["none"] else urls
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    args = parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="fcu: %(message)s", stream=sys.stderr)
+    links: list[UdpLink] = []
+    bridge: MavlinkBridge | None = None
+    try:
+        emulator, store = build(args)
+        links = [UdpLink(url) for url in _links(args)]
+        if links:
+            outbound = outbound_factory(not args.no_send_process, lockstep=args.speedup is None)
+            bridge = MavlinkBridge(emulator.firmware, links, params=store, sysid=args.instance + 1,
+                                   home=args.home, loop_rate_hz=args.rate, outbound=outbound)
+            emulator.io = bridge
+    except (EmulatorError, OSError) as exc:
+        for link in links:
+            link.close()
+        return fail("fcu", exc)
+
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    speed = "max" if args.speedup is None else f"{args.speedup:g}"
+    logger.info("running: plant %s, law %s, %g Hz, speedup %s, links %s", args.plant,
+                emulator.firmware.law.label, args.rate, speed, ", ".join(_links(args)) or "none")
+    saved_version = store.version
+    every = max(1, round(PERSIST_EVERY_S * args.rate))
+
+    def persist() -> None:
+        # Save changed parameters every PERSIST_EVERY_S of simulated time, atomically.
+        nonlocal saved_version
+        if args.params is not None and round(emulator.t_s * args.rate) % every == 0 \
+                and store.version != saved_version:
+            store.save(args.params)
+            saved_version = store.version
+
+    status = 0
+    try:
+        stats = emulator.run(stop, on_tick=persist)
+        logger.info("stopped after %d ticks, %d late, %d overruns",
+                    stats.ticks, stats.late_ticks, stats.overruns)
+    except EmulatorError as exc:
+        status = fail("fcu", exc)
+    finally:
+        if args.params is not None:
+            try:
+                store.save(args.params)
+            except EmulatorError as exc:
+                status = fail("fcu", exc)
+        if bridge is not None:
+            bridge.close()  # sends what is queued, stops the send process, closes the links
+    return status
+
+
+def outbound_factory(send_process: bool, *,
+                     lockstep: bool) -> Callable[[tuple[Link, ...], int, int], Outbound]:
+    """The ``outbound`` for :class:`~mavlink_bridge.bridge.MavlinkBridge` that ``fcu`` uses:
+    the send process (waiting for it when it lags in lockstep, where nothing is paced),
+    or this process if ``send_process`` is False or the child cannot start (logged)."""
+
+    def make(links: tuple[Link, ...], sysid: int, compid: int) -> Outbound:
+        if send_process:
+            try:
+                return OffloadedOutbound(links, sysid, compid, block=lockstep)
+            except EmulatorError as exc:
+                logger.warning("%s: sending from the loop process", exc)
+        return InlineOutbound(links, sysid, compid)
+    return make
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
