@@ -19,7 +19,7 @@ Why a framer of our own: pymavlink packs a message object into one frame for one
 sequence counter. The bridge packs each telemetry message once from its field values,
 without building the object (:meth:`FrameEncoder.prepare_fields`), and frames that
 payload per link, in this process or the send process; pymavlink has no public way to
-frame a payload packed earlier. From field values this is about 1.5x faster than
+frame a payload packed earlier. From field values this is about 1.8x faster than
 building the object and packing it with pymavlink (``bench/bench_codec.py``). The frame:
 
 * payload: the fields in wire order (``ordered_fieldnames``, arrays flattened) packed
