@@ -28,7 +28,7 @@ from fcu.firmware import Firmware
 from fcu.loop import LoopConfig, LoopStats, run_loop
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
-from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle
+from fcu.vehicle import Vehicle
 from plant.errors import ConfigError
 
 
@@ -66,7 +66,7 @@ class Emulator:
     Parameters
     ----------
     firmware : Firmware
-        The autopilot; its ``plant`` decides the vehicle.
+        The autopilot; its profile makes the default vehicle.
     config : LoopConfig
         Rate, pacing and duration.
     io : GroundIO, optional
@@ -76,19 +76,26 @@ class Emulator:
     seed : int
         Seed of the measurement noise (:mod:`fcu.sensors`; used only while a
         ``SIM_NOISE_*`` parameter is non-zero).
+    vehicle : Vehicle, optional
+        The vehicle flown, of the firmware's plant (for example a nonlinear vehicle
+        starting in hover in the air); default the profile's, at rest, with the
+        firmware's airframe and the loop period.
     """
 
     def __init__(self, firmware: Firmware, config: LoopConfig, io: GroundIO | None = None,
-                 script: Iterable[ScriptedCommand] = (), seed: int = 0) -> None:
+                 script: Iterable[ScriptedCommand] = (), seed: int = 0, *,
+                 vehicle: Vehicle | None = None) -> None:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
+        if vehicle is not None and vehicle.plant != firmware.plant:
+            raise ConfigError(f"a {vehicle.plant} vehicle cannot be flown by {firmware.plant} firmware")
         self.firmware = firmware
         self.config = config  # the property below also caches dt and io_every for the tick
         self.io = io
-        self.vehicle: Vehicle = (PaperVehicle(config.dt) if firmware.plant == "paper"
-                                 else NonlinearVehicle(firmware.airframe, config.dt))
+        self.vehicle: Vehicle = (firmware.profile.vehicle(firmware.airframe, config.dt) if vehicle is None
+                                 else vehicle)
         self._script = sorted(script, key=lambda c: c.t_s)
-        self._sensors = NoisySensors(seed, state_is_output_and_rate=firmware.plant == "nonlinear")
+        self._sensors = NoisySensors(seed, state_is_output_and_rate=firmware.profile.state_is_output_and_rate)
         self._k = 0
         self._snap: Snapshot | None = None
         self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source

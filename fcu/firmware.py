@@ -11,10 +11,15 @@ State machine (:class:`fcu.modes.VehicleState`)::
 
     DISARMED --arm--> ARMED --climb / takeoff--> AIRBORNE --land mode--> LANDING --touchdown--> DISARMED
 
+What differs between the plants comes from the injected :class:`fcu.profile.PlantProfile`.
 On the paper plants there is no ground: arming goes straight to AIRBORNE, the four axes
 are independent and the setpoint of each axis is its reference r. On the nonlinear
 plant ARMED means on the ground with the laws running; the vehicle becomes AIRBORNE
 once it is more than :data:`AIRBORNE_HEIGHT_M` up.
+
+Each tick's control is :meth:`fcu.control.ControlCore.update` (the laws, the saturation
+flag, the thrust feed-forward and mixer): the same core the offline rig
+(:mod:`fcu.rig`) flies.
 
 Setpoints per mode (r = roll, pitch, yaw in rad, z in m up):
 
@@ -33,13 +38,13 @@ GCS link loss: with no GCS heartbeat for ``COM_DL_LOSS_T`` (after one was seen),
 
 Live parameter changes go through :meth:`Firmware.set_param`: a change of a gain, Q or
 R of the active law rebuilds it (re-solving the LQR); a change of ``FCU_LAW`` switches
-law. Both are **bumpless**: the new law is installed at the next tick and reset there
-with that tick's measurement — its derivative filters are seeded as if they had been
-running (previous sample ``y − ẏ·dt`` with ``ẏ`` the measured rate, filter state ``ẏ``),
-so the first derivative is the measured rate, not a kick — and a PID's integral is
-preset so that its first output equals the previous command; other laws' first output
-is simply what the new law computes for the current error and state. Arming resets
-the laws the same way.
+law. Both are **bumpless**: the new core is installed at the next tick and started there
+(:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
+filters are seeded as if they had been running (previous sample ``y − ẏ·dt`` with
+``ẏ`` the measured rate, filter state ``ẏ``), so the first derivative is the measured
+rate, not a kick — and a PID's integral is preset so that its first output equals the
+previous command; other laws' first output is simply what the new law computes for the
+current error and state. Arming starts the core the same way.
 """
 
 from __future__ import annotations
@@ -52,16 +57,16 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import Protocol
 
-from fcu.controller import allocate, hover_axis_models
-from fcu.design import AxisModel
+from fcu.control import Actuation, ControlCore, build_core
 from fcu.events import Event, Severity
-from fcu.gains import GainSet, build_law
-from fcu.laws import PID, AxisMeasurement, ControlLaw, Law, Measurement
+from fcu.gains import GainSet
+from fcu.laws import ControlLaw, Law, Measurement
 from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
+from fcu.profile import PlantProfile, profile_for
 from fcu.sensors import SensorNoise
 from plant.airframe import Airframe
+from plant.axes import AXES, PlantKind
 from plant.errors import ConfigError, SimulationError
-from plant.linear import AXES, paper_plants
 
 logger = logging.getLogger(__name__)
 
@@ -118,27 +123,6 @@ class ParamResult:
     reason: str
 
 
-@dataclass(slots=True)
-class Actuation:
-    """The firmware's output for one tick (read-only by convention: not frozen because
-    one is built per tick and a frozen dataclass costs ~4x more to build).
-
-    Attributes
-    ----------
-    u : tuple of 4 float
-        Axis control inputs in :data:`plant.linear.AXES` order (the paper plants' inputs;
-        on the nonlinear plant the axis laws' outputs, N m and N).
-    omega_cmd_radps : tuple of 4 float or None
-        Rotor-speed commands (nonlinear plant only), rad/s.
-    saturated : bool
-        The mixer saturated this tick.
-    """
-
-    u: tuple[float, float, float, float]
-    omega_cmd_radps: tuple[float, float, float, float] | None
-    saturated: bool
-
-
 class Firmware:
     """The autopilot logic (see the module docstring).
 
@@ -146,16 +130,16 @@ class Firmware:
     ----------
     params : Params
         The parameter store; its gain set says which plant the laws are designed for.
-    plant : str
-        ``paper`` or ``nonlinear``: which plant the firmware flies.
+    plant : PlantProfile, PlantKind or str
+        The plant the firmware flies: its profile, or the kind (``paper`` or
+        ``nonlinear``) of one of the two shipped profiles (:func:`fcu.profile.profile_for`).
     """
 
-    def __init__(self, params: Params, plant: str) -> None:
-        if plant not in ("paper", "nonlinear"):
-            raise ConfigError(f"plant must be 'paper' or 'nonlinear', got {plant!r}")
+    def __init__(self, params: Params, plant: PlantProfile | PlantKind | str) -> None:
+        #: What the firmware does differently on this plant.
+        self.profile = plant if isinstance(plant, PlantProfile) else profile_for(plant)
         self.params = params
-        self.plant = plant
-        self._nonlinear = plant == "nonlinear"
+        self.plant: PlantKind = self.profile.kind
         #: Simulated time of the tick being run (its measurement instant), s.
         self.t_s = 0.0
         #: Simulated time of the next tick: commands between ticks act, and are stamped, then.
@@ -175,7 +159,6 @@ class Firmware:
         self._touchdown_since: float | None = None
         self._prev_z: float | None = None
         self._dt = 0.0
-        self._last = Actuation((0.0, 0.0, 0.0, 0.0), None, False)
         #: The last tick's measurements (live objects on the paper plant: current state).
         self._meas: Mapping[str, Measurement] | None = None
         #: The laws were (re)built or the vehicle armed: reset them at the next tick.
@@ -188,43 +171,36 @@ class Firmware:
         self.airframe = params.airframe()
         #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
         self.sensor_noise = SensorNoise.from_params(params.get)
-        self._models = self._design_models()
+        self._models = self.profile.design_models(self.airframe)
         self._install(self._build(self.law))
+        self._last = self.core.off()
         params.drain_changes()
         #: The parameter values in force (a lock-free mirror of the store for the loop; a
         #: refused rebuild rolls the store back to these).
         self._applied: dict[str, float | int] = {name: params.get(name) for name in params.names()}
 
     # ----------------------------------------------------------------- building laws
-    def _design_models(self) -> Mapping[str, AxisModel]:
-        if self.plant == "paper":
-            return paper_plants()
-        return hover_axis_models(self.airframe)
+    def _build(self, law: Law) -> ControlCore:
+        airframe = self.airframe if self.profile.mixer else None
+        return build_core(law, self.params.gain_set(), self._models,
+                          prefilter=bool(self.params.get("FCU_PREFILT")), airframe=airframe)
 
-    def _build(self, law: Law) -> dict[str, ControlLaw]:
-        gains = self.params.gain_set()
-        prefilter = bool(self.params.get("FCU_PREFILT"))
-        return {axis: build_law(law, gains.gains(law, axis), self._models[axis], prefilter=prefilter)
-                for axis in AXES}
-
-    def _install(self, laws: dict[str, ControlLaw]) -> None:
-        """Swap in new laws; they are reset bumplessly at the next tick (:meth:`_reset_laws`)."""
-        self.laws = laws
-        # The four update methods in AXES order, bound once (the tick calls them 4000 times a second).
-        self._updates = tuple(laws[axis].update for axis in AXES)
+    def _install(self, core: ControlCore) -> None:
+        """Swap in a new core; it is started bumplessly at the next tick (:meth:`_start_core`)."""
+        self.core = core
+        self._update = core.update  # bound once: the tick calls it 1000 times a second
         self._reset_due = True
 
-    def _reset_laws(self, meas: Mapping[str, Measurement], dt: float) -> None:
-        """Bumpless start of the laws at this tick (see the module docstring)."""
-        for i, axis in enumerate(AXES):
-            law, m = self.laws[axis], meas[axis]
-            rate = m.rate
-            # The previous sample one period ago on the measured rate: the first
-            # derivative the filters output this tick is then exactly that rate.
-            law.reset(AxisMeasurement(m.y - rate * dt, m.x, rate), rate)
-            if isinstance(law, PID) and law.ki != 0.0:
-                e = law.prefilter * self.setpoint[i] - m.y
-                law.integral = self._last.u[i] - law.kp * e + law.kd * rate
+    @property
+    def laws(self) -> Mapping[str, ControlLaw]:
+        """The active law of each axis."""
+        return self.core.laws
+
+    def _start_core(self, meas: Mapping[str, Measurement], dt: float) -> None:
+        """Bumpless start of the laws at this tick (see the module docstring): they
+        continue the setpoint and the command held until now, and its saturation."""
+        last = self._last
+        self.core.start(self.setpoint, meas, last.u, dt, limit=last.saturated)
         self._reset_due = False
 
     def set_param(self, name: str, value: float) -> ParamResult:
@@ -258,14 +234,13 @@ class Firmware:
             return
         if any(n.startswith("AF_") for n in changed):
             airframe = self.params.airframe()
-            models = hover_axis_models(airframe) if self.plant == "nonlinear" else self._models
-            self.airframe, self._models = airframe, models
+            self.airframe, self._models = airframe, self.profile.design_models(airframe)
         law = self.params.law()
-        laws = self._build(law)  # raises ConfigError on an unsolvable LQR: caller rolls back
+        core = self._build(law)  # raises ConfigError on an unsolvable LQR: caller rolls back
         if law is not self.law:
             self._event(Severity.INFO, f"control law {self.law.label} -> {law.label}")
         self.law = law
-        self._install(laws)
+        self._install(core)
         self._applied.update(pending)
 
     # -------------------------------------------------------------------- commands
@@ -273,7 +248,7 @@ class Firmware:
         """Arm (pre-arm checks unless ``force``)."""
         if self.state.armed:
             return CommandResult.ACCEPTED, "already armed"
-        if not force and self._meas is not None and self.plant == "nonlinear":
+        if not force and self._meas is not None and self.profile.prearm_tilt_check:
             tilt = max(abs(self._meas["roll"].y), abs(self._meas["pitch"].y))
             if tilt > PREARM_MAX_TILT_RAD:
                 return self._deny(f"pre-arm: tilt {math.degrees(tilt):.0f} deg > "
@@ -281,11 +256,11 @@ class Firmware:
         meas = self._meas
         if meas is not None:
             # Hold where we are: level attitude, current heading and altitude.
-            self._set([0.0, 0.0, meas["yaw"].y, meas["z"].y] if self.plant == "nonlinear"
+            self._set([0.0, 0.0, meas["yaw"].y, meas["z"].y] if self.profile.level_on_arm
                       else [meas[a].y for a in AXES])
             self._ground_z_m = meas["z"].y
-        self._install(self.laws)
-        self.state = VehicleState.AIRBORNE if self.plant == "paper" else VehicleState.ARMED
+        self._reset_due = True
+        self.state = VehicleState.ARMED if self.profile.armed_on_ground else VehicleState.AIRBORNE
         self._event(Severity.INFO, "armed")
         return CommandResult.ACCEPTED, ""
 
@@ -380,16 +355,8 @@ class Firmware:
             return self._last
         try:
             if self._reset_due:
-                self._reset_laws(meas, dt)
-            sat, sp = self._last.saturated, self.setpoint
-            roll, pitch, yaw, z = self._updates
-            u = (roll(sp[0], meas["roll"], dt, sat), pitch(sp[1], meas["pitch"], dt, sat),
-                 yaw(sp[2], meas["yaw"], dt, sat), z(sp[3], meas["z"], dt, sat))
-            if self._nonlinear:
-                mixed = allocate(u, meas, self.airframe)
-                self._last = Actuation(u, mixed.omega_cmd_tuple, mixed.saturated)
-            else:
-                self._last = Actuation(u, None, False)
+                self._start_core(meas, dt)
+            self._last = self._update(self.setpoint, meas, dt)
         except SimulationError as exc:
             self._event(Severity.CRITICAL, f"control failure ({exc}): motors stopped")
             self._disarm("failsafe disarm")
@@ -397,8 +364,7 @@ class Firmware:
         return self._last
 
     def _motors_off(self) -> Actuation:
-        omega = (0.0, 0.0, 0.0, 0.0) if self.plant == "nonlinear" else None
-        return Actuation((0.0, 0.0, 0.0, 0.0), omega, False)
+        return self.core.off()
 
     def _set(self, sp: Sequence[float]) -> None:
         """Stage a setpoint change; it takes effect at the next tick (and is stamped then)."""
@@ -434,7 +400,7 @@ class Firmware:
         if self.mode is FlightMode.AUTO_TAKEOFF and self.state.armed:
             sp[0] = sp[1] = 0.0
             sp[3] = min(self._takeoff_target_m, max(sp[3], z) + TAKEOFF_SPEED_MPS * dt) \
-                if self.plant == "nonlinear" else self._takeoff_target_m
+                if self.profile.takeoff_ramp else self._takeoff_target_m
             if z >= self._takeoff_target_m - 0.1 * max(self._takeoff_target_m - self._ground_z_m, 0.1):
                 self.mode = FlightMode.AUTO_LOITER
                 self._event(Severity.INFO, "takeoff complete: HOLD")
@@ -443,8 +409,7 @@ class Firmware:
         if self.mode is FlightMode.AUTO_LAND and self.state.armed:
             sp[0] = sp[1] = 0.0
             sp[3] = sp[3] - self._applied["MPC_LAND_SPEED"] * dt
-            floor = self._ground_z_m - 1.0 if self.plant == "nonlinear" else self._ground_z_m
-            sp[3] = max(sp[3], floor)
+            sp[3] = max(sp[3], self._ground_z_m - self.profile.land_floor_m)
             if self._landed():
                 if self._touchdown_since is None:
                     self._touchdown_since = self.t_s

@@ -17,7 +17,7 @@ What is perturbed, per axis:
 
 Telemetry reports the true state (the response being graded), not the noisy reading.
 Normals are drawn in blocks of :data:`BLOCK_TICKS` ticks (eight per tick: y and ẏ of
-each axis, in :data:`plant.linear.AXES` order), which keeps the cost per tick near a
+each axis, in :data:`plant.axes.AXES` order), which keeps the cost per tick near a
 microsecond and makes the sequence depend only on the seed and the tick count.
 """
 
@@ -30,10 +30,11 @@ from functools import cached_property
 import numpy as np
 
 from fcu.laws import AxisMeasurement, Measurement
-from plant.linear import AXES
+from plant.axes import AXES, Axis
 
 #: Ticks of normals drawn at a time.
 BLOCK_TICKS = 1024
+_Z = Axis.Z
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ class NoisySensors:
         out: dict[str, AxisMeasurement] = {}
         for k, axis in enumerate(AXES):
             m = meas[axis]
-            s_y, s_r = (noise.z_m, noise.vz_mps) if axis == "z" else (noise.angle_rad, noise.rate_radps)
+            s_y, s_r = (noise.z_m, noise.vz_mps) if axis is _Z else (noise.angle_rad, noise.rate_radps)
             y = m.y + s_y * n[i + 2 * k]
             rate = m.rate + s_r * n[i + 2 * k + 1]
             out[axis] = AxisMeasurement(y, (y, rate) if self._state_from_output else m.x, rate)

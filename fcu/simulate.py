@@ -1,22 +1,36 @@
-"""Offline closed-loop step simulation of one law on one paper plant axis.
+"""Step responses of the laws, flown on the offline rig (:func:`fcu.rig.fly`).
 
-This is the firmware's own code path (the law's ``update`` and the exact ZOH plant
-step, once per loop period), without the scheduler, so the tools can grade the
-paper's 24 law × axis runs quickly and identically to what the emulator flies.
+The firmware's own code path (:class:`fcu.control.ControlCore` and the simulated
+vehicle, once per loop period) without the state machine and the scheduler, so the
+tools grade the paper's 24 law × axis runs quickly and identically to what the
+emulator flies:
+
+* :func:`simulate_step`: one law on one paper plant (eq 44–47, exact ZOH), optionally
+  perturbed (input gain, motor lag);
+* :func:`simulate_nonlinear_step`: four laws on the nonlinear quadcopter (eq 36,
+  rotors and mixer), one axis stepped from hover.
+
+Both start the laws bumplessly on the held setpoint (the value before the step) with
+the vehicle at rest or in hover, and step the setpoint at t = 0.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from fcu.controller import STATE_INDEX, U_INDEX, QuadController
+from fcu.control import U_INDEX, ControlCore
 from fcu.laws import ControlLaw
+from fcu.rig import fly
+from fcu.vehicle import NonlinearVehicle, PaperVehicle
 from plant.airframe import Airframe
+from plant.axes import AXES, Axis
 from plant.errors import ConfigError
-from plant.linear import AXES, AxisPlant, DiscreteAxis
-from plant.quadcopter import Quadcopter, hover_state
+from plant.linear import AxisPlant
+from plant.quadcopter import hover_state
 
 
 @dataclass(frozen=True)
@@ -41,64 +55,92 @@ class StepRun:
     reference: float
 
 
-def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: float = 3.0,
-                  reference: float = 1.0) -> StepRun:
-    """Fly a step of ``reference`` at t = 0 from rest, for ``horizon_s`` s at period ``dt`` s.
-
-    Each tick k reads ``y[k] = C x[k]`` and the state, computes ``u[k] =
-    law.update(reference, measurement, dt)`` and steps the plant exactly over one
-    period with ``u[k]`` held (zero-order hold). The law is reset first.
-    """
-    if not (np.isfinite(dt) and dt > 0.0) or not (np.isfinite(horizon_s) and horizon_s >= 2 * dt):
+def _ticks(dt: float, horizon_s: float) -> int:
+    if not (math.isfinite(dt) and dt > 0.0) or not (math.isfinite(horizon_s) and horizon_s >= 2 * dt):
         raise ConfigError(f"need dt > 0 and a horizon of at least two periods, got dt={dt!r}, "
                           f"horizon={horizon_s!r}")
-    n = round(horizon_s / dt)
-    axis = DiscreteAxis(plant, dt)
-    law.reset()
-    ys = np.empty(n + 1)
-    us = np.empty(n + 1)
-    y = axis.y
-    for k in range(n + 1):
-        ys[k] = y
-        u = law.update(reference, axis, dt)  # the plant axis is the measurement (y, x, rate)
-        us[k] = u
-        y = axis.step(u)
-    return StepRun(np.arange(n + 1) * dt, ys, us, float(reference))
+    return round(horizon_s / dt) + 1
 
 
-def simulate_nonlinear_step(controller: QuadController, axis: str, *, dt: float,
-                            horizon_s: float = 3.0, reference: float = 1.0,
-                            altitude_m: float = 10.0, vehicle: Airframe | None = None) -> StepRun:
+def _axis(name: str) -> Axis:
+    if name not in AXES:
+        raise ConfigError(f"unknown axis {name!r}; expected one of {AXES}")
+    return Axis(name)
+
+
+def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: float = 3.0,
+                  reference: float = 1.0, input_gain: float = 1.0, motor_lag_s: float = 0.0) -> StepRun:
+    """Fly a step of ``reference`` at t = 0 from rest, for ``horizon_s`` s at period ``dt`` s.
+
+    Each tick k reads ``y[k] = C x[k]`` and the state, computes ``u[k]`` with the law
+    (through the control core) and steps the plant exactly over one period with
+    ``u[k]`` held (zero-order hold). The law is started at rest on the setpoint 0.
+
+    Parameters
+    ----------
+    plant : AxisPlant
+        A paper plant; its ``name`` is the axis it flies (roll, pitch, yaw or z).
+    law : ControlLaw
+        The law, designed on ``plant`` (nominal).
+    dt : float
+        Loop period, s.
+    horizon_s : float
+        Run length, s (at least two periods).
+    reference : float
+        Step amplitude, rad or m.
+    input_gain : float
+        Factor on the plant's input gain actually flown (> 0; a perturbed plant).
+    motor_lag_s : float
+        Time constant (s) of a first-order motor lag between the law and the plant;
+        0 = ideal motor. The law reads the plant's state, not the motor's.
+    """
+    n = _ticks(dt, horizon_s)
+    axis = _axis(plant.name)
+    vehicle = PaperVehicle(dt, {axis: plant}, input_gain={axis: input_gain}, motor_lag_s=motor_lag_s)
+    i = AXES.index(axis)
+    stepped = [0.0, 0.0, 0.0, 0.0]
+    stepped[i] = float(reference)
+    flight = fly(ControlCore({axis: law}), vehicle, start=(0.0, 0.0, 0.0, 0.0), changes=[(0, stepped)],
+                 dt=dt, n_ticks=n)
+    return StepRun(flight.t_s, flight.y[:, 0], flight.u[:, i], float(reference))
+
+
+def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, axis: str, *, dt: float,
+                            horizon_s: float = 3.0, reference: float = 1.0, altitude_m: float = 10.0,
+                            flown: Airframe | None = None) -> StepRun:
     """Fly a step on one axis of the nonlinear quadcopter, the others holding their hover setpoint.
 
     The vehicle starts in hover at ``altitude_m`` (m, up; clear of the ground) with the
     rotors at hover speed. At t = 0 the setpoint of ``axis`` steps by ``reference`` (rad
     or m) and the run lasts ``horizon_s``. The reported ``y`` and ``reference`` are the
-    deviation from the start value, so the grading is that of a unit step from 0.
-    ``vehicle`` is the airframe flown (default the controller's own): a robustness study
-    flies a perturbed vehicle under the nominal controller; it starts in its own hover.
+    deviation from the start value, so the grading is that of a unit step from 0; ``u``
+    is the axis's component of the wrench the rotors are commanded to produce (N m, or
+    N of total thrust on z).
+
+    Parameters
+    ----------
+    laws : mapping of axis to ControlLaw
+        One law per axis, designed on ``airframe``'s hover models.
+    airframe : Airframe
+        The airframe of the controller: the thrust feed-forward and the mixer.
+    axis : str
+        The axis stepped.
+    dt, horizon_s, reference, altitude_m : float
+        Loop period (s), run length (s), step (rad or m) and start height (m).
+    flown : Airframe, optional
+        The airframe of the vehicle flown (default ``airframe``): a robustness study
+        flies a perturbed vehicle under the nominal controller; it starts in its own hover.
     """
-    if axis not in AXES:
-        raise ConfigError(f"unknown axis {axis!r}; expected one of {AXES}")
-    if not (np.isfinite(dt) and dt > 0.0) or not (np.isfinite(horizon_s) and horizon_s >= 2 * dt):
-        raise ConfigError(f"need dt > 0 and a horizon of at least two periods, got dt={dt!r}, "
-                          f"horizon={horizon_s!r}")
-    flown = controller.airframe if vehicle is None else vehicle
-    quad = Quadcopter(flown, hover_state(flown, z_m=altitude_m))
-    x = quad.state_vector
-    controller.reset(x)
-    base = [0.0, 0.0, 0.0, altitude_m]
-    setpoint = list(base)
-    k_axis = AXES.index(axis)
-    setpoint[k_axis] += reference
-    i_state = STATE_INDEX[axis][0]
-    n = round(horizon_s / dt)
-    ys = np.empty(n + 1)
-    us = np.empty(n + 1)
-    for k in range(n + 1):
-        ys[k] = x[i_state] - base[k_axis]
-        result = controller.update(setpoint, x, dt)
-        us[k] = result.u_achieved[U_INDEX[axis]]
-        quad.step(result.omega_cmd_radps, dt)
-        x = quad.state_vector
-    return StepRun(np.arange(n + 1) * dt, ys, us, float(reference))
+    stepped_axis = _axis(axis)
+    n = _ticks(dt, horizon_s)
+    vehicle_af = airframe if flown is None else flown
+    vehicle = NonlinearVehicle(vehicle_af, dt, hover_state(vehicle_af, z_m=altitude_m))
+    base = (0.0, 0.0, 0.0, float(altitude_m))
+    i = AXES.index(stepped_axis)
+    stepped = list(base)
+    stepped[i] += reference
+    flight = fly(ControlCore(laws, airframe), vehicle, start=base, changes=[(0, stepped)], dt=dt, n_ticks=n,
+                 record=(stepped_axis,))
+    assert flight.u_achieved is not None  # a core with a mixer
+    return StepRun(flight.t_s, flight.y[:, 0] - base[i], flight.u_achieved[:, U_INDEX[stepped_axis]],
+                   float(reference))

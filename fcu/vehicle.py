@@ -3,14 +3,16 @@
 Two adapters over ``plant/`` with one interface, so the loop does not care which plant
 it flies:
 
-* :class:`PaperVehicle`: the four paper plants (eq 44–47), stepped exactly by ZOH.
-  Measurements: y = C x, the canonical state x and the rate ẏ = C A x + C B u, exact
-  for the held input u. They are the plant's own per-axis objects, read live: no
-  record is built per tick (this is the 1 kHz path), so they are valid until the
-  next :meth:`PaperVehicle.apply`.
+* :class:`PaperVehicle`: the paper plants (eq 44–47), stepped exactly by ZOH: all
+  four, or some of them (a single-axis flight), optionally perturbed (input gain,
+  motor lag; :class:`plant.linear.LinearPlant`). Measurements: y = C x, the canonical
+  state x and the rate ẏ = C A x + C B u, exact for the held input u. They are the
+  plant's own per-axis objects, read live: no record is built per tick (this is the
+  1 kHz path), so they are valid until the next :meth:`PaperVehicle.apply`.
 * :class:`NonlinearVehicle`: the 6-DOF quadcopter (eq 36), RK4 at the loop period,
-  starting at rest on the ground. Measurements are truth (no estimator yet): angle or
-  altitude, ``(y, rate)`` as the LQR state, and the rate.
+  starting at rest on the ground or in a given state (hover in the air). Measurements
+  are truth (:func:`state_measurements`, no estimator): angle or altitude,
+  ``(y, rate)`` as the LQR state, and the rate.
 """
 
 from __future__ import annotations
@@ -18,18 +20,21 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Protocol
 
-from fcu.controller import state_measurements
-from fcu.firmware import Actuation
-from fcu.laws import Measurement
+from fcu.control import Actuation
+from fcu.laws import AxisMeasurement, Measurement
 from plant.airframe import Airframe
-from plant.linear import LinearPlant, paper_plants
-from plant.quadcopter import Quadcopter, QuadState, state_from_values
+from plant.axes import AXES, PlantKind
+from plant.linear import AxisPlant, LinearPlant, paper_plants
+from plant.quadcopter import Quadcopter
+from plant.state import AXIS_STATE_INDEX, N_STATES, QuadState, state_from_values
+
+_ROLL, _PITCH, _YAW, _Z = AXES
 
 
 class Vehicle(Protocol):
     """What the loop needs of a simulated vehicle."""
 
-    plant: str
+    plant: PlantKind
 
     def measurements(self) -> Mapping[str, Measurement]:
         """Per-axis measurement for the firmware's laws (valid until the next :meth:`apply`)."""
@@ -44,14 +49,37 @@ class Vehicle(Protocol):
         ...
 
 
+def state_measurements(s: QuadState) -> dict[str, AxisMeasurement]:
+    """What each axis law reads of the quadcopter's state (truth): angle (rad) or z (m,
+    up) as y, ``(y, ẏ)`` as the LQR state and ẏ (rad/s, m/s) as the rate."""
+    return {_ROLL: AxisMeasurement(s.roll_rad, (s.roll_rad, s.roll_rate_radps), s.roll_rate_radps),
+            _PITCH: AxisMeasurement(s.pitch_rad, (s.pitch_rad, s.pitch_rate_radps), s.pitch_rate_radps),
+            _YAW: AxisMeasurement(s.yaw_rad, (s.yaw_rad, s.yaw_rate_radps), s.yaw_rate_radps),
+            _Z: AxisMeasurement(s.z_m, (s.z_m, s.vz_mps), s.vz_mps)}
+
+
 class PaperVehicle:
-    """The paper's four independent SISO plants (see the module docstring)."""
+    """The paper's independent SISO plants (see the module docstring), starting at rest.
 
-    plant = "paper"
+    Parameters
+    ----------
+    dt : float
+        Loop period, s.
+    plants : mapping of axis to AxisPlant, optional
+        The axes flown (default all four of :func:`plant.linear.paper_plants`).
+    input_gain : mapping of axis to float, optional
+        Factor on each axis's input gain (a perturbed plant; default 1).
+    motor_lag_s : float
+        Time constant (s) of a first-order motor lag before every plant input; 0 = ideal.
+    """
 
-    def __init__(self, dt: float) -> None:
+    plant = PlantKind.PAPER
+
+    def __init__(self, dt: float, plants: Mapping[str, AxisPlant] | None = None, *,
+                 input_gain: Mapping[str, float] | None = None, motor_lag_s: float = 0.0) -> None:
         self.dt = dt
-        self._lin = LinearPlant(paper_plants(), dt)
+        self._lin = LinearPlant(paper_plants() if plants is None else plants, dt, input_gain=input_gain,
+                                motor_lag_s=motor_lag_s)
         self._u = (0.0, 0.0, 0.0, 0.0)
 
     def measurements(self) -> Mapping[str, Measurement]:
@@ -59,30 +87,43 @@ class PaperVehicle:
         return self._lin.axes
 
     def apply(self, act: Actuation) -> None:
-        """Step every axis with its input ``act.u``."""
+        """Step every flown axis with its input in ``act.u``."""
         self._u = act.u
         self._lin.step(act.u)
 
     def kinematics(self) -> QuadState:
-        """Angles and z from the plant outputs; x, y and horizontal speeds are 0."""
-        a = self._lin.axes
-        roll, pitch, yaw, z = a["roll"], a["pitch"], a["yaw"], a["z"]
-        u = self._u
-        r_roll, r_pitch, r_yaw, r_z = (roll.output_rate(u[0]), pitch.output_rate(u[1]),
-                                       yaw.output_rate(u[2]), z.output_rate(u[3]))
-        # The state-vector layout of plant.quadcopter (x, v, angles, rates, rotors).
-        return state_from_values((0.0, 0.0, z.y, 0.0, 0.0, r_z, roll.y, pitch.y, yaw.y,
-                                  r_roll, r_pitch, r_yaw, 0.0, 0.0, 0.0, 0.0))
+        """Each flown axis's output and its rate in that axis's entries of the state (angle
+        and Euler rate, rad and rad/s, or z and ż, m and m/s); everything else 0."""
+        values = [0.0] * N_STATES
+        axes = self._lin.axes
+        for axis, u in zip(AXES, self._u, strict=True):
+            plant = axes.get(axis)
+            if plant is not None:
+                value, rate = AXIS_STATE_INDEX[axis]
+                values[value] = plant.y
+                values[rate] = plant.output_rate(u)
+        return state_from_values(values)
 
 
 class NonlinearVehicle:
-    """The nonlinear 6-DOF quadcopter, starting at rest on the ground."""
+    """The nonlinear 6-DOF quadcopter.
 
-    plant = "nonlinear"
+    Parameters
+    ----------
+    airframe : Airframe
+        The vehicle flown.
+    dt : float
+        Loop period, s.
+    state : QuadState, optional
+        Initial state (default at rest on the ground at the origin, rotors stopped;
+        :func:`plant.quadcopter.hover_state` for a start in the air).
+    """
 
-    def __init__(self, airframe: Airframe, dt: float) -> None:
+    plant = PlantKind.NONLINEAR
+
+    def __init__(self, airframe: Airframe, dt: float, state: QuadState | None = None) -> None:
         self.dt = dt
-        self.quad = Quadcopter(airframe)
+        self.quad = Quadcopter(airframe, state)
 
     def measurements(self) -> Mapping[str, Measurement]:
         """Angle/altitude and rate of each axis (truth)."""

@@ -12,6 +12,13 @@ so state ``x[0]`` is the highest derivative of the internal variable and the out
 piecewise-constant input: ``x[k+1] = Ad x[k] + Bd u[k]`` with ``[Ad Bd] = expm([[A B],
 [0 0]] dt)`` (not Euler), so a ZOH-stepped plant equals its continuous response at the
 sample instants.
+
+A plant may be flown perturbed (robustness studies): its input gain scaled
+(``x' = A x + B·g·u``) and a first-order motor lag ``v' = (u − v)/τ`` in series with
+its input (:class:`LaggedAxis`, the augmented system stepped exactly by ZOH too). The
+laws still read the plant's own state x, not the motor's.
+
+Axis order everywhere is :data:`plant.axes.AXES` (roll, pitch, yaw, z).
 """
 
 from __future__ import annotations
@@ -24,11 +31,9 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from plant.axes import AXES
 from plant.config import as_float_list, get_mapping, load_package_yaml
 from plant.errors import ConfigError, SimulationError
-
-#: Axis names in the order used everywhere in the project (tables, JSON, plant inputs).
-AXES: tuple[str, ...] = ("roll", "pitch", "yaw", "z")
 
 
 def tf2ss_ccf(num: Sequence[float], den: Sequence[float]) -> tuple[np.ndarray, ...]:
@@ -133,7 +138,7 @@ def paper_plants(data: Mapping[str, Any] | None = None) -> dict[str, AxisPlant]:
     if data is None:
         data = load_package_yaml("plant", "paper_data.yaml")
     section = get_mapping(data, "plants", "paper_data")
-    out = {}
+    out: dict[str, AxisPlant] = {}
     for axis in AXES:
         entry = get_mapping(section, axis, "plants")
         num = as_float_list(entry.get("num"), f"plants.{axis}.num")
@@ -155,20 +160,27 @@ class DiscreteAxis:
         The continuous plant.
     dt : float
         Step period in s.
+    input_gain : float
+        Factor g on the input matrix (``x' = A x + B·g·u``; > 0, 1 = the plant as given).
     """
 
     __slots__ = ("_ad", "_bd", "_c", "_ca", "_cb", "_u", "dt", "n", "plant", "x", "y")
 
-    def __init__(self, plant: AxisPlant, dt: float) -> None:
-        ad, bd = plant.discretize(dt)
+    def __init__(self, plant: AxisPlant, dt: float, *, input_gain: float = 1.0) -> None:
+        _check_input_gain(input_gain)
         self.plant = plant
+        self._realise(plant.a, plant.b if input_gain == 1.0 else plant.b * input_gain, plant.c, dt)
+
+    def _realise(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> None:
+        """Step the realisation ``(a, b, c)`` from now on (state zeroed)."""
+        ad, bd = zoh_discretize(a, b, dt)
         self.dt = float(dt)
-        self.n = plant.order
+        self.n = int(a.shape[0])
         self._ad = tuple(tuple(float(v) for v in row) for row in ad)
         self._bd = tuple(float(v) for v in bd[:, 0])
-        self._c = tuple(float(v) for v in plant.c[0])
-        self._ca = tuple(float(v) for v in (plant.c @ plant.a)[0])
-        self._cb = float((plant.c @ plant.b)[0, 0])
+        self._c = tuple(float(v) for v in c[0])
+        self._ca = tuple(float(v) for v in (c @ a)[0])
+        self._cb = float((c @ b)[0, 0])
         #: Canonical state (see the module docstring), as a tuple of floats.
         self.x: tuple[float, ...] = (0.0,) * self.n
         #: Output ``C x``: angle in rad or altitude in m (a plain attribute, not a property:
@@ -238,42 +250,155 @@ class DiscreteAxis:
         return self.y
 
 
+def _check_input_gain(g: float) -> None:
+    if not (math.isfinite(g) and g > 0.0):
+        raise ConfigError(f"input gain must be a positive finite number, got {g!r}")
+
+
+class LaggedAxis:
+    """One axis plant behind a first-order motor lag, the pair stepped exactly by ZOH.
+
+    The system flown is ``x' = A x + B·g·v``, ``y = C x`` with the motor
+    ``v' = (u − v)/τ``: the augmented state ``(x, v)`` is stepped like a
+    :class:`DiscreteAxis` (same arithmetic), with ``u`` held over each period. As a
+    measurement it offers the plant's own output ``y``, state ``x`` (without ``v``: the
+    motor is not measured) and rate ``ẏ``.
+
+    Parameters
+    ----------
+    plant : AxisPlant
+        The continuous plant.
+    dt : float
+        Step period in s.
+    motor_lag_s : float
+        Motor time constant τ in s (> 0).
+    input_gain : float
+        Factor g on the plant's input matrix (> 0).
+    """
+
+    __slots__ = ("_aug", "_n", "motor_lag_s", "plant")
+
+    def __init__(self, plant: AxisPlant, dt: float, motor_lag_s: float, *, input_gain: float = 1.0) -> None:
+        _check_input_gain(input_gain)
+        if not (math.isfinite(motor_lag_s) and motor_lag_s > 0.0):
+            raise ConfigError(f"motor lag must be a positive finite number of seconds, got {motor_lag_s!r}")
+        n = plant.order
+        a = np.zeros((n + 1, n + 1))
+        a[:n, :n] = plant.a
+        a[:n, n:] = plant.b * input_gain
+        a[n, n] = -1.0 / motor_lag_s
+        b = np.zeros((n + 1, 1))
+        b[n, 0] = 1.0 / motor_lag_s
+        c = np.hstack([plant.c, np.zeros((1, 1))])
+        self.plant = plant
+        self.motor_lag_s = float(motor_lag_s)
+        self._n = n
+        self._aug = DiscreteAxis(plant, dt)
+        self._aug._realise(a, b, c, dt)
+
+    @property
+    def dt(self) -> float:
+        """Step period, s."""
+        return self._aug.dt
+
+    @property
+    def y(self) -> float:
+        """Output ``C x``: angle in rad or altitude in m."""
+        return self._aug.y
+
+    @property
+    def x(self) -> tuple[float, ...]:
+        """The plant's canonical state (the motor's state left out)."""
+        return self._aug.x[:self._n]
+
+    @property
+    def rate(self) -> float:
+        """Output rate ẏ now, unit/s (the motor's output enters through B·g)."""
+        return self._aug.rate
+
+    def output_rate(self, u: float) -> float:
+        """Output rate ẏ (unit/s); the command ``u`` reaches the plant only through the
+        motor, so it does not enter directly."""
+        return self._aug.output_rate(u)
+
+    def reset(self, x: Sequence[float] | None = None) -> None:
+        """Set the plant state (zeros when omitted); the motor starts at rest (v = 0)."""
+        self._aug.reset(None if x is None else (*x, 0.0))
+
+    def step(self, u: float) -> float:
+        """Advance one period with the command ``u`` held constant; return the new output."""
+        return self._aug.step(u)
+
+
+def discrete_axis(plant: AxisPlant, dt: float, *, input_gain: float = 1.0,
+                  motor_lag_s: float = 0.0) -> DiscreteAxis | LaggedAxis:
+    """``plant`` stepped by ZOH at period ``dt`` s, optionally perturbed.
+
+    ``input_gain`` scales its input matrix (> 0); ``motor_lag_s`` > 0 puts a motor lag of
+    that time constant (s) in series with its input (:class:`LaggedAxis`); 0 = ideal motor.
+    """
+    if motor_lag_s == 0.0:
+        return DiscreteAxis(plant, dt, input_gain=input_gain)
+    return LaggedAxis(plant, dt, motor_lag_s, input_gain=input_gain)
+
+
 class LinearPlant:
-    """The four paper plants flown together, each stepped exactly by ZOH.
+    """Paper plants flown together, each stepped exactly by ZOH and independent of the others.
 
     Parameters
     ----------
     plants : mapping of axis name to AxisPlant
-        Usually :func:`paper_plants`. Axis order in inputs and outputs is :data:`AXES`.
+        Usually :func:`paper_plants`, or some of its axes (a single-axis flight).
     dt : float
         Step period in s (the firmware loop period).
+    input_gain : mapping of axis name to float, optional
+        Factor on each axis's input matrix (axes not given: 1).
+    motor_lag_s : float
+        Time constant (s) of a motor lag in series with every axis's input; 0 = none.
+
+    Inputs are always four numbers in :data:`AXES` order; those of axes not flown are
+    ignored. Outputs are those of the flown axes, in :data:`AXES` order.
     """
 
-    def __init__(self, plants: Mapping[str, AxisPlant], dt: float) -> None:
-        missing = [axis for axis in AXES if axis not in plants]
-        if missing:
-            raise ConfigError(f"linear plant needs all axes {AXES}, missing {missing}")
+    def __init__(self, plants: Mapping[str, AxisPlant], dt: float, *,
+                 input_gain: Mapping[str, float] | None = None, motor_lag_s: float = 0.0) -> None:
+        unknown = sorted(str(a) for a in plants if a not in AXES)
+        if unknown or not plants:
+            raise ConfigError(f"linear plant axes must be some of {AXES}, got {sorted(map(str, plants))}")
+        gains = {} if input_gain is None else input_gain
+        if any(a not in plants for a in gains):
+            raise ConfigError(f"input gain given for an axis not flown: {sorted(map(str, gains))}")
+        if not (math.isfinite(motor_lag_s) and motor_lag_s >= 0.0):
+            raise ConfigError(f"motor lag must be >= 0 s, got {motor_lag_s!r}")
         self.dt = float(dt)
-        self.axes: dict[str, DiscreteAxis] = {axis: DiscreteAxis(plants[axis], dt) for axis in AXES}
-        self._ordered = tuple(self.axes[axis] for axis in AXES)
+        self.axes: dict[str, DiscreteAxis | LaggedAxis] = {
+            axis: discrete_axis(plants[axis], dt, input_gain=gains.get(axis, 1.0), motor_lag_s=motor_lag_s)
+            for axis in AXES if axis in plants}
+        self._ordered = tuple(self.axes.values())
+        #: (index in the input, axis) of each flown axis.
+        self._inputs = tuple((AXES.index(axis), ax) for axis, ax in self.axes.items())
+        self._full = len(self._ordered) == len(AXES)
 
     def outputs(self) -> tuple[float, ...]:
-        """Outputs in :data:`AXES` order: roll, pitch, yaw in rad, z in m."""
-        return tuple(ax.y for ax in self.axes.values())
+        """Outputs of the flown axes in :data:`AXES` order: roll, pitch, yaw in rad, z in m."""
+        return tuple(ax.y for ax in self._ordered)
 
     def reset(self) -> None:
         """Zero every axis state."""
-        for ax in self.axes.values():
+        for ax in self._ordered:
             ax.reset()
 
     def step(self, u: Sequence[float]) -> tuple[float, ...]:
         """Advance one period with the inputs ``u`` (roll, pitch, yaw, z) held constant.
 
-        Returns the new outputs. Raises :class:`SimulationError` on a non-finite input
-        (no axis is advanced then).
+        Returns the new outputs of the flown axes. Raises :class:`SimulationError` on a
+        non-finite input (no axis is advanced then).
         """
         # A sum is finite exactly when every term is (short of overflow): one check.
         if len(u) != len(AXES) or not math.isfinite(sum(u)):
             raise SimulationError(f"plant input must be {len(AXES)} finite numbers, got {u!r}")
-        roll, pitch, yaw, z = self._ordered  # unrolled: the loop's hot path
-        return (roll.step(float(u[0])), pitch.step(float(u[1])), yaw.step(float(u[2])), z.step(float(u[3])))
+        if self._full:
+            roll, pitch, yaw, z = self._ordered  # unrolled: the loop's hot path
+            return (roll.step(float(u[0])), pitch.step(float(u[1])), yaw.step(float(u[2])),
+                    z.step(float(u[3])))
+        return tuple(ax.step(float(u[i])) for i, ax in self._inputs)

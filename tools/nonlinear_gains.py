@@ -51,10 +51,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from fcu.controller import QuadController, hover_axis_models
 from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
 from fcu.laws import Law
 from fcu.mixer import mix
+from fcu.profile import hover_axis_models
 from fcu.simulate import StepRun, simulate_nonlinear_step
 from plant.airframe import Airframe, load_airframe
 from plant.errors import ConfigError
@@ -176,8 +176,7 @@ def fly(law: Law, axis: str, gains: AxisGains, af: Airframe, *, dt: float,
             g = (others or {}).get(a) or hold_gains(a, af)
             laws[a] = build_law(others_law, g, models[a], prefilter=True)
     step = STEP_AMPLITUDE[axis] if amplitude is None else amplitude
-    return simulate_nonlinear_step(QuadController(laws, af), axis, dt=dt, horizon_s=horizon_s,
-                                   reference=step)
+    return simulate_nonlinear_step(laws, af, axis, dt=dt, horizon_s=horizon_s, reference=step)
 
 
 def fly_set(gains: GainSet, law: Law, axis: str, af: Airframe, *, dt: float = 1.0 / RATE_HZ,

@@ -52,11 +52,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
-from fcu.laws import AxisMeasurement, ControlLaw, Law
+from fcu.laws import ControlLaw, Law
 from fcu.simulate import StepRun, simulate_nonlinear_step, simulate_step
 from plant.airframe import Airframe, load_airframe
 from plant.errors import ConfigError, EmulatorError, SimulationError
-from plant.linear import AXES, AxisPlant, paper_plants, zoh_discretize
+from plant.linear import AXES, AxisPlant, paper_plants
 from tools import cli
 from tools.grading import StepMetrics, StepSpec, check_spec, step_metrics
 
@@ -157,49 +157,8 @@ def simulate_perturbed_step(plant: AxisPlant, law: ControlLaw, *, dt: float, inp
     with ``u`` held over each period ``dt`` (s). ``horizon_s`` (s) and ``reference``
     (rad or m) as in :func:`fcu.simulate.simulate_step`.
     """
-    if not (math.isfinite(dt) and dt > 0.0 and math.isfinite(horizon_s) and horizon_s >= 2 * dt):
-        raise ConfigError(f"need dt > 0 and a horizon of at least two periods, got dt={dt!r}, "
-                          f"horizon={horizon_s!r}")
-    if not (math.isfinite(input_gain) and input_gain > 0.0):
-        raise ConfigError(f"input gain must be positive, got {input_gain!r}")
-    if not (math.isfinite(motor_lag_s) and motor_lag_s >= 0.0):
-        raise ConfigError(f"motor lag must be >= 0 s, got {motor_lag_s!r}")
-    n = plant.order
-    b = plant.b * input_gain
-    if motor_lag_s == 0.0:  # no extra state: the firmware's own path on the rescaled plant
-        num = tuple(v * input_gain for v in plant.num)
-        return simulate_step(replace(plant, num=num, b=b), law, dt=dt, horizon_s=horizon_s,
-                             reference=reference)
-    if motor_lag_s > 0.0:
-        a = np.zeros((n + 1, n + 1))
-        a[:n, :n] = plant.a
-        a[:n, n:] = b
-        a[n, n] = -1.0 / motor_lag_s
-        bb = np.zeros((n + 1, 1))
-        bb[n, 0] = 1.0 / motor_lag_s
-        c = np.hstack([plant.c, np.zeros((1, 1))])
-    else:
-        a, bb, c = plant.a, b, plant.c
-    ad, bd = zoh_discretize(a, bb, dt)
-    adl = [[float(v) for v in row] for row in ad]
-    bdl = [float(v) for v in bd[:, 0]]
-    cl = [float(v) for v in c[0]]
-    m = len(bdl)
-    steps = round(horizon_s / dt)
-    law.reset()
-    x = [0.0] * m
-    ys = np.empty(steps + 1)
-    us = np.empty(steps + 1)
-    for k in range(steps + 1):
-        y = sum(ci * xi for ci, xi in zip(cl, x, strict=True))
-        ys[k] = y
-        u = law.update(reference, AxisMeasurement(y, tuple(x[:n])), dt)
-        if not math.isfinite(u):
-            raise SimulationError(f"{plant.name} plant input is not finite: {u!r}")
-        us[k] = u
-        x = [sum(r * xi for r, xi in zip(row, x, strict=True)) + bi * u
-             for row, bi in zip(adl, bdl, strict=True)]
-    return StepRun(np.arange(steps + 1) * dt, ys, us, float(reference))
+    return simulate_step(plant, law, dt=dt, horizon_s=horizon_s, reference=reference,
+                         input_gain=input_gain, motor_lag_s=motor_lag_s)
 
 
 def fly_paper(law: Law, axis: str, entry: AxisGains, case: Case, *, prefilter: bool, dt: float = 1e-3,
@@ -228,7 +187,7 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, case: Case, *, dt: floa
     ``plant/data/airframe.yaml``). ``dt`` s. :func:`robustness` flies a set the
     firmware's way: ``law`` on all four axes with the set's gains.
     """
-    from fcu.controller import QuadController, hover_axis_models
+    from fcu.profile import hover_axis_models
     from tools import nonlinear_gains as ng
 
     if not (math.isfinite(dt) and dt > 0.0 and math.isfinite(horizon_s) and horizon_s >= 2 * dt):
@@ -240,9 +199,8 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, case: Case, *, dt: floa
     laws = {a: (build_law(law, entry, models[a], prefilter=True) if a == axis else
                 build_law(hold_law, (others or {}).get(a) or ng.hold_gains(a, af), models[a],
                           prefilter=True)) for a in AXES}
-    controller = QuadController(laws, af)
-    return simulate_nonlinear_step(controller, axis, dt=dt, horizon_s=horizon_s,
-                                   reference=ng.STEP_AMPLITUDE[axis], vehicle=perturbed_airframe(af, case))
+    return simulate_nonlinear_step(laws, af, axis, dt=dt, horizon_s=horizon_s,
+                                   reference=ng.STEP_AMPLITUDE[axis], flown=perturbed_airframe(af, case))
 
 
 @dataclass(frozen=True)

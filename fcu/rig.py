@@ -1,0 +1,148 @@
+"""The offline rig: a control core and a vehicle flown tick by tick, as the emulator flies them.
+
+Every offline flight (the paper's tables, the tuners, the robustness study, the
+library's step helpers in :mod:`fcu.simulate`) goes through :func:`fly`. Each tick k
+(simulated time ``k·dt``) does exactly what :meth:`fcu.emulator.Emulator.tick` does
+once the firmware is flying, minus the state machine and the ground link:
+
+1. ``meas = vehicle.measurements()``;
+2. ``act = core.update(setpoint, meas, dt)``: the laws, the saturation flag, the thrust
+   feed-forward and the mixer (:class:`fcu.control.ControlCore`, the code the firmware
+   runs in :meth:`fcu.firmware.Firmware.tick`);
+3. ``vehicle.apply(act)``: one period of physics.
+
+The setpoint follows a schedule (the setpoint held before the flight, then changes at
+given ticks), and the core is started bumplessly on the held setpoint at tick 0, as
+the firmware starts it when it arms. Given the same core, vehicle and setpoints, a
+flight here and one through :class:`fcu.emulator.Emulator` are the same trajectory,
+bit for bit (``tests/fcu/test_rig.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fcu.control import Actuation, ControlCore
+from fcu.vehicle import Vehicle
+from plant.axes import AXES, Axis
+from plant.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Flight:
+    """A rig flight, one row per tick.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (n,)
+        Simulated time of each tick, ``k·dt``, s.
+    axes : tuple of Axis
+        The axes whose outputs are recorded (columns of ``y``).
+    y : ndarray, shape (n, len(axes))
+        Each recorded axis's measured output at the tick, before its control: angle in
+        rad or z in m (up).
+    u : ndarray, shape (n, 4)
+        Axis control inputs computed at the tick and held for the next period,
+        :data:`plant.axes.AXES` order (0 for an axis the core does not fly).
+    omega_cmd_radps : ndarray, shape (n, 4), or None
+        Rotor-speed commands, rad/s (a core with a mixer only).
+    u_achieved : ndarray, shape (n, 4), or None
+        The wrench ``[U1, U2, U3, U4]`` (N, N m, N m, N m) the commanded rotors produce
+        (a core with a mixer only).
+    saturated : ndarray of bool, shape (n,)
+        The mixer saturated at the tick.
+    """
+
+    t_s: np.ndarray
+    axes: tuple[Axis, ...]
+    y: np.ndarray
+    u: np.ndarray
+    omega_cmd_radps: np.ndarray | None
+    u_achieved: np.ndarray | None
+    saturated: np.ndarray
+
+
+def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
+        changes: Sequence[tuple[int, Sequence[float]]] = (), dt: float, n_ticks: int,
+        record: Sequence[str] | None = None,
+        u_prev: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> Flight:
+    """Fly ``core`` on ``vehicle`` for ``n_ticks`` ticks of ``dt`` s (see the module docstring).
+
+    Parameters
+    ----------
+    core : ControlCore
+        The laws (and mixer) flown; started here with :meth:`ControlCore.start`.
+    vehicle : Vehicle
+        The vehicle in its initial state (a nonlinear vehicle in hover, a paper
+        vehicle at rest, a perturbed one ...).
+    start : sequence of 4 float
+        The setpoint held before tick 0 (roll, pitch, yaw in rad, z in m up): the laws
+        start on it, and it is flown until the first change.
+    changes : sequence of (int, sequence of 4 float)
+        ``(k, setpoint)``: the setpoint flown from tick k on (``0 <= k < n_ticks``;
+        a change at tick 0 is a step at t = 0 from the ``start`` hold).
+    dt : float
+        Loop period, s.
+    n_ticks : int
+        Number of ticks flown (>= 1).
+    record : sequence of str, optional
+        The axes whose outputs to record (default the core's axes).
+    u_prev : sequence of 4 float
+        The command held before tick 0 (a PID's integral is preset to continue it).
+
+    Returns
+    -------
+    Flight
+
+    Raises
+    ------
+    ConfigError
+        Bad period, tick count, setpoint or schedule.
+    SimulationError
+        The flight diverged (a non-finite state, command or measurement).
+    """
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ConfigError(f"loop period must be a positive number of seconds, got {dt!r}")
+    if isinstance(n_ticks, bool) or not isinstance(n_ticks, int) or n_ticks < 1:
+        raise ConfigError(f"need at least one tick, got {n_ticks!r}")
+    held = _setpoint(start)
+    schedule = sorted(((int(k), _setpoint(sp)) for k, sp in changes), key=lambda c: c[0])
+    if any(not 0 <= k < n_ticks for k, _ in schedule):
+        raise ConfigError(f"setpoint changes must fall on ticks 0..{n_ticks - 1}, got "
+                          f"{[k for k, _ in schedule]}")
+    axes = core.axes if record is None else tuple(Axis(a) for a in record)
+    schedule.append((n_ticks, held))  # a sentinel past the end
+    core.start(held, vehicle.measurements(), u_prev, dt)
+    measurements, update, apply = vehicle.measurements, core.update, vehicle.apply
+    ys: list[list[float]] = []
+    acts: list[Actuation] = []
+    sp, i = held, 0
+    next_k = schedule[0][0]
+    for k in range(n_ticks):
+        while k == next_k:
+            sp = schedule[i][1]
+            i += 1
+            next_k = schedule[i][0]
+        meas = measurements()
+        ys.append([meas[a].y for a in axes])
+        act = update(sp, meas, dt)
+        acts.append(act)
+        apply(act)
+    mixer = core.airframe is not None
+    return Flight(
+        t_s=np.arange(n_ticks) * dt, axes=axes, y=np.array(ys, dtype=float).reshape(n_ticks, len(axes)),
+        u=np.array([a.u for a in acts], dtype=float),
+        omega_cmd_radps=np.array([a.omega_cmd_radps for a in acts], dtype=float) if mixer else None,
+        u_achieved=np.array([a.u_achieved for a in acts], dtype=float) if mixer else None,
+        saturated=np.array([a.saturated for a in acts], dtype=bool))
+
+
+def _setpoint(values: Sequence[float]) -> tuple[float, float, float, float]:
+    sp = tuple(float(v) for v in values)
+    if len(sp) != len(AXES) or not all(math.isfinite(v) for v in sp):
+        raise ConfigError(f"a setpoint is {len(AXES)} finite numbers ({', '.join(AXES)}), got {values!r}")
+    return sp[0], sp[1], sp[2], sp[3]

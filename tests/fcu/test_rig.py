@@ -1,0 +1,121 @@
+"""The offline rig flies what the firmware flies: every law × axis, bit for bit.
+
+Each of the 24 law × axis entries of the shipped sets ``tuned`` (paper plants) and
+``nonlinear`` (nonlinear quadcopter, from hover at 10 m) is flown twice: through
+:func:`fcu.rig.fly`, and through :class:`fcu.emulator.Emulator` in lockstep with no
+ground link (scripted arm, OFFBOARD hold, then the step at ``T_STEP_S``). The recorded
+measurements and commands must be identical, not just close.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fcu.control import build_core
+from fcu.emulator import Emulator, ScriptedCommand
+from fcu.firmware import Firmware
+from fcu.gains import GainSet, load_gain_set
+from fcu.laws import Law
+from fcu.loop import LoopConfig
+from fcu.modes import FlightMode, VehicleState
+from fcu.params import ParamStore
+from fcu.profile import profile_for
+from fcu.rig import Flight, fly
+from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle
+from plant.airframe import load_airframe
+from plant.axes import AXES, PlantKind
+from plant.quadcopter import hover_state
+
+DT = 1e-3
+N_TICKS = 1000
+#: The step comes after a quarter second of holding, in both paths.
+K_STEP = 250
+T_STEP_S = K_STEP * DT
+ALTITUDE_M = 10.0
+#: Step per axis: unit steps, and 10° on the nonlinear yaw (what its gains are tuned for).
+STEP = {PlantKind.PAPER: dict.fromkeys(AXES, 1.0),
+        PlantKind.NONLINEAR: {"roll": 1.0, "pitch": 1.0, "yaw": math.radians(10.0), "z": 1.0}}
+GAINS = {PlantKind.PAPER: "tuned", PlantKind.NONLINEAR: "nonlinear"}
+AF = load_airframe()
+
+
+def _vehicle(plant: PlantKind) -> Vehicle:
+    if plant is PlantKind.PAPER:
+        return PaperVehicle(DT)
+    return NonlinearVehicle(AF, DT, hover_state(AF, z_m=ALTITUDE_M))
+
+
+def _setpoints(plant: PlantKind, axis: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    hold = (0.0, 0.0, 0.0, ALTITUDE_M if plant is PlantKind.NONLINEAR else 0.0)
+    stepped = list(hold)
+    stepped[AXES.index(axis)] += STEP[plant][axis]
+    return hold, tuple(stepped)
+
+
+def _emulated(plant: PlantKind, gains: GainSet, law: Law, axis: str
+              ) -> tuple[Flight, Vehicle, Firmware]:
+    """The step flown by the firmware: recorded as the rig records it."""
+    store = ParamStore.from_gains(gains, AF)
+    assert store.set("FCU_LAW", int(law)).accepted
+    assert store.set("COM_OF_LOSS_T", 10.0).accepted  # no setpoint stream: keep OFFBOARD
+    fw = Firmware(store, plant)
+    hold, stepped = _setpoints(plant, axis)
+    script = (ScriptedCommand(0.0, lambda f: f.arm()),
+              ScriptedCommand(0.0, lambda f: f.set_attitude_target(*hold[:3])),
+              ScriptedCommand(0.0, lambda f: f.set_z_target(hold[3])),
+              ScriptedCommand(0.0, lambda f: f.set_mode(FlightMode.OFFBOARD)),
+              ScriptedCommand(T_STEP_S, lambda f: f.set_attitude_target(*stepped[:3])),
+              ScriptedCommand(T_STEP_S, lambda f: f.set_z_target(stepped[3])))
+    vehicle = _vehicle(plant)
+    emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None), script=script, vehicle=vehicle)
+    ys, acts = [], []
+    for _ in range(N_TICKS):
+        meas = vehicle.measurements()
+        ys.append([meas[a].y for a in AXES])
+        emu.tick()
+        acts.append(fw.last)
+    mixer = fw.profile.mixer
+    flight = Flight(t_s=np.arange(N_TICKS) * DT, axes=AXES, y=np.array(ys),
+                    u=np.array([a.u for a in acts]),
+                    omega_cmd_radps=np.array([a.omega_cmd_radps for a in acts]) if mixer else None,
+                    u_achieved=np.array([a.u_achieved for a in acts]) if mixer else None,
+                    saturated=np.array([a.saturated for a in acts]))
+    return flight, vehicle, fw
+
+
+def _rigged(plant: PlantKind, gains: GainSet, law: Law, axis: str) -> tuple[Flight, Vehicle]:
+    profile = profile_for(plant)
+    core = build_core(law, gains, profile.design_models(AF), prefilter=gains.prefilter,
+                      airframe=AF if profile.mixer else None)
+    hold, stepped = _setpoints(plant, axis)
+    vehicle = _vehicle(plant)
+    return fly(core, vehicle, start=hold, changes=[(K_STEP, stepped)], dt=DT, n_ticks=N_TICKS,
+               record=AXES), vehicle
+
+
+@pytest.mark.parametrize("axis", AXES)
+@pytest.mark.parametrize("law", list(Law), ids=lambda law: law.cli)
+@pytest.mark.parametrize("plant", list(PlantKind), ids=str)
+def test_rig_and_emulator_fly_bit_identical_steps(plant: PlantKind, law: Law, axis: str) -> None:
+    gains = load_gain_set(GAINS[plant])
+    emulated, emu_vehicle, fw = _emulated(plant, gains, law, axis)
+    rigged, rig_vehicle = _rigged(plant, gains, law, axis)
+    assert fw.state is VehicleState.AIRBORNE and fw.mode is FlightMode.OFFBOARD
+    # The step was flown: the stepped axis left its hold by more than half the step.
+    i = AXES.index(axis)
+    hold = _setpoints(plant, axis)[0][i]
+    assert abs(rigged.y[-1, i] - hold) > 0.5 * STEP[plant][axis]
+    assert np.array_equal(rigged.y, emulated.y)
+    assert np.array_equal(rigged.u, emulated.u)
+    assert np.array_equal(rigged.saturated, emulated.saturated)
+    if plant is PlantKind.NONLINEAR:
+        assert rigged.omega_cmd_radps is not None and emulated.omega_cmd_radps is not None
+        assert np.array_equal(rigged.omega_cmd_radps, emulated.omega_cmd_radps)
+        assert rigged.u_achieved is not None and emulated.u_achieved is not None
+        assert np.array_equal(rigged.u_achieved, emulated.u_achieved)
+    else:
+        assert rigged.omega_cmd_radps is None
+    assert rig_vehicle.kinematics() == emu_vehicle.kinematics()
