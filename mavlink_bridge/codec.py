@@ -83,7 +83,8 @@ def parse_datagram(data: bytes) -> tuple[list[mav.MAVLink_message], bool]:
     """Every message in one UDP datagram, and whether it ended inside a frame.
 
     A datagram carries whole frames, so each is parsed by a parser of its own (~2 µs,
-    a tenth of decoding one message): a partial frame (dropped) cannot swallow the next
+    a tenth of decoding one message; pymavlink has no public way to reset a parser's
+    buffer): a partial frame (dropped) cannot swallow the next
     datagram, and nothing waits in the parser for a later read (pymavlink's own reading
     returns one message per datagram read and, fed packetised datagrams, keeps the rest
     in an ever-growing buffer). Bad input comes back as ``BAD_DATA`` messages (their
