@@ -18,7 +18,6 @@ nothing. Nothing here reads a wall clock: pacing is :func:`fcu.loop.run_loop`'s 
 
 from __future__ import annotations
 
-import math
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from fcu.firmware import Firmware
 from fcu.loop import LoopConfig, LoopStats, run_loop
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
+from fcu.telemetry import finite_snapshot as finite_snapshot  # re-exported for the emulator's users
 from fcu.vehicle import Vehicle
 from plant.errors import ConfigError
 
@@ -185,22 +185,9 @@ class Emulator:
         return run_loop(self.tick, self.config, stop)
 
     def _snapshot(self) -> Snapshot:
-        s = self.vehicle.kinematics()
         fw = self.firmware
         last = fw.last
-        rotors = s.rotor_radps
-        sp = fw.setpoint
-        return build_snapshot((
-            self._k * self._dt, s.roll_rad, s.pitch_rad, s.yaw_rad,
-            s.roll_rate_radps, s.pitch_rate_radps, s.yaw_rate_radps, s.x_m, s.y_m, s.z_m,
-            s.vx_mps, s.vy_mps, s.vz_mps, (rotors[0], rotors[1], rotors[2], rotors[3]),
-            last.u, (sp[0], sp[1], sp[2], sp[3]), fw.setpoint_t_s, fw.mode, fw.state, int(fw.law),
-            last.saturated, fw.plant))
-
-
-def finite_snapshot(s: Snapshot) -> bool:
-    """True if every float in the snapshot is finite."""
-    vals = [s.time_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.roll_rate_radps, s.pitch_rate_radps,
-            s.yaw_rate_radps, s.x_m, s.y_m, s.z_m, s.vx_mps, s.vy_mps, s.vz_mps, *s.rotor_radps, *s.u,
-            *s.setpoint, s.setpoint_time_s]
-    return all(math.isfinite(v) for v in vals)
+        return build_snapshot(
+            self.vehicle.kinematics(), time_s=self._k * self._dt, u=last.u, setpoint=tuple(fw.setpoint),
+            setpoint_time_s=fw.setpoint_t_s, mode=fw.mode, state=fw.state, law_value=int(fw.law),
+            saturated=last.saturated, plant=fw.plant)

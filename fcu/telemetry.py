@@ -5,15 +5,29 @@ The MAVLink bridge converts it to MAVLink's frames (NED, FRD) at its edge
 
 Frame (see ``docs/architecture.md``): inertial x forward, y left, z up; body x forward,
 y left, z up; Euler angles roll φ, pitch θ, yaw ψ about those axes (eq 1–4).
+
+:class:`Snapshot` is the one declaration of the telemetry's fields. Everything else is
+derived from it by name: which fields come from the vehicle's state (the
+:class:`~plant.state.QuadState` fields of the same name), which are floats to check
+(:func:`snapshot_floats`), and the bridge's record of it for its send process
+(:mod:`mavlink_bridge.offload`). Adding a field is an edit here and one in its
+producer (:class:`fcu.emulator.Emulator`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import typing
+from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import chain
+from math import isfinite
+from operator import attrgetter
+from typing import Any
 
 from fcu.modes import FlightMode, VehicleState
+from plant.axes import PlantKind
+from plant.state import QuadState
 
 
 @dataclass(frozen=True)
@@ -46,8 +60,8 @@ class Snapshot:
         The active law's ``FCU_LAW`` encoding.
     saturated : bool
         The mixer saturated on the last tick.
-    plant : str
-        ``paper`` or ``nonlinear``.
+    plant : PlantKind
+        The plant flown (equal to its string, ``"paper"`` or ``"nonlinear"``).
     """
 
     time_s: float
@@ -71,24 +85,84 @@ class Snapshot:
     state: VehicleState
     law_value: int
     saturated: bool
-    plant: str
+    plant: PlantKind
 
 
-#: Snapshot's field names in declaration order (what :func:`build_snapshot` takes).
+#: Snapshot's field names in declaration order.
 SNAPSHOT_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Snapshot))
+#: The fields :func:`build_snapshot` copies from the vehicle's state (same names, same units).
+KINEMATIC_FIELDS: tuple[str, ...] = tuple(
+    name for name in SNAPSHOT_FIELDS if name in {f.name for f in dataclasses.fields(QuadState)})
+#: The fields the firmware gives :func:`build_snapshot` by name.
+FIRMWARE_FIELDS: tuple[str, ...] = tuple(name for name in SNAPSHOT_FIELDS if name not in KINEMATIC_FIELDS)
+
+_HINTS = typing.get_type_hints(Snapshot)
+#: The scalar float fields, and the fields that are tuples of floats.
+FLOAT_FIELDS: tuple[str, ...] = tuple(name for name in SNAPSHOT_FIELDS if _HINTS[name] is float)
+VECTOR_FIELDS: tuple[str, ...] = tuple(
+    name for name in SNAPSHOT_FIELDS
+    if typing.get_origin(_HINTS[name]) is tuple and set(typing.get_args(_HINTS[name])) == {float})
 
 
-def build_snapshot(values: Sequence[object]) -> Snapshot:
-    """A :class:`Snapshot` from its field values in :data:`SNAPSHOT_FIELDS` order (units there).
 
-    Equal to ``Snapshot(*values)`` but without the frozen dataclass ``__init__``, which
+def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[Any, ...]]:
+    """The attributes ``names`` of an object as one tuple, in one C call (also for 0 or 1 name)."""
+    if len(names) > 1:
+        return attrgetter(*names)
+    if names:
+        one = attrgetter(names[0])
+        return lambda obj: (one(obj),)
+    return lambda obj: ()
+
+
+_KINEMATICS = _getter(KINEMATIC_FIELDS)
+_FIRMWARE_NAMES = frozenset(FIRMWARE_FIELDS)
+_FLOATS = _getter(FLOAT_FIELDS)
+_VECTORS = _getter(VECTOR_FIELDS)
+
+
+def build_snapshot(kinematics: QuadState, **fields: object) -> Snapshot:
+    """A :class:`Snapshot` of the vehicle's state and the firmware's fields, by name.
+
+    Parameters
+    ----------
+    kinematics : QuadState
+        The vehicle state (paper frame): supplies :data:`KINEMATIC_FIELDS`.
+    **fields
+        Every one of :data:`FIRMWARE_FIELDS` (units in :class:`Snapshot`), no other.
+
+    Equal to ``Snapshot(...)`` but without the frozen dataclass ``__init__``, which
     sets its 22 fields one by one through ``object.__setattr__`` (~7 µs, most of the
     telemetry cost per lockstep tick); filling the instance dictionary directly gives
     the same frozen object in a fraction of that. ``tests/fcu/test_telemetry_snapshot.py``
     checks it against the constructor.
+
+    Raises
+    ------
+    ValueError
+        If a firmware field is missing or an unknown one is given.
     """
-    if len(values) != len(SNAPSHOT_FIELDS):
-        raise ValueError(f"Snapshot has {len(SNAPSHOT_FIELDS)} fields, got {len(values)} values")
+    if fields.keys() != _FIRMWARE_NAMES:
+        missing = sorted(_FIRMWARE_NAMES - fields.keys())
+        unknown = sorted(fields.keys() - _FIRMWARE_NAMES)
+        raise ValueError(f"Snapshot fields missing {missing}, unknown {unknown}")
     snap = object.__new__(Snapshot)
-    snap.__dict__.update(zip(SNAPSHOT_FIELDS, values, strict=True))
+    values = snap.__dict__
+    values.update(zip(KINEMATIC_FIELDS, _KINEMATICS(kinematics), strict=True))
+    values.update(fields)
     return snap
+
+
+def snapshot_floats(s: Snapshot) -> tuple[float, ...]:
+    """Every float of ``s``: the :data:`FLOAT_FIELDS`, then the entries of the :data:`VECTOR_FIELDS`."""
+    return (*_FLOATS(s), *chain.from_iterable(_VECTORS(s)))
+
+
+def finite_snapshot(s: Snapshot) -> bool:
+    """True if every float in the snapshot is finite.
+
+    A finite sum means every term is finite; only otherwise (or on overflow of the sum)
+    are the floats looked at one by one.
+    """
+    values = snapshot_floats(s)
+    return isfinite(sum(values)) or all(map(isfinite, values))

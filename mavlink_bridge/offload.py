@@ -45,7 +45,6 @@ import argparse
 import fcntl
 import logging
 import mmap
-import operator
 import os
 import select
 import socket
@@ -57,9 +56,8 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from fcu.modes import FlightMode, VehicleState
-from fcu.telemetry import SNAPSHOT_FIELDS, build_snapshot
 from mavlink_bridge.codec import Prepared
+from mavlink_bridge.dataclass_struct import DataclassStruct
 from mavlink_bridge.outbound import InlineOutbound
 from mavlink_bridge.telemetry import PACKER_COUNTS, TelemetryInput
 from mavlink_bridge.transport import LINK_STAT_FIELDS, Addr, Link, LinkStats, UdpLink, parse_device
@@ -94,18 +92,10 @@ _READY = b"R"
 #: Niceness the send process adds to its own: when it shares a core with the loop, the loop wins.
 NICE = 5
 _STAT_SLOTS = len(LINK_STAT_FIELDS)
-_MODES = tuple(FlightMode)
-_STATES = tuple(VehicleState)
-_PLANTS = ("paper", "nonlinear")
-_MODE_INDEX = {m: i for i, m in enumerate(_MODES)}
-_STATE_INDEX = {s: i for i, s in enumerate(_STATES)}
-_PLANT_INDEX = {p: i for i, p in enumerate(_PLANTS)}
-#: A STREAMS record's telemetry input: the snapshot's 13 scalars, rotor speeds, inputs,
-#: setpoint (4 each) and setpoint time; its mode, state, law, saturated and plant; the
-#: firmware's mode and state now; home (lat, lon, alt) and the top rotor speed.
-_INPUT = struct.Struct("<13d4d4d4dd" "BBiBB" "BB" "3dd")
+#: A STREAMS record's telemetry input: every field of the snapshot and of the rest of the
+#: input, in the format derived from the two dataclasses.
+_INPUT: DataclassStruct[TelemetryInput] = DataclassStruct(TelemetryInput)
 _ID = struct.Struct("<I")
-_SNAPSHOT_VALUES = operator.attrgetter(*SNAPSHOT_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -139,21 +129,9 @@ def encode_peers(link: int, addrs: Sequence[Addr]) -> bytes:
 
 def encode_streams(due: Sequence[int], inp: TelemetryInput) -> bytes:
     """A STREAMS record: the ids of the ``due`` streams (at most 255) and their input."""
-    (t, roll, pitch, yaw, p, q, r, x, y, z, vx, vy, vz, rotors, u, sp, sp_t, mode, state, law, sat,
-     plant) = _SNAPSHOT_VALUES(inp.snap)
     due = list(due)[:255]
-    return (RECORD.pack(STREAMS, 0, 0, 0, len(due))
-            + _INPUT.pack(t, roll, pitch, yaw, p, q, r, x, y, z, vx, vy, vz, *rotors, *u, *sp, sp_t,
-                          _MODE_INDEX[mode], _STATE_INDEX[state], law, bool(sat), _PLANT_INDEX[plant],
-                          _MODE_INDEX[inp.mode], _STATE_INDEX[inp.state], *inp.home, inp.omega_max_radps)
+    return (RECORD.pack(STREAMS, 0, 0, 0, len(due)) + _INPUT.pack(inp)
             + b"".join(_ID.pack(i) for i in due))
-
-
-def _decode_input(buf: bytes, pos: int) -> TelemetryInput:
-    v = _INPUT.unpack_from(buf, pos)
-    snap = build_snapshot((*v[:13], v[13:17], v[17:21], v[21:25], v[25], _MODES[v[26]], _STATES[v[27]],
-                           v[28], bool(v[29]), _PLANTS[v[30]]))
-    return TelemetryInput(snap, _MODES[v[31]], _STATES[v[32]], (v[33], v[34], v[35]), v[36])
 
 
 def encode_flush() -> bytes:
@@ -199,7 +177,7 @@ def decode_records(buf: bytes) -> tuple[list[Record], int]:
             if stop > end:
                 break
             due = tuple(_ID.unpack_from(buf, ids + i * _ID.size)[0] for i in range(n))
-            out.append(Record(kind, link, due=due, inp=_decode_input(buf, body)))
+            out.append(Record(kind, link, due=due, inp=_INPUT.unpack_from(buf, body)))
         else:
             raise ValueError(f"record kind {kind} at byte {pos}: the stream is corrupt")
         pos = stop

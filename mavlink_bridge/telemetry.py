@@ -61,13 +61,12 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import operator
 from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
 from fcu.modes import PREARM_MAX_TILT_RAD, FlightMode, VehicleState
-from fcu.telemetry import Snapshot
+from fcu.telemetry import FLOAT_FIELDS, VECTOR_FIELDS, Snapshot, finite_snapshot
 from mavlink_bridge.codec import FrameEncoder, Prepared, mav
 from mavlink_bridge.frames import (
     frd_euler_from_paper,
@@ -76,6 +75,7 @@ from mavlink_bridge.frames import (
     heading_cdeg,
     ned_from_paper,
 )
+from plant.axes import PlantKind
 
 logger = logging.getLogger(__name__)
 
@@ -125,38 +125,33 @@ def time_usec(t_s: float) -> int:
     return clamp_int(t_s * 1e6, 0, 2**63 - 1)
 
 
-#: The scalar float fields of a Snapshot, and a getter of all of them at once (C speed).
-_FLOAT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot) if f.type in ("float", float))
-_FLOATS = operator.attrgetter(*_FLOAT_FIELDS)
-
-
 def sanitize_snapshot(snap: Snapshot) -> tuple[Snapshot, int]:
     """``snap`` with every non-finite float replaced by 0.0, and how many were replaced.
 
     Examples
     --------
-    >>> import dataclasses
     >>> from fcu.modes import FlightMode, VehicleState
+    >>> from plant.axes import PlantKind
     >>> s = Snapshot(0.0, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
     ...              (0.0,) * 4, (0.0,) * 4, (0.0,) * 4, 0.0, FlightMode.STABILIZED,
-    ...              VehicleState.DISARMED, 5, False, "paper")
+    ...              VehicleState.DISARMED, 5, False, PlantKind.PAPER)
     >>> clean, n = sanitize_snapshot(s)
     >>> clean.roll_rad, n
     (0.0, 1)
     """
-    if math.isfinite(sum(_FLOATS(snap)) + sum(snap.rotor_radps) + sum(snap.u) + sum(snap.setpoint)):
-        return snap, 0  # the usual case: every float finite (a huge finite sum only takes the slow path)
+    if finite_snapshot(snap):
+        return snap, 0  # the usual case
     changes: dict[str, object] = {}
     count = 0
-    for f in dataclasses.fields(snap):
-        value = getattr(snap, f.name)
-        if isinstance(value, float) and not math.isfinite(value):
-            changes[f.name] = 0.0
+    for name in FLOAT_FIELDS:
+        if not math.isfinite(getattr(snap, name)):
+            changes[name] = 0.0
             count += 1
-        elif isinstance(value, tuple) and any(isinstance(v, float) and not math.isfinite(v) for v in value):
-            bad = sum(1 for v in value if isinstance(v, float) and not math.isfinite(v))
-            changes[f.name] = tuple(0.0 if isinstance(v, float) and not math.isfinite(v) else v
-                                    for v in value)
+    for name in VECTOR_FIELDS:
+        value = getattr(snap, name)
+        bad = sum(not math.isfinite(v) for v in value)
+        if bad:
+            changes[name] = tuple(v if math.isfinite(v) else 0.0 for v in value)
             count += bad
     return (dataclasses.replace(snap, **changes) if changes else snap), count  # type: ignore[arg-type]
 
@@ -235,7 +230,7 @@ def global_position_int(t: TelemetryInput) -> tuple[object, ...]:
 
 def _prearm_ok(t: TelemetryInput) -> bool:
     s = t.snap
-    return s.plant == "paper" or max(abs(s.roll_rad), abs(s.pitch_rad)) <= PREARM_MAX_TILT_RAD
+    return s.plant == PlantKind.PAPER or max(abs(s.roll_rad), abs(s.pitch_rad)) <= PREARM_MAX_TILT_RAD
 
 
 def sys_status(t: TelemetryInput) -> tuple[object, ...]:
@@ -306,7 +301,7 @@ def position_target_local_ned(t: TelemetryInput) -> tuple[object, ...]:
 
 def _rotors(t: TelemetryInput) -> tuple[float, ...] | None:
     """Rotor speeds (rad/s), or None on the paper plants (they have no rotors)."""
-    return None if t.snap.plant == "paper" else t.snap.rotor_radps
+    return None if t.snap.plant == PlantKind.PAPER else t.snap.rotor_radps
 
 
 def servo_output_raw(t: TelemetryInput) -> tuple[object, ...]:

@@ -2,8 +2,8 @@
 
 This module is the one place that knows which entry of the state is which; every
 other module indexes the vector through :class:`StateIndex` and the slices below, or
-reads :class:`QuadState` by field name. It is pure Python (no NumPy), so the
-telemetry side can import it without pulling in the numerical stack.
+reads :class:`QuadState` by field name. It is pure Python (no NumPy; it imports only
+:mod:`plant.axes`), so the telemetry side can import it without the numerical stack.
 
 Frames (the paper's §2 convention, see :mod:`plant.quadcopter`): inertial frame E with
 x forward, y left, **z up** (the ground is ``z = 0``); Euler angles roll φ (about x),
@@ -34,6 +34,8 @@ from dataclasses import dataclass
 from enum import IntEnum
 from operator import attrgetter
 from types import MappingProxyType
+
+from plant.axes import Axis
 
 
 class StateIndex(IntEnum):
@@ -76,15 +78,15 @@ RIGID_BODY = slice(0, N_RIGID)
 
 #: Per axis, the indices of its value and its rate: the angle (rad) and Euler rate (rad/s)
 #: for roll, pitch and yaw, the height z (m, up) and vertical speed ż (m/s) for z.
-AXIS_STATE_INDEX: Mapping[str, tuple[StateIndex, StateIndex]] = MappingProxyType({
-    "roll": (StateIndex.ROLL_RAD, StateIndex.ROLL_RATE_RADPS),
-    "pitch": (StateIndex.PITCH_RAD, StateIndex.PITCH_RATE_RADPS),
-    "yaw": (StateIndex.YAW_RAD, StateIndex.YAW_RATE_RADPS),
-    "z": (StateIndex.Z_M, StateIndex.VZ_MPS),
+AXIS_STATE_INDEX: Mapping[Axis, tuple[StateIndex, StateIndex]] = MappingProxyType({
+    Axis.ROLL: (StateIndex.ROLL_RAD, StateIndex.ROLL_RATE_RADPS),
+    Axis.PITCH: (StateIndex.PITCH_RAD, StateIndex.PITCH_RATE_RADPS),
+    Axis.YAW: (StateIndex.YAW_RAD, StateIndex.YAW_RATE_RADPS),
+    Axis.Z: (StateIndex.Z_M, StateIndex.VZ_MPS),
 })
 #: Indices of the paper's eq-38 state ``[z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇]``, in that order.
 EQ38_STATE_INDICES: tuple[int, ...] = tuple(
-    int(i) for axis in ("z", "roll", "pitch", "yaw") for i in AXIS_STATE_INDEX[axis])
+    int(i) for axis in (Axis.Z, Axis.ROLL, Axis.PITCH, Axis.YAW) for i in AXIS_STATE_INDEX[axis])
 
 #: The :class:`QuadState` field of each rigid-body entry, in state-vector order.
 SCALAR_FIELDS: tuple[str, ...] = tuple(i.name.lower() for i in StateIndex if i < N_RIGID)

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import typing
 from collections.abc import Iterable
 from dataclasses import replace
+from enum import Enum
+from typing import Any
 
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mav
 
 from fcu.emulator import Emulator
@@ -149,3 +154,20 @@ def all_floats(msg: mav.MAVLink_message) -> Iterable[float]:
             yield value
         elif isinstance(value, list):
             yield from (v for v in value if isinstance(v, float))
+
+
+def values_of(hint: Any, floats: st.SearchStrategy[float]) -> st.SearchStrategy[Any]:
+    """Hypothesis values of a field type of a telemetry record (``floats`` for each float;
+    a dataclass: instances, field by field from its type hints)."""
+    if hint is float:
+        return floats
+    if hint is bool:
+        return st.booleans()
+    if hint is int:
+        return st.integers(-(2**63), 2**63 - 1)
+    if typing.get_origin(hint) is tuple:
+        return st.tuples(*(values_of(a, floats) for a in typing.get_args(hint)))
+    if isinstance(hint, type) and issubclass(hint, Enum):
+        return st.sampled_from(list(hint))
+    assert dataclasses.is_dataclass(hint), hint
+    return st.builds(hint, **{k: values_of(v, floats) for k, v in typing.get_type_hints(hint).items()})

@@ -17,8 +17,6 @@ from pymavlink.dialects.v20 import common as mav
 
 from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
-from fcu.modes import FlightMode, VehicleState
-from fcu.telemetry import Snapshot
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge import offload as off
 from mavlink_bridge.codec import FrameEncoder, Prepared
@@ -34,7 +32,7 @@ from mavlink_bridge.offload import (
 from mavlink_bridge.outbound import InlineOutbound
 from mavlink_bridge.telemetry import STREAMS, TelemetryInput
 from plant.errors import ConfigError
-from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser
+from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser, values_of
 
 WALL_LIMIT_S = 10.0
 
@@ -42,12 +40,7 @@ _prepared = st.builds(Prepared, st.integers(0, 2**24 - 1), st.integers(0, 255),
                       st.binary(min_size=1, max_size=255))
 _addr = st.tuples(st.ip_addresses(v=4).map(str), st.integers(0, 65535))
 _f = st.floats(allow_nan=False, allow_infinity=False)
-_f4 = st.tuples(_f, _f, _f, _f)
-_snapshot = st.builds(Snapshot, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f, _f4, _f4, _f4, _f,
-                      st.sampled_from(FlightMode), st.sampled_from(VehicleState), st.integers(0, 5),
-                      st.booleans(), st.sampled_from(["paper", "nonlinear"]))
-_inputs = st.builds(TelemetryInput, _snapshot, st.sampled_from(FlightMode), st.sampled_from(VehicleState),
-                    st.tuples(_f, _f, _f), _f)
+_inputs = values_of(TelemetryInput, _f)  # every field, from the type hints: a field added is covered
 _record = st.one_of(
     st.builds(lambda due, inp: Record(off.STREAMS, 0, due=tuple(due), inp=inp),
               st.lists(st.sampled_from([s.msg_id for s in STREAMS]), max_size=13), _inputs),
