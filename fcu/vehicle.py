@@ -81,6 +81,10 @@ class PaperVehicle:
         self._lin = LinearPlant(paper_plants() if plants is None else plants, dt, input_gain=input_gain,
                                 motor_lag_s=motor_lag_s)
         self._u = (0.0, 0.0, 0.0, 0.0)
+        # Per flown axis: its plant, the state entries of its value and rate, its input's index.
+        axes = self._lin.axes
+        self._entries = tuple((axes[axis], *AXIS_STATE_INDEX[axis], k) for k, axis in enumerate(AXES)
+                              if axis in axes)
 
     def measurements(self) -> Mapping[str, Measurement]:
         """y, the canonical state x and the rate of each axis: the live plant axes."""
@@ -95,13 +99,10 @@ class PaperVehicle:
         """Each flown axis's output and its rate in that axis's entries of the state (angle
         and Euler rate, rad and rad/s, or z and ż, m and m/s); everything else 0."""
         values = [0.0] * N_STATES
-        axes = self._lin.axes
-        for axis, u in zip(AXES, self._u, strict=True):
-            plant = axes.get(axis)
-            if plant is not None:
-                value, rate = AXIS_STATE_INDEX[axis]
-                values[value] = plant.y
-                values[rate] = plant.output_rate(u)
+        u = self._u
+        for plant, value, rate, k in self._entries:
+            values[value] = plant.y
+            values[rate] = plant.output_rate(u[k])
         return state_from_values(values)
 
 
