@@ -50,7 +50,6 @@ import select
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from importlib import metadata
 from types import MappingProxyType
 from typing import Any
 
@@ -124,6 +123,10 @@ class Sender:
 
 def _flight_sw_version() -> int:
     """This package's version as MAVLink's ``major << 24 | minor << 16 | patch << 8 | 255``."""
+    # Imported on use: importlib.metadata costs ~20 ms, which the send process (importing
+    # this package, not making a bridge) need not pay before its first frame.
+    from importlib import metadata
+
     try:
         parts = [int(p) for p in metadata.version("fcu-emulator").split(".")[:3]]
     except (metadata.PackageNotFoundError, ValueError):

@@ -25,22 +25,21 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
 
-from fcu.emulator import Emulator
-from fcu.firmware import Firmware
-from fcu.gains import GainSet, default_gain_set, load_gain_set
-from fcu.laws import Law
-from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
-from fcu.params import ParamStore
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.offload import OffloadedOutbound
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.transport import Link, UdpLink
-from plant.airframe import load_airframe
 from plant.errors import EmulatorError
 from tools.cli import fail
+
+if TYPE_CHECKING:  # imported by build (see there)
+    from fcu.emulator import Emulator
+    from fcu.params import ParamStore
 
 logger = logging.getLogger("fcu")
 
@@ -99,8 +98,28 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_ids(args: argparse.Namespace) -> None:
+    """Refuse a bad ``--seed`` or ``--instance`` (before anything is started)."""
+    if args.seed < 0:
+        raise EmulatorError(f"--seed must be a non-negative integer, got {args.seed}")
+    if not 0 <= args.instance <= 254:
+        raise EmulatorError(f"--instance must be 0..254, got {args.instance}")
+
+
 def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
     """Parameters, firmware and emulator from the parsed arguments (no I/O opened)."""
+    # Imported here rather than at the top: :func:`main` first starts the send process,
+    # which then starts on another core while these load (numpy and SciPy, most of the
+    # time to the first heartbeat).
+    from fcu.emulator import Emulator
+    from fcu.firmware import Firmware
+    from fcu.gains import GainSet, default_gain_set, load_gain_set
+    from fcu.laws import Law
+    from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
+    from fcu.params import ParamStore
+    from plant.airframe import load_airframe
+
+    _check_ids(args)
     law = Law.parse(args.law or "pd2lqr")
     gains: GainSet
     if args.gains is None:
@@ -110,10 +129,6 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
     if gains.plant != args.plant:
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant, "
                             f"not --plant {args.plant}")
-    if args.seed < 0:
-        raise EmulatorError(f"--seed must be a non-negative integer, got {args.seed}")
-    if not 0 <= args.instance <= 254:
-        raise EmulatorError(f"--instance must be 0..254, got {args.instance}")
     store = ParamStore.from_gains(gains, load_airframe())
     store.set("FCU_LAW", int(law))
     if args.params is not None and args.params.exists():
@@ -137,16 +152,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="fcu: %(message)s", stream=sys.stderr)
     links: list[UdpLink] = []
+    outbound: Outbound | None = None
     bridge: MavlinkBridge | None = None
     try:
-        emulator, store = build(args)
+        _check_ids(args)
         links = [UdpLink(url) for url in _links(args)]
-        if links:
-            outbound = outbound_factory(not args.no_send_process, lockstep=args.speedup is None)
-            bridge = MavlinkBridge(emulator.firmware, links, params=store, sysid=args.instance + 1,
-                                   home=args.home, loop_rate_hz=args.rate, outbound=outbound)
+        sysid = args.instance + 1
+        make = outbound_factory(not args.no_send_process, lockstep=args.speedup is None)
+        # A worker thread starts the send process (and waits until it runs) while this
+        # thread imports and builds the firmware: the two start-ups overlap on two cores.
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="fcu-outbound") as pool:
+            starting: Future[Outbound] | None = pool.submit(make, tuple(links), sysid, 1) if links else None
+            try:
+                emulator, store = build(args)
+            except BaseException:
+                if starting is not None:
+                    _discard(starting)
+                raise
+            outbound = starting.result() if starting is not None else None
+        if outbound is not None:
+            bridge = MavlinkBridge(emulator.firmware, links, params=store, sysid=sysid, compid=1,
+                                   home=args.home, loop_rate_hz=args.rate,
+                                   outbound=lambda *_: outbound)
             emulator.io = bridge
     except (EmulatorError, OSError) as exc:
+        if outbound is not None:
+            outbound.close()  # stops the send process and closes the links
         for link in links:
             link.close()
         return fail("fcu", exc)
@@ -188,6 +219,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if bridge is not None:
             bridge.close()  # sends what is queued, stops the send process, closes the links
     return status
+
+
+def _discard(starting: Future[Outbound]) -> None:
+    """Stop an outbound whose start is no longer wanted; the error being raised is the one to report."""
+    try:
+        starting.result().close()
+    except Exception:  # reported, it would hide the error that made it unwanted
+        logger.debug("closing the unwanted outbound failed", exc_info=True)
 
 
 def outbound_factory(send_process: bool, *,
