@@ -96,13 +96,17 @@ KINEMATIC_FIELDS: tuple[str, ...] = tuple(
 #: The fields the firmware gives :func:`build_snapshot` by name.
 FIRMWARE_FIELDS: tuple[str, ...] = tuple(name for name in SNAPSHOT_FIELDS if name not in KINEMATIC_FIELDS)
 
-_HINTS = typing.get_type_hints(Snapshot)
-#: The scalar float fields, and the fields that are tuples of floats.
-FLOAT_FIELDS: tuple[str, ...] = tuple(name for name in SNAPSHOT_FIELDS if _HINTS[name] is float)
-VECTOR_FIELDS: tuple[str, ...] = tuple(
-    name for name in SNAPSHOT_FIELDS
-    if typing.get_origin(_HINTS[name]) is tuple and set(typing.get_args(_HINTS[name])) == {float})
 
+def _fields_where(test: Callable[[Any], bool]) -> tuple[str, ...]:
+    """Snapshot's fields whose type passes ``test``, in declaration order."""
+    hints = typing.get_type_hints(Snapshot)
+    return tuple(name for name in SNAPSHOT_FIELDS if test(hints[name]))
+
+
+#: The scalar float fields, and the fields that are tuples of floats.
+FLOAT_FIELDS: tuple[str, ...] = _fields_where(lambda t: t is float)
+VECTOR_FIELDS: tuple[str, ...] = _fields_where(
+    lambda t: typing.get_origin(t) is tuple and set(typing.get_args(t)) == {float})
 
 
 def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[Any, ...]]:
