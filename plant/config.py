@@ -16,6 +16,10 @@ import yaml
 
 from plant.errors import ConfigError
 
+#: libyaml's parser when PyYAML was built with it (the same safe constructor, ~8x faster:
+#: the shipped files are parsed at every start of ``fcu``), else the pure-Python one.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Load a YAML mapping from ``path``.
@@ -36,7 +40,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 def parse_yaml(text: str, where: str) -> dict[str, Any]:
     """Parse YAML ``text`` (named ``where`` in errors) that must hold a mapping."""
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_SAFE_LOADER)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{where}: not valid YAML: {exc}") from exc
     if not isinstance(data, dict):
