@@ -21,7 +21,7 @@ import control
 import numpy as np
 
 from fcu.gains import load_gain_set
-from fcu.laws import Law
+from fcu.laws import GainKind, Law
 from plant.linear import AXES, AxisPlant, paper_plants
 from tools import paper_tables
 
@@ -30,20 +30,21 @@ def closed_loop(law: Law, axis: str, plant: AxisPlant) -> control.StateSpace:
     """The continuous-time r → y closed loop of one law on one paper plant."""
     built = paper_tables.build_law(law, load_gain_set("paper").gains(law, axis), plant)
     g = load_gain_set("paper").gains(law, axis)
-    n = g.deriv_filter_radps
+    n = g.of_kind(GainKind.FILTER)
     d = control.tf([n, 0], [1, n]) if n else control.tf([1, 0], [1e-6, 1])
     s_int = control.tf([1], [1, 0])
     k = np.asarray(getattr(built, "k", np.zeros(plant.order)), dtype=float).reshape(1, -1)
     p = control.ss(plant.a - plant.b @ k, plant.b, plant.c, 0)
+    # The gains on the error, its integral and the first and second derivatives.
+    k0, k_int, k1, k2 = (g.by_order(order) for order in (0, -1, 1, 2))
     if law is Law.PID:
-        c_r = g.kp + g.ki * s_int
-        c_y = g.kp + g.ki * s_int + g.kd * d
+        c_r = k0 + k_int * s_int
+        c_y = k0 + k_int * s_int + k1 * d
     elif law is Law.PD:
-        c_r, c_y = control.tf([g.kp], [1]), g.kp + g.kd * d
+        c_r, c_y = control.tf([k0], [1]), k0 + k1 * d
     else:
-        kd1 = g.kd if law is Law.PD_LQR else g.kd1
-        c_r = control.tf([1.0 + g.kp], [1])
-        c_y = g.kp + kd1 * d + g.kd2 * d * d
+        c_r = control.tf([1.0 + k0], [1])
+        c_y = k0 + k1 * d + k2 * d * d
     return control.ss(control.feedback(p, c_y) * c_r)
 
 

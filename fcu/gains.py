@@ -7,18 +7,19 @@ A gain set is a YAML file::
     prefilter: false            # static unit-DC reference prefilter for every law
     laws:
       PID:    {pitch: {Kp: 13.99, Ki: 7.39, Kd: 1.70, deriv_filter_radps: 300}, ...}
-      PD:     {pitch: {Kp: ..., Kd: ..., deriv_filter_radps: ...}, ...}
       LQR:    {pitch: {Q_diag: [3.8, 32.14, 0.922], R: 1}, ...}
       P-LQR:  {pitch: {Kp: ...}, ...}                 # Q_diag, R default to the LQR entry
-      PD-LQR: {pitch: {Kp: ..., Kd: ..., deriv_filter_radps: ...}, ...}
-      PD2-LQR: {pitch: {Kp: ..., Kd1: ..., Kd2: ..., deriv_filter_radps: ...}, ...}
+      ...
 
 Law names are the paper's (``paper_data.yaml``); axes are ``roll pitch yaw z``. Every
-law × axis must be present. Unknown keys are refused (a typo must not silently fall
-back to a default). ``deriv_filter_radps`` is the bandwidth N of the derivative
-filter (:class:`fcu.laws.FilteredDerivative`); omit it for a raw difference. An entry
-may override the set's ``prefilter`` with its own boolean. LQR gains K are never
-stored: they are computed from Q and R (:func:`fcu.design.lqr_gain`).
+law × axis must be present. An entry's keys, which of them are required, their types
+and ranges are the law's gain schema (:attr:`fcu.laws.Law.gains`, declared next to
+each law class in :mod:`fcu.laws`), plus ``prefilter``: an entry may override the
+set's ``prefilter`` with its own boolean. Unknown keys are refused (a typo must not
+silently fall back to a default). An omitted derivative-filter bandwidth is a raw
+difference (:class:`fcu.laws.FilteredDerivative`), an omitted output limit none, and
+the hybrids' omitted LQR weights are the LQR entry's. LQR gains K are never stored:
+they are computed from Q and R (:func:`fcu.design.lqr_gain`).
 
 Shipped sets (``fcu/data/gains_<name>.yaml``): ``paper`` (Tables 2–7 as printed, the
 derivative filter fitted per row, see ``docs/reproduction.md``).
@@ -26,103 +27,148 @@ derivative filter fitted per row, see ``docs/reproduction.md``).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from fcu.design import AxisModel, lqr_gain, unit_dc_prefilter
-from fcu.laws import LQR, PD, PD2LQR, PDLQR, PID, PLQR, ControlLaw, Law
+from fcu.laws import ControlLaw, Gain, GainKind, GainValue, Law, make_law
 from plant.config import as_float, as_float_list, get_mapping, load_yaml, parse_yaml
 from plant.errors import ConfigError
 from plant.linear import AXES
 
-#: The keys each law accepts in a gain-set entry.
-_KEYS: dict[Law, frozenset[str]] = {
-    Law.PID: frozenset({"Kp", "Ki", "Kd", "deriv_filter_radps", "u_limit", "prefilter"}),
-    Law.PD: frozenset({"Kp", "Kd", "deriv_filter_radps", "prefilter"}),
-    Law.LQR: frozenset({"Q_diag", "R", "prefilter"}),
-    Law.P_LQR: frozenset({"Kp", "Q_diag", "R", "prefilter"}),
-    Law.PD_LQR: frozenset({"Kp", "Kd", "deriv_filter_radps", "Q_diag", "R", "prefilter"}),
-    Law.PD2_LQR: frozenset({"Kp", "Kd1", "Kd2", "deriv_filter_radps", "Q_diag", "R", "prefilter"}),
-}
-#: The keys each law requires (Q_diag and R come from the LQR entry when omitted).
-_REQUIRED: dict[Law, frozenset[str]] = {
-    Law.PID: frozenset({"Kp", "Ki", "Kd"}),
-    Law.PD: frozenset({"Kp", "Kd"}),
-    Law.LQR: frozenset({"Q_diag", "R"}),
-    Law.P_LQR: frozenset({"Kp"}),
-    Law.PD_LQR: frozenset({"Kp", "Kd"}),
-    Law.PD2_LQR: frozenset({"Kp", "Kd1", "Kd2"}),
-}
 _PLANTS = ("paper", "nonlinear")
+#: The kinds of the LQR weights, which a hybrid inherits from the LQR entry.
+_WEIGHTS = (GainKind.Q_DIAG, GainKind.R)
+
+
+def _optional_positive(value: Any, where: str) -> float | None:
+    return None if value is None else as_float(value, where, lo=0.0, lo_open=True)
+
+
+#: How a YAML value of each kind is validated (``where`` names it in errors).
+_PARSE: dict[GainKind, Callable[[Any, str], GainValue]] = {
+    GainKind.GAIN: as_float,
+    GainKind.FILTER: _optional_positive,
+    GainKind.LIMIT: _optional_positive,
+    GainKind.Q_DIAG: lambda value, where: tuple(as_float_list(value, where, lo=0.0)),
+    GainKind.R: lambda value, where: as_float(value, where, lo=0.0, lo_open=True),
+}
+
+
+def _normal(gain: Gain, value: object, law: Law) -> GainValue:
+    """``value`` as the plain type of its kind: float, tuple of float, or None."""
+    if value is None:
+        return None
+    try:
+        if gain.kind is GainKind.Q_DIAG:
+            return tuple(float(v) for v in value)  # type: ignore[attr-defined]
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{law.label} {gain.key}: not a {gain.kind.value} value: {value!r}") from exc
 
 
 @dataclass(frozen=True)
 class AxisGains:
-    """One law's gains for one axis; fields a law does not use stay at their defaults.
+    """One law's gains for one axis, keyed by the law's gain schema.
 
     Attributes
     ----------
-    kp, ki, kd, kd1, kd2 : float
-        Proportional, integral, derivative and (PD2-LQR) first/second-derivative gains.
-    q_diag : tuple of float or None
-        LQR state weights (diagonal of Q); None = inherit from the set's LQR entry.
-    r : float or None
-        LQR input weight R; None = inherit.
-    deriv_filter_radps : float or None
-        Derivative filter bandwidth N in rad/s; None = raw backward difference.
-    u_limit : float or None
-        PID output clamp (anti-windup), same unit as u.
+    law : Law
+        The law whose schema (:attr:`fcu.laws.Law.gains`) the values follow.
+    values : mapping of str to float, tuple of float or None
+        By :attr:`fcu.laws.Gain.key`, every key of the schema, in schema order (a key
+        not given is None): floats for ``GAIN``, ``FILTER``, ``LIMIT`` and ``R``, a
+        tuple for ``Q_DIAG``. None means no filter, no limit, or LQR weights still to
+        inherit from the set's LQR entry (see :class:`fcu.laws.GainKind`).
     prefilter : bool or None
         Unit-DC reference prefilter; None = the set's default.
+
+    Raises
+    ------
+    ConfigError
+        If a key is not in the law's schema or a required gain is missing.
+
+    Examples
+    --------
+    >>> g = AxisGains(Law.PD, {"Kp": 2, "Kd": 0.5})
+    >>> g["Kp"], g.replace(Kp=3.0)["Kp"], g.by_order(1), g["deriv_filter_radps"]
+    (2.0, 3.0, 0.5, None)
     """
 
-    kp: float = 0.0
-    ki: float = 0.0
-    kd: float = 0.0
-    kd1: float = 0.0
-    kd2: float = 0.0
-    q_diag: tuple[float, ...] | None = None
-    r: float | None = None
-    deriv_filter_radps: float | None = None
-    u_limit: float | None = None
+    law: Law
+    values: Mapping[str, GainValue]
     prefilter: bool | None = None
 
+    def __post_init__(self) -> None:
+        schema = self.law.gains
+        unknown = set(self.values) - {g.key for g in schema}
+        if unknown:
+            raise ConfigError(f"{self.law.label}: unknown gain(s) {sorted(unknown)}; "
+                              f"allowed: {sorted(g.key for g in schema)}")
+        missing = sorted(g.key for g in schema if g.required and self.values.get(g.key) is None)
+        if missing:
+            raise ConfigError(f"{self.law.label}: missing gain(s) {missing}")
+        normal = {g.key: _normal(g, self.values.get(g.key), self.law) for g in schema}
+        object.__setattr__(self, "values", MappingProxyType(normal))
 
-_YAML_NAMES = {"Kp": "kp", "Ki": "ki", "Kd": "kd", "Kd1": "kd1", "Kd2": "kd2", "Q_diag": "q_diag",
-               "R": "r", "deriv_filter_radps": "deriv_filter_radps", "u_limit": "u_limit",
-               "prefilter": "prefilter"}
+    def __hash__(self) -> int:
+        return hash((self.law, tuple(self.values.items()), self.prefilter))
+
+    def __getitem__(self, key: str) -> GainValue:
+        """The value of the gain with YAML key ``key``; KeyError if the law has none."""
+        return self.values[key]
+
+    def replace(self, **values: GainValue) -> AxisGains:
+        """A copy with the gains named by key replaced (validated as at construction)."""
+        return dataclasses.replace(self, values={**self.values, **values})
+
+    def by_order(self, order: int) -> float:
+        """The ``GAIN`` on the ``order``-th derivative of the output error (−1: its
+        integral, 0: the error itself); 0.0 if the law has none."""
+        for g in self.law.gains:
+            if g.order == order:
+                value = self.values[g.key]
+                assert isinstance(value, float)
+                return value
+        return 0.0
+
+    def of_kind(self, kind: GainKind) -> GainValue:
+        """The value of the law's gain of ``kind`` (a kind other than ``GAIN``, of which
+        a law has at most one); None if the law has none or it is not given."""
+        for g in self.law.gains:
+            if g.kind is kind:
+                return self.values[g.key]
+        return None
+
+    def lqr_weights(self) -> tuple[tuple[float, ...], float] | None:
+        """The LQR weights (Q diagonal, R); None if the law has no LQR or they are not given."""
+        q, r = self.of_kind(GainKind.Q_DIAG), self.of_kind(GainKind.R)
+        if not isinstance(q, tuple) or not isinstance(r, float):
+            return None
+        return q, r
 
 
 def _parse_entry(law: Law, data: Any, where: str) -> AxisGains:
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: expected a mapping of gains, got {data!r}")
-    unknown = set(data) - _KEYS[law]
+    keys = {g.key for g in law.gains} | {"prefilter"}
+    unknown = set(data) - keys
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)} for {law.label}; "
-                          f"allowed: {sorted(_KEYS[law])}")
-    missing = _REQUIRED[law] - set(data)
+                          f"allowed: {sorted(keys)}")
+    missing = sorted(g.key for g in law.gains if g.required and g.key not in data)
     if missing:
-        raise ConfigError(f"{where}: missing key(s) {sorted(missing)} for {law.label}")
-    values: dict[str, Any] = {}
-    for key, value in data.items():
-        name = _YAML_NAMES[key]
-        if key == "Q_diag":
-            values[name] = tuple(as_float_list(value, f"{where}.Q_diag", lo=0.0))
-        elif key == "R":
-            values[name] = as_float(value, f"{where}.R", lo=0.0, lo_open=True)
-        elif key in ("deriv_filter_radps", "u_limit"):
-            values[name] = None if value is None else as_float(value, f"{where}.{key}", lo=0.0,
-                                                               lo_open=True)
-        elif key == "prefilter":
-            if not isinstance(value, bool):
-                raise ConfigError(f"{where}.prefilter: expected true or false, got {value!r}")
-            values[name] = value
-        else:
-            values[name] = as_float(value, f"{where}.{key}")
-    return AxisGains(**values)
+        raise ConfigError(f"{where}: missing key(s) {missing} for {law.label}")
+    values = {g.key: _PARSE[g.kind](data[g.key], f"{where}.{g.key}") for g in law.gains if g.key in data}
+    prefilter = data.get("prefilter")
+    if prefilter is not None and not isinstance(prefilter, bool):
+        raise ConfigError(f"{where}.prefilter: expected true or false, got {prefilter!r}")
+    return AxisGains(law, values, prefilter)
 
 
 @dataclass(frozen=True)
@@ -173,11 +219,12 @@ class GainSet:
                 if axis not in section:
                     raise ConfigError(f"{where}.laws.{law.label}: missing axis '{axis}'")
                 entries[law, axis] = _parse_entry(law, section[axis], f"{where}.laws.{law.label}.{axis}")
-        for (law, axis), g in list(entries.items()):
-            if law.uses_lqr and law is not Law.LQR:
-                base = entries[Law.LQR, axis]
-                entries[law, axis] = replace(g, q_diag=g.q_diag if g.q_diag is not None else base.q_diag,
-                                             r=g.r if g.r is not None else base.r)
+        for (law, name), g in list(entries.items()):
+            base = entries[Law.LQR, name]
+            inherited = {gain.key: base.of_kind(gain.kind) for gain in law.gains
+                         if gain.kind in _WEIGHTS and g[gain.key] is None}
+            if inherited:
+                entries[law, name] = g.replace(**inherited)
         return cls(str(data.get("name", where)), plant, prefilter, entries)
 
     def gains(self, law: Law, axis: str) -> AxisGains:
@@ -190,13 +237,14 @@ class GainSet:
         """The YAML-ready mapping (inherited LQR weights written out explicitly)."""
         laws: dict[str, Any] = {}
         for (law, axis), g in self.entries.items():
+            items: dict[str, GainValue | bool] = {**g.values, "prefilter": g.prefilter}
             entry: dict[str, Any] = {}
-            for key in sorted(_KEYS[law]):
-                value = getattr(g, _YAML_NAMES[key])
+            for key in sorted(items):
+                value = items[key]
                 if value is None:
                     continue
                 entry[key] = list(value) if isinstance(value, tuple) else value
-            laws.setdefault(law.label, {})[axis] = entry
+            laws.setdefault(law.label, {})[str(axis)] = entry
         return {"name": self.name, "plant": self.plant, "prefilter": self.prefilter, "laws": laws}
 
 
@@ -246,25 +294,17 @@ def build_law(law: Law, gains: AxisGains, model: AxisModel, *, prefilter: bool =
     prefilter : bool
         The set's default for the unit-DC prefilter; ``gains.prefilter`` overrides it.
     """
+    if gains.law is not law:
+        raise ConfigError(f"{law.label}: given the gains of {gains.law.label}")
     use_prefilter = prefilter if gains.prefilter is None else gains.prefilter
-    n = gains.deriv_filter_radps
-    built: ControlLaw
-    if law is Law.PID:
-        built = PID(kp=gains.kp, ki=gains.ki, kd=gains.kd, deriv_filter_radps=n, u_limit=gains.u_limit)
-    elif law is Law.PD:
-        built = PD(kp=gains.kp, kd=gains.kd, deriv_filter_radps=n)
-    else:
-        if gains.q_diag is None or gains.r is None:
-            raise ConfigError(f"{law.label}: LQR weights Q_diag and R are missing")
-        k = lqr_gain(model, gains.q_diag, gains.r)
-        if law is Law.LQR:
-            built = LQR(k=k)
-        elif law is Law.P_LQR:
-            built = PLQR(k=k, kp=gains.kp)
-        elif law is Law.PD_LQR:
-            built = PDLQR(k=k, kp=gains.kp, kd=gains.kd, deriv_filter_radps=n)
-        else:
-            built = PD2LQR(k=k, kp=gains.kp, kd1=gains.kd1, kd2=gains.kd2, deriv_filter_radps=n)
+    k: tuple[float, ...] = ()
+    if law.uses_lqr:
+        weights = gains.lqr_weights()
+        if weights is None:
+            missing = [g.key for g in law.gains if g.kind in _WEIGHTS]
+            raise ConfigError(f"{law.label}: LQR weights {' and '.join(missing)} are missing")
+        k = lqr_gain(model, *weights)
+    built = make_law(law, gains.values, k)
     form = built.dc_form()
     if use_prefilter and form is not None:
         built.prefilter = unit_dc_prefilter(model, form)

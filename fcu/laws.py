@@ -27,6 +27,14 @@ PD-LQR     F·r − K·x + Kp·e − Kd·ẏ_f                            §3.5,
 PD2-LQR    F·r − K·x + Kp·e − Kd1·ẏ_f − Kd2·ÿ_f                 §3.6, Table 7
 =========  ===================================================  ==============
 
+Each law class also declares its gains once, as data: ``GAINS``, a tuple of
+:class:`Gain` records (YAML key, constructor keyword, parameter suffix, description,
+:class:`GainKind`, derivative order, required or optional, :class:`Tuning`), and
+``PARAM_PREFIX``, the first part of its parameter names. The gain sets
+(:mod:`fcu.gains`), the parameter table (:mod:`fcu.params`), the tuner and the
+generated documents all read that schema (``Law.gains``), and :func:`make_law`
+constructs a law from values keyed by it, so adding a gain to a law is one edit here.
+
 Derivatives act on the measurement, not the error: with a constant reference this
 is eq 49–52 exactly (dr/dt = 0) and a setpoint step gives no derivative kick. The
 hybrid laws are cascades: the outer P / PD / PD² loop on the output error closes
@@ -36,10 +44,11 @@ around the inner LQR state-feedback loop u = F·r − K·x, as §3.4–3.6 descr
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from enum import IntEnum
-from typing import Protocol
+from enum import Enum, IntEnum
+from types import MappingProxyType
+from typing import Any, ClassVar, Protocol
 
 from plant.errors import ConfigError, SimulationError
 
@@ -65,9 +74,26 @@ class Law(IntEnum):
         return self.name.replace("_", "").lower()
 
     @property
+    def gains(self) -> tuple[Gain, ...]:
+        """The law's gain schema (its class's ``GAINS``), in parameter-table order."""
+        return _CLASSES[self].GAINS
+
+    @property
+    def param_prefix(self) -> str:
+        """The first part of the law's parameter names (``PD2`` of ``PD2_R_D1``)."""
+        return _CLASSES[self].PARAM_PREFIX
+
+    def gain(self, key: str) -> Gain:
+        """The schema record of the gain with YAML key ``key``; KeyError if the law has none."""
+        for g in self.gains:
+            if g.key == key:
+                return g
+        raise KeyError(f"{self.label} has no gain {key!r}")
+
+    @property
     def uses_lqr(self) -> bool:
-        """True for the laws with an inner LQR state-feedback loop."""
-        return self in (Law.LQR, Law.P_LQR, Law.PD_LQR, Law.PD2_LQR)
+        """True for the laws with an inner LQR state-feedback loop (a Q diagonal in their schema)."""
+        return any(g.kind is GainKind.Q_DIAG for g in self.gains)
 
     @classmethod
     def parse(cls, text: str) -> Law:
@@ -78,6 +104,128 @@ class Law(IntEnum):
                 return law
         names = ", ".join(f"{law.cli} ({law.label})" for law in cls)
         raise ConfigError(f"unknown control law {text!r}; expected one of {names}")
+
+
+class GainKind(Enum):
+    """What a gain-schema entry is, which fixes its value type, range and encoding.
+
+    Members
+    -------
+    GAIN
+        A scalar gain (any finite real) on the output error, its integral or a
+        derivative of the measurement (see :attr:`Gain.order`).
+    FILTER
+        The derivative-filter bandwidth N in rad/s (> 0); None = raw backward difference
+        (stored as 0 in the parameter table).
+    LIMIT
+        A symmetric output clamp, unit of u (> 0); None = no clamp (stored as 0).
+    Q_DIAG
+        The LQR state weights, the diagonal of Q (each ≥ 0, one per state of the design
+        realisation); parameters ``Q1..Qn``.
+    R
+        The LQR input weight (> 0).
+
+    An optional ``FILTER`` or ``LIMIT`` defaults to None; an optional ``Q_DIAG`` or ``R``
+    (the hybrids' inner LQR) defaults to the LQR entry's of the same axis.
+    """
+
+    GAIN = "gain"
+    FILTER = "filter"
+    LIMIT = "limit"
+    Q_DIAG = "q_diag"
+    R = "r"
+
+
+class Tuning(Enum):
+    """How the tuner (``fcu-tune``) varies a gain.
+
+    Members
+    -------
+    FIXED
+        Kept from the starting entry.
+    LINEAR
+        Varied within the gain bounds.
+    LOG
+        Each element varied as its log10 (an LQR weight); R is then fixed at 1, since
+        R only scales Q.
+    LOG_ON_REQUEST
+        As ``LOG``, only when Q tuning is asked for (``fcu-tune --tune-q``).
+    """
+
+    FIXED = "fixed"
+    LINEAR = "linear"
+    LOG = "log"
+    LOG_ON_REQUEST = "log on request"
+
+
+#: A gain's value: a float, the Q diagonal, or None (see :class:`GainKind`).
+GainValue = float | tuple[float, ...] | None
+
+
+@dataclass(frozen=True)
+class Gain:
+    """One entry of a law's gain schema: everything the gain sets, parameter table,
+    tuner and documents need to know about one gain.
+
+    Attributes
+    ----------
+    key : str
+        The key in a gain-set YAML entry and in :class:`fcu.gains.AxisGains` (``Kd1``).
+    name : str
+        The Python name: the law constructor's keyword for a ``GAIN``, ``FILTER`` or
+        ``LIMIT`` (``kd1``), and the tuner's variable name (``log10_q0`` for Q).
+    suffix : str
+        The parameter name's last part (``D1`` of ``PD2_R_D1``); for ``Q_DIAG`` the
+        stem of ``Q1..Qn``.
+    kind : GainKind
+        What the value is.
+    text : str
+        One-line description for the parameter table; ``{u}`` stands for the unit of
+        the axis output (rad or m), ``{k}`` for the index of a Q entry.
+    order : int or None
+        ``GAIN`` only: the derivative order of the output error the gain multiplies
+        (−1 its integral, 0 the error, 1 and 2 the first and second derivatives of the
+        measurement); None for the other kinds.
+    required : bool
+        Whether a gain-set entry must give it (else see :class:`GainKind` for the default).
+    tuning : Tuning
+        How the tuner varies it.
+    """
+
+    key: str
+    name: str
+    suffix: str
+    kind: GainKind
+    text: str
+    order: int | None = None
+    required: bool = True
+    tuning: Tuning = Tuning.FIXED
+
+    def __post_init__(self) -> None:
+        if (self.order is None) == (self.kind is GainKind.GAIN):
+            raise ConfigError(f"gain {self.key}: an order is given exactly for kind GAIN")
+        allowed = {GainKind.GAIN: (Tuning.FIXED, Tuning.LINEAR),
+                   GainKind.Q_DIAG: (Tuning.FIXED, Tuning.LOG, Tuning.LOG_ON_REQUEST)}
+        if self.tuning not in allowed.get(self.kind, (Tuning.FIXED,)):
+            raise ConfigError(f"gain {self.key}: a {self.kind.value} cannot be tuned {self.tuning.value}")
+
+
+def _lqr_weights(*, inner: bool) -> tuple[Gain, Gain]:
+    """Q and R of the LQR law (``inner=False``) or of a hybrid's inner LQR loop, which
+    inherits them from the LQR entry when omitted and tunes Q only on request."""
+    lqr = "inner LQR" if inner else "LQR"
+    return (Gain("Q_diag", "q", "Q", GainKind.Q_DIAG,
+                 f"{lqr} state weight Q[{{k}},{{k}}] (state {{k}} of the design realisation)",
+                 required=not inner, tuning=Tuning.LOG_ON_REQUEST if inner else Tuning.LOG),
+            Gain("R", "r", "R", GainKind.R, f"{lqr} input weight R (> 0)", required=not inner))
+
+
+_KP = Gain("Kp", "kp", "P", GainKind.GAIN, "proportional gain Kp, u per {u} of error",
+           order=0, tuning=Tuning.LINEAR)
+_KD = Gain("Kd", "kd", "D", GainKind.GAIN, "derivative gain Kd on the measurement, u per {u}/s",
+           order=1, tuning=Tuning.LINEAR)
+_FILTER = Gain("deriv_filter_radps", "deriv_filter_radps", "DFLT", GainKind.FILTER,
+               "derivative filter bandwidth N of N s/(s+N); 0 = raw difference", required=False)
 
 
 class Measurement(Protocol):
@@ -249,6 +397,16 @@ class PID:
     """
 
     law = Law.PID
+    PARAM_PREFIX: ClassVar[str] = "PID"
+    GAINS: ClassVar[tuple[Gain, ...]] = (
+        _KP,
+        Gain("Ki", "ki", "I", GainKind.GAIN, "integral gain Ki, u per {u} s of integrated error",
+             order=-1, tuning=Tuning.LINEAR),
+        _KD,
+        _FILTER,
+        Gain("u_limit", "u_limit", "ULIM", GainKind.LIMIT,
+             "output clamp |u| <= ULIM (axis input unit) with anti-windup; 0 = none", required=False),
+    )
 
     def __init__(self, *, kp: float, ki: float, kd: float, deriv_filter_radps: float | None = None,
                  prefilter: float = 1.0, u_limit: float | None = None) -> None:
@@ -308,6 +466,8 @@ class PD:
     """
 
     law = Law.PD
+    PARAM_PREFIX: ClassVar[str] = "PD"
+    GAINS: ClassVar[tuple[Gain, ...]] = (_KP, _KD, _FILTER)
 
     def __init__(self, *, kp: float, kd: float, deriv_filter_radps: float | None = None,
                  prefilter: float = 1.0) -> None:
@@ -344,6 +504,8 @@ class _LQRCascade:
     """
 
     law: Law
+    PARAM_PREFIX: ClassVar[str]
+    GAINS: ClassVar[tuple[Gain, ...]]
 
     def __init__(self, *, k: Sequence[float], kp: float = 0.0, kd1: float = 0.0, kd2: float = 0.0,
                  deriv_filter_radps: float | None = None, prefilter: float = 1.0) -> None:
@@ -410,6 +572,8 @@ class LQR(_LQRCascade):
     """
 
     law = Law.LQR
+    PARAM_PREFIX: ClassVar[str] = "LQR"
+    GAINS: ClassVar[tuple[Gain, ...]] = _lqr_weights(inner=False)
 
     def __init__(self, *, k: Sequence[float], prefilter: float = 1.0) -> None:
         super().__init__(k=k, prefilter=prefilter)
@@ -419,6 +583,8 @@ class PLQR(_LQRCascade):
     """P-LQR, §3.4 (Table 5): ``u = F·r − K·x + Kp·(F·r − y)``."""
 
     law = Law.P_LQR
+    PARAM_PREFIX: ClassVar[str] = "PLQR"
+    GAINS: ClassVar[tuple[Gain, ...]] = (_KP, *_lqr_weights(inner=True))
 
     def __init__(self, *, k: Sequence[float], kp: float, prefilter: float = 1.0) -> None:
         super().__init__(k=k, kp=kp, prefilter=prefilter)
@@ -428,6 +594,8 @@ class PDLQR(_LQRCascade):
     """PD-LQR, §3.5 (Table 6): ``u = F·r − K·x + Kp·(F·r − y) − Kd·ẏ_f``."""
 
     law = Law.PD_LQR
+    PARAM_PREFIX: ClassVar[str] = "PDLQR"
+    GAINS: ClassVar[tuple[Gain, ...]] = (_KP, _KD, _FILTER, *_lqr_weights(inner=True))
 
     def __init__(self, *, k: Sequence[float], kp: float, kd: float,
                  deriv_filter_radps: float | None = None, prefilter: float = 1.0) -> None:
@@ -443,8 +611,45 @@ class PD2LQR(_LQRCascade):
     """
 
     law = Law.PD2_LQR
+    PARAM_PREFIX: ClassVar[str] = "PD2"
+    GAINS: ClassVar[tuple[Gain, ...]] = (
+        _KP,
+        Gain("Kd1", "kd1", "D1", GainKind.GAIN,
+             "first-derivative gain Kd1 on the measurement, u per {u}/s", order=1, tuning=Tuning.LINEAR),
+        Gain("Kd2", "kd2", "D2", GainKind.GAIN,
+             "second-derivative gain Kd2 on the measurement, u per {u}/s^2", order=2, tuning=Tuning.LINEAR),
+        _FILTER,
+        *_lqr_weights(inner=True),
+    )
 
     def __init__(self, *, k: Sequence[float], kp: float, kd1: float, kd2: float,
                  deriv_filter_radps: float | None = None, prefilter: float = 1.0) -> None:
         super().__init__(k=k, kp=kp, kd1=kd1, kd2=kd2, deriv_filter_radps=deriv_filter_radps,
                          prefilter=prefilter)
+
+
+#: Each law's class, for its schema and its constructor.
+_CLASSES: Mapping[Law, type[PID] | type[PD] | type[_LQRCascade]] = MappingProxyType(
+    {cls.law: cls for cls in (PID, PD, LQR, PLQR, PDLQR, PD2LQR)})
+
+
+def make_law(law: Law, gains: Mapping[str, Any], k: Sequence[float] = ()) -> ControlLaw:
+    """Construct ``law`` from its schema's values.
+
+    Parameters
+    ----------
+    law : Law
+        Which law.
+    gains : mapping of str to value
+        By :attr:`Gain.key`; the ``GAIN``, ``FILTER`` and ``LIMIT`` entries of the
+        law's schema are passed to its constructor by :attr:`Gain.name` (the LQR
+        weights are not: they enter through ``k``).
+    k : sequence of float
+        The LQR gain K (laws with an inner LQR loop only).
+    """
+    kwargs: dict[str, Any] = {g.name: gains[g.key] for g in law.gains
+                              if g.kind in (GainKind.GAIN, GainKind.FILTER, GainKind.LIMIT)}
+    if law.uses_lqr:
+        kwargs["k"] = k
+    built: ControlLaw = _CLASSES[law](**kwargs)
+    return built

@@ -17,39 +17,28 @@ The table, in its stable order (the MAVLink ``param_index``):
   3 land; 2 is refused).
 * **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
   standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
-* **Gains** of every law on every axis; the axis letter is R, P, Y, Z for roll, pitch,
-  yaw, z. ``<A>`` below is that letter, ``Q1..Qn`` the diagonal of the LQR weight Q
-  (n = the gain set's state count for that axis: 3 for roll and pitch of the paper
-  plant, 2 otherwise):
-
-  =========  ========================================================================
-  law        parameters
-  =========  ========================================================================
-  PID        ``PID_<A>_P``, ``PID_<A>_I``, ``PID_<A>_D``, ``PID_<A>_DFLT``, ``PID_<A>_ULIM``
-  PD         ``PD_<A>_P``, ``PD_<A>_D``, ``PD_<A>_DFLT``
-  LQR        ``LQR_<A>_Q1..Qn``, ``LQR_<A>_R``
-  P-LQR      ``PLQR_<A>_P``, ``PLQR_<A>_Q1..Qn``, ``PLQR_<A>_R``
-  PD-LQR     ``PDLQR_<A>_P``, ``PDLQR_<A>_D``, ``PDLQR_<A>_DFLT``, ``PDLQR_<A>_Q1..Qn``,
-             ``PDLQR_<A>_R``
-  PD2-LQR    ``PD2_<A>_P``, ``PD2_<A>_D1``, ``PD2_<A>_D2``, ``PD2_<A>_DFLT``,
-             ``PD2_<A>_Q1..Qn``, ``PD2_<A>_R``
-  =========  ========================================================================
-
-  ``DFLT`` is the derivative-filter bandwidth N in rad/s (0 = raw difference, the gain
-  set's ``None``), ``ULIM`` the PID output clamp (0 = none). The hybrids carry their own
-  Q and R, defaulting to the gain set's resolved (inherited) values.
+* **Gains** of every law on every axis, one parameter per entry of the law's gain
+  schema (:attr:`fcu.laws.Law.gains`, in schema order), named
+  ``<PREFIX>_<A>_<SUFFIX>``: the law's :attr:`~fcu.laws.Law.param_prefix`, the axis
+  letter R, P, Y, Z for roll, pitch, yaw, z, and the gain's
+  :attr:`~fcu.laws.Gain.suffix`. A Q diagonal becomes ``Q1..Qn`` (n = the gain set's
+  state count for that axis: 3 for roll and pitch of the paper plant, 2 otherwise). A
+  derivative-filter bandwidth or output limit of 0 is the gain set's ``None`` (raw
+  difference, no limit). The hybrids carry their own Q and R, defaulting to the gain
+  set's resolved (inherited) values. ``docs/mavlink.md`` lists them all (generated).
 * **Airframe** — ``AF_MASS``, ``AF_ARM_LEN``, ``AF_THRUST_B``, ``AF_DRAG_D``, ``AF_IXX``,
   ``AF_IYY``, ``AF_IZZ``, ``AF_ROTOR_JR``, ``AF_OMEGA_MIN``, ``AF_OMEGA_MAX``,
   ``AF_MOTOR_TAU``, ``AF_G``: the :class:`plant.airframe.Airframe` fields, SI units.
 
 Ranges. Gains may be anything in ±1e6: the paper tuned within ±150, but its own PID z
 Kp is 98.96 and the nonlinear set has gains above 150, so ±150 would refuse shipped
-values; ±1e6 only stops absurd inputs. Q ≥ 0 (≤ 1e12), R > 0 (min 1e-9), DFLT in
-[0, 1e5] rad/s. Airframe ranges are generous physical bounds, strictly positive where
-:class:`~plant.airframe.Airframe` requires it; a value that breaks the airframe's own
-cross-field rules (``omega_min < omega_max``, hover reachable) is refused by building
-the :class:`~plant.airframe.Airframe`. LQR weights get range checks only: the firmware
-re-solves the LQR when they change and may still reject the result.
+values; ±1e6 only stops absurd inputs. Q ≥ 0 (≤ 1e12), R > 0 (min 1e-9), a
+derivative-filter bandwidth in [0, 1e5] rad/s. Airframe ranges are generous physical
+bounds, strictly positive where :class:`~plant.airframe.Airframe` requires it; a value
+that breaks the airframe's own cross-field rules (``omega_min < omega_max``, hover
+reachable) is refused by building the :class:`~plant.airframe.Airframe`. LQR weights get
+range checks only: the firmware re-solves the LQR when they change and may still reject
+the result.
 
 Values are stored as Python ``float`` (REAL32) or ``int`` (INT32), never numpy
 scalars. On MAVLink a REAL32 travels as a float32, so the bridge stores the
@@ -83,12 +72,11 @@ from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import yaml
 
 from fcu.gains import AxisGains, GainSet
-from fcu.laws import Law
+from fcu.laws import GainKind, GainValue, Law
 from fcu.paramspec import MAX_NAME_LEN, ParamKind, ParamSpec
 from fcu.paramspec import format_value as _fmt
 from plant.airframe import Airframe
@@ -106,21 +94,18 @@ LQR_R_MIN = 1e-9
 #: Upper bound of a derivative-filter bandwidth, rad/s.
 DFLT_MAX_RADPS = 1e5
 
-_LAW_PREFIX: dict[Law, str] = {Law.PID: "PID", Law.PD: "PD", Law.LQR: "LQR", Law.P_LQR: "PLQR",
-                               Law.PD_LQR: "PDLQR", Law.PD2_LQR: "PD2"}
 _AXIS_LETTER: dict[str, str] = {"roll": "R", "pitch": "P", "yaw": "Y", "z": "Z"}
 _AXIS_UNIT: dict[str, str] = {"roll": "rad", "pitch": "rad", "yaw": "rad", "z": "m"}
-#: Per law, the scalar gains in table order: (name suffix, AxisGains field).
-_GAIN_FIELDS: dict[Law, tuple[tuple[str, str], ...]] = {
-    Law.PID: (("P", "kp"), ("I", "ki"), ("D", "kd"), ("DFLT", "deriv_filter_radps"), ("ULIM", "u_limit")),
-    Law.PD: (("P", "kp"), ("D", "kd"), ("DFLT", "deriv_filter_radps")),
-    Law.LQR: (),
-    Law.P_LQR: (("P", "kp"),),
-    Law.PD_LQR: (("P", "kp"), ("D", "kd"), ("DFLT", "deriv_filter_radps")),
-    Law.PD2_LQR: (("P", "kp"), ("D1", "kd1"), ("D2", "kd2"), ("DFLT", "deriv_filter_radps")),
+#: Range and unit of a gain parameter of each kind: (min, max, unit).
+_KIND_RANGE: dict[GainKind, tuple[float, float, str]] = {
+    GainKind.GAIN: (-GAIN_LIMIT, GAIN_LIMIT, ""),
+    GainKind.FILTER: (0.0, DFLT_MAX_RADPS, "rad/s"),
+    GainKind.LIMIT: (0.0, GAIN_LIMIT, ""),
+    GainKind.Q_DIAG: (0.0, LQR_WEIGHT_MAX, ""),
+    GainKind.R: (LQR_R_MIN, LQR_WEIGHT_MAX, ""),
 }
-#: The AxisGains fields whose ``None`` is stored as 0.
-_ZERO_IS_NONE = frozenset({"deriv_filter_radps", "u_limit"})
+#: The kinds whose ``None`` (raw difference, no limit) is stored as 0.
+_ZERO_IS_NONE = (GainKind.FILTER, GainKind.LIMIT)
 
 #: Airframe parameters: name -> (Airframe field, unit, min, max, description).
 _AIRFRAME: dict[str, tuple[str, str, float, float, str]] = {
@@ -141,44 +126,30 @@ _AIRFRAME: dict[str, tuple[str, str, float, float, str]] = {
 
 
 def _gain_name(law: Law, axis: str, suffix: str) -> str:
-    return f"{_LAW_PREFIX[law]}_{_AXIS_LETTER[axis]}_{suffix}"
+    return f"{law.param_prefix}_{_AXIS_LETTER[axis]}_{suffix}"
 
 
-def _gain_spec(law: Law, axis: str, suffix: str, attr: str, value: float | None) -> ParamSpec:
-    u = _AXIS_UNIT[axis]
+def _gain_specs(law: Law, axis: str, g: AxisGains, base: AxisGains) -> list[ParamSpec]:
+    """The parameters of ``law``'s gain schema on ``axis``, in schema order (a Q diagonal
+    as ``Q1..Qn``), defaults from ``g``; LQR weights ``g`` lacks come from ``base``, the
+    set's LQR entry."""
     group = f"{law.label} {axis}"
-    name = _gain_name(law, axis, suffix)
-    default = 0.0 if value is None else value
-    if attr == "deriv_filter_radps":
-        return ParamSpec(name, "REAL32", default, 0.0, DFLT_MAX_RADPS, "rad/s",
-                         f"{group}: derivative filter bandwidth N of N s/(s+N); 0 = raw difference", group)
-    if attr == "u_limit":
-        return ParamSpec(name, "REAL32", default, 0.0, GAIN_LIMIT, "",
-                         f"{group}: output clamp |u| <= ULIM (axis input unit) with anti-windup; "
-                         "0 = none", group)
-    text = {
-        "kp": f"proportional gain Kp, u per {u} of error",
-        "ki": f"integral gain Ki, u per {u} s of integrated error",
-        "kd": f"derivative gain Kd on the measurement, u per {u}/s",
-        "kd1": f"first-derivative gain Kd1 on the measurement, u per {u}/s",
-        "kd2": f"second-derivative gain Kd2 on the measurement, u per {u}/s^2",
-    }[attr]
-    return ParamSpec(name, "REAL32", default, -GAIN_LIMIT, GAIN_LIMIT, "", f"{group}: {text}", group)
-
-
-def _lqr_specs(law: Law, axis: str, g: AxisGains, base: AxisGains) -> list[ParamSpec]:
-    group = f"{law.label} {axis}"
-    q_diag = g.q_diag if g.q_diag is not None else base.q_diag
-    r = g.r if g.r is not None else base.r
-    if q_diag is None or r is None:
-        raise ConfigError(f"gain set: {group} has no LQR weights Q_diag and R")
-    inner = "" if law is Law.LQR else "inner "
-    specs = [ParamSpec(_gain_name(law, axis, f"Q{k}"), "REAL32", q, 0.0, LQR_WEIGHT_MAX, "",
-                       f"{group}: {inner}LQR state weight Q[{k},{k}] (state {k} of the design realisation)",
-                       group)
-             for k, q in enumerate(q_diag, start=1)]
-    specs.append(ParamSpec(_gain_name(law, axis, "R"), "REAL32", r, LQR_R_MIN, LQR_WEIGHT_MAX, "",
-                           f"{group}: {inner}LQR input weight R (> 0)", group))
+    specs: list[ParamSpec] = []
+    for gain in law.gains:
+        lo, hi, unit = _KIND_RANGE[gain.kind]
+        value = g[gain.key]
+        if value is None and gain.kind not in _ZERO_IS_NONE:
+            value = base.of_kind(gain.kind)
+            if value is None:
+                raise ConfigError(f"gain set: {group} has no {gain.key}")
+        if isinstance(value, tuple):
+            specs.extend(ParamSpec(_gain_name(law, axis, f"{gain.suffix}{k}"), "REAL32", q, lo, hi, unit,
+                                   f"{group}: {gain.text.format(u=_AXIS_UNIT[axis], k=k)}", group)
+                         for k, q in enumerate(value, start=1))
+        else:
+            specs.append(ParamSpec(_gain_name(law, axis, gain.suffix), "REAL32",
+                                   0.0 if value is None else value, lo, hi, unit,
+                                   f"{group}: {gain.text.format(u=_AXIS_UNIT[axis])}", group))
     return specs
 
 
@@ -239,11 +210,7 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> tuple[ParamSpec, ..
     ]
     for law in Law:
         for axis in AXES:
-            g = gains.gains(law, axis)
-            specs.extend(_gain_spec(law, axis, suffix, attr, getattr(g, attr))
-                         for suffix, attr in _GAIN_FIELDS[law])
-            if law.uses_lqr:
-                specs.extend(_lqr_specs(law, axis, g, gains.gains(Law.LQR, axis)))
+            specs.extend(_gain_specs(law, axis, gains.gains(law, axis), gains.gains(Law.LQR, axis)))
     for name, (attr, unit, lo, hi, text) in _AIRFRAME.items():
         specs.append(ParamSpec(name, "REAL32", getattr(airframe, attr), lo, hi, unit, text, "Airframe"))
     return tuple(specs)
@@ -475,19 +442,19 @@ class ParamStore:
         entries: dict[tuple[Law, str], AxisGains] = {}
         for law in Law:
             for axis in AXES:
-                kw: dict[str, Any] = {}
-                for suffix, attr in _GAIN_FIELDS[law]:
-                    x = read(_gain_name(law, axis, suffix))
-                    kw[attr] = None if attr in _ZERO_IS_NONE and x == 0.0 else x
-                if law.uses_lqr:
-                    q: list[float] = []
-                    while _gain_name(law, axis, f"Q{len(q) + 1}") in values:
-                        q.append(read(_gain_name(law, axis, f"Q{len(q) + 1}")))
-                    if not q:
-                        raise ConfigError(f"parameter table has no {_gain_name(law, axis, 'Q1')}")
-                    kw["q_diag"] = tuple(q)
-                    kw["r"] = read(_gain_name(law, axis, "R"))
-                entries[law, axis] = AxisGains(**kw)
+                kw: dict[str, GainValue] = {}
+                for gain in law.gains:
+                    if gain.kind is GainKind.Q_DIAG:
+                        q: list[float] = []
+                        while _gain_name(law, axis, f"{gain.suffix}{len(q) + 1}") in values:
+                            q.append(read(_gain_name(law, axis, f"{gain.suffix}{len(q) + 1}")))
+                        if not q:
+                            raise ConfigError(f"parameter table has no {_gain_name(law, axis, gain.suffix)}1")
+                        kw[gain.key] = tuple(q)
+                    else:
+                        x = read(_gain_name(law, axis, gain.suffix))
+                        kw[gain.key] = None if gain.kind in _ZERO_IS_NONE and x == 0.0 else x
+                entries[law, axis] = AxisGains(law, kw)
         return GainSet(self._gains_name, self._plant, bool(read("FCU_PREFILT")), entries)
 
     # -- persistence ----------------------------------------------------------------

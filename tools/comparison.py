@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping, Sequence
 from functools import lru_cache
 
 from fcu.gains import GainSet, load_gain_set
-from fcu.laws import Law
+from fcu.laws import GainKind, Law
 from plant.config import load_package_yaml
 from plant.linear import AXES
 from tools import paper_tables as pt
@@ -129,22 +129,28 @@ def _versus(pd2: float, other: float, metric: str) -> str:
     return _pct(rel) if math.isfinite(rel) else f"{'−' if pd2 > other else '+'}{_num(abs(pd2 - other))} abs"
 
 
+#: The derivative orders of the scalar gains (:attr:`fcu.laws.Gain.order`), in the
+#: column order of :func:`block_gains`.
+_GAIN_ORDERS = (0, -1, 1, 2)
+
+
 def block_gains() -> str:
     """The tuned set: every entry's gains (Markdown table)."""
     gains = load_gain_set(TUNED)
-    lines = ["| law | axis | Kp | Ki | Kd / Kd1 | Kd2 | Q diagonal (R = 1) | N, rad/s |",
-             "|---|---|---|---|---|---|---|---|"]
+    # One column per derivative order of the scalar gains, titled with the laws' keys.
+    titles = [" / ".join(sorted({gain.key for law in Law for gain in law.gains if gain.order == order}))
+              for order in _GAIN_ORDERS]
+    lines = ["| law | axis | " + " | ".join(titles) + " | Q diagonal (R = 1) | N, rad/s |",
+             "|---|---|" + "---|" * (len(titles) + 2)]
     for law in pt.PAPER_ORDER:
+        orders = {gain.order for gain in law.gains}
         for axis in TABLE_AXES:
             g = gains.gains(law, axis)
-            used = {"kp": law is not Law.LQR, "ki": law is Law.PID,
-                    "kd": law in (Law.PD, Law.PID, Law.PD_LQR), "kd1": law is Law.PD2_LQR,
-                    "kd2": law is Law.PD2_LQR}
-            kd = g.kd1 if law is Law.PD2_LQR else g.kd
-            cells = [_num(g.kp) if used["kp"] else "", _num(g.ki) if used["ki"] else "",
-                     _num(kd) if used["kd"] or used["kd1"] else "", _num(g.kd2) if used["kd2"] else ""]
-            q = ", ".join(f"{v:.4g}" for v in g.q_diag) if law.uses_lqr and g.q_diag else ""
-            n = f"{g.deriv_filter_radps:g}" if g.deriv_filter_radps and law is not Law.LQR else ""
+            cells = [_num(g.by_order(order)) if order in orders else "" for order in _GAIN_ORDERS]
+            weights = g.lqr_weights()
+            q = ", ".join(f"{v:.4g}" for v in weights[0]) if weights else ""
+            filt = g.of_kind(GainKind.FILTER)
+            n = f"{filt:g}" if filt else ""
             lines.append(f"| {law.label} | {axis} | " + " | ".join(cells) + f" | {q} | {n} |")
     lines.append("")
     lines.append(f"Prefilter (unit-DC reference gain) {'on' if gains.prefilter else 'off'} for every law.")

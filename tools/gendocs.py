@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from fcu.gains import build_law, load_gain_set
-from fcu.laws import Law
+from fcu.laws import GainKind, Law
 from plant.airframe import load_airframe
 from plant.errors import EmulatorError
 from plant.linear import AXES, paper_plants
@@ -50,22 +50,25 @@ def block_tables_1khz() -> str:
                                   "Each cell: ours / paper (relative deviation).")
 
 
+#: How an equation writes the term of a scalar gain of each derivative order (sign, factor).
+_TERM = {-1: ("+", "∫e dt"), 0: ("+", "e"), 1: ("−", "ẏ_f"), 2: ("−", "ÿ_f")}
+
+
 def _equation(law: Law, axis: str) -> str:
+    """The law with the paper's gains substituted, term by term from its gain schema."""
     g = load_gain_set("paper").gains(law, axis)
-    n = f", N = {g.deriv_filter_radps:g} rad/s" if g.deriv_filter_radps else ""
-    if law is Law.PID:
-        return f"u = {g.kp}·e + {g.ki}·∫e dt − {g.kd}·ẏ_f{n}"
-    if law is Law.PD:
-        return f"u = {g.kp}·e − {g.kd}·ẏ_f{n}"
-    k = getattr(build_law(law, g, paper_plants()[axis]), "k", ())
-    inner = "r − [" + ", ".join(f"{v:.4f}" for v in k) + "]·x"
-    if law is Law.LQR:
-        return f"u = {inner}"
-    if law is Law.P_LQR:
-        return f"u = {inner} + {g.kp}·e"
-    if law is Law.PD_LQR:
-        return f"u = {inner} + {g.kp}·e − {g.kd}·ẏ_f{n}"
-    return f"u = {inner} + {g.kp}·e − {g.kd1}·ẏ_f − {g.kd2}·ÿ_f{n}"
+    terms: list[tuple[str, str]] = []
+    if law.uses_lqr:
+        k = getattr(build_law(law, g, paper_plants()[axis]), "k", ())
+        terms.append(("+", "r − [" + ", ".join(f"{v:.4f}" for v in k) + "]·x"))
+    for gain in law.gains:
+        if gain.order is not None:
+            sign, factor = _TERM[gain.order]
+            terms.append((sign, f"{g[gain.key]}·{factor}"))
+    head = terms[0][1] if terms[0][0] == "+" else f"−{terms[0][1]}"
+    n = g.of_kind(GainKind.FILTER)
+    return "u = " + head + "".join(f" {sign} {term}" for sign, term in terms[1:]) + (
+        f", N = {n:g} rad/s" if n else "")
 
 
 def block_loops() -> str:
@@ -108,7 +111,7 @@ def block_highgain() -> str:
              "|---|---|---|---|---|---|"]
     for axis in sorted(AXES, key=pt.TABLE_OF_AXIS.__getitem__):
         g = gains.gains(Law.PD_LQR, axis)
-        tau = g.kd / g.kp
+        tau = g.by_order(1) / g.by_order(0)
         rise, settle = tau * math.log(9.0), tau * math.log(50.0)
         ref = paper[axis][Law.PD_LQR.label]
         lines.append(f"| {axis} | {tau:.5f} | {rise:.5f} | {settle:.5f} | {ref[0]} / {ref[1]} | "
@@ -118,8 +121,6 @@ def block_highgain() -> str:
 
 def block_scale() -> str:
     """The common factor s on the printed outer gains that brings each hybrid row closest."""
-    from dataclasses import replace
-
     from fcu.simulate import simulate_step
 
     gains = load_gain_set("paper")
@@ -135,7 +136,8 @@ def block_scale() -> str:
             best: tuple[float, float, float, float] | None = None
             first: tuple[float, float] | None = None
             for f in factors:
-                g = replace(g0, kp=g0.kp * f, kd=g0.kd * f, kd1=g0.kd1 * f, kd2=g0.kd2 * f)
+                g = g0.replace(**{gain.key: g0.by_order(gain.order) * f
+                                  for gain in law.gains if gain.order is not None})
                 try:
                     run = simulate_step(plants[axis], build_law(law, g, plants[axis]), dt=1e-3)
                     m = step_metrics(run.t_s, run.y)

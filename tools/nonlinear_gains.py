@@ -52,7 +52,7 @@ import numpy as np
 import yaml
 
 from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
-from fcu.laws import Law
+from fcu.laws import GainKind, GainValue, Law
 from fcu.mixer import mix
 from fcu.profile import hover_axis_models
 from fcu.simulate import StepRun, simulate_nonlinear_step
@@ -99,36 +99,34 @@ def yaw_reach_bound(airframe: Airframe, t_s: float = 0.5) -> float:
 
 
 def start_gains(law: Law, axis: str, af: Airframe) -> AxisGains:
-    """Pole-placement start of ``law`` on ``axis`` (step 1 of the module docstring).
+    """Pole-placement start of ``law`` on ``axis`` (step 1 of the module docstring),
+    each gain of the law's schema (:attr:`fcu.laws.Law.gains`) set by what it is.
 
-    PD: ``Kp = ω²/b``, ``Kd = 2ω/b`` (N m/rad and N m s/rad on the angles, N/m and
-    N s/m on z). PID: poles ``(s + ω)²(s + ω/10)``, the integral's zero next to the slow
-    pole. LQR family: ``Q = diag(q1, q2)``, R = 1 on ``ÿ = b u`` gives
+    On ``ÿ = b u``, a loop on the error and its first and second derivatives (gain
+    orders 0, 1, 2) with both poles at ``-ω`` has the gains ``ω²/b``, ``2ω/b`` and
+    ``1/b`` (N m/rad, N m s/rad, N m s²/rad on the angles; N/m, N s/m, N s²/m on z).
+    With an integral (order −1, PID) the poles are ``(s + ω)²(s + ω/10)``, the
+    integral's zero next to the slow pole. LQR family: ``Q = diag(q1, q2)``, R = 1 gives
     ``K = (√q1, √(q2 + 2√q1/b))``; ``q1 = (ω²/b)²``, ``q2 = 2ω²/b²`` put both poles at
     ``-ω``; the outer gains (added to the LQR's) start at :data:`OUTER_START_FRACTION`
-    of the PD's ``ω²/b``, ``2ω/b`` and, for Kd2, ``1/b`` (N m s²/rad, N s²/m), so that
-    the tuner, which scales each variable by its start, moves them on the axis's scale.
-    Every entry carries the derivative filter :data:`DERIV_FILTER_RADPS` where the law
-    has one.
+    of the gains above, so that the tuner, which scales each variable by its start,
+    moves them on the axis's scale. Every derivative filter is
+    :data:`DERIV_FILTER_RADPS`; no output limit.
     """
     b = float(hover_axis_models(af)[axis].b[1, 0])
     w = OMEGA_RADPS
-    n = DERIV_FILTER_RADPS
-    if law is Law.PD:
-        return AxisGains(kp=w * w / b, kd=2.0 * w / b, deriv_filter_radps=n)
-    if law is Law.PID:
+    by_order: dict[int, float]
+    if any(g.order == -1 for g in law.gains):
         p = np.poly([-w, -w, -w / 10])
-        return AxisGains(kp=float(p[2] / b), ki=float(p[3] / b), kd=float(p[1] / b), deriv_filter_radps=n)
-    q = ((w * w / b) ** 2, 2.0 * w * w / b**2)
-    f = OUTER_START_FRACTION
-    if law is Law.LQR:
-        return AxisGains(q_diag=q, r=1.0)
-    if law is Law.P_LQR:
-        return AxisGains(kp=f * w * w / b, q_diag=q, r=1.0)
-    if law is Law.PD_LQR:
-        return AxisGains(kp=f * w * w / b, kd=f * 2.0 * w / b, q_diag=q, r=1.0, deriv_filter_radps=n)
-    return AxisGains(kp=f * w * w / b, kd1=f * 2.0 * w / b, kd2=f / b, q_diag=q, r=1.0,
-                     deriv_filter_radps=n)
+        by_order = {-1: float(p[3] / b), 0: float(p[2] / b), 1: float(p[1] / b)}
+    else:
+        f = OUTER_START_FRACTION if law.uses_lqr else 1.0
+        by_order = {0: f * w * w / b, 1: f * 2.0 * w / b, 2: f / b}
+    by_kind: dict[GainKind, GainValue] = {
+        GainKind.FILTER: DERIV_FILTER_RADPS, GainKind.LIMIT: None,
+        GainKind.Q_DIAG: ((w * w / b) ** 2, 2.0 * w * w / b**2), GainKind.R: 1.0}
+    return AxisGains(law, {g.key: by_kind[g.kind] if g.order is None else by_order[g.order]
+                           for g in law.gains})
 
 
 def start_set(af: Airframe) -> GainSet:
@@ -260,7 +258,8 @@ def tune_entry(law: Law, axis: str, entries: Mapping[str, AxisGains], af: Airfra
 
     # Ki >= 0: a negative integral gain leaves a slow real pole in the right half plane
     # (near -Ki/Kp rad/s), invisible within the 3 s horizon but unstable in flight.
-    lower = np.where(np.array(problem.names) == "ki", np.maximum(problem.lower, 0.0), problem.lower)
+    integral = [g.name for g in law.gains if g.order == -1]
+    lower = np.where(np.isin(problem.names, integral), np.maximum(problem.lower, 0.0), problem.lower)
     problem = replace(problem, fly=fly_firmware, lower=lower)
     return tuner.tune(problem, starts=starts, seed=seed, maxiter=maxiter, report=report)
 

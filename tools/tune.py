@@ -15,15 +15,16 @@ Usage::
              [--maxiter N] [--tune-q] [--prefilter|--no-prefilter] [--effort-weight RHO]
              [--stride N] [--margin M]
 
-Decision variables (:func:`decision_variables`)
-    PD: Kp, Kd · PID: Kp, Ki, Kd · P-LQR: Kp · PD-LQR: Kp, Kd · PD2-LQR: Kp, Kd1, Kd2,
-    each within the paper's gain bounds (``spec.tuning.gain_bounds`` of
-    ``paper_data.yaml``, ±150; a ``--spec FILE`` may give its own). LQR: the diagonal of
-    Q in log10 space, each ``log10 q`` in [-4, 10] (see :data:`LOG_Q_BOUNDS`), with R = 1
-    fixed (R only scales Q).
+Decision variables (:func:`decision_variables`, read from the law's gain schema,
+:attr:`fcu.laws.Law.gains`)
+    The law's scalar gains (those marked :attr:`~fcu.laws.Tuning.LINEAR`: every gain of
+    PID, PD and the hybrids' outer loops), each within the paper's gain bounds
+    (``spec.tuning.gain_bounds`` of ``paper_data.yaml``, ±150; a ``--spec FILE`` may
+    give its own). LQR: the diagonal of Q in log10 space, each ``log10 q`` in [-4, 10]
+    (see :data:`LOG_Q_BOUNDS`), with R = 1 fixed (R only scales Q).
     With ``--tune-q`` the hybrids P-LQR, PD-LQR and PD2-LQR tune their own log10 Q
     diagonal as well as the outer gains (R = 1); without it Q and R stay those of the
-    starting entry. The derivative filter bandwidth, PID's ``u_limit`` and the prefilter
+    starting entry. The derivative filter bandwidth, PID's output limit and the prefilter
     stay those of the starting gain set (``--prefilter`` / ``--no-prefilter`` override the
     set's prefilter flag, so ``--from paper --prefilter`` starts from the printed gains
     with the unit-DC prefilter on, the firmware's default). The optimiser works on scaled variables
@@ -106,7 +107,7 @@ import yaml
 from numpy.typing import NDArray
 
 from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
-from fcu.laws import Law
+from fcu.laws import Gain, GainKind, GainValue, Law, Tuning
 from fcu.simulate import StepRun, simulate_step
 from plant.config import load_package_yaml, load_yaml
 from plant.errors import ConfigError, EmulatorError
@@ -161,15 +162,8 @@ CLIP = 1e3
 DEFAULT_EFFORT_WEIGHT = 0.01
 DEFAULT_MARGIN = 1e-4
 
-_GAIN_FIELDS: dict[Law, tuple[str, ...]] = {
-    Law.PD: ("kp", "kd"),
-    Law.PID: ("kp", "ki", "kd"),
-    Law.LQR: (),
-    Law.P_LQR: ("kp",),
-    Law.PD_LQR: ("kp", "kd"),
-    Law.PD2_LQR: ("kp", "kd1", "kd2"),
-}
-_YAML_LABEL = {"kp": "Kp", "ki": "Ki", "kd": "Kd", "kd1": "Kd1", "kd2": "Kd2"}
+#: Prefix of a variable tuned as its log10 (an LQR weight): ``log10_q0`` … for Q.
+LOG_PREFIX = "log10_"
 
 
 def gain_bounds(spec_source: str | Path = "paper") -> tuple[float, float]:
@@ -197,44 +191,65 @@ def gain_bounds(spec_source: str | Path = "paper") -> tuple[float, float]:
 
 
 def decision_variables(law: Law, entry: AxisGains, *, tune_q: bool = False) -> list[str]:
-    """Names of the tuned variables, in vector order (``log10_q0`` … for Q entries).
+    """Names of the tuned variables, in vector order, from the law's gain schema.
 
-    LQR always tunes its log10 Q diagonal; the hybrids do so only with ``tune_q``.
+    First the gains marked :attr:`~fcu.laws.Tuning.LINEAR` (by :attr:`~fcu.laws.Gain.name`),
+    then one ``log10_q0`` … per entry of a Q diagonal marked ``LOG`` (the LQR law's) or,
+    with ``tune_q``, ``LOG_ON_REQUEST`` (the hybrids' inner LQR).
     """
-    names = list(_GAIN_FIELDS[law])
-    if law is Law.LQR or (tune_q and law.uses_lqr):
-        if entry.q_diag is None:
-            raise ConfigError(f"{law.label}: the starting entry has no Q_diag to tune")
-        names += [f"log10_q{i}" for i in range(len(entry.q_diag))]
+    names = [g.name for g in law.gains if g.tuning is Tuning.LINEAR]
+    for g in law.gains:
+        if g.tuning is Tuning.LOG or (tune_q and g.tuning is Tuning.LOG_ON_REQUEST):
+            q = entry[g.key]
+            if not isinstance(q, tuple):
+                raise ConfigError(f"{law.label}: the starting entry has no {g.key} to tune")
+            names += [f"{LOG_PREFIX}{g.name}{i}" for i in range(len(q))]
     return names
+
+
+def _variable(law: Law, name: str) -> tuple[Gain, int | None]:
+    """The schema gain a decision variable sets, and the index of a log10 variable."""
+    for gain in law.gains:
+        stem = f"{LOG_PREFIX}{gain.name}"
+        if name == gain.name:
+            return gain, None
+        if name.startswith(stem) and name[len(stem):].isdigit():
+            return gain, int(name[len(stem):])
+    raise ConfigError(f"{law.label} has no tuned variable {name!r}")
 
 
 def _to_vector(entry: AxisGains, names: Sequence[str]) -> FloatArray:
     out = []
     for name in names:
-        if name.startswith("log10_q"):
-            assert entry.q_diag is not None
-            out.append(math.log10(max(entry.q_diag[int(name[7:])], 10.0 ** LOG_Q_BOUNDS[0])))
+        gain, i = _variable(entry.law, name)
+        value = entry[gain.key]
+        if i is None:
+            assert isinstance(value, float)
+            out.append(value)
         else:
-            out.append(float(getattr(entry, name)))
+            assert isinstance(value, tuple)
+            out.append(math.log10(max(value[i], 10.0 ** LOG_Q_BOUNDS[0])))
     return np.asarray(out, dtype=np.float64)
 
 
 def _to_entry(entry: AxisGains, names: Sequence[str], x: FloatArray) -> AxisGains:
     """``entry`` with the tuned variables replaced (plain floats, for YAML)."""
-    values: dict[str, Any] = {}
-    q = list(entry.q_diag) if entry.q_diag is not None else []
-    tuned_q = False
+    values: dict[str, GainValue] = {}
+    logs: dict[str, list[float]] = {}
     for name, v in zip(names, x, strict=True):
-        if name.startswith("log10_q"):
-            q[int(name[7:])] = float(10.0 ** float(v))
-            tuned_q = True
+        gain, i = _variable(entry.law, name)
+        if i is None:
+            values[gain.key] = float(v)
         else:
-            values[name] = float(v)
-    if tuned_q:
-        values["q_diag"] = tuple(q)
-        values["r"] = 1.0
-    return replace(entry, **values)
+            if gain.key not in logs:
+                start = entry[gain.key]
+                assert isinstance(start, tuple)
+                logs[gain.key] = list(start)
+            logs[gain.key][i] = float(10.0 ** float(v))
+    values.update({key: tuple(q) for key, q in logs.items()})
+    if logs:  # R only scales Q: fixed at 1 while Q is tuned
+        values.update({g.key: 1.0 for g in entry.law.gains if g.kind is GainKind.R})
+    return entry.replace(**values)
 
 
 @dataclass(frozen=True)
@@ -559,7 +574,7 @@ def _grade(problem: Problem, x: FloatArray, j: float) -> Evaluation:
 def _starts(problem: Problem, k: int, rng: np.random.Generator) -> list[FloatArray]:
     x0 = np.clip(_to_vector(problem.start, problem.names), problem.lower, problem.upper)
     out = [x0]
-    is_q = np.array([n.startswith("log10_q") for n in problem.names], dtype=bool)
+    is_q = np.array([n.startswith(LOG_PREFIX) for n in problem.names], dtype=bool)
     for _ in range(k - 1):
         noise = rng.standard_normal(x0.size)
         x = np.where(is_q, x0 + SPREAD * noise, x0 * np.exp(SPREAD * noise))
@@ -634,7 +649,7 @@ def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
     rng = np.random.default_rng(seed)
     xs = _starts(problem, starts, rng)
     scale = np.maximum(np.abs(xs[0]), SCALE_FLOOR)
-    is_q = np.array([n.startswith("log10_q") for n in problem.names], dtype=bool)
+    is_q = np.array([n.startswith(LOG_PREFIX) for n in problem.names], dtype=bool)
     scale[is_q] = 1.0
     bounds = scipy.optimize.Bounds(problem.lower / scale, problem.upper / scale)
     evaluations = 1
@@ -723,8 +738,8 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
         raise ConfigError(f"--effort-weight must be >= 0, got {effort_weight!r}")
     start = gains.gains(law, axis)
     names = tuple(decision_variables(law, start, tune_q=tune_q))
-    lo = np.array([LOG_Q_BOUNDS[0] if n.startswith("log10_q") else bounds[0] for n in names])
-    hi = np.array([LOG_Q_BOUNDS[1] if n.startswith("log10_q") else bounds[1] for n in names])
+    lo = np.array([LOG_Q_BOUNDS[0] if n.startswith(LOG_PREFIX) else bounds[0] for n in names])
+    hi = np.array([LOG_Q_BOUNDS[1] if n.startswith(LOG_PREFIX) else bounds[1] for n in names])
     dt = 1.0 / rate_hz
     fly_law: Callable[[Law, AxisGains], StepRun]
     fly_reference: Callable[[AxisGains], StepRun]

@@ -9,11 +9,9 @@ import pytest
 import yaml
 
 from fcu.gains import GainSet, build_law, load_gain_set
-from fcu.laws import Law
+from fcu.laws import GainKind, Law
 from plant.errors import ConfigError
 from plant.linear import AXES, paper_plants
-
-_FIELDS = {"Kp": "kp", "Ki": "ki", "Kd": "kd", "Kd1": "kd1", "Kd2": "kd2"}
 
 
 @pytest.mark.parametrize("law", list(Law))
@@ -21,12 +19,12 @@ _FIELDS = {"Kp": "kp", "Ki": "ki", "Kd": "kd", "Kd1": "kd1", "Kd2": "kd2"}
 def test_paper_gain_set_is_the_papers_tables(paper: dict[str, Any], law: Law, axis: str) -> None:
     g = load_gain_set("paper").gains(law, axis)
     table = paper["gains"][law.label][axis]
+    scalar = {gain.key for gain in law.gains if gain.kind is GainKind.GAIN}
     for key, value in table.items():
-        if key in _FIELDS:
-            assert getattr(g, _FIELDS[key]) == value, f"{law.label} {axis} {key}"
+        if key in scalar:
+            assert g[key] == value, f"{law.label} {axis} {key}"
     if law.uses_lqr:
-        assert g.q_diag == tuple(paper["gains"]["LQR"][axis]["Q_diag"])
-        assert g.r == 1.0
+        assert g.lqr_weights() == (tuple(paper["gains"]["LQR"][axis]["Q_diag"]), 1.0)
     assert g.prefilter is None
     assert load_gain_set("paper").prefilter is False
 

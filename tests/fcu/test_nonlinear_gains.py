@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from fcu.gains import load_gain_set
-from fcu.laws import Law
+from fcu.laws import GainKind, Law
 from plant.airframe import load_airframe
 from plant.linear import AXES
 from tools import nonlinear_gains as ng
@@ -57,9 +57,10 @@ def test_set_is_not_the_starts_and_respects_the_bounds() -> None:
         for axis in AXES:
             entry = gs.gains(law, axis)
             assert entry != ng.start_gains(law, axis, AF), f"{law.label} {axis}"
-            for name in ("kp", "ki", "kd", "kd1", "kd2"):
-                assert lo <= getattr(entry, name) <= hi
-            assert entry.ki >= 0.0
+            for gain in law.gains:
+                if gain.kind is GainKind.GAIN:
+                    assert lo <= entry[gain.key] <= hi
+            assert entry.by_order(-1) >= 0.0   # the integral gain, if any
 
 
 def test_generator_runs_the_slsqp_tuner(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -88,7 +89,7 @@ def test_tune_entry_is_feasible_and_deterministic() -> None:
     again = ng.tune_entry(Law.PID, "yaw", entries, AF, maxiter=3, seed=3, starts=2)
     assert first.feasible and len(first.starts) == 2
     assert first.best.entry == again.best.entry
-    assert first.best.entry.ki >= 0.0
+    assert first.best.entry["Ki"] >= 0.0
 
 
 def test_unit_yaw_step_is_physically_impossible_inside_the_envelope() -> None:

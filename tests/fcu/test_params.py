@@ -59,7 +59,7 @@ def test_order_is_stable_and_q_count_follows_the_gain_set(gs: GainSet) -> None:
     assert names[:7] == ["FCU_LAW", "FCU_PREFILT", "MIS_TAKEOFF_ALT", "MPC_LAND_SPEED",
                          "COM_OF_LOSS_T", "COM_DL_LOSS_T", "NAV_DLL_ACT"]
     for axis, letter in zip(AXES, "RPYZ", strict=True):
-        n = len(gs.gains(Law.LQR, axis).q_diag or ())
+        n = len(gs.gains(Law.LQR, axis)["Q_diag"] or ())
         for prefix in ("LQR", "PLQR", "PDLQR", "PD2"):
             qs = [x for x in names if re.fullmatch(rf"{prefix}_{letter}_Q\d", x)]
             assert qs == [f"{prefix}_{letter}_Q{k}" for k in range(1, n + 1)]
@@ -114,10 +114,10 @@ def test_gain_set_follows_the_values_and_rebuilds_a_law() -> None:
     for name, value in [("PID_R_DFLT", 0), ("PID_R_ULIM", 2.5), ("PD2_R_Q1", 10.0), ("FCU_PREFILT", 1)]:
         assert store.set(name, value).accepted
     gs = store.gain_set()
-    assert gs.gains(Law.PID, "roll").deriv_filter_radps is None
-    assert gs.gains(Law.PID, "roll").u_limit == 2.5
-    assert gs.gains(Law.PD2_LQR, "roll").q_diag == (10.0, 32.14, 0.922)
-    assert gs.gains(Law.LQR, "roll").q_diag == (3.8, 32.14, 0.922)   # the hybrids own their Q
+    assert gs.gains(Law.PID, "roll")["deriv_filter_radps"] is None
+    assert gs.gains(Law.PID, "roll")["u_limit"] == 2.5
+    assert gs.gains(Law.PD2_LQR, "roll")["Q_diag"] == (10.0, 32.14, 0.922)
+    assert gs.gains(Law.LQR, "roll")["Q_diag"] == (3.8, 32.14, 0.922)   # the hybrids own their Q
     assert gs.prefilter is True
     law = build_law(Law.PD2_LQR, gs.gains(Law.PD2_LQR, "roll"), paper_plants()["roll"],
                     prefilter=gs.prefilter)
@@ -126,7 +126,7 @@ def test_gain_set_follows_the_values_and_rebuilds_a_law() -> None:
 
 def test_build_refuses_values_the_table_cannot_hold() -> None:
     big = replace(PAPER, entries={**PAPER.entries,
-                                  (Law.PD, "roll"): replace(PAPER.gains(Law.PD, "roll"), kp=2 * GAIN_LIMIT)})
+                                  (Law.PD, "roll"): PAPER.gains(Law.PD, "roll").replace(Kp=2 * GAIN_LIMIT)})
     with pytest.raises(ConfigError, match=r"PD_R_P: 2000000 is outside"):
         build_param_table(big, AF)
     override = replace(PAPER, entries={**PAPER.entries,
@@ -326,7 +326,7 @@ def test_load_refuses_a_cross_field_violation(tmp_path: Path) -> None:
     store = _store()
     with pytest.raises(ConfigError, match=r"p\.yaml:AF_OMEGA_MIN,AF_OMEGA_MAX: .* refused together"):
         store.load(path)
-    assert store.get("PID_R_P") == PAPER.gains(Law.PID, "roll").kp
+    assert store.get("PID_R_P") == PAPER.gains(Law.PID, "roll")["Kp"]
 
 
 @pytest.mark.parametrize(("text", "match"), [

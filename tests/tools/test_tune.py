@@ -43,10 +43,10 @@ def test_pd_meets_the_envelope_on_every_paper_axis(axis: str, tmp_path: Path,
     gs = load_gain_set(out)
     paper = load_gain_set("paper")
     entry = gs.gains(Law.PD, axis)
-    assert entry.deriv_filter_radps == paper.gains(Law.PD, axis).deriv_filter_radps
+    assert entry["deriv_filter_radps"] == paper.gains(Law.PD, axis)["deriv_filter_radps"]
     assert gs.gains(Law.PID, axis) == paper.gains(Law.PID, axis)
     lo, hi = tn.gain_bounds()
-    assert lo <= entry.kp <= hi and lo <= entry.kd <= hi
+    assert lo <= entry["Kp"] <= hi and lo <= entry["Kd"] <= hi
     plant = paper_plants()[axis]
     run = simulate_step(plant, build_law(Law.PD, entry, plant), dt=1e-3)
     assert passed(check_spec(run.t_s, run.y, step_metrics(run.t_s, run.y), StepSpec.paper()))

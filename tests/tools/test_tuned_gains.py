@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from fcu.gains import build_law, load_gain_set
-from fcu.laws import Law
+from fcu.laws import GainKind, Law
 from fcu.simulate import simulate_step
 from plant.linear import AXES, paper_plants
 from tools import tune as tn
@@ -37,19 +37,21 @@ def test_every_entry_meets_the_spec(law: Law, axis: str) -> None:
     failed = [f"{c.name}: {c.detail}" for c in checks if not c.passed]
     assert not failed, failed
     lo, hi = tn.gain_bounds()
-    for name in ("kp", "ki", "kd", "kd1", "kd2"):
-        assert lo <= getattr(entry, name) <= hi
+    for gain in law.gains:
+        if gain.kind is GainKind.GAIN:
+            assert lo <= entry[gain.key] <= hi
     if law.uses_lqr:
-        assert entry.q_diag is not None and entry.r == 1.0
+        weights = entry.lqr_weights()
+        assert weights is not None and weights[1] == 1.0
         assert all(10.0 ** tn.LOG_Q_BOUNDS[0] * 0.999 <= q <= 10.0 ** tn.LOG_Q_BOUNDS[1] * 1.001
-                   for q in entry.q_diag)
+                   for q in weights[0])
 
 
 def test_untuned_fields_are_the_paper_sets() -> None:
     """The derivative filters come from the starting set (the paper's), as documented."""
     paper = load_gain_set("paper")
     for (law, axis), entry in TUNED.entries.items():
-        assert entry.deriv_filter_radps == paper.gains(law, axis).deriv_filter_radps
+        assert entry.of_kind(GainKind.FILTER) == paper.gains(law, axis).of_kind(GainKind.FILTER)
 
 
 def test_the_documented_command_is_the_one_that_wrote_the_set() -> None:
