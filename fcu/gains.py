@@ -96,7 +96,7 @@ class AxisGains:
     Examples
     --------
     >>> g = AxisGains(Law.PD, {"Kp": 2, "Kd": 0.5})
-    >>> g["Kp"], g.replace(Kp=3.0)["Kp"], g.by_order(1), g["deriv_filter_radps"]
+    >>> g["Kp"], g.replace(Kp=3.0)["Kp"], g.by_order(1), g.of_kind(GainKind.FILTER)
     (2.0, 3.0, 0.5, None)
     """
 

@@ -425,7 +425,8 @@ class ParamStore:
         """The gains now in force as a :class:`~fcu.gains.GainSet`, for :func:`fcu.gains.build_law`.
 
         ``FCU_PREFILT`` becomes the set's ``prefilter`` (no per-entry overrides); a
-        ``DFLT`` or ``ULIM`` of 0 becomes ``None``; every hybrid carries its own Q and R.
+        derivative-filter bandwidth or output limit of 0 becomes ``None``; every hybrid
+        carries its own Q and R.
 
         Raises
         ------
