@@ -12,7 +12,7 @@ Each tick (simulated time ``t = k·dt``):
    builds the :class:`~fcu.telemetry.Snapshot` only if something is due).
 
 ``io`` is anything with ``poll(now_s)`` and ``publish(snapshot_fn, now_s)``; the
-composition root (``fcu/__main__.py``) passes the MAVLink bridge, tests may pass
+composition root of ``fcu`` (``tools/fcu_main.py``) passes the MAVLink bridge, tests may pass
 nothing. Nothing here reads a wall clock: pacing is :func:`fcu.loop.run_loop`'s job.
 """
 
