@@ -1,4 +1,4 @@
-"""The ``fcu`` command: clean stops, persisted parameters, one-line errors (issue 3, item 1)."""
+"""The ``fcu`` command: clean stops, persisted parameters, one-line errors."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""PING, TIMESYNC, MAVLink-FTP, GCS heartbeat, offboard setpoints, STATUSTEXT (issue 3, item 6)."""
+"""PING, TIMESYNC, MAVLink-FTP, GCS heartbeat, offboard setpoints, STATUSTEXT."""
 
 from __future__ import annotations
 
