@@ -107,7 +107,25 @@ def _check_ids(args: argparse.Namespace) -> None:
 
 
 def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
-    """Parameters, firmware and emulator from the parsed arguments (no I/O opened)."""
+    """Parameters, firmware and emulator from the parsed arguments (no I/O opened).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`parser`).
+
+    Returns
+    -------
+    emulator : fcu.emulator.Emulator
+        The firmware and its vehicle, with no ``io`` yet.
+    store : fcu.params.ParamStore
+        The parameter store the firmware was built with (``--params`` loaded into it).
+
+    Raises
+    ------
+    EmulatorError
+        Bad ids, law, gain set, parameter file or loop settings (one line for the user).
+    """
     # Imported here rather than at the top: :func:`main` first starts the send process,
     # which then starts on another core while these load (numpy and SciPy, most of the
     # time to the first heartbeat).
