@@ -1,6 +1,6 @@
 """The fair re-run of the paper's comparison: the six laws all tuned by ``fcu-tune``.
 
-Issue 5, item 2. The generated blocks of ``docs/comparison.md`` (rewritten by
+The generated blocks of ``docs/comparison.md`` (rewritten by
 ``python -m tools.gendocs``, verified by ``python -m tools.gendocs --check`` and the
 test suite) come from here:
 
@@ -30,8 +30,8 @@ from functools import lru_cache
 
 from fcu.gains import GainSet, load_gain_set
 from fcu.laws import GainKind, Law
+from plant.axes import AXES, Axis
 from plant.config import load_package_yaml
-from plant.linear import AXES
 from tools import paper_tables as pt
 from tools import robustness as rb
 from tools import tune as tn
@@ -40,7 +40,7 @@ from tools.grading import METRIC_KEYS, StepSpec, check_spec
 #: Name of the shipped gain set compared.
 TUNED = "tuned"
 #: Axes in the paper's table order (Tables 8, 9, 10, 11).
-TABLE_AXES: tuple[str, ...] = tuple(sorted(AXES, key=pt.TABLE_OF_AXIS.__getitem__))
+TABLE_AXES: tuple[Axis, ...] = tuple(sorted(AXES, key=pt.TABLE_OF_AXIS.__getitem__))
 _METRIC_TITLE = {"rise_s": "rise time, s", "settling_s": "settling time, s", "overshoot_pct": "overshoot, %",
                  "steady_state_error": "steady-state error", "rmse": "RMSE"}
 
@@ -80,7 +80,7 @@ def relative_pct(pd2: float, other: float, metric: str | None = None) -> float:
 
 
 @lru_cache(maxsize=1)
-def tuned_results() -> dict[str, dict[Law, pt.Cell]]:
+def tuned_results() -> dict[Axis, dict[Law, pt.Cell]]:
     """The tuned set's 24 runs on the paper plants at 1 kHz (:func:`tools.paper_tables.run_all`)."""
     return pt.run_all(load_gain_set(TUNED), rate_hz=1000.0)
 
@@ -103,7 +103,7 @@ def _paper_values(axis: str) -> dict[Law, dict[str, float]]:
     return {law: dict(zip(METRIC_KEYS, paper[law.label], strict=True)) for law in pt.PAPER_ORDER}
 
 
-def _tuned_values(axis: str) -> dict[Law, dict[str, float]]:
+def _tuned_values(axis: Axis) -> dict[Law, dict[str, float]]:
     return {law: cell.metrics.as_dict() for law, cell in tuned_results()[axis].items()}
 
 
@@ -274,7 +274,7 @@ def _robustness(name: str) -> dict[str, dict[Law, dict[str, rb.Outcome]]]:
 
 def _robustness_block(gains: GainSet, results: Mapping[str, Mapping[Law, Mapping[str, rb.Outcome]]]) -> str:
     head = (f"Gain set '{gains.name}' on the {gains.plant} plant"
-            + (" (steps of tools.nonlinear_gains.STEP_AMPLITUDE)" if gains.plant == "nonlinear" else "")
+            + (" (steps of tools.flights.STEP_AMPLITUDE)" if gains.plant == "nonlinear" else "")
             + ", 1 kHz.")
     return head + "\n\n" + rb.format_table(results)
 

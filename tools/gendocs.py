@@ -25,6 +25,7 @@ from plant.errors import EmulatorError
 from plant.linear import AXES, paper_plants
 from tools import cli, comparison
 from tools import paper_tables as pt
+from tools.flights import STEP_AMPLITUDE, fly_paper
 from tools.grading import METRIC_KEYS, step_metrics
 
 DOCS_DIR = Path(__file__).resolve().parents[1] / "docs"
@@ -121,8 +122,6 @@ def block_highgain() -> str:
 
 def block_scale() -> str:
     """The common factor s on the printed outer gains that brings each hybrid row closest."""
-    from fcu.simulate import simulate_step
-
     gains = load_gain_set("paper")
     plants = paper_plants()
     paper = pt.paper_results()
@@ -139,7 +138,7 @@ def block_scale() -> str:
                 g = g0.replace(**{gain.key: g0.by_order(gain.order) * f
                                   for gain in law.gains if gain.order is not None})
                 try:
-                    run = simulate_step(plants[axis], build_law(law, g, plants[axis]), dt=1e-3)
+                    run = fly_paper(law, g, plants[axis], prefilter=False, dt=1e-3)
                     m = step_metrics(run.t_s, run.y)
                 except EmulatorError:
                     continue
@@ -171,7 +170,7 @@ def block_prefilter() -> str:
 
 def block_nonlinear() -> str:
     """The shipped nonlinear set graded as the firmware flies it (one law on all axes), 1 kHz."""
-    from tools.nonlinear_gains import STEP_AMPLITUDE, STEPCMD_AMPLITUDE, grade_set, yaw_reach_bound
+    from tools.nonlinear_gains import STEPCMD_AMPLITUDE, grade_set, yaw_reach_bound
 
     af = load_airframe()
     gs = load_gain_set("nonlinear")
@@ -222,7 +221,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "highgain": block_highgain,
     "scale": block_scale,
     "nonlinear": block_nonlinear,
-    **comparison.BLOCKS,  # docs/comparison.md (issue 5)
+    **comparison.BLOCKS,  # docs/comparison.md
 }
 
 

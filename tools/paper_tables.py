@@ -2,7 +2,7 @@
 
 Every run is a unit step at t = 0 from rest over the paper's 3 s horizon, flown by the
 firmware's own law code at the loop rate against the exactly ZOH-stepped paper plant
-(:func:`fcu.simulate.simulate_step`), and graded with :mod:`tools.grading`. Each cell is
+(:func:`tools.flights.fly_paper`), and graded with :mod:`tools.grading`. Each cell is
 printed next to the paper's value (from the packaged ``paper_data.yaml``) and its
 relative deviation.
 
@@ -24,13 +24,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from fcu.gains import GainSet, build_law, load_gain_set
+from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
-from fcu.simulate import StepRun, simulate_step
+from fcu.simulate import StepRun
+from plant.axes import AXES, Axis
 from plant.config import load_package_yaml
 from plant.errors import EmulatorError
-from plant.linear import AXES, paper_plants
+from plant.linear import paper_plants
 from tools import cli
+from tools.flights import fly_paper
 from tools.grading import METRIC_KEYS, StepMetrics, StepSpec, step_metrics
 
 #: The paper's table number for each axis.
@@ -53,7 +55,7 @@ class Cell:
 
 
 def run_all(gains: GainSet, *, rate_hz: float = 1000.0, prefilter: bool | None = None,
-            horizon_s: float = HORIZON_S) -> dict[str, dict[Law, Cell]]:
+            horizon_s: float = HORIZON_S) -> dict[Axis, dict[Law, Cell]]:
     """Simulate and grade all 24 runs on the paper plants.
 
     Parameters
@@ -75,15 +77,14 @@ def run_all(gains: GainSet, *, rate_hz: float = 1000.0, prefilter: bool | None =
     plants = paper_plants()
     use_prefilter = gains.prefilter if prefilter is None else prefilter
     dt = 1.0 / rate_hz
-    out: dict[str, dict[Law, Cell]] = {}
+    out: dict[Axis, dict[Law, Cell]] = {}
     for axis in AXES:
         row: dict[Law, Cell] = {}
         for law in PAPER_ORDER:
             entry = gains.gains(law, axis)
             if prefilter is not None:
                 entry = replace(entry, prefilter=prefilter)
-            built = build_law(law, entry, plants[axis], prefilter=use_prefilter)
-            run = simulate_step(plants[axis], built, dt=dt, horizon_s=horizon_s)
+            run = fly_paper(law, entry, plants[axis], prefilter=use_prefilter, dt=dt, horizon_s=horizon_s)
             row[law] = Cell(run, step_metrics(run.t_s, run.y, reference=run.reference))
         out[axis] = row
     return out
@@ -138,7 +139,7 @@ def _dev(v: float) -> str:
     return f"{v:+.1f}%" if abs(v) < 1e4 else f"{v:+.1e}%"
 
 
-def _rows(results: Mapping[str, Mapping[Law, Cell]], axis: str) -> list[list[str]]:
+def _rows(results: Mapping[Axis, Mapping[Law, Cell]], axis: Axis) -> list[list[str]]:
     paper = paper_results()[axis]
     rows = []
     for law, cell in results[axis].items():
@@ -152,7 +153,7 @@ def _rows(results: Mapping[str, Mapping[Law, Cell]], axis: str) -> list[list[str
     return rows
 
 
-def _improvement_rows(results: Mapping[str, Mapping[Law, Cell]], axis: str) -> list[list[str]]:
+def _improvement_rows(results: Mapping[Axis, Mapping[Law, Cell]], axis: Axis) -> list[list[str]]:
     pd2 = results[axis][Law.PD2_LQR].metrics.as_dict()
     paper = paper_improvements()[axis]
     rows = []
@@ -183,7 +184,7 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
-def format_tables(results: Mapping[str, Mapping[Law, Cell]], *, markdown: bool = False,
+def format_tables(results: Mapping[Axis, Mapping[Law, Cell]], *, markdown: bool = False,
                   title: str = "") -> str:
     """Tables 8–11 and Table 12 as text (or Markdown), ours next to the paper's."""
     table = _md_table if markdown else _text_table
@@ -203,7 +204,7 @@ def format_tables(results: Mapping[str, Mapping[Law, Cell]], *, markdown: bool =
     return "\n\n".join(parts) + "\n"
 
 
-def to_json(results: Mapping[str, Mapping[Law, Cell]]) -> dict[str, dict[str, dict[str, float | None]]]:
+def to_json(results: Mapping[Axis, Mapping[Law, Cell]]) -> dict[str, dict[str, dict[str, float | None]]]:
     """``{axis: {law label: {metric: value}}}``; nan becomes null (strict JSON)."""
     return {
         axis: {law.label: {k: (v if math.isfinite(v) else None) for k, v in c.metrics.as_dict().items()}
@@ -212,7 +213,7 @@ def to_json(results: Mapping[str, Mapping[Law, Cell]]) -> dict[str, dict[str, di
     }
 
 
-def write_plots(results: Mapping[str, Mapping[Law, Cell]], directory: Path) -> list[Path]:
+def write_plots(results: Mapping[Axis, Mapping[Law, Cell]], directory: Path) -> list[Path]:
     """One PNG per axis in the style of Figures 10–13: six responses and the §4 envelope."""
     import matplotlib
     matplotlib.use("Agg")

@@ -1,11 +1,12 @@
 """Robustness of a gain set: its step metrics when the plant is not the one it was tuned on.
 
-Issue 5, item 4: the metrics of the tuned gains when mass and inertia are ±20 % off and
-with the motor time constant doubled. The controller never learns of the change: every
-law (its LQR gain K, its unit-DC prefilter F, the nonlinear plant's thrust feed-forward
-``m g`` and mixer) is designed on the *nominal* plant, and only the plant it flies is
-perturbed. Each perturbed run is graded with :mod:`tools.grading` against the paper's
-§4 specification, exactly like a nominal one.
+The metrics of a gain set when mass and inertia are ±20 % off and with the motor time
+constant doubled. The controller never learns of the change: every law (its LQR gain
+K, its unit-DC prefilter F, the nonlinear plant's thrust feed-forward ``m g`` and
+mixer) is designed on the *nominal* plant, and only the vehicle it flies is perturbed
+(:mod:`tools.flights`, through the firmware's control core and vehicles). Each
+perturbed run is graded with :mod:`tools.grading` against the paper's §4
+specification, exactly like a nominal one.
 
 The cases (:data:`CASES`) and how each maps onto the two plants
 (:func:`perturbed_airframe`, :func:`paper_input_gain`, :func:`paper_motor_lag_s`):
@@ -51,32 +52,28 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
-from fcu.laws import ControlLaw, Law
-from fcu.simulate import StepRun, simulate_nonlinear_step, simulate_step
+from fcu.gains import GainSet, load_gain_set
+from fcu.laws import Law
+from fcu.simulate import StepRun
 from plant.airframe import Airframe, load_airframe
 from plant.errors import ConfigError, EmulatorError, SimulationError
 from plant.linear import AXES, AxisPlant, paper_plants
-from tools import cli
+from tools import cli, flights
 from tools.grading import StepMetrics, StepSpec, check_spec, step_metrics
+from tools.paper_tables import PAPER_ORDER
 
 __all__ = [
     "CASES",
     "Case",
     "Outcome",
-    "fly_nonlinear",
-    "fly_paper",
+    "fly",
     "format_table",
     "main",
     "paper_input_gain",
     "paper_motor_lag_s",
     "perturbed_airframe",
     "robustness",
-    "simulate_perturbed_step",
 ]
-
-#: Order of the laws in every table (the paper's Tables 8–11).
-LAW_ORDER: tuple[Law, ...] = (Law.PD, Law.PID, Law.LQR, Law.P_LQR, Law.PD_LQR, Law.PD2_LQR)
 
 
 @dataclass(frozen=True)
@@ -110,7 +107,7 @@ class Case:
                                   f"got {v!r}")
 
 
-#: The issue's cases: nominal, mass and inertia ±20 %, motor time constant doubled.
+#: The cases: nominal, mass and inertia ±20 %, motor time constant doubled.
 CASES: tuple[Case, ...] = (
     Case("nominal"),
     Case("mass +20%", mass_scale=1.2),
@@ -145,62 +142,29 @@ def paper_motor_lag_s(case: Case, airframe: Airframe) -> float:
     return 0.0 if case.motor_tau_scale == 1.0 else case.motor_tau_scale * airframe.motor_tau_s
 
 
-def simulate_perturbed_step(plant: AxisPlant, law: ControlLaw, *, dt: float, input_gain: float = 1.0,
-                            motor_lag_s: float = 0.0, horizon_s: float = 3.0,
-                            reference: float = 1.0) -> StepRun:
-    """:func:`fcu.simulate.simulate_step` on a perturbed paper plant.
+def fly(gains: GainSet, law: Law, axis: str, case: Case, *, dt: float = 1e-3,
+        airframe: Airframe | None = None, horizon_s: float = 3.0,
+        plants: Mapping[str, AxisPlant] | None = None) -> StepRun:
+    """A step of ``law`` on ``axis`` as the firmware flies ``gains``, on its plant perturbed by ``case``.
 
-    The plant flown is ``x' = A x + B·input_gain·v``, ``y = C x``, where ``v`` is the
-    law's output ``u`` delayed by a motor lag ``v' = (u − v)/motor_lag_s`` (``v = u``
-    when ``motor_lag_s`` is 0). The law reads ``y`` and the plant's state ``x`` (not the
-    motor's), as on the nominal plant; the augmented system is stepped exactly by ZOH
-    with ``u`` held over each period ``dt`` (s). ``horizon_s`` (s) and ``reference``
-    (rad or m) as in :func:`fcu.simulate.simulate_step`.
+    Paper plants: :func:`tools.flights.fly_paper` of a unit step, the law designed on the
+    nominal plant (of ``plants``, default :func:`plant.linear.paper_plants`; the set's
+    prefilter default) flying it with the input gain of :func:`paper_input_gain` and the
+    motor lag of :func:`paper_motor_lag_s`. Nonlinear plant: :func:`tools.flights.fly_set`
+    (``law`` on all four axes with the set's gains, the steps of
+    :data:`tools.flights.STEP_AMPLITUDE`) flying :func:`perturbed_airframe`, while every
+    law, the thrust feed-forward and the mixer keep ``airframe`` (default
+    ``plant/data/airframe.yaml``, which also supplies the motor τ). ``dt`` and
+    ``horizon_s`` in s.
     """
-    return simulate_step(plant, law, dt=dt, horizon_s=horizon_s, reference=reference,
-                         input_gain=input_gain, motor_lag_s=motor_lag_s)
-
-
-def fly_paper(law: Law, axis: str, entry: AxisGains, case: Case, *, prefilter: bool, dt: float = 1e-3,
-              airframe: Airframe | None = None, horizon_s: float = 3.0) -> StepRun:
-    """A unit step of ``law`` with ``entry`` on the paper plant of ``axis`` perturbed by ``case``.
-
-    The law is built on the nominal plant (``prefilter`` as the gain set's default);
-    ``airframe`` supplies the motor τ (default ``plant/data/airframe.yaml``). ``dt`` s.
-    """
-    plant = paper_plants()[axis]
-    built = build_law(law, entry, plant, prefilter=prefilter)
-    lag = paper_motor_lag_s(case, airframe or load_airframe())
-    return simulate_perturbed_step(plant, built, dt=dt, input_gain=paper_input_gain(axis, case),
-                                   motor_lag_s=lag, horizon_s=horizon_s)
-
-
-def fly_nonlinear(law: Law, axis: str, entry: AxisGains, case: Case, *, dt: float = 1e-3,
-                  airframe: Airframe | None = None, horizon_s: float = 3.0,
-                  others: Mapping[str, AxisGains] | None = None, others_law: Law | None = None) -> StepRun:
-    """A step of ``law`` on ``axis`` of the nonlinear quadcopter perturbed by ``case``.
-
-    As :func:`tools.nonlinear_gains.fly` (unit-DC prefilter on, the step of its
-    ``STEP_AMPLITUDE``; the other axes fly ``others_law`` with ``others``, by default its
-    PD hold gains), except that the vehicle flown is :func:`perturbed_airframe` while
-    every law, the thrust feed-forward and the mixer keep ``airframe`` (default
-    ``plant/data/airframe.yaml``). ``dt`` s. :func:`robustness` flies a set the
-    firmware's way: ``law`` on all four axes with the set's gains.
-    """
-    from fcu.profile import hover_axis_models
-    from tools import nonlinear_gains as ng
-
-    if not (math.isfinite(dt) and dt > 0.0 and math.isfinite(horizon_s) and horizon_s >= 2 * dt):
-        raise ConfigError(f"need dt > 0 and a horizon of at least two periods, got dt={dt!r}, "
-                          f"horizon={horizon_s!r}")
     af = airframe or load_airframe()
-    models = hover_axis_models(af)
-    hold_law = ng.HOLD_LAW if others_law is None else others_law
-    laws = {a: (build_law(law, entry, models[a], prefilter=True) if a == axis else
-                build_law(hold_law, (others or {}).get(a) or ng.hold_gains(a, af), models[a],
-                          prefilter=True)) for a in AXES}
-    return simulate_nonlinear_step(laws, af, axis, dt=dt, horizon_s=horizon_s,
-                                   reference=ng.STEP_AMPLITUDE[axis], flown=perturbed_airframe(af, case))
+    if gains.plant == "paper":
+        plant = (plants or paper_plants())[axis]
+        return flights.fly_paper(law, gains.gains(law, axis), plant, prefilter=gains.prefilter, dt=dt,
+                                 horizon_s=horizon_s, input_gain=paper_input_gain(axis, case),
+                                 motor_lag_s=paper_motor_lag_s(case, af))
+    return flights.fly_set(gains, law, axis, af, dt=dt, horizon_s=horizon_s,
+                           flown=perturbed_airframe(af, case))
 
 
 @dataclass(frozen=True)
@@ -235,8 +199,7 @@ def robustness(gains: GainSet, *, cases: Sequence[Case] = CASES, rate_hz: float 
     Parameters
     ----------
     gains : GainSet
-        A paper or nonlinear gain set (its ``plant`` selects :func:`fly_paper` or
-        :func:`fly_nonlinear`).
+        A paper or nonlinear gain set, flown on its ``plant`` (:func:`fly`).
     cases : sequence of Case
         The perturbations (default :data:`CASES`).
     rate_hz : float
@@ -253,22 +216,17 @@ def robustness(gains: GainSet, *, cases: Sequence[Case] = CASES, rate_hz: float 
     """
     spec = spec or StepSpec.paper()
     af = airframe or load_airframe()
+    plants = paper_plants() if gains.plant == "paper" else None
     dt = 1.0 / rate_hz
     out: dict[str, dict[Law, dict[str, Outcome]]] = {}
     for axis in AXES:
         out[axis] = {}
-        for law in LAW_ORDER:
+        for law in PAPER_ORDER:
             row: dict[str, Outcome] = {}
             for case in cases:
-                entry = gains.gains(law, axis)
                 try:
-                    if gains.plant == "paper":
-                        run = fly_paper(law, axis, entry, case, prefilter=gains.prefilter, dt=dt,
-                                        airframe=af, horizon_s=spec.horizon_s)
-                    else:
-                        run = fly_nonlinear(law, axis, entry, case, dt=dt, airframe=af,
-                                            horizon_s=spec.horizon_s, others_law=law,
-                                            others={a: gains.gains(law, a) for a in AXES})
+                    run = fly(gains, law, axis, case, dt=dt, airframe=af, horizon_s=spec.horizon_s,
+                              plants=plants)
                     if not np.all(np.isfinite(run.y)):
                         raise SimulationError("the response is not finite")
                     metrics = step_metrics(run.t_s, run.y, reference=run.reference)

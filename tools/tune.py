@@ -3,10 +3,11 @@
 The paper (§4) tuned every law by gradient-descent SQP (MATLAB Simulink Design
 Optimization style) with the gains bounded to ±150 and the unit-step response kept
 inside an envelope. This tool does the same with :func:`scipy.optimize.minimize`
-(``method="SLSQP"``), on the firmware's own code path: each evaluation builds the law
-with :func:`fcu.gains.build_law` and flies a step with :func:`fcu.simulate.simulate_step`
-(paper plants) or :func:`tools.nonlinear_gains.fly` (the nonlinear quadcopter, the law on
-all four axes with the starting set's gains on the others, as the firmware flies it).
+(``method="SLSQP"``), on the firmware's own code path: each evaluation flies a step with
+:func:`tools.flights.trial` (the firmware's control core and vehicle: the paper plant of
+the axis, or the nonlinear quadcopter with the law on all four axes and the starting
+set's gains on the others, as the firmware flies it). This module is the optimiser
+alone: the flights live in :mod:`tools.flights`, the envelope in :mod:`tools.grading`.
 
 Usage::
 
@@ -53,7 +54,8 @@ Objective (:func:`objective`)
     (:func:`reference_terms`): the PD entry of the shipped ``paper`` set (Table 3, which
     meets the envelope on every paper axis; flown with the starting set's prefilter flag)
     on the paper plants, and the pole-placement
-    PD of :func:`tools.nonlinear_gains.hold_gains` on the nonlinear plant. The reference
+    PD of :func:`tools.flights.hold_gains` on the nonlinear plant (the other axes holding
+    with theirs). The reference
     depends on neither the law nor the start, so J is dimensionless, the same function
     for all six laws of an axis (a fair comparison: every law minimises the same cost),
     and the effort term keeps its intended weight whatever the start. (Normalising by
@@ -106,13 +108,14 @@ import scipy.optimize
 import yaml
 from numpy.typing import NDArray
 
-from fcu.gains import AxisGains, GainSet, build_law, load_gain_set
+from fcu.gains import AxisGains, GainSet, load_gain_set
 from fcu.laws import Gain, GainKind, GainValue, Law, Tuning
-from fcu.simulate import StepRun, simulate_step
+from fcu.simulate import StepRun
+from plant.airframe import load_airframe
 from plant.config import load_package_yaml, load_yaml
 from plant.errors import ConfigError, EmulatorError
-from plant.linear import AXES, AxisPlant, paper_plants
-from tools import cli
+from plant.linear import AXES
+from tools import cli, flights
 from tools.grading import (
     SpecCheck,
     SpecMargins,
@@ -263,7 +266,7 @@ class Problem:
     axis : str
         ``roll``, ``pitch``, ``yaw`` or ``z``.
     start : AxisGains
-        The starting entry; untuned fields (filter, u_limit, prefilter) come from it.
+        The starting entry; untuned fields (filter, output limit, prefilter) come from it.
     names : tuple of str
         The decision variables (:func:`decision_variables`).
     lower, upper : ndarray
@@ -741,43 +744,20 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
     lo = np.array([LOG_Q_BOUNDS[0] if n.startswith(LOG_PREFIX) else bounds[0] for n in names])
     hi = np.array([LOG_Q_BOUNDS[1] if n.startswith(LOG_PREFIX) else bounds[1] for n in names])
     dt = 1.0 / rate_hz
-    fly_law: Callable[[Law, AxisGains], StepRun]
-    fly_reference: Callable[[AxisGains], StepRun]
-    reference: AxisGains
-    if plant == "paper":
-        model: AxisPlant = paper_plants()[axis]
-        prefilter = gains.prefilter
-
-        def fly_law(which: Law, entry: AxisGains) -> StepRun:
-            return simulate_step(model, build_law(which, entry, model, prefilter=prefilter), dt=dt,
-                                 horizon_s=spec.horizon_s)
-
-        def fly_reference(entry: AxisGains) -> StepRun:
-            return fly_law(Law.PD, entry)
-
+    horizon_s = spec.horizon_s
+    # The objective's fixed reference design (module docstring): PD on the axis, from the
+    # shipped paper set on the paper plants (the starting set's prefilter flag), from
+    # the PD hold gains on every axis of the nonlinear plant.
+    airframe = load_airframe() if plant == "nonlinear" else None
+    if airframe is None:
+        design = gains
         reference = replace(load_gain_set("paper").gains(Law.PD, axis), prefilter=None)
     else:
-        from plant.airframe import load_airframe
-        from tools import nonlinear_gains
-
-        af = load_airframe()
-        # As the firmware flies it: the tuned law on all four axes, the others with the
-        # starting set's gains (tools.nonlinear_gains.fly_set).
-        others = {a: gains.gains(law, a) for a in AXES}
-
-        def fly_law(which: Law, entry: AxisGains) -> StepRun:
-            return nonlinear_gains.fly(which, axis, entry, af, dt=dt, horizon_s=spec.horizon_s,
-                                       others=others, others_law=which)
-
-        def fly_reference(entry: AxisGains) -> StepRun:
-            # The objective's fixed reference design: PD, the other axes on the PD hold gains.
-            return nonlinear_gains.fly(Law.PD, axis, entry, af, dt=dt, horizon_s=spec.horizon_s)
-
-        reference = nonlinear_gains.hold_gains(axis, af)
-
-    def fly(entry: AxisGains) -> StepRun:
-        return fly_law(law, entry)
-
+        design = flights.start_set(airframe)
+        reference = design.gains(Law.PD, axis)
+    fly = flights.trial(plant, law, axis, gains, dt=dt, horizon_s=horizon_s, airframe=airframe)
+    fly_reference = flights.trial(plant, Law.PD, axis, design, dt=dt, horizon_s=horizon_s,
+                                  airframe=airframe)
     ise_ref, effort_ref = reference_terms(fly_reference, reference)
     return Problem(law, axis, start, names, lo, hi, fly, spec, dt, stride, margin, effort_weight,
                    ise_ref, effort_ref)

@@ -1,7 +1,7 @@
 """The shipped nonlinear gain set: made by the SLSQP tuner, meets the §4 spec as the firmware flies it.
 
-Issue 2, item 4 (the set meets the spec on the nonlinear plant) and issue 5, item 3
-(the set comes from the tuner; the over-MAVLink grade is tests/tools/test_stepcmd_nonlinear.py).
+The set comes from the tuner and meets the spec offline here, flown by
+:mod:`tools.flights`; the over-MAVLink grade is tests/tools/test_stepcmd_nonlinear.py.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from fcu.gains import load_gain_set
 from fcu.laws import GainKind, Law
 from plant.airframe import load_airframe
 from plant.linear import AXES
+from tools import flights
 from tools import nonlinear_gains as ng
 from tools import tune as tn
 from tools.grading import StepSpec, check_spec, step_metrics
@@ -42,8 +43,8 @@ def test_header_states_the_generating_command() -> None:
 def test_nonlinear_set_meets_the_paper_spec_as_the_firmware_flies_it(law: Law, axis: str) -> None:
     """Every law on all four axes (as the firmware flies), at the tuning step and stepcmd's step."""
     gs = load_gain_set("nonlinear")
-    for amplitudes in (ng.STEP_AMPLITUDE, ng.STEPCMD_AMPLITUDE):
-        run = ng.fly_set(gs, law, axis, AF, dt=1e-3, amplitude=amplitudes[axis])
+    for amplitudes in (flights.STEP_AMPLITUDE, ng.STEPCMD_AMPLITUDE):
+        run = flights.fly_set(gs, law, axis, AF, dt=1e-3, amplitude=amplitudes[axis])
         m = step_metrics(run.t_s, run.y, reference=run.reference)
         failed = [(c.name, c.detail) for c in check_spec(run.t_s, run.y, m, StepSpec.paper()) if not c.passed]
         assert not failed, f"{law.label} {axis} at {amplitudes[axis]:g}"
@@ -56,7 +57,7 @@ def test_set_is_not_the_starts_and_respects_the_bounds() -> None:
     for law in Law:
         for axis in AXES:
             entry = gs.gains(law, axis)
-            assert entry != ng.start_gains(law, axis, AF), f"{law.label} {axis}"
+            assert entry != flights.start_gains(law, axis, AF), f"{law.label} {axis}"
             for gain in law.gains:
                 if gain.kind is GainKind.GAIN:
                     assert lo <= entry[gain.key] <= hi
@@ -78,13 +79,13 @@ def test_generator_runs_the_slsqp_tuner(monkeypatch: pytest.MonkeyPatch) -> None
     assert [(law, axis) for law, axis, _ in calls][:4] == [(Law.PD, a) for a in AXES]
     assert all(names == ("kp", "kd") for _, _, names in calls)
     for axis in AXES:
-        assert gains.gains(Law.PD, axis) != ng.start_gains(Law.PD, axis, AF)
+        assert gains.gains(Law.PD, axis) != flights.start_gains(Law.PD, axis, AF)
     assert all(g.passed for g in ng.grade_set(gains, AF, laws=[Law.PD]))
 
 
 def test_tune_entry_is_feasible_and_deterministic() -> None:
     """One law × axis, the other axes on the same law: SLSQP-feasible, same seed same gains."""
-    entries = {a: ng.start_gains(Law.PID, a, AF) for a in AXES}
+    entries = {a: flights.start_gains(Law.PID, a, AF) for a in AXES}
     first = ng.tune_entry(Law.PID, "yaw", entries, AF, maxiter=3, seed=3, starts=2)
     again = ng.tune_entry(Law.PID, "yaw", entries, AF, maxiter=3, seed=3, starts=2)
     assert first.feasible and len(first.starts) == 2
@@ -96,7 +97,7 @@ def test_unit_yaw_step_is_physically_impossible_inside_the_envelope() -> None:
     # Why yaw is graded at 10°: full yaw authority cannot reach 0.9 rad in 0.5 s.
     demanded = max(seg.y_min for seg in StepSpec.paper().lower_envelope if seg.t0_s <= 0.5)
     assert ng.yaw_reach_bound(AF) < demanded == 0.9
-    assert ng.STEP_AMPLITUDE["yaw"] == pytest.approx(math.radians(10.0))
+    assert flights.STEP_AMPLITUDE["yaw"] == pytest.approx(math.radians(10.0))
 
 
 @pytest.mark.parametrize(("args", "match"), [

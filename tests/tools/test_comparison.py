@@ -1,4 +1,4 @@
-"""``tools.comparison``: ties, winners and the paper's own counts (issue 5, item 2)."""
+"""``tools.comparison``: ties, winners and the paper's own counts."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""docs/ hold only numbers and lists the code produces now (issue 2 item 7, issue 3)."""
+"""docs/ hold only numbers and lists the code produces now."""
 
 from __future__ import annotations
 

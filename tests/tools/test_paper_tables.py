@@ -1,4 +1,4 @@
-"""``tools/paper_tables``: the reproducible rows stay reproduced; outputs parse (issue 2, items 6–7)."""
+"""``tools/paper_tables``: the reproducible rows stay reproduced; outputs parse."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``tools.robustness``: the tuned gains against a perturbed plant (issue 5, item 4)."""
+"""``tools.robustness``: the tuned gains against a perturbed plant, flown by ``tools.flights``."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from fcu.simulate import simulate_step
 from plant.airframe import load_airframe
 from plant.errors import ConfigError
 from plant.linear import AxisPlant, paper_plants
-from tools import nonlinear_gains as ng
+from tools import flights
 from tools import robustness as rb
 
 NOMINAL = rb.CASES[0]
@@ -23,7 +23,7 @@ def _case(name: str) -> rb.Case:
     return next(c for c in rb.CASES if c.name == name)
 
 
-def test_the_issue_cases() -> None:
+def test_the_cases() -> None:
     assert [(c.mass_scale, c.inertia_scale, c.motor_tau_scale) for c in rb.CASES] == [
         (1.0, 1.0, 1.0), (1.2, 1.0, 1.0), (0.8, 1.0, 1.0), (1.0, 1.2, 1.0), (1.0, 0.8, 1.0), (1.0, 1.0, 2.0)]
 
@@ -32,9 +32,10 @@ def test_the_issue_cases() -> None:
 @pytest.mark.parametrize("axis", ["roll", "z"])
 def test_nominal_case_is_the_firmware_run(law: Law, axis: str) -> None:
     """Given the nominal case, the perturbed flight is exactly fcu.simulate.simulate_step."""
-    g = load_gain_set("paper").gains(law, axis)
+    gains = replace(load_gain_set("paper"), prefilter=True)
+    g = gains.gains(law, axis)
     plant = paper_plants()[axis]
-    ours = rb.fly_paper(law, axis, g, NOMINAL, prefilter=True)
+    ours = rb.fly(gains, law, axis, NOMINAL)
     ref = simulate_step(plant, build_law(law, g, plant, prefilter=True), dt=1e-3)
     assert np.array_equal(ours.y, ref.y) and np.array_equal(ours.u, ref.u)
 
@@ -53,7 +54,7 @@ def test_input_gain_is_the_transfer_function_scaled() -> None:
     """Scaling B by 1/1.2 flies like the transfer function with its numerator divided by 1.2."""
     plant = paper_plants()["pitch"]
     g = load_gain_set("paper").gains(Law.PD, "pitch")
-    ours = rb.simulate_perturbed_step(plant, build_law(Law.PD, g, plant), dt=1e-3, input_gain=1 / 1.2)
+    ours = flights.fly_paper(Law.PD, g, plant, prefilter=False, dt=1e-3, input_gain=1 / 1.2)
     scaled = AxisPlant.from_tf("pitch", [v / 1.2 for v in plant.num], plant.den)
     ref = simulate_step(scaled, build_law(Law.PD, g, plant), dt=1e-3)
     assert np.allclose(ours.y, ref.y, rtol=0.0, atol=1e-12)
@@ -62,10 +63,9 @@ def test_input_gain_is_the_transfer_function_scaled() -> None:
 def test_motor_lag_slows_the_response_and_vanishes_when_short() -> None:
     plant = paper_plants()["roll"]
     g = load_gain_set("paper").gains(Law.PD, "roll")
-    law = build_law(Law.PD, g, plant)
-    nominal = simulate_step(plant, law, dt=1e-3)
-    tiny = rb.simulate_perturbed_step(plant, law, dt=1e-3, motor_lag_s=1e-7)
-    slow = rb.simulate_perturbed_step(plant, law, dt=1e-3, motor_lag_s=0.04)
+    nominal = simulate_step(plant, build_law(Law.PD, g, plant), dt=1e-3)
+    tiny = flights.fly_paper(Law.PD, g, plant, prefilter=False, dt=1e-3, motor_lag_s=1e-7)
+    slow = flights.fly_paper(Law.PD, g, plant, prefilter=False, dt=1e-3, motor_lag_s=0.04)
     assert np.allclose(tiny.y, nominal.y, atol=1e-4)
     assert slow.y[10] < 0.5 * nominal.y[10]  # held back at 10 ms (it then overshoots: less damping)
     assert slow.y[-1] == pytest.approx(nominal.y[-1], abs=1e-6)  # the lag has unit DC gain
@@ -85,31 +85,32 @@ def test_perturbed_airframe() -> None:
         rb.perturbed_airframe(af, rb.Case("lead", mass_scale=5.0))
 
 
-def test_nonlinear_nominal_case_is_nonlinear_gains_fly() -> None:
+def test_nonlinear_nominal_case_is_the_nominal_flight() -> None:
     af = load_airframe()
-    g = ng.hold_gains("roll", af)
-    ours = rb.fly_nonlinear(Law.PD, "roll", g, NOMINAL, horizon_s=0.5)
-    ref = ng.fly(Law.PD, "roll", g, af, dt=1e-3, horizon_s=0.5)
+    g = flights.hold_gains("roll", af)
+    ours = flights.fly_nonlinear(Law.PD, "roll", g, af, dt=1e-3, horizon_s=0.5,
+                                 flown=rb.perturbed_airframe(af, NOMINAL))
+    ref = flights.fly_nonlinear(Law.PD, "roll", g, af, dt=1e-3, horizon_s=0.5)
     assert np.array_equal(ours.y, ref.y)
 
 
 def test_nonlinear_set_is_flown_the_firmware_way() -> None:
-    """Nominal robustness of a nonlinear set = tools.nonlinear_gains.fly_set (one law on all axes)."""
+    """Nominal robustness of a nonlinear set = tools.flights.fly_set (one law on all axes)."""
     af = load_airframe()
     gs = load_gain_set("nonlinear")
-    entry = gs.gains(Law.PID, "pitch")
-    ours = rb.fly_nonlinear(Law.PID, "pitch", entry, NOMINAL, horizon_s=0.5, others_law=Law.PID,
-                            others={a: gs.gains(Law.PID, a) for a in ("roll", "pitch", "yaw", "z")})
-    ref = ng.fly_set(gs, Law.PID, "pitch", af, dt=1e-3, horizon_s=0.5)
+    ours = rb.fly(gs, Law.PID, "pitch", NOMINAL, horizon_s=0.5)
+    ref = flights.fly_set(gs, Law.PID, "pitch", af, dt=1e-3, horizon_s=0.5)
     assert np.array_equal(ours.y, ref.y)
 
 
 def test_nonlinear_mass_off_keeps_the_controller_nominal() -> None:
     """A heavier vehicle with the nominal thrust feed-forward sinks on a z step's start."""
     af = load_airframe()
-    g = ng.hold_gains("z", af)
-    heavy = rb.fly_nonlinear(Law.PD, "z", g, _case("mass +20%"), horizon_s=0.3)
-    nominal = rb.fly_nonlinear(Law.PD, "z", g, NOMINAL, horizon_s=0.3)
+    g = flights.hold_gains("z", af)
+    heavy = flights.fly_nonlinear(Law.PD, "z", g, af, dt=1e-3, horizon_s=0.3,
+                                  flown=rb.perturbed_airframe(af, _case("mass +20%")))
+    nominal = flights.fly_nonlinear(Law.PD, "z", g, af, dt=1e-3, horizon_s=0.3,
+                                    flown=rb.perturbed_airframe(af, NOMINAL))
     assert heavy.y[-1] < nominal.y[-1]
 
 

@@ -1,4 +1,4 @@
-"""``fcu-tune``: the SLSQP tuner meets the §4 envelope, reports infeasibility, is deterministic (issue 5)."""
+"""``fcu-tune``: the SLSQP tuner meets the §4 envelope, reports infeasibility, is deterministic."""
 
 from __future__ import annotations
 
@@ -144,7 +144,7 @@ def test_launcher_runs_from_a_checkout() -> None:
 
 
 def test_nonlinear_plant_pd_roll(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """--plant nonlinear flies tools.nonlinear_gains.fly and writes a nonlinear gain set."""
+    """--plant nonlinear flies tools.flights.fly_nonlinear and writes a nonlinear gain set."""
     out = tmp_path / "nl.yaml"
     code = tn.main(["--plant", "nonlinear", "--axis", "roll", "--law", "pd", "--maxiter", "3",
                     "--out", str(out)])
@@ -157,7 +157,7 @@ def test_nonlinear_plant_pd_roll(tmp_path: Path, capsys: pytest.CaptureFixture[s
 def test_objective_is_normalised_by_a_fixed_reference_design() -> None:
     """J divides by the paper PD's ISE and effort on the axis, whatever the law and start.
 
-    Regression (issue 5): normalising by the start's own effort made J ≈ 7e4 from the
+    Regression: normalising by the start's own effort made J ≈ 7e4 from the
     paper's near-zero-effort LQR gains, the effort term swamping the ISE.
     """
     gains = replace(load_gain_set("paper"), prefilter=True)
@@ -185,11 +185,11 @@ def test_prefilter_option_is_written_with_the_command(tmp_path: Path,
 def test_nonlinear_problem_flies_the_law_on_every_axis_as_the_firmware_does() -> None:
     """fcu-tune --plant nonlinear evaluates a candidate the way fly_set (the firmware) flies the set."""
     from plant.airframe import load_airframe
-    from tools import nonlinear_gains as ng
+    from tools import flights
 
     gs = load_gain_set("nonlinear")
     problem = tn.build_problem(plant="nonlinear", axis="roll", law=Law.PID, gains=gs, spec=StepSpec.paper(),
                                bounds=tn.gain_bounds("paper"))
     run = problem.fly(gs.gains(Law.PID, "roll"))
-    ref = ng.fly_set(gs, Law.PID, "roll", load_airframe(), dt=problem.dt_s)
+    ref = flights.fly_set(gs, Law.PID, "roll", load_airframe(), dt=problem.dt_s)
     assert np.array_equal(run.y, ref.y)

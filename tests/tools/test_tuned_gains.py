@@ -1,4 +1,4 @@
-"""The shipped "tuned" gain set (issue 5, item 2): every entry meets the paper's §4 spec.
+"""The shipped "tuned" gain set: every entry meets the paper's §4 spec.
 
 Each of the 24 law × axis entries is flown on its paper plant at the firmware's 1 kHz
 (the firmware's own law code, :func:`fcu.simulate.simulate_step`) and graded by
