@@ -14,8 +14,13 @@ from fcu.laws import AxisMeasurement, Law
 from fcu.loop import LoopConfig
 from fcu.modes import CommandResult, FlightMode, VehicleState
 from fcu.params import ParamStore
+from fcu.profile import NONLINEAR
+from fcu.vehicle import NonlinearVehicle, PaperVehicle
 from plant.airframe import load_airframe
+from plant.axes import PlantKind
+from plant.errors import ConfigError
 from plant.linear import paper_plants
+from plant.quadcopter import hover_state
 
 DT = 1e-3
 
@@ -187,3 +192,32 @@ def test_same_script_gives_bit_identical_trajectories_at_any_speedup() -> None:
     assert _trajectory(4.0) == lockstep
     assert _trajectory(1.0) == lockstep
     assert _trajectory(None, io_every=20) == lockstep
+
+
+def test_the_plant_profile_is_injected() -> None:
+    """Given a profile, the firmware follows it; a plant name picks a shipped profile."""
+    store = ParamStore.from_gains(load_gain_set("nonlinear"), load_airframe())
+    assert Firmware(store, "nonlinear").profile is NONLINEAR
+    assert Firmware(store, PlantKind.NONLINEAR).plant == "nonlinear"
+    with pytest.raises(ConfigError, match="plant must be 'paper' or 'nonlinear'"):
+        Firmware(store, "marsupial")
+    # A vehicle without ground contact rules: arming goes straight to AIRBORNE.
+    fw = Firmware(store, dataclasses.replace(NONLINEAR, armed_on_ground=False))
+    fw.arm()
+    assert fw.state is VehicleState.AIRBORNE
+    assert fw.last.omega_cmd_radps == (0.0, 0.0, 0.0, 0.0)  # a mixer: motors off = rotors stopped
+
+
+def test_the_emulator_flies_a_given_vehicle_of_its_plant() -> None:
+    """Given a nonlinear vehicle hovering at 5 m, armed OFFBOARD holds it there."""
+    store = ParamStore.from_gains(load_gain_set("nonlinear"), load_airframe())
+    fw = Firmware(store, "nonlinear")
+    with pytest.raises(ConfigError, match="paper vehicle"):
+        Emulator(fw, LoopConfig(speedup=None), vehicle=PaperVehicle(DT))
+    hover = NonlinearVehicle(fw.airframe, DT, hover_state(fw.airframe, z_m=5.0))
+    script = (ScriptedCommand(0.0, lambda f: f.arm()), ScriptedCommand(0.0, lambda f: f.set_z_target(5.0)),
+              ScriptedCommand(0.0, lambda f: f.set_mode(FlightMode.OFFBOARD)))
+    emu = Emulator(fw, LoopConfig(speedup=None), script=script, vehicle=hover)
+    assert emu.vehicle is hover
+    _run(emu, 0.5)
+    assert fw.state is VehicleState.AIRBORNE and emu.snapshot.z_m == pytest.approx(5.0, abs=1e-6)

@@ -24,9 +24,12 @@ from fcu.modes import FlightMode, VehicleState
 from fcu.params import ParamStore
 from fcu.profile import profile_for
 from fcu.rig import Flight, fly
+from fcu.simulate import simulate_step
 from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle
 from plant.airframe import load_airframe
 from plant.axes import AXES, PlantKind
+from plant.errors import ConfigError
+from plant.linear import AxisPlant, paper_plants
 from plant.quadcopter import hover_state
 
 DT = 1e-3
@@ -119,3 +122,28 @@ def test_rig_and_emulator_fly_bit_identical_steps(plant: PlantKind, law: Law, ax
     else:
         assert rigged.omega_cmd_radps is None
     assert rig_vehicle.kinematics() == emu_vehicle.kinematics()
+
+
+def test_bad_flights_are_refused() -> None:
+    core = build_core(Law.PD, load_gain_set("paper"), profile_for("paper").design_models(AF), prefilter=False)
+    with pytest.raises(ConfigError, match=r"ticks 0\.\.9"):
+        fly(core, PaperVehicle(DT), start=(0.0,) * 4, changes=[(10, (1.0, 0.0, 0.0, 0.0))], dt=DT,
+            n_ticks=10)
+    with pytest.raises(ConfigError, match="finite"):
+        fly(core, PaperVehicle(DT), start=(0.0, 0.0, 0.0, math.nan), dt=DT, n_ticks=10)
+    with pytest.raises(ConfigError, match="at least one tick"):
+        fly(core, PaperVehicle(DT), start=(0.0,) * 4, dt=DT, n_ticks=0)
+    with pytest.raises(ConfigError, match="unknown axis"):
+        simulate_step(AxisPlant.from_tf("x", [1.0], [1.0, 1.0, 0.0]), core.laws["roll"], dt=DT)
+
+
+def test_a_perturbed_paper_plant_is_a_vehicle_option() -> None:
+    """The nominal options are the nominal flight; a motor lag holds the response back."""
+    plant = paper_plants()["roll"]
+    gains = load_gain_set("tuned")
+    law = build_core(Law.PD, gains, {"roll": plant}, prefilter=True, axes=["roll"]).laws["roll"]
+    nominal = simulate_step(plant, law, dt=DT)
+    same = simulate_step(plant, law, dt=DT, input_gain=1.0, motor_lag_s=0.0)
+    lagged = simulate_step(plant, law, dt=DT, motor_lag_s=0.04)
+    assert np.array_equal(nominal.y, same.y) and np.array_equal(nominal.u, same.u)
+    assert lagged.y[10] < 0.5 * nominal.y[10]

@@ -1,4 +1,4 @@
-"""Paper plants: realisation and exact ZOH stepping (issue 2, item 1)."""
+"""Paper plants: realisation, exact ZOH stepping and perturbed plants (issue 2, item 1)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,16 @@ import pytest
 import scipy.signal
 
 from plant.errors import ConfigError, SimulationError
-from plant.linear import AXES, DiscreteAxis, LinearPlant, paper_plants, tf2ss_ccf
+from plant.linear import (
+    AXES,
+    AxisPlant,
+    DiscreteAxis,
+    LaggedAxis,
+    LinearPlant,
+    discrete_axis,
+    paper_plants,
+    tf2ss_ccf,
+)
 
 
 @pytest.mark.parametrize("axis", AXES)
@@ -80,3 +89,44 @@ def test_bad_transfer_functions_are_refused(num: list[float], den: list[float], 
 def test_bad_time_step_is_refused() -> None:
     with pytest.raises(ConfigError, match="time step"):
         DiscreteAxis(paper_plants()["z"], 0.0)
+
+
+def test_input_gain_scales_the_transfer_function() -> None:
+    """Given B scaled by g, the plant steps like the transfer function with g·num."""
+    p = paper_plants()["pitch"]
+    scaled = DiscreteAxis(p, 1e-3, input_gain=0.8)
+    ref = DiscreteAxis(AxisPlant.from_tf("pitch", [0.8 * v for v in p.num], p.den), 1e-3)
+    for _ in range(500):
+        assert scaled.step(0.7) == pytest.approx(ref.step(0.7), rel=1e-9, abs=1e-12)
+
+
+def test_motor_lag_delays_the_input_and_keeps_the_dc_gain() -> None:
+    p = paper_plants()["z"]
+    nominal, fast, slow = DiscreteAxis(p, 1e-3), LaggedAxis(p, 1e-3, 1e-7), LaggedAxis(p, 1e-3, 0.04)
+    for _ in range(20):
+        y_nominal, y_fast, y_slow = nominal.step(1.0), fast.step(1.0), slow.step(1.0)
+    assert y_fast == pytest.approx(y_nominal, rel=1e-3) and y_slow < 0.5 * y_nominal
+    # The law reads the plant's own state: the motor's is not part of the measurement.
+    assert len(slow.x) == p.order and slow.y == pytest.approx(float((p.c @ np.array(slow.x))[0]))
+    # Through a lag, C B = 0: the rate is C A x with the motor's output as the plant's input.
+    assert slow.rate == slow.output_rate(123.0)
+    with pytest.raises(ConfigError, match="motor lag"):
+        LaggedAxis(p, 1e-3, 0.0)
+    with pytest.raises(ConfigError, match="input gain"):
+        discrete_axis(p, 1e-3, input_gain=-1.0)
+    assert isinstance(discrete_axis(p, 1e-3), DiscreteAxis)
+    assert isinstance(discrete_axis(p, 1e-3, motor_lag_s=0.02), LaggedAxis)
+
+
+def test_some_axes_fly_alone_and_the_others_inputs_are_ignored() -> None:
+    plants = paper_plants()
+    lp = LinearPlant({"yaw": plants["yaw"]}, 1e-3)
+    single = DiscreteAxis(plants["yaw"], 1e-3)
+    for _ in range(50):
+        out = lp.step([5.0, 5.0, 0.3, 5.0])
+        y = single.step(0.3)
+    assert list(lp.axes) == ["yaw"] and out == (y,) == lp.outputs()
+    with pytest.raises(ConfigError, match="axes must be some of"):
+        LinearPlant({"x": plants["yaw"]}, 1e-3)
+    with pytest.raises(ConfigError, match="not flown"):
+        LinearPlant({"yaw": plants["yaw"]}, 1e-3, input_gain={"z": 2.0})
