@@ -37,7 +37,7 @@ from fcu.firmware import Firmware
 from fcu.gains import load_gain_set
 from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
 from fcu.modes import FlightMode
-from fcu.params import ParamStore
+from fcu.paramvalues import ParamValues
 from plant.airframe import load_airframe
 
 #: The ground station stand-in: a separate process (as a real GCS is) that binds two UDP
@@ -83,8 +83,7 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool,
     gains = load_gain_set(plant)
     if plant == "paper":
         gains = dataclasses.replace(gains, prefilter=True)
-    store = ParamStore.from_gains(gains, load_airframe())
-    fw = Firmware(store, plant)
+    fw = Firmware(ParamValues.from_gains(gains, load_airframe()), plant)
     emu = Emulator(fw, config)
     closers: list[object] = []
     if telemetry:
@@ -96,7 +95,7 @@ def _emulator(plant: str, config: LoopConfig, telemetry: bool,
         # sent from a child process as ``fcu`` does unless --no-send-process.
         sinks = _Sinks()
         links = [UdpLink(f"udpout:127.0.0.1:{port}") for port in sinks.ports]
-        bridge = MavlinkBridge(fw, links, params=store, sysid=1, home=(47.397742, 8.545594, 488.0),
+        bridge = MavlinkBridge(fw, links, sysid=1, home=(47.397742, 8.545594, 488.0),
                                loop_rate_hz=config.rate_hz,
                                outbound=outbound_factory(send_process, lockstep=config.speedup is None))
         closers += [bridge, sinks]

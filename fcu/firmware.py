@@ -36,9 +36,16 @@ Setpoints per mode (r = roll, pitch, yaw in rad, z in m up):
 GCS link loss: with no GCS heartbeat for ``COM_DL_LOSS_T`` (after one was seen), the
 ``NAV_DLL_ACT`` action: 0 none, 1 HOLD, 3 LAND.
 
-Live parameter changes go through :meth:`Firmware.set_param`: a change of a gain, Q or
-R of the active law rebuilds it (re-solving the LQR); a change of ``FCU_LAW`` switches
-law. Both are **bumpless**: the new core is installed at the next tick and started there
+Parameters. The values in force are one immutable :class:`fcu.paramvalues.ParamValues`
+(:attr:`Firmware.params`); :meth:`Firmware.reconfigure` puts new values in force, all or
+nothing: it first builds what the change needs (a new control core when ``FCU_LAW``, the
+prefilter, a gain, a Q or R or an airframe value changed — re-solving the LQR — the
+airframe and design models for ``AF_*``, the sensor noise for ``SIM_*``) and swaps it in
+only once everything was built, so a value the firmware cannot use (an LQR without a
+stabilising solution) leaves the old values and the old core in force.
+:meth:`Firmware.set_param` validates one value and reconfigures. Changes of the
+``SIM_``, ``MIS_``, ``MPC_``, ``COM_`` and ``NAV_`` parameters keep the laws running.
+A law change is **bumpless**: the new core is installed at the next tick and started there
 (:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
 filters are seeded as if they had been running (previous sample ``y − ẏ·dt`` with
 ``ẏ`` the measured rate, filter state ``ẏ``), so the first derivative is the measured
@@ -53,15 +60,15 @@ import logging
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
-from typing import Protocol
 
 from fcu.control import Actuation, ControlCore, build_core
+from fcu.design import AxisModel
 from fcu.events import Event, Severity
-from fcu.gains import GainSet
 from fcu.laws import ControlLaw, Law, Measurement
 from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
+from fcu.paramspec import format_value
+from fcu.paramvalues import ParamValues
 from fcu.profile import PlantProfile, profile_for
 from fcu.sensors import SensorNoise
 from plant.airframe import Airframe
@@ -87,35 +94,23 @@ _DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
 _NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_")
 
-class Params(Protocol):
-    """What the firmware needs of the parameter store (:class:`fcu.params.ParamStore`)."""
-
-    def __contains__(self, name: object) -> bool: ...
-    def names(self) -> list[str]: ...
-    def get(self, name: str) -> float | int: ...
-    def set(self, name: str, value: object) -> SetResultLike: ...
-    def drain_changes(self) -> AbstractSet[str]: ...
-    def gain_set(self) -> GainSet: ...
-    def airframe(self) -> Airframe: ...
-    def law(self) -> Law: ...
-
-
-class SetResultLike(Protocol):
-    """The result of a parameter set (:class:`fcu.params.SetResult`)."""
-
-    @property
-    def accepted(self) -> bool: ...
-    @property
-    def name(self) -> str: ...
-    @property
-    def value(self) -> float | int | None: ...
-    @property
-    def reason(self) -> str: ...
-
 
 @dataclass(frozen=True)
 class ParamResult:
-    """Outcome of :meth:`Firmware.set_param`: the value in force and why a value was refused."""
+    """Outcome of :meth:`Firmware.set_param`, ready for the MAVLink PARAM_VALUE echo.
+
+    Attributes
+    ----------
+    accepted : bool
+        Whether the new value is now in force.
+    name : str
+        The parameter name as given.
+    value : float or int or None
+        The value now in force: the new one if accepted, the old one if refused
+        (``None`` only for an unknown name).
+    reason : str
+        Why it was refused (``"FCU_LAW: 7 is outside [0, 5]"``); ``""`` if accepted.
+    """
 
     accepted: bool
     name: str
@@ -128,17 +123,17 @@ class Firmware:
 
     Parameters
     ----------
-    params : Params
-        The parameter store; its gain set says which plant the laws are designed for.
+    params : ParamValues
+        The parameter values to start with; their gain set says which plant the laws
+        are designed for.
     plant : PlantProfile, PlantKind or str
         The plant the firmware flies: its profile, or the kind (``paper`` or
         ``nonlinear``) of one of the two shipped profiles (:func:`fcu.profile.profile_for`).
     """
 
-    def __init__(self, params: Params, plant: PlantProfile | PlantKind | str) -> None:
+    def __init__(self, params: ParamValues, plant: PlantProfile | PlantKind | str) -> None:
         #: What the firmware does differently on this plant.
         self.profile = plant if isinstance(plant, PlantProfile) else profile_for(plant)
-        self.params = params
         self.plant: PlantKind = self.profile.kind
         #: Simulated time of the tick being run (its measurement instant), s.
         self.t_s = 0.0
@@ -167,23 +162,88 @@ class Firmware:
         #: True while :meth:`drain_events` has something to return (read-only; a plain
         #: attribute because the loop reads it every tick, see :class:`fcu.events.EventSource`).
         self.has_events = False
+        self._params = params
         self.law = params.law()
         self.airframe = params.airframe()
         #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
         self.sensor_noise = SensorNoise.from_params(params.get)
         self._models = self.profile.design_models(self.airframe)
-        self._install(self._build(self.law))
+        self._install(self._build(params, self.law, self._models, self.airframe))
         self._last = self.core.off()
-        params.drain_changes()
-        #: The parameter values in force (a lock-free mirror of the store for the loop; a
-        #: refused rebuild rolls the store back to these).
-        self._applied: dict[str, float | int] = {name: params.get(name) for name in params.names()}
+        self._read_settings(params)
 
-    # ----------------------------------------------------------------- building laws
-    def _build(self, law: Law) -> ControlCore:
-        airframe = self.airframe if self.profile.mixer else None
-        return build_core(law, self.params.gain_set(), self._models,
-                          prefilter=bool(self.params.get("FCU_PREFILT")), airframe=airframe)
+    # ------------------------------------------------------------------ parameters
+    @property
+    def params(self) -> ParamValues:
+        """The parameter values in force (immutable: :meth:`reconfigure` replaces them)."""
+        return self._params
+
+    def _read_settings(self, params: ParamValues) -> None:
+        """The values the tick and the commands read, as plain attributes (no lookup per tick)."""
+        self._takeoff_alt_m = float(params.get("MIS_TAKEOFF_ALT"))
+        self._land_speed_mps = float(params.get("MPC_LAND_SPEED"))
+        self._offboard_loss_s = float(params.get("COM_OF_LOSS_T"))
+        self._gcs_loss_s = float(params.get("COM_DL_LOSS_T"))
+        self._gcs_loss_action = int(params.get("NAV_DLL_ACT"))
+
+    def _build(self, params: ParamValues, law: Law, models: Mapping[str, AxisModel],
+               airframe: Airframe) -> ControlCore:
+        return build_core(law, params.gain_set(), models, prefilter=bool(params.get("FCU_PREFILT")),
+                          airframe=airframe if self.profile.mixer else None)
+
+    def reconfigure(self, params: ParamValues) -> None:
+        """Put ``params`` in force, all or nothing (see the module docstring).
+
+        What the change needs is built first: a new control core if a value a law
+        depends on changed (``FCU_LAW``, ``FCU_PREFILT``, gains, LQR weights,
+        ``AF_*``), the airframe and design models for ``AF_*``, the sensor noise for
+        ``SIM_*``. Only when all of it was built are the values, the core and the rest
+        swapped in; a new core starts bumplessly at the next tick. Values equal to
+        those in force change nothing (:attr:`params` stays the same object).
+
+        Parameters
+        ----------
+        params : ParamValues
+            The new values, of the table in force (usually from
+            :meth:`fcu.paramvalues.ParamValues.with_value` on :attr:`params`).
+
+        Raises
+        ------
+        ConfigError
+            The values belong to another table, or the firmware cannot use them (for
+            example an LQR without a stabilising solution); nothing changed.
+        """
+        old = self._params
+        changed = params.changed_since(old)
+        if not changed:
+            return
+        noise = SensorNoise.from_params(params.get) if any(n.startswith("SIM_") for n in changed) \
+            else self.sensor_noise
+        core: ControlCore | None = None
+        law, airframe, models = self.law, self.airframe, self._models
+        if not all(n.startswith(_NOT_LAW_PREFIXES) for n in changed):
+            try:
+                if any(n.startswith("AF_") for n in changed):
+                    airframe = params.airframe()
+                    models = self.profile.design_models(airframe)
+                law = params.law()
+                core = self._build(params, law, models, airframe)
+            except ConfigError:
+                raise
+            except (ArithmeticError, ValueError) as exc:
+                raise ConfigError(str(exc)) from exc
+        # Everything is built: swap (nothing below raises).
+        for name in changed:
+            logger.info("parameter %s: %s -> %s", name, format_value(old.get(name)),
+                        format_value(params.get(name)))
+        self._params = params
+        self.sensor_noise = noise
+        self._read_settings(params)
+        if core is not None:
+            if law is not self.law:
+                self._event(Severity.INFO, f"control law {self.law.label} -> {law.label}")
+            self.law, self.airframe, self._models = law, airframe, models
+            self._install(core)
 
     def _install(self, core: ControlCore) -> None:
         """Swap in a new core; it is started bumplessly at the next tick (:meth:`_start_core`)."""
@@ -203,45 +263,36 @@ class Firmware:
         self.core.start(self.setpoint, meas, last.u, dt, limit=last.saturated)
         self._reset_due = False
 
-    def set_param(self, name: str, value: float) -> ParamResult:
-        """Set a parameter live; refused values leave the old one in force.
+    def set_param(self, name: str, value: object) -> ParamResult:
+        """Set one parameter live: validate, then :meth:`reconfigure`; never raises on a bad value.
 
-        A value the store accepts but the firmware cannot use (an LQR that cannot be
-        solved, an airframe the mixer cannot fly) is rolled back and refused.
+        Parameters
+        ----------
+        name : str
+            Parameter name, case-sensitive (as MAVLink ``param_id``).
+        value : object
+            New value (:meth:`fcu.paramvalues.ParamValues.with_value`).
+
+        Returns
+        -------
+        ParamResult
+            Accepted with the value now in force, or refused with the old value and
+            the reason: an invalid value (``"FCU_LAW: 7 is outside [0, 5]"``), or one
+            the firmware cannot use (``"LQR_Y_Q2: refused, ..."``).
         """
-        res = self.params.set(name, value)
-        if not res.accepted:
-            return ParamResult(False, res.name, res.value, res.reason)
-        old = self._applied.get(name)
+        old = self._params
         try:
-            self._apply_param_changes()
-        except (ConfigError, ArithmeticError, ValueError) as exc:
-            if old is not None:
-                self.params.set(name, old)
-            self.params.drain_changes()
-            return ParamResult(False, name, old, f"{name}: refused, {exc}")
-        return ParamResult(True, res.name, res.value, "")
-
-    def _apply_param_changes(self) -> None:
-        changed = self.params.drain_changes()
-        if not changed:
-            return
-        pending = {name: self.params.get(name) for name in changed}
-        if any(n.startswith("SIM_") for n in changed):
-            self.sensor_noise = SensorNoise.from_params(self.params.get)
-        if all(n.startswith(_NOT_LAW_PREFIXES) for n in changed):
-            self._applied.update(pending)  # nothing a law depends on: keep the laws running
-            return
-        if any(n.startswith("AF_") for n in changed):
-            airframe = self.params.airframe()
-            self.airframe, self._models = airframe, self.profile.design_models(airframe)
-        law = self.params.law()
-        core = self._build(law)  # raises ConfigError on an unsolvable LQR: caller rolls back
-        if law is not self.law:
-            self._event(Severity.INFO, f"control law {self.law.label} -> {law.label}")
-        self.law = law
-        self._install(core)
-        self._applied.update(pending)
+            new = old.with_value(name, value)
+        except ConfigError as exc:
+            logger.info("parameter set refused: %s", exc)
+            known = isinstance(name, str) and name in old.table
+            return ParamResult(False, str(name), old.get(name) if known else None, str(exc))
+        try:
+            self.reconfigure(new)
+        except ConfigError as exc:
+            logger.info("parameter set refused: %s: %s", name, exc)
+            return ParamResult(False, name, old.get(name), f"{name}: refused, {exc}")
+        return ParamResult(True, name, new.get(name), "")
 
     # -------------------------------------------------------------------- commands
     def arm(self, force: bool = False) -> tuple[CommandResult, str]:
@@ -277,7 +328,7 @@ class Firmware:
         """AUTO.TAKEOFF to ``altitude_m`` above the take-off point (default ``MIS_TAKEOFF_ALT``)."""
         if not self.state.armed:
             return self._deny("takeoff refused: not armed")
-        alt = self._applied["MIS_TAKEOFF_ALT"] if altitude_m is None or not math.isfinite(altitude_m) \
+        alt = self._takeoff_alt_m if altitude_m is None or not math.isfinite(altitude_m) \
             else float(altitude_m)
         if not 0.0 < alt <= 1000.0:
             return self._deny(f"takeoff refused: altitude {alt:g} m out of range")
@@ -408,7 +459,7 @@ class Firmware:
             sp[0] = sp[1] = 0.0
         if self.mode is FlightMode.AUTO_LAND and self.state.armed:
             sp[0] = sp[1] = 0.0
-            sp[3] = sp[3] - self._applied["MPC_LAND_SPEED"] * dt
+            sp[3] = sp[3] - self._land_speed_mps * dt
             sp[3] = max(sp[3], self._ground_z_m - self.profile.land_floor_m)
             if self._landed():
                 if self._touchdown_since is None:
@@ -430,9 +481,9 @@ class Firmware:
         if self.mode is _OFFBOARD and not self._offboard_fresh(self.t_s):
             self._event(Severity.WARNING, "offboard setpoints lost: HOLD")
             self.mode = FlightMode.AUTO_LOITER
-        if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > self._applied["COM_DL_LOSS_T"] \
+        if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > self._gcs_loss_s \
                 and self.state is not _DISARMED:
-            action = int(self._applied["NAV_DLL_ACT"])
+            action = self._gcs_loss_action
             self._gcs_t_s = None  # act once per loss
             if action == 1 and self.mode is not FlightMode.AUTO_LOITER:
                 self._event(Severity.CRITICAL, "GCS link lost: HOLD")
@@ -442,7 +493,7 @@ class Firmware:
                 self.set_mode(FlightMode.AUTO_LAND)
 
     def _offboard_fresh(self, now_s: float) -> bool:
-        return now_s - self._offboard_t_s <= self._applied["COM_OF_LOSS_T"]
+        return now_s - self._offboard_t_s <= self._offboard_loss_s
 
     def _disarm(self, why: str) -> None:
         self.state = VehicleState.DISARMED

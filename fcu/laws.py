@@ -31,7 +31,7 @@ Each law class also declares its gains once, as data: ``GAINS``, a tuple of
 :class:`Gain` records (YAML key, constructor keyword, parameter suffix, description,
 :class:`GainKind`, derivative order, required or optional, :class:`Tuning`), and
 ``PARAM_PREFIX``, the first part of its parameter names. The gain sets
-(:mod:`fcu.gains`), the parameter table (:mod:`fcu.params`), the tuner and the
+(:mod:`fcu.gains`), the parameter table (:mod:`fcu.paramtable`), the tuner and the
 generated documents all read that schema (``Law.gains``), and :func:`make_law`
 constructs a law from values keyed by it, so adding a gain to a law is one edit here.
 

@@ -1,9 +1,10 @@
 """The declaration of one firmware parameter: name, type, default, range, unit, text.
 
-:class:`ParamSpec` is the vocabulary the parameter table (:mod:`fcu.params`), the
-MAVLink parameter protocol (:mod:`mavlink_bridge.params`) and the docs share. A spec
-validates its own declaration and any candidate value (:meth:`ParamSpec.check`); it
-knows nothing of the table, the store or the wire.
+:class:`ParamSpec` is the vocabulary the parameter table (:mod:`fcu.paramtable`), the
+values (:mod:`fcu.paramvalues`), the MAVLink parameter protocol
+(:mod:`mavlink_bridge.params`) and the docs share. A spec validates its own declaration
+and any candidate value (:meth:`ParamSpec.check`); it knows nothing of the table, the
+values or the wire.
 
 Pure Python (standard library only): the bridge imports it without the firmware's
 numerical stack.

@@ -59,7 +59,7 @@ from fcu.telemetry import Snapshot
 from mavlink_bridge.codec import Prepared, mav, parse_datagram
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
 from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
-from mavlink_bridge.interfaces import FirmwareLike, ParamStoreLike
+from mavlink_bridge.interfaces import FirmwareLike
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
@@ -141,14 +141,12 @@ class MavlinkBridge:
     Parameters
     ----------
     firmware : FirmwareLike
-        The autopilot (:class:`fcu.firmware.Firmware`).
+        The autopilot (:class:`fcu.firmware.Firmware`); the parameter protocol reads
+        its table and the values in force from it, and sets values through it.
     links : iterable of Link
         Transports (:class:`~mavlink_bridge.transport.UdpLink`, or
         :class:`~mavlink_bridge.transport.MemoryLink` in tests). The bridge owns them:
         :meth:`close` closes them.
-    params : ParamStoreLike
-        The parameter table the parameter protocol serves: the store the firmware was
-        built with (values are set through :meth:`FirmwareLike.set_param`).
     sysid, compid : int
         Our MAVLink system and component id (1, 1 = MAV_COMP_ID_AUTOPILOT1).
     home : tuple of float
@@ -165,8 +163,7 @@ class MavlinkBridge:
         :class:`~mavlink_bridge.outbound.InlineOutbound`, in this process).
     """
 
-    def __init__(self, firmware: FirmwareLike, links: Iterable[Link], *, params: ParamStoreLike,
-                 sysid: int = 1, compid: int = 1,
+    def __init__(self, firmware: FirmwareLike, links: Iterable[Link], *, sysid: int = 1, compid: int = 1,
                  home: tuple[float, float, float] = DEFAULT_HOME, loop_rate_hz: float,
                  recv_batch: int = RECV_BATCH, param_batch: int = PARAM_BATCH,
                  outbound: Callable[[tuple[Link, ...], int, int], Outbound] = InlineOutbound) -> None:
@@ -195,7 +192,7 @@ class MavlinkBridge:
         self._tally = Tally()
         self._scheduler = StreamScheduler((StreamRate(s.msg_id, s.default_rate_hz) for s in STREAMS),
                                           loop_rate_hz)
-        self._params: ParamServer[Sender] = ParamServer(params, firmware.set_param, param_batch)
+        self._params: ParamServer[Sender] = ParamServer(firmware, param_batch)
         self._source: Callable[[], Snapshot] | None = None
         self._raw: Snapshot | None = None  # the snapshot _clean was made from
         self._clean: Snapshot | None = None

@@ -1,10 +1,10 @@
-"""What the bridge needs of the firmware, its parameter store and its airframe (structural types).
+"""What the bridge needs of the firmware, its parameters and its airframe (structural types).
 
-:class:`fcu.firmware.Firmware`, :class:`fcu.params.ParamStore` and
-:class:`plant.airframe.Airframe` satisfy these; tests may pass small fakes. Only
-vocabulary types appear here (:mod:`fcu.modes`, :mod:`fcu.events`,
-:mod:`fcu.paramspec`), so importing the bridge does not import the firmware or its
-numerical stack.
+:class:`fcu.firmware.Firmware`, :class:`fcu.paramvalues.ParamValues`,
+:class:`fcu.paramtable.ParamTable` and :class:`plant.airframe.Airframe` satisfy these;
+tests may pass small fakes. Only vocabulary types appear here (:mod:`fcu.modes`,
+:mod:`fcu.events`, :mod:`fcu.paramspec`), so importing the bridge does not import the
+firmware or its numerical stack (the parameter values' typed views need it).
 """
 
 from __future__ import annotations
@@ -27,8 +27,12 @@ class ParamResultLike(Protocol):
     def reason(self) -> str: ...
 
 
-class ParamStoreLike(Protocol):
-    """The parameter table and its values (:class:`fcu.params.ParamStore`)."""
+class ParamTableLike(Protocol):
+    """The parameter declarations in ``param_index`` order (:class:`fcu.paramtable.ParamTable`)."""
+
+    def __len__(self) -> int:
+        """Number of parameters (``param_count``)."""
+        ...
 
     def names(self) -> list[str]:
         """Every name, in ``param_index`` order."""
@@ -42,8 +46,30 @@ class ParamStoreLike(Protocol):
         """The declaration of ``name``."""
         ...
 
+
+class ParamValuesLike(Protocol):
+    """Immutable parameter values (:class:`fcu.paramvalues.ParamValues`)."""
+
+    @property
+    def table(self) -> ParamTableLike:
+        """Their declarations (one table for the whole run)."""
+        ...
+
     def get(self, name: str) -> float | int:
-        """The value in force."""
+        """The value of ``name``."""
+        ...
+
+
+class ParamOwnerLike(Protocol):
+    """Who holds the parameter values in force and changes them (:class:`fcu.firmware.Firmware`)."""
+
+    @property
+    def params(self) -> ParamValuesLike:
+        """The values in force (replaced, never mutated, by a change)."""
+        ...
+
+    def set_param(self, name: str, value: float) -> ParamResultLike:
+        """Apply one value; the result says whether it is in force and why not."""
         ...
 
 
@@ -56,11 +82,12 @@ class AirframeLike(Protocol):
         ...
 
 
-class FirmwareLike(EventSource, Protocol):
+class FirmwareLike(EventSource, ParamOwnerLike, Protocol):
     """The firmware's command surface (:class:`fcu.firmware.Firmware`).
 
     Its events reach the bridge through :class:`fcu.events.EventSource`
-    (``has_events``, ``drain_events``); the bridge sends each as STATUSTEXT.
+    (``has_events``, ``drain_events``); the bridge sends each as STATUSTEXT. Its
+    parameters are read and set through :class:`ParamOwnerLike`.
     """
 
     @property
@@ -80,4 +107,3 @@ class FirmwareLike(EventSource, Protocol):
     def set_attitude_target(self, roll_rad: float, pitch_rad: float, yaw_rad: float | None) -> bool: ...
     def set_z_target(self, z_m: float) -> bool: ...
     def gcs_heartbeat(self) -> None: ...
-    def set_param(self, name: str, value: float) -> ParamResultLike: ...

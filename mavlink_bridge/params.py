@@ -1,7 +1,12 @@
-"""The MAVLink parameter protocol over the firmware's parameter store.
+"""The MAVLink parameter protocol over the firmware's parameter values.
+
+The table and the values in force are read from their owner, the firmware
+(:class:`mavlink_bridge.interfaces.ParamOwnerLike`): its values are immutable and
+replaced by every accepted change, so each PARAM_VALUE reads the values in force at
+the time it is sent.
 
 * PARAM_REQUEST_LIST: every parameter as PARAM_VALUE with ``param_count`` = N and
-  ``param_index`` 0..N-1 in the store's stable order. The list is not sent at once:
+  ``param_index`` 0..N-1 in the table's stable order. The list is not sent at once:
   :meth:`ParamServer.pump` sends at most a budget per tick (round-robin between
   requesters), so a long table never stalls the loop. A repeated request restarts
   that requester's list.
@@ -15,10 +20,10 @@
 Values travel as :func:`encode_value` says: REAL32 as float32, INT32 bytewise in the
 float (PX4's PARAM_ENCODE_BYTEWISE); this module is the one place that encodes them,
 for the bridge and for the ground link (:mod:`tools.ground`). A REAL32 PARAM_SET is
-decoded to the float32-rounded value, so the store holds exactly what was sent and the
-PARAM_VALUE echo equals it. A PARAM_SET whose ``param_type`` differs from the
+decoded to the float32-rounded value, so the firmware holds exactly what was sent and
+the PARAM_VALUE echo equals it. A PARAM_SET whose ``param_type`` differs from the
 parameter's own is decoded by the sender's type (a REAL32 ``5.0`` for an INT32
-parameter means 5), then validated by the store.
+parameter means 5), then validated by the firmware.
 """
 
 from __future__ import annotations
@@ -26,13 +31,13 @@ from __future__ import annotations
 import math
 import struct
 from collections import OrderedDict
-from collections.abc import Callable, Hashable
+from collections.abc import Hashable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 from fcu.paramspec import ParamSpec
 from mavlink_bridge.codec import mav
-from mavlink_bridge.interfaces import ParamResultLike, ParamStoreLike
+from mavlink_bridge.interfaces import ParamOwnerLike
 from plant.errors import ConfigError
 
 #: PARAM_VALUEs a list request may send per :meth:`ParamServer.pump` call (per tick).
@@ -149,23 +154,22 @@ class SetOutcome:
 
 
 class ParamServer(Generic[D]):
-    """The parameter protocol for one store (see the module docstring).
+    """The parameter protocol for the parameters of one owner (see the module docstring).
 
     Parameters
     ----------
-    store : ParamStoreLike
-        The table and the values in force (its table must not change afterwards).
-    set_param : callable
-        ``(name, value) -> result`` applying a value (:meth:`fcu.firmware.Firmware.set_param`).
+    owner : ParamOwnerLike
+        Holds the values in force and sets them (:class:`fcu.firmware.Firmware`); its
+        table is read once and must stay the same.
     batch : int
         PARAM_VALUEs per :meth:`pump` call.
     """
 
-    def __init__(self, store: ParamStoreLike, set_param: Callable[[str, float], ParamResultLike],
-                 batch: int = PARAM_BATCH) -> None:
-        self._store = store
-        self._set = set_param
-        self._names = tuple(store.names())
+    def __init__(self, owner: ParamOwnerLike, batch: int = PARAM_BATCH) -> None:
+        self._owner = owner
+        table = owner.params.table
+        self._names = tuple(table.names())
+        self._specs = tuple(table.spec(n) for n in self._names)
         self._index = {n: i for i, n in enumerate(self._names)}
         self._batch = max(1, int(batch))
         self._lists: OrderedDict[D, int] = OrderedDict()
@@ -177,9 +181,8 @@ class ParamServer(Generic[D]):
 
     def value_message(self, index: int) -> mav.MAVLink_param_value_message:
         """PARAM_VALUE for ``param_index`` ``index`` with its value now in force."""
-        name = self._names[index]
-        spec = self._store.spec(name)
-        wire = encode_value(spec, self._store.get(name))
+        name, spec = self._names[index], self._specs[index]
+        wire = encode_value(spec, self._owner.params.get(name))
         return mav.MAVLink_param_value_message(name.encode("ascii"), wire, mav_type(spec), self.count, index)
 
     # -- list --------------------------------------------------------------------------
@@ -223,7 +226,7 @@ class ParamServer(Generic[D]):
         index = self._index.get(name)
         if index is None:
             return SetOutcome(None, f"PARAM_SET: unknown parameter {name!r}", "unknown_param")
-        spec = self._store.spec(name)
+        spec = self._specs[index]
         value = decode_wire(spec, wire, wire_type)
         if value is None:
             return SetOutcome(self.value_message(index),
@@ -231,7 +234,7 @@ class ParamServer(Generic[D]):
                               "bad_param_type")
         if isinstance(value, float) and not math.isfinite(value):
             return SetOutcome(self.value_message(index), f"{name}: must be finite, got {value}", "nan_param")
-        result = self._set(name, value)
+        result = self._owner.set_param(name, value)
         echo = self.value_message(index)
         if not result.accepted:
             return SetOutcome(echo, result.reason or f"{name}: refused", "param_refused")

@@ -39,7 +39,6 @@ from tools.cli import fail
 
 if TYPE_CHECKING:  # imported by build (see there)
     from fcu.emulator import Emulator
-    from fcu.params import ParamStore
 
 logger = logging.getLogger("fcu")
 
@@ -106,8 +105,12 @@ def _check_ids(args: argparse.Namespace) -> None:
         raise EmulatorError(f"--instance must be 0..254, got {args.instance}")
 
 
-def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
+def build(args: argparse.Namespace) -> Emulator:
     """Parameters, firmware and emulator from the parsed arguments (no I/O opened).
+
+    The parameter values are the gain set's and the airframe's defaults, with
+    ``FCU_LAW`` from ``--law``, then the ``--params`` file if it exists (an explicit
+    ``--law`` wins over the file's ``FCU_LAW``).
 
     Parameters
     ----------
@@ -116,10 +119,8 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
 
     Returns
     -------
-    emulator : fcu.emulator.Emulator
-        The firmware and its vehicle, with no ``io`` yet.
-    store : fcu.params.ParamStore
-        The parameter store the firmware was built with (``--params`` loaded into it).
+    fcu.emulator.Emulator
+        The firmware (with those values in force) and its vehicle, with no ``io`` yet.
 
     Raises
     ------
@@ -134,7 +135,8 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
     from fcu.gains import GainSet, default_gain_set, load_gain_set
     from fcu.laws import Law
     from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
-    from fcu.params import ParamStore
+    from fcu.paramfile import load_values
+    from fcu.paramvalues import ParamValues
     from plant.airframe import load_airframe
 
     _check_ids(args)
@@ -147,16 +149,15 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamStore]:
     if gains.plant != args.plant:
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant, "
                             f"not --plant {args.plant}")
-    store = ParamStore.from_gains(gains, load_airframe())
-    store.set("FCU_LAW", int(law))
+    values = ParamValues.from_gains(gains, load_airframe()).with_value("FCU_LAW", int(law))
     if args.params is not None and args.params.exists():
-        store.load(args.params)
+        values = load_values(args.params, values)
         if args.law is not None:  # an explicit --law wins over the file
-            store.set("FCU_LAW", int(law))
+            values = values.with_value("FCU_LAW", int(law))
     config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
                         io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
-    firmware = Firmware(store, args.plant)
-    return Emulator(firmware, config, seed=args.seed), store
+    firmware = Firmware(values, args.plant)
+    return Emulator(firmware, config, seed=args.seed)
 
 
 def _links(args: argparse.Namespace) -> list[str]:
@@ -182,14 +183,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="fcu-outbound") as pool:
             starting: Future[Outbound] | None = pool.submit(make, tuple(links), sysid, 1) if links else None
             try:
-                emulator, store = build(args)
+                emulator = build(args)
             except BaseException:
                 if starting is not None:
                     _discard(starting)
                 raise
             outbound = starting.result() if starting is not None else None
         if outbound is not None:
-            bridge = MavlinkBridge(emulator.firmware, links, params=store, sysid=sysid, compid=1,
+            bridge = MavlinkBridge(emulator.firmware, links, sysid=sysid, compid=1,
                                    home=args.home, loop_rate_hz=args.rate,
                                    outbound=lambda *_: outbound)
             emulator.io = bridge
@@ -210,16 +211,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     speed = "max" if args.speedup is None else f"{args.speedup:g}"
     logger.info("running: plant %s, law %s, %g Hz, speedup %s, links %s", args.plant,
                 emulator.firmware.law.label, args.rate, speed, ", ".join(_links(args)) or "none")
-    saved_version = store.version
+    from fcu.paramfile import save_values  # loaded by build already (see there)
+
+    firmware = emulator.firmware
+    saved = firmware.params
     every = max(1, round(PERSIST_EVERY_S * args.rate))
 
     def persist() -> None:
-        # Save changed parameters every PERSIST_EVERY_S of simulated time, atomically.
-        nonlocal saved_version
+        # Save changed parameters every PERSIST_EVERY_S of simulated time, atomically. The
+        # values are immutable and replaced by every change: a new object is a change.
+        nonlocal saved
         if args.params is not None and round(emulator.t_s * args.rate) % every == 0 \
-                and store.version != saved_version:
-            store.save(args.params)
-            saved_version = store.version
+                and firmware.params is not saved:
+            values = firmware.params
+            save_values(args.params, values)
+            saved = values
 
     status = 0
     try:
@@ -231,7 +237,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if args.params is not None:
             try:
-                store.save(args.params)
+                save_values(args.params, firmware.params)
             except EmulatorError as exc:
                 status = fail("fcu", exc)
         if bridge is not None:

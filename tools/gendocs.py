@@ -199,7 +199,7 @@ def _verdict(failed: Sequence[tuple[str, str]]) -> str:
 def block_params() -> str:
     """The firmware's parameter table for the default gain set (``tuned`` on the paper plant)."""
     from fcu.gains import default_gain_set
-    from fcu.params import build_param_table, markdown_table
+    from fcu.paramtable import build_param_table, markdown_table
 
     return markdown_table(build_param_table(default_gain_set("paper"), load_airframe()))
 

@@ -8,12 +8,12 @@ from fcu.events import Event, EventSource, Severity
 from fcu.firmware import Firmware
 from fcu.gains import load_gain_set
 from fcu.modes import CommandResult, FlightMode
-from fcu.params import ParamStore
+from fcu.paramvalues import ParamValues
 from plant.airframe import load_airframe
 
 
 def _firmware() -> Firmware:
-    return Firmware(ParamStore.from_gains(load_gain_set("paper"), load_airframe()), "paper")
+    return Firmware(ParamValues.from_gains(load_gain_set("paper"), load_airframe()), "paper")
 
 
 def test_severity_is_mavlinks_mav_severity() -> None:

@@ -13,7 +13,7 @@ from fcu.gains import build_law, load_gain_set
 from fcu.laws import AxisMeasurement, Law
 from fcu.loop import LoopConfig
 from fcu.modes import CommandResult, FlightMode, VehicleState
-from fcu.params import ParamStore
+from fcu.paramvalues import ParamValues
 from fcu.profile import NONLINEAR
 from fcu.vehicle import NonlinearVehicle, PaperVehicle
 from plant.airframe import load_airframe
@@ -28,11 +28,9 @@ DT = 1e-3
 def _emulator(plant: str = "paper", law: Law = Law.PD2_LQR, script: tuple[ScriptedCommand, ...] = (),
               **params: float) -> Emulator:
     gs = load_gain_set("paper" if plant == "paper" else "nonlinear")
-    store = ParamStore.from_gains(dataclasses.replace(gs, prefilter=True), load_airframe())
-    store.set("FCU_LAW", int(law))
-    for k, v in params.items():
-        assert store.set(k, v).accepted
-    return Emulator(Firmware(store, plant), LoopConfig(rate_hz=1000.0, speedup=None), script=script)
+    values = ParamValues.from_gains(dataclasses.replace(gs, prefilter=True), load_airframe())
+    values = values.with_values({"FCU_LAW": int(law), **params})
+    return Emulator(Firmware(values, plant), LoopConfig(rate_hz=1000.0, speedup=None), script=script)
 
 
 def _run(emu: Emulator, seconds: float) -> None:
@@ -173,6 +171,46 @@ def test_out_of_range_and_nan_params_are_refused() -> None:
     assert fw.params.get("FCU_LAW") == int(Law.PD2_LQR)
 
 
+def test_reconfigure_builds_first_and_swaps_only_on_success() -> None:
+    """Given values the firmware cannot fly (an LQR with no steady state), the old values and core stay."""
+    fw = _emulator(law=Law.LQR).firmware
+    before, core = fw.params, fw.core
+    with pytest.raises(ConfigError, match="prefilter impossible"):
+        fw.reconfigure(before.with_values({"LQR_Y_Q1": 0.0, "LQR_Y_Q2": 0.0}))
+    assert fw.params is before and fw.core is core
+    assert fw.set_param("LQR_Y_Q1", 0.0).accepted and fw.core is not core
+    res = fw.set_param("LQR_Y_Q2", 0.0)
+    assert (res.accepted, res.name, res.value) == (False, "LQR_Y_Q2", before.get("LQR_Y_Q2"))
+    assert res.reason.startswith("LQR_Y_Q2: refused, prefilter impossible")
+    assert fw.params.get("LQR_Y_Q2") == before.get("LQR_Y_Q2") and fw.params.get("LQR_Y_Q1") == 0.0
+
+
+def test_settings_keep_the_laws_running_and_take_effect() -> None:
+    """Given new mission and failsafe settings, the core is kept and the commands use them."""
+    fw = _emulator(law=Law.PD).firmware
+    before, core = fw.params, fw.core
+    new = before.with_values({"MIS_TAKEOFF_ALT": 4.0, "COM_OF_LOSS_T": 5.0, "NAV_DLL_ACT": 1})
+    fw.reconfigure(new)
+    assert fw.params is new and fw.core is core
+    fw.arm()
+    fw.drain_events()
+    assert fw.takeoff() == (CommandResult.ACCEPTED, "")
+    assert [e.text for e in fw.drain_events()] == ["takeoff to 4 m"]
+    # Equal values change nothing: the values in force stay the same object.
+    fw.reconfigure(dataclasses.replace(new))
+    assert fw.params is new and fw.set_param("MIS_TAKEOFF_ALT", 4.0).accepted and fw.params is new
+    with pytest.raises(ConfigError, match="different tables"):
+        fw.reconfigure(ParamValues.from_gains(load_gain_set("nonlinear"), load_airframe()))
+
+
+def test_an_airframe_change_rebuilds_the_mixer() -> None:
+    """Given a new mass on the nonlinear plant, the core's mixer and feed-forward use it."""
+    fw = _emulator(plant="nonlinear").firmware
+    core = fw.core
+    assert fw.set_param("AF_MASS", 1.0).accepted
+    assert fw.airframe.mass_kg == 1.0 and fw.core is not core and fw.core.airframe == fw.airframe
+
+
 def _trajectory(speedup: float | None, io_every: int = 1) -> list[tuple[float, ...]]:
     script = (ScriptedCommand(0.01, lambda fw: fw.arm()),
               ScriptedCommand(0.02, lambda fw: fw.set_attitude_target(0.1, -0.05, 0.2)),
@@ -196,13 +234,13 @@ def test_same_script_gives_bit_identical_trajectories_at_any_speedup() -> None:
 
 def test_the_plant_profile_is_injected() -> None:
     """Given a profile, the firmware follows it; a plant name picks a shipped profile."""
-    store = ParamStore.from_gains(load_gain_set("nonlinear"), load_airframe())
-    assert Firmware(store, "nonlinear").profile is NONLINEAR
-    assert Firmware(store, PlantKind.NONLINEAR).plant == "nonlinear"
+    values = ParamValues.from_gains(load_gain_set("nonlinear"), load_airframe())
+    assert Firmware(values, "nonlinear").profile is NONLINEAR
+    assert Firmware(values, PlantKind.NONLINEAR).plant == "nonlinear"
     with pytest.raises(ConfigError, match="plant must be 'paper' or 'nonlinear'"):
-        Firmware(store, "marsupial")
+        Firmware(values, "marsupial")
     # A vehicle without ground contact rules: arming goes straight to AIRBORNE.
-    fw = Firmware(store, dataclasses.replace(NONLINEAR, armed_on_ground=False))
+    fw = Firmware(values, dataclasses.replace(NONLINEAR, armed_on_ground=False))
     fw.arm()
     assert fw.state is VehicleState.AIRBORNE
     assert fw.last.omega_cmd_radps == (0.0, 0.0, 0.0, 0.0)  # a mixer: motors off = rotors stopped
@@ -210,8 +248,8 @@ def test_the_plant_profile_is_injected() -> None:
 
 def test_the_emulator_flies_a_given_vehicle_of_its_plant() -> None:
     """Given a nonlinear vehicle hovering at 5 m, armed OFFBOARD holds it there."""
-    store = ParamStore.from_gains(load_gain_set("nonlinear"), load_airframe())
-    fw = Firmware(store, "nonlinear")
+    values = ParamValues.from_gains(load_gain_set("nonlinear"), load_airframe())
+    fw = Firmware(values, "nonlinear")
     with pytest.raises(ConfigError, match="paper vehicle"):
         Emulator(fw, LoopConfig(speedup=None), vehicle=PaperVehicle(DT))
     hover = NonlinearVehicle(fw.airframe, DT, hover_state(fw.airframe, z_m=5.0))

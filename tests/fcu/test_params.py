@@ -1,7 +1,8 @@
-"""The parameter table: defaults, validation, persistence (issue 3, item 4)."""
+"""The parameters: the table's declarations, immutable validated values, the parameter file."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -15,16 +16,13 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fcu.firmware import Firmware, ParamResult
 from fcu.gains import GainSet, build_law, load_gain_set
 from fcu.laws import Law
-from fcu.params import (
-    GAIN_LIMIT,
-    ParamSpec,
-    ParamStore,
-    SetResult,
-    build_param_table,
-    markdown_table,
-)
+from fcu.paramfile import load_values, save_values
+from fcu.paramspec import ParamSpec
+from fcu.paramtable import GAIN_LIMIT, ParamTable, build_param_table, markdown_table
+from fcu.paramvalues import ParamValues
 from plant.airframe import Airframe, load_airframe
 from plant.errors import ConfigError
 from plant.linear import AXES, paper_plants
@@ -40,8 +38,14 @@ def _gain_sets() -> list[GainSet]:
     return sets
 
 
-def _store() -> ParamStore:
-    return ParamStore(build_param_table(PAPER, AF))
+def _values() -> ParamValues:
+    return ParamValues.from_gains(PAPER, AF)
+
+
+@pytest.fixture(scope="module")
+def firmware() -> Firmware:
+    """A paper-plant firmware; tests that only see refusals share it (a refusal changes nothing)."""
+    return Firmware(_values(), "paper")
 
 
 # --- the table ------------------------------------------------------------------------
@@ -68,7 +72,7 @@ def test_order_is_stable_and_q_count_follows_the_gain_set(gs: GainSet) -> None:
 
 
 def test_the_named_parameters_are_all_there() -> None:
-    names = set(_store().names())
+    names = set(_values().table.names())
     expected = {"PID_R_P", "PID_R_I", "PID_R_D", "PID_R_DFLT", "PID_R_ULIM", "PD_P_P", "PD_P_D",
                 "PD_P_DFLT", "LQR_Y_Q1", "LQR_Y_Q2", "LQR_Y_R", "PLQR_Z_P", "PLQR_Z_R", "PDLQR_R_P",
                 "PDLQR_R_D", "PDLQR_R_DFLT", "PDLQR_R_Q3", "PD2_P_P", "PD2_P_D1", "PD2_P_D2",
@@ -78,42 +82,42 @@ def test_the_named_parameters_are_all_there() -> None:
 
 
 def test_every_airframe_field_has_a_parameter() -> None:
-    store = _store()
-    af_names = [n for n in store.names() if n.startswith("AF_")]
+    values = _values()
+    af_names = [n for n in values.table.names() if n.startswith("AF_")]
     assert len(af_names) == len(fields(Airframe))
-    assert store.airframe() == AF
+    assert values.airframe() == AF
 
 
 def test_defaults_of_the_firmware_parameters() -> None:
-    store = _store()
-    assert store.law() is Law.PD2_LQR and store.get("FCU_LAW") == 5
-    assert store.get("FCU_PREFILT") == 0
-    assert (store.get("MIS_TAKEOFF_ALT"), store.get("COM_OF_LOSS_T"), store.get("COM_DL_LOSS_T"),
-            store.get("NAV_DLL_ACT"), store.get("MPC_LAND_SPEED")) == (2.5, 1.0, 10.0, 3, 0.7)
-    assert store.spec("NAV_DLL_ACT").kind == "INT32" and store.spec("MIS_TAKEOFF_ALT").kind == "REAL32"
-    assert store.spec("MIS_TAKEOFF_ALT").unit == "m" and store.spec("PID_R_DFLT").unit == "rad/s"
-    assert all(isinstance(store.get(n), int if store.spec(n).kind == "INT32" else float)
-               for n in store.names())
+    values = _values()
+    spec = values.table.spec
+    assert values.law() is Law.PD2_LQR and values.get("FCU_LAW") == 5
+    assert values.get("FCU_PREFILT") == 0
+    assert (values.get("MIS_TAKEOFF_ALT"), values.get("COM_OF_LOSS_T"), values.get("COM_DL_LOSS_T"),
+            values.get("NAV_DLL_ACT"), values.get("MPC_LAND_SPEED")) == (2.5, 1.0, 10.0, 3, 0.7)
+    assert spec("NAV_DLL_ACT").kind == "INT32" and spec("MIS_TAKEOFF_ALT").kind == "REAL32"
+    assert spec("MIS_TAKEOFF_ALT").unit == "m" and spec("PID_R_DFLT").unit == "rad/s"
+    assert all(isinstance(values.get(n), int if spec(n).kind == "INT32" else float)
+               for n in values.table.names())
 
 
 @pytest.mark.parametrize("gs", _gain_sets(), ids=lambda g: g.name)
 def test_defaults_round_trip_to_the_gain_set(gs: GainSet) -> None:
-    store = ParamStore(build_param_table(gs, AF))
-    again = store.gain_set()
+    # A table of bare specs names its gain set "params" and infers the plant from the Q count.
+    values = ParamValues.defaults(ParamTable(build_param_table(gs, AF).specs))
+    again = values.gain_set()
     # prefilter equivalence: the set's default now lives in FCU_PREFILT, no entry overrides it.
     assert again.prefilter == gs.prefilter
     assert all(g.prefilter in (None, gs.prefilter) for g in gs.entries.values())
     assert again.entries == {k: replace(g, prefilter=None) for k, g in gs.entries.items()}
     assert (again.name, again.plant) == ("params", gs.plant)
-    named = ParamStore.from_gains(gs, AF).gain_set()
+    named = ParamValues.from_gains(gs, AF).gain_set()
     assert (named.name, named.plant, named.entries) == (gs.name, gs.plant, again.entries)
 
 
 def test_gain_set_follows_the_values_and_rebuilds_a_law() -> None:
-    store = _store()
-    for name, value in [("PID_R_DFLT", 0), ("PID_R_ULIM", 2.5), ("PD2_R_Q1", 10.0), ("FCU_PREFILT", 1)]:
-        assert store.set(name, value).accepted
-    gs = store.gain_set()
+    values = _values().with_values({"PID_R_DFLT": 0, "PID_R_ULIM": 2.5, "PD2_R_Q1": 10.0, "FCU_PREFILT": 1})
+    gs = values.gain_set()
     assert gs.gains(Law.PID, "roll")["deriv_filter_radps"] is None
     assert gs.gains(Law.PID, "roll")["u_limit"] == 2.5
     assert gs.gains(Law.PD2_LQR, "roll")["Q_diag"] == (10.0, 32.14, 0.922)
@@ -150,23 +154,24 @@ def test_spec_refuses_a_bad_declaration(kwargs: dict[str, object], match: str) -
         ParamSpec(**{**base, **kwargs})  # type: ignore[arg-type]
 
 
-def test_store_refuses_duplicate_names() -> None:
+def test_table_refuses_duplicate_names() -> None:
     spec = ParamSpec("X", "INT32", 0, 0, 1, "", "", "")
     with pytest.raises(ConfigError, match=r"duplicate name\(s\) \['X'\]"):
-        ParamStore([spec, spec])
+        ParamTable((spec, spec))
 
 
 def test_index_spec_and_names_agree() -> None:
-    store = _store()
-    names = store.names()
-    assert len(store) == len(names) and "FCU_LAW" in store and "nope" not in store
-    assert all(store.index(n) == i and store.spec(n).name == n for i, n in enumerate(names))
+    table = _values().table
+    names = table.names()
+    assert len(table) == len(names) and "FCU_LAW" in table and "nope" not in table
+    assert all(table.index(n) == i and table.spec(n).name == n for i, n in enumerate(names))
+    assert [s.name for s in table] == names
     with pytest.raises(ConfigError, match="did you mean FCU_LAW"):
-        store.index("fcu_law")
+        table.index("fcu_law")
 
 
-# --- set and refuse -------------------------------------------------------------------
-@pytest.mark.parametrize(("name", "value", "reason"), [
+# --- changing values and refusing -----------------------------------------------------
+REFUSALS = [
     ("FCU_LAW", 7, "FCU_LAW: 7 is outside [0, 5]"),
     ("FCU_LAW", -1, "FCU_LAW: -1 is outside [0, 5]"),
     ("FCU_LAW", 2.5, "FCU_LAW: 2.5 is not an integer (INT32)"),
@@ -187,14 +192,26 @@ def test_index_spec_and_names_agree() -> None:
     ("PID_R_P", True, "PID_R_P: expected a number, got True"),
     ("PID_R_P", "1.0", "PID_R_P: expected a number, got '1.0'"),
     ("PID_R_P", None, "PID_R_P: expected a number, got None"),
-])
-def test_set_refuses_and_keeps_the_old_value(name: str, value: object, reason: str) -> None:
-    store = _store()
-    old = store.get(name)
-    result = store.set(name, value)
-    assert result == SetResult(False, name, old, reason)
-    assert store.get(name) == old
-    assert store.drain_changes() == set() and store.version == 0
+]
+
+
+@pytest.mark.parametrize(("name", "value", "reason"), REFUSALS)
+def test_with_value_refuses_with_the_reason(name: str, value: object, reason: str) -> None:
+    values = _values()
+    before = values.as_dict()
+    with pytest.raises(ConfigError) as info:
+        values.with_value(name, value)
+    assert str(info.value) == reason
+    assert values.as_dict() == before
+
+
+@pytest.mark.parametrize(("name", "value", "reason"), REFUSALS)
+def test_set_param_refuses_and_keeps_the_old_value(firmware: Firmware, name: str, value: object,
+                                                   reason: str) -> None:
+    before = firmware.params
+    old = before.get(name)
+    assert firmware.set_param(name, value) == ParamResult(False, name, old, reason)
+    assert firmware.params is before and firmware.params.get(name) == old
 
 
 @pytest.mark.parametrize(("name", "value", "match"), [
@@ -202,88 +219,107 @@ def test_set_refuses_and_keeps_the_old_value(name: str, value: object, reason: s
     ("PID_R_PP", 1, r"^PID_R_PP: unknown parameter; did you mean PID_R_P"),
     ("QQQQ", 1, r"^QQQQ: unknown parameter$"),
 ])
-def test_set_refuses_an_unknown_name_helpfully(name: str, value: float, match: str) -> None:
-    result = _store().set(name, value)
+def test_set_refuses_an_unknown_name_helpfully(firmware: Firmware, name: str, value: float,
+                                               match: str) -> None:
+    result = firmware.set_param(name, value)
     assert not result.accepted and result.value is None
     assert re.search(match, result.reason)
+    with pytest.raises(ConfigError, match=match):
+        _values().with_value(name, value)
+    with pytest.raises(ConfigError, match=match):
+        _values().get(name)
 
 
 def test_set_accepts_and_normalises() -> None:
-    store = _store()
-    assert store.set("FCU_LAW", 2.0) == SetResult(True, "FCU_LAW", 2, "")
-    assert type(store.get("FCU_LAW")) is int and store.law() is Law.LQR
-    assert store.set("PID_Z_P", np.float64(90.5)).value == 90.5
-    assert type(store.get("PID_Z_P")) is float
-    assert store.set("MIS_TAKEOFF_ALT", 10) == SetResult(True, "MIS_TAKEOFF_ALT", 10.0, "")
-    assert type(store.get("MIS_TAKEOFF_ALT")) is float
-    assert store.set("NAV_DLL_ACT", np.int64(1)).value == 1 and type(store.get("NAV_DLL_ACT")) is int
-    assert store.set("PID_R_P", -GAIN_LIMIT).accepted and store.set("PID_R_P", GAIN_LIMIT).accepted
+    fw = Firmware(_values(), "paper")
+    assert fw.set_param("FCU_LAW", 2.0) == ParamResult(True, "FCU_LAW", 2, "")
+    assert type(fw.params.get("FCU_LAW")) is int and fw.params.law() is Law.LQR
+    assert fw.set_param("PID_Z_P", np.float64(90.5)).value == 90.5
+    assert type(fw.params.get("PID_Z_P")) is float
+    assert fw.set_param("MIS_TAKEOFF_ALT", 10) == ParamResult(True, "MIS_TAKEOFF_ALT", 10.0, "")
+    assert type(fw.params.get("MIS_TAKEOFF_ALT")) is float
+    assert fw.set_param("NAV_DLL_ACT", np.int64(1)).value == 1 and type(fw.params.get("NAV_DLL_ACT")) is int
+    assert fw.set_param("PID_R_P", -GAIN_LIMIT).accepted and fw.set_param("PID_R_P", GAIN_LIMIT).accepted
 
 
-def test_airframe_values_are_cross_checked() -> None:
-    store = _store()
-    result = store.set("AF_OMEGA_MIN", 600.0)   # above AF_OMEGA_MAX = 575
+def test_airframe_values_are_cross_checked(firmware: Firmware) -> None:
+    values = _values()
+    result = firmware.set_param("AF_OMEGA_MIN", 600.0)   # above AF_OMEGA_MAX = 575
     assert not result.accepted and result.value == 0.0
     assert result.reason.startswith(
         "AF_OMEGA_MIN: 600 refused: Airframe: omega_min_radps (600) must be below omega_max_radps (575)")
-    heavy = store.set("AF_MASS", 100.0)         # hover speed beyond AF_OMEGA_MAX
-    assert not heavy.accepted and "cannot lift its weight" in heavy.reason
-    assert store.airframe() == AF
-    assert store.set("AF_MASS", 1.0).accepted
-    assert store.airframe() == replace(AF, mass_kg=1.0)
+    with pytest.raises(ConfigError, match="cannot lift its weight"):
+        values.with_value("AF_MASS", 100.0)          # hover speed beyond AF_OMEGA_MAX
+    assert values.airframe() == AF
+    assert values.with_value("AF_MASS", 1.0).airframe() == replace(AF, mass_kg=1.0)
 
 
-def test_changes_are_drained_once() -> None:
-    store = _store()
-    assert store.drain_changes() == set() and store.version == 0
-    store.set("PID_R_P", 5.0)
-    store.set("FCU_LAW", 1)
-    store.set("FCU_LAW", 9)                   # refused: not a change
-    store.set("MIS_TAKEOFF_ALT", 2.5)         # accepted but unchanged: not a change
-    assert store.version == 2
-    assert store.drain_changes() == {"PID_R_P", "FCU_LAW"}
-    assert store.drain_changes() == set()
-    store.set("PID_R_P", 6.0)
-    assert store.drain_changes() == {"PID_R_P"} and store.version == 3
+def test_values_are_immutable_and_changes_are_what_differs() -> None:
+    values = _values()
+    assert values.changed_since(values) == []
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        values.values = ()  # type: ignore[misc]
+    changed = values.with_value("PID_R_P", 5.0).with_value("FCU_LAW", 1)
+    with pytest.raises(ConfigError):
+        changed.with_value("FCU_LAW", 9)                      # refused: not a change
+    assert changed.with_value("MIS_TAKEOFF_ALT", 2.5) is changed  # accepted but unchanged: the same values
+    assert changed.changed_since(values) == ["FCU_LAW", "PID_R_P"]  # table order
+    assert values.get("PID_R_P") == PAPER.gains(Law.PID, "roll")["Kp"] and values.get("FCU_LAW") == 5
+    again = changed.with_value("PID_R_P", 6.0)
+    assert again.changed_since(changed) == ["PID_R_P"]
+    other = ParamValues.from_gains(load_gain_set("nonlinear"), AF)
+    with pytest.raises(ConfigError, match="different tables"):
+        other.changed_since(values)
 
 
-_NAMES = _store().names()
+def test_values_are_valid_by_construction() -> None:
+    table = _values().table
+    defaults = tuple(s.default for s in table)
+    with pytest.raises(ConfigError, match="values for"):
+        ParamValues(table, defaults[:-1])
+    law = table.index("FCU_LAW")
+    with pytest.raises(ConfigError, match="FCU_LAW: 9 is outside"):
+        ParamValues(table, (*defaults[:law], 9, *defaults[law + 1:]))
+    with pytest.raises(ConfigError, match="not a normalised INT32"):
+        ParamValues(table, (*defaults[:law], 5.0, *defaults[law + 1:]))
+    omega_min = table.index("AF_OMEGA_MIN")
+    with pytest.raises(ConfigError, match="must be below"):
+        ParamValues(table, (*defaults[:omega_min], 600.0, *defaults[omega_min + 1:]))
+
+
+_NAMES = _values().table.names()
 
 
 @settings(max_examples=300, deadline=None)
 @given(name=st.sampled_from(_NAMES),
        value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**40, 10**40),
                        st.sampled_from([1e308, -1e308, 5e-324, 0.0, -0.0, 3.0, 2.5])))
-def test_set_never_raises_and_stays_in_range(name: str, value: float) -> None:
-    store = _store()
-    old = store.get(name)
-    result = store.set(name, value)
-    spec = store.spec(name)
-    now = store.get(name)
-    assert result.value == now
-    if result.accepted:
+def test_with_value_stays_in_range_or_says_why(name: str, value: float) -> None:
+    values = _values()
+    old = values.get(name)
+    spec = values.table.spec(name)
+    try:
+        now = values.with_value(name, value).get(name)
+    except ConfigError as exc:
+        assert str(exc).startswith(f"{name}: ")
+        assert values.get(name) == old
+    else:
         assert math.isfinite(now) and spec.min <= now <= spec.max and now == value
         assert (spec.kind == "INT32") == (type(now) is int)
-        assert result.reason == ""
-    else:
-        assert now == old and result.reason.startswith(f"{name}: ")
 
 
 # --- load and save --------------------------------------------------------------------
 def test_save_load_round_trip(tmp_path: Path) -> None:
-    store = _store()
-    for name, value in [("FCU_LAW", 3), ("PID_Z_I", 2.5e-15), ("AF_G", 9.80665), ("PD2_Y_D1", 1 / 3)]:
-        assert store.set(name, value).accepted
+    values = _values().with_values({"FCU_LAW": 3, "PID_Z_I": 2.5e-15, "AF_G": 9.80665, "PD2_Y_D1": 1 / 3})
     path = tmp_path / "params.yaml"
-    store.save(path)
+    save_values(path, values)
     data = yaml.safe_load(path.read_text())
-    assert list(data) == store.names()
+    assert list(data) == values.table.names()
     assert all(type(v) in (int, float) for v in data.values())
-    fresh = _store()
-    changed = fresh.load(path)
-    assert changed == ["FCU_LAW", "PID_Z_I", "PD2_Y_D1", "AF_G"]
-    assert fresh.values() == store.values()
-    assert fresh.drain_changes() == set(changed)
+    fresh = _values()
+    loaded = load_values(path, fresh)
+    assert loaded.changed_since(fresh) == ["FCU_LAW", "PID_Z_I", "PD2_Y_D1", "AF_G"]
+    assert loaded.as_dict() == values.as_dict() and loaded == values
     assert list(tmp_path.iterdir()) == [path]     # no temporary file left behind
 
 
@@ -291,24 +327,26 @@ def test_load_keeps_missing_names_and_checks_airframe_values_together(tmp_path: 
     path = tmp_path / "p.yaml"
     # AF_OMEGA_MAX = 300 alone is below the hover speed (306.6 rad/s); with AF_MASS = 1 it is not.
     path.write_text("AF_OMEGA_MAX: 300\nAF_MASS: 1\n")
-    store = _store()
-    assert not store.set("AF_OMEGA_MAX", 300).accepted
-    assert store.load(path) == ["AF_MASS", "AF_OMEGA_MAX"]
-    assert store.airframe() == replace(AF, mass_kg=1.0, omega_max_radps=300.0)
-    assert store.get("FCU_LAW") == 5
+    values = _values()
+    with pytest.raises(ConfigError, match="AF_OMEGA_MAX: 300 refused"):
+        values.with_value("AF_OMEGA_MAX", 300)
+    loaded = load_values(path, values)
+    assert loaded.changed_since(values) == ["AF_MASS", "AF_OMEGA_MAX"]
+    assert loaded.airframe() == replace(AF, mass_kg=1.0, omega_max_radps=300.0)
+    assert loaded.get("FCU_LAW") == 5
     empty = tmp_path / "empty.yaml"
     empty.write_text("")
-    assert store.load(empty) == []
+    assert load_values(empty, loaded) is loaded
 
 
 def test_load_lists_every_problem_and_applies_nothing(tmp_path: Path) -> None:
     path = tmp_path / "bad.yaml"
     path.write_text("FCU_LAW: 7\nPID_R_P: 5.0\nfcu_prefilt: 1\nNAV_DLL_ACT: 2\nPD_R_D: .nan\n"
                     "MIS_TAKEOFF_ALT: yes\nAF_OMEGA_MIN: 700\n")
-    store = _store()
-    before = store.values()
+    values = _values()
+    before = values.as_dict()
     with pytest.raises(ConfigError) as info:
-        store.load(path)
+        load_values(path, values)
     text = str(info.value)
     for line in [f"{path}:FCU_LAW: 7 is outside [0, 5]",
                  f"{path}:fcu_prefilt: unknown parameter; did you mean FCU_PREFILT?",
@@ -317,16 +355,16 @@ def test_load_lists_every_problem_and_applies_nothing(tmp_path: Path) -> None:
                  f"{path}:MIS_TAKEOFF_ALT: expected a number, got True"]:
         assert line in text
     assert "PID_R_P" not in text and "nothing applied" in text
-    assert store.values() == before and store.drain_changes() == set() and store.version == 0
+    assert values.as_dict() == before
 
 
 def test_load_refuses_a_cross_field_violation(tmp_path: Path) -> None:
     path = tmp_path / "p.yaml"
     path.write_text("AF_OMEGA_MIN: 500\nAF_OMEGA_MAX: 400\nPID_R_P: 5.0\n")
-    store = _store()
+    values = _values()
     with pytest.raises(ConfigError, match=r"p\.yaml:AF_OMEGA_MIN,AF_OMEGA_MAX: .* refused together"):
-        store.load(path)
-    assert store.get("PID_R_P") == PAPER.gains(Law.PID, "roll")["Kp"]
+        load_values(path, values)
+    assert values.get("PID_R_P") == PAPER.gains(Law.PID, "roll")["Kp"]
 
 
 @pytest.mark.parametrize(("text", "match"), [
@@ -338,31 +376,31 @@ def test_load_refuses_a_malformed_file(tmp_path: Path, text: str, match: str) ->
     path = tmp_path / "p.yaml"
     path.write_text(text)
     with pytest.raises(ConfigError, match=match):
-        _store().load(path)
+        load_values(path, _values())
 
 
 def test_load_of_a_missing_file_is_a_config_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot read"):
-        _store().load(tmp_path / "absent.yaml")
+        load_values(tmp_path / "absent.yaml", _values())
 
 
 def test_a_failed_save_leaves_the_old_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     path = tmp_path / "params.yaml"
-    store = _store()
-    store.save(path)
+    values = _values()
+    save_values(path, values)
     old = path.read_bytes()
-    store.set("FCU_LAW", 0)
+    values = values.with_value("FCU_LAW", 0)
 
     def fail(src: object, dst: object) -> None:
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(os, "replace", fail)
     with pytest.raises(ConfigError, match="cannot write: No space left on device"):
-        store.save(path)
+        save_values(path, values)
     assert path.read_bytes() == old
     assert list(tmp_path.iterdir()) == [path]
     monkeypatch.undo()
-    store.save(path)
+    save_values(path, values)
     assert yaml.safe_load(path.read_text())["FCU_LAW"] == 0
 
 
@@ -370,7 +408,7 @@ def test_save_keeps_the_file_mode(tmp_path: Path) -> None:
     path = tmp_path / "params.yaml"
     path.write_text("")
     path.chmod(0o600)
-    _store().save(path)
+    save_values(path, _values())
     assert path.stat().st_mode & 0o777 == 0o600
 
 

@@ -21,7 +21,7 @@ from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
 from fcu.loop import LoopConfig
 from fcu.modes import FlightMode, VehicleState
-from fcu.params import ParamStore
+from fcu.paramvalues import ParamValues
 from fcu.profile import profile_for
 from fcu.rig import Flight, fly
 from fcu.simulate import simulate_step
@@ -61,10 +61,9 @@ def _setpoints(plant: PlantKind, axis: str) -> tuple[tuple[float, ...], tuple[fl
 def _emulated(plant: PlantKind, gains: GainSet, law: Law, axis: str
               ) -> tuple[Flight, Vehicle, Firmware]:
     """The step flown by the firmware: recorded as the rig records it."""
-    store = ParamStore.from_gains(gains, AF)
-    assert store.set("FCU_LAW", int(law)).accepted
-    assert store.set("COM_OF_LOSS_T", 10.0).accepted  # no setpoint stream: keep OFFBOARD
-    fw = Firmware(store, plant)
+    # COM_OF_LOSS_T: no setpoint stream, keep OFFBOARD.
+    values = ParamValues.from_gains(gains, AF).with_values({"FCU_LAW": int(law), "COM_OF_LOSS_T": 10.0})
+    fw = Firmware(values, plant)
     hold, stepped = _setpoints(plant, axis)
     script = (ScriptedCommand(0.0, lambda f: f.arm()),
               ScriptedCommand(0.0, lambda f: f.set_attitude_target(*hold[:3])),

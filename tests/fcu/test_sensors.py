@@ -14,7 +14,7 @@ from fcu.gains import load_gain_set
 from fcu.laws import AxisMeasurement
 from fcu.loop import LoopConfig
 from fcu.modes import FlightMode
-from fcu.params import ParamStore
+from fcu.paramvalues import ParamValues
 from fcu.sensors import NoisySensors, SensorNoise
 from plant.airframe import load_airframe
 from plant.errors import ConfigError
@@ -26,10 +26,9 @@ SCRIPT = (ScriptedCommand(0.0, lambda fw: fw.arm()),
 
 def _trajectory(seed: int, n: int = 300, **noise: float) -> list[tuple[float, ...]]:
     gs = load_gain_set("paper")
-    store = ParamStore.from_gains(dataclasses.replace(gs, prefilter=True), load_airframe())
-    for name, value in noise.items():
-        assert store.set(name, value).accepted
-    emu = Emulator(Firmware(store, "paper"), LoopConfig(speedup=None), script=SCRIPT, seed=seed)
+    values = ParamValues.from_gains(dataclasses.replace(gs, prefilter=True), load_airframe())
+    values = values.with_values(noise)
+    emu = Emulator(Firmware(values, "paper"), LoopConfig(speedup=None), script=SCRIPT, seed=seed)
     out = []
     for _ in range(n):
         emu.firmware.set_attitude_target(0.2, 0.0, 0.0)
@@ -71,8 +70,8 @@ def test_nonlinear_state_carries_the_noisy_output_and_rate() -> None:
 
 
 def test_noise_parameters_are_bounded_and_do_not_reset_the_laws() -> None:
-    store = ParamStore.from_gains(load_gain_set("paper"), load_airframe())
-    fw = Firmware(store, "paper")
+    values = ParamValues.from_gains(load_gain_set("paper"), load_airframe())
+    fw = Firmware(values, "paper")
     laws = fw.laws
     assert not fw.set_param("SIM_NOISE_ANG", -0.1).accepted
     assert not fw.set_param("SIM_NOISE_Z", math.nan).accepted
@@ -82,6 +81,6 @@ def test_noise_parameters_are_bounded_and_do_not_reset_the_laws() -> None:
 
 @pytest.mark.parametrize("seed", [-1, 1.5, True])
 def test_bad_seed_is_refused(seed: object) -> None:
-    store = ParamStore.from_gains(load_gain_set("paper"), load_airframe())
+    values = ParamValues.from_gains(load_gain_set("paper"), load_airframe())
     with pytest.raises(ConfigError, match="seed"):
-        Emulator(Firmware(store, "paper"), LoopConfig(speedup=None), seed=seed)  # type: ignore[arg-type]
+        Emulator(Firmware(values, "paper"), LoopConfig(speedup=None), seed=seed)  # type: ignore[arg-type]

@@ -18,7 +18,7 @@ from fcu.firmware import Firmware
 from fcu.gains import load_gain_set
 from fcu.loop import LoopConfig
 from fcu.modes import FlightMode, VehicleState
-from fcu.params import ParamStore
+from fcu.paramvalues import ParamValues
 from fcu.telemetry import Snapshot
 from mavlink_bridge import MavlinkBridge, MemoryLink
 from mavlink_bridge.transport import Addr
@@ -101,12 +101,11 @@ class Rig:
     def __init__(self, *, home: tuple[float, float, float] = (47.397742, 8.545594, 488.0),
                  plant: str = "paper", **params: float) -> None:
         gains = load_gain_set("paper" if plant == "paper" else "nonlinear")
-        self.store = ParamStore.from_gains(gains, load_airframe())
-        for name, value in params.items():
-            assert self.store.set(name, value).accepted
-        self.fw = Firmware(self.store, plant)
+        self.fw = Firmware(ParamValues.from_gains(gains, load_airframe()).with_values(params), plant)
+        #: The parameter table (fixed for the run).
+        self.table = self.fw.params.table
         self.link = MemoryLink("test")
-        self.bridge = MavlinkBridge(self.fw, [self.link], params=self.store, home=home, loop_rate_hz=RATE_HZ)
+        self.bridge = MavlinkBridge(self.fw, [self.link], home=home, loop_rate_hz=RATE_HZ)
         self.emu = Emulator(self.fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=self.bridge)
         self.peers: dict[Addr, Peer] = {}
         self.sent: list[tuple[Addr, mav.MAVLink_message]] = []

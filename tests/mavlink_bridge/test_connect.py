@@ -111,7 +111,7 @@ def test_request_message_broadcast_response(rig: Rig) -> None:
 
 def test_param_request_list_sends_every_parameter_spread_over_ticks(rig: Rig) -> None:
     gcs = rig.peer()
-    names = rig.store.names()
+    names = rig.table.names()
     gcs.send(mav.MAVLink_param_request_list_message(1, 1))
     rig.step()
     first = gcs.take("PARAM_VALUE")
@@ -154,6 +154,6 @@ def test_qgc_connection_sequence(rig: Rig) -> None:
     assert {"HEARTBEAT", "AUTOPILOT_VERSION", "MISSION_COUNT", "SYS_STATUS", "ATTITUDE",
             "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT", "HOME_POSITION", "EXTENDED_SYS_STATE"} <= kinds
     params = [m for m in msgs if m.get_type() == "PARAM_VALUE"]
-    assert sorted(p.param_index for p in params) == list(range(len(rig.store.names())))
+    assert sorted(p.param_index for p in params) == list(range(len(rig.table.names())))
     assert all(math.isfinite(f) for m in msgs if m.get_type() != "PARAM_VALUE"
                for f in (getattr(m, n) for n in m.get_fieldnames()) if isinstance(f, float))

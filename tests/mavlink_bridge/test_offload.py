@@ -149,7 +149,7 @@ def test_the_send_process_sends_the_bytes_inline_sending_would(sinks: list[socke
     try:
         for name, factory in (("inline", InlineOutbound), ("process", OffloadedOutbound)):
             rig = Rig()
-            bridge = MavlinkBridge(rig.fw, _links(sinks), params=rig.store, loop_rate_hz=RATE_HZ,
+            bridge = MavlinkBridge(rig.fw, _links(sinks), loop_rate_hz=RATE_HZ,
                                    outbound=factory)
             _run(bridge, rig, 0.5, asker)
             bridge.close()  # the send process drains before close returns

@@ -4,17 +4,22 @@ from __future__ import annotations
 
 import math
 import struct
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
+from fcu.firmware import ParamResult
 from fcu.gains import load_gain_set
 from fcu.laws import Law
-from fcu.params import ParamSpec, ParamStore, build_param_table
+from fcu.paramspec import ParamSpec
+from fcu.paramtable import ParamTable
+from fcu.paramvalues import ParamValues
 from mavlink_bridge.codec import mav
 from mavlink_bridge.params import (
     MAV_PARAM_TYPE_INT32,
     MAV_PARAM_TYPE_REAL32,
+    ParamServer,
     decode_value,
     encode_value,
     mav_type,
@@ -54,11 +59,11 @@ def test_read_by_name_and_by_index(rig: Rig) -> None:
     rig.poll()
     (v,) = gcs.take("PARAM_VALUE")
     assert (v.param_id, v.param_value, v.param_type) == ("MIS_TAKEOFF_ALT", 2.5, REAL32)
-    assert (v.param_index, v.param_count) == (rig.store.index("MIS_TAKEOFF_ALT"), len(rig.store.names()))
+    assert (v.param_index, v.param_count) == (rig.table.index("MIS_TAKEOFF_ALT"), len(rig.table.names()))
     gcs.send(mav.MAVLink_param_request_read_message(1, 1, b"", 0))
     rig.poll()
     (v,) = gcs.take("PARAM_VALUE")
-    assert (v.param_id, v.param_index) == (rig.store.names()[0], 0)
+    assert (v.param_id, v.param_index) == (rig.table.names()[0], 0)
     for bad in (mav.MAVLink_param_request_read_message(1, 1, b"NO_SUCH_PARAM", -1),
                 mav.MAVLink_param_request_read_message(1, 1, b"", 30000),
                 mav.MAVLink_param_request_read_message(1, 1, b"", -7)):
@@ -78,7 +83,7 @@ def test_int32_travels_bytewise(rig: Rig) -> None:
     assert v.param_value != float(Law.PD2_LQR)  # not a plain float cast
     echo = _set(gcs, rig, "FCU_LAW", bytewise(int(Law.PD)), INT32)
     assert (echo.param_type, unbytewise(echo.param_value)) == (INT32, int(Law.PD))
-    assert rig.store.get("FCU_LAW") == int(Law.PD)
+    assert rig.fw.params.get("FCU_LAW") == int(Law.PD)
     rig.step()
     assert any("PD2-LQR -> PD" in t for t in gcs.texts())
 
@@ -87,7 +92,7 @@ def test_set_real32_echoes_the_value_in_force(rig: Rig) -> None:
     gcs = rig.peer()
     echo = _set(gcs, rig, "MIS_TAKEOFF_ALT", 4.25, REAL32)
     assert (echo.param_id, echo.param_value, echo.param_type) == ("MIS_TAKEOFF_ALT", 4.25, REAL32)
-    assert rig.store.get("MIS_TAKEOFF_ALT") == 4.25
+    assert rig.fw.params.get("MIS_TAKEOFF_ALT") == 4.25
     assert gcs.texts() == []
 
 
@@ -130,12 +135,48 @@ def test_params_for_another_system_are_ignored(rig: Rig) -> None:
              mav.MAVLink_param_request_list_message(2, 0),
              mav.MAVLink_param_request_read_message(1, 50, b"", 0))
     rig.step(200)
-    assert gcs.take("PARAM_VALUE") == [] and rig.store.get("MIS_TAKEOFF_ALT") == 2.5
+    assert gcs.take("PARAM_VALUE") == [] and rig.fw.params.get("MIS_TAKEOFF_ALT") == 2.5
     assert rig.bridge.stats().not_for_us == 3
 
 
-def _store() -> ParamStore:
-    return ParamStore(build_param_table(load_gain_set("paper"), load_airframe()))
+@dataclass(frozen=True)
+class _OneValue:
+    """Immutable values of a one-parameter table."""
+
+    table: ParamTable
+    x: float
+
+    def get(self, name: str) -> float:
+        return self.x
+
+
+class _Owner:
+    """Holds the values in force and replaces them on a set, as the firmware does."""
+
+    def __init__(self) -> None:
+        self.params = _OneValue(ParamTable((ParamSpec("X_ALT", "REAL32", 1.0, 0.0, 10.0, "m", "", ""),)), 1.0)
+
+    def set_param(self, name: str, value: float) -> ParamResult:
+        self.params = _OneValue(self.params.table, value)
+        return ParamResult(True, name, value, "")
+
+
+def test_the_server_reads_the_values_in_force_from_their_owner() -> None:
+    """Given an owner whose values are replaced, each PARAM_VALUE carries the values then in force."""
+    owner = _Owner()
+    server: ParamServer[str] = ParamServer(owner)
+    first = server.read(0, "")
+    assert first is not None and (first.param_id, first.param_value, first.param_count) == ("X_ALT", 1.0, 1)
+    echo = server.set("X_ALT", 2.5, REAL32).echo
+    assert echo is not None and echo.param_value == 2.5
+    owner.params = _OneValue(owner.params.table, 3.0)
+    server.request_list("gcs")
+    ((dest, msg),) = server.pump()
+    assert (dest, msg.param_value) == ("gcs", 3.0) and not server.busy
+
+
+def _values() -> ParamValues:
+    return ParamValues.from_gains(load_gain_set("paper"), load_airframe())
 
 
 # --- the wire encoding -----------------------------------------------------------------
@@ -155,30 +196,31 @@ def test_int32_encoding_refuses_a_non_int32() -> None:
 
 
 def test_real32_rounds_to_float32_and_the_echo_equals_the_set() -> None:
-    store = _store()
-    spec = store.spec("PID_R_P")
+    values = _values()
+    spec = values.table.spec("PID_R_P")
     assert encode_value(spec, 0.1) == float(np.float32(0.1)) != 0.1
     wire = float(np.float32(4.2))           # what a GCS sends for 4.2
-    result = store.set("PID_R_P", decode_value(spec, wire))
-    assert result.accepted and store.get("PID_R_P") == wire
-    assert encode_value(spec, result.value or 0.0) == wire
-    assert decode_value(spec, 1e300) == math.inf   # beyond float32: refused by set() later
-    assert not store.set("PID_R_P", decode_value(spec, 1e300)).accepted
+    result = values.with_value("PID_R_P", decode_value(spec, wire))
+    assert result.get("PID_R_P") == wire
+    assert encode_value(spec, result.get("PID_R_P")) == wire
+    assert decode_value(spec, 1e300) == math.inf   # beyond float32: refused by with_value() later
+    with pytest.raises(ConfigError, match="must be finite"):
+        values.with_value("PID_R_P", decode_value(spec, 1e300))
 
 
 def test_mavlink_echo_for_an_int_parameter() -> None:
-    store = _store()
-    spec = store.spec("FCU_LAW")
-    result = store.set("FCU_LAW", decode_value(spec, encode_value(spec, 4)))
-    assert result.accepted and store.law() is Law.PD_LQR
-    assert decode_value(spec, encode_value(spec, store.get("FCU_LAW"))) == 4
+    values = _values()
+    spec = values.table.spec("FCU_LAW")
+    result = values.with_value("FCU_LAW", decode_value(spec, encode_value(spec, 4)))
+    assert result.law() is Law.PD_LQR
+    assert decode_value(spec, encode_value(spec, result.get("FCU_LAW"))) == 4
 
 
 def test_param_types_are_mavlinks() -> None:
-    store = _store()
-    spec = store.spec("NAV_DLL_ACT")
+    table = _values().table
+    spec = table.spec("NAV_DLL_ACT")
     assert (spec.kind, mav_type(spec)) == ("INT32", MAV_PARAM_TYPE_INT32)
-    assert mav_type(store.spec("MIS_TAKEOFF_ALT")) == MAV_PARAM_TYPE_REAL32
+    assert mav_type(table.spec("MIS_TAKEOFF_ALT")) == MAV_PARAM_TYPE_REAL32
     assert (MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32) == (mav.MAV_PARAM_TYPE_INT32,
                                                              mav.MAV_PARAM_TYPE_REAL32)
 

@@ -161,7 +161,7 @@ def test_attitude_setpoints_are_refused_exactly_when_invalid() -> None:
 def test_param_set_always_echoes_a_known_parameter_in_its_own_type() -> None:
     rig = Rig()
     gcs = rig.peer()
-    types = {n: rig.store.spec(n).kind for n in rig.store.names()}
+    types = {n: rig.table.spec(n).kind for n in rig.table.names()}
 
     @SETTINGS
     @given(st.builds(mav.MAVLink_param_set_message, st.just(1), st.just(1), name.map(str.encode), f32,

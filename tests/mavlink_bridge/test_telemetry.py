@@ -93,7 +93,7 @@ def _publish_one(snap: object, **bridge_kw: object) -> dict[str, mav.MAVLink_mes
     """Every stream's message for one hand-built snapshot."""
     rig = Rig()
     link = MemoryLink("one", default_peer=GCS_ADDR)
-    bridge = MavlinkBridge(rig.fw, [link], params=rig.store, loop_rate_hz=1000.0,
+    bridge = MavlinkBridge(rig.fw, [link], loop_rate_hz=1000.0,
                            **bridge_kw)  # type: ignore[arg-type]
     bridge.publish(snap, 1.0)  # type: ignore[arg-type]
     out = {}

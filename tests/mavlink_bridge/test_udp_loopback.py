@@ -54,7 +54,7 @@ def _run_until(emu: Emulator, sock: socket.socket, want: str,
 
 def _rig_with(link: UdpLink) -> tuple[Rig, Emulator]:
     rig = Rig()
-    bridge = MavlinkBridge(rig.fw, [link], params=rig.store, loop_rate_hz=RATE_HZ)
+    bridge = MavlinkBridge(rig.fw, [link], loop_rate_hz=RATE_HZ)
     emu = Emulator(rig.fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=bridge)
     return rig, emu
 

@@ -1,0 +1,163 @@
+"""The parameter file: parameter values read from and written to YAML (``fcu --params FILE``).
+
+:func:`load_values` applies a file to some values, all or nothing, and lists every
+problem if it refuses; :func:`save_values` writes every value atomically (a crash
+leaves the old file or the new one, never a torn one), one commented line per
+parameter in table order::
+
+    FCU_LAW: 5  # active control law on every axis Values: 0 (PID), 1 (PD), ...
+    MIS_TAKEOFF_ALT: 2.5  # [m] takeoff altitude above the takeoff point
+
+Examples
+--------
+>>> import tempfile
+>>> from pathlib import Path
+>>> from fcu.gains import load_gain_set
+>>> from plant.airframe import load_airframe
+>>> values = ParamValues.from_gains(load_gain_set("paper"), load_airframe()).with_value("FCU_LAW", 1)
+>>> with tempfile.TemporaryDirectory() as d:
+...     save_values(Path(d) / "p.yaml", values)
+...     again = load_values(Path(d) / "p.yaml", ParamValues.defaults(values.table))
+>>> again == values
+True
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import stat
+import tempfile
+from pathlib import Path
+
+import yaml
+
+from fcu.paramvalues import ParamValues
+from plant.errors import ConfigError
+
+logger = logging.getLogger(__name__)
+
+
+def load_values(path: str | Path, values: ParamValues) -> ParamValues:
+    """``values`` with a YAML file mapping parameter names to values applied, all or nothing.
+
+    Every entry is validated as :meth:`fcu.paramvalues.ParamValues.with_value` would
+    (and the airframe values together); names missing from the file keep their values.
+    An empty file is an empty mapping.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (as written by :func:`save_values`).
+    values : ParamValues
+        The values the file's entries replace.
+
+    Returns
+    -------
+    ParamValues
+        The new values (``values`` itself if the file changes none;
+        :meth:`~fcu.paramvalues.ParamValues.changed_since` lists what it changed).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read or parsed, or lists every problem
+        (``FILE:NAME: reason``, one per line) if any entry is unknown or invalid.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{p}: not valid YAML: {exc}") from exc
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: expected a mapping of parameter names to values, "
+                          f"got {type(data).__name__}")
+    table = values.table
+    problems: list[str] = []
+    new: dict[str, float | int] = {}
+    for key, value in data.items():
+        if not isinstance(key, str) or key not in table:
+            problems.append(f"{p}:{table.unknown(key)}")
+            continue
+        try:
+            new[key] = table.spec(key).check(value)
+        except ConfigError as exc:
+            problems.append(f"{p}:{exc}")
+    loaded = values
+    if not problems:
+        try:
+            loaded = values.with_values(new)
+        except ConfigError as exc:
+            problems.append(f"{p}:{exc}")
+    if problems:
+        raise ConfigError(f"{p}: {len(problems)} invalid parameter(s), nothing applied:\n"
+                          + "\n".join(problems))
+    logger.info("%s: loaded %d parameter(s), %d changed", p, len(new), len(loaded.changed_since(values)))
+    return loaded
+
+
+def save_values(path: str | Path, values: ParamValues) -> None:
+    """Write every value to a YAML file, atomically, in table order.
+
+    The file is written to a temporary file in the same directory, flushed and
+    fsynced, then renamed over ``path`` (``os.replace``): a crash or error leaves
+    either the old file or the new one, never a torn one. Each line is
+    ``NAME: value  # unit, description``; values are plain YAML ints and floats. An
+    existing file keeps its permissions.
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be written (the old file is left as it was).
+    """
+    p = Path(path)
+    lines = ["# FCU parameters (fcu.paramfile), written by fcu; load with --params.\n"]
+    for s, value in zip(values.table, values.values, strict=True):
+        entry = yaml.safe_dump({s.name: value}, default_flow_style=False).rstrip("\n")
+        unit = f"[{s.unit}] " if s.unit else ""
+        choices = f" Values: {s.values_text()}." if s.values else ""
+        lines.append(f"{entry}  # {unit}{s.description}{choices}\n")
+    text = "".join(lines)
+    tmp: str | None = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        mode = stat.S_IMODE(p.stat().st_mode) if p.exists() else 0o644
+        os.chmod(tmp, mode)
+        os.replace(tmp, p)
+        tmp = None
+        _fsync_dir(p.parent)
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot write: {exc.strerror or exc}") from exc
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+    logger.info("%s: saved %d parameters", p, len(values.values))
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename durable (POSIX); a no-op where directories cannot be opened."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+__all__ = ["load_values", "save_values"]

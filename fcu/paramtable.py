@@ -1,0 +1,345 @@
+"""The firmware's parameter table: every parameter declared once, in ``param_index`` order.
+
+As in PX4, parameters are data: :func:`build_param_table` declares every parameter once
+(:class:`fcu.paramspec.ParamSpec`: name, type, default, min, max, unit, description) and
+everything else reads that declaration: the values in force (:mod:`fcu.paramvalues`),
+their file (:mod:`fcu.paramfile`, ``--params``), the MAVLink parameter protocol (the
+bridge's) and the documentation (:func:`markdown_table`, which ``tools.gendocs`` writes
+into ``docs/mavlink.md``). A :class:`ParamTable` holds the declarations and answers
+lookups; it holds no values.
+
+The table, in its stable order (the MAVLink ``param_index``):
+
+* **Firmware, mission, commander** — ``FCU_LAW`` (active law, the :class:`fcu.laws.Law`
+  encoding: 0 PID, 1 PD, 2 LQR, 3 P-LQR, 4 PD-LQR, 5 PD2-LQR), ``FCU_PREFILT`` (unit-DC
+  reference prefilter, 0/1), and the PX4-named ``MIS_TAKEOFF_ALT``, ``MPC_LAND_SPEED``,
+  ``COM_OF_LOSS_T`` (offboard setpoint loss → HOLD), ``COM_DL_LOSS_T`` (GCS heartbeat
+  loss) and ``NAV_DLL_ACT`` (action on GCS loss, PX4 encoding 0 disabled, 1 hold,
+  3 land; 2 is refused).
+* **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
+  standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
+* **Gains** of every law on every axis, one parameter per entry of the law's gain
+  schema (:attr:`fcu.laws.Law.gains`, in schema order), named
+  ``<PREFIX>_<A>_<SUFFIX>``: the law's :attr:`~fcu.laws.Law.param_prefix`, the axis
+  letter R, P, Y, Z for roll, pitch, yaw, z, and the gain's
+  :attr:`~fcu.laws.Gain.suffix`. A Q diagonal becomes ``Q1..Qn`` (n = the gain set's
+  state count for that axis: 3 for roll and pitch of the paper plant, 2 otherwise). A
+  derivative-filter bandwidth or output limit of 0 is the gain set's ``None`` (raw
+  difference, no limit). The hybrids carry their own Q and R, defaulting to the gain
+  set's resolved (inherited) values. ``docs/mavlink.md`` lists them all (generated).
+* **Airframe** — ``AF_MASS``, ``AF_ARM_LEN``, ``AF_THRUST_B``, ``AF_DRAG_D``, ``AF_IXX``,
+  ``AF_IYY``, ``AF_IZZ``, ``AF_ROTOR_JR``, ``AF_OMEGA_MIN``, ``AF_OMEGA_MAX``,
+  ``AF_MOTOR_TAU``, ``AF_G``: the :class:`plant.airframe.Airframe` fields, SI units
+  (:data:`AIRFRAME_PARAMS`).
+
+Ranges. Gains may be anything in ±1e6: the paper tuned within ±150, but its own PID z
+Kp is 98.96 and the nonlinear set has gains above 150, so ±150 would refuse shipped
+values; ±1e6 only stops absurd inputs. Q ≥ 0 (≤ 1e12), R > 0 (min 1e-9), a
+derivative-filter bandwidth in [0, 1e5] rad/s. Airframe ranges are generous physical
+bounds, strictly positive where :class:`~plant.airframe.Airframe` requires it; the
+airframe's own cross-field rules (``omega_min < omega_max``, hover reachable) are
+checked by the values (:meth:`fcu.paramvalues.ParamValues.with_value`). LQR weights get
+range checks only: the firmware re-solves the LQR when they change and may still reject
+the result.
+
+The Markdown rendering (:func:`markdown_table`) stays here rather than in the docs
+generator: it reads nothing but the declarations, and keeping it next to them keeps
+the generator a list of blocks, as the bridge's own tables are rendered by
+``mavlink_bridge.describe``.
+
+Examples
+--------
+>>> from fcu.gains import load_gain_set
+>>> from plant.airframe import load_airframe
+>>> table = build_param_table(load_gain_set("paper"), load_airframe())
+>>> table.index("FCU_LAW"), table.spec("FCU_LAW").max
+(0, 5)
+>>> table.index("fcu_law")
+Traceback (most recent call last):
+    ...
+plant.errors.ConfigError: fcu_law: unknown parameter; did you mean FCU_LAW? (names are case-sensitive)
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections import Counter
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+
+from fcu.gains import AxisGains, GainSet
+from fcu.laws import GainKind, Law
+from fcu.paramspec import ParamSpec
+from fcu.paramspec import format_value as _fmt
+from plant.airframe import Airframe
+from plant.axes import AXES
+from plant.errors import ConfigError
+
+#: Bound on every proportional / integral / derivative gain (see the module docstring).
+GAIN_LIMIT = 1e6
+#: Upper bound of an LQR weight (Q entries and R).
+LQR_WEIGHT_MAX = 1e12
+#: Lower bound of R: strictly positive (the LQR needs R > 0).
+LQR_R_MIN = 1e-9
+#: Upper bound of a derivative-filter bandwidth, rad/s.
+DFLT_MAX_RADPS = 1e5
+
+_AXIS_LETTER: dict[str, str] = {"roll": "R", "pitch": "P", "yaw": "Y", "z": "Z"}
+_AXIS_UNIT: dict[str, str] = {"roll": "rad", "pitch": "rad", "yaw": "rad", "z": "m"}
+#: Range and unit of a gain parameter of each kind: (min, max, unit).
+_KIND_RANGE: dict[GainKind, tuple[float, float, str]] = {
+    GainKind.GAIN: (-GAIN_LIMIT, GAIN_LIMIT, ""),
+    GainKind.FILTER: (0.0, DFLT_MAX_RADPS, "rad/s"),
+    GainKind.LIMIT: (0.0, GAIN_LIMIT, ""),
+    GainKind.Q_DIAG: (0.0, LQR_WEIGHT_MAX, ""),
+    GainKind.R: (LQR_R_MIN, LQR_WEIGHT_MAX, ""),
+}
+#: The gain kinds whose ``None`` (raw difference, no limit) is the parameter value 0.
+ZERO_IS_NONE = (GainKind.FILTER, GainKind.LIMIT)
+
+#: Airframe parameters: name -> (Airframe field, unit, min, max, description).
+AIRFRAME_PARAMS: Mapping[str, tuple[str, str, float, float, str]] = {
+    "AF_MASS": ("mass_kg", "kg", 1e-3, 1e3, "total mass m"),
+    "AF_ARM_LEN": ("arm_length_m", "m", 1e-3, 10.0, "arm length l, centre of gravity to rotor axis"),
+    "AF_THRUST_B": ("thrust_factor_b", "N s^2", 1e-12, 1.0, "rotor thrust factor b: T = b Ω²"),
+    "AF_DRAG_D": ("drag_factor_d", "N m s^2", 1e-15, 1.0, "rotor drag factor d: Q = d Ω²"),
+    "AF_IXX": ("ixx_kgm2", "kg m^2", 1e-9, 1e3, "moment of inertia I_x about body x"),
+    "AF_IYY": ("iyy_kgm2", "kg m^2", 1e-9, 1e3, "moment of inertia I_y about body y"),
+    "AF_IZZ": ("izz_kgm2", "kg m^2", 1e-9, 1e3, "moment of inertia I_z about body z"),
+    "AF_ROTOR_JR": ("rotor_inertia_kgm2", "kg m^2", 0.0, 1.0, "inertia J_r of one rotor about its spin axis"),
+    "AF_OMEGA_MIN": ("omega_min_radps", "rad/s", 0.0, 1e5, "lowest rotor speed (below AF_OMEGA_MAX)"),
+    "AF_OMEGA_MAX": ("omega_max_radps", "rad/s", 1.0, 1e5,
+                     "highest rotor speed (must reach the hover speed)"),
+    "AF_MOTOR_TAU": ("motor_tau_s", "s", 1e-5, 10.0, "first-order motor time constant"),
+    "AF_G": ("g_mps2", "m/s^2", 0.0, 100.0, "gravitational acceleration g"),
+}
+
+
+def gain_param_name(law: Law, axis: str, suffix: str) -> str:
+    """The parameter name of a gain: ``<law prefix>_<axis letter>_<suffix>`` (``PID_R_P``).
+
+    Parameters
+    ----------
+    law : Law
+        The law whose :attr:`~fcu.laws.Law.param_prefix` leads the name.
+    axis : str
+        ``roll``, ``pitch``, ``yaw`` or ``z`` (letters R, P, Y, Z).
+    suffix : str
+        The gain's :attr:`~fcu.laws.Gain.suffix`, with its index for a Q entry (``Q2``).
+    """
+    return f"{law.param_prefix}_{_AXIS_LETTER[axis]}_{suffix}"
+
+
+@dataclass(frozen=True)
+class ParamTable:
+    """The declarations of every parameter, in ``param_index`` order, and their lookups.
+
+    Iterating yields the specs in order; ``len`` is the MAVLink ``param_count``.
+
+    Parameters
+    ----------
+    specs : tuple of ParamSpec
+        The declarations, usually :func:`build_param_table`'s; names must be unique.
+    gains_name : str
+        Name of the :class:`~fcu.gains.GainSet` that the values' typed view
+        (:meth:`fcu.paramvalues.ParamValues.gain_set`) returns.
+    plant : {"paper", "nonlinear"}, optional
+        Plant of that gain set; by default inferred from the specs (three roll LQR
+        states: the paper plant; two: the nonlinear plant).
+
+    Raises
+    ------
+    ConfigError
+        If two specs share a name.
+    """
+
+    specs: tuple[ParamSpec, ...]
+    gains_name: str = "params"
+    plant: str = ""
+    _index: Mapping[str, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        specs = tuple(self.specs)
+        index = {s.name: i for i, s in enumerate(specs)}
+        if len(index) != len(specs):
+            counts = Counter(s.name for s in specs)
+            dup = sorted(n for n, c in counts.items() if c > 1)
+            raise ConfigError(f"parameter table: duplicate name(s) {dup}")
+        object.__setattr__(self, "specs", specs)
+        object.__setattr__(self, "_index", index)
+        if not self.plant:
+            paper = gain_param_name(Law.LQR, "roll", "Q3") in index
+            object.__setattr__(self, "plant", "paper" if paper else "nonlinear")
+
+    def __len__(self) -> int:
+        """Number of parameters (MAVLink ``param_count``)."""
+        return len(self.specs)
+
+    def __iter__(self) -> Iterator[ParamSpec]:
+        return iter(self.specs)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._index
+
+    def names(self) -> list[str]:
+        """Every parameter name, in table (``param_index``) order."""
+        return [s.name for s in self.specs]
+
+    def index(self, name: str) -> int:
+        """The ``param_index`` of ``name``; raises :class:`ConfigError` if unknown (see :meth:`unknown`)."""
+        i = self._index.get(name) if isinstance(name, str) else None
+        if i is None:
+            raise ConfigError(self.unknown(name))
+        return i
+
+    def spec(self, name: str) -> ParamSpec:
+        """The declaration of ``name``; raises :class:`ConfigError` if unknown."""
+        return self.specs[self.index(name)]
+
+    def unknown(self, name: object) -> str:
+        """Why ``name`` is not a parameter, with the closest names as a hint.
+
+        ``"fcu_law: unknown parameter; did you mean FCU_LAW? (names are case-sensitive)"``,
+        ``"PID_R_PP: unknown parameter; did you mean PID_R_P or ...?"``, or, for a
+        non-string, ``"1: parameter names are strings"``.
+        """
+        if not isinstance(name, str):
+            return f"{name!r}: parameter names are strings"
+        hint = ""
+        by_upper = {n.upper(): n for n in self._index}
+        if name.upper() in by_upper:
+            hint = f"; did you mean {by_upper[name.upper()]}? (names are case-sensitive)"
+        else:
+            close = difflib.get_close_matches(name, list(self._index), n=3)
+            if close:
+                hint = f"; did you mean {' or '.join(close)}?"
+        return f"{name}: unknown parameter{hint}"
+
+
+def _gain_specs(law: Law, axis: str, g: AxisGains, base: AxisGains) -> list[ParamSpec]:
+    """The parameters of ``law``'s gain schema on ``axis``, in schema order (a Q diagonal
+    as ``Q1..Qn``), defaults from ``g``; LQR weights ``g`` lacks come from ``base``, the
+    set's LQR entry."""
+    group = f"{law.label} {axis}"
+    specs: list[ParamSpec] = []
+    for gain in law.gains:
+        lo, hi, unit = _KIND_RANGE[gain.kind]
+        value = g[gain.key]
+        if value is None and gain.kind not in ZERO_IS_NONE:
+            value = base.of_kind(gain.kind)
+            if value is None:
+                raise ConfigError(f"gain set: {group} has no {gain.key}")
+        if isinstance(value, tuple):
+            specs.extend(ParamSpec(gain_param_name(law, axis, f"{gain.suffix}{k}"), "REAL32", q, lo, hi, unit,
+                                   f"{group}: {gain.text.format(u=_AXIS_UNIT[axis], k=k)}", group)
+                         for k, q in enumerate(value, start=1))
+        else:
+            specs.append(ParamSpec(gain_param_name(law, axis, gain.suffix), "REAL32",
+                                   0.0 if value is None else value, lo, hi, unit,
+                                   f"{group}: {gain.text.format(u=_AXIS_UNIT[axis])}", group))
+    return specs
+
+
+def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
+    """Declare every parameter, with defaults taken from a gain set and an airframe.
+
+    Parameters
+    ----------
+    gains : GainSet
+        Supplies the default of every gain, LQR weight and ``FCU_PREFILT``; its LQR
+        state counts fix how many ``Q`` parameters each axis has; its name and plant
+        are the table's.
+    airframe : Airframe
+        Supplies the defaults of the ``AF_*`` parameters.
+
+    Returns
+    -------
+    ParamTable
+        In the stable order that is the MAVLink ``param_index`` (see the module
+        docstring).
+
+    Raises
+    ------
+    ConfigError
+        If a gain set or airframe value lies outside its parameter's range, or the gain
+        set has a per-entry prefilter override that differs from its default (the table
+        has a single ``FCU_PREFILT`` switch and cannot express it).
+    """
+    overrides = sorted(f"{law.label} {axis}" for (law, axis), g in gains.entries.items()
+                       if g.prefilter is not None and g.prefilter != gains.prefilter)
+    if overrides:
+        raise ConfigError(f"gain set {gains.name!r}: per-entry prefilter overrides {overrides} cannot be "
+                          "expressed by the single FCU_PREFILT parameter")
+    fw = "Firmware"
+    specs: list[ParamSpec] = [
+        ParamSpec("FCU_LAW", "INT32", int(Law.PD2_LQR), 0, len(Law) - 1, "",
+                  "active control law on every axis", fw, tuple((int(law), law.label) for law in Law)),
+        ParamSpec("FCU_PREFILT", "INT32", int(gains.prefilter), 0, 1, "",
+                  "static unit-DC reference prefilter for every law", fw, ((0, "off"), (1, "on"))),
+        ParamSpec("MIS_TAKEOFF_ALT", "REAL32", 2.5, 0.5, 100.0, "m",
+                  "takeoff altitude above the takeoff point", "Mission"),
+        ParamSpec("MPC_LAND_SPEED", "REAL32", 0.7, 0.2, 3.0, "m/s",
+                  "descent speed when landing", "Multicopter position control"),
+        ParamSpec("COM_OF_LOSS_T", "REAL32", 1.0, 0.1, 60.0, "s",
+                  "offboard setpoint loss timeout; then the vehicle holds position (HOLD)", "Commander"),
+        ParamSpec("COM_DL_LOSS_T", "REAL32", 10.0, 1.0, 300.0, "s",
+                  "GCS heartbeat (data link) loss timeout; then NAV_DLL_ACT", "Commander"),
+        ParamSpec("NAV_DLL_ACT", "INT32", 3, 0, 3, "",
+                  "action on GCS data link loss (PX4 encoding; 2 return is not supported)", "Navigator",
+                  ((0, "disabled"), (1, "hold"), (3, "land"))),
+        ParamSpec("SIM_NOISE_ANG", "REAL32", 0.0, 0.0, 0.1, "rad",
+                  "attitude measurement noise, standard deviation (seeded by --seed)", "Simulator"),
+        ParamSpec("SIM_NOISE_RATE", "REAL32", 0.0, 0.0, 1.0, "rad/s",
+                  "angular rate measurement noise, standard deviation", "Simulator"),
+        ParamSpec("SIM_NOISE_Z", "REAL32", 0.0, 0.0, 1.0, "m",
+                  "altitude measurement noise, standard deviation", "Simulator"),
+        ParamSpec("SIM_NOISE_VZ", "REAL32", 0.0, 0.0, 1.0, "m/s",
+                  "climb rate measurement noise, standard deviation", "Simulator"),
+    ]
+    for law in Law:
+        for axis in AXES:
+            specs.extend(_gain_specs(law, axis, gains.gains(law, axis), gains.gains(Law.LQR, axis)))
+    for name, (attr, unit, lo, hi, text) in AIRFRAME_PARAMS.items():
+        specs.append(ParamSpec(name, "REAL32", getattr(airframe, attr), lo, hi, unit, text, "Airframe"))
+    return ParamTable(tuple(specs), gains.name, gains.plant)
+
+
+def markdown_table(specs: Iterable[ParamSpec]) -> str:
+    """A Markdown table of the parameters (name, type, default, min, max, unit, description).
+
+    Parameters
+    ----------
+    specs : iterable of ParamSpec
+        The rows, in order (a :class:`ParamTable` iterates over its specs).
+
+    Returns
+    -------
+    str
+        One row per parameter under a header; enumerated parameters list their values
+        in the description. Ends with a newline.
+    """
+
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|").replace("\n", " ")
+
+    rows = ["| name | type | default | min | max | unit | description |",
+            "|---|---|---|---|---|---|---|"]
+    for s in specs:
+        desc = s.description + (f" Values: {s.values_text()}." if s.values else "")
+        rows.append(f"| `{s.name}` | {s.kind} | {_fmt(s.default)} | {_fmt(s.min)} | {_fmt(s.max)} | "
+                    f"{cell(s.unit)} | {cell(desc)} |")
+    return "\n".join(rows) + "\n"
+
+
+__all__ = [
+    "AIRFRAME_PARAMS",
+    "DFLT_MAX_RADPS",
+    "GAIN_LIMIT",
+    "LQR_R_MIN",
+    "LQR_WEIGHT_MAX",
+    "ZERO_IS_NONE",
+    "ParamTable",
+    "build_param_table",
+    "gain_param_name",
+    "markdown_table",
+]
