@@ -122,6 +122,7 @@ class ControlCore:
         # all four in AXES order, or (input index, axis, update) of each flown axis.
         self._updates = tuple(law.update for law in self.laws.values())
         self._terms = tuple((AXES.index(a), a, law.update) for a, law in self.laws.items())
+        self._one = self._terms[0] if len(self._terms) == 1 else None
 
     def start(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], u_prev: Sequence[float],
               dt: float, *, limit: bool = False) -> None:
@@ -166,6 +167,11 @@ class ControlCore:
             roll, pitch, yaw, z = self._updates
             u = (roll(setpoint[0], meas[_ROLL], dt, limit), pitch(setpoint[1], meas[_PITCH], dt, limit),
                  yaw(setpoint[2], meas[_YAW], dt, limit), z(setpoint[3], meas[_Z], dt, limit))
+        elif self._one is not None:  # one axis flown alone (the offline step runs): no list per tick
+            i, axis, law_update = self._one
+            value = law_update(setpoint[i], meas[axis], dt, limit)
+            u = ((value, 0.0, 0.0, 0.0) if i == 0 else (0.0, value, 0.0, 0.0) if i == 1
+                 else (0.0, 0.0, value, 0.0) if i == 2 else (0.0, 0.0, 0.0, value))
         else:
             v = [0.0, 0.0, 0.0, 0.0]
             for i, axis, law_update in self._terms:

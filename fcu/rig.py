@@ -21,12 +21,14 @@ bit for bit (``tests/fcu/test_rig.py``).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from fcu.control import Actuation, ControlCore
+from fcu.laws import Measurement
 from fcu.vehicle import Vehicle
 from plant.axes import AXES, Axis
 from plant.errors import ConfigError
@@ -35,6 +37,10 @@ from plant.errors import ConfigError
 @dataclass(frozen=True)
 class Flight:
     """A rig flight, one row per tick.
+
+    The arrays of the commands are built from ``actuations`` on first access (the step
+    helpers need one column of one of them; building all per flight would cost a
+    tenth of a paper step run).
 
     Attributes
     ----------
@@ -45,25 +51,47 @@ class Flight:
     y : ndarray, shape (n, len(axes))
         Each recorded axis's measured output at the tick, before its control: angle in
         rad or z in m (up).
-    u : ndarray, shape (n, 4)
-        Axis control inputs computed at the tick and held for the next period,
-        :data:`plant.axes.AXES` order (0 for an axis the core does not fly).
-    omega_cmd_radps : ndarray, shape (n, 4), or None
-        Rotor-speed commands, rad/s (a core with a mixer only).
-    u_achieved : ndarray, shape (n, 4), or None
-        The wrench ``[U1, U2, U3, U4]`` (N, N m, N m, N m) the commanded rotors produce
-        (a core with a mixer only).
-    saturated : ndarray of bool, shape (n,)
-        The mixer saturated at the tick.
+    actuations : tuple of Actuation
+        The command of each tick, held for the next period.
     """
 
     t_s: np.ndarray
     axes: tuple[Axis, ...]
     y: np.ndarray
-    u: np.ndarray
-    omega_cmd_radps: np.ndarray | None
-    u_achieved: np.ndarray | None
-    saturated: np.ndarray
+    actuations: tuple[Actuation, ...]
+
+    @cached_property
+    def u(self) -> np.ndarray:
+        """Axis control inputs, shape (n, 4), :data:`plant.axes.AXES` order (0 for an axis
+        the core does not fly)."""
+        return np.array([a.u for a in self.actuations], dtype=float).reshape(-1, len(AXES))
+
+    def u_of(self, axis: str) -> np.ndarray:
+        """The control input of ``axis`` at each tick, shape (n,)."""
+        i = AXES.index(Axis(axis))
+        return np.array([a.u[i] for a in self.actuations], dtype=float)
+
+    @cached_property
+    def omega_cmd_radps(self) -> np.ndarray | None:
+        """Rotor-speed commands, shape (n, 4), rad/s; None without a mixer."""
+        return _rows([a.omega_cmd_radps for a in self.actuations])
+
+    @cached_property
+    def u_achieved(self) -> np.ndarray | None:
+        """The wrench ``[U1, U2, U3, U4]`` (N, N m, N m, N m) the commanded rotors produce,
+        shape (n, 4); None without a mixer."""
+        return _rows([a.u_achieved for a in self.actuations])
+
+    @cached_property
+    def saturated(self) -> np.ndarray:
+        """The mixer saturated at the tick, shape (n,) of bool."""
+        return np.array([a.saturated for a in self.actuations], dtype=bool)
+
+
+def _rows(rows: list[tuple[float, float, float, float] | None]) -> np.ndarray | None:
+    if any(r is None for r in rows):
+        return None
+    return np.array(rows, dtype=float).reshape(-1, len(AXES))
 
 
 def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
@@ -115,10 +143,11 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
         raise ConfigError(f"setpoint changes must fall on ticks 0..{n_ticks - 1}, got "
                           f"{[k for k, _ in schedule]}")
     axes = core.axes if record is None else tuple(Axis(a) for a in record)
+    outputs = _outputs(axes)
     schedule.append((n_ticks, held))  # a sentinel past the end
     core.start(held, vehicle.measurements(), u_prev, dt)
     measurements, update, apply = vehicle.measurements, core.update, vehicle.apply
-    ys: list[list[float]] = []
+    ys: list[object] = []
     acts: list[Actuation] = []
     sp, i = held, 0
     next_k = schedule[0][0]
@@ -128,17 +157,20 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
             i += 1
             next_k = schedule[i][0]
         meas = measurements()
-        ys.append([meas[a].y for a in axes])
+        ys.append(outputs(meas))
         act = update(sp, meas, dt)
         acts.append(act)
         apply(act)
-    mixer = core.airframe is not None
-    return Flight(
-        t_s=np.arange(n_ticks) * dt, axes=axes, y=np.array(ys, dtype=float).reshape(n_ticks, len(axes)),
-        u=np.array([a.u for a in acts], dtype=float),
-        omega_cmd_radps=np.array([a.omega_cmd_radps for a in acts], dtype=float) if mixer else None,
-        u_achieved=np.array([a.u_achieved for a in acts], dtype=float) if mixer else None,
-        saturated=np.array([a.saturated for a in acts], dtype=bool))
+    return Flight(t_s=np.arange(n_ticks) * dt, axes=axes,
+                  y=np.array(ys, dtype=float).reshape(n_ticks, len(axes)), actuations=tuple(acts))
+
+
+def _outputs(axes: tuple[Axis, ...]) -> Callable[[Mapping[str, Measurement]], object]:
+    """What the rig records of each tick's measurements: the outputs y of ``axes``."""
+    if len(axes) == 1:  # a single-axis step: no list per tick
+        (axis,) = axes
+        return lambda meas: meas[axis].y
+    return lambda meas: [meas[a].y for a in axes]
 
 
 def _setpoint(values: Sequence[float]) -> tuple[float, float, float, float]:

@@ -102,7 +102,7 @@ def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: fl
     stepped[i] = float(reference)
     flight = fly(ControlCore({axis: law}), vehicle, start=(0.0, 0.0, 0.0, 0.0), changes=[(0, stepped)],
                  dt=dt, n_ticks=n)
-    return StepRun(flight.t_s, flight.y[:, 0], flight.u[:, i], float(reference))
+    return StepRun(flight.t_s, flight.y[:, 0], flight.u_of(axis), float(reference))
 
 
 def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, axis: str, *, dt: float,
@@ -141,6 +141,7 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
     stepped[i] += reference
     flight = fly(ControlCore(laws, airframe), vehicle, start=base, changes=[(0, stepped)], dt=dt, n_ticks=n,
                  record=(stepped_axis,))
-    assert flight.u_achieved is not None  # a core with a mixer
-    return StepRun(flight.t_s, flight.y[:, 0] - base[i], flight.u_achieved[:, U_INDEX[stepped_axis]],
-                   float(reference))
+    wrench = flight.u_achieved
+    if wrench is None:  # unreachable: a core with an airframe mixes every tick
+        raise ConfigError("the nonlinear step needs a core with a mixer")
+    return StepRun(flight.t_s, flight.y[:, 0] - base[i], wrench[:, U_INDEX[stepped_axis]], float(reference))

@@ -81,8 +81,11 @@ class PaperVehicle:
         self._lin = LinearPlant(paper_plants() if plants is None else plants, dt, input_gain=input_gain,
                                 motor_lag_s=motor_lag_s)
         self._u = (0.0, 0.0, 0.0, 0.0)
-        # Per flown axis: its plant, the state entries of its value and rate, its input's index.
         axes = self._lin.axes
+        # One axis flown alone (the offline step runs): its input index and step, called
+        # directly (it checks its input itself).
+        self._only = next((AXES.index(a), ax.step) for a, ax in axes.items()) if len(axes) == 1 else None
+        # Per flown axis: its plant, the state entries of its value and rate, its input's index.
         self._entries = tuple((axes[axis], *AXIS_STATE_INDEX[axis], k) for k, axis in enumerate(AXES)
                               if axis in axes)
 
@@ -92,8 +95,12 @@ class PaperVehicle:
 
     def apply(self, act: Actuation) -> None:
         """Step every flown axis with its input in ``act.u``."""
-        self._u = act.u
-        self._lin.step(act.u)
+        self._u = u = act.u
+        only = self._only
+        if only is None:
+            self._lin.step(u)
+        else:
+            only[1](u[only[0]])
 
     def kinematics(self) -> QuadState:
         """Each flown axis's output and its rate in that axis's entries of the state (angle

@@ -164,7 +164,7 @@ class DiscreteAxis:
         Factor g on the input matrix (``x' = A x + B·g·u``; > 0, 1 = the plant as given).
     """
 
-    __slots__ = ("_ad", "_bd", "_c", "_ca", "_cb", "_u", "dt", "n", "plant", "x", "y")
+    __slots__ = ("_ad", "_bd", "_c", "_ca", "_cb", "_k", "_u", "dt", "n", "plant", "x", "y")
 
     def __init__(self, plant: AxisPlant, dt: float, *, input_gain: float = 1.0) -> None:
         _check_input_gain(input_gain)
@@ -181,6 +181,10 @@ class DiscreteAxis:
         self._c = tuple(float(v) for v in c[0])
         self._ca = tuple(float(v) for v in (c @ a)[0])
         self._cb = float((c @ b)[0, 0])
+        # Every coefficient of one step in one flat tuple, row by row (Ad row, then its Bd
+        # entry), then C: a single unpack in :meth:`step` instead of an index per number.
+        self._k = (*(v for row, b_i in zip(self._ad, self._bd, strict=True) for v in (*row, b_i)),
+                   *self._c)
         #: Canonical state (see the module docstring), as a tuple of floats.
         self.x: tuple[float, ...] = (0.0,) * self.n
         #: Output ``C x``: angle in rad or altitude in m (a plain attribute, not a property:
@@ -223,25 +227,26 @@ class DiscreteAxis:
             raise SimulationError(f"{self.plant.name} plant input is not finite: {u!r}")
         self._u = u
         x = self.x
-        ad, bd, c = self._ad, self._bd, self._c
+        n = self.n
         # Unrolled for the paper's 2- and 3-state plants: this is the loop's hot path.
-        if self.n == 3:
+        if n == 3:
             x0, x1, x2 = x
-            r0, r1, r2 = ad
-            n0 = r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + bd[0] * u
-            n1 = r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + bd[1] * u
-            n2 = r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + bd[2] * u
+            a00, a01, a02, b0, a10, a11, a12, b1, a20, a21, a22, b2, c0, c1, c2 = self._k
+            n0 = a00 * x0 + a01 * x1 + a02 * x2 + b0 * u
+            n1 = a10 * x0 + a11 * x1 + a12 * x2 + b1 * u
+            n2 = a20 * x0 + a21 * x1 + a22 * x2 + b2 * u
             self.x = (n0, n1, n2)
-            self.y = y = c[0] * n0 + c[1] * n1 + c[2] * n2
+            self.y = y = c0 * n0 + c1 * n1 + c2 * n2
             return y
-        if self.n == 2:
+        if n == 2:
             x0, x1 = x
-            r0, r1 = ad
-            n0 = r0[0] * x0 + r0[1] * x1 + bd[0] * u
-            n1 = r1[0] * x0 + r1[1] * x1 + bd[1] * u
+            a00, a01, b0, a10, a11, b1, c0, c1 = self._k
+            n0 = a00 * x0 + a01 * x1 + b0 * u
+            n1 = a10 * x0 + a11 * x1 + b1 * u
             self.x = (n0, n1)
-            self.y = y = c[0] * n0 + c[1] * n1
+            self.y = y = c0 * n0 + c1 * n1
             return y
+        ad, bd, c = self._ad, self._bd, self._c
         self.x = tuple(
             sum(a * xi for a, xi in zip(row, x, strict=True)) + b * u
             for row, b in zip(ad, bd, strict=True)

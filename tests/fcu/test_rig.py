@@ -79,12 +79,7 @@ def _emulated(plant: PlantKind, gains: GainSet, law: Law, axis: str
         ys.append([meas[a].y for a in AXES])
         emu.tick()
         acts.append(fw.last)
-    mixer = fw.profile.mixer
-    flight = Flight(t_s=np.arange(N_TICKS) * DT, axes=AXES, y=np.array(ys),
-                    u=np.array([a.u for a in acts]),
-                    omega_cmd_radps=np.array([a.omega_cmd_radps for a in acts]) if mixer else None,
-                    u_achieved=np.array([a.u_achieved for a in acts]) if mixer else None,
-                    saturated=np.array([a.saturated for a in acts]))
+    flight = Flight(t_s=np.arange(N_TICKS) * DT, axes=AXES, y=np.array(ys), actuations=tuple(acts))
     return flight, vehicle, fw
 
 
