@@ -18,7 +18,8 @@ class AxisModel(Protocol):
     """A continuous SISO model ``dx/dt = a x + b u, y = c x`` of one axis.
 
     :class:`plant.linear.AxisPlant` (the paper plants) and the per-axis hover
-    linearisation of the nonlinear quadcopter both provide it.
+    linearisation of the nonlinear quadcopter (:func:`fcu.profile.hover_axis_models`)
+    both provide it.
     """
 
     @property

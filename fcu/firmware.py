@@ -90,6 +90,7 @@ TOUCHDOWN_TIME_S = 0.5
 # goes through the metaclass (~75 ns each), and the tick makes a dozen of them.
 _STABILIZED, _ALTCTL, _OFFBOARD = FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.OFFBOARD
 _DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
+_ROLL, _PITCH, _YAW, _Z = AXES  # the measurements' keys
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
 _NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_")
@@ -300,16 +301,16 @@ class Firmware:
         if self.state.armed:
             return CommandResult.ACCEPTED, "already armed"
         if not force and self._meas is not None and self.profile.prearm_tilt_check:
-            tilt = max(abs(self._meas["roll"].y), abs(self._meas["pitch"].y))
+            tilt = max(abs(self._meas[_ROLL].y), abs(self._meas[_PITCH].y))
             if tilt > PREARM_MAX_TILT_RAD:
                 return self._deny(f"pre-arm: tilt {math.degrees(tilt):.0f} deg > "
                                   f"{math.degrees(PREARM_MAX_TILT_RAD):.0f} deg")
         meas = self._meas
         if meas is not None:
             # Hold where we are: level attitude, current heading and altitude.
-            self._set([0.0, 0.0, meas["yaw"].y, meas["z"].y] if self.profile.level_on_arm
+            self._set([0.0, 0.0, meas[_YAW].y, meas[_Z].y] if self.profile.level_on_arm
                       else [meas[a].y for a in AXES])
-            self._ground_z_m = meas["z"].y
+            self._ground_z_m = meas[_Z].y
         self._reset_due = True
         self.state = VehicleState.ARMED if self.profile.armed_on_ground else VehicleState.AIRBORNE
         self._event(Severity.INFO, "armed")
@@ -332,7 +333,7 @@ class Firmware:
             else float(altitude_m)
         if not 0.0 < alt <= 1000.0:
             return self._deny(f"takeoff refused: altitude {alt:g} m out of range")
-        z0 = self._meas["z"].y if self._meas is not None else 0.0
+        z0 = self._meas[_Z].y if self._meas is not None else 0.0
         self._takeoff_target_m = z0 + alt
         self.mode = FlightMode.AUTO_TAKEOFF
         self._event(Severity.INFO, f"takeoff to {alt:g} m")
@@ -424,7 +425,7 @@ class Firmware:
             self._pending = new
 
     def _mode_logic(self, dt: float) -> None:
-        z = self._meas["z"].y if self._meas is not None else 0.0
+        z = self._meas[_Z].y if self._meas is not None else 0.0
         mode = self.mode
         if mode is _STABILIZED or mode is _ALTCTL:
             pass  # hold the setpoints: nothing to stage (the common case, kept cheap)
@@ -473,7 +474,7 @@ class Firmware:
     def _landed(self) -> bool:
         if self._meas is None:
             return True
-        z = self._meas["z"].y
+        z = self._meas[_Z].y
         vz = 0.0 if self._prev_z is None or self._dt <= 0.0 else (z - self._prev_z) / self._dt
         return z - self._ground_z_m < TOUCHDOWN_HEIGHT_M and abs(vz) < TOUCHDOWN_SPEED_MPS
 
