@@ -30,17 +30,16 @@ import argparse
 import binascii
 import dataclasses
 import enum
-import gc
 import statistics
 import struct
 import sys
-import time
 import typing
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.timing import per_item_us
 from fcu.modes import FlightMode, VehicleState
 from fcu.telemetry import Snapshot
 from mavlink_bridge.codec import HEADER_LEN, FrameEncoder, frame_payload, mav, x25_crc
@@ -101,15 +100,6 @@ def telemetry_mix() -> list[tuple[type[mav.MAVLink_message], tuple[object, ...]]
     return [(STREAMS[i].cls, STREAMS[i].values(inp)) for _, i in sorted(due)]
 
 
-def per_message_us(run: Callable[[], int]) -> float:
-    """µs per message of one round; ``run`` returns how many messages it handled (gc off)."""
-    gc.disable()
-    try:
-        t0 = time.perf_counter_ns()
-        n = run()
-        return (time.perf_counter_ns() - t0) / n / 1e3
-    finally:
-        gc.enable()
 
 
 def check_identical(mix: Sequence[tuple[type[mav.MAVLink_message], tuple[object, ...]]]) -> list[bytes]:
@@ -188,7 +178,7 @@ def rounds(mix: Sequence[tuple[type[mav.MAVLink_message], tuple[object, ...]]], 
     out: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(repeat):
         for name, run in runs.items():
-            out[name].append(per_message_us(run))
+            out[name].append(per_item_us(run))
     return out
 
 

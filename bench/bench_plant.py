@@ -25,10 +25,8 @@ and the minimum is printed beside the median as the unloaded estimate. Targets
 from __future__ import annotations
 
 import argparse
-import gc
 import statistics
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -36,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 
+from bench.timing import per_item_us
 from fcu.mixer import allocation_inverse, mix
 from plant.airframe import Airframe, load_airframe
 from plant.integrate import rk4_step
@@ -46,15 +45,6 @@ STEP_TARGET_US = 12.0
 MIX_TARGET_US = 4.0
 
 
-def per_call_us(run: Callable[[], int]) -> float:
-    """µs per call of one round; ``run`` returns how many calls it made (gc off, as timeit)."""
-    gc.disable()
-    try:
-        t0 = time.perf_counter_ns()
-        n = run()
-        return (time.perf_counter_ns() - t0) / n / 1e3
-    finally:
-        gc.enable()
 
 
 def plant_rounds(af: Airframe, steps: int, repeat: int) -> tuple[list[float], list[float], float]:
@@ -86,8 +76,8 @@ def plant_rounds(af: Airframe, steps: int, repeat: int) -> tuple[list[float], li
 
     fast, base = [], []
     for _ in range(repeat):
-        fast.append(per_call_us(ours))
-        base.append(per_call_us(baseline))
+        fast.append(per_item_us(ours))
+        base.append(per_item_us(baseline))
     diff = np.abs(final["ours"] - final["baseline"]) / np.maximum(np.abs(final["baseline"]), 1e-300)
     return fast, base, float(diff.max())
 
@@ -133,7 +123,7 @@ def mix_rounds(af: Airframe, n: int, repeat: int) -> dict[str, list[float]]:
     times: dict[str, list[float]] = {k: [] for k in cases}
     for _ in range(repeat):
         for name, loop in cases.items():
-            times[name].append(per_call_us(loop))
+            times[name].append(per_item_us(loop))
     return times
 
 

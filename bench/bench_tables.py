@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import control
 import numpy as np
 
-from fcu.gains import load_gain_set
+from fcu.gains import build_law, load_gain_set
 from fcu.laws import GainKind, Law
 from plant.linear import AXES, AxisPlant, paper_plants
 from tools import paper_tables
@@ -28,7 +28,7 @@ from tools import paper_tables
 
 def closed_loop(law: Law, axis: str, plant: AxisPlant) -> control.StateSpace:
     """The continuous-time r → y closed loop of one law on one paper plant."""
-    built = paper_tables.build_law(law, load_gain_set("paper").gains(law, axis), plant)
+    built = build_law(law, load_gain_set("paper").gains(law, axis), plant)
     g = load_gain_set("paper").gains(law, axis)
     n = g.of_kind(GainKind.FILTER)
     d = control.tf([n, 0], [1, n]) if n else control.tf([1, 0], [1e-6, 1])
