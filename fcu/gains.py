@@ -11,7 +11,7 @@ A gain set is a YAML file::
       P-LQR:  {pitch: {Kp: ...}, ...}                 # Q_diag, R default to the LQR entry
       ...
 
-Law names are the paper's (``paper_data.yaml``); axes are ``roll pitch yaw z``. Every
+Law names are the paper's (the packaged ``plant/data/paper_data.yaml``); axes are ``roll pitch yaw z``. Every
 law × axis must be present. An entry's keys, which of them are required, their types
 and ranges are the law's gain schema (:attr:`fcu.laws.Law.gains`, declared next to
 each law class in :mod:`fcu.laws`), plus ``prefilter``: an entry may override the
@@ -22,7 +22,10 @@ the hybrids' omitted LQR weights are the LQR entry's. LQR gains K are never stor
 they are computed from Q and R (:func:`fcu.design.lqr_gain`).
 
 Shipped sets (``fcu/data/gains_<name>.yaml``): ``paper`` (Tables 2–7 as printed, the
-derivative filter fitted per row, see ``docs/reproduction.md``).
+derivative filter fitted per row, see ``docs/reproduction.md``), ``tuned`` (every law
+tuned on the paper plants by ``fcu-tune``, see ``docs/comparison.md``) and
+``nonlinear`` (tuned on the nonlinear quadcopter by :mod:`tools.nonlinear_gains`);
+:func:`default_gain_set` says which one ``fcu`` flies on each plant.
 """
 
 from __future__ import annotations
@@ -37,11 +40,12 @@ from typing import Any
 
 from fcu.design import AxisModel, lqr_gain, unit_dc_prefilter
 from fcu.laws import ControlLaw, Gain, GainKind, GainValue, Law, make_law
+from plant.axes import PlantKind
 from plant.config import as_float, as_float_list, get_mapping, load_yaml, parse_yaml
 from plant.errors import ConfigError
 from plant.linear import AXES
 
-_PLANTS = ("paper", "nonlinear")
+_PLANTS = tuple(str(kind) for kind in PlantKind)
 #: The kinds of the LQR weights, which a hybrid inherits from the LQR entry.
 _WEIGHTS = (GainKind.Q_DIAG, GainKind.R)
 
@@ -179,8 +183,8 @@ class GainSet:
     ----------
     name : str
         The set's name.
-    plant : str
-        ``paper`` or ``nonlinear``: the plant the gains were designed for.
+    plant : PlantKind
+        The plant the gains were designed for.
     prefilter : bool
         Default of the unit-DC reference prefilter.
     entries : mapping of (Law, axis) to AxisGains
@@ -188,7 +192,7 @@ class GainSet:
     """
 
     name: str
-    plant: str
+    plant: PlantKind
     prefilter: bool
     entries: Mapping[tuple[Law, str], AxisGains] = field(repr=False)
 
@@ -225,7 +229,7 @@ class GainSet:
                          if gain.kind in _WEIGHTS and g[gain.key] is None}
             if inherited:
                 entries[law, name] = g.replace(**inherited)
-        return cls(str(data.get("name", where)), plant, prefilter, entries)
+        return cls(str(data.get("name", where)), PlantKind(plant), prefilter, entries)
 
     def gains(self, law: Law, axis: str) -> AxisGains:
         """The entry for ``law`` on ``axis``."""
@@ -245,14 +249,14 @@ class GainSet:
                     continue
                 entry[key] = list(value) if isinstance(value, tuple) else value
             laws.setdefault(law.label, {})[str(axis)] = entry
-        return {"name": self.name, "plant": self.plant, "prefilter": self.prefilter, "laws": laws}
+        return {"name": self.name, "plant": str(self.plant), "prefilter": self.prefilter, "laws": laws}
 
 
 #: The emulator's default gain set per plant (see :func:`default_gain_set`).
-DEFAULT_GAIN_SETS = {"paper": "tuned", "nonlinear": "nonlinear"}
+DEFAULT_GAIN_SETS: Mapping[PlantKind, str] = {PlantKind.PAPER: "tuned", PlantKind.NONLINEAR: "nonlinear"}
 
 
-def default_gain_set(plant: str) -> GainSet:
+def default_gain_set(plant: PlantKind | str) -> GainSet:
     """The gain set ``fcu`` flies when ``--gains`` is not given.
 
     Paper plants: ``tuned`` — the six laws tuned by ``fcu-tune`` under the §4 envelope
@@ -261,8 +265,8 @@ def default_gain_set(plant: str) -> GainSet:
     ``nonlinear``. ``--gains paper`` flies the printed laws exactly.
     """
     if plant not in DEFAULT_GAIN_SETS:
-        raise ConfigError(f"plant must be one of {sorted(DEFAULT_GAIN_SETS)}, got {plant!r}")
-    return load_gain_set(DEFAULT_GAIN_SETS[plant])
+        raise ConfigError(f"plant must be one of {sorted(str(k) for k in DEFAULT_GAIN_SETS)}, got {plant!r}")
+    return load_gain_set(DEFAULT_GAIN_SETS[PlantKind(plant)])
 
 
 def load_gain_set(source: str | Path) -> GainSet:

@@ -72,7 +72,7 @@ from fcu.laws import GainKind, Law
 from fcu.paramspec import ParamSpec
 from fcu.paramspec import format_value as _fmt
 from plant.airframe import Airframe
-from plant.axes import AXES
+from plant.axes import AXES, PlantKind
 from plant.errors import ConfigError
 
 #: Bound on every proportional / integral / derivative gain (see the module docstring).
@@ -143,7 +143,7 @@ class ParamTable:
     gains_name : str
         Name of the :class:`~fcu.gains.GainSet` that the values' typed view
         (:meth:`fcu.paramvalues.ParamValues.gain_set`) returns.
-    plant : {"paper", "nonlinear"}, optional
+    plant : PlantKind, optional
         Plant of that gain set; by default inferred from the specs (three roll LQR
         states: the paper plant; two: the nonlinear plant).
 
@@ -155,7 +155,7 @@ class ParamTable:
 
     specs: tuple[ParamSpec, ...]
     gains_name: str = "params"
-    plant: str = ""
+    plant: PlantKind | None = None
     _index: Mapping[str, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -167,9 +167,11 @@ class ParamTable:
             raise ConfigError(f"parameter table: duplicate name(s) {dup}")
         object.__setattr__(self, "specs", specs)
         object.__setattr__(self, "_index", index)
-        if not self.plant:
+        if self.plant is None:
             paper = gain_param_name(Law.LQR, "roll", "Q3") in index
-            object.__setattr__(self, "plant", "paper" if paper else "nonlinear")
+            object.__setattr__(self, "plant", PlantKind.PAPER if paper else PlantKind.NONLINEAR)
+        else:
+            object.__setattr__(self, "plant", PlantKind(self.plant))
 
     def __len__(self) -> int:
         """Number of parameters (MAVLink ``param_count``)."""

@@ -39,7 +39,7 @@ from fcu.laws import GainKind, GainValue, Law
 from fcu.paramspec import format_value as _fmt
 from fcu.paramtable import AIRFRAME_PARAMS, ZERO_IS_NONE, ParamTable, build_param_table, gain_param_name
 from plant.airframe import Airframe
-from plant.axes import AXES
+from plant.axes import AXES, PlantKind
 from plant.errors import ConfigError
 
 
@@ -205,7 +205,9 @@ class ParamValues:
                         x = read(gain_param_name(law, axis, gain.suffix))
                         kw[gain.key] = None if gain.kind in ZERO_IS_NONE and x == 0.0 else x
                 entries[law, axis] = AxisGains(law, kw)
-        return GainSet(self.table.gains_name, self.table.plant, bool(read("FCU_PREFILT")), entries)
+        plant = self.table.plant
+        assert plant is not None  # ParamTable infers it when not given
+        return GainSet(self.table.gains_name, plant, bool(read("FCU_PREFILT")), entries)
 
 
 def _airframe(table: ParamTable, values: tuple[float | int, ...] | list[float | int]) -> Airframe:

@@ -242,7 +242,7 @@ def start_gains(law: Law, axis: str, af: Airframe) -> AxisGains:
 
 def start_set(af: Airframe) -> GainSet:
     """All 24 pole-placement starts (:func:`start_gains`) as a ``nonlinear`` gain set (prefilter on)."""
-    return GainSet("nonlinear", "nonlinear", True,
+    return GainSet("nonlinear", PlantKind.NONLINEAR, True,
                    {(law, axis): start_gains(law, axis, af) for law in Law for axis in AXES})
 
 

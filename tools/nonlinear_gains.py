@@ -57,7 +57,7 @@ from fcu.gains import AxisGains, GainSet, load_gain_set
 from fcu.laws import Law
 from fcu.mixer import mix
 from plant.airframe import Airframe, load_airframe
-from plant.axes import AXES, Axis
+from plant.axes import AXES, Axis, PlantKind
 from plant.errors import ConfigError
 from tools import cli
 from tools import tune as tuner
@@ -184,7 +184,8 @@ def tune_set(af: Airframe, *, seed: int = 0, starts: int = 1, maxiter: int = 30,
                 current[axis] = replace(result.best.entry, prefilter=None)
                 if not result.feasible:
                     infeasible.append(axis)
-            trial = GainSet("nonlinear", "nonlinear", True, entries | {(law, a): current[a] for a in AXES})
+            trial = GainSet("nonlinear", PlantKind.NONLINEAR, True,
+                            entries | {(law, a): current[a] for a in AXES})
             fails = [g for g in grade_set(trial, af, laws=[law]) if not g.passed]
             say(f"{law.label}: sweep {sweep}: {len(infeasible)} infeasible, {len(fails)} failed grade(s)")
             if not infeasible and not fails:
@@ -192,7 +193,7 @@ def tune_set(af: Airframe, *, seed: int = 0, starts: int = 1, maxiter: int = 30,
         entries.update({(law, a): current[a] for a in AXES})
         problems += [f"{law.label} {a}: infeasible" for a in infeasible]
         problems += [f"{g.law.label} {g.axis} at {g.amplitude:g}: {g.failed[0][0]}" for g in fails]
-    return GainSet("nonlinear", "nonlinear", True, entries), problems
+    return GainSet("nonlinear", PlantKind.NONLINEAR, True, entries), problems
 
 
 #: The tool's name in messages.
