@@ -39,7 +39,7 @@ from fcu.laws import GainKind, GainValue, Law
 from fcu.paramspec import format_value as _fmt
 from fcu.paramtable import AIRFRAME_PARAMS, ZERO_IS_NONE, ParamTable, build_param_table, gain_param_name
 from plant.airframe import Airframe
-from plant.axes import AXES, PlantKind
+from plant.axes import AXES
 from plant.errors import ConfigError
 
 
