@@ -45,8 +45,8 @@ only once everything was built, so a value the firmware cannot use (an LQR witho
 stabilising solution) leaves the old values and the old core in force.
 :meth:`Firmware.set_param` validates one value and reconfigures. Changes of the
 ``SIM_``, ``MIS_``, ``MPC_``, ``COM_`` and ``NAV_`` parameters keep the laws running.
-A law change is **bumpless**: the new core is installed at the next tick and started there
-(:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
+A law change is **bumpless**: the new core is swapped in at once and started at the next
+tick (:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
 filters are seeded as if they had been running (previous sample ``y − ẏ·dt`` with
 ``ẏ`` the measured rate, filter state ``ẏ``), so the first derivative is the measured
 rate, not a kick — and a PID's integral is preset so that its first output equals the
@@ -393,7 +393,7 @@ class Firmware:
         ``meas`` maps each axis to its measurement (y, and the design-model state x).
         Returns the actuator command to hold over the next period.
         """
-        self._meas = meas  # the vehicle hands over a fresh mapping each tick
+        self._meas = meas  # this tick's (on the paper plant the same live axis objects every tick)
         self._dt = dt
         self.t_s = self._next_t_s
         self._next_t_s += dt

@@ -11,7 +11,7 @@ A gain set is a YAML file::
       P-LQR:  {pitch: {Kp: ...}, ...}                 # Q_diag, R default to the LQR entry
       ...
 
-Law names are the paper's (the packaged ``plant/data/paper_data.yaml``); axes are ``roll pitch yaw z``. Every
+Law names are the paper's (``plant/data/paper_data.yaml``); axes are ``roll pitch yaw z``. Every
 law × axis must be present. An entry's keys, which of them are required, their types
 and ranges are the law's gain schema (:attr:`fcu.laws.Law.gains`, declared next to
 each law class in :mod:`fcu.laws`), plus ``prefilter``: an entry may override the

@@ -2,14 +2,17 @@
 
 Every law is a discrete-time SISO controller for one axis, run once per loop period:
 
-    u = law.update(reference, measurement, dt)     # one tick; dt in s
-    law.reset(measurement)                          # forget history (no derivative kick)
+    u = law.update(reference, measurement, dt, limit)   # one tick; dt in s
+    law.start(reference, measurement, u_prev, dt)       # bumpless start (arming, a new law or gains)
+    law.reset(measurement)                              # forget history (no derivative kick)
 
 ``reference`` is the axis setpoint r (rad for roll/pitch/yaw, m for z, up), the
-``measurement`` carries the output y and, for the LQR family, the state vector x in
-the realisation the LQR was designed on. ``u`` is the axis control input (the
+``measurement`` carries the output y, its rate ẏ (which seeds the derivative filters
+on a start) and, for the LQR family, the state vector x in the realisation the LQR was
+designed on. ``u`` is the axis control input (the
 paper's u1–u4: N or N m on the nonlinear plant, the transfer-function input on the
-paper plants). The laws know nothing of MAVLink, clocks or the plant; gains are
+paper plants); ``limit`` says the actuators saturated on the last tick (PID
+anti-windup). The laws know nothing of MAVLink, clocks or the plant; gains are
 fixed at construction.
 
 Equations implemented (e = F·r − y; ẏ_f, ÿ_f are the filtered first and second
@@ -568,7 +571,7 @@ class _LQRCascade:
 class LQR(_LQRCascade):
     """LQR state feedback, eq 53–57 (Table 4), with the setpoint fed to the input.
 
-    ``u = F·r − K·x``; K comes from :func:`fcu.lqr.lqr_gain` on the design model.
+    ``u = F·r − K·x``; K comes from :func:`fcu.design.lqr_gain` on the design model.
     """
 
     law = Law.LQR

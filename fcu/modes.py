@@ -1,6 +1,6 @@
 """Flight modes (PX4 encoding), the arming/flight state machine states, and command results.
 
-The bridge announces a PX4 identity (see ``shared/MAVLINK.md``), so modes carry PX4's
+The bridge announces a PX4 identity (see ``docs/mavlink.md``), so modes carry PX4's
 ``custom_mode = main << 16 | sub << 24``.
 """
 
@@ -55,7 +55,8 @@ class VehicleState(Enum):
 
     DISARMED = "disarmed"
     ARMED = "armed"
-    """Armed on the ground (rotors idle on the nonlinear plant), not yet flying."""
+    """Armed on the ground with the laws running (the nonlinear plant only: its rotors turn
+    at about hover speed while the ground holds the vehicle); AIRBORNE once it is up."""
     AIRBORNE = "airborne"
     LANDING = "landing"
 

@@ -109,7 +109,8 @@ def save_values(path: str | Path, values: ParamValues) -> None:
     The file is written to a temporary file in the same directory, flushed and
     fsynced, then renamed over ``path`` (``os.replace``): a crash or error leaves
     either the old file or the new one, never a torn one. Each line is
-    ``NAME: value  # unit, description``; values are plain YAML ints and floats. An
+    ``NAME: value  # [unit] description`` (and the allowed values of an enumerated
+parameter); values are plain YAML ints and floats. An
     existing file keeps its permissions.
 
     Raises
