@@ -58,3 +58,39 @@ def test_prefilter_impossible_without_a_steady_state() -> None:
     p = paper_plants()["yaw"]
     with pytest.raises(ConfigError, match="prefilter impossible"):
         unit_dc_prefilter(p, (1.0, 0.0, (0.0, 0.0)))
+
+
+def _designs() -> list[tuple[str, Any, tuple[float, ...], float]]:
+    """Every LQR design of the shipped gain sets: (label, design model, Q diagonal, R)."""
+    from fcu.profile import profile_for
+    from plant.airframe import load_airframe
+
+    out = []
+    for name in ("paper", "tuned", "nonlinear"):
+        gains = load_gain_set(name)
+        models = profile_for(gains.plant).design_models(load_airframe())
+        for (law, axis), entry in gains.entries.items():
+            if law.uses_lqr:
+                q, r = entry.lqr_weights()
+                out.append((f"{name} {law.label} {axis}", models[axis], q, r))
+    return out
+
+
+def test_lqr_gain_equals_python_control_on_every_shipped_design() -> None:
+    """The firmware solves the Riccati equation with SciPy directly (it starts without
+    importing python-control); python-control's ``lqr`` is the field's reference and
+    gives the same K on every shipped design and on random weights."""
+    import control
+    import numpy as np
+
+    designs = _designs()
+    rng = np.random.default_rng(7)
+    for axis, model in paper_plants().items():
+        for _ in range(10):
+            q = tuple(10.0 ** rng.uniform(-3, 6, model.a.shape[0]))
+            designs.append((f"random {axis}", model, q, float(10.0 ** rng.uniform(-2, 2))))
+    assert len(designs) > 60
+    for label, model, q, r in designs:
+        ours = lqr_gain(model, q, r)
+        ref, _, _ = control.lqr(model.a, model.b, np.diag(q), np.array([[r]]))
+        np.testing.assert_allclose(ours, np.asarray(ref).ravel(), rtol=1e-9, atol=1e-12, err_msg=label)
