@@ -1,4 +1,4 @@
-"""Benchmark the emulator loop (issue 3): real-time tick lateness and lockstep speed.
+"""Benchmark the emulator loop: real-time tick lateness and lockstep speed.
 
 Usage::
 

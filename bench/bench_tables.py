@@ -4,7 +4,7 @@ Usage: ``python bench/bench_tables.py [--repeat N]``. Prints the median wall tim
 ``tools.paper_tables.run_all`` + formatting (the 24 law × axis runs at 1 kHz, graded)
 and of ``control.step_response`` on the same 24 closed loops — continuous-time, the
 derivative filter as ``N s/(s+N)``, on the same 3001-sample grid — measured in the same
-run, and their ratio. Issue 2's target: ratio ≤ 3 and under 1 s.
+run, and their ratio, against the target: ratio ≤ 3 and under 1 s.
 """
 
 from __future__ import annotations

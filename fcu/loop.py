@@ -58,8 +58,8 @@ class LoopConfig:
         stamped at the tick it is due; only its sending is gathered. Paced runs use 1;
         lockstep runs from ``fcu`` use :data:`LOCKSTEP_IO_EVERY` — at lockstep speed that
         is a fraction of a millisecond of wall time, so replies stay prompt, while the
-        syscalls (one ``poll(2)`` per read, one ``sendto`` per datagram) no longer cost
-        a large share of the loop. A command then acts at the tick after the read that
+        syscalls (one ``poll(2)`` per read, one ``sendto`` per datagram) cost a small share
+        of the loop instead of a large one every tick. A command then acts at the tick after the read that
         picked it up, and the echoed setpoint still gives its exact simulated time.
     """
 

@@ -7,13 +7,16 @@ in-memory links), :mod:`~mavlink_bridge.frames` (paper frame ⇄ NED/FRD),
 :mod:`~mavlink_bridge.params` (parameter protocol), :mod:`~mavlink_bridge.statustext`,
 :mod:`~mavlink_bridge.stats`, :mod:`~mavlink_bridge.codec` (MAVLink: parsing, framing),
 :mod:`~mavlink_bridge.outbound` and :mod:`~mavlink_bridge.offload` (sending, in this
-process or a child), :mod:`~mavlink_bridge.bridge` (the bridge) and
+process or a child), :mod:`~mavlink_bridge.dataclass_struct` (the send process's
+binary record of the telemetry input), :mod:`~mavlink_bridge.interfaces` (what the
+bridge needs of the firmware), :mod:`~mavlink_bridge.bridge` (the bridge) and
 :mod:`~mavlink_bridge.describe` (what is sent and accepted, for the docs).
 
 Of the firmware's packages the bridge imports only vocabulary (:mod:`fcu.modes`,
-:mod:`fcu.events`, :mod:`fcu.paramspec`, :mod:`fcu.telemetry`, :mod:`plant.errors`),
-never numpy, SciPy or python-control, so the names below are imported plainly: the
-send process of :mod:`~mavlink_bridge.offload` starts light all the same.
+:mod:`fcu.events`, :mod:`fcu.paramspec`, :mod:`fcu.telemetry`, :mod:`plant.axes`,
+:mod:`plant.errors`), never numpy, SciPy or python-control, so the names below are
+imported plainly: the send process of :mod:`~mavlink_bridge.offload` starts light all
+the same.
 """
 
 from __future__ import annotations

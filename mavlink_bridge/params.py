@@ -12,10 +12,10 @@ the time it is sent.
   that requester's list.
 * PARAM_REQUEST_READ: by ``param_index``, or by ``param_id`` when the index is −1.
   Unknown names or indices get no answer (as PX4), only a count.
-* PARAM_SET: applied through the firmware (which rebuilds the laws); the answer is
-  always a PARAM_VALUE with the value now in force, in the parameter's own type, and
-  on refusal a STATUSTEXT with the reason. An unknown name gets only the STATUSTEXT
-  (there is no value to echo).
+* PARAM_SET: applied through the firmware (which rebuilds its control core when a law
+  depends on the value); the answer is always a PARAM_VALUE with the value now in
+  force, in the parameter's own type, and on refusal a STATUSTEXT with the reason. An
+  unknown name gets only the STATUSTEXT (there is no value to echo).
 
 Values travel as :func:`encode_value` says: REAL32 as float32, INT32 bytewise in the
 float (PX4's PARAM_ENCODE_BYTEWISE); this module is the one place that encodes them,

@@ -27,11 +27,11 @@ Conventions, for every message:
   the body rates.
 
 SYS_STATUS sensor bits (``present`` / ``enabled`` / ``health``), what each stands for
-here — the emulator reads the plant's state exactly, so every emulated sensor is
-healthy:
+here — the emulated sensors read the plant's state (plus the ``SIM_NOISE_*`` noise
+when it is set) and cannot fail, so every emulated sensor is healthy:
 
 * ``3D_GYRO`` (0x1), ``3D_ACCEL`` (0x2): the attitude and rate measurement the laws
-  read (exact plant state). Present, enabled, healthy.
+  read (the plant state). Present, enabled, healthy.
 * ``3D_MAG`` (0x4): the heading (yaw) measurement. Present, enabled, healthy.
 * ``ABSOLUTE_PRESSURE`` (0x8): the altitude measurement. Present, enabled, healthy.
 * ``GPS`` (0x20): the position measurement behind GLOBAL_POSITION_INT (local

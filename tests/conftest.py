@@ -1,8 +1,8 @@
 """Shared fixtures: the paper's numbers as the test reference.
 
-The reference is ``../shared/paper/paper_data.yaml`` when the checkout sits beside it
-(the development machines), otherwise the identical copy shipped in ``plant/data``;
-``tests/plant/test_paper_data.py`` checks that the two agree.
+The reference is the external reference copy beside the checkout
+(:data:`SHARED_PAPER_DATA`) where there is one, otherwise the copy shipped in
+``plant/data``; ``tests/plant/test_paper_data.py`` checks that the two are identical.
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ margins), :func:`check_spec` grades it from those margins, and :func:`passed` fo
 checks into one verdict. Nothing here
 simulates; the arrays come from a simulation, a flight log or ``control.step_response``.
 
-Definitions (the "Metrics", "Steady-state error" and "RMSE" findings of
-``shared/paper/REPRODUCTION.md``): MATLAB ``stepinfo`` semantics on a step from ``y0`` to
+Definitions (those under which the paper's Tables 8–12 are reproduced, see
+``docs/reproduction.md``): MATLAB ``stepinfo`` semantics on a step from ``y0`` to
 the final value, with crossing times linearly interpolated between samples; steady-state
 error ``|r - y(T)|`` at the end of the horizon; RMSE of ``r - y`` over uniform samples.
 

@@ -8,9 +8,10 @@ codec (:mod:`mavlink_bridge.codec`): messages are parsed by
 :class:`~mavlink_bridge.codec.StreamParser`, and framed by a
 :class:`~mavlink_bridge.codec.FrameEncoder` (our ids 255/190, bit for bit: no float
 is sanitised on the way out). Parameter values use the bridge's wire encoding
-(:mod:`mavlink_bridge.params`). Time is the autopilot's: every
-received ATTITUDE / LOCAL_POSITION_NED carries ``time_boot_ms``, and :attr:`GroundLink.sim_s`
-follows it, so waits can be expressed in the vehicle's (simulated) seconds.
+(:mod:`mavlink_bridge.params`). Time is the autopilot's: every received ATTITUDE /
+LOCAL_POSITION_NED carries ``time_boot_ms``, and :attr:`Telemetry.sim_s`
+(``GroundLink.t.sim_s``) follows it, so waits can be expressed in the vehicle's
+(simulated) seconds.
 
 Frames on the wire are MAVLink's: NED, FRD body; the tools grade in that frame, except
 altitude, which is reported up (``z_up = −z_ned``).

@@ -3,7 +3,7 @@
 Every run is a unit step at t = 0 from rest over the paper's 3 s horizon, flown by the
 firmware's own law code at the loop rate against the exactly ZOH-stepped paper plant
 (:func:`tools.flights.fly_paper`), and graded with :mod:`tools.grading`. Each cell is
-printed next to the paper's value (from the packaged ``paper_data.yaml``) and its
+printed next to the paper's value (from the packaged ``plant/data/paper_data.yaml``) and its
 relative deviation.
 
 Usage::

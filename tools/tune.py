@@ -20,7 +20,7 @@ Decision variables (:func:`decision_variables`, read from the law's gain schema,
 :attr:`fcu.laws.Law.gains`)
     The law's scalar gains (those marked :attr:`~fcu.laws.Tuning.LINEAR`: every gain of
     PID, PD and the hybrids' outer loops), each within the paper's gain bounds
-    (``spec.tuning.gain_bounds`` of ``paper_data.yaml``, ±150; a ``--spec FILE`` may
+    (``spec.tuning.gain_bounds`` of ``plant/data/paper_data.yaml``, ±150; a ``--spec FILE`` may
     give its own). LQR: the diagonal of Q in log10 space, each ``log10 q`` in [-4, 10]
     (see :data:`LOG_Q_BOUNDS`), with R = 1 fixed (R only scales Q).
     With ``--tune-q`` the hybrids P-LQR, PD-LQR and PD2-LQR tune their own log10 Q
@@ -59,8 +59,8 @@ Objective (:func:`objective`)
     depends on neither the law nor the start, so J is dimensionless, the same function
     for all six laws of an axis (a fair comparison: every law minimises the same cost),
     and the effort term keeps its intended weight whatever the start. (Normalising by
-    the start's own effort, as an earlier version did, made J ≈ 7e4 from the paper's
-    near-zero-effort LQR gains: the effort term then swamped the ISE.) ``rho`` is
+    the start's own effort instead would make J ≈ 7e4 from the paper's near-zero-effort
+    LQR gains: the effort term would swamp the ISE.) ``rho`` is
     ``--effort-weight`` (default 0.01).
 
 Gradients

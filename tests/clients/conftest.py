@@ -1,4 +1,4 @@
-"""Real MAVLink clients against the emulator over loopback UDP (issue 3, "Tests with real clients").
+"""Real MAVLink clients (MAVProxy, MAVSDK, QGroundControl's sequence) against the emulator over loopback UDP.
 
 The ``emulator`` fixture starts ``python -m fcu`` as a subprocess whose links send to
 free loopback ports (``--mavlink udpout:127.0.0.1:PORT``, one per client), so each

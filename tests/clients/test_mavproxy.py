@@ -1,4 +1,4 @@
-"""MAVProxy 1.8 scripted through its console, flying the emulator over loopback UDP (issue 3).
+"""MAVProxy 1.8 scripted through its console, flying the emulator over loopback UDP.
 
 MAVProxy runs as a real interactive process on a pseudo-terminal (pexpect): it reads
 commands from its console (``--non-interactive`` and ``--daemon`` would ignore stdin) and
@@ -19,7 +19,7 @@ MAVProxy 1.8.75 quirks met here (client side, not the emulator's):
   COMMAND_LONG param1 (``pymavlink/mavutil.py`` ``set_mode_px4``) and MAVProxy prints
   ``ERROR in command ['LOITER']: required argument is not a float``. :meth:`MavProxy.mode`
   tries ``mode NAME`` first and, on exactly that error, sends the same request with
-  ``long DO_SET_MODE 1 MAIN SUB`` (what shared/MAVLINK.md recommends for PX4).
+  ``long DO_SET_MODE 1 MAIN SUB`` (PX4's base mode, main mode and sub mode; docs/mavlink.md).
 * ``land`` sends MAV_CMD_DO_LAND_START ("go to the mission's landing sequence"), which PX4
   acts on only with a planned mission landing (its navigator warns "planned mission landing
   not available") and the emulator answers UNSUPPORTED; we land with ``long NAV_LAND`` or

@@ -1,4 +1,4 @@
-"""MAVSDK 4.x (the native binding, asyncio API) flying the emulator over loopback UDP (issue 3).
+"""MAVSDK 4.x (the native binding, asyncio API) flying the emulator over loopback UDP.
 
 ``pip install mavsdk`` 4.x ships the C++ library in the wheel (``mavsdk/lib/libcmavsdk.so``,
 driven through ctypes): there is no ``mavsdk_server`` binary and no gRPC. The 3.x call

@@ -1,11 +1,11 @@
-"""QGroundControl's connection sequence replayed by a pymavlink peer over loopback UDP (issue 3).
+"""QGroundControl's connection sequence replayed by a pymavlink peer over loopback UDP.
 
 QGC cannot run headless here, so a scripted peer sends what QGC sends, in QGC's order
 (``src/Vehicle/InitialConnectStateMachine.cc``: AUTOPILOT_VERSION, standard modes,
 component information, parameters, mission, then geofence and rally only if the
 capabilities announce them), then switches modes the way QGC does on PX4 (the SET_MODE
 message, no ACK; it watches the HEARTBEAT) and pings. Every answer is checked against
-what QGC needs (shared/MAVLINK.md). Everything runs against ``python -m fcu`` in real time.
+what QGC needs of a PX4 vehicle. Everything runs against ``python -m fcu`` in real time.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The container image grades a step with no hardware (issue 4, item 6), run for real.
+"""The container image grades a step with no hardware, run for real.
 
 ``.ci/podman_grade`` installs Podman from apt, builds the debootstrap base image when it is
 not cached, downloads the wheels, builds ``docker/Dockerfile`` offline, runs

@@ -1,4 +1,4 @@
-"""The control core: laws, thrust feed-forward, mixer hand-over, bumpless start (issue 2, item 4)."""
+"""The control core: laws, thrust feed-forward, mixer hand-over, bumpless start."""
 
 from __future__ import annotations
 

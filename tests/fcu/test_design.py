@@ -1,4 +1,4 @@
-"""LQR design reproduces Table 4; the prefilter gives unit DC gain (issue 2, item 3)."""
+"""LQR design reproduces Table 4; the prefilter gives unit DC gain."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def test_prefilter_removes_steady_state_error(axis: str, law: Law) -> None:
 
 
 def test_roll_lqr_without_prefilter_settles_at_the_papers_dc_gain() -> None:
-    # Guard for REPRODUCTION.md: plain u = r - Kx on roll settles at about 1.55 r.
+    # Guard for docs/reproduction.md: plain u = r - Kx on roll settles at about 1.55 r.
     p = paper_plants()["roll"]
     law = build_law(Law.LQR, load_gain_set("paper").gains(Law.LQR, "roll"), p)
     assert simulate_step(p, law, dt=1e-3, horizon_s=10.0).y[-1] == pytest.approx(1.554, abs=2e-3)

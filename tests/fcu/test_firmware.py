@@ -1,4 +1,4 @@
-"""Firmware state machine, modes, failsafes, live parameters (issue 3, items 2–4)."""
+"""Firmware state machine, modes, failsafes, live parameters."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Gain sets: the shipped paper set is Tables 2–7; bad YAML is refused clearly (issue 2, item 3)."""
+"""Gain sets: the shipped paper set is Tables 2–7; bad YAML is refused clearly."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The six laws, given/when/then (issue 2, item 3)."""
+"""The six laws, given/when/then."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The fixed-rate scheduler with a fake clock (issue 3, item 2)."""
+"""The fixed-rate scheduler with a fake clock."""
 
 from __future__ import annotations
 

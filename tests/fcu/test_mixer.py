@@ -160,8 +160,8 @@ def test_result_arrays_are_built_once_from_the_tuples(af: Airframe) -> None:
 
 
 def test_unsaturated_mix_is_eq_29_with_numpy(af: Airframe) -> None:
-    """Regression guard for the float mixer (issue: 30x real time): same numbers as the
-    matrix form ``allocation_inverse @ U``, sqrt and ``allocation_matrix @ Ω²``."""
+    """Guard for the float mixer (written on plain floats, for the loop's speed): same numbers
+    as the matrix form ``allocation_inverse @ U``, sqrt and ``allocation_matrix @ Ω²``."""
     rng = np.random.default_rng(29)
     inv, m = allocation_inverse(af), af.allocation_matrix()
     for _ in range(500):

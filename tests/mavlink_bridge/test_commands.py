@@ -1,4 +1,4 @@
-"""COMMAND_LONG / COMMAND_INT: exactly one ACK each, addressed to the sender (issue 3, item 6)."""
+"""COMMAND_LONG / COMMAND_INT: exactly one ACK each, addressed to the sender."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""What QGroundControl, MAVSDK and MAVProxy do at connect (shared/MAVLINK.md; issue 3, item 6)."""
+"""What QGroundControl, MAVSDK and MAVProxy send at connect, and the answers each needs."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""describe: what is sent and accepted, from the bridge's own tables (issue 3, item 6; docs/mavlink.md)."""
+"""describe: what is sent and accepted, from the bridge's own tables (docs/mavlink.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Paper frame (x fwd, y left, z up; FLU) ⇄ MAVLink (NED, FRD) (issue 3, item 5)."""
+"""Paper frame (x fwd, y left, z up; FLU) ⇄ MAVLink (NED, FRD)."""
 
 from __future__ import annotations
 

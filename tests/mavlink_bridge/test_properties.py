@@ -1,6 +1,6 @@
 """Property tests: hostile field values in every accepted message never raise and get the right answer.
 
-Issue 3, item 6: NaN, inf, float32 extremes, negative and huge integers, wrong targets.
+The hostile values: NaN, inf, float32 extremes, negative and huge integers, wrong targets.
 """
 
 from __future__ import annotations

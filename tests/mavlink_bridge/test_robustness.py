@@ -1,4 +1,4 @@
-"""Hostile input is dropped and counted, never raised (issue 3, item 6)."""
+"""Hostile input is dropped and counted, never raised."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Stream rates by simulated time; SET_MESSAGE_INTERVAL semantics (issue 3, item 6)."""
+"""Stream rates by simulated time; SET_MESSAGE_INTERVAL semantics."""
 
 from __future__ import annotations
 

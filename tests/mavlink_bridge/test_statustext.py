@@ -1,4 +1,4 @@
-"""STATUSTEXT chunking (issue 3, item 6)."""
+"""STATUSTEXT chunking."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Telemetry streams: rates by simulated time, SET_MESSAGE_INTERVAL, content and frames (issue 3, item 6)."""
+"""Telemetry streams: rates by simulated time, SET_MESSAGE_INTERVAL, content and frames."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Device strings, UdpLink on loopback, MemoryLink (issue 3, item 6)."""
+"""Device strings, UdpLink on loopback, MemoryLink."""
 
 from __future__ import annotations
 

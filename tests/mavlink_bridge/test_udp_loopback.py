@@ -1,4 +1,4 @@
-"""The bridge over real UDP sockets on 127.0.0.1 (issue 3, item 6).
+"""The bridge over real UDP sockets on 127.0.0.1.
 
 ``udpout`` as PX4 SITL talks to QGroundControl; ``udpin`` as a port MAVSDK sends to.
 """

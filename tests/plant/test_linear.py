@@ -1,4 +1,4 @@
-"""Paper plants: realisation, exact ZOH stepping and perturbed plants (issue 2, item 1)."""
+"""Paper plants: realisation, exact ZOH stepping and perturbed plants."""
 
 from __future__ import annotations
 

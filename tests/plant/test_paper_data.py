@@ -1,4 +1,4 @@
-"""The packaged paper numbers are the shared reference, byte for byte (issue 2, item 1)."""
+"""The packaged paper numbers equal the external reference copy byte for byte (skipped without it)."""
 
 from __future__ import annotations
 

@@ -260,7 +260,7 @@ def random_state(rng: np.random.Generator, af: Airframe) -> np.ndarray:
 
 
 def test_fast_step_equals_the_numpy_rk4_step(af: Airframe) -> None:
-    """Regression guard for the float core (issue: 30x real time on the nonlinear plant):
+    """Guard for the float core (the plant written on plain floats, for the loop's speed):
     ``Quadcopter.step`` must give the numpy RK4 of ``dynamics`` up to rounding."""
     rng = np.random.default_rng(20240611)
     quad = Quadcopter(af)

@@ -19,7 +19,7 @@ from tools.grading import METRIC_KEYS
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: The 11 rows REPRODUCTION.md reports as reproducible with the paper's own gains.
+#: The 11 rows reproducible with the paper's own gains (within 2 % at 5 kHz; docs/reproduction.md).
 REPRODUCIBLE = [(law, axis) for law in (Law.PD, Law.PID) for axis in AXES] + [
     (Law.LQR, "pitch"), (Law.LQR, "roll"), (Law.P_LQR, "pitch")]
 

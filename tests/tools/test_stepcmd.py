@@ -1,4 +1,4 @@
-"""``stepcmd`` end to end against the emulator on loopback (issue 4)."""
+"""``stepcmd`` end to end against the emulator on loopback."""
 
 from __future__ import annotations
 

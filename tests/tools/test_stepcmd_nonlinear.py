@@ -1,4 +1,4 @@
-"""The shipped nonlinear set meets the §4 envelope over MAVLink, graded by stepcmd (issue 5, item 3).
+"""The shipped nonlinear set meets the §4 envelope over MAVLink, graded by stepcmd.
 
 The emulator runs the nonlinear plant in lockstep (``--speedup max``); stepcmd takes
 off, then steps every axis with every law (``--all``: 10° on the angles, 1 m on z) and
@@ -47,9 +47,9 @@ def test_the_tuning_step_of_1_rad_passes_over_mavlink(axis: str, law: Law) -> No
 
 
 def test_at_rest_needs_the_whole_window_still_and_near() -> None:
-    """Regression (issue 5): a hold still drifting inside the band was taken as steady.
+    """Regression guard: a hold still drifting inside the band must not count as at rest.
 
-    The drift carried into the step then showed as a dip below the lower bound 0.
+    Drift carried into the step shows as a dip below the lower bound 0.
     """
     amp = 0.2
     t = [k * 0.004 for k in range(100)]  # 0.4 s at 250 Hz
