@@ -106,7 +106,7 @@ def test_defaults_round_trip_to_the_gain_set(gs: GainSet) -> None:
     # A table of bare specs names its gain set "params" and infers the plant from the Q count.
     values = ParamValues.defaults(ParamTable(build_param_table(gs, AF).specs))
     again = values.gain_set()
-    # prefilter equivalence: the set's default now lives in FCU_PREFILT, no entry overrides it.
+    # prefilter equivalence: the set's default lives in FCU_PREFILT, no entry overrides it.
     assert again.prefilter == gs.prefilter
     assert all(g.prefilter in (None, gs.prefilter) for g in gs.entries.values())
     assert again.entries == {k: replace(g, prefilter=None) for k, g in gs.entries.items()}
