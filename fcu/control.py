@@ -25,7 +25,8 @@ order) and each axis's measurement (y, x, ẏ; :class:`fcu.laws.Measurement`):
 
 A core may hold a subset of the axes (one paper axis flown alone); the mixer needs all
 four. :meth:`ControlCore.start` is the bumpless start each law owns
-(:meth:`fcu.laws.ControlLaw.start`): on arming, after a law switch or a gain change.
+(:meth:`fcu.laws.ControlLaw.start`): on arming, and when the firmware installs a new core
+(a law, gain or airframe change).
 """
 
 from __future__ import annotations
