@@ -27,7 +27,6 @@ from fcu.firmware import Firmware
 from fcu.loop import LoopConfig, LoopStats, run_loop
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
-from fcu.telemetry import finite_snapshot as finite_snapshot  # re-exported for the emulator's users
 from fcu.vehicle import Vehicle
 from plant.errors import ConfigError
 

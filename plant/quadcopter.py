@@ -76,10 +76,12 @@ from plant.state import (
 from plant.vector import four_finite
 
 _P = TypeVar("_P")
-# The entries the ground contact reads and writes.
-_Z, _VX, _VY, _VZ = StateIndex.Z_M, StateIndex.VX_MPS, StateIndex.VY_MPS, StateIndex.VZ_MPS
-_ROLL, _PITCH = StateIndex.ROLL_RAD, StateIndex.PITCH_RAD
-_P_RATE, _Q_RATE, _R_RATE = StateIndex.ROLL_RATE_RADPS, StateIndex.PITCH_RATE_RADPS, StateIndex.YAW_RATE_RADPS
+# The entries the ground contact reads and writes, as plain ints (it runs every step).
+_Z, _VX, _VY, _VZ = (int(i) for i in (StateIndex.Z_M, StateIndex.VX_MPS, StateIndex.VY_MPS,
+                                      StateIndex.VZ_MPS))
+_ROLL, _PITCH = int(StateIndex.ROLL_RAD), int(StateIndex.PITCH_RAD)
+_P_RATE, _Q_RATE, _R_RATE = (int(i) for i in (StateIndex.ROLL_RATE_RADPS, StateIndex.PITCH_RATE_RADPS,
+                                              StateIndex.YAW_RATE_RADPS))
 
 
 def pack_state(state: QuadState) -> np.ndarray:

@@ -128,6 +128,10 @@ class QuadState:
 
 
 _SCALARS = attrgetter(*SCALAR_FIELDS)
+# The rotor indices as plain ints: an IntEnum member lookup goes through the metaclass
+# (~75 ns each), and the plant builds a state every step.
+_R1, _R2, _R3, _R4 = (int(StateIndex.ROTOR1_RADPS), int(StateIndex.ROTOR2_RADPS),
+                      int(StateIndex.ROTOR3_RADPS), int(StateIndex.ROTOR4_RADPS))
 
 
 def state_from_values(v: Sequence[float]) -> QuadState:
@@ -146,8 +150,7 @@ def state_from_values(v: Sequence[float]) -> QuadState:
     state = object.__new__(QuadState)
     f = state.__dict__
     f.update(zip(SCALAR_FIELDS, v, strict=False))  # the first N_RIGID values: zip stops at the names
-    f["rotor_radps"] = (v[StateIndex.ROTOR1_RADPS], v[StateIndex.ROTOR2_RADPS],
-                        v[StateIndex.ROTOR3_RADPS], v[StateIndex.ROTOR4_RADPS])
+    f["rotor_radps"] = (v[_R1], v[_R2], v[_R3], v[_R4])
     return state
 
 

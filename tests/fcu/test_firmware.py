@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from fcu.emulator import Emulator, ScriptedCommand, finite_snapshot
+from fcu.emulator import Emulator, ScriptedCommand
 from fcu.firmware import Firmware
 from fcu.gains import build_law, load_gain_set
 from fcu.laws import AxisMeasurement, Law
@@ -15,6 +15,7 @@ from fcu.loop import LoopConfig
 from fcu.modes import CommandResult, FlightMode, VehicleState
 from fcu.paramvalues import ParamValues
 from fcu.profile import NONLINEAR
+from fcu.telemetry import finite_snapshot
 from fcu.vehicle import NonlinearVehicle, PaperVehicle
 from plant.airframe import load_airframe
 from plant.axes import PlantKind

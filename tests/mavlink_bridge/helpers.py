@@ -23,6 +23,7 @@ from fcu.telemetry import Snapshot
 from mavlink_bridge import MavlinkBridge, MemoryLink
 from mavlink_bridge.transport import Addr
 from plant.airframe import load_airframe
+from plant.axes import PlantKind
 
 NAN = math.nan
 RATE_HZ = 1000.0
@@ -141,7 +142,7 @@ def snapshot(**overrides: object) -> Snapshot:
         yaw_rate_radps=0.0, x_m=0.0, y_m=0.0, z_m=0.0, vx_mps=0.0, vy_mps=0.0, vz_mps=0.0,
         rotor_radps=(0.0, 0.0, 0.0, 0.0), u=(0.0, 0.0, 0.0, 0.0), setpoint=(0.0, 0.0, 0.0, 0.0),
         setpoint_time_s=0.0, mode=FlightMode.STABILIZED, state=VehicleState.DISARMED, law_value=5,
-        saturated=False, plant="paper")
+        saturated=False, plant=PlantKind.PAPER)
     return replace(base, **overrides)  # type: ignore[arg-type]
 
 
