@@ -97,11 +97,18 @@ def decode_value(spec: ParamSpec, wire: float) -> float | int:
     """The value carried by a received ``param_value`` (the inverse of :func:`encode_value`).
 
     REAL32 gives the float32-rounded float, INT32 the integer in the float's bytes.
-    Integers whose bytes form a signalling NaN (0x7F800001–0x7FBFFFFF and their
-    negatives) do not survive a Python float; no parameter's range contains them.
+    A REAL32 equal to the float32 of a range bound is that bound: a documented minimum
+    such as 1e-9 travels as 9.9999997e-10 and must still be settable (the echo is then
+    the same float32 the client sent). Integers whose bytes form a signalling NaN
+    (0x7F800001–0x7FBFFFFF and their negatives) do not survive a Python float; no
+    parameter's range contains them.
     """
     if spec.kind == "REAL32":
-        return _float32(float(wire))
+        value = _float32(float(wire))
+        for bound in (spec.min, spec.max):
+            if value == _float32(float(bound)):
+                return float(bound)
+        return value
     return wire_to_int32(wire)
 
 

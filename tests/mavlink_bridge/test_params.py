@@ -96,6 +96,24 @@ def test_set_real32_echoes_the_value_in_force(rig: Rig) -> None:
     assert gcs.texts() == []
 
 
+def test_documented_bounds_are_settable_over_the_float32_wire(rig: Rig) -> None:
+    """1e-9 (the minimum of every LQR R) arrives as the float32 9.9999997e-10, below the
+    float64 minimum; it is the bound, accepted, and echoed as the float32 sent."""
+    gcs = rig.peer()
+    real = [spec for spec in rig.table if spec.kind == "REAL32"]
+    for name in ("PD2_R_R", "PID_Z_P", "MIS_TAKEOFF_ALT"):
+        spec = rig.table.spec(name)
+        for bound in (spec.min, spec.max):
+            wire = struct.unpack("<f", struct.pack("<f", bound))[0]
+            echo = _set(gcs, rig, name, wire, REAL32)
+            assert rig.fw.params.get(name) == bound, (name, bound)
+            assert echo.param_value == wire
+            rig.fw.set_param(name, spec.default)
+    assert all(decode_value(spec, struct.unpack("<f", struct.pack("<f", b))[0]) == b
+               for spec in real for b in (spec.min, spec.max))
+    assert not any("outside" in t for t in gcs.texts())
+
+
 def test_refused_set_echoes_the_old_value_and_says_why(rig: Rig) -> None:
     gcs = rig.peer()
     echo = _set(gcs, rig, "FCU_LAW", bytewise(7), INT32)
