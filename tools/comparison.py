@@ -20,12 +20,23 @@ that is the paper's ``time_precision_s`` (1 ms, also the loop period: a rise tim
 only known to one sample); for the others it is well below what the §4 spec can tell
 apart (1e-3 % overshoot, 1e-6 of the step in steady-state error, 1e-5 in RMSE), so that
 rounding noise such as an overshoot of 3e-14 % never "wins" a metric.
+
+The blocks must come out the same on every machine and library version, whose results
+differ in the last bits. So every value is compared as printed (:func:`shown_value`:
+:data:`DIGITS` significant digits, at least down to the metric's resolution, nothing
+below :data:`tools.paper_tables.NOISE_FLOOR`), in exact decimal arithmetic; tied laws
+are listed in the paper's order (:data:`tools.paper_tables.PAPER_ORDER`), and "the best
+other law" is the first in that order of those with the lowest printed value. Nothing
+is decided by which of two values equal to within rounding happens to be smaller.
+Percentages are computed from the unrounded values, with values below the noise floor
+taken as 0.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from decimal import Decimal
 from functools import lru_cache
 
 from fcu.gains import GainSet, load_gain_set
@@ -53,30 +64,74 @@ def _resolution() -> dict[str, float]:
 
 #: Values of one metric closer than this are ties (units of the metric).
 RESOLUTION: dict[str, float] = _resolution()
+#: Significant digits of a metric value in the tables (more where its resolution needs them).
+DIGITS = 4
+_ORDER = {law: i for i, law in enumerate(pt.PAPER_ORDER)}
+
+
+def _paper_order(laws: Iterable[Law]) -> list[Law]:
+    return sorted(laws, key=_ORDER.__getitem__)
+
+
+def _resolution_of(metric: str) -> Decimal:
+    return Decimal(repr(RESOLUTION[metric]))
+
+
+def shown_value(v: float, metric: str) -> Decimal | None:
+    """``v`` of ``metric`` exactly as the tables print it (None if not finite).
+
+    :func:`tools.paper_tables.round_decimal` to :data:`DIGITS` significant digits, or
+    down to the decimal place of :data:`RESOLUTION` ``[metric]`` if that is finer; 0 below
+    the noise floor. Every comparison of this module is between these values.
+    """
+    return pt.round_decimal(v, DIGITS, RESOLUTION[metric])
+
+
+def _metric(v: float, metric: str) -> str:
+    return pt.shown(v, DIGITS, RESOLUTION[metric])
 
 
 def winners(values: Mapping[Law, float], metric: str) -> list[Law]:
     """The laws whose ``metric`` is lowest (all five metrics: lower is better), ties included.
 
     ``values`` maps each law to its value; non-finite values never win. A law ties with
-    the best if it is within :data:`RESOLUTION` ``[metric]`` of it.
+    the best if its printed value (:func:`shown_value`) is within :data:`RESOLUTION`
+    ``[metric]`` of the lowest printed value. Returned in the paper's law order.
     """
-    finite = {law: v for law, v in values.items() if math.isfinite(v)}
-    if not finite:
+    shown = {law: d for law, v in values.items() if (d := shown_value(v, metric)) is not None}
+    if not shown:
         return []
-    best = min(finite.values())
-    return [law for law, v in finite.items() if v <= best + RESOLUTION[metric]]
+    best = min(shown.values())
+    return [law for law in _paper_order(shown) if shown[law] - best <= _resolution_of(metric)]
+
+
+def best_other(values: Mapping[Law, float], metric: str, law: Law = Law.PD2_LQR) -> Law | None:
+    """The law other than ``law`` with the lowest printed value; the first in the paper's order on a tie.
+
+    None if no other law has a finite value.
+    """
+    shown = {k: d for k, v in values.items() if k is not law and (d := shown_value(v, metric)) is not None}
+    if not shown:
+        return None
+    best = min(shown.values())
+    return next(k for k in _paper_order(shown) if shown[k] == best)
+
+
+def _tie(a: float, b: float, metric: str) -> bool:
+    da, db = shown_value(a, metric), shown_value(b, metric)
+    return da is not None and db is not None and abs(da - db) <= _resolution_of(metric)
 
 
 def relative_pct(pd2: float, other: float, metric: str | None = None) -> float:
     """``100 (other − pd2) / other``: Table 12's improvement of PD2-LQR (negative: PD2-LQR worse).
 
-    With ``metric`` given, nan when ``other`` is within :data:`RESOLUTION` of 0 (a
-    percentage of rounding noise means nothing; the absolute difference is shown instead).
+    Values below the noise floor count as 0. With ``metric`` given, nan when ``other``
+    is printed within :data:`RESOLUTION` of 0 (a percentage of rounding noise means
+    nothing; the absolute difference is shown instead).
     """
-    if metric is not None and abs(other) <= RESOLUTION[metric]:
+    if metric is not None and _tie(other, 0.0, metric):
         return math.nan
-    return pt.improvement_pct(other, pd2)
+    return pt.improvement_pct(pt.floored(other), pt.floored(pd2))
 
 
 @lru_cache(maxsize=1)
@@ -107,11 +162,8 @@ def _tuned_values(axis: Axis) -> dict[Law, dict[str, float]]:
     return {law: cell.metrics.as_dict() for law, cell in tuned_results()[axis].items()}
 
 
-def _num(v: float) -> str:
-    if not math.isfinite(v):
-        return "nan"
-    if abs(v) < 1e-9:
-        return "< 1e-9"  # rounding noise: its digits differ between float code paths
+def _gain(v: float) -> str:
+    """A gain of the shipped set (data, not simulated: printed as it is)."""
     return f"{v:.4g}"
 
 
@@ -123,10 +175,14 @@ def _pct(v: float) -> str:
 
 def _versus(pd2: float, other: float, metric: str) -> str:
     """PD2-LQR's value against another's: ``tie``, a Table 12 percentage, or an absolute difference."""
-    if abs(pd2 - other) <= RESOLUTION[metric]:
+    a, b = shown_value(pd2, metric), shown_value(other, metric)
+    if a is None or b is None:
+        return "—"
+    if abs(a - b) <= _resolution_of(metric):
         return "tie"
     rel = relative_pct(pd2, other, metric)
-    return _pct(rel) if math.isfinite(rel) else f"{'−' if pd2 > other else '+'}{_num(abs(pd2 - other))} abs"
+    diff = abs(pt.floored(pd2) - pt.floored(other))
+    return _pct(rel) if math.isfinite(rel) else f"{'−' if a > b else '+'}{_metric(diff, metric)} abs"
 
 
 #: The derivative orders of the scalar gains (:attr:`fcu.laws.Gain.order`), in the
@@ -146,7 +202,7 @@ def block_gains() -> str:
         orders = {gain.order for gain in law.gains}
         for axis in TABLE_AXES:
             g = gains.gains(law, axis)
-            cells = [_num(g.by_order(order)) if order in orders else "" for order in _GAIN_ORDERS]
+            cells = [_gain(g.by_order(order)) if order in orders else "" for order in _GAIN_ORDERS]
             weights = g.lqr_weights()
             q = ", ".join(f"{v:.4g}" for v in weights[0]) if weights else ""
             filt = g.of_kind(GainKind.FILTER)
@@ -172,8 +228,9 @@ def block_tables() -> str:
             checks = check_spec(cell.run.t_s, cell.run.y, cell.metrics, spec)
             failed = [c.name for c in checks if not c.passed]
             verdict = "pass" if not failed else "FAIL: " + ", ".join(failed)
-            values = " | ".join(f"{_num(tuned[law][k])} / {_num(paper[law][k])}" for k in METRIC_KEYS)
-            lines.append(f"| {law.label} | {values} | {j[law]:.4g} | {verdict} |")
+            values = " | ".join(f"{_metric(tuned[law][k], k)} / {_metric(paper[law][k], k)}"
+                               for k in METRIC_KEYS)
+            lines.append(f"| {law.label} | {values} | {_j(j[law])} | {verdict} |")
         parts.append("\n".join(lines))
     return "\n\n".join(parts)
 
@@ -200,19 +257,30 @@ def block_table12() -> str:
     return "\n\n".join(parts)
 
 
-def _describe(values: Mapping[Law, float], metric: str) -> tuple[str, str, bool, bool]:
-    """(best laws, PD2-LQR against the best other law, PD2 among the best, PD2 alone best)."""
+def describe(values: Mapping[Law, float], metric: str) -> tuple[str, str, bool, bool]:
+    """One verdict row: (best laws, PD2-LQR vs the best other law, PD2 among the best, PD2 alone best).
+
+    Decided on the printed values only (:func:`winners`, :func:`best_other`), so values
+    that differ only in their last bits give the same text.
+    """
     win = winners(values, metric)
-    others = {law: v for law, v in values.items() if law is not Law.PD2_LQR and math.isfinite(v)}
-    best_other = min(others, key=others.__getitem__)
-    pd2, other = values[Law.PD2_LQR], others[best_other]
-    if abs(pd2 - other) <= RESOLUTION[metric]:
-        versus = f"tie with {best_other.label} ({_num(pd2)})"
+    other_law = best_other(values, metric)
+    pd2 = values[Law.PD2_LQR]
+    a = shown_value(pd2, metric)
+    if other_law is None or a is None:
+        versus = "—"
     else:
-        rel = relative_pct(pd2, other, metric)
-        word = "better" if pd2 < other else "worse"
-        size = _pct(abs(rel)).lstrip("+") if math.isfinite(rel) else f"by {_num(abs(pd2 - other))}"
-        versus = f"{_num(pd2)} vs {best_other.label} {_num(other)}: {word}, {size}"
+        other = values[other_law]
+        b = shown_value(other, metric)
+        assert b is not None  # best_other returns only a law with a finite value
+        if abs(a - b) <= _resolution_of(metric):
+            versus = f"tie with {other_law.label} ({_metric(pd2, metric)})"
+        else:
+            rel = relative_pct(pd2, other, metric)
+            word = "better" if a < b else "worse"
+            diff = abs(pt.floored(pd2) - pt.floored(other))
+            size = _pct(abs(rel)).lstrip("+") if math.isfinite(rel) else f"by {_metric(diff, metric)}"
+            versus = f"{_metric(pd2, metric)} vs {other_law.label} {_metric(other, metric)}: {word}, {size}"
     names = ", ".join(law.label for law in win)
     return names, versus, Law.PD2_LQR in win, win == [Law.PD2_LQR]
 
@@ -226,8 +294,8 @@ def block_verdict() -> str:
     for axis in TABLE_AXES:
         tuned, paper = _tuned_values(axis), _paper_values(axis)
         for key in METRIC_KEYS:
-            t_names, t_vs, t_in, t_alone = _describe({law: v[key] for law, v in tuned.items()}, key)
-            p_names, _, p_in, p_alone = _describe({law: v[key] for law, v in paper.items()}, key)
+            t_names, t_vs, t_in, t_alone = describe({law: v[key] for law, v in tuned.items()}, key)
+            p_names, _, p_in, p_alone = describe({law: v[key] for law, v in paper.items()}, key)
             count["tuned"][0] += t_in
             count["tuned"][1] += t_alone
             count["paper"][0] += p_in
@@ -250,8 +318,8 @@ def block_verdict() -> str:
     lines.append("")
     lines.append("On the objective every law was tuned to minimise (J, lower is better), the best law "
                  "per axis is: " + "; ".join(f"{axis} {', '.join(law.label for law in j_best[axis])} "
-                                             f"(J = {min(j[axis].values()):.4g}; PD2-LQR "
-                                             f"{j[axis][Law.PD2_LQR]:.4g})" for axis in TABLE_AXES)
+                                             f"(J = {_j(min(j[axis].values()))}; PD2-LQR "
+                                             f"{_j(j[axis][Law.PD2_LQR])})" for axis in TABLE_AXES)
                  + f". PD2-LQR has the lowest J on {len(j_pd2)} of {len(TABLE_AXES)} axes"
                  + (f" ({', '.join(j_pd2)})." if j_pd2 else "."))
     return "\n".join(lines)
@@ -259,12 +327,24 @@ def block_verdict() -> str:
 
 #: Relative tolerance for ties in J (its SLSQP convergence tolerance is 1e-6).
 J_TIE = 1e-4
+#: Significant digits of J in the tables: enough to show a relative :data:`J_TIE`.
+J_DIGITS = 5
+
+
+def _j(v: float) -> str:
+    return pt.shown(v, J_DIGITS)
 
 
 def winners_j(values: Mapping[Law, float]) -> list[Law]:
-    """Laws whose objective J is lowest, within a relative :data:`J_TIE`."""
-    best = min(v for v in values.values() if math.isfinite(v))
-    return [law for law, v in values.items() if math.isfinite(v) and v <= best * (1.0 + J_TIE)]
+    """Laws whose objective J is lowest, within a relative :data:`J_TIE`, in the paper's order.
+
+    Compared as printed (:data:`J_DIGITS` significant digits), like :func:`winners`.
+    """
+    shown = {law: d for law, v in values.items() if (d := pt.round_decimal(v, J_DIGITS)) is not None}
+    if not shown:
+        return []
+    best = min(shown.values())
+    return [law for law in _paper_order(shown) if shown[law] - best <= best * Decimal(repr(J_TIE))]
 
 
 @lru_cache(maxsize=2)
@@ -306,5 +386,6 @@ def clear_cache() -> None:
         f.cache_clear()
 
 
-__all__: Sequence[str] = ["BLOCKS", "RESOLUTION", "block_verdict", "clear_cache", "relative_pct",
-                          "tuned_results", "winners", "winners_j"]
+__all__: Sequence[str] = ["BLOCKS", "DIGITS", "J_DIGITS", "RESOLUTION", "best_other", "block_verdict",
+                          "clear_cache", "describe", "relative_pct", "shown_value", "tuned_results",
+                          "winners", "winners_j"]

@@ -36,11 +36,9 @@ _BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- 
 
 
 def _fmt(v: float) -> str:
-    # Values below 1e-9 are rounding noise whose digits differ between runs of
-    # slightly different float code paths; the document says "< 1e-9" instead.
-    if not math.isfinite(v):
-        return "nan"
-    return "< 1e-9" if abs(v) < 1e-9 else f"{v:.4g}"
+    # 4 significant digits but none below 1e-9: smaller magnitudes (and digits) are
+    # rounding noise that differs between machines; the document says "< 1e-9" instead.
+    return pt.shown(v)
 
 
 def block_tables_1khz() -> str:

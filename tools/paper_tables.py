@@ -4,7 +4,9 @@ Every run is a unit step at t = 0 from rest over the paper's 3 s horizon, flown 
 firmware's own law code at the loop rate against the exactly ZOH-stepped paper plant
 (:func:`tools.flights.fly_paper`), and graded with :mod:`tools.grading`. Each cell is
 printed next to the paper's value (from the packaged ``plant/data/paper_data.yaml``) and its
-relative deviation.
+relative deviation. Simulated values show no digit below :data:`NOISE_FLOOR` (smaller
+ones print as "< 1e-9" and count as 0 in the percentages; a percentage of a value below
+it is "—"), so the tables are the same on every machine (:func:`round_decimal`).
 
 Usage::
 
@@ -22,6 +24,7 @@ import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from decimal import ROUND_HALF_EVEN, Context, Decimal
 from pathlib import Path
 
 from fcu.gains import GainSet, load_gain_set
@@ -44,6 +47,71 @@ PAPER_ORDER: tuple[Law, ...] = (Law.PD, Law.PID, Law.LQR, Law.P_LQR, Law.PD_LQR,
 #: Rise and settling within this relative deviation count as "reproduced".
 REPRODUCED_TOL = 0.02
 HORIZON_S = 3.0
+#: No generated number shows a digit below this, in its own unit, and a simulated value
+#: of smaller magnitude prints as "< 1e-9": the responses are exact to far better than
+#: that, but their digits near 1e-12 differ between machines, BLAS builds and library
+#: versions (a steady-state error of 4e-16 on one is 7e-16 on another).
+NOISE_FLOOR = 1e-9
+_FLOOR_PLACE = -9  # the exponent of NOISE_FLOOR
+
+
+def round_decimal(v: float, digits: int, place: float | None = None) -> Decimal | None:
+    """``v`` rounded as the generated documents print it, in exact decimal arithmetic.
+
+    Rounded half-even to ``digits`` significant digits, or further, down to the decimal
+    place of ``place`` (a power of ten, e.g. a metric's tie resolution) when that is
+    finer, but never to a place below :data:`NOISE_FLOOR`. The rounding starts from the
+    float's exact binary value, so it is the same on every machine.
+
+    Returns
+    -------
+    Decimal or None
+        None if ``v`` is not finite; 0 if ``|v| < NOISE_FLOOR``; otherwise the rounded
+        value, its exponent the last place kept.
+
+    Examples
+    --------
+    >>> round_decimal(0.9900000008894481, 4), round_decimal(0.14148558839, 4, place=1e-5)
+    (Decimal('0.9900'), Decimal('0.14149'))
+    >>> round_decimal(1.0686e-09, 4), round_decimal(6.7e-16, 4)
+    (Decimal('1E-9'), Decimal('0'))
+    """
+    if not math.isfinite(v):
+        return None
+    if abs(v) < NOISE_FLOOR:
+        return Decimal(0)
+    exact = Decimal(v)
+    last = exact.adjusted() - digits + 1
+    if place is not None:
+        last = min(last, Decimal(repr(place)).adjusted())
+    last = max(last, _FLOOR_PLACE)
+    context = Context(prec=max(28, exact.adjusted() - last + 2))
+    rounded = exact.quantize(Decimal(1).scaleb(last), rounding=ROUND_HALF_EVEN, context=context)
+    if rounded.adjusted() > exact.adjusted() and last == exact.adjusted() - digits + 1:
+        # carried into a new leading digit (9.9996 -> 10.000): keep ``digits`` digits
+        rounded = rounded.quantize(Decimal(1).scaleb(last + 1), context=context)
+    return rounded
+
+
+def floored(v: float) -> float:
+    """``v``, or 0.0 if its magnitude is below :data:`NOISE_FLOOR` (rounding noise)."""
+    return 0.0 if abs(v) < NOISE_FLOOR else v
+
+
+def shown(v: float, digits: int = 4, place: float | None = None, *, below: str = "< 1e-9",
+          exponent: bool = False) -> str:
+    """A simulated value as text: :func:`round_decimal`, then its digits (``g`` style).
+
+    ``"nan"`` if ``v`` is not finite, ``below`` if it rounds to 0; with ``exponent`` the
+    digits are written ``e`` style (``6.1e-08``, ``2.617e-04``).
+    """
+    d = round_decimal(v, digits, place)
+    if d is None:
+        return "nan"
+    if d == 0:
+        return below
+    sig = len(d.as_tuple().digits)  # the digits kept
+    return f"{float(d):.{sig - 1}e}" if exponent else f"{float(d):.{sig}g}"
 
 
 @dataclass(frozen=True)
@@ -126,6 +194,7 @@ def reproduced(metrics: StepMetrics, paper_row: Sequence[float]) -> bool:
 
 
 def _num(v: float) -> str:
+    """A number as printed exactly (the paper's values, percentages)."""
     if not math.isfinite(v):
         return "nan"
     if v == 0.0:
@@ -133,10 +202,21 @@ def _num(v: float) -> str:
     return f"{v:.5g}" if 1e-3 <= abs(v) < 1e5 else f"{v:.3e}"
 
 
+def _ours(v: float) -> str:
+    """A simulated value in :func:`_num`'s layout, with no digit below :data:`NOISE_FLOOR`."""
+    plain = 1e-3 <= abs(v) < 1e5
+    return shown(v, 5 if plain else 4, exponent=not plain)
+
+
 def _dev(v: float) -> str:
     if not math.isfinite(v):
         return "—"
     return f"{v:+.1f}%" if abs(v) < 1e4 else f"{v:+.1e}%"
+
+
+def _percent_of(ours: float, of: float) -> float:
+    """:func:`deviation_pct` of a simulated value (noise as 0); nan against a value below the noise floor."""
+    return math.nan if abs(of) < NOISE_FLOOR else deviation_pct(floored(ours), of)
 
 
 def _rows(results: Mapping[Axis, Mapping[Law, Cell]], axis: Axis) -> list[list[str]]:
@@ -147,7 +227,7 @@ def _rows(results: Mapping[Axis, Mapping[Law, Cell]], axis: Axis) -> list[list[s
         ref = paper[law.label]
         row = [law.label]
         for i, key in enumerate(METRIC_KEYS):
-            row.append(f"{_num(m[key])} / {_num(ref[i])} ({_dev(deviation_pct(m[key], ref[i]))})")
+            row.append(f"{_ours(m[key])} / {_num(ref[i])} ({_dev(_percent_of(m[key], ref[i]))})")
         row.append("yes" if reproduced(cell.metrics, ref) else "no")
         rows.append(row)
     return rows
@@ -160,9 +240,10 @@ def _improvement_rows(results: Mapping[Axis, Mapping[Law, Cell]], axis: Axis) ->
     for i, key in enumerate(METRIC_KEYS):
         row = [IMPROVEMENT_KEYS[i]]
         for j, law in enumerate(PAPER_ORDER[:5]):
-            ours = improvement_pct(results[axis][law].metrics.as_dict()[key], pd2[key])
-            shown = _num(round(ours, 1)) if math.isfinite(ours) else "—"
-            row.append(f"{shown} ({paper[IMPROVEMENT_KEYS[i]][j]})")
+            # Noise is 0 on both sides: a percentage of rounding noise means nothing ("—").
+            ours = improvement_pct(floored(results[axis][law].metrics.as_dict()[key]), floored(pd2[key]))
+            text = _num(round(ours, 1)) if math.isfinite(ours) else "—"
+            row.append(f"{text} ({paper[IMPROVEMENT_KEYS[i]][j]})")
         rows.append(row)
     return rows
 

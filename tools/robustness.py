@@ -60,7 +60,7 @@ from plant.errors import ConfigError, EmulatorError, SimulationError
 from plant.linear import AXES, AxisPlant, paper_plants
 from tools import cli, flights
 from tools.grading import StepMetrics, StepSpec, check_spec, step_metrics
-from tools.paper_tables import PAPER_ORDER
+from tools.paper_tables import PAPER_ORDER, shown
 
 __all__ = [
     "CASES",
@@ -249,9 +249,10 @@ def _cell(o: Outcome) -> str:
         return "diverged"
     m = o.metrics
     if not m.steady_state_error < 1.0:  # off by more than the step after 3 s
-        return f"diverges (error {m.steady_state_error:.2g} at the end) · **FAIL**"
+        return f"diverges (error {shown(m.steady_state_error, 2)} at the end) · **FAIL**"
     verdict = "pass" if o.passed else "**FAIL** " + ", ".join(_SHORT.get(n, n) for n in o.failed)
-    sse = "0" if m.steady_state_error < 1e-9 else f"{m.steady_state_error:.2g}"
+    # Fixed decimals for times (1 ms) and overshoot; the error to 2 digits, none below the noise floor.
+    sse = shown(m.steady_state_error, 2, below="0")
     return f"{m.settling_s:.3f} s / {m.overshoot_pct:.2f} % / {sse} · {verdict}"
 
 
