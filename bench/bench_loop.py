@@ -128,7 +128,7 @@ def realtime(seconds: float, telemetry: bool, send_process: bool) -> None:
     drift_ms = (wall - seconds) * 1e3
     print(f"real time 1 kHz, {seconds:g} s, telemetry {'on' if telemetry else 'off'}:")
     print(f"  tick lateness p50 {stats.percentile_ms(50):.3f} ms, p99 {stats.percentile_ms(99):.3f} ms, "
-          f"max {max(stats.lateness_s) * 1e3:.3f} ms (target p99 <= 0.5 ms)")
+          f"max {stats.lateness.max_s * 1e3:.3f} ms (target p99 <= 0.5 ms)")
     print(f"  late ticks {stats.late_ticks} of {stats.ticks}, overruns {stats.overruns}, "
           f"CPU share {100 * cpu / wall:.0f} % of one core"
           + (f", send process {100 * sender / wall:.0f} %" if telemetry and send_process else ""))

@@ -5,10 +5,12 @@ does not depend on the speed-up or on the machine's load. Pacing:
 
 * real time × ``speedup``: a deadline scheduler. Tick k is due at wall time
   ``start + k·dt/speedup``; the loop sleeps until :data:`SPIN_S` before the deadline,
-  then spins on ``perf_counter``. A tick that starts after its deadline counts as
-  late (its lateness is recorded); when the loop falls more than
-  :data:`MAX_BEHIND_TICKS` behind, it drops the backlog (re-anchors the schedule) and
-  counts an overrun instead of running a burst of catch-up ticks.
+  then spins on ``perf_counter``. Every tick's start lateness goes into a fixed-size
+  histogram (:class:`LatenessHistogram`: memory does not grow however long the run);
+  a tick that starts more than :data:`LATE_S` after its deadline counts as late; when
+  the loop falls more than :data:`MAX_BEHIND_TICKS` behind, it drops the backlog
+  (re-anchors the schedule) and counts an overrun instead of running a burst of
+  catch-up ticks.
 * lockstep (``speedup=None``): no sleeping; as fast as the CPU allows.
 
 The loop calls one ``step()`` per tick and stops after ``duration_s`` simulated seconds
@@ -17,8 +19,10 @@ or when ``stop`` is set (signal handlers set it).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -85,9 +89,126 @@ class LoopConfig:
         return 1.0 / self.rate_hz
 
 
+class LatenessHistogram:
+    """Tick start lateness, s, as a streaming statistic of fixed size (no per-tick storage).
+
+    Count, sum, minimum and maximum are exact. Percentiles come from a histogram of
+    log-spaced buckets, as HdrHistogram and PX4's perf counters keep them: bucket 0 holds
+    [0, :data:`LOW_S`), then :data:`PER_OCTAVE` buckets per factor of 2 up to
+    ``LOW_S · 2**OCTAVES`` (about 30 h), and a last bucket for everything above. Resolution:
+    a percentile is within :data:`RELATIVE_RESOLUTION` (2^(1/64) − 1 ≈ 1.09 %) of
+    ``numpy.percentile``'s (its default, linear method) on the same values, plus
+    ``LOW_S / 2`` (50 ns) absolute; the 0th and 100th are the exact minimum and maximum.
+    Above the top bucket's floor a percentile reads as the maximum. Memory:
+    :data:`N_BUCKETS` 64-bit counters (10 KiB), whatever the number of values.
+
+    Values are added in batches (:meth:`add`, vectorised): the loop buffers them in a fixed
+    array and adds :data:`BATCH` at a time, which costs less per tick than a list append.
+    """
+
+    #: Bottom of the first log-spaced bucket, s; below it values share one bucket.
+    LOW_S = 1e-7
+    #: Buckets per factor of 2 (bucket width ratio 2^(1/32)).
+    PER_OCTAVE = 32
+    #: Factors of 2 the log-spaced buckets cover above :data:`LOW_S` (to ~1.1e5 s).
+    OCTAVES = 40
+    #: Bucket 0, the log-spaced buckets, and the open-ended top one.
+    N_BUCKETS = OCTAVES * PER_OCTAVE + 2
+    #: Largest relative error of a percentile (each bucket reads as its geometric middle).
+    RELATIVE_RESOLUTION = 2.0 ** (1.0 / (2 * PER_OCTAVE)) - 1.0
+
+    __slots__ = ("_counts", "count", "max_s", "min_s", "total_s")
+
+    def __init__(self) -> None:
+        self._counts = np.zeros(self.N_BUCKETS, dtype=np.int64)
+        #: Values recorded.
+        self.count = 0
+        #: Their sum, s.
+        self.total_s = 0.0
+        #: Their minimum and maximum, s (0 while empty).
+        self.min_s = 0.0
+        self.max_s = 0.0
+
+    def add(self, values_s: object) -> None:
+        """Record a batch of lateness values.
+
+        Parameters
+        ----------
+        values_s : buffer or array_like of float
+            Lateness, s; a negative value reads as 0.
+
+        Raises
+        ------
+        ValueError
+            A value is not finite.
+        """
+        v = np.maximum(np.asarray(values_s, dtype=np.float64), 0.0)
+        if v.size == 0:
+            return
+        lo, hi = float(v.min()), float(v.max())
+        if not math.isfinite(hi):  # a NaN or an infinity makes the maximum non-finite
+            raise ValueError("lateness values must be finite")
+        k = np.floor((np.log2(np.maximum(v, self.LOW_S)) - _LOG2_LOW) * self.PER_OCTAVE).astype(np.intp)
+        k += 1
+        k[v < self.LOW_S] = 0
+        np.minimum(k, self.N_BUCKETS - 1, out=k)
+        self._counts += np.bincount(k, minlength=self.N_BUCKETS)
+        self.min_s = lo if self.count == 0 else min(self.min_s, lo)
+        self.max_s = max(self.max_s, hi)
+        self.count += int(v.size)
+        self.total_s += float(v.sum())
+
+    @property
+    def mean_s(self) -> float:
+        """Mean lateness, s (0 while empty)."""
+        return self.total_s / self.count if self.count else 0.0
+
+    def percentile_s(self, q: float) -> float:
+        """The q-th percentile (0–100) of the values, s (0 while empty), within the class's resolution.
+
+        As ``numpy.percentile``: the value at rank ``(count − 1)·q/100``, interpolated
+        linearly between the two neighbouring ranks, each read as its bucket's geometric
+        middle clamped to [min, max].
+        """
+        if not 0.0 <= q <= 100.0:
+            raise ValueError(f"percentile must be between 0 and 100, got {q!r}")
+        if self.count == 0:
+            return 0.0
+        rank = (self.count - 1) * q / 100.0
+        below = math.floor(rank)
+        cumulative = np.cumsum(self._counts)
+        a = self._value_at(cumulative, below)
+        frac = rank - below
+        return a if frac == 0.0 else a + frac * (self._value_at(cumulative, below + 1) - a)
+
+    def _value_at(self, cumulative: np.ndarray, rank: int) -> float:
+        """The estimate of the ``rank``-th smallest value (0-based), s: exact at both ends."""
+        if rank == 0:
+            return self.min_s
+        if rank >= self.count - 1:
+            return self.max_s
+        bucket = int(np.searchsorted(cumulative, rank, side="right"))
+        return min(max(float(_MIDDLES_S[bucket]), self.min_s), self.max_s)
+
+
+def _bucket_middles_s() -> np.ndarray:
+    """What each bucket reads as, s: half of ``LOW_S``, the geometric middle of each
+    log-spaced bucket, and infinity for the top one (then clamped to the maximum)."""
+    h = LatenessHistogram
+    logs = (np.arange(h.OCTAVES * h.PER_OCTAVE) + 0.5) / h.PER_OCTAVE
+    return np.concatenate(([h.LOW_S / 2], h.LOW_S * 2.0 ** logs, [math.inf]))
+
+
+_LOG2_LOW = math.log2(LatenessHistogram.LOW_S)
+_MIDDLES_S = _bucket_middles_s()
+#: Lateness values the loop buffers (a fixed array) before adding them to its histogram:
+#: at 1 kHz one batch a second, about 30 µs to add here.
+BATCH = 1024
+
+
 @dataclass
 class LoopStats:
-    """What the loop measured about itself.
+    """What the loop measured about itself (fixed size however long the run).
 
     Attributes
     ----------
@@ -97,8 +218,9 @@ class LoopStats:
         Ticks that started more than :data:`LATE_S` after their deadline (paced runs only).
     overruns : int
         Times the schedule was re-anchored after falling :data:`MAX_BEHIND_TICKS` behind.
-    lateness_s : list of float
-        Start lateness of every paced tick, s (≥ 0), for percentiles.
+    lateness : LatenessHistogram
+        Start lateness of every paced tick, s (≥ 0): count, mean, minimum, maximum and
+        percentiles (empty in lockstep).
     wall_s : float
         Wall time of the whole run, s.
     """
@@ -106,12 +228,13 @@ class LoopStats:
     ticks: int = 0
     late_ticks: int = 0
     overruns: int = 0
-    lateness_s: list[float] = field(default_factory=list)
+    lateness: LatenessHistogram = field(default_factory=LatenessHistogram)
     wall_s: float = 0.0
 
     def percentile_ms(self, q: float) -> float:
-        """The q-th percentile of tick lateness, ms (0 if nothing was paced)."""
-        return float(np.percentile(self.lateness_s, q)) * 1e3 if self.lateness_s else 0.0
+        """The q-th percentile of tick lateness, ms (0 if nothing was paced), to
+        :attr:`LatenessHistogram.RELATIVE_RESOLUTION`; 100 gives the exact maximum."""
+        return self.lateness.percentile_s(q) * 1e3
 
 
 def run_loop(step: Callable[[], object], config: LoopConfig, stop: threading.Event | None = None,
@@ -119,12 +242,17 @@ def run_loop(step: Callable[[], object], config: LoopConfig, stop: threading.Eve
              sleep: Callable[[float], None] = time.sleep, record_lateness: bool = True) -> LoopStats:
     """Run ``step`` once per tick until ``duration_s`` of simulated time or ``stop``.
 
-    ``clock`` (s, monotonic) and ``sleep`` are injectable for tests.
+    ``clock`` (s, monotonic) and ``sleep`` are injectable for tests. Paced ticks' lateness
+    is buffered in a fixed array of :data:`BATCH` values and added to
+    :attr:`LoopStats.lateness` a batch at a time (the rest on return), so neither the
+    statistics nor the loop grow with the run's length.
     """
     stats = LoopStats()
     stop = stop or threading.Event()
     n_ticks = None if config.duration_s is None else round(config.duration_s * config.rate_hz)
     period_wall = None if config.speedup is None else config.dt / config.speedup
+    pending = array("d", bytes(8 * BATCH))
+    n_pending = 0
     t0 = clock()
     anchor_t, anchor_k = t0, 0
     k = 0
@@ -138,16 +266,21 @@ def run_loop(step: Callable[[], object], config: LoopConfig, stop: threading.Eve
                 while clock() < due:
                     pass
                 now = clock()
-            late = now - due
+            late = now - due  # ≥ 0: the tick starts at or after its deadline
             if late > LATE_S:
                 stats.late_ticks += 1
             if record_lateness:
-                stats.lateness_s.append(max(late, 0.0))
+                pending[n_pending] = late
+                n_pending += 1
+                if n_pending == BATCH:
+                    stats.lateness.add(pending)
+                    n_pending = 0
             if late > MAX_BEHIND_TICKS * period_wall:
                 stats.overruns += 1
                 anchor_t, anchor_k = now, k
         step()
         k += 1
         stats.ticks = k
+    stats.lateness.add(memoryview(pending)[:n_pending])
     stats.wall_s = clock() - t0
     return stats
