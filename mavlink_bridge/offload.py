@@ -80,8 +80,10 @@ POLL_S = 0.001
 #: that far ahead (1 MiB, tried first, let a lockstep run drift ~40 simulated s ahead of
 #: a busy ground tool's view of it).
 PIPE_SIZE = 16 << 10
-#: Bytes the send process reads at once.
-READ_SIZE = 1 << 20
+#: Bytes the send process reads at once: the most a pipe holds here (16 KiB asked, 64 KiB by
+#: default). A larger buffer, allocated per read and shrunk, fragments the C heap (1 MiB: RSS
+#: grew ~200 MB/h in real time, where the loop flushes every tick).
+READ_SIZE = 1 << 16
 #: Paced mode: bytes buffered beyond what the pipe took before new messages are dropped.
 MAX_BACKLOG = 4 << 20
 #: A send process that takes nothing for this long (wall s) is given up on.
