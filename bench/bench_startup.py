@@ -6,8 +6,8 @@ Usage::
 
 Each run starts ``python -m fcu --mavlink udpout:127.0.0.1:PORT`` (a free loopback port
 bound here first) and times, from just before the process is spawned, the arrival of
-the first datagram that holds a MAVLink 2 HEARTBEAT; the process is then stopped with
-SIGTERM. This is what a ground station waits for after launching the emulator: the
+the first datagram that holds a MAVLink 2 HEARTBEAT; the process is then stopped as
+Ctrl-C stops it. This is what a ground station waits for after launching the emulator: the
 interpreter, the imports of the vehicle process, building the parameters and the laws,
 and the first publish.
 
@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import os
 import select
-import signal
 import socket
 import statistics
 import subprocess
@@ -36,36 +35,18 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: MAVLink 2 start-of-frame marker, header length and the HEARTBEAT message id.
-_STX2, _HEADER_LEN, _HEARTBEAT_ID = 0xFD, 10, 0
-#: ``incompat_flags`` bit of a signed frame (a 13-byte signature follows the CRC).
-_SIGNED = 0x01
+sys.path.insert(0, str(ROOT))
+
+from mavlink_bridge.codec import mav, parse_datagram  # noqa: E402
+from tools.stepcmd import stop_spawned  # noqa: E402
+
 #: Longest wait for a heartbeat, s.
 TIMEOUT_S = 30.0
 
 
 def has_heartbeat(datagram: bytes) -> bool:
-    """Whether a datagram of whole MAVLink 2 frames holds a HEARTBEAT (msgid 0).
-
-    Parameters
-    ----------
-    datagram : bytes
-        One UDP payload; ``fcu`` packs several whole frames per datagram.
-
-    Returns
-    -------
-    bool
-        True if one of its frames is a HEARTBEAT. Stops at the first byte that does not
-        start a MAVLink 2 frame.
-    """
-    i = 0
-    while i + _HEADER_LEN <= len(datagram) and datagram[i] == _STX2:
-        length, incompat = datagram[i + 1], datagram[i + 2]
-        msg_id = int.from_bytes(datagram[i + 7:i + 10], "little")
-        if msg_id == _HEARTBEAT_ID:
-            return True
-        i += _HEADER_LEN + length + 2 + (13 if incompat & _SIGNED else 0)
-    return False
+    """Whether a datagram (``fcu`` packs several whole frames in one) holds a HEARTBEAT."""
+    return any(m.get_msgId() == mav.MAVLINK_MSG_ID_HEARTBEAT for m in parse_datagram(datagram)[0])
 
 
 def first_heartbeat_s(root: Path, plant: str) -> float:
@@ -101,12 +82,7 @@ def first_heartbeat_s(root: Path, plant: str) -> float:
             if ready and has_heartbeat(sock.recv(65536)):
                 return time.perf_counter() - t0
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_spawned(proc)
         if proc.stderr is not None:
             proc.stderr.close()
         sock.close()

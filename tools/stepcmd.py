@@ -458,7 +458,8 @@ def _spawn(emulator_args: Sequence[str], connect: str | None) -> tuple[subproces
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), url
 
 
-def _stop(proc: subprocess.Popen[bytes]) -> str:
+def stop_spawned(proc: subprocess.Popen[bytes]) -> str:
+    """Stop a spawned ``fcu`` as Ctrl-C does (SIGINT; killed after 15 s) and return its stderr."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
         try:
@@ -499,7 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         def exited() -> str | None:
             if spawned is None or spawned.poll() is None:
                 return None
-            err = _stop(spawned).strip().splitlines()
+            err = stop_spawned(spawned).strip().splitlines()
             return f"the spawned emulator exited: {err[-1] if err else spawned.returncode}"
         link.wait_heartbeat(args.timeout, abort=exited)
         _progress(f"connected to system {link.target_system}")
@@ -552,7 +553,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if link is not None:
             link.close()
         if proc is not None:
-            err = _stop(proc)
+            err = stop_spawned(proc)
             if proc.returncode not in (0, None) and err:
                 sys.stderr.write(f"stepcmd: emulator: {err.strip().splitlines()[-1]}\n")
 
