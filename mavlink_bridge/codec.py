@@ -31,8 +31,10 @@ building the object and packing it with pymavlink (``bench/bench_codec.py``). Th
   pymavlink itself uses).
 
 Messages with ``char`` fields (STATUSTEXT, PARAM_VALUE, ...) are rare: pymavlink packs
-their payload, and they are framed like every other message. Signing is not
-implemented (as in the rest of the bridge). Float fields can be sanitised on the way
+their payload, and they are framed like every other message. A link with a
+:class:`~mavlink_bridge.signing.Signer` gets signed frames (incompat flag 0x01 in the
+header the checksum covers, then link id, timestamp and signature:
+:mod:`mavlink_bridge.signing`). Float fields can be sanitised on the way
 (NaN/inf → 0, beyond the float32 range → clamped), which is how the bridge guarantees
 that no non-finite value is ever sent.
 """
@@ -47,6 +49,8 @@ from dataclasses import dataclass
 
 from fastcrc import crc16
 from pymavlink.dialects.v20 import common as mav
+
+from mavlink_bridge.signing import IFLAG_SIGNED, Signer
 
 #: The largest finite float32, for clamping float fields.
 FLOAT32_MAX = 3.4028234663852886e38
@@ -93,6 +97,16 @@ def parse_datagram(data: bytes) -> tuple[list[mav.MAVLink_message], bool]:
     parser = _robust_parser()
     msgs = parser.parse_buffer(data) or []
     return msgs, parser.buf_len() > 0
+
+
+def raw_frame(msg: mav.MAVLink_message) -> bytes:
+    """The whole frame ``msg`` was decoded from, header to signature (what signing checks).
+
+    The parsers here hold no key, so pymavlink decodes a signed frame without judging its
+    signature and keeps it in the frame (:meth:`mavlink_bridge.signing.SigningSession.check`
+    judges it).
+    """
+    return bytes(msg.get_msgbuf())
 
 
 class StreamParser:
@@ -157,12 +171,16 @@ class FrameEncoder:
     ----------
     sysid, compid : int
         Our MAVLink system and component id (1..255).
+    signer : Signer or None
+        Signs every frame of this link (None: unsigned frames).
     """
 
-    def __init__(self, sysid: int, compid: int) -> None:
+    def __init__(self, sysid: int, compid: int, signer: Signer | None = None) -> None:
         self.sysid, self.compid = int(sysid), int(compid)
         #: Sequence number of the next frame (0..255, wraps).
         self.seq = 0
+        #: Signs this link's frames (None: unsigned); may be replaced at any time.
+        self.signer = signer
         self._plans: dict[type, _Plan | None] = {}
         self._fallback = mav.MAVLink(None, self.sysid, self.compid)  # packs char-field payloads
 
@@ -251,12 +269,16 @@ class FrameEncoder:
     def frame(self, prepared: Prepared) -> bytes:
         """Frame a prepared message with this link's next sequence number.
 
-        The frame is a pure function of the payload, the ids and the sequence number, so
-        the last one built from ``prepared`` is reused when those match (a broadcast to
-        links whose counters agree frames once).
+        An unsigned frame is a pure function of the payload, the ids and the sequence
+        number, so the last one built from ``prepared`` is reused when those match (a
+        broadcast to links whose counters agree frames once). A signed frame is new every
+        time (its timestamp).
         """
         key = (self.seq, self.sysid, self.compid)
         self.seq = (self.seq + 1) & 0xFF
+        if self.signer is not None:
+            return self.signer.sign(frame_payload(prepared.msg_id, prepared.crc_extra, prepared.payload, *key,
+                                                  incompat=IFLAG_SIGNED))
         if prepared.frame_key == key:
             return prepared.frame
         frame = frame_payload(prepared.msg_id, prepared.crc_extra, prepared.payload, *key)
@@ -264,12 +286,15 @@ class FrameEncoder:
         return frame
 
 
-def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
-    """The unsigned MAVLink 2 frame of ``payload`` (already packed and zero-trimmed).
+def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int, *,
+                  incompat: int = 0) -> bytes:
+    """The MAVLink 2 frame of ``payload`` (already packed and zero-trimmed), without a signature.
 
-    ``msg_id`` is 24 bit, ``crc_extra`` the message's CRC seed byte, ``seq`` 0..255.
+    ``msg_id`` is 24 bit, ``crc_extra`` the message's CRC seed byte, ``seq`` 0..255;
+    ``incompat`` the header's incompat flags (``IFLAG_SIGNED`` when a signature follows:
+    :meth:`mavlink_bridge.signing.Signer.sign` appends it).
     """
-    body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid,
+    body = _HEADER.pack(_MAGIC_V2, len(payload), incompat, 0, seq, sysid, compid,
                         msg_id & 0xFFFF, msg_id >> 16) + payload
     # One checksum over header (without the magic byte), payload and crc_extra.
     return body + _CRC.pack(_mcrf4xx(body[1:] + _BYTE[crc_extra]))

@@ -22,7 +22,9 @@ costs the writer more than the write). Records:
 * ``BROADCAST``: a prepared message for every link's peers (queued until ``FLUSH``);
 * ``DIRECTED``: a prepared message for one link and address (a reply);
 * ``PEERS``: the peers a link's receiving side has learned (sent when they change);
-* ``FLUSH``: send the queued broadcasts, packetised.
+* ``FLUSH``: send the queued broadcasts, packetised;
+* ``SIGNING``: sign every frame from now on with this key and timestamp floor (or stop
+  signing); the key travels only through this private pipe, never on a command line.
 
 One process frames everything, so each link keeps one MAVLink sequence and the
 loop's order of replies and telemetry. The send side's link counters and its stream
@@ -69,7 +71,9 @@ logger = logging.getLogger(__name__)
 RECORD = struct.Struct("<BBIBB")
 #: An IPv4 address and port in a record.
 ADDR = struct.Struct("<4sH")
-BROADCAST, DIRECTED, PEERS, FLUSH, STREAMS = 1, 2, 3, 4, 5
+BROADCAST, DIRECTED, PEERS, FLUSH, STREAMS, SIGNING = 1, 2, 3, 4, 5, 6
+#: A SIGNING record's body (n = 1): the 32-byte key and the timestamp floor.
+_SIGNING_BODY = struct.Struct("<32sQ")
 _FLUSH_RECORD = RECORD.pack(FLUSH, 0, 0, 0, 0)
 #: How often the send process looks at the pipe, s (a reply waits at most this long).
 POLL_S = 0.001
@@ -110,6 +114,8 @@ class Record:
     addrs: tuple[Addr, ...] = ()
     due: tuple[int, ...] = ()
     inp: TelemetryInput | None = None
+    key: bytes | None = None
+    timestamp: int = 0
 
 
 def _addr_bytes(addr: Addr) -> bytes:
@@ -134,6 +140,13 @@ def encode_streams(due: Sequence[int], inp: TelemetryInput) -> bytes:
     due = list(due)[:255]
     return (RECORD.pack(STREAMS, 0, 0, 0, len(due)) + _INPUT.pack(inp)
             + b"".join(_ID.pack(i) for i in due))
+
+
+def encode_signing(key: bytes | None, timestamp: int) -> bytes:
+    """A SIGNING record: sign with ``key`` (32 bytes) from ``timestamp`` up, or stop signing (None)."""
+    if key is None:
+        return RECORD.pack(SIGNING, 0, 0, 0, 0)
+    return RECORD.pack(SIGNING, 0, 0, 0, 1) + _SIGNING_BODY.pack(key, timestamp)
 
 
 def encode_flush() -> bytes:
@@ -180,6 +193,12 @@ def decode_records(buf: bytes) -> tuple[list[Record], int]:
                 break
             due = tuple(_ID.unpack_from(buf, ids + i * _ID.size)[0] for i in range(n))
             out.append(Record(kind, link, due=due, inp=_INPUT.unpack_from(buf, body)))
+        elif kind == SIGNING:
+            stop = body + (_SIGNING_BODY.size if n else 0)
+            if stop > end:
+                break
+            key, ts = _SIGNING_BODY.unpack_from(buf, body) if n else (None, 0)
+            out.append(Record(kind, link, key=key, timestamp=ts))
         else:
             raise ValueError(f"record kind {kind} at byte {pos}: the stream is corrupt")
         pos = stop
@@ -202,6 +221,8 @@ def apply_records(out: InlineOutbound, records: Sequence[Record]) -> None:
             link = out.links[rec.link]
             if isinstance(link, UdpLink):
                 link.set_peers(list(rec.addrs))
+        elif rec.kind == SIGNING:
+            out.set_signing(rec.key, rec.timestamp)
         else:
             out.flush()
 
@@ -267,6 +288,7 @@ class OffloadedOutbound:
         self._inline: InlineOutbound | None = None
         self._closed = False
         self._final: tuple[tuple[LinkStats, ...], dict[str, int]] | None = None
+        self._signing: tuple[bytes | None, int] = (None, 0)  # kept for a fall-back
         #: Messages dropped because the send process lagged (paced mode) or died.
         self.dropped = 0
         self._stats = _SharedStats(len(self.links))
@@ -348,6 +370,15 @@ class OffloadedOutbound:
         elif self._room():
             self._buf += encode_prepared(prepared, link, addr)
 
+    def set_signing(self, key: bytes | None, timestamp: int) -> None:
+        """Have the send process sign every frame from now on with ``key`` (None: unsigned),
+        timestamps from ``timestamp`` up; in order with the messages handed over before."""
+        self._signing = (key, timestamp)
+        if self._inline is not None:
+            self._inline.set_signing(key, timestamp)
+        else:  # never dropped: a lost key change would leave the links signing with the old key
+            self._buf += encode_signing(key, timestamp)
+
     def _room(self) -> bool:
         if self._block or len(self._buf) <= MAX_BACKLOG:
             return True
@@ -403,6 +434,8 @@ class OffloadedOutbound:
         self.dropped += 1
         self._buf.clear()
         self._inline = InlineOutbound(self.links, *self._ids)
+        if self._signing[0] is not None:
+            self._inline.set_signing(*self._signing)
         self._stop_process(timeout_s=0.0)  # dead or stalled: do not wait for it
 
     def _stop_process(self, timeout_s: float) -> None:

@@ -9,6 +9,8 @@ links do: several whole frames per datagram, at most :data:`DATAGRAM_BUDGET` byt
 never splitting a frame, which every MAVLink parser (pymavlink, MAVSDK,
 QGroundControl) reads as a byte stream. Directed replies
 go out at once, one frame per datagram, to the link and address of the request.
+Once a signing key is set (:meth:`InlineOutbound.set_signing`) every frame on every link
+is signed, link ``i`` with link id ``i`` (:class:`~mavlink_bridge.signing.Signer`).
 
 :class:`mavlink_bridge.offload.OffloadedOutbound` has the same interface
 (:class:`Outbound`) and runs an :class:`InlineOutbound` in a child process, so the
@@ -21,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from typing import Protocol
 
 from mavlink_bridge.codec import FrameEncoder, Prepared
+from mavlink_bridge.signing import Signer, SigningClock
 from mavlink_bridge.telemetry import StreamPacker, TelemetryInput
 from mavlink_bridge.transport import Addr, Link, LinkStats
 
@@ -63,6 +66,11 @@ class Outbound(Protocol):
 
     def link_stats(self) -> tuple[LinkStats, ...]:
         """Per-link counters, in link order (receive side included)."""
+        ...
+
+    def set_signing(self, key: bytes | None, timestamp: int) -> None:
+        """Sign every frame from now on with ``key`` (None: unsigned), with timestamps from
+        ``timestamp`` (10 µs units since 2015-01-01) upwards."""
         ...
 
     def close(self) -> None:
@@ -146,6 +154,13 @@ class InlineOutbound:
     def link_stats(self) -> tuple[LinkStats, ...]:
         """Each link's own counters."""
         return tuple(link.stats() for link in self.links)
+
+    def set_signing(self, key: bytes | None, timestamp: int) -> None:
+        """Sign link ``i``'s frames with ``key`` and link id ``i`` from now on (None: unsigned);
+        timestamps from ``max(timestamp, wall clock)`` upwards, strictly increasing per link."""
+        clock = SigningClock(timestamp)
+        for i, enc in enumerate(self._encoders):
+            enc.signer = None if key is None else Signer(key, i, clock)
 
     def close(self) -> None:
         """Flush, then close every link."""
