@@ -6,7 +6,8 @@ Each tick (simulated time ``t = k·dt``):
    change the firmware's state now and act from this tick's control on;
 2. scripted commands due at ``t`` (:class:`ScriptedCommand`, for deterministic tests
    and benchmarks);
-3. ``firmware.tick(measurements, dt)``: modes, laws, mixer;
+3. ``firmware.tick(measurements, dt)``: modes, laws, mixer; the optional
+   :class:`~fcu.recorder.LoopRecorder` records the tick;
 4. ``vehicle.apply(actuation)``: one period of physics;
 5. ``io.publish(snapshot, t)``: telemetry that is due (``snapshot`` is a callable that
    builds the :class:`~fcu.telemetry.Snapshot` only if something is due).
@@ -25,6 +26,7 @@ from typing import Protocol
 
 from fcu.firmware import Firmware
 from fcu.loop import LoopConfig, LoopStats, run_loop
+from fcu.recorder import LoopRecorder
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import Vehicle
@@ -79,11 +81,14 @@ class Emulator:
         The vehicle flown, of the firmware's plant (for example a nonlinear vehicle
         starting in hover in the air); default the profile's, at rest, with the
         firmware's airframe and the loop period.
+    recorder : LoopRecorder, optional
+        Records every tick (setpoint, the vehicle's true outputs, u, saturation, mode,
+        state) after the firmware's tick and before the physics step; ``fcu`` passes one.
     """
 
     def __init__(self, firmware: Firmware, config: LoopConfig, io: GroundIO | None = None,
                  script: Iterable[ScriptedCommand] = (), seed: int = 0, *,
-                 vehicle: Vehicle | None = None) -> None:
+                 vehicle: Vehicle | None = None, recorder: LoopRecorder | None = None) -> None:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
         if vehicle is not None and vehicle.plant != firmware.plant:
@@ -98,6 +103,8 @@ class Emulator:
         self._k = 0
         self._snap: Snapshot | None = None
         self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source
+        #: The loop-rate record (:class:`fcu.recorder.LoopRecorder`) fed every tick, or None.
+        self.recorder = recorder
 
     @property
     def config(self) -> LoopConfig:
@@ -140,10 +147,13 @@ class Emulator:
             while self._script and self._script[0].t_s <= now + 1e-12:
                 self._script.pop(0).action(self.firmware)
         fw = self.firmware
-        meas = self.vehicle.measurements()
+        truth = meas = self.vehicle.measurements()
         if fw.sensor_noise.enabled:
             meas = self._sensors.read(meas, fw.sensor_noise)
-        self.vehicle.apply(fw.tick(meas, dt))
+        act = fw.tick(meas, dt)
+        if self.recorder is not None:  # before the vehicle moves: the paper axes are live objects
+            self.recorder.record(self._k * dt, truth, act)
+        self.vehicle.apply(act)
         self._k += 1
         self._snap = None
         if io is not None:

@@ -1,0 +1,150 @@
+"""The loop recorder: one row per tick, what the emulator did, in fixed memory."""
+
+from __future__ import annotations
+
+import io
+import math
+import tracemalloc
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from pyulog import ULog
+
+from fcu.control import Actuation
+from fcu.emulator import Emulator, ScriptedCommand
+from fcu.firmware import Firmware
+from fcu.gains import load_gain_set
+from fcu.loop import LoopConfig
+from fcu.modes import FlightMode, VehicleState
+from fcu.paramvalues import ParamValues
+from fcu.recorder import MODE_CODES, RING_LOG_ID, ROW_BYTES, STATE_CODES, LoopRecorder, ring_ticks
+from fcu.telemetry import Snapshot
+from plant.airframe import load_airframe
+from plant.errors import ConfigError
+
+RATE_HZ = 1000.0
+
+
+def _firmware(plant: str = "paper") -> Firmware:
+    return Firmware(ParamValues.from_gains(load_gain_set(plant), load_airframe()), plant)
+
+
+def _step_script() -> list[ScriptedCommand]:
+    """Arm, then an offboard roll step of 0.1 rad at t = 0.2 s (paper plant)."""
+    def offboard(fw: Firmware) -> None:
+        fw.set_attitude_target(0.0, 0.0, None)
+        fw.set_mode(FlightMode.OFFBOARD)
+    return [ScriptedCommand(0.0, lambda fw: fw.arm()), ScriptedCommand(0.05, offboard),
+            ScriptedCommand(0.2, lambda fw: fw.set_attitude_target(0.1, 0.0, None))]
+
+
+def _data(log: bytes) -> dict[str, np.ndarray]:
+    return ULog(io.BytesIO(log)).get_dataset("fcu_loop").data
+
+
+def test_each_row_is_what_the_emulator_did_at_that_tick() -> None:
+    fw = _firmware()
+    rec = LoopRecorder(fw, 2000)
+    emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None, duration_s=1.0), script=_step_script(),
+                   recorder=rec)
+    snaps: list[Snapshot] = []
+    emu.run(after_tick=snaps.append)
+    d = _data(rec.freeze())
+    n = len(snaps)
+    assert rec.rows == n == 1000 and len(d["timestamp"]) == n
+    # Row k is tick k at t = k·dt: the snapshot after tick k carries its setpoint, u, mode and
+    # state; the vehicle's output at t is the snapshot after tick k-1 (telemetry's y at t).
+    assert list(d["timestamp"]) == [round(k * 1e6 / RATE_HZ) for k in range(n)]
+    sp = np.array([s.setpoint for s in snaps])
+    u = np.array([s.u for s in snaps])
+    y = np.array([(0.0, 0.0, 0.0, 0.0)] + [(s.roll_rad, s.pitch_rad, s.yaw_rad, s.z_m) for s in snaps[:-1]])
+    for i in range(4):
+        np.testing.assert_allclose(d[f"setpoint[{i}]"], sp[:, i].astype(np.float32), rtol=0, atol=0)
+        np.testing.assert_allclose(d[f"u[{i}]"], u[:, i].astype(np.float32), rtol=0, atol=0)
+        np.testing.assert_allclose(d[f"y[{i}]"], y[:, i].astype(np.float32), rtol=0, atol=0)
+    assert list(d["saturated"]) == [int(s.saturated) for s in snaps]
+    assert list(d["mode"]) == [MODE_CODES[s.mode] for s in snaps]
+    assert list(d["state"]) == [STATE_CODES[s.state] for s in snaps]
+    step = int(np.argmax(d["setpoint[0]"] > 0.05))
+    assert d["timestamp"][step] == 200_000  # the step instant, exact
+    assert 0.05 < d["y[0]"][-1] < 0.2  # and the response to it
+    assert d["mode"][-1] == 14
+    assert d["state"][-1] in (STATE_CODES[VehicleState.ARMED], STATE_CODES[VehicleState.AIRBORNE])
+
+
+def test_the_ring_keeps_the_last_ticks_in_fixed_memory() -> None:
+    fw = _firmware()
+    rec = LoopRecorder(fw, 500)
+    assert rec.nbytes == 500 * ROW_BYTES == 500 * 64
+    emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None, duration_s=2.0), script=_step_script(),
+                   recorder=rec)
+    emu.run()
+    assert rec.rows == 500 and rec.recorded == 2000 and rec.nbytes == 500 * 64
+    t = _data(rec.freeze())["timestamp"]
+    assert list(t) == [1000 * k for k in range(1500, 2000)]  # the last 500 ticks, oldest first
+    # A long run: the ring and whatever the recording allocates stay the same size.
+    emu.config = LoopConfig(rate_hz=RATE_HZ, speedup=None, duration_s=5.0)
+    emu.run()  # warm-up (allocator caches, the firmware's first-time paths)
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        emu.run()
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert grown < 16_384, f"{grown} bytes allocated and kept over 5000 recorded ticks"
+    assert rec.rows == 500 and rec.recorded == 12_000
+
+
+def test_as_a_log_source_it_freezes_the_ring_as_log_1() -> None:
+    fw = _firmware()
+    rec = LoopRecorder(fw, 100, version="9.9.9", utc_clock=lambda: 1_700_000_000.5)
+    emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), recorder=rec)
+    for _ in range(30):
+        emu.tick()
+    (entry,) = rec.list_logs()
+    assert (entry.id, entry.time_utc) == (RING_LOG_ID, 1_700_000_000)
+    log = rec.log_bytes(1)
+    assert log is not None and len(log) == entry.size
+    for _ in range(30):
+        emu.tick()
+    assert rec.log_bytes(1) is log  # frozen until the next list
+    ulog = ULog(io.BytesIO(log))
+    assert len(ulog.get_dataset("fcu_loop").data["timestamp"]) == 30
+    assert ulog.msg_info_dict["ver_sw"] == "9.9.9"
+    assert ulog.initial_parameters["FCU_LAW"] == fw.params.get("FCU_LAW")
+    assert set(ulog.initial_parameters) == set(fw.params.table.names())
+    assert rec.log_bytes(2) is None
+    (again,) = rec.list_logs()
+    assert again.size == entry.size + 30 * ROW_BYTES
+    rec.erase_logs()
+    assert rec.rows == 0 and rec.ring_bytes() == b""
+    empty = rec.log_bytes(1)  # listed again on demand: the definitions, no rows
+    assert empty is not None and len(empty) == entry.size - 30 * ROW_BYTES
+
+
+def test_an_unrecordable_value_never_raises() -> None:
+    fw = SimpleNamespace(setpoint=[1e39, -1e39, math.nan, 0.5], mode=FlightMode.OFFBOARD,
+                         state=VehicleState.AIRBORNE, params=_firmware().params)
+    rec = LoopRecorder(fw, 4)
+    axis = SimpleNamespace(y=2.0)
+    rec.record(0.001, {"roll": axis}, Actuation((1e300, 0.0, 0.0, 0.0), None, True))
+    fw.mode = "a mode without a code"
+    rec.record(0.002, {}, Actuation((0.0, 0.0, 0.0, 0.0), None, False))
+    d = _data(rec.freeze())
+    assert list(d["timestamp"]) == [1000, 2000]
+    assert d["setpoint[0]"][0] == math.inf and d["setpoint[1]"][0] == -math.inf
+    assert math.isnan(d["setpoint[2]"][0]) and d["u[0]"][0] == math.inf
+    assert d["y[0]"][0] == 2.0 and math.isnan(d["y[1]"][0]) and math.isnan(d["y[0]"][1])
+    assert list(d["mode"]) == [14, 255] and list(d["saturated"]) == [1, 0]
+
+
+def test_ring_length() -> None:
+    assert ring_ticks(120.0, 1000.0) == 120_000
+    assert ring_ticks(0.0, 1000.0) == 0
+    for bad in (-1.0, math.nan, 601.0):
+        with pytest.raises(ConfigError):
+            ring_ticks(bad, 1000.0)
+    with pytest.raises(ConfigError):
+        LoopRecorder(_firmware(), 0)
