@@ -16,7 +16,7 @@ What the emulator does, per link (``docs/mavlink.md``, "Signing"), as PX4 and Ar
   A signed frame is checked on every link: a bad signature, a signature with no key to
   check it against, a timestamp not newer than the last one of its stream (link id,
   system, component: a replay) or, for a stream not seen yet, more than
-  :data:`NEW_STREAM_TOLERANCE` behind our clock, is refused. On a link that requires
+  :data:`NEW_STREAM_TOLERANCE` behind our *reference* time (below), is refused. On a link that requires
   signing an unsigned frame is refused too, except :data:`UNSIGNED_ALLOWED`
   (RADIO_STATUS: ArduPilot's list; PX4 also lets HEARTBEAT through, but here a
   ground station's HEARTBEAT resets the data-link-loss failsafe, so it must be signed).
@@ -27,11 +27,13 @@ What the emulator does, per link (``docs/mavlink.md``, "Signing"), as PX4 and Ar
   loopback link that does not require signing (ArduPilot trusts its USB channel, a local
   cable, the same way); never while armed (PX4). An all-zero key and timestamp turns
   signing off. The key is written to the key file (:class:`KeyStore`).
-* **Restarts**: our timestamp and every stream's last timestamp are saved beside the key
-  file at a bounded rate, off the control loop (:class:`StateSaver`); on start the clock
-  runs from ``max(wall clock, saved + RESTART_MARGIN)`` (ArduPilot saves every 30 s and
-  adds a minute), and the streams' saved timestamps keep refusing the frames heard
-  before the restart.
+* **Restarts**: our timestamp, our reference time and every stream's last timestamp are
+  saved beside the key file at a bounded rate, off the control loop (:class:`StateSaver`).
+  On start our (outgoing) clock runs from ``max(wall clock, saved + RESTART_MARGIN)``
+  (ArduPilot saves every 30 s and adds a minute), and the streams' saved timestamps keep
+  refusing the frames heard before the restart. The reference time that judges a new
+  stream's age is ``max(wall clock, saved reference)``, without the margin: a clock a
+  minute ahead would make a fresh ground station's first frame look a minute old.
 
 This module is pure Python on bytes (``hashlib``); :mod:`mavlink_bridge.codec` frames with
 it, and nothing here imports pymavlink.
@@ -183,7 +185,7 @@ class Verdict(Enum):
     REPLAYED = "replayed"
     """Timestamp not newer than the last of its stream: refused."""
     STALE = "stale_timestamp"
-    """A new stream whose timestamp is more than :data:`NEW_STREAM_TOLERANCE` behind our clock: refused."""
+    """A new stream whose timestamp is more than :data:`NEW_STREAM_TOLERANCE` behind our reference time."""
 
     @property
     def accepted(self) -> bool:
@@ -197,9 +199,20 @@ StreamKey = tuple[int, int, int]
 
 @dataclass(frozen=True)
 class SigningState:
-    """What is saved beside the key file: our timestamp and every stream's last one."""
+    """What is saved beside the key file (10 µs units since 2015-01-01).
+
+    Attributes
+    ----------
+    timestamp : int
+        Our outgoing clock.
+    reference : int
+        Our reference time (the latest wall-clock time known).
+    streams : Mapping
+        Each stream's last accepted timestamp.
+    """
 
     timestamp: int = 0
+    reference: int = 0
     streams: Mapping[StreamKey, int] = field(default_factory=dict)
 
 
@@ -215,7 +228,9 @@ class SigningSession:
     trusted : sequence of bool
         Per link: whether an unsigned SETUP_SIGNING is accepted there (see :func:`trusted_links`).
     clock : SigningClock
-        Our timestamp.
+        Our timestamp (outgoing frames, SETUP_SIGNING's initial timestamp).
+    reference : SigningClock
+        The time a new stream's first timestamp is judged against (default: the wall clock).
     streams : mapping
         Saved stream timestamps (:class:`SigningState`).
     store : KeyStore or None
@@ -223,7 +238,8 @@ class SigningSession:
     """
 
     def __init__(self, key: bytes | None, required: Sequence[bool], *, trusted: Sequence[bool] | None = None,
-                 clock: SigningClock | None = None, streams: Mapping[StreamKey, int] | None = None,
+                 clock: SigningClock | None = None, reference: SigningClock | None = None,
+                 streams: Mapping[StreamKey, int] | None = None,
                  store: KeyStore | None = None) -> None:
         self._key: bytes | None = None
         self._keyed: hashlib._Hash | None = None
@@ -234,6 +250,7 @@ class SigningSession:
         if len(self.trusted) != len(self.required):
             raise ConfigError("signing: one 'trusted' flag per link")
         self.clock = clock if clock is not None else SigningClock()
+        self.reference = reference if reference is not None else SigningClock()
         self._streams: dict[StreamKey, int] = dict(streams or {})
         self._store = store
         self._lock = threading.Lock()
@@ -295,7 +312,7 @@ class SigningSession:
             if last is not None:
                 if ts <= last:
                     return Verdict.REPLAYED
-            elif ts + NEW_STREAM_TOLERANCE < self.clock.now():
+            elif ts + NEW_STREAM_TOLERANCE < self.reference.now():
                 return Verdict.STALE
             self._streams[stream] = ts
             if last is None and len(self._streams) > MAX_STREAMS:
@@ -346,7 +363,7 @@ class SigningSession:
     def state(self) -> SigningState:
         """A copy of what is saved beside the key file."""
         with self._lock:
-            return SigningState(self.clock.now(), dict(self._streams))
+            return SigningState(self.clock.now(), self.reference.now(), dict(self._streams))
 
 
 def trusted_links(required: Sequence[bool], loopback: Sequence[bool]) -> tuple[bool, ...]:
@@ -455,11 +472,17 @@ class KeyStore:
     def load(self) -> tuple[bytes | None, SigningState]:
         """The key (None if there is none yet) and the saved state (timestamp: the largest saved)."""
         key, floor = read_key_file(self.path)
-        state = SigningState(floor, {})
+        try:
+            if key is not None and self.path.stat().st_mode & 0o077:
+                logger.warning("signing key %s can be read by other users (chmod 600 it)", self.path)
+        except OSError:
+            pass
+        state = SigningState(floor, floor, {})
         try:
             data = json.loads(self.state_path.read_text())
             streams = {(int(a), int(b), int(c)): int(ts) for a, b, c, ts in data.get("streams", [])}
-            state = SigningState(max(floor, int(data.get("timestamp", 0))), streams)
+            state = SigningState(max(floor, int(data.get("timestamp", 0))),
+                                 max(floor, int(data.get("reference", 0))), streams)
         except FileNotFoundError:
             pass
         except (OSError, ValueError, TypeError, AttributeError) as exc:
@@ -478,19 +501,20 @@ class KeyStore:
     def save_state(self, state: SigningState) -> None:
         """Write ``state`` beside the key file. Raises OSError."""
         streams = sorted([*k, ts] for k, ts in state.streams.items())
-        text = json.dumps({"timestamp": state.timestamp, "streams": streams})
+        text = json.dumps({"timestamp": state.timestamp, "reference": state.reference, "streams": streams})
         _write_atomic(self.state_path, text.encode())
 
 
 def open_session(path: Path, required: Sequence[bool],
                  trusted: Sequence[bool]) -> tuple[SigningSession, KeyStore]:
     """A session from the key file ``path`` and its saved state (clock from
-    ``max(wall clock, saved + RESTART_MARGIN)``). Raises ConfigError for an unreadable key."""
+    ``max(wall clock, saved + RESTART_MARGIN)``, reference from ``max(wall clock, saved)``).
+    Raises ConfigError for an unreadable key."""
     store = KeyStore(path)
     key, state = store.load()
     floor = state.timestamp + RESTART_MARGIN if state.timestamp else 0
     session = SigningSession(key, required, trusted=trusted, clock=SigningClock(floor),
-                             streams=state.streams, store=store)
+                             reference=SigningClock(state.reference), streams=state.streams, store=store)
     return session, store
 
 
