@@ -99,14 +99,14 @@ def parse_datagram(data: bytes) -> tuple[list[mav.MAVLink_message], bool]:
     return msgs, parser.buf_len() > 0
 
 
-def raw_frame(msg: mav.MAVLink_message) -> bytes:
+def raw_frame(msg: mav.MAVLink_message) -> bytes | bytearray:
     """The whole frame ``msg`` was decoded from, header to signature (what signing checks).
 
     The parsers here hold no key, so pymavlink decodes a signed frame without judging its
     signature and keeps it in the frame (:meth:`mavlink_bridge.signing.SigningSession.check`
     judges it).
     """
-    return bytes(msg.get_msgbuf())
+    return msg.get_msgbuf()
 
 
 class StreamParser:

@@ -280,7 +280,7 @@ class SigningSession:
         """Incremented whenever the saved state would differ (:class:`StateSaver` polls it)."""
         return self._changes
 
-    def check(self, link: int, frame: bytes) -> Verdict:
+    def check(self, link: int, frame: bytes | bytearray) -> Verdict:
         """Whether the raw MAVLink 2 ``frame`` that arrived on ``link`` may be acted on (module docstring).
 
         Parameters
