@@ -18,6 +18,8 @@ The table, in its stable order (the MAVLink ``param_index``):
   3 land; 2 is refused).
 * **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
   standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
+* **Logging** — ``SDLOG_RING_S``: seconds of the loop-rate record (:mod:`fcu.recorder`), read
+  at start; 0 turns it off (not a PX4 name: PX4's ``SDLOG_*`` configure its file logger).
 * **Gains** of every law on every axis, one parameter per entry of the law's gain
   schema (:attr:`fcu.laws.Law.gains`, in schema order), named
   ``<PREFIX>_<A>_<SUFFIX>``: the law's :attr:`~fcu.laws.Law.param_prefix`, the axis
@@ -297,6 +299,9 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "altitude measurement noise, standard deviation", "Simulator"),
         ParamSpec("SIM_NOISE_VZ", "REAL32", 0.0, 0.0, 1.0, "m/s",
                   "climb rate measurement noise, standard deviation", "Simulator"),
+        ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
+                  "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
+                  "served as log 1); 0 = off; read at start (64 bytes per tick)", "SD Logging"),
     ]
     for law in Law:
         for axis in AXES:

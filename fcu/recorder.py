@@ -144,13 +144,14 @@ class LoopRecorder:
         parameters a frozen log carries.
     capacity : int
         Rows kept (ticks); at least 1 (:func:`ring_ticks`).
-    version : str
-        The software version written as the log's ``ver_sw``.
+    version : str, optional
+        The software version written as the log's ``ver_sw`` (default: the installed
+        ``fcu-emulator`` package's, read at the first freeze).
     utc_clock : callable
         Wall clock, s since 1970 (the listed log's ``time_utc``).
     """
 
-    def __init__(self, firmware: RecordedFirmware, capacity: int, *, version: str = "",
+    def __init__(self, firmware: RecordedFirmware, capacity: int, *, version: str | None = None,
                  utc_clock: Callable[[], float] = time.time) -> None:
         if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1:
             raise ConfigError(f"recorder capacity must be a positive number of ticks, got {capacity!r}")
@@ -243,9 +244,20 @@ class LoopRecorder:
         params = self._fw.params
         specs = params.table
         return ulog_bytes(
-            timestamp_us=t0, info={"sys_name": "fcu-emulator", "ver_sw": self._version},
+            timestamp_us=t0, info={"sys_name": "fcu-emulator", "ver_sw": self._software_version()},
             params=((s.name, params.get(s.name), s.kind) for s in specs),
             topics={FCU_LOOP_MSG_ID: FCU_LOOP}, data=parts)
+
+    def _software_version(self) -> str:
+        if self._version is None:
+            # Read on first use: importlib.metadata costs ~20 ms, which start-up need not pay.
+            from importlib import metadata
+
+            try:
+                self._version = metadata.version("fcu-emulator")
+            except metadata.PackageNotFoundError:
+                self._version = ""
+        return self._version
 
     def list_logs(self) -> tuple[LogEntry, ...]:
         """Freeze the ring as log :data:`RING_LOG_ID` (replacing the last frozen copy) and list it."""

@@ -12,8 +12,8 @@ bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``pub
   ``target_system``/``target_component`` set to its sender.
 * :meth:`MavlinkBridge.publish` sends the streams of
   :data:`mavlink_bridge.telemetry.STREAMS` that are due by simulated time, pending
-  one-shot replies, the next batch of a parameter list, and STATUSTEXT for the
-  firmware's events.
+  one-shot replies, the next batch of a parameter list or of a log download
+  (:mod:`mavlink_bridge.logs`), and STATUSTEXT for the firmware's events.
 
 The bridge hands the due streams with their input (the sanitised snapshot, mode,
 state, home), and every other message packed once (:class:`~mavlink_bridge.codec.Prepared`),
@@ -59,7 +59,8 @@ from fcu.telemetry import Snapshot
 from mavlink_bridge.codec import Prepared, mav, parse_datagram
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
 from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
-from mavlink_bridge.interfaces import FirmwareLike
+from mavlink_bridge.interfaces import FirmwareLike, LogSource
+from mavlink_bridge.logs import LOG_BATCH, LogServer
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
@@ -158,6 +159,11 @@ class MavlinkBridge:
         Datagrams read per link per :meth:`poll`.
     param_batch : int
         PARAM_VALUEs sent per :meth:`publish` while a list is requested.
+    logs : LogSource, optional
+        The vehicle's logs for the log protocol (:mod:`mavlink_bridge.logs`;
+        ``fcu`` passes its :class:`fcu.recorder.LoopRecorder`); None: no logs.
+    log_batch : int
+        LOG_ENTRY / LOG_DATA messages sent per link service while a download runs.
     outbound : callable
         ``(links, sysid, compid) -> Outbound``: frames and sends (default
         :class:`~mavlink_bridge.outbound.InlineOutbound`, in this process).
@@ -166,6 +172,7 @@ class MavlinkBridge:
     def __init__(self, firmware: FirmwareLike, links: Iterable[Link], *, sysid: int = 1, compid: int = 1,
                  home: tuple[float, float, float] = DEFAULT_HOME, loop_rate_hz: float,
                  recv_batch: int = RECV_BATCH, param_batch: int = PARAM_BATCH,
+                 logs: LogSource | None = None, log_batch: int = LOG_BATCH,
                  outbound: Callable[[tuple[Link, ...], int, int], Outbound] = InlineOutbound) -> None:
         if not (1 <= sysid <= 255 and 1 <= compid <= 255):
             raise ConfigError(f"sysid and compid must be 1..255, got {sysid}, {compid}")
@@ -193,6 +200,7 @@ class MavlinkBridge:
         self._scheduler = StreamScheduler((StreamRate(s.msg_id, s.default_rate_hz) for s in STREAMS),
                                           loop_rate_hz)
         self._params: ParamServer[Sender] = ParamServer(firmware, param_batch)
+        self._logs: LogServer[Sender] = LogServer(logs, log_batch)
         self._source: Callable[[], Snapshot] | None = None
         self._raw: Snapshot | None = None  # the snapshot _clean was made from
         self._clean: Snapshot | None = None
@@ -292,6 +300,10 @@ class MavlinkBridge:
                     self._send_to(dest, msg)
             if self._texts or self._firmware.has_events:
                 self._flush_texts()
+        if flush and self._logs.busy:  # once per link service, so a download never floods the loop
+            for dest, prepared in self._logs.pump():
+                self._out.send_to(dest.link, dest.addr, prepared)
+                self._tally.add("sent")
         if flush and self._out.queued:
             self._out.flush()
         self._plan_next_publish()
@@ -553,6 +565,26 @@ class MavlinkBridge:
         if outcome.refusal:
             self._refuse(outcome.refusal, outcome.reason)
 
+    def _on_log_request_list(self, msg: Any, sender: Sender) -> None:
+        if self._for_us(msg.target_system, msg.target_component):
+            refusal = self._logs.request_list(sender, int(msg.start), int(msg.end))
+            if refusal:
+                self._refuse(refusal)
+
+    def _on_log_request_data(self, msg: Any, sender: Sender) -> None:
+        if self._for_us(msg.target_system, msg.target_component):
+            refusal = self._logs.request_data(sender, int(msg.id), int(msg.ofs), int(msg.count))
+            if refusal:
+                self._refuse(refusal)
+
+    def _on_log_request_end(self, msg: Any, sender: Sender) -> None:
+        if self._for_us(msg.target_system, msg.target_component):
+            self._logs.end(sender)
+
+    def _on_log_erase(self, msg: Any, sender: Sender) -> None:
+        if self._for_us(msg.target_system, msg.target_component):
+            self._logs.erase()
+
     def _on_mission_request_list(self, msg: Any, sender: Sender) -> None:
         if self._for_us(msg.target_system, msg.target_component):
             self._send_to(sender, mav.MAVLink_mission_count_message(sender.sysid, sender.compid, 0,
@@ -639,5 +671,15 @@ ACCEPTED: tuple[Accepted, ...] = (
     Accepted("FILE_TRANSFER_PROTOCOL", mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
              "MAVLink-FTP: NAK FileNotFound to every request (no file system)",
              MavlinkBridge._on_file_transfer_protocol),
+    Accepted("LOG_REQUEST_LIST", mav.MAVLINK_MSG_ID_LOG_REQUEST_LIST,
+             "freeze the loop record as log 1 (ULog); one LOG_ENTRY per log in start..end, spread over ticks",
+             MavlinkBridge._on_log_request_list),
+    Accepted("LOG_REQUEST_DATA", mav.MAVLINK_MSG_ID_LOG_REQUEST_DATA,
+             "LOG_DATA of 90 bytes from ofs, count bytes (0xFFFFFFFF: to the end), spread over ticks; "
+             "replaces the requester's transfer", MavlinkBridge._on_log_request_data),
+    Accepted("LOG_REQUEST_END", mav.MAVLINK_MSG_ID_LOG_REQUEST_END,
+             "stop the requester's log transfer", MavlinkBridge._on_log_request_end),
+    Accepted("LOG_ERASE", mav.MAVLINK_MSG_ID_LOG_ERASE,
+             "drop the frozen log and empty the loop record", MavlinkBridge._on_log_erase),
 )
 _DISPATCH: Mapping[int, Accepted] = MappingProxyType({a.msg_id: a for a in ACCEPTED})

@@ -1,7 +1,8 @@
 """What the bridge needs of the firmware, its parameters and its airframe (structural types).
 
 :class:`fcu.firmware.Firmware`, :class:`fcu.paramvalues.ParamValues`,
-:class:`fcu.paramtable.ParamTable` and :class:`plant.airframe.Airframe` satisfy these;
+:class:`fcu.paramtable.ParamTable`, :class:`plant.airframe.Airframe` and
+:class:`fcu.recorder.LoopRecorder` (the logs, :class:`LogSource`) satisfy these;
 tests may pass small fakes. Only vocabulary types appear here (:mod:`fcu.modes`,
 :mod:`fcu.events`, :mod:`fcu.paramspec`), so importing the bridge does not import the
 firmware or its numerical stack (the parameter values' typed views need it).
@@ -9,6 +10,7 @@ firmware or its numerical stack (the parameter values' typed views need it).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 from fcu.events import EventSource
@@ -79,6 +81,42 @@ class AirframeLike(Protocol):
     @property
     def omega_max_radps(self) -> float:
         """Highest rotor speed, rad/s: full scale of SERVO_OUTPUT_RAW."""
+        ...
+
+
+class LogEntryLike(Protocol):
+    """One log a :class:`LogSource` offers (:class:`fcu.recorder.LogEntry`)."""
+
+    @property
+    def id(self) -> int:
+        """Log id, from 1."""
+        ...
+
+    @property
+    def size(self) -> int:
+        """Bytes."""
+        ...
+
+    @property
+    def time_utc(self) -> int:
+        """When it was made, s since 1970 (UTC); 0 if unknown."""
+        ...
+
+
+class LogSource(Protocol):
+    """The vehicle's logs as bytes, for the log protocol (:class:`fcu.recorder.LoopRecorder`:
+    its loop-rate record as a ULog file)."""
+
+    def list_logs(self) -> Sequence[LogEntryLike]:
+        """The logs offered now; a source of live data freezes a copy here (once per call)."""
+        ...
+
+    def log_bytes(self, log_id: int) -> bytes | None:
+        """The content of log ``log_id`` as last listed; None if there is no such log."""
+        ...
+
+    def erase_logs(self) -> None:
+        """Erase every log."""
         ...
 
 

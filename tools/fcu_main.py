@@ -39,6 +39,8 @@ from tools.cli import fail
 
 if TYPE_CHECKING:  # imported by build (see there)
     from fcu.emulator import Emulator
+    from fcu.firmware import Firmware
+    from fcu.recorder import LoopRecorder
 
 logger = logging.getLogger("fcu")
 
@@ -157,7 +159,16 @@ def build(args: argparse.Namespace) -> Emulator:
     config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
                         io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
     firmware = Firmware(values, args.plant)
-    return Emulator(firmware, config, seed=args.seed)
+    return Emulator(firmware, config, seed=args.seed, recorder=_recorder(firmware, args.rate))
+
+
+def _recorder(firmware: Firmware, rate_hz: float) -> LoopRecorder | None:
+    """The loop-rate record of the last ``SDLOG_RING_S`` seconds (None when 0), which the
+    bridge serves as log 1 of the log protocol (the ground tool grades a step from it)."""
+    from fcu.recorder import LoopRecorder, ring_ticks
+
+    ticks = ring_ticks(float(firmware.params.get("SDLOG_RING_S")), rate_hz)
+    return LoopRecorder(firmware, ticks) if ticks else None
 
 
 def _links(args: argparse.Namespace) -> list[str]:
@@ -191,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             outbound = starting.result() if starting is not None else None
         if outbound is not None:
             bridge = MavlinkBridge(emulator.firmware, links, sysid=sysid, compid=1,
-                                   home=args.home, loop_rate_hz=args.rate,
+                                   home=args.home, loop_rate_hz=args.rate, logs=emulator.recorder,
                                    outbound=lambda *_: outbound)
             emulator.io = bridge
     except (EmulatorError, OSError) as exc:
