@@ -350,7 +350,7 @@ class SigningSession:
         off = not any(key) and initial_timestamp == 0
         if not any(key) and not off:
             return False, "SETUP_SIGNING refused: an all-zero key (with timestamp 0 it turns signing off)"
-        try:
+        try:  # written at once, in the loop: SETUP_SIGNING is accepted only disarmed
             self._store.save_key(None if off else key)
         except ConfigError as exc:
             return False, f"SETUP_SIGNING failed: {exc}"
