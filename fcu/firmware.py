@@ -507,6 +507,11 @@ class Firmware:
         self._event(Severity.WARNING, why)
         return result, why
 
+    def report(self, severity: Severity, text: str) -> None:
+        """Queue an event from another part of the vehicle (the parameter saver's warnings)
+        for the ground station (STATUSTEXT); call it from the loop's thread, as the tick."""
+        self._event(severity, text)
+
     def _event(self, severity: Severity, text: str) -> None:
         logger.info("%s", text)
         self._events.append(Event(severity, text))  # the oldest goes when 64 are unread

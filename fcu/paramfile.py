@@ -8,6 +8,14 @@ parameter in table order::
     FCU_LAW: 5  # active control law on every axis Values: 0 (PID), 1 (PD), ...
     MIS_TAKEOFF_ALT: 2.5  # [m] takeoff altitude above the takeoff point
 
+A file whose mode has no write permission (``chmod a-w``) is the user's way of fixing
+the parameters: :func:`save_values` refuses to replace it (even for root, whom the
+rename would not stop). :func:`check_path` refuses, before anything starts, a path
+that no run could use (no such directory, a directory, not a regular file).
+:func:`save_values` formats each value itself (as PyYAML's ``safe_dump`` does, a
+hundredth of its time) because it runs beside the 1 kHz loop
+(:mod:`fcu.paramsaver`), whose thread waits for the interpreter while it formats.
+
 Examples
 --------
 >>> import tempfile
@@ -26,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import stat
 import tempfile
@@ -103,6 +112,86 @@ def load_values(path: str | Path, values: ParamValues) -> ParamValues:
     return loaded
 
 
+def check_path(path: str | Path) -> bool:
+    """Refuse a parameter file path that no run could use; say whether the file exists.
+
+    Checked before anything starts, so a bad ``--params`` is one line and exit 2
+    instead of a failed save in flight. A missing file in an existing directory is
+    fine (the first save creates it); whether it can be written is only known by
+    writing (a full disk, a read-only mount), so that is the saver's to report.
+
+    Parameters
+    ----------
+    path : str or Path
+        The parameter file.
+
+    Returns
+    -------
+    bool
+        True if the file exists (and is a regular file, to be loaded).
+
+    Raises
+    ------
+    ConfigError
+        With the one-line reason: the directory does not exist or is not a
+        directory, the path is a directory or not a regular file.
+    """
+    p = Path(path)
+    parent = p.parent
+    if p.is_dir():
+        raise ConfigError(f"{p}: is a directory, not a parameter file")
+    if not parent.exists():
+        raise ConfigError(f"{p}: directory {parent} does not exist")
+    if not parent.is_dir():
+        raise ConfigError(f"{p}: {parent} is not a directory")
+    if p.exists() and not p.is_file():
+        raise ConfigError(f"{p}: not a regular file")
+    return p.exists()
+
+
+def unwritable(path: str | Path) -> str | None:
+    """Why saving to ``path`` will fail, if that can be told without writing (else None).
+
+    A read-only file (no write permission bit, see the module docstring) or a directory
+    this process may not write to. A full disk or a read-only mount only shows when
+    writing (:func:`save_values` raises then).
+    """
+    p = Path(path)
+    try:
+        if p.exists():
+            mode = stat.S_IMODE(p.stat().st_mode)
+            if not mode & 0o222 or not os.access(p, os.W_OK):
+                return f"{p}: read-only file (mode {mode:04o})"
+        if not os.access(p.parent, os.W_OK | os.X_OK):
+            return f"{p}: directory {p.parent} is not writable"
+    except OSError as exc:
+        return f"{p}: {exc.strerror or exc}"
+    return None
+
+
+def format_values(values: ParamValues) -> str:
+    """The parameter file's text for ``values`` (see the module docstring)."""
+    lines = ["# FCU parameters (fcu.paramfile), written by fcu; load with --params.\n"]
+    for s, value in zip(values.table, values.values, strict=True):
+        unit = f"[{s.unit}] " if s.unit else ""
+        choices = f" Values: {s.values_text()}." if s.values else ""
+        lines.append(f"{s.name}: {_scalar(value)}  # {unit}{s.description}{choices}\n")
+    return "".join(lines)
+
+
+def _scalar(value: float | int) -> str:
+    """``value`` as PyYAML's ``safe_dump`` writes it (YAML 1.1: a float needs a dot, so
+    ``1e-09`` is ``1.0e-09``); values are finite (:class:`ParamValues` checks)."""
+    if type(value) is int:
+        return str(value)
+    text = repr(float(value)).lower()
+    if not math.isfinite(value):
+        return yaml.safe_dump(value).split("\n", 1)[0]
+    if "." not in text and "e" in text:
+        text = text.replace("e", ".0e", 1)
+    return text
+
+
 def save_values(path: str | Path, values: ParamValues) -> None:
     """Write every value to a YAML file, atomically, in table order.
 
@@ -110,8 +199,8 @@ def save_values(path: str | Path, values: ParamValues) -> None:
     fsynced, then renamed over ``path`` (``os.replace``): a crash or error leaves
     either the old file or the new one, never a torn one. Each line is
     ``NAME: value  # [unit] description`` (and the allowed values of an enumerated
-parameter); values are plain YAML ints and floats. An
-    existing file keeps its permissions.
+    parameter); values are plain YAML ints and floats. An existing file keeps its
+    permissions; a read-only one (see :func:`unwritable`) is never replaced.
 
     Raises
     ------
@@ -119,21 +208,17 @@ parameter); values are plain YAML ints and floats. An
         If the file cannot be written (the old file is left as it was).
     """
     p = Path(path)
-    lines = ["# FCU parameters (fcu.paramfile), written by fcu; load with --params.\n"]
-    for s, value in zip(values.table, values.values, strict=True):
-        entry = yaml.safe_dump({s.name: value}, default_flow_style=False).rstrip("\n")
-        unit = f"[{s.unit}] " if s.unit else ""
-        choices = f" Values: {s.values_text()}." if s.values else ""
-        lines.append(f"{entry}  # {unit}{s.description}{choices}\n")
-    text = "".join(lines)
+    text = format_values(values)
     tmp: str | None = None
     try:
+        mode = stat.S_IMODE(p.stat().st_mode) if p.exists() else 0o644
+        if p.exists() and (not mode & 0o222 or not os.access(p, os.W_OK)):
+            raise ConfigError(f"{p}: read-only file (mode {mode:04o}): not replaced")
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
-        mode = stat.S_IMODE(p.stat().st_mode) if p.exists() else 0o644
         os.chmod(tmp, mode)
         os.replace(tmp, p)
         tmp = None
@@ -161,4 +246,4 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-__all__ = ["load_values", "save_values"]
+__all__ = ["check_path", "format_values", "load_values", "save_values", "unwritable"]

@@ -12,8 +12,17 @@ lives in ``tools`` because that is the layer above both ``fcu`` and the bridge: 
 never imports the bridge, so a root inside ``fcu`` would be an import running up the
 layers. ``python -m fcu`` reaches it through the entry shim :mod:`fcu.__main__`.
 
-Exit codes: 0 after a clean stop (``--duration`` reached, Ctrl-C or SIGTERM; params
-saved, sockets closed), 2 for bad usage or input (one line on stderr).
+Exit codes: 0 after a clean stop (``--duration`` reached, Ctrl-C or SIGTERM; sockets
+closed), 2 for bad usage or input (one line on stderr, before flying: a ``--params`` path
+in no directory, a directory, an unreadable or invalid file).
+
+Parameters (``--params FILE``) are saved off the loop by :class:`fcu.paramsaver.ParamSaver`
+when they change; a failed save in flight is a STATUSTEXT warning, counted and retried,
+never an exit. At exit the values are saved only if they changed since the last save
+(an unchanged run leaves the file untouched). A final save that fails is one warning line
+on stderr and the exit code stays 0: the run itself ended cleanly, the failures were
+reported as they happened, and the file keeps the last values saved (nothing recorded
+is lost); an exit code would make a supervisor restart a vehicle that is fine.
 """
 
 from __future__ import annotations
@@ -40,14 +49,14 @@ from tools.cli import fail
 if TYPE_CHECKING:  # imported by build (see there)
     from fcu.emulator import Emulator
     from fcu.firmware import Firmware
+    from fcu.paramsaver import ParamSaver
+    from fcu.paramvalues import ParamValues
     from fcu.recorder import LoopRecorder
 
 logger = logging.getLogger("fcu")
 
 GCS_PORT = 14550
 API_PORT = 14540
-#: Simulated seconds between checks for changed parameters to persist.
-PERSIST_EVERY_S = 0.5
 
 
 def _speedup(text: str) -> float | None:
@@ -107,7 +116,7 @@ def _check_ids(args: argparse.Namespace) -> None:
         raise EmulatorError(f"--instance must be 0..254, got {args.instance}")
 
 
-def build(args: argparse.Namespace) -> Emulator:
+def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
     """Parameters, firmware and emulator from the parsed arguments (no I/O opened).
 
     The parameter values are the gain set's and the airframe's defaults, with
@@ -123,6 +132,9 @@ def build(args: argparse.Namespace) -> Emulator:
     -------
     fcu.emulator.Emulator
         The firmware (with those values in force) and its vehicle, with no ``io`` yet.
+    ParamValues or None
+        The values the ``--params`` file holds (before ``--law``), None if there is none:
+        what a save at exit compares with.
 
     Raises
     ------
@@ -137,11 +149,12 @@ def build(args: argparse.Namespace) -> Emulator:
     from fcu.gains import GainSet, default_gain_set, load_gain_set
     from fcu.laws import Law
     from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
-    from fcu.paramfile import load_values
+    from fcu.paramfile import check_path, load_values, unwritable
     from fcu.paramvalues import ParamValues
     from plant.airframe import load_airframe
 
     _check_ids(args)
+    exists = check_path(args.params) if args.params is not None else False
     law = Law.parse(args.law or "pd2lqr")
     gains: GainSet
     if args.gains is None:
@@ -152,14 +165,19 @@ def build(args: argparse.Namespace) -> Emulator:
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant, "
                             f"not --plant {args.plant}")
     values = ParamValues.from_gains(gains, load_airframe()).with_value("FCU_LAW", int(law))
-    if args.params is not None and args.params.exists():
-        values = load_values(args.params, values)
-        if args.law is not None:  # an explicit --law wins over the file
-            values = values.with_value("FCU_LAW", int(law))
+    on_disk: ParamValues | None = None
+    if args.params is not None:
+        if exists:
+            values = on_disk = load_values(args.params, values)
+            if args.law is not None:  # an explicit --law wins over the file
+                values = values.with_value("FCU_LAW", int(law))
+        why = unwritable(args.params)
+        if why is not None:
+            logger.warning("%s: parameter changes will not be saved", why)
     config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
                         io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
     firmware = Firmware(values, args.plant)
-    return Emulator(firmware, config, seed=args.seed, recorder=_recorder(firmware, args.rate))
+    return Emulator(firmware, config, seed=args.seed, recorder=_recorder(firmware, args.rate)), on_disk
 
 
 def _recorder(firmware: Firmware, rate_hz: float) -> LoopRecorder | None:
@@ -194,7 +212,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="fcu-outbound") as pool:
             starting: Future[Outbound] | None = pool.submit(make, tuple(links), sysid, 1) if links else None
             try:
-                emulator = build(args)
+                emulator, on_disk = build(args)
             except BaseException:
                 if starting is not None:
                     _discard(starting)
@@ -222,38 +240,50 @@ def main(argv: Sequence[str] | None = None) -> int:
     speed = "max" if args.speedup is None else f"{args.speedup:g}"
     logger.info("running: plant %s, law %s, %g Hz, speedup %s, links %s", args.plant,
                 emulator.firmware.law.label, args.rate, speed, ", ".join(_links(args)) or "none")
-    from fcu.paramfile import save_values  # loaded by build already (see there)
+    from fcu.paramsaver import ParamSaver  # its imports are loaded by build already (see there)
 
     firmware = emulator.firmware
-    saved = firmware.params
-    every = max(1, round(PERSIST_EVERY_S * args.rate))
-
-    def persist() -> None:
-        # Save changed parameters every PERSIST_EVERY_S of simulated time, atomically. The
-        # values are immutable and replaced by every change: a new object is a change.
-        nonlocal saved
-        if args.params is not None and round(emulator.t_s * args.rate) % every == 0 \
-                and firmware.params is not saved:
-            values = firmware.params
-            save_values(args.params, values)
-            saved = values
-
+    param_saver = ParamSaver(args.params, on_disk) if args.params is not None else None
     status = 0
     try:
-        stats = emulator.run(stop, on_tick=persist)
+        hook = persist_hook(firmware, param_saver) if param_saver is not None else None
+        stats = emulator.run(stop, on_tick=hook)
         logger.info("stopped after %d ticks, %d late, %d overruns",
                     stats.ticks, stats.late_ticks, stats.overruns)
     except EmulatorError as exc:
         status = fail("fcu", exc)
     finally:
-        if args.params is not None:
-            try:
-                save_values(args.params, firmware.params)
-            except EmulatorError as exc:
-                status = fail("fcu", exc)
+        if param_saver is not None:
+            problem = param_saver.close(firmware.params)
+            if problem is not None:
+                sys.stderr.write(f"fcu: warning: {' '.join(problem.splitlines())}\n")
+            logger.info("parameters: %d save(s), %d failed", param_saver.saves, param_saver.failures)
         if bridge is not None:
             bridge.close()  # sends what is queued, stops the send process, closes the links
     return status
+
+
+def persist_hook(firmware: Firmware, saver: ParamSaver) -> Callable[[], None]:
+    """The per-tick hook that hands changed parameters to ``saver`` and its reports to the firmware.
+
+    The values in force are immutable and replaced by every change, so a new object is a
+    change: the tick costs an identity test and an attribute read, and the saving itself
+    runs on the saver's thread (:mod:`fcu.paramsaver`). The saver's warnings become
+    firmware events (STATUSTEXT) here, on the loop's thread, the only one that touches
+    the firmware.
+    """
+    last = firmware.params
+
+    def persist() -> None:
+        nonlocal last
+        values = firmware.params
+        if values is not last:
+            last = values
+            saver.submit(values)
+        if saver.has_events:
+            for event in saver.drain_events():
+                firmware.report(event.severity, event.text)
+    return persist
 
 
 def _discard(starting: Future[Outbound]) -> None:
