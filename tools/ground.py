@@ -36,6 +36,13 @@ from plant.errors import EmulatorError
 #: PX4 (main, sub) of the modes the tools use.
 PX4_OFFBOARD = (6, 0)
 PX4_HOLD = (4, 3)
+PX4_TAKEOFF = (4, 2)
+PX4_LAND = (4, 6)
+
+
+def custom_mode(main_sub: tuple[int, int]) -> int:
+    """PX4's HEARTBEAT ``custom_mode`` of a (main, sub) mode: ``main << 16 | sub << 24``."""
+    return main_sub[0] << 16 | main_sub[1] << 24
 #: Only z of SET_POSITION_TARGET_LOCAL_NED is used: every other field is ignored.
 Z_ONLY_MASK = 1 | 2 | 8 | 16 | 32 | 64 | 128 | 256 | 1024 | 2048
 #: SET_ATTITUDE_TARGET: ignore the body rates, use the attitude (and thrust).
@@ -49,6 +56,52 @@ PUMP_SLICE_S = 0.02
 CATCH_UP_SLICE_S = 0.05
 #: Our MAVLink ids: a ground station (255) and MAV_COMP_ID_MISSIONPLANNER (190).
 SOURCE_SYSTEM, SOURCE_COMPONENT = 255, 190
+#: Sends of one command (COMMAND_LONG, confirmation 0, 1, ...) or parameter request
+#: before giving up. At 30 % loss each way a round trip fails with p = 0.51; fifteen
+#: failures in a row happen once in 24 000 exchanges.
+COMMAND_ATTEMPTS = 15
+PARAM_ATTEMPTS = 15
+#: Echoes in a row with another value that make a PARAM_SET refused.
+PARAM_MISMATCHES = 3
+#: Wall seconds allowed for a HEARTBEAT to confirm a state (1 Hz in real time: at 30 %
+#: loss, 10 heartbeats in a row are lost once in 170 000 waits).
+HEARTBEAT_WAIT_S = 10.0
+
+
+def attempt_timeout_s(attempt: int) -> float:
+    """Wall seconds to wait for the answer to send number ``attempt`` (0 = the first), s.
+
+    0.25 s, growing by a half each retry up to 1.5 s: a lost datagram is retried
+    quickly, a slow (busy lockstep) vehicle still gets time to answer. Fifteen attempts
+    wait at most ~17 s in all.
+    """
+    return min(0.25 * 1.5 ** attempt, 1.5)
+
+
+def _number(value: float, kind: int) -> float:
+    """A PARAM_VALUE's value as a number (INT32 decoded bytewise, PX4 style)."""
+    return float(wire_to_int32(value)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(value)
+
+
+@dataclass
+class LinkStats:
+    """What the ground link had to resend (counts).
+
+    Attributes
+    ----------
+    commands_sent, command_retries : int
+        COMMAND_LONGs sent, and how many of them were retries.
+    param_requests : int
+        PARAM_REQUEST_READs sent.
+    param_sets, param_retries : int
+        PARAM_SETs sent, and how many of them were retries.
+    """
+
+    commands_sent: int = 0
+    command_retries: int = 0
+    param_requests: int = 0
+    param_sets: int = 0
+    param_retries: int = 0
 
 
 class GroundError(EmulatorError):
@@ -71,6 +124,8 @@ class Telemetry:
         From the latest HEARTBEAT.
     custom_mode : int
         PX4 custom mode from the latest HEARTBEAT.
+    heartbeats : int
+        HEARTBEATs received from the vehicle.
     landed_state : int
         MAV_LANDED_STATE from EXTENDED_SYS_STATE (0 = unknown).
     """
@@ -82,6 +137,7 @@ class Telemetry:
     z_up_m: float = 0.0
     armed: bool = False
     custom_mode: int = 0
+    heartbeats: int = 0
     landed_state: int = 0
     statustext: list[str] = field(default_factory=list)
 
@@ -120,6 +176,9 @@ class GroundLink:
         self._last_hb_wall = 0.0
         self._acks: dict[int, int] = {}
         self._params: dict[str, tuple[float, int]] = {}
+        self._types: dict[str, int] = {}
+        self._listeners: dict[str, Callable[[Any], None]] = {}
+        self.stats = LinkStats()
         #: Called at the end of every :meth:`pump`, so also while a command or parameter
         #: waits for its answer: a session in OFFBOARD streams its setpoints from here, as
         #: MAVSDK's offboard plugin streams in the background. A lockstep emulator's clock
@@ -213,6 +272,7 @@ class GroundLink:
             if msg.get_srcSystem() == self.target_system and msg.get_srcComponent() == self.target_component:
                 self.t.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
                 self.t.custom_mode = msg.custom_mode
+                self.t.heartbeats += 1
         elif kind == "EXTENDED_SYS_STATE":
             self.t.landed_state = msg.landed_state
         elif kind == "COMMAND_ACK":
@@ -221,9 +281,23 @@ class GroundLink:
             self._params[msg.param_id] = (msg.param_value, msg.param_type)
         elif kind == "STATUSTEXT":
             self.t.statustext.append(msg.text)
+        listener = self._listeners.get(kind)
+        if listener is not None:
+            listener(msg)
         if self.on_sample is not None and kind in ("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_TARGET",
                                                    "POSITION_TARGET_LOCAL_NED"):
             self.on_sample(msg)
+
+    def listen(self, kind: str, callback: Callable[[Any], None] | None) -> None:
+        """Call ``callback`` with every message of type ``kind`` from the vehicle (None: stop)."""
+        if callback is None:
+            self._listeners.pop(kind, None)
+        else:
+            self._listeners[kind] = callback
+
+    def send(self, msg: Any) -> None:
+        """Send a pymavlink message object to the vehicle (framed with our ids)."""
+        self._send(msg)
 
     def heartbeat(self, force: bool = False) -> None:
         """Send our GCS HEARTBEAT once a wall second (the autopilot's link-loss timer)."""
@@ -271,70 +345,143 @@ class GroundLink:
                   what=f"{seconds:g} s of vehicle time")
 
     # ---------------------------------------------------------------- commands
-    def command(self, command: int, *params: float, timeout_s: float = 3.0, retries: int = 3) -> int:
-        """COMMAND_LONG and its ACK (MAV_RESULT); retried as MAVSDK does."""
+    def command(self, command: int, *params: float, attempts: int = COMMAND_ATTEMPTS,
+                done: Callable[[], bool] | None = None, timeout_s: float | None = None,
+                resend_after_heartbeat: bool = False) -> int:
+        """COMMAND_LONG and its ACK (MAV_RESULT), retried as MAVLink's command protocol says.
+
+        Each attempt waits :func:`attempt_timeout_s` for the COMMAND_ACK; without one the
+        command is sent again with ``confirmation`` one higher, up to ``attempts`` sends.
+        MAV_RESULT_IN_PROGRESS keeps waiting without resending. ``done`` (optional) tells
+        from telemetry whether the command already took effect (the vehicle is armed, in
+        the mode asked for...): an attempt whose ACK was lost then counts as ACCEPTED
+        instead of sending the command once more. With ``resend_after_heartbeat``
+        (for a command that is not idempotent, such as a take-off, which climbs again
+        from where it is), a retry also waits for a HEARTBEAT sent after the previous
+        attempt arrived (up to :data:`HEARTBEAT_WAIT_S`), so ``done`` judges the state
+        the command left. ``timeout_s`` (optional) bounds the whole exchange in wall
+        seconds.
+
+        Raises
+        ------
+        GroundError
+            No ACK after ``attempts`` sends.
+        """
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         self.catch_up()
-        for _ in range(retries):
+        end = math.inf if timeout_s is None else time.monotonic() + timeout_s
+        for confirmation in range(attempts):
+            if time.monotonic() >= end:
+                break
+            if done is not None and done():
+                return mav.MAV_RESULT_ACCEPTED
             self._acks.pop(command, None)
-            self._send(mav.MAVLink_command_long_message(self.target_system, self.target_component, command, 0,
-                                                        *p))
-            deadline = time.monotonic() + timeout_s / retries
-            while time.monotonic() < deadline:
-                self.pump(0.01)
+            self._send(mav.MAVLink_command_long_message(self.target_system, self.target_component, command,
+                                                        min(confirmation, 255), *p))
+            self.stats.commands_sent += 1
+            self.stats.command_retries += confirmation > 0
+            sent = time.monotonic()
+            deadline = min(sent + attempt_timeout_s(confirmation), end)
+            heartbeats = self.t.heartbeats
+            while True:
+                now = time.monotonic()
+                if now >= deadline and (not resend_after_heartbeat or self.t.heartbeats > heartbeats + 1
+                                        or now >= min(sent + HEARTBEAT_WAIT_S, end)):
+                    break
+                self.pump(0.005)
                 if command in self._acks:
-                    return self._acks.pop(command)
-        raise GroundError(f"no COMMAND_ACK for command {command}")
+                    result = self._acks.pop(command)
+                    if result != mav.MAV_RESULT_IN_PROGRESS:
+                        return result
+                    deadline = time.monotonic() + attempt_timeout_s(confirmation)
+                if done is not None and done():
+                    return mav.MAV_RESULT_ACCEPTED
+        raise GroundError(f"no COMMAND_ACK for command {command} after {confirmation + 1} tries")
 
-    def require(self, command: int, *params: float, what: str) -> None:
-        """:meth:`command` that must be ACCEPTED."""
-        result = self.command(command, *params)
+    def require(self, command: int, *params: float, what: str, done: Callable[[], bool] | None = None,
+                resend_after_heartbeat: bool = False) -> None:
+        """:meth:`command` that must be ACCEPTED (or ``done``, see there)."""
+        result = self.command(command, *params, done=done, resend_after_heartbeat=resend_after_heartbeat)
         if result != mav.MAV_RESULT_ACCEPTED:
             last = f" ({self.t.statustext[-1]})" if self.t.statustext else ""
             raise GroundError(f"{what} refused: MAV_RESULT {result}{last}")
 
     def set_mode(self, main: int, sub: int, what: str) -> None:
-        """PX4 mode by DO_SET_MODE, confirmed by the HEARTBEAT."""
-        self.require(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, what=what)
+        """PX4 mode by DO_SET_MODE, confirmed by the HEARTBEAT (a lost ACK is fine if it shows the mode)."""
         want = (main << 16) | (sub << 24)
-        self.wait(lambda: self.t.custom_mode == want, wall_timeout_s=5.0, what=f"mode {what}")
+        self.require(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, what=what,
+                     done=lambda: self.t.custom_mode == want)
+        self.wait(lambda: self.t.custom_mode == want, wall_timeout_s=HEARTBEAT_WAIT_S, what=f"mode {what}")
 
     def set_interval(self, msg_id: int, rate_hz: float) -> None:
         """SET_MESSAGE_INTERVAL (ACK checked)."""
         self.require(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz, what=f"stream {msg_id} rate")
 
     # ---------------------------------------------------------------- parameters
-    def get_param(self, name: str, timeout_s: float = 3.0) -> tuple[float, int]:
-        """(wire value, MAV_PARAM_TYPE) of a parameter."""
-        self._params.pop(name, None)
+    def get_param(self, name: str, attempts: int = PARAM_ATTEMPTS) -> tuple[float, int]:
+        """(wire value, MAV_PARAM_TYPE) of a parameter (PARAM_REQUEST_READ, retried)."""
         self.catch_up()
-        for _ in range(3):
+        for attempt in range(attempts):
+            self._params.pop(name, None)
             self._send(mav.MAVLink_param_request_read_message(self.target_system, self.target_component,
                                                               name.encode(), -1))
-            deadline = time.monotonic() + timeout_s / 3
+            self.stats.param_requests += 1
+            deadline = time.monotonic() + attempt_timeout_s(attempt)
             while time.monotonic() < deadline:
-                self.pump(0.01)
+                self.pump(0.005)
                 if name in self._params:
-                    return self._params[name]
-        raise GroundError(f"parameter {name} not answered")
+                    value = self._params[name]
+                    self._types[name] = value[1]
+                    return value
+        raise GroundError(f"parameter {name} not answered after {attempts} tries")
 
     def get_number(self, name: str) -> float:
         """A parameter as a number (INT32 decoded bytewise, PX4 style)."""
         value, kind = self.get_param(name)
-        return float(wire_to_int32(value)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(value)
+        return _number(value, kind)
 
-    def set_number(self, name: str, number: float) -> None:
-        """Set a parameter (its own type) and check the echo."""
-        _, kind = self.get_param(name)
+    def set_number(self, name: str, number: float, attempts: int = PARAM_ATTEMPTS) -> None:
+        """Set a parameter (its own type), verified by the PARAM_VALUE echo.
+
+        PARAM_SET is sent again until an echo carries ``number`` (as MAVSDK does on a
+        mismatch): a lost PARAM_SET or a lost echo costs an attempt, up to ``attempts``
+        sends. An echo with another value is the vehicle's refusal (it answers with the
+        value it kept) only when :data:`PARAM_MISMATCHES` echoes in a row say so: one
+        could be a stale answer to an earlier request.
+
+        Raises
+        ------
+        GroundError
+            Refused, or no matching echo after ``attempts`` sends.
+        """
+        kind = self._types.get(name)
+        if kind is None:
+            kind = self.get_param(name)[1]
         wire = int32_to_wire(int(number)) if kind == mav.MAV_PARAM_TYPE_INT32 else float(number)
-        self._params.pop(name, None)
-        self._send(mav.MAVLink_param_set_message(self.target_system, self.target_component, name.encode(),
-                                                 wire, kind))
-        self.wait(lambda: name in self._params, wall_timeout_s=3.0, what=f"PARAM_VALUE {name}")
-        got = self.get_number(name)
-        if not math.isclose(got, number, rel_tol=1e-6, abs_tol=1e-9):
-            last = f" ({self.t.statustext[-1]})" if self.t.statustext else ""
-            raise GroundError(f"{name} = {number:g} refused, still {got:g}{last}")
+        self.catch_up()
+        mismatches = 0
+        got: float | None = None
+        for attempt in range(attempts):
+            self._params.pop(name, None)
+            self._send(mav.MAVLink_param_set_message(self.target_system, self.target_component, name.encode(),
+                                                     wire, kind))
+            self.stats.param_sets += 1
+            self.stats.param_retries += attempt > 0
+            deadline = time.monotonic() + attempt_timeout_s(attempt)
+            while time.monotonic() < deadline and name not in self._params:
+                self.pump(0.005)
+            if name not in self._params:
+                continue
+            got = _number(*self._params[name])
+            if math.isclose(got, number, rel_tol=1e-6, abs_tol=1e-9):
+                return
+            mismatches += 1
+            if mismatches >= PARAM_MISMATCHES:
+                break
+        if got is None:
+            raise GroundError(f"{name} = {number:g}: no PARAM_VALUE after {attempts} tries")
+        last = f" ({self.t.statustext[-1]})" if self.t.statustext else ""
+        raise GroundError(f"{name} = {number:g} refused, still {got:g}{last}")
 
     # ---------------------------------------------------------------- setpoints
     def send_attitude(self, roll: float, pitch: float, yaw: float) -> None:

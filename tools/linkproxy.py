@@ -66,6 +66,8 @@ MAX_HOLD_S = 0.05
 POLL_S = 0.02
 #: Largest UDP payload.
 MAX_DATAGRAM = 65535
+#: Receive buffer of each socket, bytes (as the ground link's).
+RECV_BUFFER_BYTES = 8 * 1024 * 1024
 #: Longest :meth:`LinkProxy.close` waits for the thread, s.
 CLOSE_TIMEOUT_S = 2.0
 
@@ -207,6 +209,8 @@ class LinkProxy:
             raise
         for s in (self._listen, self._forward):
             s.setblocking(False)
+            # A lockstep vehicle sends in bursts: the proxy, not the kernel, decides what is lost.
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECV_BUFFER_BYTES)
         self.listen_address: tuple[str, int] = self._listen.getsockname()
         self.client: tuple[str, int] | None = None
         self._queue: list[_Due] = []

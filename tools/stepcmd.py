@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import signal
@@ -52,13 +53,24 @@ import numpy as np
 
 from fcu.laws import Law
 from fcu.simulate import StepRun
-from mavlink_bridge.frames import euler_from_quaternion
+from mavlink_bridge.frames import euler_from_quaternion, frd_euler_from_paper
 from plant.errors import EmulatorError
 from plant.linear import AXES
 from tools import cli
 from tools import paper_tables as pt
 from tools.grading import METRIC_KEYS, SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, step_metrics
-from tools.ground import PX4_HOLD, PX4_OFFBOARD, GroundError, GroundLink, mav
+from tools.ground import (
+    HEARTBEAT_WAIT_S,
+    PX4_HOLD,
+    PX4_LAND,
+    PX4_OFFBOARD,
+    PX4_TAKEOFF,
+    GroundError,
+    GroundLink,
+    custom_mode,
+    mav,
+)
+from tools.logfetch import LoopRecord, NoLog, fetch_record
 
 GRADED_RATE_HZ = 250.0
 SETPOINT_RATE_HZ = 50.0
@@ -90,6 +102,11 @@ class StepResult:
         relative to the pre-step value.
     metrics : StepMetrics
     checks : list of SpecCheck
+    source : str
+        What was graded: :data:`SOURCE_LOG` (the vehicle's loop record) or
+        :data:`SOURCE_TELEMETRY` (the telemetry received).
+    telemetry_gaps : Gaps or None
+        The samples telemetry lost in the step window (None: not counted).
     """
 
     axis: str
@@ -101,6 +118,8 @@ class StepResult:
     setpoint: np.ndarray
     metrics: StepMetrics
     checks: list[SpecCheck]
+    source: str = "telemetry"
+    telemetry_gaps: Gaps | None = None
 
     @property
     def passed(self) -> bool:
@@ -115,7 +134,84 @@ class StepResult:
         out["spec"] = [{"name": c.name, "passed": c.passed, "detail": c.detail,
                         "t_violation_s": c.t_violation_s, "value": c.value} for c in self.checks]
         out["passed"] = self.passed
+        out["source"] = self.source
+        if self.telemetry_gaps is not None:
+            out["telemetry_gaps"] = self.telemetry_gaps.to_json()
         return out
+
+
+#: Where a graded response came from.
+SOURCE_LOG = "vehicle log"
+SOURCE_TELEMETRY = "telemetry"
+#: Wall seconds allowed for fetching a step's loop record from the vehicle.
+LOG_FETCH_TIMEOUT_S = 60.0
+#: The loop record is fetched from this long before the step (the step instant the
+#: setpoint echo gave is when it took effect, to the ms) to as long after the window, s.
+LOG_BEFORE_S = 0.05
+
+
+@dataclass(frozen=True)
+class Gaps:
+    """Samples missing from a recording.
+
+    Attributes
+    ----------
+    period_s : float
+        The recording's sample period (the median spacing), s.
+    received : int
+        Samples received.
+    missing : int
+        Samples the gaps would have held.
+    gaps : tuple of (float, float)
+        Each gap as (time of the sample before it, time of the sample after it), s.
+    """
+
+    period_s: float
+    received: int
+    missing: int
+    gaps: tuple[tuple[float, float], ...]
+
+    @property
+    def longest_s(self) -> float:
+        """The longest gap, s (0 if none)."""
+        return max((b - a for a, b in self.gaps), default=0.0)
+
+    def describe(self) -> str:
+        """One line: how many samples are missing, and the longest gap."""
+        if not self.missing:
+            return f"{self.received} samples, none missing"
+        a, b = max(self.gaps, key=lambda g: g[1] - g[0])
+        return (f"{self.missing} of {self.received + self.missing} samples missing in {len(self.gaps)} gaps "
+                f"(longest {1000 * (b - a):.0f} ms after t = {a:.3f} s)")
+
+    def to_json(self) -> dict[str, Any]:
+        """The counts (gaps as ``[t_before, t_after]`` pairs, s)."""
+        return {"period_s": self.period_s, "received": self.received, "missing": self.missing,
+                "gaps": [list(g) for g in self.gaps]}
+
+
+def find_gaps(t_s: Sequence[float] | np.ndarray, period_s: float | None = None) -> Gaps:
+    """The gaps in a sorted series of sample times (s): spacings over 1.5 periods.
+
+    ``period_s`` defaults to the median spacing. A gap of spacing ``d`` is missing
+    ``round(d / period) − 1`` samples.
+
+    Examples
+    --------
+    >>> g = find_gaps([0.0, 0.004, 0.008, 0.02, 0.024])
+    >>> g.missing, g.gaps
+    (2, ((0.008, 0.02),))
+    """
+    t = np.asarray(t_s, dtype=float)
+    if t.size < 2:
+        return Gaps(period_s or math.nan, int(t.size), 0, ())
+    d = np.diff(t)
+    period = float(np.median(d)) if period_s is None else period_s
+    if not period > 0.0:
+        return Gaps(period, int(t.size), 0, ())
+    big = np.flatnonzero(d > 1.5 * period)
+    missing = int(sum(round(float(d[k]) / period) - 1 for k in big))
+    return Gaps(period, int(t.size), missing, tuple((float(t[k]), float(t[k + 1])) for k in big))
 
 
 class Recorder:
@@ -162,6 +258,7 @@ class Session:
         self.wall_per_sim = wall_per_sim
         self._streaming: list[float] | None = None  # the setpoint kept streamed (None: none)
         self._streamed_at = -math.inf  # wall time of the last stream
+        self.has_log = True  # until the vehicle shows it has no loop record
         link.keepalive = self._keepalive
 
     def set_param(self, name: str, value: float) -> None:
@@ -183,15 +280,19 @@ class Session:
         link.pump(0.2)
         if not link.t.armed:
             _progress("arming")
-            link.require(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
-            link.wait(lambda: link.t.armed, wall_timeout_s=5.0, what="armed heartbeat")
+            link.require(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm", done=lambda: link.t.armed)
+            link.wait(lambda: link.t.armed, wall_timeout_s=HEARTBEAT_WAIT_S, what="armed heartbeat")
             self.armed_by_us = True
             link.pump(0.3)
         if link.t.landed_state == mav.MAV_LANDED_STATE_ON_GROUND:
             _progress("on the ground: taking off")
+            # A retry after a lost ACK must not start a second take-off from higher up:
+            # the take-off mode or the vehicle leaving the ground shows the first took.
+            left_ground = (mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_IN_AIR)
             link.require(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan,
-                         what="takeoff")
-            link.wait(lambda: link.t.custom_mode == (PX4_HOLD[0] << 16 | PX4_HOLD[1] << 24)
+                         what="takeoff", done=lambda: link.t.custom_mode == custom_mode(PX4_TAKEOFF)
+                         or link.t.landed_state in left_ground, resend_after_heartbeat=True)
+            link.wait(lambda: link.t.custom_mode == custom_mode(PX4_HOLD)
                       and link.t.landed_state == mav.MAV_LANDED_STATE_IN_AIR,
                       wall_timeout_s=60.0 * self.wall_per_sim + 30.0, what="takeoff to complete")
             link.wait_sim(1.0, wall_timeout_s=30.0)
@@ -248,7 +349,7 @@ class Session:
         t_cmd = link.t.sim_s
         wall_deadline = time.monotonic() + duration_s * self.wall_per_sim * 4 + 30.0
         last_pct = -1
-        offboard = PX4_OFFBOARD[0] << 16 | PX4_OFFBOARD[1] << 24
+        offboard = custom_mode(PX4_OFFBOARD)
         while True:
             self.stream(after)
             link.pump(1.0 / SETPOINT_RATE_HZ)
@@ -271,7 +372,39 @@ class Session:
         link.on_sample = None
         self.hold = before
         assert t_step is not None
-        return grade(axis, law_label, amplitude, t_step, before[i], recorder.samples, duration_s, spec)
+        window = [t for t, _ in recorder.samples if t_step <= t <= t_step + duration_s]
+        gaps = find_gaps(window, 1.0 / GRADED_RATE_HZ)
+        _progress(f"telemetry in the step window: {gaps.describe()}")
+        # The vehicle's own loop record does not depend on which datagrams arrived.
+        record = self._fetch_record(t_step - LOG_BEFORE_S, t_step + duration_s + LOG_BEFORE_S)
+        if record is not None:
+            result = grade_record(axis, law_label, amplitude, before[i], after[i], record, record.t_s[0],
+                                  duration_s, spec)
+            return dataclasses.replace(result, telemetry_gaps=gaps)
+        result = grade(axis, law_label, amplitude, t_step, before[i], recorder.samples, duration_s, spec)
+        return dataclasses.replace(result, telemetry_gaps=gaps)
+
+    def _fetch_record(self, since_s: float, until_s: float) -> LoopRecord | None:
+        """The vehicle's loop record of ``[since_s, until_s]``, or None (said why) to grade telemetry.
+
+        A vehicle without one is asked once per session.
+        """
+        if not self.has_log:
+            return None
+        try:
+            record = fetch_record(self.link, since_s, until_s,
+                                  wall_timeout_s=LOG_FETCH_TIMEOUT_S * self.wall_per_sim)
+        except NoLog as exc:
+            self.has_log = False
+            _progress(f"the vehicle has no loop record ({exc}): grading the telemetry received")
+            return None
+        except GroundError as exc:
+            _progress(f"warning: {exc}: grading the telemetry received")
+            return None
+        d = record.download
+        _progress(f"vehicle log: {record.t_s.size} ticks from t = {record.t_s[0]:.3f} s "
+                  f"({d.nbytes} bytes in {d.requests} requests, {d.chunks} chunks, {d.wall_s:.2f} s)")
+        return record
 
     def close(self) -> None:
         """HOLD, land and disarm if we armed, restore parameters (best effort, reported)."""
@@ -281,7 +414,7 @@ class Session:
             self._streaming = None  # out of OFFBOARD: setpoints no longer needed
             if self.armed_by_us:
                 _progress("landing")
-                link.require(mav.MAV_CMD_NAV_LAND, what="land")
+                self.land()
                 link.wait(lambda: not link.t.armed, wall_timeout_s=60.0 * self.wall_per_sim + 30.0,
                           what="disarm after landing")
         except GroundError as exc:
@@ -291,6 +424,24 @@ class Session:
                 link.set_number(name, value)
             except GroundError as exc:
                 _progress(f"warning: could not restore {name}: {exc}")
+
+    def land(self) -> None:
+        """NAV_LAND, idempotent: landing or already landed (disarmed) counts as done.
+
+        After a lost ACK the retried NAV_LAND may reach a vehicle that has already
+        landed and disarmed, which refuses a landing; that refusal is the success.
+        """
+        link = self.link
+
+        def landing_or_landed() -> bool:
+            return link.t.custom_mode == custom_mode(PX4_LAND) or not link.t.armed
+        result = link.command(mav.MAV_CMD_NAV_LAND, done=landing_or_landed)
+        if result == mav.MAV_RESULT_ACCEPTED or landing_or_landed():
+            return
+        link.pump(0.2)  # a disarm may be on its way in the next heartbeat
+        if not landing_or_landed():
+            last = f" ({link.t.statustext[-1]})" if link.t.statustext else ""
+            raise GroundError(f"land refused: MAV_RESULT {result}{last}")
 
 
 def at_rest(samples: Sequence[tuple[float, float]], target: float, amplitude: float) -> bool:
@@ -345,11 +496,49 @@ def grade(axis: str, law: str, amplitude: float, t_step: float, y0: float,
     return StepResult(axis, law, amplitude, t_step, t, y, np.full_like(t, amplitude), metrics, checks)
 
 
+#: MAVLink's FRD angles from the paper's (FLU) and z up, per axis: roll, −pitch, −yaw, z.
+_FRD_SIGN: dict[str, float] = dict(zip(AXES, (*frd_euler_from_paper(1.0, 1.0, 1.0), 1.0), strict=True))
+
+
+def grade_record(axis: str, law: str, amplitude: float, before: float, after: float, record: LoopRecord,
+                 since_s: float, duration_s: float, spec: StepSpec) -> StepResult:
+    """Grade a step from the vehicle's loop record (every tick, :mod:`tools.logfetch`).
+
+    The step instant is the first tick at or after ``since_s`` whose setpoint is
+    ``after`` (``before`` and ``after`` in MAVLink's frame: FRD rad, z m up); then as
+    :func:`grade`.
+
+    Raises
+    ------
+    GroundError
+        The record holds no tick with the new setpoint, or ticks are missing.
+    """
+    i = AXES.index(axis)
+    sign = _FRD_SIGN[axis]
+    t = record.t_s
+    sp, y = sign * record.setpoint[:, i], sign * record.y[:, i]
+    tol = 1e-4 * max(abs(after - before), 1e-6) + 1e-6  # the record holds float32
+    hits = np.flatnonzero((t >= since_s) & (np.abs(sp - after) <= tol))
+    if hits.size == 0:
+        raise GroundError(f"the {axis} step to {after:.6g} is not in the vehicle's log "
+                          f"(t = {t[0]:.3f}..{t[-1]:.3f} s)")
+    t_step = float(t[hits[0]])
+    window = (t >= t_step) & (t <= t_step + duration_s + 1e-9)
+    lost = find_gaps(t[window])
+    if lost.missing:
+        raise GroundError(f"the vehicle's log of the step misses ticks: {lost.describe()}")
+    result = grade(axis, law, amplitude, t_step, before, list(zip(t.tolist(), y.tolist(), strict=True)),
+                   duration_s, spec)
+    return dataclasses.replace(result, source=SOURCE_LOG)
+
+
 # ------------------------------------------------------------------------ outputs
 def print_result(r: StepResult) -> None:
     """The metrics table and the spec lines on stdout."""
     unit = "m" if r.axis == "z" else "rad"
     print(f"{r.axis} step {r.amplitude:+.5g} {unit}, law {r.law}, step at t = {r.t_step_s:.3f} s")
+    print(f"  graded from the {r.source}" + (" (the vehicle has no loop record)"
+                                               if r.source == SOURCE_TELEMETRY else ""))
     m = r.metrics.as_dict()
     for key in METRIC_KEYS:
         print(f"  {key:20s} {m[key]:.6g}")
