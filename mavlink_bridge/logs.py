@@ -21,10 +21,12 @@ this module only moves bytes, as PX4's ``mavlink_log_handler`` does:
 * LOG_REQUEST_END: the requester's transfer stops. LOG_ERASE: the source erases its logs
   (the recorder drops the snapshot and empties its ring); every transfer stops.
 
-Nothing is sent at once: :meth:`LogServer.pump` sends at most a budget of messages per
-call, round-robin between requesters, and the bridge calls it once per link service
-(every tick when paced, every :attr:`fcu.loop.LoopConfig.io_every` ticks in lockstep),
-so a download never floods the loop or the links. The data of a transfer is the
+Nothing is sent at once: :meth:`LogServer.pump` sends at most :data:`LOG_BATCH` messages
+per call, round-robin between requesters, and at most :data:`LOG_RATE_HZ` a second of
+wall time (a token bucket: a ground station reads at wall-clock speed whatever the
+loop's speed-up); the bridge calls it once per link service (every tick when paced,
+every :attr:`fcu.loop.LoopConfig.io_every` ticks in lockstep), so a download never floods
+the loop or the links. The data of a transfer is the
 snapshot listed before it; a list request during a download makes a new snapshot, so
 a client downloads without listing again midway.
 """
@@ -32,17 +34,20 @@ a client downloads without listing again midway.
 from __future__ import annotations
 
 import struct
+import time
 from collections import OrderedDict
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 from mavlink_bridge.codec import Prepared, mav
 from mavlink_bridge.interfaces import LogEntryLike, LogSource
 
-#: LOG_DATA (and LOG_ENTRY) messages a :meth:`LogServer.pump` call may send (per link
-#: service): at 1 kHz, 20 000 LOG_DATA a second, 1.8 MB/s of log.
+#: LOG_DATA (and LOG_ENTRY) messages a :meth:`LogServer.pump` call may send (per link service).
 LOG_BATCH = 20
+#: LOG_DATA (and LOG_ENTRY) messages sent per second of wall time at most: 1.8 MB/s of log,
+#: 2.2 MB/s on the wire (a 1 kHz paced loop sends :data:`LOG_BATCH` per tick).
+LOG_RATE_HZ = 20_000.0
 #: Bytes of log per LOG_DATA.
 LOG_DATA_LEN = 90
 #: LOG_REQUEST_LIST's ``end`` meaning "to the last log".
@@ -113,12 +118,21 @@ class LogServer(Generic[D]):
     source : LogSource or None
         The logs; None serves none (every list gets the "no logs" entry).
     batch : int
-        Messages per :meth:`pump` call.
+        Messages per :meth:`pump` call at most.
+    rate_hz : float or None
+        Messages per second of wall time at most; None: no limit but the batch.
+    clock : callable
+        Wall clock, s (monotonic), for the rate.
     """
 
-    def __init__(self, source: LogSource | None, batch: int = LOG_BATCH) -> None:
+    def __init__(self, source: LogSource | None, batch: int = LOG_BATCH, *,
+                 rate_hz: float | None = LOG_RATE_HZ, clock: Callable[[], float] = time.monotonic) -> None:
         self._source = source
         self._batch = max(1, int(batch))
+        self._rate = rate_hz
+        self._clock = clock
+        self._tokens = float(self._batch)
+        self._t = clock()
         self._jobs: OrderedDict[D, _Listing | _Transfer] = OrderedDict()
 
     @property
@@ -168,13 +182,25 @@ class LogServer(Generic[D]):
             self._source.erase_logs()
 
     def _start(self, dest: D, job: _Listing | _Transfer) -> None:
+        if not self._jobs:  # idle until now: a full bucket
+            self._tokens, self._t = float(self._batch), self._clock()
         self._jobs[dest] = job
         self._jobs.move_to_end(dest)
 
     def pump(self, budget: int | None = None) -> list[tuple[D, Prepared]]:
-        """The next messages of the listings and transfers in progress, at most ``budget``
-        (default: the batch), one per requester in turn."""
-        left = self._batch if budget is None else budget
+        """The next messages of the listings and transfers in progress, one per requester in
+        turn: at most ``budget``, by default what the batch and the rate allow now."""
+        if budget is None:
+            if self._rate is None:
+                left = self._batch
+            else:
+                now = self._clock()
+                self._tokens = min(float(self._batch), self._tokens + (now - self._t) * self._rate)
+                self._t = now
+                left = int(self._tokens)
+                self._tokens -= left
+        else:
+            left = budget
         out: list[tuple[D, Prepared]] = []
         jobs = self._jobs
         while left > 0 and jobs:

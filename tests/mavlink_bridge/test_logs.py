@@ -77,6 +77,19 @@ def _pump_all(server: LogServer[str]) -> list[tuple[str, mav.MAVLink_message]]:
     return out
 
 
+def test_a_download_is_paced_by_wall_time() -> None:
+    now = [100.0]
+    server: LogServer[str] = LogServer(_Source({1: bytes(90_000)}), batch=20, rate_hz=1000.0,
+                                       clock=lambda: now[0])
+    server.request_data("gcs", 1, 0, TO_THE_END)
+    assert len(server.pump()) == 20  # a full bucket to start
+    assert server.pump() == []  # no wall time has passed
+    now[0] += 0.0051
+    assert len(server.pump()) == 5  # 1000 a second
+    now[0] += 10.0
+    assert len(server.pump()) == 20  # never more than the batch per call
+
+
 def test_log_data_is_pymavlinks_frame() -> None:
     server: LogServer[str] = LogServer(_Source({1: bytes(range(200))}))
     server.request_data("gcs", 1, 90, 5)
@@ -120,7 +133,7 @@ def test_data_in_90_byte_chunks_to_the_end_or_the_count() -> None:
 
 def test_paced_round_robin_replaced_ended_and_erased() -> None:
     src = _Source({1: bytes(9000)})
-    server: LogServer[str] = LogServer(src, batch=4)
+    server: LogServer[str] = LogServer(src, batch=4, rate_hz=None)
     server.request_data("a", 1, 0, TO_THE_END)
     server.request_data("b", 1, 0, TO_THE_END)
     first = server.pump()
