@@ -15,7 +15,8 @@ The table, in its stable order (the MAVLink ``param_index``):
   reference prefilter, 0/1), and the PX4-named ``MIS_TAKEOFF_ALT``, ``MPC_LAND_SPEED``,
   ``COM_OF_LOSS_T`` (offboard setpoint loss → HOLD), ``COM_DL_LOSS_T`` (GCS heartbeat
   loss) and ``NAV_DLL_ACT`` (action on GCS loss, PX4 encoding 0 disabled, 1 hold,
-  3 land; 2 is refused).
+  3 land; 2 is refused); ArduPilot's ``MAV_GCS_SYSID`` (the one ground station whose
+  HEARTBEAT counts, 0 = any; PX4 has no such parameter).
 * **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
   standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
 * **Logging** — ``SDLOG_RING_S``: seconds of the loop-rate record (:mod:`fcu.recorder`), read
@@ -291,6 +292,9 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("NAV_DLL_ACT", "INT32", 3, 0, 3, "",
                   "action on GCS data link loss (PX4 encoding; 2 return is not supported)", "Navigator",
                   ((0, "disabled"), (1, "hold"), (3, "land"))),
+        ParamSpec("MAV_GCS_SYSID", "INT32", 0, 0, 255, "",
+                  "system id of the ground station whose HEARTBEAT keeps the data link alive "
+                  "(ArduPilot's name; PX4 has none); 0 = any ground station", "MAVLink"),
         ParamSpec("SIM_NOISE_ANG", "REAL32", 0.0, 0.0, 0.1, "rad",
                   "attitude measurement noise, standard deviation (seeded by --seed)", "Simulator"),
         ParamSpec("SIM_NOISE_RATE", "REAL32", 0.0, 0.0, 1.0, "rad/s",

@@ -6,10 +6,11 @@ bounded and non-blocking (``fcu.emulator`` order: ``poll``, firmware tick, ``pub
 
 * :meth:`MavlinkBridge.poll` asks the OS once which links have input (one
   ``poll(2)`` over every socket, so an idle tick costs one syscall however many links
-  there are), reads at most ``recv_batch`` datagrams per ready link, parses
-  them (:func:`~mavlink_bridge.codec.parse_datagram`), and dispatches each message to its handler in
-  :data:`ACCEPTED`. Replies go to the link and address the request came from, with
-  ``target_system``/``target_component`` set to its sender.
+  there are), reads at most ``recv_batch`` datagrams per ready link within the input
+  budget (below), parses them (:func:`~mavlink_bridge.codec.parse_datagram`), and
+  dispatches each message to its handler in :data:`ACCEPTED`. Replies go to the link
+  and address the request came from, with ``target_system``/``target_component`` set
+  to its sender.
 * :meth:`MavlinkBridge.publish` sends the streams of
   :data:`mavlink_bridge.telemetry.STREAMS` that are due by simulated time, pending
   one-shot replies, the next batch of a parameter list or of a log download
@@ -29,8 +30,38 @@ outbound (:class:`~mavlink_bridge.outbound.InlineOutbound`) sends from this proc
 that in a child process, off the control loop's core.
 
 Identity (``docs/mavlink.md``): a PX4 quadrotor, MAVLink 2 only (the messages of
-:mod:`mavlink_bridge.codec`). Each link has its own sequence counter. Signing
-(SETUP_SIGNING) is not implemented.
+:mod:`mavlink_bridge.codec`). Each link has its own sequence counter.
+
+Signing (:mod:`mavlink_bridge.signing`): every parsed frame is judged by the bridge's
+:class:`~mavlink_bridge.signing.SigningSession` before anything acts on it or learns its
+sender; refused frames are counted by reason (``unsigned``, ``bad_signature``,
+``signed_no_key``, ``replayed``, ``stale_timestamp``) with at most one STATUSTEXT per
+reason per :data:`REFUSAL_TEXT_INTERVAL_S`. SETUP_SIGNING installs a new key where the
+session allows it, and the outbound signs with it from then on.
+
+Peers and senders: a link learns a sender as a telemetry peer only from a datagram
+with a valid frame (:meth:`~mavlink_bridge.transport.Link.learn_peer`; see
+:mod:`mavlink_bridge.transport` for why a live ground station is never evicted).
+Messages that act on the vehicle (:attr:`Accepted.controls`) from our own system id
+are refused and counted (``own_sysid``), as PX4 and ArduPilot ignore traffic claiming
+to be themselves. Only a ground station's HEARTBEAT (type GCS, from ``MAV_GCS_SYSID``
+when that parameter is not 0, as ArduPilot's ``SYSID_MYGCS``) resets the firmware's
+data-link-loss timer.
+
+Input budget: a flood must not stop the loop. Each :meth:`~MavlinkBridge.poll` reads
+and handles input for at most ``input_budget_s`` of wall time (default
+:data:`INPUT_BUDGET_S`, shared among the ready links; checked every few datagrams, so
+it can be overrun by one small batch); what is left stays in the socket, whose buffer
+the kernel drops when full. A link whose share ran out is **shedding** until a poll
+empties it: it then reads up to :data:`SHED_READ` datagrams per poll, parses at most
+:data:`PEER_QUOTA` from each known peer and :data:`STRANGER_QUOTA` from unknown
+senders in all (so a new ground station can still join), and drops the rest unparsed
+(``shed``). Reading a datagram costs ~1 µs, parsing one 8–15 µs, so a shedding link
+empties its socket at ~200 k datagrams/s while a ground station's own commands are
+parsed first. Shed datagrams and the kernel's drops
+(:attr:`~mavlink_bridge.transport.LinkStats.kernel_drops`) are reported as one
+STATUSTEXT warning and log line when shedding starts and then at most once per
+:data:`SHED_REPORT_S` while it lasts.
 
 Robustness: garbage, bad CRCs, truncated frames and unknown ids are dropped and
 counted (a datagram that ends inside a frame drops the partial frame: UDP datagrams
@@ -47,6 +78,7 @@ import dataclasses
 import logging
 import math
 import select
+import time
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -56,7 +88,7 @@ from typing import Any
 from fcu.events import Severity
 from fcu.modes import CommandResult, FlightMode
 from fcu.telemetry import Snapshot
-from mavlink_bridge.codec import Prepared, mav, parse_datagram
+from mavlink_bridge.codec import Prepared, mav, parse_datagram, raw_frame
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
 from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
 from mavlink_bridge.interfaces import FirmwareLike, LogSource
@@ -64,6 +96,7 @@ from mavlink_bridge.logs import LOG_BATCH, LogServer
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
+from mavlink_bridge.signing import SigningSession, Verdict
 from mavlink_bridge.stats import BridgeStats, Tally
 from mavlink_bridge.statustext import statustext_messages
 from mavlink_bridge.telemetry import (
@@ -100,6 +133,29 @@ REFUSAL_TEXT_INTERVAL_S = 1.0
 FTP_ACK, FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 128, 129, 10
 #: Incoming messages of these types are replies or telemetry from other nodes: not counted as ignored.
 _QUIET = frozenset({"COMMAND_ACK", "RADIO_STATUS"})
+#: The STATUSTEXT for each refused signing verdict.
+_SIGNING_TEXTS: Mapping[Verdict, str] = MappingProxyType({
+    Verdict.UNSIGNED: "Signing: unsigned message refused (this link requires signing)",
+    Verdict.BAD_SIGNATURE: "Signing: message with a wrong signature refused",
+    Verdict.NO_KEY: "Signing: signed message refused (no signing key set)",
+    Verdict.REPLAYED: "Signing: replayed message refused (timestamp not newer)",
+    Verdict.STALE: "Signing: message refused (timestamp too old)",
+})
+#: Wall time per :meth:`MavlinkBridge.poll` for reading and handling input, s (a third
+#: of a 1 kHz tick: the tick itself and telemetry need most of the rest).
+INPUT_BUDGET_S = 0.5e-3
+#: Datagrams read per ``recv`` call between two checks of the budget (normal, shedding).
+CHECK_EVERY = 8
+SHED_CHECK_EVERY = 32
+#: A shedding link: datagrams read per poll, parsed per known peer, parsed from strangers.
+SHED_READ = 1024
+PEER_QUOTA = 8
+STRANGER_QUOTA = 2
+#: Least simulated time between two reports of shed input, s.
+SHED_REPORT_S = 5.0
+#: The parameter naming the one ground station whose HEARTBEAT keeps the link alive (0 = any).
+GCS_SYSID_PARAM = "MAV_GCS_SYSID"
+_MAGIC_V2, _MAGIC_V1 = 0xFD, 0xFE
 
 
 @dataclass(frozen=True)
@@ -167,13 +223,25 @@ class MavlinkBridge:
     outbound : callable
         ``(links, sysid, compid) -> Outbound``: frames and sends (default
         :class:`~mavlink_bridge.outbound.InlineOutbound`, in this process).
+    input_budget_s : float or None
+        Wall time per :meth:`poll` for input, s (see the module docstring); None = no
+        time limit (deterministic tests: the work done then depends on the input only).
+    clock : callable
+        Wall clock for the input budget, s (``time.perf_counter``).
+    signing : SigningSession or None
+        Per-link signing rules and key (:mod:`mavlink_bridge.signing`); None: no key and
+        no link requiring signing (unsigned frames are accepted, signed ones refused:
+        there is no key to check them).
     """
 
     def __init__(self, firmware: FirmwareLike, links: Iterable[Link], *, sysid: int = 1, compid: int = 1,
                  home: tuple[float, float, float] = DEFAULT_HOME, loop_rate_hz: float,
                  recv_batch: int = RECV_BATCH, param_batch: int = PARAM_BATCH,
                  logs: LogSource | None = None, log_batch: int = LOG_BATCH,
-                 outbound: Callable[[tuple[Link, ...], int, int], Outbound] = InlineOutbound) -> None:
+                 outbound: Callable[[tuple[Link, ...], int, int], Outbound] = InlineOutbound,
+                 input_budget_s: float | None = INPUT_BUDGET_S,
+                 clock: Callable[[], float] = time.perf_counter,
+                 signing: SigningSession | None = None) -> None:
         if not (1 <= sysid <= 255 and 1 <= compid <= 255):
             raise ConfigError(f"sysid and compid must be 1..255, got {sysid}, {compid}")
         if len(home) != 3 or not all(math.isfinite(v) for v in home) or not (
@@ -196,6 +264,16 @@ class MavlinkBridge:
                 self._poller.register(fd, select.POLLIN)
                 self._fd_link[fd] = i
         self._recv_batch = max(1, int(recv_batch))
+        if input_budget_s is not None and not (math.isfinite(input_budget_s) and input_budget_s > 0):
+            raise ConfigError(f"input_budget_s must be a positive number of seconds or None, "
+                              f"got {input_budget_s!r}")
+        self._budget_s = input_budget_s
+        self._clock = clock
+        self._shedding = [False] * len(self.links)
+        self._first_link = 0  # the ready links take turns at going first
+        self._shed_report_s: float | None = None  # when shedding was last reported (simulated s)
+        self._shed_window_s = 0.0  # start of the losses the next report counts (simulated s)
+        self._shed_reported = 0  # shed + kernel drops before that window
         self._tally = Tally()
         self._scheduler = StreamScheduler((StreamRate(s.msg_id, s.default_rate_hz) for s in STREAMS),
                                           loop_rate_hz)
@@ -213,8 +291,15 @@ class MavlinkBridge:
         self._text_times: dict[str, float] = {}
         self._now_s = 0.0
         self._flight_sw_version = _flight_sw_version()
+        self._signing = signing if signing is not None else SigningSession.unsigned(len(self.links))
+        if len(self._signing.required) != len(self.links):
+            raise ConfigError(f"signing: rules for {len(self._signing.required)} links, "
+                              f"but there are {len(self.links)}")
+        self._frame_signed = False  # the frame being handled was validly signed (SETUP_SIGNING)
         # Built last: an offloaded outbound starts a process, which a later error would leak.
         self._out: Outbound = outbound(self.links, sysid, compid)
+        if self._signing.key is not None:
+            self._out.set_signing(self._signing.key, self._signing.clock.now())
 
     # ------------------------------------------------------------------ properties
     @property
@@ -258,10 +343,8 @@ class MavlinkBridge:
             if events:
                 fd_link = self._fd_link
                 ready = sorted({*ready, *(fd_link[fd] for fd, _ in events if fd in fd_link)})
-        for i in ready:
-            link = self.links[i]
-            for data, addr in link.recv(self._recv_batch):
-                self._on_datagram(i, data, addr)
+        if ready:
+            self._read(ready)
         self._flush_texts()
         if self._out.queued:
             self._out.flush()
@@ -328,7 +411,117 @@ class MavlinkBridge:
             self.next_publish_s = (self._scheduler.next_due_us - 1.0) / 1e6
 
     # ------------------------------------------------------------------ receiving
+    def _read(self, ready: list[int]) -> None:
+        """Read and handle the ready links' input within the budget (see the module docstring)."""
+        clock = self._clock
+        budget = self._budget_s
+        t0 = clock()
+        n = len(ready)
+        first = self._first_link % n
+        self._first_link += 1
+        for j in range(n):
+            i = ready[(first + j) % n]
+            # Each link's share ends at its fraction of the budget: time a link leaves unused
+            # passes to the next one.
+            deadline = math.inf if budget is None else t0 + budget * (j + 1) / n
+            if self._shedding[i]:
+                self._read_shedding(i, deadline)
+            else:
+                self._read_normal(i, deadline)
+        if self._shed_report_s is not None:
+            self._report_shedding()
+
+    def _read_normal(self, i: int, deadline: float) -> None:
+        link, clock = self.links[i], self._clock
+        left = self._recv_batch
+        while left > 0:
+            batch = link.recv(min(left, CHECK_EVERY))
+            for data, addr in batch:
+                self._on_datagram(i, data, addr)
+            left -= len(batch)
+            if len(batch) < CHECK_EVERY:
+                return  # the link is empty
+            if clock() > deadline:
+                self._start_shedding(i)
+                return
+
+    def _read_shedding(self, i: int, deadline: float) -> None:
+        link, clock = self.links[i], self._clock
+        knows = link.knows_peer
+        per_peer: dict[Addr, int] = {}
+        strangers = 0
+        shed = 0
+        left = max(SHED_READ, self._recv_batch)
+        try:
+            while left > 0:
+                batch = link.recv(min(left, SHED_CHECK_EVERY))
+                for data, addr in batch:
+                    if knows(addr):
+                        count = per_peer.get(addr, 0)
+                        if count < PEER_QUOTA:
+                            per_peer[addr] = count + 1
+                            self._on_datagram(i, data, addr)
+                            continue
+                    elif strangers < STRANGER_QUOTA:
+                        strangers += 1
+                        self._on_datagram(i, data, addr)
+                        continue
+                    shed += 1
+                left -= len(batch)
+                if len(batch) < SHED_CHECK_EVERY:
+                    self._shedding[i] = False  # emptied within its share: the flood is over
+                    return
+                if clock() > deadline:
+                    return
+        finally:
+            self._tally.add("shed", shed)
+
+    def _start_shedding(self, i: int) -> None:
+        self._shedding[i] = True
+        if self._shed_report_s is None:  # a new flood: report as soon as something is dropped
+            self._shed_report_s = -math.inf
+            self._shed_window_s = self._now_s
+            self._shed_reported = self._tally.counts["shed"] + sum(link.stats().kernel_drops
+                                                                   for link in self.links)
+
+    def _report_shedding(self) -> None:
+        """While input is shed: one STATUSTEXT and log line at most every :data:`SHED_REPORT_S`."""
+        assert self._shed_report_s is not None
+        if self._now_s - self._shed_report_s < SHED_REPORT_S:
+            return
+        shed = self._tally.counts["shed"]
+        kernel = sum(link.stats().kernel_drops for link in self.links)
+        lost = shed + kernel - self._shed_reported
+        if lost == 0:
+            if not any(self._shedding) and self._now_s - self._shed_window_s >= SHED_REPORT_S:
+                self._shed_report_s = None  # nothing lost for a while, no link over budget: over
+                logger.info("input flood over: %d datagrams shed, %d dropped by the kernel since start",
+                            shed, kernel)
+            return
+        text = f"Input flood: {lost} datagrams dropped in {self._now_s - self._shed_window_s:.1f} s"
+        self._shed_report_s = self._shed_window_s = self._now_s
+        self._shed_reported = shed + kernel
+        logger.warning("%s (since start: %d shed unread, %d dropped by the kernel)", text, shed, kernel)
+        self._text(Severity.WARNING, text)
+
+    def _authentic(self, i: int, msg: mav.MAVLink_message) -> bool:
+        """True if ``msg`` may be acted on and its sender learned on link ``i``.
+
+        The signing session judges the frame (:meth:`~mavlink_bridge.signing.SigningSession.check`);
+        a refusal is counted by its reason.
+        """
+        verdict = self._signing.check(i, raw_frame(msg))
+        self._frame_signed = verdict is Verdict.SIGNED
+        if verdict.accepted:
+            return True
+        self._refuse(verdict.value, _SIGNING_TEXTS[verdict], throttle=True)
+        return False
+
     def _on_datagram(self, i: int, data: bytes, addr: Addr) -> None:
+        if _MAGIC_V2 not in data and _MAGIC_V1 not in data:  # no frame can start: skip the parser
+            if data:
+                self._tally.add("garbage")
+            return
         try:
             msgs, truncated = parse_datagram(data)
         except Exception:  # pymavlink raised despite robust mode: drop the datagram, count, log
@@ -337,6 +530,7 @@ class MavlinkBridge:
             msgs, truncated = [], False
         if truncated:  # the datagram ended inside a frame
             self._tally.add("truncated")
+        learned = False
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
@@ -345,12 +539,21 @@ class MavlinkBridge:
             if kind.startswith("UNKNOWN_"):
                 self._tally.add("unknown_ids")
                 continue
+            if not self._authentic(i, msg):
+                continue
             self._tally.add("parsed")
             sender = Sender(i, addr, msg.get_srcSystem(), msg.get_srcComponent())
+            own = sender.sysid == self.sysid
+            if not learned and not own:  # a valid frame from someone else: a peer
+                learned = True
+                self.links[i].learn_peer(addr)
             spec = _DISPATCH.get(msg.get_msgId())
             if spec is None:
                 if kind not in _QUIET:
                     self._tally.add("ignored")
+                continue
+            if own and spec.controls:
+                self._tally.refuse("own_sysid")
                 continue
             try:
                 spec.handle(self, msg, sender)
@@ -466,8 +669,26 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ handlers
     def _on_heartbeat(self, msg: Any, sender: Sender) -> None:
-        if msg.type == mav.MAV_TYPE_GCS:
-            self._firmware.gcs_heartbeat()
+        if msg.type != mav.MAV_TYPE_GCS or sender.sysid == self.sysid:
+            return  # another vehicle, a companion, or a copy of our own
+        gcs = int(self._firmware.params.get(GCS_SYSID_PARAM))
+        if gcs and sender.sysid != gcs:
+            self._tally.refuse("not_my_gcs")
+            return
+        self._firmware.gcs_heartbeat()
+
+    def _on_setup_signing(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
+            return
+        ok, text = self._signing.setup(sender.link, self._frame_signed, bytes(msg.secret_key),
+                                       int(msg.initial_timestamp), armed=self._firmware.state.armed)
+        if not ok:
+            self._refuse("setup_signing", text, throttle=True)
+            return
+        logger.warning("%s (SETUP_SIGNING from system %d on %s)", text, sender.sysid,
+                       self.links[sender.link].name)
+        self._out.set_signing(self._signing.key, self._signing.clock.now())
+        self._text(Severity.NOTICE, text)
 
     def _on_command(self, msg: Any, sender: Sender, req: CommandRequest) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
@@ -628,39 +849,45 @@ class Accepted:
         What the bridge does with it (for the docs).
     handle : callable
         ``(bridge, message, sender) -> None``.
+    controls : bool
+        It acts on the vehicle (commands, modes, parameters, setpoints): refused from our
+        own system id.
     """
 
     name: str
     msg_id: int
     does: str
     handle: Callable[[MavlinkBridge, Any, Sender], None]
+    controls: bool = False
 
 
 #: Every message the bridge acts on.
 ACCEPTED: tuple[Accepted, ...] = (
     Accepted("HEARTBEAT", mav.MAVLINK_MSG_ID_HEARTBEAT,
-             "from a GCS (type 6): resets the firmware's data-link-loss timer", MavlinkBridge._on_heartbeat),
+             "from a GCS (type 6; from MAV_GCS_SYSID unless it is 0): resets the data-link-loss timer",
+             MavlinkBridge._on_heartbeat),
     Accepted("COMMAND_LONG", mav.MAVLINK_MSG_ID_COMMAND_LONG,
-             "one COMMAND_ACK to the sender; see the command table", MavlinkBridge._on_command_long),
+             "one COMMAND_ACK to the sender; see the command table", MavlinkBridge._on_command_long,
+             controls=True),
     Accepted("COMMAND_INT", mav.MAVLINK_MSG_ID_COMMAND_INT,
              "as COMMAND_LONG (x, y as params 5, 6; z as 7; the frame disambiguates takeoff altitude)",
-             MavlinkBridge._on_command_int),
+             MavlinkBridge._on_command_int, controls=True),
     Accepted("SET_MODE", mav.MAVLINK_MSG_ID_SET_MODE,
              "PX4 custom_mode → flight mode (QGroundControl's mode switch); no ACK",
-             MavlinkBridge._on_set_mode),
+             MavlinkBridge._on_set_mode, controls=True),
     Accepted("SET_ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
              "quaternion → offboard attitude setpoint (unit, finite; rates and thrust ignored)",
-             MavlinkBridge._on_set_attitude_target),
+             MavlinkBridge._on_set_attitude_target, controls=True),
     Accepted("SET_POSITION_TARGET_LOCAL_NED", mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
              "z (LOCAL_NED or LOCAL_OFFSET_NED) → offboard altitude setpoint; other fields ignored",
-             MavlinkBridge._on_set_position_target_local_ned),
+             MavlinkBridge._on_set_position_target_local_ned, controls=True),
     Accepted("PARAM_REQUEST_LIST", mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
              "every PARAM_VALUE, spread over ticks", MavlinkBridge._on_param_request_list),
     Accepted("PARAM_REQUEST_READ", mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
              "one PARAM_VALUE by index, or by name with index -1", MavlinkBridge._on_param_request_read),
     Accepted("PARAM_SET", mav.MAVLINK_MSG_ID_PARAM_SET,
              "apply via the firmware; echo PARAM_VALUE in force; STATUSTEXT on refusal",
-             MavlinkBridge._on_param_set),
+             MavlinkBridge._on_param_set, controls=True),
     Accepted("MISSION_REQUEST_LIST", mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
              "MISSION_COUNT 0 of the same mission_type (no missions)",
              MavlinkBridge._on_mission_request_list),
@@ -668,6 +895,10 @@ ACCEPTED: tuple[Accepted, ...] = (
              "reply with the same time and seq, targeted at the sender", MavlinkBridge._on_ping),
     Accepted("TIMESYNC", mav.MAVLINK_MSG_ID_TIMESYNC,
              "request (tc1 = 0): reply tc1 = simulated ns, ts1 echoed", MavlinkBridge._on_timesync),
+    Accepted("SETUP_SIGNING", mav.MAVLINK_MSG_ID_SETUP_SIGNING,
+             "new signing key (all zero: off) if signed with the current key or sent on a trusted link, "
+             "and disarmed; STATUSTEXT either way (docs/mavlink.md, Signing)",
+             MavlinkBridge._on_setup_signing, controls=True),
     Accepted("FILE_TRANSFER_PROTOCOL", mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
              "MAVLink-FTP: NAK FileNotFound to every request (no file system)",
              MavlinkBridge._on_file_transfer_protocol),

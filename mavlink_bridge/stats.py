@@ -32,8 +32,14 @@ class BridgeStats:
         Messages addressed to another system or component (ignored, no reply).
     ignored : int
         Valid messages the bridge has no handler for (another node's telemetry...).
+    shed : int
+        Datagrams read and dropped unparsed because their link was flooded (the input
+        budget of :class:`~mavlink_bridge.bridge.MavlinkBridge`); the kernel's own drops
+        are :attr:`LinkStats.kernel_drops`.
     refused : Mapping[str, int]
-        Requests refused, by reason key (``"nan_param"``, ``"bad_quaternion"``...).
+        Requests refused, by reason key (``"nan_param"``, ``"bad_quaternion"``...;
+        ``"own_sysid"``: a command claiming our own system id; ``"not_my_gcs"``: a GCS
+        HEARTBEAT from another system than ``MAV_GCS_SYSID``).
     handler_errors : int
         Exceptions raised while handling a message (a bug: logged with traceback).
     sent : int
@@ -63,6 +69,7 @@ class BridgeStats:
     unknown_ids: int
     not_for_us: int
     ignored: int
+    shed: int
     refused: Mapping[str, int]
     handler_errors: int
     sent: int
@@ -73,6 +80,11 @@ class BridgeStats:
     links: tuple[LinkStats, ...] = field(default=())
 
     @property
+    def kernel_drops(self) -> int:
+        """Datagrams the kernel dropped on every link (full receive buffers)."""
+        return sum(s.kernel_drops for s in self.links)
+
+    @property
     def dropped(self) -> int:
         """Input that never reached a handler: bad CRC, garbage, truncated, unknown ids."""
         return self.bad_crc + self.garbage + self.truncated + self.unknown_ids
@@ -81,7 +93,7 @@ class BridgeStats:
 class Tally:
     """The mutable counters behind :class:`BridgeStats` (owned by one bridge)."""
 
-    _FIELDS = ("parsed", "bad_crc", "garbage", "truncated", "unknown_ids", "not_for_us", "ignored",
+    _FIELDS = ("parsed", "bad_crc", "garbage", "truncated", "unknown_ids", "not_for_us", "ignored", "shed",
                "handler_errors", "sent", "encode_errors", "backlog_dropped", "nonfinite_sanitized")
 
     def __init__(self) -> None:

@@ -7,18 +7,33 @@ Device strings are parsed in one place, :func:`parse_device`:
     reply to whoever sends to that socket (PX4 SITL's GCS link: ``udpout:127.0.0.1:14550``
     for QGroundControl and MAVProxy).
 ``udpin:HOST:PORT``
-    Bind ``HOST:PORT`` and reply to the most recent senders (up to
+    Bind ``HOST:PORT`` and reply to the ground stations that have spoken (up to
     :data:`MAX_PEERS`); nothing is sent before someone has spoken (MAVSDK's
     ``udpout://`` connections talk to such a port).
 
-Both are loopback-only unless ``allow_remote=True``: a non-loopback host is refused
-with :class:`plant.errors.ConfigError`.
+Both are loopback-only unless ``allow_remote=True``: a non-loopback host (``0.0.0.0``
+included) is refused with :class:`plant.errors.ConfigError`. ``fcu`` opens a remote link
+only when it requires signing, or with ``--allow-unsigned-remote`` (``docs/mavlink.md``).
 
 Every transport implements the :class:`Link` protocol: a non-blocking, bounded
 :meth:`Link.recv`, :meth:`Link.send` (``addr=None`` = every known peer), :meth:`Link.close`
 and :meth:`Link.stats`. Transport errors are counted (and logged, with the log thinned
 to powers of two per kind so a dead peer cannot flood it); they never raise out of
 ``recv``/``send``, so the control loop keeps running.
+
+Peers. A link does not learn a peer from a datagram: any process can send one. The
+bridge tells it (:meth:`Link.learn_peer`) once a datagram held a valid frame (parsed,
+checksum right, and validly signed where the link requires signing). The table holds
+at most :data:`MAX_PEERS`; a peer heard from within :data:`PEER_STALE_S` (wall time) is
+live and is never evicted: when the table is full a newcomer replaces the stalest peer
+only if that one is stale, otherwise it is not added (counted in
+:attr:`LinkStats.peers_refused`). Strangers sending valid frames from many ports can
+therefore take the free places, but never the place of a ground station that keeps
+talking (every client sends HEARTBEAT at 1 Hz).
+
+Kernel drops. A UDP socket whose receive buffer is full drops datagrams in the kernel.
+On Linux the link asks for the socket's drop counter (``SO_RXQ_OVFL``) and reads it
+from one datagram in every :data:`DROPS_EVERY` reads (:attr:`LinkStats.kernel_drops`).
 """
 
 from __future__ import annotations
@@ -26,7 +41,10 @@ from __future__ import annotations
 import ipaddress
 import logging
 import socket
-from collections import OrderedDict, deque
+import struct
+import time
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -36,12 +54,20 @@ logger = logging.getLogger(__name__)
 
 #: A UDP address: ``(host, port)``.
 Addr = tuple[str, int]
-#: Most peers a link remembers (the most recent senders win).
+#: Most peers a link remembers.
 MAX_PEERS = 8
+#: A peer not heard from (valid frames) for this long, wall s, may be replaced by a newcomer.
+PEER_STALE_S = 5.0
 #: Default bound of :meth:`Link.recv`: datagrams read per call.
 RECV_BATCH = 64
 #: Largest datagram read (a UDP payload can be this long; MAVLink frames are ≤ 280 bytes).
 MAX_DATAGRAM = 65535
+#: Linux's ``SO_RXQ_OVFL`` (not in Python's socket module): ancillary data with the
+#: socket's count of datagrams dropped for a full receive buffer.
+SO_RXQ_OVFL = 40
+#: The kernel's drop counter is read from one datagram in this many.
+DROPS_EVERY = 128
+_U32 = struct.Struct("=I")
 
 
 class TransportError(EmulatorError):
@@ -118,6 +144,11 @@ class LinkStats:
         ground station is not running, so counted apart from the errors.
     no_peer : int
         Broadcast sends dropped because no peer is known yet (``udpin`` before anyone spoke).
+    peers_refused : int
+        Senders of valid frames not added as peers: the table was full of live peers.
+    kernel_drops : int
+        Datagrams the kernel dropped because the socket's receive buffer was full (Linux,
+        ``SO_RXQ_OVFL``; last value read, so it lags by up to :data:`DROPS_EVERY` reads).
     """
 
     datagrams_in: int = 0
@@ -128,6 +159,8 @@ class LinkStats:
     send_errors: int = 0
     unreachable: int = 0
     no_peer: int = 0
+    peers_refused: int = 0
+    kernel_drops: int = 0
 
     @property
     def errors(self) -> int:
@@ -154,6 +187,15 @@ class Link(Protocol):
 
     def send(self, data: bytes, addr: Addr | None = None) -> None:
         """Send one datagram to ``addr``, or to every known peer if None."""
+        ...
+
+    def learn_peer(self, addr: Addr) -> bool:
+        """``addr`` sent a valid frame: keep (or refresh) it as a peer. False if refused
+        (the table is full of live peers; see the module docstring)."""
+        ...
+
+    def knows_peer(self, addr: Addr) -> bool:
+        """True if ``addr`` is a learned peer (or the default peer)."""
         ...
 
     def close(self) -> None:
@@ -192,22 +234,40 @@ class _Counters:
 
 
 class _Peers:
-    """The most recent distinct senders, at most :data:`MAX_PEERS`."""
+    """Peers learned from valid frames: at most :data:`MAX_PEERS`, live ones never evicted.
 
-    def __init__(self) -> None:
-        self._peers: OrderedDict[Addr, None] = OrderedDict()
+    ``clock`` gives wall time, s (monotonic): liveness is a property of the network, not
+    of simulated time (a lockstep run's simulated seconds pass in milliseconds).
+    """
 
-    def seen(self, addr: Addr) -> None:
-        self._peers[addr] = None
-        self._peers.move_to_end(addr)
-        while len(self._peers) > MAX_PEERS:
-            self._peers.popitem(last=False)
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self._clock = clock
+        self._seen: dict[Addr, float] = {}  # insertion order: a stable list for broadcasts
+
+    def __contains__(self, addr: object) -> bool:
+        return addr in self._seen
+
+    def learn(self, addr: Addr) -> bool:
+        """Add or refresh ``addr``; False if the table is full of live peers."""
+        seen = self._seen
+        now = self._clock()
+        if addr in seen:
+            seen[addr] = now
+            return True
+        if len(seen) >= MAX_PEERS:
+            stalest = min(seen, key=seen.__getitem__)
+            if now - seen[stalest] < PEER_STALE_S:
+                return False
+            del seen[stalest]
+        seen[addr] = now
+        return True
 
     def all(self) -> list[Addr]:
-        return list(self._peers)
+        return list(self._seen)
 
     def replace(self, addrs: list[Addr]) -> None:
-        self._peers = OrderedDict.fromkeys(addrs[-MAX_PEERS:])
+        now = self._clock()
+        self._seen = dict.fromkeys(addrs[-MAX_PEERS:], now)
 
 
 def _targets(addr: Addr | None, peers: list[Addr], counters: _Counters) -> list[Addr]:
@@ -239,7 +299,8 @@ class UdpLink:
     def __init__(self, device: str | Device, *, allow_remote: bool = False) -> None:
         device = device if isinstance(device, Device) else parse_device(device)
         if not allow_remote and not is_loopback(device.host):
-            raise ConfigError(f"{device}: not a loopback address (pass allow_remote=True to permit it)")
+            raise ConfigError(f"{device}: not a loopback address (require signing on it, or pass "
+                              f"allow_remote=True: fcu's --allow-unsigned-remote)")
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             if device.kind == "udpin":
@@ -262,6 +323,11 @@ class UdpLink:
         self._peers = _Peers()
         self._closed = False
         sock.setblocking(False)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+            self._reads_to_drops = 0  # read the drop counter with the first datagram
+        except OSError:  # not Linux: the kernel's drops are not known
+            self._reads_to_drops = -1
         self._sock = sock
         self.local_addr: Addr = sock.getsockname()[:2]
         self.default_peer = default_peer
@@ -288,12 +354,31 @@ class UdpLink:
         peers = [self.default_peer] if self.default_peer is not None else []
         return peers + [p for p in self._peers.all() if p not in peers]
 
+    def learn_peer(self, addr: Addr) -> bool:
+        """Keep ``addr`` as a peer (it sent a valid frame); False if refused (counted)."""
+        if addr == self.default_peer:
+            return True
+        if self._peers.learn(addr):
+            return True
+        self._counters.error("peers_refused", f"peer table full of live peers; {addr} not added")
+        return False
+
+    def knows_peer(self, addr: Addr) -> bool:
+        """True if ``addr`` is the default peer or a learned one."""
+        return addr in self._peers or addr == self.default_peer
+
     def recv(self, max_datagrams: int = RECV_BATCH) -> list[tuple[bytes, Addr]]:
-        """Read up to ``max_datagrams`` waiting datagrams; never blocks."""
+        """Read up to ``max_datagrams`` waiting datagrams; never blocks (peers are not learned here)."""
         out: list[tuple[bytes, Addr]] = []
+        recvfrom = self._sock.recvfrom
+        n_bytes = 0
         while not self._closed and len(out) < max_datagrams:
             try:
-                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+                if self._reads_to_drops == 0:
+                    data, addr = self._recv_with_drops()
+                else:
+                    data, addr = recvfrom(MAX_DATAGRAM)
+                    self._reads_to_drops -= 1
             except BlockingIOError:
                 break
             except ConnectionRefusedError as exc:  # ICMP from an earlier send: keep reading
@@ -302,12 +387,22 @@ class UdpLink:
             except OSError as exc:
                 self._counters.error("recv_errors", "recvfrom failed", exc)
                 break
-            peer: Addr = (addr[0], addr[1])
-            self._peers.seen(peer)
-            self._counters.add("datagrams_in")
-            self._counters.add("bytes_in", len(data))
-            out.append((data, peer))
+            n_bytes += len(data)
+            out.append((data, (addr[0], addr[1])))
+        if out:
+            self._counters.add("datagrams_in", len(out))
+            self._counters.add("bytes_in", n_bytes)
         return out
+
+    def _recv_with_drops(self) -> tuple[bytes, tuple[str, int]]:
+        """One datagram by ``recvmsg``, updating :attr:`LinkStats.kernel_drops` from its
+        ``SO_RXQ_OVFL`` ancillary data (present once the kernel has dropped any)."""
+        data, ancdata, _flags, addr = self._sock.recvmsg(MAX_DATAGRAM, socket.CMSG_SPACE(_U32.size))
+        self._reads_to_drops = DROPS_EVERY
+        for level, kind, value in ancdata:
+            if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(value) >= _U32.size:
+                self._counters.values["kernel_drops"] = _U32.unpack_from(value)[0]
+        return data, addr
 
     def send(self, data: bytes, addr: Addr | None = None) -> None:
         """Send to ``addr``, or to every peer in :meth:`peers`; errors are counted."""
@@ -353,8 +448,8 @@ class MemoryLink:
     """An in-memory :class:`Link` for tests: the test plays the network.
 
     The test puts datagrams in with :meth:`deliver` (as if ``addr`` had sent them) and
-    takes what the bridge sent with :meth:`take`. Peers are learned from delivered
-    datagrams exactly as :class:`UdpLink` learns them, plus an optional default peer.
+    takes what the bridge sent with :meth:`take`. Peers are learned exactly as
+    :class:`UdpLink` learns them (:meth:`learn_peer`), plus an optional default peer.
 
     Parameters
     ----------
@@ -362,14 +457,17 @@ class MemoryLink:
         A label for logs.
     default_peer : Addr or None
         Where broadcasts go before anyone has spoken (like ``udpout``).
+    clock : callable
+        Wall time, s, for peer liveness (:data:`PEER_STALE_S`); injectable for tests.
     """
 
-    def __init__(self, name: str = "memory", default_peer: Addr | None = None) -> None:
+    def __init__(self, name: str = "memory", default_peer: Addr | None = None, *,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.name = name
         self.default_peer = default_peer
         self._inbox: deque[tuple[bytes, Addr]] = deque()
         self._outbox: deque[tuple[bytes, Addr]] = deque()
-        self._peers = _Peers()
+        self._peers = _Peers(clock)
         self._counters = _Counters(name)
         self._closed = False
 
@@ -388,12 +486,29 @@ class MemoryLink:
         peers = [self.default_peer] if self.default_peer is not None else []
         return peers + [p for p in self._peers.all() if p not in peers]
 
+    def learn_peer(self, addr: Addr) -> bool:
+        """As :meth:`UdpLink.learn_peer`."""
+        if addr == self.default_peer:
+            return True
+        if self._peers.learn(addr):
+            return True
+        self._counters.error("peers_refused", f"peer table full of live peers; {addr} not added")
+        return False
+
+    def knows_peer(self, addr: Addr) -> bool:
+        """As :meth:`UdpLink.knows_peer`."""
+        return addr in self._peers or addr == self.default_peer
+
+    @property
+    def waiting(self) -> int:
+        """Datagrams delivered and not yet read (a socket's receive queue)."""
+        return len(self._inbox)
+
     def recv(self, max_datagrams: int = RECV_BATCH) -> list[tuple[bytes, Addr]]:
-        """Up to ``max_datagrams`` delivered datagrams."""
+        """Up to ``max_datagrams`` delivered datagrams (peers are learned by :meth:`learn_peer`)."""
         out: list[tuple[bytes, Addr]] = []
         while not self._closed and self._inbox and len(out) < max_datagrams:
             data, addr = self._inbox.popleft()
-            self._peers.seen(addr)
             self._counters.add("datagrams_in")
             self._counters.add("bytes_in", len(data))
             out.append((data, addr))

@@ -106,7 +106,9 @@ class Rig:
         #: The parameter table (fixed for the run).
         self.table = self.fw.params.table
         self.link = MemoryLink("test")
-        self.bridge = MavlinkBridge(self.fw, [self.link], home=home, loop_rate_hz=RATE_HZ)
+        # No wall-time input budget: what a poll handles depends on the input alone.
+        self.bridge = MavlinkBridge(self.fw, [self.link], home=home, loop_rate_hz=RATE_HZ,
+                                    input_budget_s=None)
         self.emu = Emulator(self.fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=self.bridge)
         self.peers: dict[Addr, Peer] = {}
         self.sent: list[tuple[Addr, mav.MAVLink_message]] = []

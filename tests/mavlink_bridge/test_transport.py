@@ -65,6 +65,9 @@ def test_udpin_binds_and_replies_to_the_sender() -> None:
             peer.sendto(b"hello", link.local_addr)
             got = _recv_within(link)
             assert got == [(b"hello", peer.getsockname())]
+            link.send(b"unheard")  # a datagram alone does not make a peer
+            assert link.peers() == [] and link.stats().no_peer == 2
+            assert link.learn_peer(peer.getsockname())  # the bridge found a valid frame in it
             link.send(b"reply")  # to every known peer
             assert peer.recvfrom(100) == (b"reply", link.local_addr)
             s = link.stats()
@@ -82,6 +85,7 @@ def test_udpout_sends_to_its_target_and_to_whoever_speaks() -> None:
             assert data == b"hb" and src == link.local_addr
             other.sendto(b"cmd", link.local_addr)
             assert _recv_within(link) == [(b"cmd", other.getsockname())]
+            link.learn_peer(other.getsockname())
             link.send(b"all")
             assert target.recvfrom(100)[0] == b"all" and other.recvfrom(100)[0] == b"all"
             link.send(b"one", other.getsockname())
@@ -142,13 +146,17 @@ def test_memory_link_learns_peers_like_udp() -> None:
     link.deliver(b"b", ("127.0.0.1", 2))
     assert link.recv(max_datagrams=1) == [(b"a", ("127.0.0.1", 1))]
     assert link.recv() == [(b"b", ("127.0.0.1", 2))]
+    assert link.peers() == []  # learned from valid frames only (the bridge calls learn_peer)
+    link.learn_peer(("127.0.0.1", 1))
+    link.learn_peer(("127.0.0.1", 2))
     link.send(b"all")
     link.send(b"one", ("127.0.0.1", 2))
     assert link.take() == [(b"all", ("127.0.0.1", 1)), (b"all", ("127.0.0.1", 2)), (b"one", ("127.0.0.1", 2))]
     for port in range(3, 3 + MAX_PEERS):
-        link.deliver(b"p", ("127.0.0.1", port))
-    link.recv()
-    assert len(link.peers()) == MAX_PEERS and ("127.0.0.1", 1) not in link.peers()  # oldest forgotten
+        link.learn_peer(("127.0.0.1", port))
+    # Full of live peers: newcomers are refused, nobody is evicted (tests/mavlink_bridge/test_peers.py).
+    assert len(link.peers()) == MAX_PEERS and ("127.0.0.1", 1) in link.peers()
+    assert link.stats().peers_refused == 2
     with_default = MemoryLink("d", default_peer=("127.0.0.1", 14550))
     with_default.send(b"hb")
     assert with_default.take() == [(b"hb", ("127.0.0.1", 14550))]

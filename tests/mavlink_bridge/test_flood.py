@@ -1,0 +1,100 @@
+"""A datagram flood costs the loop a bounded share of each tick: real time and telemetry
+hold, a ground station's commands still get through, and the shed input is reported."""
+
+from __future__ import annotations
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from bench.bench_flood import run
+from fcu.emulator import Emulator
+from fcu.loop import LoopConfig
+from mavlink_bridge import MavlinkBridge, MemoryLink
+from mavlink_bridge.bridge import INPUT_BUDGET_S, PEER_QUOTA, SHED_READ, SHED_REPORT_S
+from tests.mavlink_bridge.helpers import RATE_HZ, Rig
+
+STRANGER = ("127.0.0.1", 40001)
+
+
+class TickingClock:
+    """A wall clock that advances ``step_s`` each time it is read (each budget check)."""
+
+    def __init__(self, step_s: float) -> None:
+        self.t, self.step_s = 0.0, step_s
+
+    def __call__(self) -> float:
+        self.t += self.step_s
+        return self.t
+
+
+def _budgeted_rig(clock: TickingClock) -> Rig:
+    rig = Rig()
+    rig.link = MemoryLink("test")
+    rig.bridge = MavlinkBridge(rig.fw, [rig.link], loop_rate_hz=RATE_HZ, input_budget_s=INPUT_BUDGET_S,
+                               clock=clock)
+    rig.emu = Emulator(rig.fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=rig.bridge)
+    return rig
+
+
+def test_a_flood_is_read_within_the_budget_and_the_ground_station_still_commands() -> None:
+    clock = TickingClock(INPUT_BUDGET_S / 4)  # the budget runs out after a few checks
+    rig = _budgeted_rig(clock)
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, 0, 0, 0, 0, 4))
+    rig.step()
+    flooder = rig.peer(STRANGER, sysid=77)
+    heartbeat = flooder.frame(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, 0, 0, 0, 0, 3))
+    for _ in range(5_000):
+        rig.link.deliver(heartbeat, STRANGER)
+        rig.link.deliver(b"\x00garbage\x01", STRANGER)
+    rig.step()  # the first poll runs out of budget: the link sheds from now on
+    waiting = rig.link.waiting
+    gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196)
+    before = rig.bridge.stats()
+    rig.step()
+    after = rig.bridge.stats()
+    assert waiting - rig.link.waiting <= SHED_READ  # bounded work per poll
+    assert after.parsed - before.parsed <= PEER_QUOTA + 2  # parsed: a quota per peer, 2 strangers
+    assert after.shed > before.shed
+    # The command waits behind ~10 000 datagrams: shedding reads them cheaply until it is handled.
+    for _ in range(1000):
+        if rig.fw.state.armed:
+            break
+        rig.step()
+    assert rig.fw.state.armed and len(gcs.acks()) == 1
+    texts = [t for t in gcs.texts() if t.startswith("Input flood")]
+    assert len(texts) == 1  # reported once so far (at most once per SHED_REPORT_S)
+    rig.run(0.5)
+    assert rig.link.waiting == 0
+    shed = rig.bridge.stats().shed
+    rig.run(2 * SHED_REPORT_S + 0.5)
+    later = [t for t in gcs.texts() if t.startswith("Input flood")]
+    assert len(later) == 1  # the rest of the flood, then nothing more
+    assert rig.bridge.stats().shed == shed
+    gcs.send(mav.MAVLink_ping_message(1, 1, 0, 0))  # after the flood every datagram is read again
+    rig.step()
+    assert len(gcs.take("PING")) == 1
+
+
+def test_without_a_flood_nothing_is_shed() -> None:
+    rig = _budgeted_rig(TickingClock(1e-6))
+    gcs = rig.peer()
+    for i in range(200):
+        gcs.send(mav.MAVLink_ping_message(i, i % 256, 0, 0))
+    rig.run(0.1)
+    s = rig.bridge.stats()
+    assert s.shed == 0 and len(gcs.take("PING")) == 200
+
+
+def test_a_200k_datagram_per_second_flood_keeps_real_time() -> None:
+    # The field report: ~200 k datagrams/s into the udpin port made the simulated clock fall
+    # seconds behind and telemetry drop to 36-41 Hz. A shorter flood than the benchmark's
+    # 25 s (bench/bench_flood.py), through the real fcu, its send process and UDP.
+    result = run(4.0, rate=200_000.0, payload="garbage", pre_s=2.0, post_s=0.5)
+    print(result.summary())
+    if result.achieved_rate < 150_000.0:  # a busy machine: the flooder itself is starved
+        pytest.skip(f"the flooder reached only {result.achieved_rate:.0f} datagrams/s here")
+    assert abs(result.lag_end_ms) <= 10.0 and result.lag_max_ms <= 10.0
+    assert result.telemetry_ratio >= 0.95
+    assert result.commands_acked >= 0.9 * result.commands_sent
+    assert result.shed_texts
