@@ -168,7 +168,10 @@ class LoopRecorder:
         self._mode: object = None
         self._state: object = None
         self._mode_code = self._state_code = UNKNOWN_CODE
-        self._frozen: tuple[LogEntry, bytes] | None = None
+        self._frozen: tuple[LogEntry, FrozenLog] | None = None
+        #: Byte offset of the ring slot whose row the frozen log must keep before it is
+        #: overwritten (-1: none).
+        self._keep_at = -1
 
     @property
     def nbytes(self) -> int:
@@ -193,6 +196,8 @@ class LoopRecorder:
         sp = fw.setpoint
         u = act.u
         i = self._next
+        if i == self._keep_at:  # the frozen log still needs the row this slot holds
+            self._keep_row(i)
         try:
             _RECORD.pack_into(self._buf, i + 5, int(t_s * 1e6 + 0.5), sp[0], sp[1], sp[2], sp[3],
                               truth[_ROLL].y, truth[_PITCH].y, truth[_YAW].y, truth[_Z].y,
@@ -240,13 +245,17 @@ class LoopRecorder:
         """A ULog file of the ring now (see the module docstring); its header's timestamp
         is the first row's (0 for an empty ring). One copy of the ring."""
         parts = self._ring_parts()
-        t0 = _RECORD.unpack_from(parts[0], 5)[0] if len(parts[0]) else 0
+        return self._definitions(parts[0]) + b"".join(parts)
+
+    def _definitions(self, first: memoryview) -> bytes:
+        """The ULog file's definitions (everything before the rows); ``first`` starts with
+        the oldest row (or is empty)."""
+        t0 = _RECORD.unpack_from(first, 5)[0] if len(first) else 0
         params = self._fw.params
-        specs = params.table
         return ulog_bytes(
             timestamp_us=t0, info={"sys_name": "fcu-emulator", "ver_sw": self._software_version()},
-            params=((s.name, params.get(s.name), s.kind) for s in specs),
-            topics={FCU_LOOP_MSG_ID: FCU_LOOP}, data=parts)
+            params=((s.name, params.get(s.name), s.kind) for s in params.table),
+            topics={FCU_LOOP_MSG_ID: FCU_LOOP}, data=())
 
     def _software_version(self) -> str:
         if self._version is None:
@@ -260,13 +269,27 @@ class LoopRecorder:
         return self._version
 
     def list_logs(self) -> tuple[LogEntry, ...]:
-        """Freeze the ring as log :data:`RING_LOG_ID` (replacing the last frozen copy) and list it."""
-        data = self.freeze()
-        entry = LogEntry(RING_LOG_ID, len(data), max(0, int(self._utc())))
-        self._frozen = (entry, data)
-        return (entry,)
+        """Freeze the ring as log :data:`RING_LOG_ID` (replacing the last frozen log) and list it.
 
-    def log_bytes(self, log_id: int) -> bytes | None:
+        Nothing is copied now (a copy of a full ring would stall the loop for several
+        ms): the frozen log reads the rows from the ring, and :meth:`record` keeps each
+        row it still needs just before the ring overwrites it (64 bytes a tick until
+        every row is kept, at most the ring's size).
+        """
+        first = self._next // ROW_BYTES if self._wrapped else 0
+        head = self._definitions(self._ring_parts()[0])
+        log = FrozenLog(head, self._buf, first, self.rows)
+        self._frozen = (LogEntry(RING_LOG_ID, len(log), max(0, int(self._utc()))), log)
+        self._keep_at = log.keep_at()
+        return (self._frozen[0],)
+
+    def _keep_row(self, i: int) -> None:
+        assert self._frozen is not None
+        log = self._frozen[1]
+        log.keep(i)
+        self._keep_at = log.keep_at()
+
+    def log_bytes(self, log_id: int) -> FrozenLog | None:
         """The frozen log ``log_id`` (frozen now if no list came first); None if there is none."""
         if log_id != RING_LOG_ID:
             return None
@@ -278,6 +301,71 @@ class LoopRecorder:
     def erase_logs(self) -> None:
         """Drop the frozen log and empty the ring."""
         self._frozen = None
+        self._keep_at = -1
         self._next = 0
         self._wrapped = False
         self.recorded = 0
+
+
+class FrozenLog:
+    """Log 1 as it was listed: the ULog definitions, then the rows the ring held then.
+
+    Rows the ring still holds are read from it; the recorder hands over each row before
+    overwriting its slot (:meth:`keep`, oldest first), so the content never changes.
+    Read it by slices (``log[a:b]`` is bytes) and ``len``; ``bytes(log)`` is the file.
+
+    Parameters
+    ----------
+    head : bytes
+        The definitions.
+    ring : bytearray
+        The recorder's ring (:data:`ROW_BYTES` a slot).
+    first : int
+        The slot of the oldest row.
+    rows : int
+        Rows frozen.
+    """
+
+    def __init__(self, head: bytes, ring: bytearray, first: int, rows: int) -> None:
+        self._head = head
+        self._ring = ring
+        self._slots = len(ring) // ROW_BYTES
+        self._first = first
+        self.rows = rows
+        self._kept = bytearray()  # rows 0..k-1, handed over by the recorder
+        self._size = len(head) + rows * ROW_BYTES
+
+    def __len__(self) -> int:
+        return self._size
+
+    def keep_at(self) -> int:
+        """Byte offset of the ring slot whose row is to be kept next (-1: every row is kept)."""
+        k = len(self._kept) // ROW_BYTES
+        return -1 if k >= self.rows else ((self._first + k) % self._slots) * ROW_BYTES
+
+    def keep(self, offset: int) -> None:
+        """Keep the row in the ring slot at byte ``offset`` (the one :meth:`keep_at` names)."""
+        self._kept += self._ring[offset:offset + ROW_BYTES]
+
+    def __getitem__(self, index: slice) -> bytes:
+        start, stop, step = index.indices(self._size)
+        if step != 1:
+            raise ValueError("a frozen log is read by contiguous slices")
+        head = len(self._head)
+        out = [self._head[start:stop]] if start < head else []
+        pos = max(start, head)
+        kept_end = head + len(self._kept)
+        if pos < min(stop, kept_end):
+            out.append(bytes(self._kept[pos - head:min(stop, kept_end) - head]))
+            pos = min(stop, kept_end)
+        while pos < stop:  # rows still in the ring, up to two runs of slots (it wraps)
+            row, within = divmod(pos - head, ROW_BYTES)
+            slot = (self._first + row) % self._slots
+            a = slot * ROW_BYTES + within
+            b = min(len(self._ring), a + (stop - pos))
+            out.append(bytes(self._ring[a:b]))
+            pos += b - a
+        return b"".join(out)
+
+    def __bytes__(self) -> bytes:
+        return self[0:self._size]

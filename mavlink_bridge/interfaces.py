@@ -103,6 +103,18 @@ class LogEntryLike(Protocol):
         ...
 
 
+class LogData(Protocol):
+    """A log's content, read by contiguous slices (``bytes``, :class:`fcu.recorder.FrozenLog`)."""
+
+    def __len__(self) -> int:
+        """Bytes."""
+        ...
+
+    def __getitem__(self, index: slice, /) -> bytes:
+        """The bytes ``index`` selects (a step of 1)."""
+        ...
+
+
 class LogSource(Protocol):
     """The vehicle's logs as bytes, for the log protocol (:class:`fcu.recorder.LoopRecorder`:
     its loop-rate record as a ULog file)."""
@@ -111,7 +123,7 @@ class LogSource(Protocol):
         """The logs offered now; a source of live data freezes a copy here (once per call)."""
         ...
 
-    def log_bytes(self, log_id: int) -> bytes | None:
+    def log_bytes(self, log_id: int) -> LogData | None:
         """The content of log ``log_id`` as last listed; None if there is no such log."""
         ...
 

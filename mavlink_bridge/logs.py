@@ -17,7 +17,7 @@ this module only moves bytes, as PX4's ``mavlink_log_handler`` does:
   inside it. A request at or beyond the end gets one LOG_DATA with ``count`` 0 at that
   offset (end of log). A new request replaces the requester's transfer in progress,
   which is how a client re-requests a range it missed. An unknown id gets no answer
-  (only a count).
+  (only a count). A list request ends every transfer in progress (a new snapshot).
 * LOG_REQUEST_END: the requester's transfer stops. LOG_ERASE: the source erases its logs
   (the recorder drops the snapshot and empties its ring); every transfer stops.
 
@@ -27,8 +27,8 @@ wall time (a token bucket: a ground station reads at wall-clock speed whatever t
 loop's speed-up); the bridge calls it once per link service (every tick when paced,
 every :attr:`fcu.loop.LoopConfig.io_every` ticks in lockstep), so a download never floods
 the loop or the links. The data of a transfer is the
-snapshot listed before it; a list request during a download makes a new snapshot, so
-a client downloads without listing again midway.
+snapshot listed before it; a list request during a download makes a new snapshot and
+ends the transfer, so a client downloads without listing again midway.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 from mavlink_bridge.codec import Prepared, mav
-from mavlink_bridge.interfaces import LogEntryLike, LogSource
+from mavlink_bridge.interfaces import LogData, LogEntryLike, LogSource
 
 #: LOG_DATA (and LOG_ENTRY) messages a :meth:`LogServer.pump` call may send (per link service).
 LOG_BATCH = 20
@@ -105,7 +105,7 @@ class _Transfer:
     """LOG_DATAs still to send: bytes ``[ofs, end)`` of ``data``."""
 
     log_id: int
-    data: bytes
+    data: LogData
     ofs: int
     end: int
 
@@ -141,7 +141,13 @@ class LogServer(Generic[D]):
         return bool(self._jobs)
 
     def request_list(self, dest: D, start: int, end: int) -> str:
-        """LOG_REQUEST_LIST from ``dest``; returns a refusal key (``""`` if answered)."""
+        """LOG_REQUEST_LIST from ``dest``; returns a refusal key (``""`` if answered).
+
+        The source makes a new snapshot, so every transfer in progress (of any requester)
+        ends: it would read the old one.
+        """
+        for d in [d for d, job in self._jobs.items() if isinstance(job, _Transfer)]:
+            del self._jobs[d]
         entries = sorted(self._source.list_logs(), key=lambda e: e.id) if self._source is not None else []
         hi = entries[-1].id if end == LAST_LOG and entries else end
         chosen: list[LogEntryLike | None] = [e for e in entries if start <= e.id <= hi]

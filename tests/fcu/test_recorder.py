@@ -105,11 +105,13 @@ def test_as_a_log_source_it_freezes_the_ring_as_log_1() -> None:
         emu.tick()
     (entry,) = rec.list_logs()
     assert (entry.id, entry.time_utc) == (RING_LOG_ID, 1_700_000_000)
-    log = rec.log_bytes(1)
-    assert log is not None and len(log) == entry.size
+    frozen = rec.log_bytes(1)
+    assert frozen is not None and len(frozen) == entry.size
+    log = bytes(frozen)
+    assert log == rec.freeze()
     for _ in range(30):
         emu.tick()
-    assert rec.log_bytes(1) is log  # frozen until the next list
+    assert rec.log_bytes(1) is frozen and bytes(frozen) == log  # frozen until the next list
     ulog = ULog(io.BytesIO(log))
     assert len(ulog.get_dataset("fcu_loop").data["timestamp"]) == 30
     assert ulog.msg_info_dict["ver_sw"] == "9.9.9"
@@ -122,6 +124,31 @@ def test_as_a_log_source_it_freezes_the_ring_as_log_1() -> None:
     assert rec.rows == 0 and rec.ring_bytes() == b""
     empty = rec.log_bytes(1)  # listed again on demand: the definitions, no rows
     assert empty is not None and len(empty) == entry.size - 30 * ROW_BYTES
+
+
+@pytest.mark.parametrize("ticks_before", [40, 100, 250])
+def test_the_frozen_log_never_changes_while_the_ring_moves_on(ticks_before: int) -> None:
+    # Frozen with the ring partly filled (40), full (100) and wrapped (250): the recorder
+    # keeps each frozen row just before overwriting it, and copies nothing at the freeze.
+    fw = _firmware()
+    rec = LoopRecorder(fw, 100)
+    emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), script=_step_script(), recorder=rec)
+    for _ in range(ticks_before):
+        emu.tick()
+    expected = rec.freeze()
+    rec.list_logs()
+    frozen = rec.log_bytes(1)
+    assert frozen is not None and len(frozen) == len(expected)
+    for n in (1, 37, 60, 99, 100, 101, 350):
+        while rec.recorded < ticks_before + n:
+            emu.tick()
+        assert bytes(frozen) == expected, n
+        for a, b in ((0, 90), (len(expected) - 200, len(expected) - 110), (len(expected) - 30, len(expected)),
+                     (len(expected) - 6400 - 13, len(expected) - 6400 + 77)):
+            assert frozen[a:b] == expected[a:b]
+    t = _data(bytes(frozen))["timestamp"]
+    first = max(0, ticks_before - 100)
+    assert list(t) == [1000 * k for k in range(first, ticks_before)]
 
 
 def test_an_unrecordable_value_never_raises() -> None:

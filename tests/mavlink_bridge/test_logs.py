@@ -144,6 +144,9 @@ def test_paced_round_robin_replaced_ended_and_erased() -> None:
     server.end("b")
     assert not server.busy
     server.request_data("a", 1, 0, TO_THE_END)
+    server.request_list("b", 0, LAST_LOG)  # a new snapshot: a's transfer (of the old one) ends
+    assert {d for d, _ in _pump_all(server)} == {"b"}
+    server.request_data("a", 1, 0, TO_THE_END)
     server.erase()
     assert not server.busy and src.erased == 1
 
@@ -289,8 +292,9 @@ def test_lost_chunks_are_re_requested_until_complete_and_ranges_work(vehicle: _V
     vehicle.gcs.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     vehicle.fly(600)
     (entry,) = vehicle.list_logs()
-    whole = vehicle.recorder.log_bytes(1)
-    assert whole is not None
+    frozen = vehicle.recorder.log_bytes(1)
+    assert frozen is not None
+    whole = bytes(frozen)
     log, requests = vehicle.download(1, 0, entry.size, lose=lambda ofs: (ofs // LOG_DATA_LEN) % 7 == 3)
     assert log == whole and requests > 1
     part, _ = vehicle.download(1, 900, 2000)
