@@ -5,8 +5,8 @@
 is fixed at construction however long the run (:attr:`LoopRecorder.nbytes`: 64 bytes
 a tick, 7.7 MB for 120 s at 1 kHz). Each row is already a ULog ``'D'`` message of the
 :data:`fcu.ulog.FCU_LOOP` topic (header, msg_id, then the record: 5 + 59 bytes), so
-recording a tick is one ``struct.pack_into`` into its slot and freezing the ring is
-two slices and a join.
+recording a tick is one ``struct.pack_into`` into its slot, and the ring's rows in
+order are a ULog data section as they stand.
 
 Row of tick k (simulated time ``t = k·dt``; :meth:`LoopRecorder.record`):
 
@@ -30,11 +30,14 @@ Floats are stored as float32 (the ULog fields' type); a value beyond the float32
 is stored as ±inf, a NaN as NaN.
 
 As a log source (what the bridge's log protocol serves, through
-``mavlink_bridge.interfaces.LogSource``): :meth:`LoopRecorder.list_logs` freezes a copy of
-the ring as log 1 (a ULog file: the ring's rows oldest first, the parameters in force,
-``sys_name`` and ``ver_sw``) and lists it; :meth:`LoopRecorder.log_bytes` returns that
-frozen copy until the next list; :meth:`LoopRecorder.erase_logs` drops it and empties the
-ring. At most one frozen copy exists at a time.
+``mavlink_bridge.interfaces.LogSource``): :meth:`LoopRecorder.list_logs` freezes the ring
+as log 1 (a ULog file: the parameters in force, ``sys_name`` and ``ver_sw``, then the
+ring's rows oldest first) and lists it; :meth:`LoopRecorder.log_bytes` returns that
+:class:`FrozenLog` until the next list; :meth:`LoopRecorder.erase_logs` drops it and
+empties the ring. Freezing copies nothing (a full ring's copy would stall the loop for
+several ms): the frozen log reads its rows from the ring, and :meth:`LoopRecorder.record`
+hands it each row it still needs just before overwriting that slot, so its content never
+changes and it grows to at most the ring's size. At most one frozen log exists at a time.
 """
 
 from __future__ import annotations
