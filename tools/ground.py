@@ -13,6 +13,12 @@ LOCAL_POSITION_NED carries ``time_boot_ms``, and :attr:`Telemetry.sim_s`
 (``GroundLink.t.sim_s``) follows it, so waits can be expressed in the vehicle's
 (simulated) seconds.
 
+Every datagram may be lost: a command is resent (``confirmation`` 0, 1, 2 ... as
+MAVLink's command protocol says) until its COMMAND_ACK arrives or telemetry shows it
+took effect, a parameter read is repeated until answered, and a PARAM_SET is resent
+until the PARAM_VALUE echo carries the value (:attr:`GroundLink.stats` counts the
+retries).
+
 Frames on the wire are MAVLink's: NED, FRD body; the tools grade in that frame, except
 altitude, which is reported up (``z_up = −z_ned``).
 """
@@ -102,6 +108,12 @@ class LinkStats:
     param_requests: int = 0
     param_sets: int = 0
     param_retries: int = 0
+
+    def describe(self) -> str:
+        """One line of the counts."""
+        return (f"{self.commands_sent} commands sent ({self.command_retries} retries), "
+                f"{self.param_sets} PARAM_SETs ({self.param_retries} retries), "
+                f"{self.param_requests} parameter reads")
 
 
 class GroundError(EmulatorError):

@@ -21,8 +21,18 @@ PX4-style autopilot. The sequence (progress on stderr):
    hold until the graded signal is at rest (:func:`at_rest`);
 6. step the setpoint by ``--amplitude`` and record ``--duration`` vehicle seconds; the
    step instant is the ``time_boot_ms`` of the first ATTITUDE_TARGET /
-   POSITION_TARGET_LOCAL_NED echoing the new setpoint;
-7. HOLD; land and disarm if this tool armed.
+   POSITION_TARGET_LOCAL_NED echoing the new setpoint; the telemetry samples missing
+   from the step window are counted and printed (:func:`find_gaps`);
+7. fetch the vehicle's own loop-rate record of the step window over the log protocol
+   (:mod:`tools.logfetch`) and grade that, so the grade does not depend on which
+   telemetry datagrams arrived; a vehicle without one (any other autopilot) is graded
+   from the telemetry received, and the output says which;
+8. HOLD; land and disarm if this tool armed; restore the parameters changed.
+
+Over a lossy link every command and parameter change is retried and verified
+(:class:`tools.ground.GroundLink`: COMMAND_ACK with a rising ``confirmation``, PARAM_SET
+until the PARAM_VALUE echo matches), and landing is idempotent: a vehicle already
+landing, or landed and disarmed when a retried NAV_LAND arrives, has landed.
 
 Grading (:mod:`tools.grading`): the response relative to its value at the step instant
 (the last sample at or before it), a step of ``amplitude``. Angles are graded in
@@ -740,6 +750,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return cli.fail("stepcmd", exc)
     finally:
         if link is not None:
+            _progress(f"link: {link.stats.describe()}")
             link.close()
         if proc is not None:
             err = stop_spawned(proc)

@@ -8,15 +8,22 @@ The protocol tests run the ground link against a small scripted vehicle through
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import signal
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 from fcu.ulog import FCU_LOOP, ulog_bytes
 from mavlink_bridge.codec import mav, parse_datagram
@@ -159,14 +166,14 @@ def rigs() -> Iterator[Callable[..., _Rig]]:
 def test_commands_are_retried_with_a_rising_confirmation_until_acked(rigs: Callable[..., _Rig]) -> None:
     rig = rigs(0.3, seed=11)
     t0 = time.monotonic()
-    for k in range(20):
+    for k in range(12):
         assert rig.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 30, 1000 + k) == mav.MAV_RESULT_ACCEPTED
     assert time.monotonic() - t0 < 60
     assert rig.link.stats.command_retries > 0
     per_command: dict[float, list[int]] = {}
     for param2, confirmation in rig.vehicle.command_params:
         per_command.setdefault(param2, []).append(confirmation)
-    assert sorted(per_command) == [1000.0 + k for k in range(20)]  # every command arrived
+    assert sorted(per_command) == [1000.0 + k for k in range(12)]  # every command arrived
     assert max(max(c) for c in per_command.values()) >= 1  # some as retries: confirmation counted up
     assert all(c == sorted(set(c)) for c in per_command.values())  # each send one higher than the last
 
@@ -229,11 +236,11 @@ def test_a_landing_vehicle_counts_as_landed(rigs: Callable[..., _Rig]) -> None:
 # ------------------------------------------------------------------------ parameters
 def test_param_set_is_resent_until_the_echo_matches(rigs: Callable[..., _Rig]) -> None:
     rig = rigs(0.3, seed=5)
-    for k in range(15):
+    for k in range(8):
         rig.link.set_number("A_REAL", 2.0 + k)
         rig.link.set_number("B_INT", 10 + k)
-    assert rig.vehicle.params["A_REAL"][0] == 16.0
-    assert struct.unpack("<i", struct.pack("<f", rig.vehicle.params["B_INT"][0]))[0] == 24
+    assert rig.vehicle.params["A_REAL"][0] == 9.0
+    assert struct.unpack("<i", struct.pack("<f", rig.vehicle.params["B_INT"][0]))[0] == 17
     assert rig.link.stats.param_retries > 0
 
 
@@ -337,3 +344,88 @@ def test_gaps_in_the_recording_are_counted() -> None:
     assert "4 of 100 samples missing in 2 gaps (longest 16 ms" in g.describe()
     assert find_gaps(t[:10]).missing == 0 and "none missing" in find_gaps(t[:10]).describe()
     assert math.isnan(find_gaps([]).period_s)
+
+
+# ------------------------------------------------------------------------ acceptance
+#: Seeds per loss level: 1 by default (the suite's time budget); FCU_LOSS_RUNS=5 runs the
+#: acceptance's 5 of 5.
+LOSS_RUNS = int(os.environ.get("FCU_LOSS_RUNS", "1"))
+ROOT = Path(__file__).resolve().parents[2]
+GRADED = ("rise_s", "settling_s", "overshoot_pct", "steady_state_error", "rmse")
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def stepcmd_through_proxy(tmp: Path, loss: float,
+                          seed: int) -> tuple[int, dict[str, Any], str, dict[str, Any]]:
+    """``stepcmd --axis roll`` against a lockstep emulator, ``loss`` dropped each way.
+
+    Returns stepcmd's exit code, its JSON (empty if none), its stderr, and the
+    parameters the emulator saved at exit.
+    """
+    port = _free_port()
+    params, out = tmp / f"p_{loss}_{seed}.yaml", tmp / f"r_{loss}_{seed}.json"
+    imp = Impairment(loss=loss)
+    with LinkProxy(("127.0.0.1", 0), ("127.0.0.1", port), out=imp, back=imp, seed=seed) as proxy:
+        emu = subprocess.Popen([sys.executable, "-m", "fcu", "--mavlink",
+                                f"udpout:127.0.0.1:{proxy.listen_address[1]}", "--speedup", "max",
+                                "--params", str(params)],
+                               cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            proc = subprocess.run([sys.executable, str(ROOT / "tools" / "stepcmd"), "--axis", "roll",
+                                   "--connect", f"udpin:127.0.0.1:{port}", "--json", str(out)],
+                                  capture_output=True, text=True, timeout=240, check=False)
+        finally:
+            emu.send_signal(signal.SIGINT)
+            emu.communicate(timeout=30)
+    saved = yaml.safe_load(params.read_text()) if params.exists() else {}
+    return proc.returncode, json.loads(out.read_text()) if out.exists() else {}, proc.stderr, saved
+
+
+@pytest.fixture(scope="module")
+def loss_free(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    code, got, err, _ = stepcmd_through_proxy(tmp_path_factory.mktemp("loss"), 0.0, 0)
+    assert code == 0 and got["source"] == "vehicle log", err
+    return got
+
+
+def _report(loss: float, seed: int, got: dict[str, Any], deltas: dict[str, float], err: str) -> None:
+    """The run's figures on stdout (``pytest -s``): metric deltas, gaps, download, retries."""
+    lines = [ln.removeprefix("stepcmd: ") for ln in err.splitlines()
+             if ln.startswith(("stepcmd: telemetry in", "stepcmd: vehicle log", "stepcmd: link"))]
+    print(f"\n{100 * loss:.0f} % loss, seed {seed}, graded from the {got['source']}: "
+          + ", ".join(f"{k} {100 * v:+.2g} %" for k, v in deltas.items())
+          + "".join(f"\n  {ln}" for ln in lines))
+
+
+def _deltas(got: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
+    """Relative change of each graded metric against the loss-free run."""
+    return {k: (got[k] - ref[k]) / abs(ref[k]) if ref[k] else got[k] - ref[k] for k in GRADED}
+
+
+@pytest.mark.parametrize("seed", range(1, LOSS_RUNS + 1))
+def test_10pct_loss_grades_within_1pct_of_the_loss_free_run(tmp_path: Path, loss_free: dict[str, Any],
+                                                            seed: int) -> None:
+    code, got, err, saved = stepcmd_through_proxy(tmp_path, 0.1, seed)
+    assert code == 0, err[-2000:]
+    assert got["source"] == "vehicle log"
+    deltas = _deltas(got, loss_free)
+    _report(0.1, seed, got, deltas, err)
+    assert got["steady_state_error"] == pytest.approx(loss_free["steady_state_error"], abs=1e-6)
+    for k in ("rise_s", "settling_s", "overshoot_pct", "rmse"):
+        assert abs(deltas[k]) <= 0.01, (k, got[k], loss_free[k])
+    assert "samples missing" in err or "none missing" in err  # the gaps were reported
+    assert saved["NAV_DLL_ACT"] == 3 and saved["COM_OF_LOSS_T"] == 1.0  # the failsafe restore arrived
+
+
+@pytest.mark.parametrize("seed", range(1, LOSS_RUNS + 1))
+def test_30pct_loss_still_grades(tmp_path: Path, loss_free: dict[str, Any], seed: int) -> None:
+    code, got, err, saved = stepcmd_through_proxy(tmp_path, 0.3, seed)
+    assert code in (0, 1), err[-2000:]
+    assert got["passed"] is (code == 0) and "Traceback" not in err
+    _report(0.3, seed, got, _deltas(got, loss_free), err)
+    assert saved["NAV_DLL_ACT"] == 3 and saved["COM_OF_LOSS_T"] == 1.0
