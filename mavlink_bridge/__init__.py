@@ -6,6 +6,7 @@ in-memory links), :mod:`~mavlink_bridge.frames` (paper frame ⇄ NED/FRD),
 (stream rates by simulated time), :mod:`~mavlink_bridge.commands` (MAV_CMD handling),
 :mod:`~mavlink_bridge.params` (parameter protocol), :mod:`~mavlink_bridge.statustext`,
 :mod:`~mavlink_bridge.stats`, :mod:`~mavlink_bridge.codec` (MAVLink: parsing, framing),
+:mod:`~mavlink_bridge.signing` (MAVLink 2 signing: keys, signatures, per-link checks),
 :mod:`~mavlink_bridge.outbound` and :mod:`~mavlink_bridge.offload` (sending, in this
 process or a child), :mod:`~mavlink_bridge.dataclass_struct` (the send process's
 binary record of the telemetry input), :mod:`~mavlink_bridge.interfaces` (what the

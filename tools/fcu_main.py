@@ -3,7 +3,8 @@
 ::
 
     fcu [--plant paper|nonlinear] [--law pid|pd|lqr|plqr|pdlqr|pd2lqr] [--gains NAME|FILE]
-        [--rate HZ] [--speedup X|max] [--duration S] [--mavlink URL]... [--instance N]
+        [--rate HZ] [--speedup X|max] [--duration S] [--mavlink URL[,signed|,unsigned]]...
+        [--signing-key FILE] [--allow-unsigned-remote] [--instance N]
         [--params FILE] [--seed N] [--home LAT,LON,ALT] [--no-send-process] [-v]
 
 This is the only module that wires the layers together: parameters and firmware
@@ -42,7 +43,15 @@ from typing import TYPE_CHECKING
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.offload import OffloadedOutbound
 from mavlink_bridge.outbound import InlineOutbound, Outbound
-from mavlink_bridge.transport import Link, UdpLink
+from mavlink_bridge.signing import (
+    LinkArg,
+    SigningSession,
+    StateSaver,
+    open_session,
+    parse_link_arg,
+    trusted_links,
+)
+from mavlink_bridge.transport import Link, UdpLink, is_loopback, parse_device
 from plant.errors import EmulatorError
 from tools.cli import fail
 
@@ -92,7 +101,16 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--mavlink", action="append", metavar="URL",
                    help=f"link (repeatable); default udpout:127.0.0.1:{GCS_PORT} and "
-                        f"udpout:127.0.0.1:{API_PORT}+N; 'none' for no MAVLink")
+                        f"udpout:127.0.0.1:{API_PORT}+N; 'none' for no MAVLink. Append ',signed' to "
+                        f"refuse unsigned messages on it, ',unsigned' to accept them (default: signed "
+                        f"when --signing-key is given)")
+    p.add_argument("--signing-key", type=Path, metavar="FILE",
+                   help="MAVLink 2 signing key: 32 bytes, 64 hex digits or PX4's 40-byte key file (may "
+                        "not exist yet: SETUP_SIGNING on a trusted link writes it); every link then "
+                        "signs what it sends; state saved in FILE.state")
+    p.add_argument("--allow-unsigned-remote", action="store_true",
+                   help="allow a non-loopback link that does not require signing (anyone who can "
+                        "reach it can command the vehicle)")
     p.add_argument("--instance", type=int, default=0, metavar="N",
                    help="PX4-style multi-vehicle instance: sysid N+1, API port 14540+N")
     p.add_argument("--params", type=Path, metavar="FILE",
@@ -194,6 +212,48 @@ def _links(args: argparse.Namespace) -> list[str]:
     return [] if urls == ["none"] else urls
 
 
+def _link_args(args: argparse.Namespace) -> list[LinkArg]:
+    """The links with their signing rule resolved (required by default once a key file is given)."""
+    out = []
+    for text in _links(args):
+        arg = parse_link_arg(text)
+        required = arg.signing if arg.signing is not None else args.signing_key is not None
+        if required and args.signing_key is None:
+            raise EmulatorError(f"--mavlink {text}: a signed link needs --signing-key FILE")
+        out.append(LinkArg(arg.device, required))
+    return out
+
+
+def _check_remote(links: Sequence[LinkArg], allow_unsigned_remote: bool) -> bool:
+    """Refuse a non-loopback link that accepts unsigned messages unless the user opted in;
+    True if such a link is opened (the caller warns)."""
+    remote_unsigned = False
+    for arg in links:
+        device = parse_device(arg.device)
+        if is_loopback(device.host) or arg.signing:
+            continue
+        if not allow_unsigned_remote:
+            raise EmulatorError(f"--mavlink {device}: not a loopback address, and the link does not require "
+                                f"signing: use --signing-key FILE (and '{device},signed'), or pass "
+                                f"--allow-unsigned-remote")
+        remote_unsigned = True
+    return remote_unsigned
+
+
+def _signing(args: argparse.Namespace,
+             links: Sequence[LinkArg]) -> tuple[SigningSession | None, StateSaver | None]:
+    """The signing session of ``links`` and the thread saving its state (None, None without a key file)."""
+    if args.signing_key is None:
+        return None, None
+    required = [bool(a.signing) for a in links]
+    loopback = [is_loopback(parse_device(a.device).host) for a in links]
+    session, store = open_session(args.signing_key, required, trusted_links(required, loopback))
+    if session.key is None:
+        logger.warning("no signing key in %s yet: links that require signing refuse every message until "
+                       "SETUP_SIGNING on a trusted link sets one", args.signing_key)
+    return session, StateSaver(session, store)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     args = parser().parse_args(argv)
@@ -202,9 +262,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     links: list[UdpLink] = []
     outbound: Outbound | None = None
     bridge: MavlinkBridge | None = None
+    saver: StateSaver | None = None
     try:
         _check_ids(args)
-        links = [UdpLink(url) for url in _links(args)]
+        link_args = _link_args(args)
+        if _check_remote(link_args, args.allow_unsigned_remote):
+            logger.warning("warning: a non-loopback link accepts unsigned MAVLink (--allow-unsigned-remote): "
+                           "anyone who can reach it can command the vehicle")
+        session, saver = _signing(args, link_args)
+        links = [UdpLink(a.device, allow_remote=True) for a in link_args]
         sysid = args.instance + 1
         make = outbound_factory(not args.no_send_process, lockstep=args.speedup is None)
         # A worker thread starts the send process (and waits until it runs) while this
@@ -221,13 +287,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if outbound is not None:
             bridge = MavlinkBridge(emulator.firmware, links, sysid=sysid, compid=1,
                                    home=args.home, loop_rate_hz=args.rate, logs=emulator.recorder,
-                                   outbound=lambda *_: outbound)
+                                   outbound=lambda *_: outbound, signing=session)
             emulator.io = bridge
     except (EmulatorError, OSError) as exc:
         if outbound is not None:
             outbound.close()  # stops the send process and closes the links
         for link in links:
             link.close()
+        if saver is not None:
+            saver.close()
         return fail("fcu", exc)
 
     stop = threading.Event()
@@ -260,6 +328,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             logger.info("parameters: %d save(s), %d failed", param_saver.saves, param_saver.failures)
         if bridge is not None:
             bridge.close()  # sends what is queued, stops the send process, closes the links
+        if saver is not None:
+            saver.close()  # the signing state: a restart must not reopen a replay window
     return status
 
 
