@@ -32,8 +32,10 @@ therefore take the free places, but never the place of a ground station that kee
 talking (every client sends HEARTBEAT at 1 Hz).
 
 Kernel drops. A UDP socket whose receive buffer is full drops datagrams in the kernel.
-On Linux the link asks for the socket's drop counter (``SO_RXQ_OVFL``) and reads it
-from one datagram in every :data:`DROPS_EVERY` reads (:attr:`LinkStats.kernel_drops`).
+On Linux the link asks for the socket's drop counter (``SO_RXQ_OVFL``, which the kernel
+attaches to each datagram as it queues it) and reads it from one datagram in every
+:data:`DROPS_EVERY` reads and from the first one after the socket was found empty
+(:attr:`LinkStats.kernel_drops`).
 """
 
 from __future__ import annotations
@@ -380,6 +382,8 @@ class UdpLink:
                     data, addr = recvfrom(MAX_DATAGRAM)
                     self._reads_to_drops -= 1
             except BlockingIOError:
+                if self._reads_to_drops > 0:  # the next datagram, queued after any drops, tells
+                    self._reads_to_drops = 0
                 break
             except ConnectionRefusedError as exc:  # ICMP from an earlier send: keep reading
                 self._counters.error("unreachable", "peer port unreachable", exc)

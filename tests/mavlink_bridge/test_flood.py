@@ -3,13 +3,17 @@ hold, a ground station's commands still get through, and the shed input is repor
 
 from __future__ import annotations
 
+import socket
+import sys
+import time
+
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from bench.bench_flood import run
 from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
-from mavlink_bridge import MavlinkBridge, MemoryLink
+from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge.bridge import INPUT_BUDGET_S, PEER_QUOTA, SHED_READ, SHED_REPORT_S
 from tests.mavlink_bridge.helpers import RATE_HZ, Rig
 
@@ -98,3 +102,24 @@ def test_a_200k_datagram_per_second_flood_keeps_real_time() -> None:
     assert result.telemetry_ratio >= 0.95
     assert result.commands_acked >= 0.9 * result.commands_sent
     assert result.shed_texts
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_RXQ_OVFL is Linux's")
+def test_the_kernels_drops_are_counted() -> None:
+    with UdpLink("udpin:127.0.0.1:0") as link:
+        flooder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            for _ in range(5000):  # far more than a default receive buffer holds
+                flooder.sendto(b"\x01" * 32, link.local_addr)
+            time.sleep(0.05)
+            read = 0
+            while batch := link.recv(1000):
+                read += len(batch)
+            # The kernel stamps its drop count on each datagram it queues: the next one tells.
+            flooder.sendto(b"\x02", link.local_addr)
+            time.sleep(0.01)
+            read += len(link.recv())
+            s = link.stats()
+            assert s.kernel_drops > 0 and read + s.kernel_drops == 5001
+        finally:
+            flooder.close()
