@@ -85,8 +85,9 @@ POLL_S = 0.001
 #: a busy ground tool's view of it).
 PIPE_SIZE = 16 << 10
 #: Bytes the send process reads at once: the most a pipe holds here (16 KiB asked, 64 KiB by
-#: default). A larger buffer, allocated per read and shrunk, fragments the C heap (1 MiB: RSS
-#: grew ~200 MB/h in real time, where the loop flushes every tick).
+#: default). It reads into one buffer allocated at start (:func:`serve`): a new ``bytes`` per
+#: read, allocated at this size and shrunk to what came, fragments the C heap (1 MiB: RSS grew
+#: ~200 MB/h in real time; 64 KiB: still ~3 MB/h).
 READ_SIZE = 1 << 16
 #: Paced mode: bytes buffered beyond what the pipe took before new messages are dropped.
 MAX_BACKLOG = 4 << 20
@@ -154,8 +155,10 @@ def encode_flush() -> bytes:
     return _FLUSH_RECORD
 
 
-def decode_records(buf: bytes) -> tuple[list[Record], int]:
+def decode_records(buf: bytes | bytearray | memoryview) -> tuple[list[Record], int]:
     """The complete records at the start of ``buf`` and how many bytes they take.
+
+    ``buf`` may be a view of a reused buffer: every record owns copies of what it keeps.
 
     Raises ValueError on a record kind that does not exist (the stream is corrupt).
     """
@@ -473,21 +476,32 @@ class OffloadedOutbound:
 def serve(fd: int, out: InlineOutbound, stats: _SharedStats, poll_s: float = POLL_S) -> None:
     """Read records from ``fd`` until end of file and carry them out on ``out`` (the send process).
 
-    ``fd`` is read without blocking; when it is empty the process sleeps ``poll_s``.
+    ``fd`` is read without blocking; when it is empty the process sleeps ``poll_s``. Every
+    read lands in one buffer allocated here, after the unfinished record the last read left
+    (moved to the front), and is decoded from a view of it: no ``bytes`` object of the read's
+    size per read (see :data:`READ_SIZE`).
+
+    Raises ValueError if the stream is corrupt (a record longer than :data:`READ_SIZE`).
     """
     os.set_blocking(fd, False)
-    pending = b""
+    buf = bytearray(2 * READ_SIZE)  # an unfinished record (< READ_SIZE) and one read
+    view = memoryview(buf)
+    have = 0  # bytes at the front of buf not decoded yet
     while True:
         try:
-            data = os.read(fd, READ_SIZE)
+            n = os.readv(fd, (view[have:have + READ_SIZE],))
         except BlockingIOError:
             time.sleep(poll_s)
             continue
-        if not data:
+        if not n:
             break
-        buf = pending + data if pending else data
-        records, used = decode_records(buf)
-        pending = buf[used:]
+        have += n
+        records, used = decode_records(view[:have])
+        have -= used
+        if have >= READ_SIZE:
+            raise ValueError(f"{have} bytes without a complete record: the stream is corrupt")
+        if used and have:
+            view[:have] = view[used:used + have]  # a memmove of the unfinished record
         apply_records(out, records)
         stats.write(out.link_stats(), out.counters())
     out.flush()
@@ -517,9 +531,14 @@ def main(argv: Sequence[str] | None = None) -> int:
              for fd, device, peer in args.links]
     stats = _SharedStats(len(links), args.stats_fd)
     os.nice(NICE)  # yield to the loop process when the two share a core
-    sys.stdout.buffer.write(_READY)  # the loop process waits for this
-    sys.stdout.flush()
-    sys.stdout.close()
+    try:
+        os.write(sys.stdout.fileno(), _READY)  # the loop process waits for this (unbuffered:
+    except BrokenPipeError:                    # nothing left for the interpreter to flush at exit)
+        # The loop process is gone (killed while starting): nothing to send for, and no error.
+        stats.close()
+        return 0
+    finally:
+        sys.stdout.close()
     try:
         serve(sys.stdin.fileno(), InlineOutbound(links, args.sysid, args.compid), stats, args.poll_s)
     except ValueError as exc:

@@ -6,6 +6,8 @@ import logging
 import os
 import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -272,3 +274,86 @@ def test_fcu_falls_back_to_inline_when_the_process_cannot_start(monkeypatch: pyt
         out = outbound_factory(True, lockstep=False)((link,), 1, 1)
     assert isinstance(out, InlineOutbound) and "sending from the loop process" in caplog.text
     assert isinstance(outbound_factory(False, lockstep=True)((link,), 1, 1), InlineOutbound)
+
+
+def _serve_pieces(pieces: list[bytes], monkeypatch: pytest.MonkeyPatch) -> list[Record]:
+    """Records ``serve`` decodes from a real pipe written in ``pieces`` (each read as it comes)."""
+    got: list[Record] = []
+    monkeypatch.setattr(off, "apply_records", lambda out, records: got.extend(records))
+
+    def no_read(fd: int, n: int) -> bytes:
+        raise AssertionError("serve allocates a bytes object per read")
+    monkeypatch.setattr(os, "read", no_read)  # it reads into its one buffer instead
+    r, w = os.pipe()
+    stats = off._SharedStats(0)
+    server = threading.Thread(target=off.serve, args=(r, InlineOutbound([], 1, 1), stats, 0.0005))
+    server.start()
+    try:
+        for piece in pieces:
+            os.write(w, piece)
+            time.sleep(0.002)  # a separate read for most pieces
+    finally:
+        os.close(w)
+        server.join(WALL_LIMIT_S)
+        os.close(r)
+        stats.close()
+    assert not server.is_alive()
+    return got
+
+
+@settings(max_examples=25, deadline=None)
+@given(records=st.lists(_record, min_size=1, max_size=30), cuts=st.lists(st.integers(0, 10_000), max_size=6))
+def test_the_send_process_reads_records_cut_anywhere_into_one_buffer(records: list[Record],
+                                                                     cuts: list[int]) -> None:
+    stream = b"".join(_encode(r) for r in records)
+    bounds = sorted({min(c, len(stream)) for c in cuts} | {len(stream)})
+    pieces = [stream[a:b] for a, b in zip([0, *bounds], bounds, strict=False) if b > a]
+    with pytest.MonkeyPatch.context() as mp:
+        got = _serve_pieces(pieces, mp)
+    assert [_key(r) for r in got] == [_key(r) for r in records]
+
+
+def test_the_read_buffer_holds_a_full_pipe_after_an_unfinished_record(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    big = Record(off.BROADCAST, 0, Prepared(30, 39, bytes(range(255))))
+    one = _encode(big)
+    stream = one * (3 * off.READ_SIZE // len(one) + 2)
+    cut = len(one) // 2  # every later read starts behind half a record
+    pieces = [stream[:cut]] + [stream[i:i + off.READ_SIZE] for i in range(cut, len(stream), off.READ_SIZE)]
+    got = _serve_pieces(pieces, monkeypatch)
+    assert len(got) == len(stream) // len(one) and all(_key(r) == _key(big) for r in got)
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _fcu(port: int) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", "fcu", "--mavlink", f"udpout:127.0.0.1:{port}",
+                             "--duration", "30", "-v"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def test_killing_fcu_while_it_starts_leaves_no_traceback() -> None:
+    port = _free_udp_port()
+    timing = _fcu(port)  # how long start-up takes on this machine (to the 'running' line)
+    t0 = time.monotonic()
+    assert timing.stderr is not None
+    while "running" not in timing.stderr.readline():
+        assert timing.poll() is None and time.monotonic() - t0 < 30
+    startup_s = time.monotonic() - t0
+    timing.send_signal(signal.SIGINT)
+    _, err = timing.communicate(timeout=30)
+    assert timing.returncode == 0 and "Traceback" not in err
+    # The send process is started first, so most of these land while it imports, waits to
+    # report ready or has just done so, and the loop process is still importing and building.
+    for frac in (0.05, 0.2, 0.35, 0.5, 0.65, 0.8, 0.95, 1.1):
+        for sig in (signal.SIGKILL, signal.SIGTERM):
+            proc = _fcu(port)
+            time.sleep(frac * startup_s)
+            proc.send_signal(sig)
+            # stderr closes when both processes are gone: the send process's words are in it too
+            _, err = proc.communicate(timeout=30)
+            assert "Traceback" not in err and "Error" not in err, (frac, sig, err)
