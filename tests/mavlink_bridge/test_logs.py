@@ -10,9 +10,14 @@ from __future__ import annotations
 
 import io
 import os
+import signal
+import socket
+import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -315,3 +320,75 @@ def test_lost_chunks_are_re_requested_until_complete_and_ranges_work(vehicle: _V
     (after,) = vehicle.list_logs()
     assert after.size < 8000 and vehicle.recorder.rows < 100
     assert vehicle.bridge.stats().handler_errors == 0
+
+
+# -- the fcu command: its loop record is log 1, sent by the send process -------------------
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _fcu_session(*args: str) -> tuple[subprocess.Popen[bytes], mavutil.mavfile]:
+    port = _free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "fcu", "--duration", "60", "--mavlink",
+                             f"udpin:127.0.0.1:{port}", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        gcs.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        if gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5) is not None:
+            return proc, gcs
+    proc.kill()
+    raise AssertionError("fcu sent no HEARTBEAT")
+
+
+def _stop(proc: subprocess.Popen[bytes], gcs: mavutil.mavfile) -> None:
+    gcs.close()
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=20) == 0
+
+
+def _entry(gcs: mavutil.mavfile) -> mav.MAVLink_message:
+    for _ in range(5):
+        gcs.mav.log_request_list_send(1, 1, 0, LAST_LOG)
+        entry = gcs.recv_match(type="LOG_ENTRY", blocking=True, timeout=2.0)
+        if entry is not None:
+            return entry
+    raise AssertionError("no LOG_ENTRY")
+
+
+def test_fcu_serves_its_loop_record_as_log_1() -> None:
+    proc, gcs = _fcu_session()
+    try:
+        time.sleep(1.0)
+        entry = _entry(gcs)
+        assert (entry.id, entry.num_logs) == (1, 1)
+        chunks: dict[int, bytes] = {}
+        deadline = time.monotonic() + 30
+        while len(chunks) * LOG_DATA_LEN < entry.size and time.monotonic() < deadline:
+            missing = [o for o in range(0, entry.size, LOG_DATA_LEN) if o not in chunks]
+            gcs.mav.log_request_data_send(1, 1, 1, missing[0], missing[-1] + LOG_DATA_LEN - missing[0])
+            while (m := gcs.recv_match(type="LOG_DATA", blocking=True, timeout=0.5)) is not None:
+                if m.count:
+                    chunks[m.ofs] = bytes(m.data[:m.count])
+        log = b"".join(chunks[o] for o in sorted(chunks))
+        assert len(log) == entry.size
+        ulog = ULog(io.BytesIO(log))
+        t = ulog.get_dataset("fcu_loop").data["timestamp"]
+        assert len(t) > 500 and set(np.diff(t)) == {1000}  # every tick at 1 kHz, none missing
+        assert ulog.initial_parameters["SDLOG_RING_S"] == pytest.approx(120.0)
+    finally:
+        _stop(proc, gcs)
+
+
+def test_sdlog_ring_s_0_turns_the_record_off(tmp_path: Path) -> None:
+    params = tmp_path / "params.yaml"
+    params.write_text("SDLOG_RING_S: 0\n")
+    proc, gcs = _fcu_session("--params", str(params))
+    try:
+        entry = _entry(gcs)
+        assert (entry.id, entry.num_logs, entry.last_log_num) == (0, 0, 0)  # "no logs"
+    finally:
+        _stop(proc, gcs)
