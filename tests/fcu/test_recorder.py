@@ -95,6 +95,16 @@ def test_the_ring_keeps_the_last_ticks_in_fixed_memory() -> None:
         tracemalloc.stop()
     assert grown < 16_384, f"{grown} bytes allocated and kept over 5000 recorded ticks"
     assert rec.rows == 500 and rec.recorded == 12_000
+    # A frozen log keeps at most the ring's rows, then nothing more.
+    rec.list_logs()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        emu.run()
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert 500 * ROW_BYTES <= grown < 500 * ROW_BYTES + 16_384
 
 
 def test_as_a_log_source_it_freezes_the_ring_as_log_1() -> None:
