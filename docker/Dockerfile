@@ -28,16 +28,18 @@ COPY . /src
 # pointing at /src, which does not exist in the final stage; the wheel also proves that the package
 # data (gain sets, airframe YAML) is declared and shipped, not picked up from a source checkout.
 # Stale build/ and *.egg-info from a developer's tree would leak into the wheel: drop them first.
+# The versions are the tested ones, constraints.txt (as .ci/run installs them; offline, the wheels
+# in docker/wheels must be those versions: `.ci/podman_grade` downloads them with the same file).
 RUN set -eu; \
     rm -rf /src/build /src/*.egg-info; \
     python3 -m venv /opt/fcu; \
     project="/src${EXTRAS:+[$EXTRAS]}"; \
     if ls /src/docker/wheels/*.whl >/dev/null 2>&1; then \
         echo "installing $project offline from docker/wheels/"; \
-        /opt/fcu/bin/pip install --no-index --find-links=/src/docker/wheels "$project"; \
+        /opt/fcu/bin/pip install --no-index --find-links=/src/docker/wheels -c /src/constraints.txt "$project"; \
     else \
         echo "installing $project from the package index"; \
-        /opt/fcu/bin/pip install "$project"; \
+        /opt/fcu/bin/pip install -c /src/constraints.txt "$project"; \
     fi; \
     /opt/fcu/bin/fcu --help >/dev/null && /opt/fcu/bin/stepcmd --help >/dev/null
 
