@@ -8,7 +8,12 @@ Each tick (simulated time ``t = k·dt``):
    and benchmarks);
 3. ``firmware.tick(measurements, dt)``: modes, laws, mixer; the optional
    :class:`~fcu.recorder.LoopRecorder` records the tick;
-4. ``vehicle.apply(actuation)``: one period of physics;
+4. ``vehicle.apply(actuation)``: one period of physics. If the physics fails (a
+   :class:`~plant.errors.SimulationError`: the plant diverged), the firmware reports the
+   failure and disarms (:meth:`~fcu.firmware.Firmware.vehicle_failed`) and the vehicle is
+   put at rest (:meth:`~fcu.vehicle.Vehicle.rest`: a paper plant at the origin, the
+   quadcopter on the ground); so is a paper vehicle after a flight termination
+   (:attr:`~fcu.firmware.Firmware.vehicle_rest_due`). The loop carries on either way;
 5. ``io.publish(snapshot, t)``: telemetry that is due (``snapshot`` is a callable that
    builds the :class:`~fcu.telemetry.Snapshot` only if something is due).
 
@@ -30,7 +35,7 @@ from fcu.recorder import LoopRecorder
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import Vehicle
-from plant.errors import ConfigError
+from plant.errors import ConfigError, SimulationError
 
 
 class GroundIO(Protocol):
@@ -147,13 +152,21 @@ class Emulator:
             while self._script and self._script[0].t_s <= now + 1e-12:
                 self._script.pop(0).action(self.firmware)
         fw = self.firmware
-        truth = meas = self.vehicle.measurements()
+        vehicle = self.vehicle
+        truth = meas = vehicle.measurements()
         if fw.sensor_noise.enabled:
             meas = self._sensors.read(meas, fw.sensor_noise)
         act = fw.tick(meas, dt)
         if self.recorder is not None:  # before the vehicle moves: the paper axes are live objects
             self.recorder.record(self._k * dt, truth, act)
-        self.vehicle.apply(act)
+        try:
+            vehicle.apply(act)
+        except SimulationError as exc:  # the physics diverged: a failure, not the end of the run
+            fw.vehicle_failed(str(exc))
+            vehicle.rest()
+        if fw.vehicle_rest_due:  # a flight termination without ground (the paper plants)
+            fw.vehicle_rest_due = False
+            vehicle.rest()
         self._k += 1
         self._snap = None
         if io is not None:

@@ -65,15 +65,26 @@ from dataclasses import dataclass
 from fcu.control import Actuation, ControlCore, build_core
 from fcu.design import AxisModel
 from fcu.events import Event, Severity
+from fcu.failure import (
+    U_MAX_SQ,
+    Y_MAX_SQ,
+    DetectorSettings,
+    Failure,
+    FailureAction,
+    FailureCounts,
+    FailureDetector,
+    FailureKind,
+)
 from fcu.laws import ControlLaw, Law, Measurement
 from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
 from fcu.paramspec import format_value
 from fcu.paramvalues import ParamValues
 from fcu.profile import PlantProfile, profile_for
 from fcu.sensors import SensorNoise
+from fcu.stability import check_core
 from plant.airframe import Airframe
 from plant.axes import AXES, PlantKind
-from plant.errors import ConfigError, SimulationError
+from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)
 
@@ -93,7 +104,16 @@ _DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
 _ROLL, _PITCH, _YAW, _Z = AXES  # the measurements' keys
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
-_NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_")
+_NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "SDLOG_", "FD_", "FCU_STAB_CHK")
+#: The loop period (s) the closed-loop check assumes before the first tick has told the
+#: firmware its period: the loop's default rate, 1 kHz.
+DEFAULT_LOOP_PERIOD_S = 1e-3
+#: The failure detector checks the angles and rates this often (simulated s): trigger
+#: times are met to within this; the law output is checked every tick.
+FD_CHECK_PERIOD_S = 0.01
+#: At most one STATUSTEXT per this many simulated seconds about limited tilt targets.
+TILT_WARN_PERIOD_S = 1.0
+_AIRBORNE, _LANDING = VehicleState.AIRBORNE, VehicleState.LANDING
 
 
 @dataclass(frozen=True)
@@ -130,9 +150,29 @@ class Firmware:
     plant : PlantProfile, PlantKind or str
         The plant the firmware flies: its profile, or the kind (``paper`` or
         ``nonlinear``) of one of the two shipped profiles (:func:`fcu.profile.profile_for`).
+    loop_period_s : float, optional
+        The loop period (s) the closed-loop check (``FCU_STAB_CHK``) assumes until the
+        first tick gives the real one; default :data:`DEFAULT_LOOP_PERIOD_S`.
+
+    Raises
+    ------
+    ConfigError
+        The values cannot be flown: a law cannot be designed, or (``FCU_STAB_CHK`` 1) a
+        closed loop is unstable on its design model (the reason names the poles).
+
+    Attributes
+    ----------
+    failures : FailureCounts
+        How many failures of each kind fired (:mod:`fcu.failure`; replaced on each).
+    tilt_limited : int
+        How many offboard attitude targets were limited to ``MPC_TILTMAX_AIR``.
+    vehicle_rest_due : bool
+        A flight termination on a plant without ground: the vehicle must be put at rest
+        (the emulator does, then clears it; read every tick, hence a plain attribute).
     """
 
-    def __init__(self, params: ParamValues, plant: PlantProfile | PlantKind | str) -> None:
+    def __init__(self, params: ParamValues, plant: PlantProfile | PlantKind | str, *,
+                 loop_period_s: float = DEFAULT_LOOP_PERIOD_S) -> None:
         #: What the firmware does differently on this plant.
         self.profile = plant if isinstance(plant, PlantProfile) else profile_for(plant)
         self.plant: PlantKind = self.profile.kind
@@ -155,6 +195,16 @@ class Firmware:
         self._touchdown_since: float | None = None
         self._prev_z: float | None = None
         self._dt = 0.0
+        self._period_s = float(loop_period_s)
+        self.failures = FailureCounts()
+        self.tilt_limited = 0
+        self._tilt_warned_t_s = -math.inf
+        self.vehicle_rest_due = False
+        self._failsafe_landing = False
+        self._detector = FailureDetector(DetectorSettings.from_params(params.get))
+        self._detect = self._detector.update  # bound once
+        #: Simulated times (s) of the detector's last and next check.
+        self._fd_last_s = self._fd_next_s = 0.0
         #: The last tick's measurements (live objects on the paper plant: current state).
         self._meas: Mapping[str, Measurement] | None = None
         #: The laws were (re)built or the vehicle armed: reset them at the next tick.
@@ -169,7 +219,14 @@ class Firmware:
         #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
         self.sensor_noise = SensorNoise.from_params(params.get)
         self._models = self.profile.design_models(self.airframe)
-        self._install(self._build(params, self.law, self._models, self.airframe))
+        core = self._build(params, self.law, self._models, self.airframe)
+        if params.get("FCU_STAB_CHK"):
+            try:
+                check_core(core.laws, self._models, self._period_s)
+            except ConfigError as exc:
+                raise ConfigError(f"{self.law.label} gains refused: {exc}; FCU_STAB_CHK 0 skips "
+                                  "this check") from exc
+        self._install(core)
         self._last = self.core.off()
         self._read_settings(params)
 
@@ -186,6 +243,8 @@ class Firmware:
         self._offboard_loss_s = float(params.get("COM_OF_LOSS_T"))
         self._gcs_loss_s = float(params.get("COM_DL_LOSS_T"))
         self._gcs_loss_action = int(params.get("NAV_DLL_ACT"))
+        self._tilt_max_rad = math.radians(float(params.get("MPC_TILTMAX_AIR")))
+        self._detector.configure(DetectorSettings.from_params(params.get))
 
     def _build(self, params: ParamValues, law: Law, models: Mapping[str, AxisModel],
                airframe: Airframe) -> ControlCore:
@@ -208,11 +267,17 @@ class Firmware:
             The new values, of the table in force (usually from
             :meth:`fcu.paramvalues.ParamValues.with_value` on :attr:`params`).
 
+        With ``FCU_STAB_CHK`` 1, a new core (or the one in force, when the check is
+        switched on) must also give a stable closed loop on every axis's design model at
+        the loop period (:func:`fcu.stability.check_core`).
+
         Raises
         ------
         ConfigError
             The values belong to another table, or the firmware cannot use them (for
-            example an LQR without a stabilising solution); nothing changed.
+            example an LQR without a stabilising solution, or a closed loop unstable on
+            an axis: ``"closed loop unstable on roll: poles -28.9, -1.13 (|z| > 1)"``);
+            nothing changed.
         """
         old = self._params
         changed = params.changed_since(old)
@@ -233,6 +298,9 @@ class Firmware:
                 raise
             except (ArithmeticError, ValueError) as exc:
                 raise ConfigError(str(exc)) from exc
+        if params.get("FCU_STAB_CHK") and (core is not None or not old.get("FCU_STAB_CHK")):
+            # The loop period: the ticks' own once running, else the one given at construction.
+            check_core((core or self.core).laws, models, self._dt if self._dt > 0.0 else self._period_s)
         # Everything is built: swap (nothing below raises).
         for name in changed:
             logger.info("parameter %s: %s -> %s", name, format_value(old.get(name)),
@@ -312,18 +380,32 @@ class Firmware:
                       else [meas[a].y for a in AXES])
             self._ground_z_m = meas[_Z].y
         self._reset_due = True
+        self._detector.reset()
+        self._fd_last_s = self._fd_next_s = self._next_t_s
+        self._failsafe_landing = False
         self.state = VehicleState.ARMED if self.profile.armed_on_ground else VehicleState.AIRBORNE
         self._event(Severity.INFO, "armed")
         return CommandResult.ACCEPTED, ""
 
     def disarm(self, force: bool = False) -> tuple[CommandResult, str]:
-        """Disarm; in flight only with ``force`` (the emergency stop)."""
+        """Disarm; in flight only with ``force`` (the emergency stop).
+
+        A plant without ground (the paper plants: armed means flying) counts as landed
+        only once AUTO.LAND has touched down (its ``z`` back at the take-off height and
+        still); with ground, when it is within the touchdown height and still.
+        """
         if not self.state.armed:
             return CommandResult.ACCEPTED, "already disarmed"
-        if not force and self.state in (VehicleState.AIRBORNE, VehicleState.LANDING) and not self._landed():
+        if not force and self.state in (_AIRBORNE, _LANDING) and not self._may_disarm():
             return self._deny("disarm refused: vehicle is flying (land first or force)")
         self._disarm("disarmed" + (" (forced)" if force else ""))
         return CommandResult.ACCEPTED, ""
+
+    def _may_disarm(self) -> bool:
+        """Landed enough for an unforced disarm (see :meth:`disarm`)."""
+        if not self.profile.armed_on_ground:
+            return self.state is _LANDING and self._touchdown_since is not None
+        return self._landed()
 
     def takeoff(self, altitude_m: float | None = None) -> tuple[CommandResult, str]:
         """AUTO.TAKEOFF to ``altitude_m`` above the take-off point (default ``MIS_TAKEOFF_ALT``)."""
@@ -365,12 +447,28 @@ class Firmware:
         return CommandResult.ACCEPTED, ""
 
     def set_attitude_target(self, roll_rad: float, pitch_rad: float, yaw_rad: float | None) -> bool:
-        """Offboard attitude setpoint (rad, the paper's frame); False if refused (non-finite)."""
+        """Offboard attitude setpoint (rad, the paper's frame); False if refused (non-finite).
+
+        The tilt vector ``(roll, pitch)`` longer than ``MPC_TILTMAX_AIR`` is scaled down
+        to that length (its direction kept; the tilt angle ``acos(cos φ cos θ)`` is then
+        at most the limit too), counted in :attr:`tilt_limited` and reported at most once
+        per :data:`TILT_WARN_PERIOD_S` of simulated time.
+        """
         vals = (roll_rad, pitch_rad, 0.0 if yaw_rad is None else yaw_rad)
         if not all(math.isfinite(v) for v in vals):
             return False
         yaw = self.setpoint[2] if yaw_rad is None else float(yaw_rad)
-        self._offboard_att = (float(roll_rad), float(pitch_rad), yaw)
+        roll, pitch = float(roll_rad), float(pitch_rad)
+        tilt = math.hypot(roll, pitch)
+        if tilt > self._tilt_max_rad:
+            scale = self._tilt_max_rad / tilt
+            roll, pitch = roll * scale, pitch * scale
+            self.tilt_limited += 1
+            if self._next_t_s - self._tilt_warned_t_s >= TILT_WARN_PERIOD_S:
+                self._tilt_warned_t_s = self._next_t_s
+                self._event(Severity.WARNING, f"attitude target tilt {math.degrees(tilt):.0f} deg limited to "
+                                              f"MPC_TILTMAX_AIR {math.degrees(self._tilt_max_rad):.0f} deg")
+        self._offboard_att = (roll, pitch, yaw)
         self._offboard_t_s = self._next_t_s
         return True
 
@@ -408,12 +506,84 @@ class Firmware:
         try:
             if self._reset_due:
                 self._start_core(meas, dt)
-            self._last = self._update(self.setpoint, meas, dt)
-        except SimulationError as exc:
-            self._event(Severity.CRITICAL, f"control failure ({exc}): motors stopped")
-            self._disarm("failsafe disarm")
-            self._last = self._motors_off()
+            act = self._update(self.setpoint, meas, dt)
+        except (ArithmeticError, ValueError) as exc:  # SimulationError: a non-finite input
+            return self._fail(Failure(FailureKind.NUMERIC, f"control failure ({exc})"))
+        # The failure detector: a few float comparisons when all is well. A sum of squares
+        # below its bound is False for NaN, infinity and divergence alike.
+        u0, u1, u2, u3 = act.u
+        if not u0 * u0 + u1 * u1 + u2 * u2 + u3 * u3 < U_MAX_SQ:
+            shown = ", ".join(f"{v:.3g}" for v in act.u)
+            return self._fail(Failure(FailureKind.NUMERIC, f"law output ({shown}) non-finite or divergent"))
+        if self.t_s >= self._fd_next_s:
+            failure = self._check_limits(meas)
+            if failure is not None:
+                return self._fail(failure, act)
+        self._last = act
+        return act
+
+    def _check_limits(self, meas: Mapping[str, Measurement]) -> Failure | None:
+        """The failure detector's check of the measured angles and rates, every
+        :data:`FD_CHECK_PERIOD_S` of simulated time (reading the paper plants' rates costs
+        ~0.2 us each, too much for every tick); and of a diverged yaw or altitude."""
+        now = self.t_s
+        elapsed, self._fd_last_s, self._fd_next_s = now - self._fd_last_s, now, now + FD_CHECK_PERIOD_S
+        roll, pitch, yaw, z = meas[_ROLL], meas[_PITCH], meas[_YAW], meas[_Z]
+        yaw_y, z_y = yaw.y, z.y
+        if not yaw_y * yaw_y + z_y * z_y < Y_MAX_SQ:
+            return Failure(FailureKind.NUMERIC, f"yaw {yaw_y:.3g} rad, z {z_y:.3g} m: diverged")
+        return self._detect(roll.y, pitch.y, roll.rate, pitch.rate, yaw.rate, elapsed)
+
+    def _fail(self, failure: Failure, act: Actuation | None = None) -> Actuation:
+        """Act on a failure this tick (see :mod:`fcu.failure`); returns the command to hold.
+
+        ``act`` is the tick's command, flown on if ``FD_FAIL_ACT`` allows (a limit failure
+        in the air); a numeric failure is never flown on.
+        """
+        if failure.kind is FailureKind.NUMERIC:
+            act = None
+        self.failures = self.failures.add(failure.kind)
+        action = self._detector.settings.action
+        if self.state is _ARMED:  # on the ground: disarm (PX4's lockdown)
+            land = False
+            outcome = "disarmed on the ground"
+        elif act is None or action is FailureAction.TERMINATE \
+                or (action is FailureAction.LAND and self._failsafe_landing):
+            land = False
+            outcome = "flight termination, motors off"
+        else:
+            land = action is FailureAction.LAND
+            outcome = "LAND" if land else "warning only (FD_FAIL_ACT 0)"
+        self._event(Severity.CRITICAL, f"failure: {failure.text}: {outcome}")
+        if land:
+            self.set_mode(FlightMode.AUTO_LAND)
+            self._failsafe_landing = True
+        elif act is None or action is not FailureAction.WARN or self.state is _ARMED:
+            self._terminate("failsafe: disarmed")
+            act = None
+        self._last = self._motors_off() if act is None else act
         return self._last
+
+    def _terminate(self, why: str) -> None:
+        """Motors off and disarmed; without ground, the vehicle is also to be put at rest."""
+        self._disarm(why)
+        if not self.profile.armed_on_ground:
+            self.vehicle_rest_due = True
+
+    def vehicle_failed(self, detail: str) -> None:
+        """The vehicle's physics failed (the emulator caught its error): count it, report it
+        (CRITICAL) and disarm; the emulator puts the vehicle at rest.
+
+        Parameters
+        ----------
+        detail : str
+            What the vehicle reported (one line).
+        """
+        self.failures = self.failures.add(FailureKind.VEHICLE)
+        self._event(Severity.CRITICAL, f"failure: vehicle ({detail}): flight termination, vehicle reset")
+        if self.state.armed:
+            self._disarm("failsafe: disarmed")
+        self._last = self._motors_off()
 
     def _motors_off(self) -> Actuation:
         return self.core.off()

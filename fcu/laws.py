@@ -275,6 +275,36 @@ class AxisMeasurement:
     rate: float = 0.0
 
 
+@dataclass(frozen=True)
+class LinearTerms:
+    """A law's equations below saturation, as data (for the closed-loop pole check).
+
+    With the reference at 0 every law is ``u = −g_y·y − K·x + I − Kd1·ẏ_f − Kd2·ÿ_f``,
+    the integral ``I`` advancing by ``−Ki·y·dt`` after each tick, ẏ_f the filtered
+    derivative of y and ÿ_f that of ẏ_f (:class:`FilteredDerivative`).
+
+    Attributes
+    ----------
+    g_y : float
+        Gain on the output y (Kp), u per unit of y.
+    k : tuple of float
+        State-feedback gain K on the design realisation's state (empty: none).
+    ki : float
+        Integral gain (0: no integrator).
+    kd1, kd2 : float
+        Gains on the first and second filtered derivatives of y.
+    deriv_filter_radps : float or None
+        The derivative filters' bandwidth N (None: raw backward difference).
+    """
+
+    g_y: float
+    k: tuple[float, ...] = ()
+    ki: float = 0.0
+    kd1: float = 0.0
+    kd2: float = 0.0
+    deriv_filter_radps: float | None = None
+
+
 class ControlLaw(Protocol):
     """The interface every law implements."""
 
@@ -301,6 +331,10 @@ class ControlLaw(Protocol):
 
     def dc_form(self) -> tuple[float, float, tuple[float, ...]] | None:
         """Steady-state form for the prefilter, or None if the law has integral action."""
+        ...
+
+    def linear_terms(self) -> LinearTerms:
+        """The law's equations below saturation (:class:`LinearTerms`)."""
         ...
 
 
@@ -362,6 +396,21 @@ class FilteredDerivative:
     def value(self) -> float:
         """The last output, unit/s."""
         return self._d
+
+    @property
+    def cutoff_radps(self) -> float | None:
+        """The bandwidth N, rad/s (None: raw backward difference)."""
+        return self._n
+
+    def coefficients(self, dt: float) -> tuple[float, float]:
+        """``(a, b)`` of :meth:`update` written as ``d[k] = a·d[k−1] + b·(v[k] − v[k−1])``.
+
+        ``a = 1/(1 + N·dt)``, ``b = N/(1 + N·dt)``; raw difference ``a = 0``, ``b = 1/dt``
+        (``dt`` in s).
+        """
+        if self._n is None:
+            return 0.0, 1.0 / dt
+        return 1.0 / (1.0 + self._n * dt), self._n / (1.0 + self._n * dt)
 
     def update(self, value: float, dt: float) -> float:
         """Feed one sample taken ``dt`` s after the previous one; return the derivative (unit/s)."""
@@ -454,6 +503,10 @@ class PID:
         """Integral action already gives unit DC gain: no prefilter form."""
         return None
 
+    def linear_terms(self) -> LinearTerms:
+        """``u = −Kp·y + I − Kd·ẏ_f`` with ``I`` advancing by ``−Ki·y·dt`` (reference 0)."""
+        return LinearTerms(self.kp, (), self.ki, self.kd, 0.0, self._deriv.cutoff_radps)
+
 
 class PD:
     """PD, eq 49–52 (Table 3): ``u = Kp·(F·r − y) − Kd·ẏ_f`` (derivative on measurement).
@@ -497,6 +550,10 @@ class PD:
     def dc_form(self) -> tuple[float, float, tuple[float, ...]]:
         """At steady state ``u = Kp·r − Kp·y``."""
         return self.kp, self.kp, ()
+
+    def linear_terms(self) -> LinearTerms:
+        """``u = −Kp·y − Kd·ẏ_f`` (reference 0)."""
+        return LinearTerms(self.kp, (), 0.0, self.kd, 0.0, self._deriv.cutoff_radps)
 
 
 class _LQRCascade:
@@ -566,6 +623,10 @@ class _LQRCascade:
     def dc_form(self) -> tuple[float, float, tuple[float, ...]]:
         """At steady state ``u = (1 + Kp)·r − Kp·y − K·x``."""
         return 1.0 + self.kp, self.kp, self.k
+
+    def linear_terms(self) -> LinearTerms:
+        """``u = −Kp·y − K·x − Kd1·ẏ_f − Kd2·ÿ_f`` (reference 0)."""
+        return LinearTerms(self.kp, self.k, 0.0, self.kd1, self.kd2, self._d1.cutoff_radps)
 
 
 class LQR(_LQRCascade):

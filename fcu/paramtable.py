@@ -17,6 +17,11 @@ The table, in its stable order (the MAVLink ``param_index``):
   loss) and ``NAV_DLL_ACT`` (action on GCS loss, PX4 encoding 0 disabled, 1 hold,
   3 land; 2 is refused); ArduPilot's ``MAV_GCS_SYSID`` (the one ground station whose
   HEARTBEAT counts, 0 = any; PX4 has no such parameter).
+* **Safety** — ``FCU_STAB_CHK`` (refuse gains whose closed loop is unstable,
+  :mod:`fcu.stability`), PX4's ``MPC_TILTMAX_AIR`` (tilt limit of offboard attitude
+  targets, deg) and the failure detector's ``FD_FAIL_R``, ``FD_FAIL_P`` (deg),
+  ``FD_FAIL_R_TTRI``, ``FD_FAIL_P_TTRI`` (s), ``FD_FAIL_RATE`` (deg/s), ``FD_FAIL_RATE_T``
+  (s) and ``FD_FAIL_ACT`` (0 warning only, 3 land, 5 terminate; :mod:`fcu.failure`).
 * **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
   standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
 * **Logging** — ``SDLOG_RING_S``: seconds of the loop-rate record (:mod:`fcu.recorder`), read
@@ -295,6 +300,35 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("MAV_GCS_SYSID", "INT32", 0, 0, 255, "",
                   "system id of the ground station whose HEARTBEAT keeps the data link alive "
                   "(ArduPilot's name; PX4 has none); 0 = any ground station", "MAVLink"),
+        ParamSpec("FCU_STAB_CHK", "INT32", 1, 0, 1, "",
+                  "refuse gains whose closed loop is unstable on the axis's design model at the loop "
+                  "period (poles outside the unit circle), at start and on every change", "Firmware",
+                  ((0, "off"), (1, "on"))),
+        ParamSpec("MPC_TILTMAX_AIR", "REAL32", 60.0, 20.0, 89.0, "deg",
+                  "maximum tilt of an offboard attitude target: the roll/pitch vector is scaled down "
+                  "to this length (PX4's default is 45; 60 keeps the 1 rad tuning step)",
+                  "Multicopter position control"),
+        ParamSpec("FD_FAIL_R", "INT32", 90, 0, 180, "deg",
+                  "roll beyond this for FD_FAIL_R_TTRI is an attitude failure (FD_FAIL_ACT; PX4's default "
+                  "is 60, below the overshoot of a 1 rad step); 0 = off",
+                  "Failure detector"),
+        ParamSpec("FD_FAIL_P", "INT32", 90, 0, 180, "deg",
+                  "pitch beyond this for FD_FAIL_P_TTRI is an attitude failure (FD_FAIL_ACT; PX4's "
+                  "default is 60); 0 = off",
+                  "Failure detector"),
+        ParamSpec("FD_FAIL_R_TTRI", "REAL32", 0.3, 0.02, 5.0, "s",
+                  "how long roll must exceed FD_FAIL_R before it is a failure", "Failure detector"),
+        ParamSpec("FD_FAIL_P_TTRI", "REAL32", 0.3, 0.02, 5.0, "s",
+                  "how long pitch must exceed FD_FAIL_P before it is a failure", "Failure detector"),
+        ParamSpec("FD_FAIL_RATE", "INT32", 1500, 0, 100000, "deg/s",
+                  "a roll, pitch or yaw rate beyond this for FD_FAIL_RATE_T is a rate failure "
+                  "(FD_FAIL_ACT; PX4 has no such check); 0 = off", "Failure detector"),
+        ParamSpec("FD_FAIL_RATE_T", "REAL32", 0.3, 0.02, 5.0, "s",
+                  "how long a rate must exceed FD_FAIL_RATE before it is a failure", "Failure detector"),
+        ParamSpec("FD_FAIL_ACT", "INT32", 5, 0, 5, "",
+                  "action on an attitude or rate failure in the air (PX4's failsafe-action encoding); "
+                  "on the ground a failure disarms; a non-finite or divergent command always terminates",
+                  "Failure detector", ((0, "warning only"), (3, "land"), (5, "terminate"))),
         ParamSpec("SIM_NOISE_ANG", "REAL32", 0.0, 0.0, 0.1, "rad",
                   "attitude measurement noise, standard deviation (seeded by --seed)", "Simulator"),
         ParamSpec("SIM_NOISE_RATE", "REAL32", 0.0, 0.0, 1.0, "rad/s",

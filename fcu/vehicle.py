@@ -17,6 +17,7 @@ it flies:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Protocol
 
@@ -46,6 +47,11 @@ class Vehicle(Protocol):
 
     def kinematics(self) -> QuadState:
         """The state in the paper frame for telemetry (rotor speeds 0 on the paper plant)."""
+        ...
+
+    def rest(self) -> None:
+        """Put the vehicle at rest after a failure: a paper plant at the origin, the
+        quadcopter on the ground below where it was (a crash), rotors stopped."""
         ...
 
 
@@ -102,6 +108,11 @@ class PaperVehicle:
         else:
             only[1](u[only[0]])
 
+    def rest(self) -> None:
+        """Every axis at rest at the origin (state and held input zero)."""
+        self._lin.reset()
+        self._u = (0.0, 0.0, 0.0, 0.0)
+
     def kinematics(self) -> QuadState:
         """Each flown axis's output and its rate in that axis's entries of the state (angle
         and Euler rate, rad and rad/s, or z and ż, m and m/s); everything else 0."""
@@ -145,3 +156,12 @@ class NonlinearVehicle:
     def kinematics(self) -> QuadState:
         """The full state."""
         return self.quad.state
+
+    def rest(self) -> None:
+        """On the ground, level and still, rotors stopped, at the horizontal position and
+        heading it had (the origin and 0 for any that is not finite)."""
+        s = self.quad.state
+
+        def finite(v: float) -> float:
+            return v if math.isfinite(v) else 0.0
+        self.quad.reset(QuadState(x_m=finite(s.x_m), y_m=finite(s.y_m), yaw_rad=finite(s.yaw_rad)))

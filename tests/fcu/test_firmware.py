@@ -106,6 +106,29 @@ def test_disarm_in_flight_needs_force() -> None:
     assert emu.firmware.state is VehicleState.DISARMED
 
 
+def test_paper_plant_without_ground_refuses_an_unforced_disarm_until_touchdown() -> None:
+    """Given the paper plant armed at z = 0 (no ground: armed is flying), an unforced disarm
+    is refused; AUTO.LAND touches down (and disarms itself), and during its touchdown
+    time an unforced disarm is accepted."""
+    emu = _emulator()
+    fw = emu.firmware
+    _run(emu, 0.01)
+    fw.arm()
+    _run(emu, 0.5)
+    assert emu.snapshot.z_m == pytest.approx(0.0, abs=1e-9)
+    assert fw.disarm() == (CommandResult.DENIED, "disarm refused: vehicle is flying (land first or force)")
+    assert fw.state is VehicleState.AIRBORNE
+    assert fw.land()[0] is CommandResult.ACCEPTED and fw.state is VehicleState.LANDING
+    assert fw.disarm()[0] is CommandResult.DENIED  # landing, not yet touched down
+    _run(emu, 0.1)
+    assert fw.state is VehicleState.LANDING and fw.disarm()[0] is CommandResult.ACCEPTED
+    assert fw.state is VehicleState.DISARMED
+    fw.arm()
+    fw.land()
+    _run(emu, 1.0)
+    assert fw.state is VehicleState.DISARMED  # the landing disarms by itself
+
+
 def test_nonlinear_takeoff_hold_land_disarm() -> None:
     emu = _emulator("nonlinear", law=Law.PD, MIS_TAKEOFF_ALT=2.0)
     fw = emu.firmware
