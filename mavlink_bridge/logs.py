@@ -102,12 +102,25 @@ class _Listing:
 
 @dataclass
 class _Transfer:
-    """LOG_DATAs still to send: bytes ``[ofs, end)`` of ``data``."""
+    """LOG_DATAs still to send: bytes ``[ofs, end)`` of ``data``; ``block`` holds the bytes
+    from ``block_ofs`` on, read ahead (one slice of the log per batch, not per message)."""
 
     log_id: int
     data: LogData
     ofs: int
     end: int
+    block: bytes = b""
+    block_ofs: int = 0
+
+    def chunk(self, read_ahead: int) -> bytes:
+        """The next LOG_DATA's bytes (≤ 90), and the offset moved past them."""
+        stop = min(self.end, self.ofs + LOG_DATA_LEN)
+        if stop > self.block_ofs + len(self.block):
+            self.block_ofs = self.ofs
+            self.block = self.data[self.ofs:min(self.end, self.ofs + read_ahead * LOG_DATA_LEN)]
+        chunk = self.block[self.ofs - self.block_ofs:stop - self.block_ofs]
+        self.ofs = stop
+        return chunk
 
 
 class LogServer(Generic[D]):
@@ -215,10 +228,9 @@ class LogServer(Generic[D]):
                 out.append((dest, log_entry(job.entries.pop(0), job.num_logs, job.last_log_num)))
                 done = not job.entries
             else:
-                stop = min(job.end, job.ofs + LOG_DATA_LEN)
-                out.append((dest, log_data(job.log_id, job.ofs, job.data[job.ofs:stop])))
-                job.ofs = stop
-                done = stop >= job.end
+                ofs = job.ofs
+                out.append((dest, log_data(job.log_id, ofs, job.chunk(self._batch))))
+                done = job.ofs >= job.end
             left -= 1
             if done:
                 del jobs[dest]
