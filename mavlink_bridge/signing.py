@@ -28,12 +28,16 @@ What the emulator does, per link (``docs/mavlink.md``, "Signing"), as PX4 and Ar
   cable, the same way); never while armed (PX4). An all-zero key and timestamp turns
   signing off. The key is written to the key file (:class:`KeyStore`).
 * **Restarts**: our timestamp, our reference time and every stream's last timestamp are
-  saved beside the key file at a bounded rate, off the control loop (:class:`StateSaver`).
-  On start our (outgoing) clock runs from ``max(wall clock, saved + RESTART_MARGIN)``
-  (ArduPilot saves every 30 s and adds a minute), and the streams' saved timestamps keep
-  refusing the frames heard before the restart. The reference time that judges a new
-  stream's age is ``max(wall clock, saved reference)``, without the margin: a clock a
-  minute ahead would make a fresh ground station's first frame look a minute old.
+  saved beside the key file at a bounded rate, off the control loop (:class:`StateSaver`),
+  and the streams' saved timestamps keep refusing the frames heard before the restart.
+  On start our (outgoing) clock runs from :func:`restart_floor`: ``max(wall clock, saved +
+  RESTART_MARGIN)`` (ArduPilot saves every 30 s and adds a minute) when the saved clock ran
+  ahead of the wall clock, or the wall clock is now behind the saved reference; with a wall
+  clock that kept going, from ``max(wall clock, saved + 1)``: a minute's lead would be
+  adopted by every ground station (pymavlink and the C library raise their own timestamp
+  to the newest they receive), and a ground station restarted within that minute would
+  then be refused as a replay of itself. The reference time that judges a new stream's
+  age is ``max(wall clock, saved reference)``, never with the margin, for the same reason.
 
 This module is pure Python on bytes (``hashlib``); :mod:`mavlink_bridge.codec` frames with
 it, and nothing here imports pymavlink.
@@ -505,14 +509,33 @@ class KeyStore:
         _write_atomic(self.state_path, text.encode())
 
 
+def restart_floor(state: SigningState, wall: int) -> int:
+    """Where our clock starts after a restart (module docstring), given the saved ``state`` and
+    the wall clock ``wall`` (both in 10 µs units since 2015-01-01).
+
+    Examples
+    --------
+    >>> restart_floor(SigningState(timestamp=1000, reference=1000), wall=5000)  # the wall clock went on
+    1001
+    >>> restart_floor(SigningState(timestamp=1000, reference=1000), wall=10) == 1000 + RESTART_MARGIN
+    True
+    """
+    if not state.timestamp:
+        return 0
+    # A second of slack: the two clocks are read a moment apart.
+    if state.timestamp > state.reference + TICKS_PER_S or wall < state.reference:
+        return state.timestamp + RESTART_MARGIN
+    return state.timestamp + 1
+
+
 def open_session(path: Path, required: Sequence[bool],
                  trusted: Sequence[bool]) -> tuple[SigningSession, KeyStore]:
     """A session from the key file ``path`` and its saved state (clock from
-    ``max(wall clock, saved + RESTART_MARGIN)``, reference from ``max(wall clock, saved)``).
+    :func:`restart_floor`, reference from ``max(wall clock, saved reference)``).
     Raises ConfigError for an unreadable key."""
     store = KeyStore(path)
     key, state = store.load()
-    floor = state.timestamp + RESTART_MARGIN if state.timestamp else 0
+    floor = restart_floor(state, timestamp_from_wall(time.time()))
     session = SigningSession(key, required, trusted=trusted, clock=SigningClock(floor),
                              reference=SigningClock(state.reference), streams=state.streams, store=store)
     return session, store

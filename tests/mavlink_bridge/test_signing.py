@@ -20,17 +20,20 @@ from mavlink_bridge.signing import (
     KEY_LEN,
     NEW_STREAM_TOLERANCE,
     RESTART_MARGIN,
+    TICKS_PER_S,
     KeyStore,
     LinkArg,
     Signer,
     SigningClock,
     SigningSession,
+    SigningState,
     StateSaver,
     Verdict,
     open_session,
     parse_link_arg,
     passphrase_key,
     read_key_file,
+    restart_floor,
     timestamp_from_wall,
 )
 from plant.errors import ConfigError
@@ -363,7 +366,7 @@ def test_a_restart_starts_the_clock_past_the_saved_timestamp_and_keeps_the_strea
     saved = json.loads(store.state_path.read_text())
     assert saved["timestamp"] >= future and saved["streams"]
     again, _ = open_session(path, (True,), (False,))
-    assert again.clock.now() >= future + RESTART_MARGIN
+    assert again.clock.now() >= future + RESTART_MARGIN  # it ran ahead of the wall clock: ArduPilot's margin
     assert again.check(0, frame) is Verdict.REPLAYED  # heard before the restart
     # A ground station that starts now is not judged against the clock's margin.
     fresh = mav.MAVLink(None, 254, 190)
@@ -371,6 +374,37 @@ def test_a_restart_starts_the_clock_past_the_saved_timestamp_and_keeps_the_strea
     fresh.signing.timestamp = timestamp_from_wall(time.time())
     hb = bytes(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(fresh))
     assert again.check(0, hb) is Verdict.SIGNED
+
+
+def test_restart_floor() -> None:
+    wall = timestamp_from_wall(time.time())
+    # The wall clock went on: start from it (no minute's lead for ground stations to adopt).
+    assert restart_floor(SigningState(wall - 500, wall - 500), wall) == wall - 499
+    # It is behind what we saw (a clock reset), or our clock ran ahead of it: the margin.
+    assert restart_floor(SigningState(wall + 500, wall + 500), wall) == wall + 500 + RESTART_MARGIN
+    ahead = wall - 500 + 2 * TICKS_PER_S  # our clock 2 s ahead of the reference when saved
+    assert restart_floor(SigningState(ahead, wall - 500), wall + 3 * TICKS_PER_S) == ahead + RESTART_MARGIN
+    assert restart_floor(SigningState(), wall) == 0
+
+
+def test_a_ground_station_restarted_at_once_is_not_refused_as_a_replay_of_itself(tmp_path: Path) -> None:
+    path = tmp_path / "key"
+    path.write_bytes(KEY)
+    for _ in range(3):  # vehicle restarts in a row must not push its clock ahead of the wall clock
+        session, store = open_session(path, (True,), (False,))
+        StateSaver(session, store, period_s=10.0).close()
+    vehicle = Signer(KEY, 0, session.clock)
+    frame = vehicle.sign(b"\xfd\x01\x01\x00\x00\x01\x01\x00\x00\x00\x00" + bytes(2))
+    gcs = mav.MAVLink(None, 255, 190)
+    gcs.signing.secret_key, gcs.signing.sign_outgoing = KEY, True
+    gcs.signing.timestamp = timestamp_from_wall(time.time())
+    gcs.signing.timestamp = max(gcs.signing.timestamp, int.from_bytes(frame[-12:-6], "little"))  # adopts ours
+    hb = mav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
+    assert session.check(0, bytes(hb.pack(gcs))) is Verdict.SIGNED
+    restarted = mav.MAVLink(None, 255, 190)  # the same ground station, started again
+    restarted.signing.secret_key, restarted.signing.sign_outgoing = KEY, True
+    restarted.signing.timestamp = timestamp_from_wall(time.time()) + 100  # 1 ms later
+    assert session.check(0, bytes(hb.pack(restarted))) is Verdict.SIGNED
 
 
 def test_the_saver_writes_from_its_thread_when_the_state_changes(tmp_path: Path) -> None:
