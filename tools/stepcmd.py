@@ -200,28 +200,47 @@ class Gaps:
                 "gaps": [list(g) for g in self.gaps]}
 
 
-def find_gaps(t_s: Sequence[float] | np.ndarray, period_s: float | None = None) -> Gaps:
+def find_gaps(t_s: Sequence[float] | np.ndarray, period_s: float | None = None,
+              span: tuple[float, float] | None = None) -> Gaps:
     """The gaps in a sorted series of sample times (s): spacings over 1.5 periods.
 
     ``period_s`` defaults to the median spacing. A gap of spacing ``d`` is missing
-    ``round(d / period) − 1`` samples.
+    ``round(d / period) − 1`` samples. With ``span`` (start, end, s), the samples due
+    between the start and the first sample, and between the last sample and the end,
+    are missing too.
 
     Examples
     --------
     >>> g = find_gaps([0.0, 0.004, 0.008, 0.02, 0.024])
     >>> g.missing, g.gaps
     (2, ((0.008, 0.02),))
+    >>> find_gaps([0.008, 0.012], 0.004, span=(0.0, 0.02)).missing  # 0, 0.004, 0.016, 0.02
+    4
     """
     t = np.asarray(t_s, dtype=float)
-    if t.size < 2:
-        return Gaps(period_s or math.nan, int(t.size), 0, ())
-    d = np.diff(t)
-    period = float(np.median(d)) if period_s is None else period_s
+    period = period_s if period_s is not None else (float(np.median(np.diff(t))) if t.size >= 2 else math.nan)
     if not period > 0.0:
         return Gaps(period, int(t.size), 0, ())
-    big = np.flatnonzero(d > 1.5 * period)
-    missing = int(sum(round(float(d[k]) / period) - 1 for k in big))
-    return Gaps(period, int(t.size), missing, tuple((float(t[k]), float(t[k + 1])) for k in big))
+    gaps: list[tuple[float, float]] = []
+    missing = 0
+    if span is not None:
+        if t.size == 0:
+            n = math.floor((span[1] - span[0]) / period + 1e-6) + 1
+            return Gaps(period, 0, n, ((span[0], span[1]),))
+        head = math.floor((float(t[0]) - span[0]) / period + 1e-6)
+        if head > 0:
+            missing += head
+            gaps.append((span[0], float(t[0])))
+    d = np.diff(t)
+    for k in np.flatnonzero(d > 1.5 * period):
+        missing += round(float(d[k]) / period) - 1
+        gaps.append((float(t[k]), float(t[k + 1])))
+    if span is not None:
+        tail = math.floor((span[1] - float(t[-1])) / period + 1e-6)
+        if tail > 0:
+            missing += tail
+            gaps.append((float(t[-1]), span[1]))
+    return Gaps(period, int(t.size), missing, tuple(gaps))
 
 
 class Recorder:
@@ -382,8 +401,9 @@ class Session:
         link.on_sample = None
         self.hold = before
         assert t_step is not None
-        window = [t for t, _ in recorder.samples if t_step <= t <= t_step + duration_s]
-        gaps = find_gaps(window, 1.0 / GRADED_RATE_HZ)
+        # Duplicated or reordered datagrams: each sample time once, in order.
+        window = sorted({t for t, _ in recorder.samples if t_step <= t <= t_step + duration_s})
+        gaps = find_gaps(window, 1.0 / GRADED_RATE_HZ, span=(t_step, t_step + duration_s))
         _progress(f"telemetry in the step window: {gaps.describe()}")
         # The vehicle's own loop record does not depend on which datagrams arrived.
         record = self._fetch_record(t_step - LOG_BEFORE_S, t_step + duration_s + LOG_BEFORE_S)

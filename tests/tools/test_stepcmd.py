@@ -63,6 +63,7 @@ def test_each_axis_lockstep_matches_offline_within_1pct(tmp_path: Path, offline:
     assert got["rise_s"] == pytest.approx(ref.rise_s, rel=0.01)
     assert got["settling_s"] == pytest.approx(ref.settling_s, rel=0.01)
     assert got["law"] == law.label and got["axis"] == axis
+    assert got["source"] == "vehicle log"  # the vehicle's loop record, in MAVLink's frame on every axis
 
 
 def test_real_time_fidelity_and_every_output(tmp_path: Path, offline: Any, fidelity_gains: str) -> None:

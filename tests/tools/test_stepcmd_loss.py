@@ -344,6 +344,10 @@ def test_gaps_in_the_recording_are_counted() -> None:
     assert "4 of 100 samples missing in 2 gaps (longest 16 ms" in g.describe()
     assert find_gaps(t[:10]).missing == 0 and "none missing" in find_gaps(t[:10]).describe()
     assert math.isnan(find_gaps([]).period_s)
+    # Lost at the ends of the window too.
+    edges = find_gaps(t[5:90], 0.004, span=(0.0, 0.396))
+    assert edges.missing == 5 + 4 + 6 and edges.gaps[0] == (0.0, pytest.approx(0.02))  # head, inside, tail
+    assert find_gaps([], 0.004, span=(0.0, 0.396)).missing == 100
 
 
 # ------------------------------------------------------------------------ acceptance
