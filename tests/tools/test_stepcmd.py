@@ -17,6 +17,7 @@ import yaml
 
 from fcu.gains import load_gain_set
 from fcu.laws import Law
+from plant.axes import Axis
 from tools import paper_tables as pt
 from tools import stepcmd
 
@@ -38,7 +39,7 @@ def fidelity_gains(tmp_path_factory: pytest.TempPathFactory) -> str:
 
 
 @pytest.fixture(scope="module")
-def offline() -> dict[str, dict[Law, pt.Cell]]:
+def offline() -> dict[Axis, dict[Law, pt.Cell]]:
     """paper-tables with :data:`FIDELITY_SET`, 1 kHz."""
     return pt.run_all(FIDELITY_SET, rate_hz=1000.0)
 
