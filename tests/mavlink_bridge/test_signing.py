@@ -437,3 +437,18 @@ def test_received_signed_frames_decode_for_a_client_without_a_key() -> None:
     sent = [data for data, _ in rig.link.take()]
     assert sent and all(data[2] & 1 for data in sent)
     assert any(m.get_type() == "COMMAND_ACK" for data in sent for m in decode(data))
+
+
+def test_any_bytes_get_a_verdict_never_an_exception() -> None:
+    import random
+
+    rng = random.Random(7)
+    sessions = [SigningSession(KEY, (True,)), SigningSession(None, (False,)), SigningSession(KEY, (False,))]
+    for _ in range(20_000):
+        frame = bytearray(rng.randbytes(rng.randrange(0, 300)))
+        if frame and rng.random() < 0.8:
+            frame[0] = 0xFD
+        if len(frame) > 2 and rng.random() < 0.5:
+            frame[2] |= 1
+        for session in sessions:
+            assert isinstance(session.check(0, frame), Verdict)
