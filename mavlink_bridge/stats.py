@@ -6,7 +6,11 @@ from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from mavlink_bridge.signing import Verdict
 from mavlink_bridge.transport import LinkStats
+
+#: The refusal keys of MAVLink 2 signing (:class:`~mavlink_bridge.signing.Verdict` values).
+SIGNING_REFUSALS: tuple[str, ...] = tuple(v.value for v in Verdict if not v.accepted)
 
 
 @dataclass(frozen=True)
@@ -39,7 +43,8 @@ class BridgeStats:
     refused : Mapping[str, int]
         Requests refused, by reason key (``"nan_param"``, ``"bad_quaternion"``...;
         ``"own_sysid"``: a command claiming our own system id; ``"not_my_gcs"``: a GCS
-        HEARTBEAT from another system than ``MAV_GCS_SYSID``).
+        HEARTBEAT from another system than ``MAV_GCS_SYSID``; the signing refusals of
+        :data:`SIGNING_REFUSALS`, summed by :attr:`signing_refused`).
     handler_errors : int
         Exceptions raised while handling a message (a bug: logged with traceback).
     sent : int
@@ -83,6 +88,11 @@ class BridgeStats:
     def kernel_drops(self) -> int:
         """Datagrams the kernel dropped on every link (full receive buffers)."""
         return sum(s.kernel_drops for s in self.links)
+
+    @property
+    def signing_refused(self) -> int:
+        """Frames refused by MAVLink 2 signing (:data:`SIGNING_REFUSALS`; ``docs/mavlink.md``, Signing)."""
+        return sum(self.refused.get(k, 0) for k in SIGNING_REFUSALS)
 
     @property
     def dropped(self) -> int:

@@ -154,6 +154,7 @@ def test_unsigned_commands_on_a_link_that_requires_signing_are_refused() -> None
     assert rig.fw.state is VehicleState.DISARMED
     assert gcs.acks() == []
     assert rig.bridge.stats().refused["unsigned"] == TRIES
+    assert rig.bridge.stats().signing_refused == TRIES
 
 
 def test_wrongly_signed_commands_are_refused_on_every_link() -> None:
