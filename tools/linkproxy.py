@@ -47,6 +47,7 @@ import heapq
 import ipaddress
 import math
 import selectors
+import signal
 import socket
 import sys
 import threading
@@ -383,7 +384,7 @@ def impairment_from_args(args: argparse.Namespace, direction: Direction) -> Impa
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry point: run until ``--duration`` or Ctrl-C, then print the counters."""
+    """Command-line entry point: run until ``--duration``, Ctrl-C or SIGTERM, then print the counters."""
     def body() -> int:
         args = _parser().parse_args(argv)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -398,13 +399,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise cli.UsageError(str(exc)) from None
         host, port = proxy.listen_address
         sys.stderr.write(f"linkproxy: {host}:{port} -> {args.forward[0]}:{args.forward[1]}\n")
+        stop = threading.Event()
+        previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())  # stop as on Ctrl-C
         try:
             with proxy:
                 end = math.inf if args.duration is None else time.monotonic() + args.duration
-                while time.monotonic() < end and proxy.error is None:
-                    time.sleep(min(0.2, max(end - time.monotonic(), 0.0)))
+                while time.monotonic() < end and proxy.error is None and not stop.is_set():
+                    stop.wait(min(0.2, max(end - time.monotonic(), 0.0)))
         except KeyboardInterrupt:
             pass
+        finally:
+            signal.signal(signal.SIGTERM, previous)
         if proxy.error is not None:
             raise OSError(f"proxy stopped: {proxy.error}")
         stats: dict[str, Any] = proxy.stats()

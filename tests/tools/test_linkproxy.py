@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import signal
 import socket
 import subprocess
 import sys
@@ -206,3 +207,14 @@ def test_command_runs_for_its_duration_and_prints_counters() -> None:
                           capture_output=True, text=True, timeout=30, check=False)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("out   received=0") and "back" in proc.stdout
+
+
+def test_command_stops_on_sigterm_and_prints_counters() -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "tools.linkproxy", "--listen", "127.0.0.1:0",
+                             "--forward", "127.0.0.1:9"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr is not None
+    assert proc.stderr.readline().startswith("linkproxy: 127.0.0.1:")  # listening
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0 and out.startswith("out   received=0"), err

@@ -354,6 +354,8 @@ def test_gaps_in_the_recording_are_counted() -> None:
 #: Seeds per loss level: 1 by default (the suite's time budget); FCU_LOSS_RUNS=5 runs the
 #: acceptance's 5 of 5.
 LOSS_RUNS = int(os.environ.get("FCU_LOSS_RUNS", "1"))
+#: The emulator's pacing: lockstep by default; FCU_LOSS_SPEEDUP=1 runs in real time.
+LOSS_SPEEDUP = os.environ.get("FCU_LOSS_SPEEDUP", "max")
 ROOT = Path(__file__).resolve().parents[2]
 GRADED = ("rise_s", "settling_s", "overshoot_pct", "steady_state_error", "rmse")
 
@@ -366,7 +368,7 @@ def _free_port() -> int:
 
 def stepcmd_through_proxy(tmp: Path, loss: float,
                           seed: int) -> tuple[int, dict[str, Any], str, dict[str, Any]]:
-    """``stepcmd --axis roll`` against a lockstep emulator, ``loss`` dropped each way.
+    """``stepcmd --axis roll`` against an emulator (lockstep by default), ``loss`` dropped each way.
 
     Returns stepcmd's exit code, its JSON (empty if none), its stderr, and the
     parameters the emulator saved at exit.
@@ -376,7 +378,7 @@ def stepcmd_through_proxy(tmp: Path, loss: float,
     imp = Impairment(loss=loss)
     with LinkProxy(("127.0.0.1", 0), ("127.0.0.1", port), out=imp, back=imp, seed=seed) as proxy:
         emu = subprocess.Popen([sys.executable, "-m", "fcu", "--mavlink",
-                                f"udpout:127.0.0.1:{proxy.listen_address[1]}", "--speedup", "max",
+                                f"udpout:127.0.0.1:{proxy.listen_address[1]}", "--speedup", LOSS_SPEEDUP,
                                 "--params", str(params)],
                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
