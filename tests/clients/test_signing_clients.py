@@ -289,6 +289,14 @@ def test_bad_signing_options_are_one_line_errors(tmp_path: Path) -> None:
         assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
 
 
+def test_udpout_to_another_host_runs_when_signed_and_is_refused_unsigned(tmp_path: Path) -> None:
+    remote = "udpout:192.0.2.1:14550"  # TEST-NET-1: nobody there, sends are counted, never fatal
+    done = run_fcu("--signing-key", str(key_file(tmp_path)), "--mavlink", remote)
+    assert done.returncode == 0, done.stderr
+    done = run_fcu("--mavlink", remote)
+    assert done.returncode == 2 and "--allow-unsigned-remote" in done.stderr
+
+
 def test_allow_unsigned_remote_opens_it_with_a_warning(emulator: StartEmulator) -> None:
     (port,) = free_udp_ports(1)
     emu = emulator("paper", 0, "--allow-unsigned-remote", "--mavlink", f"udpin:0.0.0.0:{port}")
