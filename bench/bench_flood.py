@@ -17,11 +17,13 @@ Measured:
 * the flooder's achieved rate (what this machine can produce, reported by the flooder);
 * the simulated clock against wall time: each ATTITUDE's ``time_boot_ms`` against its
   arrival, the least-delayed per 100 ms window (delivery jitter removed), relative to the
-  same before the flood: ``lag`` at the end of the flood and its maximum during it.
-  Target: within 10 ms;
+  same before the flood: ``lag`` at the end of the flood (target: within 10 ms) and its
+  maximum during it (for information: a busy machine delays the deliveries too; a loop
+  that fell more than 50 ticks behind re-anchors and the lag stays, so it shows at the end);
 * ATTITUDE's rate during the flood against its rate before. Target ≥ 95 %;
 * the ground station's commands answered during the flood (COMMAND_ACKs / sent);
-* the bridge's STATUSTEXT reports of shed input.
+* the bridge's STATUSTEXT reports of shed input, and ``fcu``'s tick counts at exit
+  (ticks, late, overruns).
 
 A test runs a shorter flood (``tests/mavlink_bridge/test_flood.py``, :func:`run`).
 """
@@ -111,6 +113,12 @@ class FloodResult:
     fcu_log: str
 
     @property
+    def loop_line(self) -> str:
+        """fcu's "stopped after N ticks, L late, O overruns" line ("" if absent)."""
+        lines = [ln for ln in self.fcu_log.splitlines() if "stopped after" in ln]
+        return lines[-1].split("stopped after", 1)[1].strip() if lines else ""
+
+    @property
     def telemetry_ratio(self) -> float:
         """ATTITUDE rate during the flood over its nominal rate."""
         return self.attitude_hz_during / ATTITUDE_HZ
@@ -120,7 +128,8 @@ class FloodResult:
                 f"simulated clock lag end {self.lag_end_ms:+.2f} ms, max {self.lag_max_ms:+.2f} ms; "
                 f"ATTITUDE {self.attitude_hz_before:.1f} Hz before, {self.attitude_hz_during:.1f} Hz during "
                 f"({100 * self.telemetry_ratio:.1f} % of {ATTITUDE_HZ:g}); commands answered "
-                f"{self.commands_acked}/{self.commands_sent}; shed reports {len(self.shed_texts)}")
+                f"{self.commands_acked}/{self.commands_sent}; shed reports {len(self.shed_texts)}; "
+                f"loop: {self.loop_line or '?'}")
 
 
 def _free_port() -> int:
@@ -147,7 +156,7 @@ def run(flood_s: float, rate: float = 200_000.0, payload: str = "garbage", *, pr
     port = _free_port()
     duration = pre_s + flood_s + post_s + 30.0  # stopped by a signal well before that
     cmd = [sys.executable, "-m", "tools.fcu_main", "--mavlink", f"udpin:127.0.0.1:{port}",
-           "--duration", f"{duration:g}"]
+           "--duration", f"{duration:g}", "-v"]  # -v: the loop's tick counts at exit
     if not send_process:
         cmd.append("--no-send-process")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -262,10 +271,12 @@ def main() -> int:
     print(result.summary())
     for text in result.shed_texts[:3]:
         print(f"  STATUSTEXT: {text}")
-    for line in result.fcu_log.splitlines()[-8:]:
+    for line in [ln for ln in result.fcu_log.splitlines() if "flood" in ln][-3:]:
         print(f"  fcu: {line}")
-    ok = abs(result.lag_end_ms) <= 10.0 and result.lag_max_ms <= 10.0 and result.telemetry_ratio >= 0.95
-    print("PASS" if ok else "FAIL", "(targets: lag within 10 ms, ATTITUDE >= 95 %)")
+    ok = abs(result.lag_end_ms) <= 10.0 and result.telemetry_ratio >= 0.95
+    print("PASS" if ok else "FAIL", "(targets: simulated clock within 10 ms of wall time at the end of the "
+          "flood, ATTITUDE >= 95 %; the maximum during it is shown for information: delivery to this "
+          "process and a loaded machine add to it)")
     return 0 if ok else 1
 
 

@@ -329,7 +329,8 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ loop entry points
     def poll(self, now_s: float) -> None:
-        """Handle pending input (bounded: ``recv_batch`` datagrams per link); never blocks or raises.
+        """Handle pending input (bounded: ``recv_batch`` datagrams per link and the input
+        budget, see the module docstring); never blocks or raises.
 
         Parameters
         ----------
