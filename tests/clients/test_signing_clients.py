@@ -356,3 +356,22 @@ def test_mavproxy_without_the_key_cannot_arm_or_set_parameters_and_with_it_can(
     console.expect(r"Setup signing key", 5.0, "signing key set")
     assert console.param_fetch("MIS_TAKEOFF_ALT") == pytest.approx(3.5)
     emu.assert_healthy()
+
+
+# ----------------------------------------------------------------------------- MAVSDK
+def test_mavsdk_which_cannot_sign_works_on_an_unsigned_loopback_link_of_a_signing_vehicle(
+        emulator: StartEmulator, tmp_path: Path) -> None:
+    pytest.importorskip("mavsdk", minversion="4", reason="MAVSDK 4.x (PyPI 'mavsdk>=4') is not installed")
+    from tests.clients.test_mavsdk import connect, run
+
+    (port,) = free_udp_ports(1)
+    emu = emulator("paper", 0, "--signing-key", str(key_file(tmp_path)), "--mavlink",
+                   f"udpout:127.0.0.1:{port},unsigned")
+
+    async def scenario() -> None:
+        async with connect(port) as drone:  # it reads our signed frames without the key
+            await drone.action.arm()
+
+    run(scenario())
+    assert emu.wait_log("armed", 5.0)
+    emu.assert_healthy()
