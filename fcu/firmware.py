@@ -36,15 +36,33 @@ Setpoints per mode (r = roll, pitch, yaw in rad, z in m up):
 GCS link loss: with no GCS heartbeat for ``COM_DL_LOSS_T`` (after one was seen), the
 ``NAV_DLL_ACT`` action: 0 none, 1 HOLD, 3 LAND.
 
+Failures (:mod:`fcu.failure`). While armed, every tick's law output must be finite and
+below :data:`fcu.failure.U_MAX` before it is handed out; every
+:data:`FD_CHECK_PERIOD_S` the failure detector checks roll, pitch and the body rates
+against ``FD_FAIL_*`` and the measured yaw and altitude against divergence. A failure is
+a CRITICAL event (``failure: …``) and a count (:attr:`Firmware.failures`); on the ground
+it disarms; in the air ``FD_FAIL_ACT`` terminates (motors off, disarmed), lands, or only
+reports, and a numeric failure always terminates. The vehicle's own failure (its physics
+raised) reaches the firmware through :meth:`Firmware.vehicle_failed`. On a plant without
+ground (the paper plants) a termination also asks for the vehicle to be put at rest
+(:attr:`Firmware.vehicle_rest_due`, the emulator's job), and an unforced disarm counts
+as landed only once AUTO.LAND has touched down: armed is flying there.
+
+Offboard attitude targets are tilt-limited: a ``(roll, pitch)`` vector longer than
+``MPC_TILTMAX_AIR`` is scaled down to it (:meth:`Firmware.set_attitude_target`).
+
 Parameters. The values in force are one immutable :class:`fcu.paramvalues.ParamValues`
 (:attr:`Firmware.params`); :meth:`Firmware.reconfigure` puts new values in force, all or
 nothing: it first builds what the change needs (a new control core when ``FCU_LAW``, the
 prefilter, a gain, a Q or R or an airframe value changed — re-solving the LQR — the
 airframe and design models for ``AF_*``, the sensor noise for ``SIM_*``) and swaps it in
 only once everything was built, so a value the firmware cannot use (an LQR without a
-stabilising solution) leaves the old values and the old core in force.
+stabilising solution, or — with ``FCU_STAB_CHK`` 1 — a closed loop unstable on an
+axis's design model at the loop period, :mod:`fcu.stability`) leaves the old values and
+the old core in force; the same check refuses such values at construction.
 :meth:`Firmware.set_param` validates one value and reconfigures. Changes of the
-``SIM_``, ``MIS_``, ``MPC_``, ``COM_`` and ``NAV_`` parameters keep the laws running.
+``SIM_``, ``MIS_``, ``MPC_``, ``COM_``, ``NAV_``, ``MAV_``, ``SDLOG_`` and ``FD_``
+parameters and of ``FCU_STAB_CHK`` keep the laws running.
 A law change is **bumpless**: the new core is swapped in at once and started at the next
 tick (:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
 filters are seeded as if they had been running (previous sample ``y − ẏ·dt`` with

@@ -194,7 +194,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
             logger.warning("%s: parameter changes will not be saved", why)
     config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
                         io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
-    firmware = Firmware(values, args.plant)
+    firmware = Firmware(values, args.plant, loop_period_s=config.dt)  # the closed-loop check's period
     return Emulator(firmware, config, seed=args.seed, recorder=_recorder(firmware, args.rate)), on_disk
 
 
