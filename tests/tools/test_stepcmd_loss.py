@@ -426,6 +426,7 @@ def test_10pct_loss_grades_within_1pct_of_the_loss_free_run(tmp_path: Path, loss
         assert abs(deltas[k]) <= 0.01, (k, got[k], loss_free[k])
     assert "samples missing" in err or "none missing" in err  # the gaps were reported
     assert saved["NAV_DLL_ACT"] == 3 and saved["COM_OF_LOSS_T"] == 1.0  # the failsafe restore arrived
+    assert "land refused" not in err and "could not restore" not in err
 
 
 @pytest.mark.parametrize("seed", range(1, LOSS_RUNS + 1))
@@ -435,3 +436,4 @@ def test_30pct_loss_still_grades(tmp_path: Path, loss_free: dict[str, Any], seed
     assert got["passed"] is (code == 0) and "Traceback" not in err
     _report(0.3, seed, got, _deltas(got, loss_free), err)
     assert saved["NAV_DLL_ACT"] == 3 and saved["COM_OF_LOSS_T"] == 1.0
+    assert "land refused" not in err and "could not restore" not in err
