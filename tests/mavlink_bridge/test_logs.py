@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pyulog import ULog
 
 from fcu.emulator import Emulator, ScriptedCommand
@@ -31,7 +33,7 @@ from fcu.modes import FlightMode
 from fcu.paramvalues import ParamValues
 from fcu.recorder import MODE_CODES, LoopRecorder
 from fcu.telemetry import Snapshot
-from mavlink_bridge import MavlinkBridge, UdpLink
+from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge.codec import FrameEncoder, Prepared, mav
 from mavlink_bridge.logs import LAST_LOG, LOG_DATA_LEN, TO_THE_END, LogServer
 from plant.airframe import load_airframe
@@ -392,3 +394,42 @@ def test_sdlog_ring_s_0_turns_the_record_off(tmp_path: Path) -> None:
         assert (entry.id, entry.num_logs, entry.last_log_num) == (0, 0, 0)  # "no logs"
     finally:
         _stop(proc, gcs)
+
+
+# -- hostile requests against a real recorder ------------------------------------------------
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.one_of(
+    st.builds(mav.MAVLink_log_request_list_message, st.sampled_from([0, 1, 7]), st.sampled_from([0, 1, 9]),
+              st.integers(0, 2**16 - 1), st.integers(0, 2**16 - 1)),
+    st.builds(mav.MAVLink_log_request_data_message, st.sampled_from([0, 1]), st.sampled_from([0, 1]),
+              st.integers(0, 3),
+              st.one_of(st.sampled_from([0, 89, 90, 2**32 - 1]), st.integers(0, 2**32 - 1)),
+              st.one_of(st.sampled_from([0, 1, 90, 2**32 - 1]), st.integers(0, 2**32 - 1))),
+    st.builds(mav.MAVLink_log_request_end_message, st.just(1), st.just(1)),
+    st.builds(mav.MAVLink_log_erase_message, st.just(1), st.just(1))), min_size=1, max_size=6),
+    st.integers(1, 80))
+def test_hostile_log_requests_get_well_formed_answers(requests: list[mav.MAVLink_message],
+                                                      ticks: int) -> None:
+    fw = _firmware()
+    rec = LoopRecorder(fw, 50)
+    link = MemoryLink("gcs")
+    bridge = MavlinkBridge(fw, [link], loop_rate_hz=RATE_HZ, logs=rec, input_budget_s=None)
+    emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=bridge, recorder=rec)
+    peer = mav.MAVLink(None, 255, 190)
+    for msg in requests:
+        link.deliver(msg.pack(peer), ("127.0.0.1", 14550))
+        for _ in range(ticks):
+            emu.tick()
+    for _ in range(400):  # drain what is still being sent
+        emu.tick()
+    size = None
+    for data, _addr in link.take():
+        for m in mav.MAVLink(None).parse_buffer(data) or []:
+            if m.get_type() == "LOG_ENTRY":
+                assert m.id in (0, 1) and m.num_logs in (0, 1)
+                size = m.size if m.num_logs else size
+            elif m.get_type() == "LOG_DATA":
+                assert m.id == 1 and m.count <= LOG_DATA_LEN
+    assert bridge.stats().handler_errors == 0
+    bridge.close()
+    assert size is None or size > 0

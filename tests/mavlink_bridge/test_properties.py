@@ -56,6 +56,12 @@ MESSAGES: dict[str, st.SearchStrategy[Any]] = {
     "TIMESYNC": st.builds(mav.MAVLink_timesync_message, i64, i64),
     "FILE_TRANSFER_PROTOCOL": st.builds(mav.MAVLink_file_transfer_protocol_message, u8, target_sys,
                                         target_comp, st.lists(u8, min_size=251, max_size=251)),
+    "LOG_REQUEST_LIST": st.builds(mav.MAVLink_log_request_list_message, target_sys, target_comp, u16, u16),
+    "LOG_REQUEST_DATA": st.builds(mav.MAVLink_log_request_data_message, target_sys, target_comp, u16,
+                                  st.one_of(st.sampled_from([0, 89, 90, 2**32 - 1]), u32),
+                                  st.one_of(st.sampled_from([0, 1, 90, 2**32 - 1]), u32)),
+    "LOG_REQUEST_END": st.builds(mav.MAVLink_log_request_end_message, target_sys, target_comp),
+    "LOG_ERASE": st.builds(mav.MAVLink_log_erase_message, target_sys, target_comp),
 }
 
 
