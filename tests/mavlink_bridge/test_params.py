@@ -100,6 +100,9 @@ def test_documented_bounds_are_settable_over_the_float32_wire(rig: Rig) -> None:
     """1e-9 (the minimum of every LQR R) arrives as the float32 9.9999997e-10, below the
     float64 minimum; it is the bound, accepted, and echoed as the float32 sent."""
     gcs = rig.peer()
+    # The wire's bounds, not the loops they make: R = 1e-9 on the active law is refused as
+    # unstable at 1 kHz (fcu.stability) unless the closed-loop check is off.
+    assert rig.fw.set_param("FCU_STAB_CHK", 0).accepted
     real = [spec for spec in rig.table if spec.kind == "REAL32"]
     for name in ("PD2_R_R", "PID_Z_P", "MIS_TAKEOFF_ALT"):
         spec = rig.table.spec(name)
