@@ -55,6 +55,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
@@ -95,6 +96,13 @@ STEADY_S = 0.3
 MAX_HOLD_S = 10.0
 
 
+class GradeSource(Enum):
+    """Where a graded response came from (the value is what the output says)."""
+
+    LOG = "vehicle log"  #: the vehicle's own loop-rate record (:mod:`tools.logfetch`)
+    TELEMETRY = "telemetry"  #: the telemetry samples received
+
+
 @dataclass(frozen=True)
 class StepResult:
     """One graded step.
@@ -112,9 +120,8 @@ class StepResult:
         relative to the pre-step value.
     metrics : StepMetrics
     checks : list of SpecCheck
-    source : str
-        What was graded: :data:`SOURCE_LOG` (the vehicle's loop record) or
-        :data:`SOURCE_TELEMETRY` (the telemetry received).
+    source : GradeSource
+        What was graded: the vehicle's loop record or the telemetry received.
     telemetry_gaps : Gaps or None
         The samples telemetry lost in the step window (None: not counted).
     """
@@ -128,7 +135,7 @@ class StepResult:
     setpoint: np.ndarray
     metrics: StepMetrics
     checks: list[SpecCheck]
-    source: str = "telemetry"
+    source: GradeSource = GradeSource.TELEMETRY
     telemetry_gaps: Gaps | None = None
 
     @property
@@ -144,15 +151,12 @@ class StepResult:
         out["spec"] = [{"name": c.name, "passed": c.passed, "detail": c.detail,
                         "t_violation_s": c.t_violation_s, "value": c.value} for c in self.checks]
         out["passed"] = self.passed
-        out["source"] = self.source
+        out["source"] = self.source.value
         if self.telemetry_gaps is not None:
             out["telemetry_gaps"] = self.telemetry_gaps.to_json()
         return out
 
 
-#: Where a graded response came from.
-SOURCE_LOG = "vehicle log"
-SOURCE_TELEMETRY = "telemetry"
 #: Wall seconds allowed for fetching a step's loop record from the vehicle.
 LOG_FETCH_TIMEOUT_S = 60.0
 #: The loop record is fetched from this long before the step (the step instant the
@@ -173,7 +177,8 @@ class Gaps:
     missing : int
         Samples the gaps would have held.
     gaps : tuple of (float, float)
-        Each gap as (time of the sample before it, time of the sample after it), s.
+        Each gap as (time of the sample before it, time of the sample after it), s;
+        at the ends of a span, its start or end instead.
     """
 
     period_s: float
@@ -559,7 +564,7 @@ def grade_record(axis: str, law: str, amplitude: float, before: float, after: fl
         raise GroundError(f"the vehicle's log of the step misses ticks: {lost.describe()}")
     result = grade(axis, law, amplitude, t_step, before, list(zip(t.tolist(), y.tolist(), strict=True)),
                    duration_s, spec)
-    return dataclasses.replace(result, source=SOURCE_LOG)
+    return dataclasses.replace(result, source=GradeSource.LOG)
 
 
 # ------------------------------------------------------------------------ outputs
@@ -567,8 +572,8 @@ def print_result(r: StepResult) -> None:
     """The metrics table and the spec lines on stdout."""
     unit = "m" if r.axis == "z" else "rad"
     print(f"{r.axis} step {r.amplitude:+.5g} {unit}, law {r.law}, step at t = {r.t_step_s:.3f} s")
-    print(f"  graded from the {r.source}" + (" (the vehicle has no loop record)"
-                                               if r.source == SOURCE_TELEMETRY else ""))
+    print(f"  graded from the {r.source.value}" + (" (the vehicle has no loop record)"
+                                                     if r.source is GradeSource.TELEMETRY else ""))
     m = r.metrics.as_dict()
     for key in METRIC_KEYS:
         print(f"  {key:20s} {m[key]:.6g}")
