@@ -382,11 +382,13 @@ class GroundLink:
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         self.catch_up()
         end = math.inf if timeout_s is None else time.monotonic() + timeout_s
+        tries = 0
         for confirmation in range(attempts):
             if time.monotonic() >= end:
                 break
             if done is not None and done():
                 return mav.MAV_RESULT_ACCEPTED
+            tries += 1
             self._acks.pop(command, None)
             self._send(mav.MAVLink_command_long_message(self.target_system, self.target_component, command,
                                                         min(confirmation, 255), *p))
@@ -408,7 +410,7 @@ class GroundLink:
                     deadline = time.monotonic() + attempt_timeout_s(confirmation)
                 if done is not None and done():
                     return mav.MAV_RESULT_ACCEPTED
-        raise GroundError(f"no COMMAND_ACK for command {command} after {confirmation + 1} tries")
+        raise GroundError(f"no COMMAND_ACK for command {command} after {tries} tries")
 
     def require(self, command: int, *params: float, what: str, done: Callable[[], bool] | None = None,
                 resend_after_heartbeat: bool = False) -> None:
