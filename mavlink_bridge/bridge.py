@@ -51,14 +51,17 @@ data-link-loss timer.
 Input budget: a flood must not stop the loop. Each :meth:`~MavlinkBridge.poll` reads
 and handles input for at most ``input_budget_s`` of wall time (default
 :data:`INPUT_BUDGET_S`, shared among the ready links; checked every few datagrams, so
-it can be overrun by one small batch); what is left stays in the socket, whose buffer
-the kernel drops when full. A link whose share ran out is **shedding** until a poll
-empties it: it then reads up to :data:`SHED_READ` datagrams per poll, parses at most
-:data:`PEER_QUOTA` from each known peer and :data:`STRANGER_QUOTA` from unknown
-senders in all (so a new ground station can still join), and drops the rest unparsed
-(``shed``). Reading a datagram costs ~1 µs, parsing one 8–15 µs, so a shedding link
-empties its socket at ~200 k datagrams/s while a ground station's own commands are
-parsed first. Shed datagrams and the kernel's drops
+it can be overrun by one small batch; a tenth of it while a paced loop catches up after
+falling behind wall time, so the ticks it owes come first); what is left stays in the
+socket, whose buffer the kernel drops when full. A link whose share ran out is
+**shedding** until a poll empties it: it then reads up to :data:`SHED_READ` datagrams
+per poll, parses at most :data:`PEER_QUOTA` from each known peer and
+:data:`STRANGER_QUOTA` from unknown senders in all (so a new ground station can still
+join); a known peer's datagrams beyond its quota wait for the next polls (up to
+:data:`DEFER_MAX` a link, so a ground station's burst is delayed, not lost), and the
+rest are dropped unparsed (``shed``). Reading a datagram costs ~1 µs, parsing one
+8–15 µs, so a shedding link empties its socket at ~200 k datagrams/s or more while a
+ground station's own commands are parsed first. Shed datagrams and the kernel's drops
 (:attr:`~mavlink_bridge.transport.LinkStats.kernel_drops`) are reported as one
 STATUSTEXT warning and log line when shedding starts and then at most once per
 :data:`SHED_REPORT_S` while it lasts.
@@ -151,8 +154,16 @@ SHED_CHECK_EVERY = 32
 SHED_READ = 1024
 PEER_QUOTA = 8
 STRANGER_QUOTA = 2
+#: Datagrams from known peers beyond their quota kept per link for the next polls (more are shed).
+DEFER_MAX = 128
 #: Least simulated time between two reports of shed input, s.
 SHED_REPORT_S = 5.0
+#: A paced loop this far behind wall time (s) is catching up: input gets :data:`CATCH_UP_SHARE`
+#: of its budget, so the ticks it owes run first. Beyond :data:`fcu.loop.MAX_BEHIND_TICKS`
+#: (50 ms at 1 kHz) the loop re-anchors its schedule, and so does this estimate.
+CATCH_UP_S = 2e-3
+CATCH_UP_SHARE = 0.1
+REANCHOR_S = 0.05
 #: The parameter naming the one ground station whose HEARTBEAT keeps the link alive (0 = any).
 GCS_SYSID_PARAM = "MAV_GCS_SYSID"
 _MAGIC_V2, _MAGIC_V1 = 0xFD, 0xFE
@@ -227,7 +238,12 @@ class MavlinkBridge:
         Wall time per :meth:`poll` for input, s (see the module docstring); None = no
         time limit (deterministic tests: the work done then depends on the input only).
     clock : callable
-        Wall clock for the input budget, s (``time.perf_counter``).
+        Wall clock for the input budget, s (``time.perf_counter``, the loop's clock).
+    speedup : float or None
+        The paced loop's simulated seconds per wall second
+        (:attr:`fcu.loop.LoopConfig.speedup`): with it, a poll of a loop that is behind
+        wall time (catching up after a stall) gets a tenth of the budget. None (lockstep
+        or unknown): always the whole budget.
     signing : SigningSession or None
         Per-link signing rules and key (:mod:`mavlink_bridge.signing`); None: no key and
         no link requiring signing (unsigned frames are accepted, signed ones refused:
@@ -240,7 +256,7 @@ class MavlinkBridge:
                  logs: LogSource | None = None, log_batch: int = LOG_BATCH,
                  outbound: Callable[[tuple[Link, ...], int, int], Outbound] = InlineOutbound,
                  input_budget_s: float | None = INPUT_BUDGET_S,
-                 clock: Callable[[], float] = time.perf_counter,
+                 clock: Callable[[], float] = time.perf_counter, speedup: float | None = None,
                  signing: SigningSession | None = None) -> None:
         if not (1 <= sysid <= 255 and 1 <= compid <= 255):
             raise ConfigError(f"sysid and compid must be 1..255, got {sysid}, {compid}")
@@ -269,7 +285,12 @@ class MavlinkBridge:
                               f"got {input_budget_s!r}")
         self._budget_s = input_budget_s
         self._clock = clock
+        if speedup is not None and not (math.isfinite(speedup) and speedup > 0):
+            raise ConfigError(f"speedup must be a positive number or None, got {speedup!r}")
+        self._speedup = speedup
+        self._anchor: tuple[float, float] | None = None  # (wall s, simulated s) of an on-time poll
         self._shedding = [False] * len(self.links)
+        self._deferred: list[deque[tuple[bytes, Addr]]] = [deque() for _ in self.links]
         self._first_link = 0  # the ready links take turns at going first
         self._shed_report_s: float | None = None  # when shedding was last reported (simulated s)
         self._shed_window_s = 0.0  # start of the losses the next report counts (simulated s)
@@ -417,6 +438,8 @@ class MavlinkBridge:
         clock = self._clock
         budget = self._budget_s
         t0 = clock()
+        if budget is not None and self._speedup is not None and self._behind_s(t0) > CATCH_UP_S:
+            budget *= CATCH_UP_SHARE
         n = len(ready)
         first = self._first_link % n
         self._first_link += 1
@@ -425,12 +448,25 @@ class MavlinkBridge:
             # Each link's share ends at its fraction of the budget: time a link leaves unused
             # passes to the next one.
             deadline = math.inf if budget is None else t0 + budget * (j + 1) / n
-            if self._shedding[i]:
+            if self._shedding[i] or self._deferred[i]:
                 self._read_shedding(i, deadline)
             else:
                 self._read_normal(i, deadline)
         if self._shed_report_s is not None:
             self._report_shedding()
+
+    def _behind_s(self, wall_s: float) -> float:
+        """How far this poll is behind its paced wall time, s, from an earlier on-time poll."""
+        assert self._speedup is not None
+        if self._anchor is not None:
+            wall0, sim0 = self._anchor
+            behind = (wall_s - wall0) - (self._now_s - sim0) / self._speedup
+            if 0.0 <= behind <= REANCHOR_S:
+                return behind
+        # The first poll, one earlier than the anchor says (the anchor was late), or after the
+        # loop re-anchored its own schedule: this poll is the reference now.
+        self._anchor = (wall_s, self._now_s)
+        return 0.0
 
     def _read_normal(self, i: int, deadline: float) -> None:
         link, clock = self.links[i], self._clock
@@ -450,6 +486,16 @@ class MavlinkBridge:
         link, clock = self.links[i], self._clock
         knows = link.knows_peer
         per_peer: dict[Addr, int] = {}
+        deferred = self._deferred[i]
+        # First what known peers sent beyond their quota in earlier polls, in the order sent.
+        for _ in range(len(deferred)):
+            data, addr = deferred.popleft()
+            count = per_peer.get(addr, 0)
+            if count < PEER_QUOTA:
+                per_peer[addr] = count + 1
+                self._on_datagram(i, data, addr)
+            else:
+                deferred.append((data, addr))
         strangers = 0
         shed = 0
         left = max(SHED_READ, self._recv_batch)
@@ -462,6 +508,10 @@ class MavlinkBridge:
                         if count < PEER_QUOTA:
                             per_peer[addr] = count + 1
                             self._on_datagram(i, data, addr)
+                            continue
+                        if len(deferred) < DEFER_MAX:  # a peer's burst waits for the next polls
+                            per_peer[addr] = count + 1
+                            deferred.append((data, addr))
                             continue
                     elif strangers < STRANGER_QUOTA:
                         strangers += 1

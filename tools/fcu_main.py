@@ -287,7 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if outbound is not None:
             bridge = MavlinkBridge(emulator.firmware, links, sysid=sysid, compid=1,
                                    home=args.home, loop_rate_hz=args.rate, logs=emulator.recorder,
-                                   outbound=lambda *_: outbound, signing=session)
+                                   outbound=lambda *_: outbound, signing=session, speedup=args.speedup)
             emulator.io = bridge
     except (EmulatorError, OSError) as exc:
         if outbound is not None:

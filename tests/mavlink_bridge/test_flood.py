@@ -55,11 +55,12 @@ def test_a_flood_is_read_within_the_budget_and_the_ground_station_still_commands
     waiting = rig.link.waiting
     gcs.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196)
     before = rig.bridge.stats()
-    rig.step()
+    rig.step(2)
     after = rig.bridge.stats()
-    assert waiting - rig.link.waiting <= SHED_READ  # bounded work per poll
-    assert after.parsed - before.parsed <= PEER_QUOTA + 2  # parsed: a quota per peer, 2 strangers
-    assert after.shed > before.shed
+    assert waiting - rig.link.waiting <= 2 * SHED_READ  # bounded work per poll
+    # Parsed per poll: a quota per known peer (the flooder's valid frames made it one), 2 strangers.
+    assert after.parsed - before.parsed <= 2 * (2 * PEER_QUOTA + 2)
+    assert after.shed > before.shed  # the flooder's beyond its quota, once its deferred ones fill up
     # The command waits behind ~10 000 datagrams: shedding reads them cheaply until it is handled.
     for _ in range(1000):
         if rig.fw.state.armed:
@@ -78,6 +79,56 @@ def test_a_flood_is_read_within_the_budget_and_the_ground_station_still_commands
     gcs.send(mav.MAVLink_ping_message(1, 1, 0, 0))  # after the flood every datagram is read again
     rig.step()
     assert len(gcs.take("PING")) == 1
+
+
+class SteppedClock:
+    """A wall clock that advances ``step_s`` per read and can jump (a stalled loop)."""
+
+    def __init__(self, step_s: float) -> None:
+        self.t, self.step_s = 0.0, step_s
+
+    def __call__(self) -> float:
+        self.t += self.step_s
+        return self.t
+
+
+def test_a_loop_catching_up_gives_input_a_smaller_share() -> None:
+    clock = SteppedClock(20e-6)
+    rig = Rig()
+    rig.link = MemoryLink("test")
+    rig.bridge = MavlinkBridge(rig.fw, [rig.link], loop_rate_hz=RATE_HZ, input_budget_s=INPUT_BUDGET_S,
+                               clock=clock, speedup=1.0)
+    gcs = rig.peer()
+
+    def read_in_one_poll(now_s: float) -> int:
+        for i in range(60):
+            gcs.send(mav.MAVLink_ping_message(i, i % 256, 0, 0))
+        waiting = rig.link.waiting
+        rig.bridge.poll(now_s)
+        read = waiting - rig.link.waiting
+        rig.link.recv(10_000)  # empty the link between the cases
+        return read
+
+    on_time = read_in_one_poll(0.0)
+    clock.t = 0.001
+    assert read_in_one_poll(0.001) == on_time  # on time: the whole budget
+    clock.t = 0.021  # stalled 20 ms: the poll for simulated 2 ms comes 19 ms late
+    late = read_in_one_poll(0.002)
+    assert late < on_time / 2
+    clock.t = 0.2  # beyond the loop's re-anchoring: a new reference, the whole budget again
+    assert read_in_one_poll(0.003) == on_time
+
+
+def test_a_ground_stations_burst_is_delayed_not_lost() -> None:
+    rig = _budgeted_rig(TickingClock(INPUT_BUDGET_S / 4))  # the burst overruns the budget: shedding
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, 0, 0, 0, 0, 4))
+    rig.step()
+    for i in range(100):
+        gcs.send(mav.MAVLink_ping_message(i, i % 256, 0, 0))
+    rig.step(30)
+    pongs = gcs.take("PING")
+    assert [p.time_usec for p in pongs] == list(range(100)) and rig.bridge.stats().shed == 0
 
 
 def test_without_a_flood_nothing_is_shed() -> None:
