@@ -129,6 +129,8 @@ DEFAULT_LOOP_PERIOD_S = 1e-3
 #: The failure detector checks the angles and rates this often (simulated s): trigger
 #: times are met to within this; the law output is checked every tick.
 FD_CHECK_PERIOD_S = 0.01
+#: The longest vehicle error text a failure event quotes (characters).
+VEHICLE_DETAIL_CHARS = 120
 #: At most one STATUSTEXT per this many simulated seconds about limited tilt targets.
 TILT_WARN_PERIOD_S = 1.0
 _AIRBORNE, _LANDING = VehicleState.AIRBORNE, VehicleState.LANDING
@@ -598,7 +600,9 @@ class Firmware:
             What the vehicle reported (one line).
         """
         self.failures = self.failures.add(FailureKind.VEHICLE)
-        self._event(Severity.CRITICAL, f"failure: vehicle ({detail}): flight termination, vehicle reset")
+        # A diverged quadcopter's message lists its whole state: keep the STATUSTEXT short.
+        shown = detail if len(detail) <= VEHICLE_DETAIL_CHARS else detail[:VEHICLE_DETAIL_CHARS - 3] + "..."
+        self._event(Severity.CRITICAL, f"failure: vehicle ({shown}): flight termination, vehicle reset")
         if self.state.armed:
             self._disarm("failsafe: disarmed")
         self._last = self._motors_off()

@@ -277,6 +277,13 @@ def test_a_vehicle_that_raises_is_reported_reset_and_the_loop_goes_on(plant: str
     assert (snap.z_m, snap.roll_rad, snap.vz_mps) == (0.0, 0.0, 0.0)
 
 
+def test_a_long_vehicle_error_is_quoted_short() -> None:
+    fw = _firmware("nonlinear")
+    fw.vehicle_failed("Quadcopter.step: state became non-finite at t = 1 s: [" + ", ".join(["1e308"] * 16))
+    (text,) = _critical(fw)
+    assert len(text) < 200 and "...): flight termination, vehicle reset" in text
+
+
 # ------------------------------------------------------------------------ tilt limit
 @pytest.mark.parametrize(("roll_deg", "pitch_deg"), [(170.0, 0.0), (0.0, 90.0), (-60.0, 80.0)])
 def test_offboard_tilt_beyond_mpc_tiltmax_air_is_limited(roll_deg: float, pitch_deg: float) -> None:
