@@ -157,6 +157,9 @@ class StepResult:
         return out
 
 
+#: Wall seconds a refused NAV_LAND waits for the heartbeat to show the vehicle landed
+#: (three heartbeats in real time).
+LAND_CONFIRM_S = 3.0
 #: Wall seconds allowed for fetching a step's loop record from the vehicle.
 LOG_FETCH_TIMEOUT_S = 60.0
 #: The loop record is fetched from this long before the step (the step instant the
@@ -471,12 +474,13 @@ class Session:
         def landing_or_landed() -> bool:
             return link.t.custom_mode == custom_mode(PX4_LAND) or not link.t.armed
         result = link.command(mav.MAV_CMD_NAV_LAND, done=landing_or_landed)
-        if result == mav.MAV_RESULT_ACCEPTED or landing_or_landed():
+        if result == mav.MAV_RESULT_ACCEPTED:
             return
-        link.pump(0.2)  # a disarm may be on its way in the next heartbeat
-        if not landing_or_landed():
+        try:  # refused: the disarm may be on its way in the next heartbeats
+            link.wait(landing_or_landed, wall_timeout_s=LAND_CONFIRM_S, what="landed")
+        except GroundError:
             last = f" ({link.t.statustext[-1]})" if link.t.statustext else ""
-            raise GroundError(f"land refused: MAV_RESULT {result}{last}")
+            raise GroundError(f"land refused: MAV_RESULT {result}{last}") from None
 
 
 def at_rest(samples: Sequence[tuple[float, float]], target: float, amplitude: float) -> bool:

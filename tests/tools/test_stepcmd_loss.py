@@ -60,6 +60,7 @@ class _Vehicle:
         self.command_params: list[tuple[float, int]] = []  # (param2, confirmation) received
         self.param_sets: list[str] = []
         self.list_requests = 0
+        self.quiet_until = 0.0  # no heartbeat before then (they are "lost")
         self.on_command: Callable[[Any], int | None] | None = None  # MAV_RESULT, or None: no ACK
         self._transfer: list[int] | None = None  # [ofs, end]
         self._stop = threading.Event()
@@ -78,7 +79,7 @@ class _Vehicle:
         next_hb = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
-            if now >= next_hb:
+            if now >= next_hb and now >= self.quiet_until:
                 armed = mav.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
                 base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | armed
                 self.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base,
@@ -212,6 +213,26 @@ def test_a_retried_land_after_a_lost_ack_is_not_refused(rigs: Callable[..., _Rig
     session = Session(rig.link)
     session.land()  # no GroundError
     assert not rig.link.t.armed
+
+
+def test_a_retried_land_refused_by_a_landed_vehicle_is_done(rigs: Callable[..., _Rig]) -> None:
+    """As above, but the heartbeats showing the disarm are lost too: the retry is sent and
+    DENIED; the next heartbeat shows the vehicle landed, which is what was asked."""
+    rig = rigs(0.0, seed=1)
+    rig.vehicle.armed = True
+    rig.link.pump(0.2)
+    answers: list[int | None] = []
+
+    def land(msg: Any) -> int | None:
+        answer = mav.MAV_RESULT_DENIED if not rig.vehicle.armed else None
+        rig.vehicle.armed = False
+        rig.vehicle.quiet_until = max(rig.vehicle.quiet_until, time.monotonic() + 0.6)
+        answers.append(answer)
+        return answer
+    rig.vehicle.on_command = land
+    Session(rig.link).land()
+    assert answers[:2] == [None, mav.MAV_RESULT_DENIED]  # the retry was refused...
+    assert not rig.link.t.armed  # ...by a vehicle that had landed
 
 
 def test_a_land_the_vehicle_refuses_while_flying_is_an_error(rigs: Callable[..., _Rig]) -> None:
