@@ -962,6 +962,6 @@ ACCEPTED: tuple[Accepted, ...] = (
     Accepted("LOG_REQUEST_END", mav.MAVLINK_MSG_ID_LOG_REQUEST_END,
              "stop the requester's log transfer", MavlinkBridge._on_log_request_end),
     Accepted("LOG_ERASE", mav.MAVLINK_MSG_ID_LOG_ERASE,
-             "drop the frozen log and empty the loop record", MavlinkBridge._on_log_erase),
+             "drop the frozen log and empty the loop record", MavlinkBridge._on_log_erase, controls=True),
 )
 _DISPATCH: Mapping[int, Accepted] = MappingProxyType({a.msg_id: a for a in ACCEPTED})

@@ -433,3 +433,20 @@ def test_hostile_log_requests_get_well_formed_answers(requests: list[mav.MAVLink
     assert bridge.stats().handler_errors == 0
     bridge.close()
     assert size is None or size > 0
+
+
+def test_log_erase_claiming_to_be_the_vehicle_is_refused() -> None:
+    fw = _firmware()
+    rec = LoopRecorder(fw, 50)
+    link = MemoryLink("gcs")
+    bridge = MavlinkBridge(fw, [link], loop_rate_hz=RATE_HZ, logs=rec, input_budget_s=None)
+    emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), io=bridge, recorder=rec)
+    for _ in range(20):
+        emu.tick()
+    link.deliver(mav.MAVLink_log_erase_message(1, 1).pack(mav.MAVLink(None, 1, 1)), ("127.0.0.1", 14550))
+    emu.tick()
+    assert rec.rows == 21 and bridge.stats().refused["own_sysid"] == 1
+    link.deliver(mav.MAVLink_log_erase_message(1, 1).pack(mav.MAVLink(None, 255, 190)), ("127.0.0.1", 14550))
+    emu.tick()
+    assert rec.rows < 5  # a ground station's erase empties the ring
+    bridge.close()
