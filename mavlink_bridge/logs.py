@@ -4,13 +4,14 @@ The logs come from a :class:`mavlink_bridge.interfaces.LogSource` (the firmware 
 :class:`fcu.recorder.LoopRecorder` serves its loop-rate record as log 1, a ULog file);
 this module only moves bytes, as PX4's ``mavlink_log_handler`` does:
 
-* LOG_REQUEST_LIST(start, end): the source lists its logs (the recorder freezes a copy
-  of its ring then: one snapshot per list request); one LOG_ENTRY per log with
+* LOG_REQUEST_LIST(start, end): the source lists its logs (the recorder freezes its
+  ring then, copying nothing: one snapshot per list request); one LOG_ENTRY per log with
   ``start ≤ id ≤ end`` (``end`` 0xFFFF: to the last), each with ``num_logs`` (all the
   logs), ``last_log_num`` (the highest id listed), ``size`` (bytes) and ``time_utc`` (s
   since 1970 when it was made). With no logs at all the answer is one LOG_ENTRY with
   id, num_logs and last_log_num 0 (what ArduPilot sends, so a ground station stops
-  waiting). Log ids are numbered from 1 (as ArduPilot; PX4 numbers from 0).
+  waiting). Log ids are numbered from 1 (as ArduPilot; PX4 numbers from 0, and
+  QGroundControl takes a PX4 vehicle's ids as 0-based).
 * LOG_REQUEST_DATA(id, ofs, count): LOG_DATA messages from byte ``ofs`` on, 90 bytes
   each (``count`` field = bytes carried), until ``count`` bytes or the end of the log
   (``count`` 0xFFFFFFFF: to the end); the last is shorter when the range or the log ends
@@ -26,9 +27,10 @@ per call, round-robin between requesters, and at most :data:`LOG_RATE_HZ` a seco
 wall time (a token bucket: a ground station reads at wall-clock speed whatever the
 loop's speed-up); the bridge calls it once per link service (every tick when paced,
 every :attr:`fcu.loop.LoopConfig.io_every` ticks in lockstep), so a download never floods
-the loop or the links. The data of a transfer is the
-snapshot listed before it; a list request during a download makes a new snapshot and
-ends the transfer, so a client downloads without listing again midway.
+the loop or the links (a service of 20 LOG_DATA costs the loop about 70 µs). The data
+of a transfer is the snapshot listed before it; a list request during a download makes
+a new snapshot and ends the transfer, so a client downloads without listing again
+midway (and, having listed more than once, uses the last LOG_ENTRY).
 """
 
 from __future__ import annotations
