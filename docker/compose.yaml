@@ -1,7 +1,8 @@
 # Grade one closed-loop step against the paper's specification with no hardware: the emulator
-# (paper plant, real time) sends MAVLink to 127.0.0.1:14550, where `stepcmd` listens, commands a
-# 10° roll step with the PD law, grades the response against the paper's §4 specification, lands,
-# and writes a JUnit report (and JSON, CSV, PNG) to out/ at the repository root.
+# (paper plant, real time) listens for MAVLink on port 14550 of the compose network, `stepcmd`
+# connects to it (emulator:14550), commands a 10° roll step with the PD law, grades the response
+# against the paper's §4 specification, lands, and writes a JUnit report (and JSON, CSV, PNG) to
+# out/ at the repository root.
 #
 #   install -d -m 1777 out        # the containers run as uid 10001: the report folder must be writable
 #   docker compose -f docker/compose.yaml up --build --exit-code-from grade
@@ -15,7 +16,12 @@
 # (report folder); FCU_AXIS (roll|pitch|yaw|z); FCU_LAW (pid|pd|lqr|plqr|pdlqr|pd2lqr, default pd:
 # with the default gains PD meets the spec on roll, pitch and yaw, PD2-LQR overshoots on roll);
 # FCU_SPEEDUP (default 1, real time).
-# Both services use the host's network: MAVLink on 127.0.0.1 as in PX4 SITL, no published ports.
+# The services talk over the project's own bridge network (no published ports, nothing on the
+# host's network). That link is not loopback, so the emulator must either require MAVLink 2
+# signing on it or be told --allow-unsigned-remote; stepcmd does not sign, and the network is
+# private to these two containers, so the emulator allows it (docs/mavlink.md, Remote links).
+# Podman with CNI networking resolves service names only with the dnsname plugin
+# (golang-github-containernetworking-plugin-dnsname on Debian; .ci/podman_grade installs it).
 name: fcu-grade
 
 x-image: &image
@@ -26,7 +32,6 @@ x-image: &image
     args:
       BASE: ${BASE:-python:3.11-slim}
       EXTRAS: ${EXTRAS-dev}
-  network_mode: host
 
 services:
   emulator:
@@ -37,7 +42,8 @@ services:
       - --law=${FCU_LAW:-pd}
       - --speedup=${FCU_SPEEDUP:-1}
       - --duration=900
-      - --mavlink=udpout:127.0.0.1:14550
+      - --mavlink=udpin:0.0.0.0:14550
+      - --allow-unsigned-remote
       - --verbose
     stop_signal: SIGTERM
     stop_grace_period: 5s
@@ -50,7 +56,7 @@ services:
     command:
       - --axis=${FCU_AXIS:-roll}
       - --law=${FCU_LAW:-pd}
-      - --connect=udpin:127.0.0.1:14550
+      - --connect=udpout:emulator:14550
       - --spec=paper
       - --timeout=60
       - --junit=/out/junit.xml
