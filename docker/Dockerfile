@@ -56,7 +56,8 @@ RUN groupadd --gid 10001 fcu \
 USER fcu
 WORKDIR /home/fcu
 # MAVLink is UDP on 127.0.0.1 by default (udpout 14550 and 14540): run with --network=host, or
-# pass --mavlink URLs that reach the ground station from the container's own network.
+# pass --mavlink URLs that reach the ground station from the container's own network (a
+# non-loopback link needs --signing-key, or --allow-unsigned-remote: docs/mavlink.md).
 EXPOSE 14550/udp 14540/udp
 # Arguments after the image name go to the emulator; other tools: --entrypoint stepcmd|paper-tables.
 ENTRYPOINT ["fcu"]

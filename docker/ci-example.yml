@@ -14,7 +14,7 @@ on:
 
 jobs:
   grade:
-    runs-on: ubuntu-latest  # Linux: network_mode host shares the runner's 127.0.0.1 with both containers
+    runs-on: ubuntu-latest  # the two containers talk over the compose project's bridge network
     timeout-minutes: 20
     strategy:
       fail-fast: false
