@@ -153,6 +153,12 @@ class FailureDetector:
     ----------
     settings : DetectorSettings
         The limits; :meth:`configure` replaces them (the timers keep running).
+
+    Examples
+    --------
+    >>> det = FailureDetector(DetectorSettings(roll_time_s=0.02))
+    >>> [det.update(1.7, 0.0, 0.0, 0.0, 0.0, 0.01) for _ in range(2)][-1].text
+    'roll 97 deg beyond FD_FAIL_R 90 deg for 0.02 s'
     """
 
     __slots__ = ("_pitch_max", "_pitch_s", "_rate_max", "_rate_s", "_roll_max", "_roll_s", "_timing",
@@ -176,7 +182,7 @@ class FailureDetector:
 
     def update(self, roll_rad: float, pitch_rad: float, roll_rate_radps: float, pitch_rate_radps: float,
                yaw_rate_radps: float, dt: float) -> Failure | None:
-        """One tick: the measured angles (rad) and body rates (rad/s), held for ``dt`` s.
+        """One check: the measured angles (rad) and body rates (rad/s), ``dt`` s after the last.
 
         Returns
         -------

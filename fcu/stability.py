@@ -85,12 +85,12 @@ class AxisStability:
         bad = self.unstable_poles()
         if not bad:
             return ""
-        extra = len(shown_list(bad)) - SHOWN_POLES
+        extra = len(_distinct(bad)) - SHOWN_POLES
         more = f" and {extra} more" if extra > 0 else ""
         return f"closed loop unstable on {self.axis}: poles {format_poles(bad)}{more} (|z| > 1)"
 
 
-def shown_list(poles: Sequence[complex]) -> list[complex]:
+def _distinct(poles: Sequence[complex]) -> list[complex]:
     """``poles`` with each complex-conjugate pair kept once (the one with ``imag >= 0``)."""
     return [p for p in poles if p.imag >= 0.0 or not any(abs(q - p.conjugate()) < 1e-12 * max(1.0, abs(p))
                                                           for q in poles if q is not p)]
@@ -105,7 +105,7 @@ def format_poles(poles: Sequence[complex]) -> str:
     '1.5, 0.3±0.96j'
     """
     out: list[str] = []
-    for p in shown_list(poles)[:SHOWN_POLES]:
+    for p in _distinct(poles)[:SHOWN_POLES]:
         if abs(p.imag) <= 1e-12 * max(1.0, abs(p.real)):
             out.append(f"{p.real:.3g}")
         else:
