@@ -398,9 +398,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ValueError as exc:
             raise cli.UsageError(str(exc)) from None
         host, port = proxy.listen_address
-        sys.stderr.write(f"linkproxy: {host}:{port} -> {args.forward[0]}:{args.forward[1]}\n")
         stop = threading.Event()
         previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())  # stop as on Ctrl-C
+        sys.stderr.write(f"linkproxy: {host}:{port} -> {args.forward[0]}:{args.forward[1]}\n")
+        sys.stderr.flush()  # the line says it is listening (and stoppable)
         try:
             with proxy:
                 end = math.inf if args.duration is None else time.monotonic() + args.duration
