@@ -87,7 +87,7 @@ PIPE_SIZE = 16 << 10
 #: Bytes the send process reads at once: the most a pipe holds here (16 KiB asked, 64 KiB by
 #: default). It reads into one buffer allocated at start (:func:`serve`): a new ``bytes`` per
 #: read, allocated at this size and shrunk to what came, fragments the C heap (1 MiB: RSS grew
-#: ~200 MB/h in real time; 64 KiB: still ~3 MB/h).
+#: ~200 MB/h in real time).
 READ_SIZE = 1 << 16
 #: Paced mode: bytes buffered beyond what the pipe took before new messages are dropped.
 MAX_BACKLOG = 4 << 20
@@ -103,6 +103,11 @@ _STAT_SLOTS = len(LINK_STAT_FIELDS)
 #: input, in the format derived from the two dataclasses.
 _INPUT: DataclassStruct[TelemetryInput] = DataclassStruct(TelemetryInput)
 _ID = struct.Struct("<I")
+#: A STREAMS record's ids, one format per count, so decoding makes a tuple of the exact size.
+#: ``tuple()`` of a generator allocates a guessed size and shrinks it: the freed tuples then
+#: fill the interpreter's free lists of every other size (2000 each), and the send process's
+#: memory grew a few MB in its first hour that way.
+_IDS = tuple(struct.Struct(f"<{n}I") for n in range(256))
 
 
 @dataclass(frozen=True)
@@ -183,8 +188,8 @@ def decode_records(buf: bytes | bytearray | memoryview) -> tuple[list[Record], i
             stop = body + n * ADDR.size
             if stop > end:
                 break
-            addrs = tuple((socket.inet_ntoa(raw), port) for raw, port in
-                          (ADDR.unpack_from(buf, body + i * ADDR.size) for i in range(n)))
+            addrs = tuple([(socket.inet_ntoa(raw), port) for raw, port in  # exact size, see _IDS
+                           (ADDR.unpack_from(buf, body + i * ADDR.size) for i in range(n))])
             out.append(Record(kind, link, None, addrs))
         elif kind == FLUSH:
             stop = body
@@ -194,7 +199,7 @@ def decode_records(buf: bytes | bytearray | memoryview) -> tuple[list[Record], i
             stop = ids + n * _ID.size
             if stop > end:
                 break
-            due = tuple(_ID.unpack_from(buf, ids + i * _ID.size)[0] for i in range(n))
+            due = _IDS[n].unpack_from(buf, ids)
             out.append(Record(kind, link, due=due, inp=_INPUT.unpack_from(buf, body)))
         elif kind == SIGNING:
             stop = body + (_SIGNING_BODY.size if n else 0)
@@ -251,7 +256,7 @@ class _SharedStats:
 
     def read(self) -> tuple[tuple[LinkStats, ...], dict[str, int]]:
         values = self._struct.unpack_from(self._map, 0)
-        links = tuple(LinkStats(*values[i * _STAT_SLOTS:(i + 1) * _STAT_SLOTS]) for i in range(self._n))
+        links = tuple([LinkStats(*values[i * _STAT_SLOTS:(i + 1) * _STAT_SLOTS]) for i in range(self._n)])
         return links, dict(zip(PACKER_COUNTS, values[self._n * _STAT_SLOTS:], strict=True))
 
     def close(self) -> None:
@@ -503,7 +508,7 @@ def serve(fd: int, out: InlineOutbound, stats: _SharedStats, poll_s: float = POL
         if used and have:
             view[:have] = view[used:used + have]  # a memmove of the unfinished record
         apply_records(out, records)
-        stats.write(out.link_stats(), out.counters())
+        stats.write([link.stats() for link in out.links], out.counters())  # a list: see _IDS
     out.flush()
     stats.write(out.link_stats(), out.counters())
 

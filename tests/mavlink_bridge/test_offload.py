@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
+from fcu.modes import FlightMode, VehicleState
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge import offload as off
 from mavlink_bridge.codec import FrameEncoder, Prepared
@@ -34,7 +35,7 @@ from mavlink_bridge.offload import (
 from mavlink_bridge.outbound import InlineOutbound
 from mavlink_bridge.telemetry import STREAMS, TelemetryInput
 from plant.errors import ConfigError
-from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser, values_of
+from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser, snapshot, values_of
 
 WALL_LIMIT_S = 10.0
 
@@ -357,3 +358,18 @@ def test_killing_fcu_while_it_starts_leaves_no_traceback() -> None:
             # stderr closes when both processes are gone: the send process's words are in it too
             _, err = proc.communicate(timeout=30)
             assert "Traceback" not in err and "Error" not in err, (frac, sig, err)
+
+
+def test_decoding_allocates_tuples_of_the_size_it_keeps() -> None:
+    # A tuple built from a generator is allocated at a guessed size and shrunk; freed, it
+    # lands in the interpreter's free list of its final size (up to 2000 per size), which
+    # grew the send process's memory for as long as the lists took to fill.
+    inp = TelemetryInput(snapshot(), FlightMode.OFFBOARD, VehicleState.ARMED, (47.0, 8.0, 400.0), 1000.0)
+    ids = [s.msg_id for s in STREAMS]
+    bufs = [encode_streams(ids[:n], inp) + encode_flush() for n in range(1, len(ids) + 1)]
+    for i in range(2000):
+        decode_records(bufs[i % len(bufs)])
+    before = sys.getallocatedblocks()
+    for i in range(30_000):
+        decode_records(bufs[i % len(bufs)])
+    assert sys.getallocatedblocks() - before < 200
