@@ -15,11 +15,12 @@ Usage::
    armed and flying (paper: OFFBOARD attitude, setpoints at 50 Hz; nonlinear: after a
    take-off). After a warm-up (``--warmup-s``, at most a quarter of the run) the resident
    set (RSS) of the loop process and of the send process is sampled every
-   :data:`SAMPLE_S` and a straight line fitted to each: the growth extrapolated to MB per
-   hour. Target ≤ 1 MB/h each. The loop process's allocated Python blocks
-   (``sys.getallocatedblocks``) are fitted too: a leak of objects shows there well below
-   the RSS's 4 KiB pages. For comparison, what a list of every tick's lateness would
-   grow, from its bytes per tick measured in the same run.
+   :data:`SAMPLE_S` and a straight line fitted to each and to their sum (the whole
+   emulator): the growth extrapolated to MB per hour. Target ≤ 1 MB/h each and together.
+   The loop process's allocated Python blocks (``sys.getallocatedblocks``) are fitted
+   too: a leak of objects shows there well below the RSS's 4 KiB pages. For comparison,
+   what a list of every tick's lateness would grow, from its bytes per tick measured in
+   the same run.
 3. Lockstep, per plant, ``--sim-hours`` simulated hours, the same wiring (the links
    serviced every ``LOCKSTEP_IO_EVERY`` ticks, as ``fcu --speedup max`` does): RSS and
    blocks sampled every simulated minute, the growth after the first tenth fitted per
@@ -140,6 +141,11 @@ def _report_memory(samples: _Samples, t0_s: float, unit: str) -> None:
             continue
         slope = _slope_per_h(t, series)
         print(f"  {name} RSS {series[0]:.2f} -> {series[-1]:.2f} MB over {t[-1] - t[0]:.0f} s: "
+              f"{slope:+.3f} MB per {unit} fitted (target <= {TARGET_MB_PER_H:g}: {_verdict(slope)})")
+    if np.isfinite(send_mb).any():
+        both = loop_mb + send_mb
+        slope = _slope_per_h(t, both)
+        print(f"  the whole emulator (both processes) RSS {both[0]:.2f} -> {both[-1]:.2f} MB: "
               f"{slope:+.3f} MB per {unit} fitted (target <= {TARGET_MB_PER_H:g}: {_verdict(slope)})")
     print(f"  loop process Python blocks {blocks[0]:.0f} -> {blocks[-1]:.0f}: "
           f"{_slope_per_h(t, blocks):+.0f} per {unit} fitted, {len(t)} samples")
