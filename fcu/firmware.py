@@ -428,9 +428,16 @@ class Firmware:
         return self._landed()
 
     def takeoff(self, altitude_m: float | None = None) -> tuple[CommandResult, str]:
-        """AUTO.TAKEOFF to ``altitude_m`` above the take-off point (default ``MIS_TAKEOFF_ALT``)."""
+        """AUTO.TAKEOFF to ``altitude_m`` above the take-off point (default ``MIS_TAKEOFF_ALT``).
+
+        A repeat while the take-off runs is accepted and changes nothing: a ground
+        station that resends the command after a lost COMMAND_ACK must not restart the
+        climb from the height reached.
+        """
         if not self.state.armed:
             return self._deny("takeoff refused: not armed")
+        if self.mode is FlightMode.AUTO_TAKEOFF:
+            return CommandResult.ACCEPTED, "takeoff in progress"
         alt = self._takeoff_alt_m if altitude_m is None or not math.isfinite(altitude_m) \
             else float(altitude_m)
         if not 0.0 < alt <= 1000.0:
@@ -442,7 +449,10 @@ class Firmware:
         return CommandResult.ACCEPTED, ""
 
     def land(self) -> tuple[CommandResult, str]:
-        """AUTO.LAND."""
+        """AUTO.LAND; a disarmed vehicle has already landed (accepted, nothing changes), so a
+        land resent after a lost COMMAND_ACK of the landing that disarmed it is not refused."""
+        if not self.state.armed:
+            return CommandResult.ACCEPTED, "already landed"
         return self.set_mode(FlightMode.AUTO_LAND)
 
     def set_mode(self, mode: FlightMode) -> tuple[CommandResult, str]:

@@ -147,6 +147,28 @@ def test_nonlinear_takeoff_hold_land_disarm() -> None:
     assert emu.snapshot.z_m == 0.0 and finite_snapshot(emu.snapshot)
 
 
+def test_repeated_takeoff_and_land_are_idempotent() -> None:
+    """A ground station resends a command whose COMMAND_ACK was lost: a second take-off
+    does not climb again from the height reached; a land after the landing disarmed is done."""
+    emu = _emulator("nonlinear", law=Law.PD, MIS_TAKEOFF_ALT=2.0)
+    fw = emu.firmware
+    _run(emu, 0.05)
+    assert fw.arm()[0] is CommandResult.ACCEPTED
+    assert fw.takeoff()[0] is CommandResult.ACCEPTED
+    _run(emu, 1.0)
+    target = fw._takeoff_target_m
+    assert fw.takeoff() == (CommandResult.ACCEPTED, "takeoff in progress")
+    assert fw._takeoff_target_m == target
+    _run(emu, 4.0)
+    assert emu.snapshot.z_m == pytest.approx(2.0, abs=0.05)
+    assert fw.land()[0] is CommandResult.ACCEPTED
+    _run(emu, 6.0)
+    assert fw.state is VehicleState.DISARMED
+    assert fw.land() == (CommandResult.ACCEPTED, "already landed")
+    assert fw.state is VehicleState.DISARMED
+    assert fw.takeoff()[0] is CommandResult.DENIED  # a take-off is never implied
+
+
 def test_law_switch_mid_flight_is_bumpless() -> None:
     emu = _emulator(law=Law.PD)
     fw = emu.firmware
