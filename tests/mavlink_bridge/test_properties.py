@@ -62,6 +62,8 @@ MESSAGES: dict[str, st.SearchStrategy[Any]] = {
                                   st.one_of(st.sampled_from([0, 1, 90, 2**32 - 1]), u32)),
     "LOG_REQUEST_END": st.builds(mav.MAVLink_log_request_end_message, target_sys, target_comp),
     "LOG_ERASE": st.builds(mav.MAVLink_log_erase_message, target_sys, target_comp),
+    "SETUP_SIGNING": st.builds(mav.MAVLink_setup_signing_message, target_sys, target_comp,
+                               st.lists(u8, min_size=32, max_size=32), st.integers(0, 2**64 - 1)),
 }
 
 
