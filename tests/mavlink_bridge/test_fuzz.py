@@ -7,13 +7,15 @@ without a change here) with random field values — NaN, ±inf, float32 extremes
 subnormals, integer extremes, random names, our own and random system ids, targets 0,
 ours and others; MAVLink 1 frames; frames with bits flipped, truncated, with a wrong
 checksum, with random signatures; several frames in one datagram. They go through a
-:class:`~mavlink_bridge.transport.MemoryLink` into a lockstep emulator, a batch per tick.
+:class:`~mavlink_bridge.transport.MemoryLink` into a lockstep emulator, a batch per tick,
+and (fewer) through a UDP socket into an emulator running as ``fcu --speedup max`` does.
 """
 
 from __future__ import annotations
 
 import math
 import random
+import socket
 import struct
 import time
 from collections.abc import Callable
@@ -21,9 +23,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
+from fcu.emulator import Emulator
+from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
+from mavlink_bridge import MavlinkBridge, UdpLink
 from mavlink_bridge.bridge import ACCEPTED
 from mavlink_bridge.commands import COMMANDS
-from tests.mavlink_bridge.helpers import GCS_ADDR, Rig, decode
+from tests.mavlink_bridge.helpers import GCS_ADDR, RATE_HZ, Rig, decode
 
 #: Frames per run, and the wall-time bound the suite allows for them.
 N_FRAMES = 100_000
@@ -188,3 +193,36 @@ def test_a_hundred_thousand_hostile_frames_never_stop_the_loop() -> None:
     assert elapsed < LIMIT_S, f"{N_FRAMES} frames took {elapsed:.1f} s"
     print(f"{N_FRAMES} fuzzed datagrams in {elapsed:.1f} s; parsed {s.parsed}, dropped {s.dropped}, "
           f"{acks} commands answered, refusals {sum(s.refused.values())}")
+
+
+def test_hostile_datagrams_over_udp_into_a_running_emulator() -> None:
+    # The same fuzzer through a real socket, the default input budget and a lockstep loop
+    # serviced every LOCKSTEP_IO_EVERY ticks, as `fcu --speedup max` runs.
+    with UdpLink("udpin:127.0.0.1:0") as link:
+        rig = Rig()
+        bridge = MavlinkBridge(rig.fw, [link], loop_rate_hz=RATE_HZ)
+        emu = Emulator(rig.fw, LoopConfig(rate_hz=RATE_HZ, speedup=None, io_every=LOCKSTEP_IO_EVERY),
+                       io=bridge)
+        fuzzer = FrameFuzzer(2, rig.table.names())
+        senders = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(3)]
+        n = 5_000
+        try:
+            for k in range(n):
+                senders[k % 3].sendto(fuzzer.datagram(), link.local_addr)
+                if k % 50 == 49:
+                    for _ in range(LOCKSTEP_IO_EVERY):
+                        emu.tick()
+            deadline = time.monotonic() + 10.0
+            while link.stats().datagrams_in + link.stats().kernel_drops < n and time.monotonic() < deadline:
+                emu.tick()
+            s = bridge.stats()
+            assert (s.handler_errors, s.encode_errors) == (0, 0)
+            assert s.datagrams_in + s.kernel_drops == n and s.parsed > 0
+            t = emu.t_s
+            for _ in range(1000):
+                emu.tick()
+            assert emu.t_s > t  # the loop runs on
+        finally:
+            for sock in senders:
+                sock.close()
+            bridge.close()
