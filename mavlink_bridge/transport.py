@@ -4,10 +4,10 @@ Device strings are parsed in one place, :func:`parse_device`:
 
 ``udpout:HOST:PORT``
     Send to ``HOST:PORT`` (the default peer) from an ephemeral local port, and also
-    reply to whoever sends to that socket (PX4 SITL's GCS link: ``udpout:127.0.0.1:14550``
-    for QGroundControl and MAVProxy).
+    reply to whoever sends a valid frame to that socket (PX4 SITL's GCS link:
+    ``udpout:127.0.0.1:14550`` for QGroundControl and MAVProxy).
 ``udpin:HOST:PORT``
-    Bind ``HOST:PORT`` and reply to the ground stations that have spoken (up to
+    Bind ``HOST:PORT`` and reply to the ground stations that have sent valid frames (up to
     :data:`MAX_PEERS`); nothing is sent before someone has spoken (MAVSDK's
     ``udpout://`` connections talk to such a port).
 
