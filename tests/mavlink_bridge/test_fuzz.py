@@ -212,16 +212,38 @@ def test_hostile_datagrams_over_udp_into_a_running_emulator() -> None:
                 if k % 50 == 49:
                     for _ in range(LOCKSTEP_IO_EVERY):
                         emu.tick()
-            deadline = time.monotonic() + 10.0
-            while link.stats().datagrams_in + link.stats().kernel_drops < n and time.monotonic() < deadline:
+            # Service until the socket is empty (the input budget may leave a backlog, and the
+            # kernel drop what overflowed its buffer).
+            quiet_since, seen = time.monotonic(), -1
+            while time.monotonic() - quiet_since < 0.2:
                 emu.tick()
+                if link.stats().datagrams_in != seen:
+                    seen, quiet_since = link.stats().datagrams_in, time.monotonic()
             s = bridge.stats()
-            assert (s.handler_errors, s.encode_errors) == (0, 0)
-            assert s.datagrams_in + s.kernel_drops == n and s.parsed > 0
-            t = emu.t_s
-            for _ in range(1000):
-                emu.tick()
-            assert emu.t_s > t  # the loop runs on
+            assert (s.handler_errors, s.encode_errors) == (0, 0) and s.parsed > 0
+            # The loop runs on and answers: a PING from a ground station gets its reply.
+            gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # not a peer: only its reply comes
+            senders.append(gcs)
+            gcs.settimeout(0.001)
+            gcs.sendto(mav.MAVLink_ping_message(42, 7, 0, 0).pack(mav.MAVLink(None, 255, 190)),
+                       link.local_addr)
+            deadline = time.monotonic() + 10.0
+            pong = None
+            while pong is None and time.monotonic() < deadline:
+                for _ in range(LOCKSTEP_IO_EVERY):
+                    emu.tick()
+                try:
+                    while pong is None:
+                        data = gcs.recv(65535)
+                        pong = next((m for m in decode(data) if m.get_type() == "PING"
+                                     and m.time_usec == 42), None)
+                except TimeoutError:
+                    pass
+            assert pong is not None
+            # Every datagram read or dropped by the kernel (the PING, read from an empty
+            # socket, carries the kernel's final drop count).
+            s = bridge.stats()
+            assert s.datagrams_in + s.kernel_drops == n + 1
         finally:
             for sock in senders:
                 sock.close()
