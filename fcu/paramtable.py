@@ -339,7 +339,7 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "climb rate measurement noise, standard deviation", "Simulator"),
         ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
                   "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
-                  "served as log 1); 0 = off; read at start (64 bytes per tick)", "SD Logging"),
+                  "served as log 0); 0 = off; read at start (64 bytes per tick)", "SD Logging"),
     ]
     for law in Law:
         for axis in AXES:

@@ -31,7 +31,7 @@ is stored as ±inf, a NaN as NaN.
 
 As a log source (what the bridge's log protocol serves, through
 ``mavlink_bridge.interfaces.LogSource``): :meth:`LoopRecorder.list_logs` freezes the ring
-as log 1 (a ULog file: the parameters in force, ``sys_name`` and ``ver_sw``, then the
+as log 0 (a ULog file: the parameters in force, ``sys_name`` and ``ver_sw``, then the
 ring's rows oldest first) and lists it; :meth:`LoopRecorder.log_bytes` returns that
 :class:`FrozenLog` until the next list; :meth:`LoopRecorder.erase_logs` drops it and
 empties the ring. Freezing copies nothing (a full ring's copy would stall the loop for
@@ -61,8 +61,8 @@ _ROLL, _PITCH, _YAW, _Z = AXES
 
 #: The ULog msg_id of the loop record.
 FCU_LOOP_MSG_ID = 0
-#: The id the frozen ring is listed under (log ids are numbered from 1).
-RING_LOG_ID = 1
+#: The id the frozen ring is listed under (log ids are numbered from 0, as PX4 numbers them).
+RING_LOG_ID = 0
 #: PX4's ``vehicle_status.nav_state`` of each flight mode.
 MODE_CODES: Mapping[FlightMode, int] = {
     FlightMode.ALTCTL: 1, FlightMode.AUTO_LOITER: 4, FlightMode.OFFBOARD: 14,
@@ -105,7 +105,7 @@ class LogEntry:
     Attributes
     ----------
     id : int
-        Log id (from 1).
+        Log id (from 0).
     size : int
         Bytes.
     time_utc : int

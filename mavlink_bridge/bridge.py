@@ -954,7 +954,7 @@ ACCEPTED: tuple[Accepted, ...] = (
              "MAVLink-FTP: NAK FileNotFound to every request (no file system)",
              MavlinkBridge._on_file_transfer_protocol),
     Accepted("LOG_REQUEST_LIST", mav.MAVLINK_MSG_ID_LOG_REQUEST_LIST,
-             "freeze the loop record as log 1 (ULog); one LOG_ENTRY per log in start..end, spread over ticks",
+             "freeze the loop record as log 0 (ULog); one LOG_ENTRY per log in start..end, spread over ticks",
              MavlinkBridge._on_log_request_list),
     Accepted("LOG_REQUEST_DATA", mav.MAVLINK_MSG_ID_LOG_REQUEST_DATA,
              "LOG_DATA of 90 bytes from ofs, count bytes (0xFFFFFFFF: to the end), spread over ticks; "

@@ -1,7 +1,7 @@
 """The MAVLink log protocol over the vehicle's logs (LOG_REQUEST_LIST, LOG_REQUEST_DATA, ...).
 
 The logs come from a :class:`mavlink_bridge.interfaces.LogSource` (the firmware side:
-:class:`fcu.recorder.LoopRecorder` serves its loop-rate record as log 1, a ULog file);
+:class:`fcu.recorder.LoopRecorder` serves its loop-rate record as log 0, a ULog file);
 this module only moves bytes, as PX4's ``mavlink_log_handler`` does:
 
 * LOG_REQUEST_LIST(start, end): the source lists its logs (the recorder freezes its
@@ -10,8 +10,8 @@ this module only moves bytes, as PX4's ``mavlink_log_handler`` does:
   logs), ``last_log_num`` (the highest id listed), ``size`` (bytes) and ``time_utc`` (s
   since 1970 when it was made). With no logs at all the answer is one LOG_ENTRY with
   id, num_logs and last_log_num 0 (what ArduPilot sends, so a ground station stops
-  waiting). Log ids are numbered from 1 (as ArduPilot; PX4 numbers from 0, and
-  QGroundControl takes a PX4 vehicle's ids as 0-based).
+  waiting; ``num_logs`` 0 is what says so). Ids are the source's: the recorder numbers
+  from 0, as PX4 does (QGroundControl takes a PX4 vehicle's ids as 0-based).
 * LOG_REQUEST_DATA(id, ofs, count): LOG_DATA messages from byte ``ofs`` on, 90 bytes
   each (``count`` field = bytes carried), until ``count`` bytes or the end of the log
   (``count`` 0xFFFFFFFF: to the end); the last is shorter when the range or the log ends

@@ -200,7 +200,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
 
 def _recorder(firmware: Firmware, rate_hz: float) -> LoopRecorder | None:
     """The loop-rate record of the last ``SDLOG_RING_S`` seconds (None when 0), which the
-    bridge serves as log 1 of the log protocol (the ground tool grades a step from it)."""
+    bridge serves as log 0 of the log protocol (the ground tool grades a step from it)."""
     from fcu.recorder import LoopRecorder, ring_ticks
 
     ticks = ring_ticks(float(firmware.params.get("SDLOG_RING_S")), rate_hz)

@@ -1,7 +1,7 @@
 """Fetch the vehicle's loop-rate record over MAVLink's log protocol, reliably, and read it.
 
 The vehicle records every tick (simulated time, setpoint, output, control input,
-saturation, mode and state) into a ring of its last seconds and serves it as log 1 of
+saturation, mode and state) into a ring of its last seconds and serves it as log 0 of
 PX4's log protocol, a ULog file with one topic ``fcu_loop``:
 
 1. LOG_REQUEST_LIST → one LOG_ENTRY per log (``num_logs`` 0: none); asking freezes
@@ -173,7 +173,7 @@ def list_logs(link: GroundLink, attempts: int = LIST_ATTEMPTS) -> list[LogEntry]
 
     def on_entry(msg: Any) -> None:
         expected[:] = [msg.num_logs]
-        if msg.num_logs and msg.id:
+        if msg.num_logs:  # num_logs 0: the "no logs" entry
             entries[msg.id] = LogEntry(msg.id, msg.size, msg.time_utc)
 
     link.catch_up()

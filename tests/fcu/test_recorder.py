@@ -107,32 +107,32 @@ def test_the_ring_keeps_the_last_ticks_in_fixed_memory() -> None:
     assert 500 * ROW_BYTES <= grown < 500 * ROW_BYTES + 16_384
 
 
-def test_as_a_log_source_it_freezes_the_ring_as_log_1() -> None:
+def test_as_a_log_source_it_freezes_the_ring_as_log_0() -> None:
     fw = _firmware()
     rec = LoopRecorder(fw, 100, version="9.9.9", utc_clock=lambda: 1_700_000_000.5)
     emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None), recorder=rec)
     for _ in range(30):
         emu.tick()
     (entry,) = rec.list_logs()
-    assert (entry.id, entry.time_utc) == (RING_LOG_ID, 1_700_000_000)
-    frozen = rec.log_bytes(1)
+    assert (entry.id, entry.time_utc) == (RING_LOG_ID, 1_700_000_000) and RING_LOG_ID == 0
+    frozen = rec.log_bytes(RING_LOG_ID)
     assert frozen is not None and len(frozen) == entry.size
     log = bytes(frozen)
     assert log == rec.freeze()
     for _ in range(30):
         emu.tick()
-    assert rec.log_bytes(1) is frozen and bytes(frozen) == log  # frozen until the next list
+    assert rec.log_bytes(RING_LOG_ID) is frozen and bytes(frozen) == log  # frozen until the next list
     ulog = ULog(io.BytesIO(log))
     assert len(ulog.get_dataset("fcu_loop").data["timestamp"]) == 30
     assert ulog.msg_info_dict["ver_sw"] == "9.9.9"
     assert ulog.initial_parameters["FCU_LAW"] == fw.params.get("FCU_LAW")
     assert set(ulog.initial_parameters) == set(fw.params.table.names())
-    assert rec.log_bytes(2) is None
+    assert rec.log_bytes(1) is None
     (again,) = rec.list_logs()
     assert again.size == entry.size + 30 * ROW_BYTES
     rec.erase_logs()
     assert rec.rows == 0 and rec.ring_bytes() == b""
-    empty = rec.log_bytes(1)  # listed again on demand: the definitions, no rows
+    empty = rec.log_bytes(RING_LOG_ID)  # listed again on demand: the definitions, no rows
     assert empty is not None and len(empty) == entry.size - 30 * ROW_BYTES
 
 
@@ -147,7 +147,7 @@ def test_the_frozen_log_never_changes_while_the_ring_moves_on(ticks_before: int)
         emu.tick()
     expected = rec.freeze()
     rec.list_logs()
-    frozen = rec.log_bytes(1)
+    frozen = rec.log_bytes(RING_LOG_ID)
     assert frozen is not None and len(frozen) == len(expected)
     for n in (1, 37, 60, 99, 100, 101, 350):
         while rec.recorded < ticks_before + n:

@@ -2,7 +2,7 @@
 
 Unit tests drive :class:`mavlink_bridge.logs.LogServer` with a fake source; the loopback
 tests fly a scripted step in the emulator with its recorder and the bridge on a real UDP
-socket, and download log 1 with pymavlink as the client (whole, a byte range, and with
+socket, and download log 0 with pymavlink as the client (whole, a byte range, and with
 lost chunks re-requested), then parse it with pyulog.
 """
 
@@ -31,7 +31,7 @@ from fcu.gains import load_gain_set
 from fcu.loop import LoopConfig
 from fcu.modes import FlightMode
 from fcu.paramvalues import ParamValues
-from fcu.recorder import MODE_CODES, LoopRecorder
+from fcu.recorder import MODE_CODES, RING_LOG_ID, LoopRecorder
 from fcu.telemetry import Snapshot
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge.codec import FrameEncoder, Prepared, mav
@@ -284,9 +284,10 @@ def test_a_client_lists_and_downloads_the_step_record(vehicle: _Vehicle) -> None
     vehicle.fly(1000)  # the step at 0.3 s; the ring keeps the last 800 ticks (0.2..0.999 s)
     flown = list(vehicle.snaps)
     (entry,) = vehicle.list_logs()
-    assert (entry.id, entry.num_logs, entry.last_log_num) == (1, 1, 1)
-    assert entry.size == len(vehicle.recorder.log_bytes(1) or b"") and entry.time_utc > 1_600_000_000
-    log, requests = vehicle.download(1, 0, entry.size)
+    assert (entry.id, entry.num_logs, entry.last_log_num) == (RING_LOG_ID, 1, 0) == (0, 1, 0)
+    assert entry.size == len(vehicle.recorder.log_bytes(RING_LOG_ID) or b"")
+    assert entry.time_utc > 1_600_000_000
+    log, requests = vehicle.download(RING_LOG_ID, 0, entry.size)
     assert requests == 1  # loopback, paced by the vehicle: nothing lost
     d = ULog(io.BytesIO(log)).get_dataset("fcu_loop").data
     assert len(d["timestamp"]) == 800
@@ -299,16 +300,17 @@ def test_lost_chunks_are_re_requested_until_complete_and_ranges_work(vehicle: _V
     vehicle.gcs.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     vehicle.fly(600)
     (entry,) = vehicle.list_logs()
-    frozen = vehicle.recorder.log_bytes(1)
+    frozen = vehicle.recorder.log_bytes(RING_LOG_ID)
     assert frozen is not None
     whole = bytes(frozen)
-    log, requests = vehicle.download(1, 0, entry.size, lose=lambda ofs: (ofs // LOG_DATA_LEN) % 7 == 3)
+    log, requests = vehicle.download(RING_LOG_ID, 0, entry.size,
+                                     lose=lambda ofs: (ofs // LOG_DATA_LEN) % 7 == 3)
     assert log == whole and requests > 1
-    part, _ = vehicle.download(1, 900, 2000)
+    part, _ = vehicle.download(RING_LOG_ID, 900, 2000)
     assert part == whole[900:2000]
     # At the end: one empty LOG_DATA.
     ends: list[mav.MAVLink_message] = []
-    vehicle.gcs.mav.log_request_data_send(1, 1, 1, entry.size, 90)
+    vehicle.gcs.mav.log_request_data_send(1, 1, RING_LOG_ID, entry.size, 90)
     def on_end(m: mav.MAVLink_message) -> bool:
         if m.get_type() == "LOG_DATA":
             ends.append(m)
@@ -324,7 +326,7 @@ def test_lost_chunks_are_re_requested_until_complete_and_ranges_work(vehicle: _V
     assert vehicle.bridge.stats().handler_errors == 0
 
 
-# -- the fcu command: its loop record is log 1, sent by the send process -------------------
+# -- the fcu command: its loop record is log 0, sent by the send process -------------------
 def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -361,17 +363,18 @@ def _entry(gcs: mavutil.mavfile) -> mav.MAVLink_message:
     raise AssertionError("no LOG_ENTRY")
 
 
-def test_fcu_serves_its_loop_record_as_log_1() -> None:
+def test_fcu_serves_its_loop_record_as_log_0() -> None:
     proc, gcs = _fcu_session()
     try:
         time.sleep(1.0)
         entry = _entry(gcs)
-        assert (entry.id, entry.num_logs) == (1, 1)
+        assert (entry.id, entry.num_logs) == (RING_LOG_ID, 1)
         chunks: dict[int, bytes] = {}
         deadline = time.monotonic() + 30
         while len(chunks) * LOG_DATA_LEN < entry.size and time.monotonic() < deadline:
             missing = [o for o in range(0, entry.size, LOG_DATA_LEN) if o not in chunks]
-            gcs.mav.log_request_data_send(1, 1, 1, missing[0], missing[-1] + LOG_DATA_LEN - missing[0])
+            gcs.mav.log_request_data_send(1, 1, RING_LOG_ID, missing[0],
+                                          missing[-1] + LOG_DATA_LEN - missing[0])
             while (m := gcs.recv_match(type="LOG_DATA", blocking=True, timeout=0.5)) is not None:
                 if m.count:
                     chunks[m.ofs] = bytes(m.data[:m.count])
@@ -426,10 +429,10 @@ def test_hostile_log_requests_get_well_formed_answers(requests: list[mav.MAVLink
     for data, _addr in link.take():
         for m in mav.MAVLink(None).parse_buffer(data) or []:
             if m.get_type() == "LOG_ENTRY":
-                assert m.id in (0, 1) and m.num_logs in (0, 1)
+                assert m.id == RING_LOG_ID and m.num_logs in (0, 1)
                 size = m.size if m.num_logs else size
             elif m.get_type() == "LOG_DATA":
-                assert m.id == 1 and m.count <= LOG_DATA_LEN
+                assert m.id == RING_LOG_ID and m.count <= LOG_DATA_LEN
     assert bridge.stats().handler_errors == 0
     bridge.close()
     assert size is None or size > 0

@@ -40,7 +40,7 @@ class _Vehicle:
     """A scripted autopilot on loopback: heartbeats, ACKs, parameters and the log protocol.
 
     It sends (udpout) to ``dest``; replies go to that address too. ``log`` is served as
-    log 1 (20 LOG_DATA per 2 ms, a new request replacing the transfer in progress).
+    log 0 as PX4 numbers it (20 LOG_DATA per 2 ms, a new request replacing the transfer in progress).
     """
 
     def __init__(self, dest: tuple[str, int], log: bytes | None = None, *, serve_logs: bool = True) -> None:
@@ -102,7 +102,7 @@ class _Vehicle:
                 self._transfer = None
                 return
             chunk = self.log[ofs:min(ofs + 90, end)]
-            self.send(mav.MAVLink_log_data_message(1, ofs, len(chunk), chunk.ljust(90, b"\0")))
+            self.send(mav.MAVLink_log_data_message(0, ofs, len(chunk), chunk.ljust(90, b"\0")))
             ofs += len(chunk)
             self._transfer = [ofs, end]
 
@@ -127,7 +127,7 @@ class _Vehicle:
             if self.log is None:
                 self.send(mav.MAVLink_log_entry_message(0, 0, 0, 0, 0))
             else:
-                self.send(mav.MAVLink_log_entry_message(1, 1, 1, 0, len(self.log)))
+                self.send(mav.MAVLink_log_entry_message(0, 1, 0, 0, len(self.log)))
         elif kind == "LOG_REQUEST_DATA" and self.serve_logs and self.log is not None:
             self._transfer = [msg.ofs, min(len(self.log), msg.ofs + msg.count)]
         elif kind == "LOG_REQUEST_END":
