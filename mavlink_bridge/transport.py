@@ -280,7 +280,34 @@ def _targets(addr: Addr | None, peers: list[Addr], counters: _Counters) -> list[
     return targets
 
 
-class UdpLink:
+class _PeerLink:
+    """The peer half of a link, shared by :class:`UdpLink` and :class:`MemoryLink`: the
+    default peer (``udpout``) and the peers learned from valid frames."""
+
+    default_peer: Addr | None
+    _peers: _Peers
+    _counters: _Counters
+
+    def peers(self) -> list[Addr]:
+        """Where ``send(data)`` goes: the default peer (``udpout``) and the recent senders."""
+        peers = [self.default_peer] if self.default_peer is not None else []
+        return peers + [p for p in self._peers.all() if p not in peers]
+
+    def learn_peer(self, addr: Addr) -> bool:
+        """Keep ``addr`` as a peer (it sent a valid frame); False if refused (counted)."""
+        if addr == self.default_peer:
+            return True
+        if self._peers.learn(addr):
+            return True
+        self._counters.error("peers_refused", f"peer table full of live peers; {addr} not added")
+        return False
+
+    def knows_peer(self, addr: Addr) -> bool:
+        """True if ``addr`` is the default peer or a learned one."""
+        return addr in self._peers or addr == self.default_peer
+
+
+class UdpLink(_PeerLink):
     """A UDP socket as a :class:`Link` (see the module docstring for the two kinds).
 
     Parameters
@@ -350,24 +377,6 @@ class UdpLink:
     def set_peers(self, addrs: list[Addr]) -> None:
         """Replace the learned peers (the send process mirrors what the receiving side learned)."""
         self._peers.replace([a for a in addrs if a != self.default_peer])
-
-    def peers(self) -> list[Addr]:
-        """Where ``send(data)`` goes: the default peer (``udpout``) and the recent senders."""
-        peers = [self.default_peer] if self.default_peer is not None else []
-        return peers + [p for p in self._peers.all() if p not in peers]
-
-    def learn_peer(self, addr: Addr) -> bool:
-        """Keep ``addr`` as a peer (it sent a valid frame); False if refused (counted)."""
-        if addr == self.default_peer:
-            return True
-        if self._peers.learn(addr):
-            return True
-        self._counters.error("peers_refused", f"peer table full of live peers; {addr} not added")
-        return False
-
-    def knows_peer(self, addr: Addr) -> bool:
-        """True if ``addr`` is the default peer or a learned one."""
-        return addr in self._peers or addr == self.default_peer
 
     def recv(self, max_datagrams: int = RECV_BATCH) -> list[tuple[bytes, Addr]]:
         """Read up to ``max_datagrams`` waiting datagrams; never blocks (peers are not learned here)."""
@@ -448,7 +457,7 @@ class UdpLink:
         self.close()
 
 
-class MemoryLink:
+class MemoryLink(_PeerLink):
     """An in-memory :class:`Link` for tests: the test plays the network.
 
     The test puts datagrams in with :meth:`deliver` (as if ``addr`` had sent them) and
@@ -484,24 +493,6 @@ class MemoryLink:
         out = list(self._outbox)
         self._outbox.clear()
         return out
-
-    def peers(self) -> list[Addr]:
-        """Where ``send(data)`` goes."""
-        peers = [self.default_peer] if self.default_peer is not None else []
-        return peers + [p for p in self._peers.all() if p not in peers]
-
-    def learn_peer(self, addr: Addr) -> bool:
-        """As :meth:`UdpLink.learn_peer`."""
-        if addr == self.default_peer:
-            return True
-        if self._peers.learn(addr):
-            return True
-        self._counters.error("peers_refused", f"peer table full of live peers; {addr} not added")
-        return False
-
-    def knows_peer(self, addr: Addr) -> bool:
-        """As :meth:`UdpLink.knows_peer`."""
-        return addr in self._peers or addr == self.default_peer
 
     @property
     def waiting(self) -> int:

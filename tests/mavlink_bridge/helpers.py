@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import socket
 import typing
 from collections.abc import Iterable
 from dataclasses import replace
@@ -41,6 +42,17 @@ def new_parser() -> mav.MAVLink:
 def decode(data: bytes) -> list[mav.MAVLink_message]:
     """Every message in one datagram (a fresh parser: datagrams carry whole frames)."""
     return [m for m in (new_parser().parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
+
+
+def drain(sock: socket.socket) -> list[mav.MAVLink_message]:
+    """Every message waiting on a non-blocking UDP socket (:func:`decode` per datagram)."""
+    out: list[mav.MAVLink_message] = []
+    while True:
+        try:
+            data, _ = sock.recvfrom(65535)
+        except BlockingIOError:
+            return out
+        out += decode(data)
 
 
 class Peer:

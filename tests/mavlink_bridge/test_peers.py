@@ -12,7 +12,7 @@ from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge.transport import MAX_PEERS, PEER_STALE_S, Addr
-from tests.mavlink_bridge.helpers import GCS_ADDR, NAN, RATE_HZ, Rig, new_parser
+from tests.mavlink_bridge.helpers import GCS_ADDR, NAN, RATE_HZ, Rig, drain
 
 
 class FakeClock:
@@ -115,14 +115,14 @@ def test_nine_one_byte_datagrams_over_udp_leave_the_ground_station_its_telemetry
                 s.bind(("127.0.0.1", 0))
                 s.sendto(b"\x01", link.local_addr)
             _tick_until(emu, lambda: bridge.stats().garbage >= 9)
-            _drain(gcs)
+            drain(gcs)
             emu_ticks(emu, 200)
-            got = _drain(gcs)
+            got = drain(gcs)
             assert any(m.get_type() == "ATTITUDE" for m in got)
             assert link.peers() == [gcs.getsockname()]
             for s in strangers:  # none of them gets anything
                 s.setblocking(False)
-                assert _drain(s) == []
+                assert drain(s) == []
         finally:
             gcs.close()
             for s in strangers:
@@ -144,16 +144,6 @@ def _tick_until(emu: Emulator, done: object, limit_s: float = 5.0) -> None:
             return
         time.sleep(0.0005)
     raise AssertionError("condition not reached")
-
-
-def _drain(sock: socket.socket) -> list[mav.MAVLink_message]:
-    out: list[mav.MAVLink_message] = []
-    while True:
-        try:
-            data, _ = sock.recvfrom(65535)
-        except BlockingIOError:
-            return out
-        out += [m for m in (new_parser().parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
 
 
 def test_commands_from_our_own_system_id_are_refused() -> None:

@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import common as mav
 from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
 from mavlink_bridge import MavlinkBridge, UdpLink
-from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser
+from tests.mavlink_bridge.helpers import RATE_HZ, Rig, drain
 
 WALL_LIMIT_S = 10.0
 
@@ -29,22 +29,12 @@ def gcs_socket() -> socket.socket:
     s.close()
 
 
-def _drain(sock: socket.socket) -> list[mav.MAVLink_message]:
-    out: list[mav.MAVLink_message] = []
-    while True:
-        try:
-            data, _ = sock.recvfrom(65535)
-        except BlockingIOError:
-            return out
-        out += [m for m in (new_parser().parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
-
-
 def _run_until(emu: Emulator, sock: socket.socket, want: str,
                got: list[mav.MAVLink_message]) -> mav.MAVLink_message:
     deadline = time.monotonic() + WALL_LIMIT_S
     while time.monotonic() < deadline:
         emu.tick()
-        got += _drain(sock)
+        got += drain(sock)
         for m in got:
             if m.get_type() == want:
                 return m
@@ -87,7 +77,7 @@ def test_udpin_replies_to_whoever_spoke(gcs_socket: socket.socket) -> None:
     _rig, emu = _rig_with(link)
     try:
         emu.tick()
-        assert _drain(gcs_socket) == []  # nobody has spoken: nothing sent
+        assert drain(gcs_socket) == []  # nobody has spoken: nothing sent
         peer = mav.MAVLink(None, 245, 191)
         gcs_socket.sendto(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(peer), link.local_addr)
         peer.seq += 1
