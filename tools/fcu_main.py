@@ -289,13 +289,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                                    home=args.home, loop_rate_hz=args.rate, logs=emulator.recorder,
                                    outbound=lambda *_: outbound, signing=session, speedup=args.speedup)
             emulator.io = bridge
-    except (EmulatorError, OSError) as exc:
+    except (EmulatorError, OSError, KeyboardInterrupt) as exc:
         if outbound is not None:
             outbound.close()  # stops the send process and closes the links
         for link in links:
             link.close()
         if saver is not None:
             saver.close()
+        if isinstance(exc, KeyboardInterrupt):  # Ctrl-C while starting: stop quietly, as a shell does
+            return 130
         return fail("fcu", exc)
 
     stop = threading.Event()
