@@ -15,7 +15,8 @@ layers. ``python -m fcu`` reaches it through the entry shim :mod:`fcu.__main__`.
 
 Exit codes: 0 after a clean stop (``--duration`` reached, Ctrl-C or SIGTERM; sockets
 closed), 2 for bad usage or input (one line on stderr, before flying: a ``--params`` path
-in no directory, a directory, an unreadable or invalid file).
+in no directory, a directory, an unreadable or invalid file), 130 after Ctrl-C (SIGINT)
+before the loop has started.
 
 Parameters (``--params FILE``) are saved off the loop by :class:`fcu.paramsaver.ParamSaver`
 when they change; a failed save in flight is a STATUSTEXT warning, counted and retried,
