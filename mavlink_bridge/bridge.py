@@ -862,6 +862,21 @@ class MavlinkBridge:
             self._send_to(sender, mav.MAVLink_mission_count_message(sender.sysid, sender.compid, 0,
                                                                     msg.mission_type))
 
+    def _on_mission_count(self, msg: Any, sender: Sender) -> None:
+        # An upload is refused at once with the protocol's answer, so a ground station does
+        # not wait out its timeouts: this vehicle flies no mission, fence or rally points.
+        if self._for_us(msg.target_system, msg.target_component):
+            self._refuse("mission_upload")
+            refusal = mav.MAVLink_mission_ack_message(sender.sysid, sender.compid,
+                                                      mav.MAV_MISSION_UNSUPPORTED, msg.mission_type)
+            self._send_to(sender, refusal)
+
+    def _on_mission_clear_all(self, msg: Any, sender: Sender) -> None:
+        # Nothing is stored, so the plan of that type is already empty: accepted.
+        if self._for_us(msg.target_system, msg.target_component):
+            self._send_to(sender, mav.MAVLink_mission_ack_message(sender.sysid, sender.compid,
+                                                                  mav.MAV_MISSION_ACCEPTED, msg.mission_type))
+
     def _on_ping(self, msg: Any, sender: Sender) -> None:
         if msg.target_system == 0 and msg.target_component == 0:  # a request (replies name their target)
             reply = mav.MAVLink_ping_message(msg.time_usec, msg.seq, sender.sysid, sender.compid)
@@ -942,6 +957,12 @@ ACCEPTED: tuple[Accepted, ...] = (
     Accepted("MISSION_REQUEST_LIST", mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
              "MISSION_COUNT 0 of the same mission_type (no missions)",
              MavlinkBridge._on_mission_request_list),
+    Accepted("MISSION_COUNT", mav.MAVLINK_MSG_ID_MISSION_COUNT,
+             "an upload (mission, fence or rally): MISSION_ACK MAV_MISSION_UNSUPPORTED at once (no plans are "
+             "flown or stored)", MavlinkBridge._on_mission_count, controls=True),
+    Accepted("MISSION_CLEAR_ALL", mav.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
+             "MISSION_ACK MAV_MISSION_ACCEPTED of the same mission_type (nothing is stored)",
+             MavlinkBridge._on_mission_clear_all, controls=True),
     Accepted("PING", mav.MAVLINK_MSG_ID_PING,
              "reply with the same time and seq, targeted at the sender", MavlinkBridge._on_ping),
     Accepted("TIMESYNC", mav.MAVLINK_MSG_ID_TIMESYNC,

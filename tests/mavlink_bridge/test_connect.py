@@ -136,6 +136,28 @@ def test_mission_request_list_gets_count_zero_of_the_same_type(rig: Rig) -> None
             0, mission_type, 255, 190)
 
 
+def test_an_upload_is_refused_at_once_and_clear_all_is_accepted(rig: Rig) -> None:
+    """A mission, fence or rally upload (MISSION_COUNT) got no answer: clients waited out
+    their timeouts. Now MISSION_ACK UNSUPPORTED at once; MISSION_CLEAR_ALL is ACCEPTED."""
+    gcs = rig.peer()
+    for mission_type in (mav.MAV_MISSION_TYPE_MISSION, mav.MAV_MISSION_TYPE_FENCE,
+                         mav.MAV_MISSION_TYPE_RALLY):
+        gcs.send(mav.MAVLink_mission_count_message(1, 1, 3, mission_type))
+        rig.poll()
+        (ack,) = gcs.take("MISSION_ACK")
+        assert (ack.type, ack.mission_type, ack.target_system, ack.target_component) == (
+            mav.MAV_MISSION_UNSUPPORTED, mission_type, 255, 190)
+        assert gcs.take("MISSION_REQUEST_INT") == []
+        gcs.send(mav.MAVLink_mission_clear_all_message(1, 1, mission_type))
+        rig.poll()
+        (ack,) = gcs.take("MISSION_ACK")
+        assert (ack.type, ack.mission_type) == (mav.MAV_MISSION_ACCEPTED, mission_type)
+    gcs.send(mav.MAVLink_mission_count_message(7, 1, 3, mav.MAV_MISSION_TYPE_MISSION))  # another vehicle's
+    rig.poll()
+    assert gcs.take("MISSION_ACK") == []
+    assert rig.bridge.stats().refused["mission_upload"] == 3
+
+
 def test_qgc_connection_sequence(rig: Rig) -> None:
     """The order QGroundControl walks through: every step answered, parameters complete."""
     gcs = rig.peer()

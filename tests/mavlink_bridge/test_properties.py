@@ -52,6 +52,8 @@ MESSAGES: dict[str, st.SearchStrategy[Any]] = {
     "PARAM_SET": st.builds(mav.MAVLink_param_set_message, target_sys, target_comp, name.map(str.encode), f32,
                            st.one_of(st.sampled_from([6, 9]), u8)),
     "MISSION_REQUEST_LIST": st.builds(mav.MAVLink_mission_request_list_message, target_sys, target_comp, u8),
+    "MISSION_COUNT": st.builds(mav.MAVLink_mission_count_message, target_sys, target_comp, u16, u8),
+    "MISSION_CLEAR_ALL": st.builds(mav.MAVLink_mission_clear_all_message, target_sys, target_comp, u8),
     "PING": st.builds(mav.MAVLink_ping_message, u64, u32, target_sys, target_comp),
     "TIMESYNC": st.builds(mav.MAVLink_timesync_message, i64, i64),
     "FILE_TRANSFER_PROTOCOL": st.builds(mav.MAVLink_file_transfer_protocol_message, u8, target_sys,
