@@ -29,7 +29,8 @@ Setpoints per mode (r = roll, pitch, yaw in rad, z in m up):
   or the altitude at OFFBOARD entry). Entering needs a setpoint younger than
   ``COM_OF_LOSS_T``; older than that in flight → HOLD.
 * AUTO.TAKEOFF: z ramps at :data:`TAKEOFF_SPEED_MPS` to ``MIS_TAKEOFF_ALT`` above the
-  take-off point, level attitude; then HOLD.
+  take-off point, level attitude; complete once within :data:`TAKEOFF_DONE_FRACTION` of
+  the climb below that altitude; then HOLD at the take-off altitude.
 * AUTO.LOITER (HOLD): level attitude; yaw and z setpoints kept.
 * AUTO.LAND: level; z descends at ``MPC_LAND_SPEED``; disarm on touchdown.
 
@@ -109,6 +110,8 @@ logger = logging.getLogger(__name__)
 #: Height above the take-off point (m) at which the nonlinear vehicle counts as airborne.
 AIRBORNE_HEIGHT_M = 0.3
 #: Climb rate of AUTO.TAKEOFF's z setpoint ramp, m/s (PX4's MPC_TKO_SPEED default is 1.5).
+#: AUTO.TAKEOFF is complete within this fraction of the climb below the take-off altitude.
+TAKEOFF_DONE_FRACTION = 0.02
 TAKEOFF_SPEED_MPS = 1.0
 #: Touchdown: within this height of the ground (m) and slower than this (m/s) ...
 TOUCHDOWN_HEIGHT_M = 0.05
@@ -655,7 +658,9 @@ class Firmware:
             sp[0] = sp[1] = 0.0
             sp[3] = min(self._takeoff_target_m, max(sp[3], z) + TAKEOFF_SPEED_MPS * dt) \
                 if self.profile.takeoff_ramp else self._takeoff_target_m
-            if z >= self._takeoff_target_m - 0.1 * max(self._takeoff_target_m - self._ground_z_m, 0.1):
+            climb = max(self._takeoff_target_m - self._ground_z_m, 0.1)
+            if z >= self._takeoff_target_m - TAKEOFF_DONE_FRACTION * climb:
+                sp[3] = self._takeoff_target_m  # HOLD keeps the take-off altitude, not the height reached
                 self.mode = FlightMode.AUTO_LOITER
                 self._event(Severity.INFO, "takeoff complete: HOLD")
         if self.mode is FlightMode.AUTO_LOITER:

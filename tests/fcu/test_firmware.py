@@ -147,6 +147,23 @@ def test_nonlinear_takeoff_hold_land_disarm() -> None:
     assert emu.snapshot.z_m == 0.0 and finite_snapshot(emu.snapshot)
 
 
+@pytest.mark.parametrize("altitude_m", [3.0, 10.0])
+def test_takeoff_completes_within_2_percent_and_hold_keeps_the_takeoff_altitude(altitude_m: float) -> None:
+    """Complete at 90 % of the climb, HOLD kept the height reached (9.2 m of 10, 2.91 of 3)."""
+    emu = _emulator("nonlinear", law=Law.PD, MIS_TAKEOFF_ALT=altitude_m)
+    fw = emu.firmware
+    _run(emu, 0.05)
+    assert fw.arm()[0] is CommandResult.ACCEPTED
+    assert fw.takeoff()[0] is CommandResult.ACCEPTED
+    while fw.mode is FlightMode.AUTO_TAKEOFF:
+        emu.step()
+        assert emu.t_s < 30.0
+    assert emu.snapshot.z_m >= 0.98 * altitude_m
+    assert fw.mode is FlightMode.AUTO_LOITER and fw.setpoint[3] == pytest.approx(altitude_m)
+    _run(emu, 5.0)
+    assert emu.snapshot.z_m == pytest.approx(altitude_m, rel=0.02)
+
+
 def test_repeated_takeoff_and_land_are_idempotent() -> None:
     """A ground station resends a command whose COMMAND_ACK was lost: a second take-off
     does not climb again from the height reached; a land after the landing disarmed is done."""
