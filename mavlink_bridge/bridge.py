@@ -24,7 +24,8 @@ ArduPilot's UDP links do: the frames one :meth:`~MavlinkBridge.poll` or
 :meth:`~MavlinkBridge.publish` call broadcasts go out together, several whole frames
 per datagram (at most :data:`~mavlink_bridge.outbound.DATAGRAM_BUDGET` bytes, never
 splitting a frame). This cuts the ``sendto`` calls per simulated second by ~3x at the
-default rates. Directed replies go out at once, one frame per datagram. The default
+default rates. Directed replies go out at once, one frame per datagram, after the
+link's queued broadcasts (frames leave a link in sequence order). The default
 outbound (:class:`~mavlink_bridge.outbound.InlineOutbound`) sends from this process;
 ``fcu`` passes :class:`~mavlink_bridge.offload.OffloadedOutbound`, which does all of
 that in a child process, off the control loop's core.

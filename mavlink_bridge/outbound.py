@@ -8,7 +8,9 @@ link; :meth:`InlineOutbound.flush` sends each outbox **packetised** as ArduPilot
 links do: several whole frames per datagram, at most :data:`DATAGRAM_BUDGET` bytes,
 never splitting a frame, which every MAVLink parser (pymavlink, MAVSDK,
 QGroundControl) reads as a byte stream. Directed replies
-go out at once, one frame per datagram, to the link and address of the request.
+go out at once, one frame per datagram, to the link and address of the request, after
+that link's queued broadcasts: frames leave each link in the order of their sequence
+numbers, as they were framed.
 Once a signing key is set (:meth:`InlineOutbound.set_signing`) every frame on every link
 is signed, link ``i`` with link id ``i`` (:class:`~mavlink_bridge.signing.Signer`).
 
@@ -137,18 +139,32 @@ class InlineOutbound:
         return self._streams.counts
 
     def send_to(self, link: int, addr: Addr, prepared: Prepared) -> None:
-        """Frame ``prepared`` with link ``link``'s next sequence number and send it to ``addr``."""
+        """Send link ``link``'s queued broadcasts, then ``prepared`` framed with its next
+        sequence number to ``addr``.
+
+        The queued frames carry earlier sequence numbers: sent after the reply they would
+        arrive out of order, which a ground station counts as lost frames.
+        """
+        if self._outbox[link]:
+            self._send_box(link)
+            self._queued = any(self._outbox)
         self.links[link].send(self._encoders[link].frame(prepared), addr)
+
+    def _send_box(self, i: int) -> None:
+        """Send link ``i``'s queued frames, packetised (:func:`packetise`), to its peers."""
+        link, box = self.links[i], self._outbox[i]
+        if len(box) == 1:
+            link.send(box[0], None)
+        else:
+            for datagram in packetise(box):
+                link.send(datagram, None)
+        box.clear()
 
     def flush(self) -> None:
         """Send each link's queued frames, packetised (:func:`packetise`), to its peers."""
-        for link, box in zip(self.links, self._outbox, strict=True):
-            if len(box) == 1:
-                link.send(box[0], None)
-            elif box:
-                for datagram in packetise(box):
-                    link.send(datagram, None)
-            box.clear()
+        for i, box in enumerate(self._outbox):
+            if box:
+                self._send_box(i)
         self._queued = False
 
     def link_stats(self) -> tuple[LinkStats, ...]:
