@@ -13,12 +13,14 @@ Conventions, for every message:
 
 * Frames via :mod:`mavlink_bridge.frames` only: NED positions/velocities, FRD attitude,
   quaternions (w, x, y, z).
-* ``time_boot_ms`` / ``time_usec`` are **simulated** time since boot: the snapshot's
-  ``time_s`` — except ATTITUDE_TARGET and POSITION_TARGET_LOCAL_NED, whose
-  ``time_boot_ms`` is the simulated time at which the reported setpoint took effect
-  (``snapshot.setpoint_time_s``, rounded to the ms), so a ground tool reads the step
-  time of a setpoint change directly from the first message that carries the new
-  setpoint. ``time_boot_ms`` wraps at 2**32 ms (49.7 days); SERVO_OUTPUT_RAW's
+* ``time_boot_ms`` / ``time_usec`` are **simulated** time since boot, the snapshot's
+  ``time_s``, in every message (the setpoint echoes ATTITUDE_TARGET and
+  POSITION_TARGET_LOCAL_NED included: a client that reads them as the time of sending,
+  as MAVProxy does, sees a clock that never runs back). The simulated time at which the
+  active setpoint took effect (``snapshot.setpoint_time_s``, the step instant) travels
+  in a message of its own: NAMED_VALUE_INT named :data:`SETPOINT_TIME_NAME`, whose
+  ``value`` is that time as a ``time_boot_ms`` (its 32 bits read as int32; take it
+  modulo 2**32). ``time_boot_ms`` wraps at 2**32 ms (49.7 days); SERVO_OUTPUT_RAW's
   32-bit ``time_usec`` wraps at 2**32 µs (71.6 min), as the spec says.
 * No NaN or inf is ever sent: :func:`sanitize_snapshot` replaces every non-finite
   float of the snapshot by 0.0 (and counts it) before any builder runs, and integer
@@ -96,6 +98,10 @@ _CONTROL = (mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mav.MAV_SYS_STATU
 _PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
 _FENCE = mav.MAV_SYS_STATUS_GEOFENCE
 
+#: NAMED_VALUE_INT.name of the step instant (see the module docstring).
+SETPOINT_TIME_NAME = "SP_TIME_MS"
+_SETPOINT_TIME_NAME_BYTES = SETPOINT_TIME_NAME.encode("ascii")  # pymavlink's char[] constructor argument
+
 #: ATTITUDE_TARGET.type_mask we send: body rates and thrust not reported.
 ATTITUDE_TARGET_MASK = (mav.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
                         | mav.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
@@ -118,6 +124,11 @@ def clamp_int(value: float, lo: int, hi: int) -> int:
 def time_boot_ms(t_s: float) -> int:
     """Simulated seconds → MAVLink ``time_boot_ms`` (uint32, wraps)."""
     return clamp_int(t_s * 1e3, 0, 2**62) % 2**32
+
+
+def int32_bits(u32: int) -> int:
+    """A uint32 as the int32 of the same bits (NAMED_VALUE_INT carries an int32)."""
+    return u32 - 2**32 if u32 >= 2**31 else u32
 
 
 def time_usec(t_s: float) -> int:
@@ -279,24 +290,24 @@ def home_position(t: TelemetryInput) -> tuple[object, ...]:
 
 
 def attitude_target(t: TelemetryInput) -> tuple[object, ...]:
-    """ATTITUDE_TARGET: the active attitude setpoint (FRD quaternion); ``time_boot_ms`` = when it took effect.
-
-    ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
-    """
+    """ATTITUDE_TARGET: the active attitude setpoint (FRD quaternion)."""
     s = t.snap
     q = frd_quaternion_from_paper(s.setpoint[0], s.setpoint[1], s.setpoint[2])
-    return (time_boot_ms(s.setpoint_time_s), ATTITUDE_TARGET_MASK, list(q), 0.0, 0.0, 0.0, 0.0)
+    return (time_boot_ms(s.time_s), ATTITUDE_TARGET_MASK, list(q), 0.0, 0.0, 0.0, 0.0)
 
 
 def position_target_local_ned(t: TelemetryInput) -> tuple[object, ...]:
-    """POSITION_TARGET_LOCAL_NED: the active z setpoint (down, m); ``time_boot_ms`` = when it took effect.
-
-    ``time_boot_ms`` is the time the setpoint took effect (see the module docstring).
-    """
+    """POSITION_TARGET_LOCAL_NED: the active z setpoint (down, m)."""
     s = t.snap
     return (
-        time_boot_ms(s.setpoint_time_s), mav.MAV_FRAME_LOCAL_NED, POSITION_TARGET_Z_ONLY_MASK,
+        time_boot_ms(s.time_s), mav.MAV_FRAME_LOCAL_NED, POSITION_TARGET_Z_ONLY_MASK,
         0.0, 0.0, -s.setpoint[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def setpoint_time(t: TelemetryInput) -> tuple[object, ...]:
+    """NAMED_VALUE_INT: ``SP_TIME_MS``, the time the active setpoint took effect (ms since boot)."""
+    s = t.snap
+    return (time_boot_ms(s.time_s), _SETPOINT_TIME_NAME_BYTES, int32_bits(time_boot_ms(s.setpoint_time_s)))
 
 
 def _rotors(t: TelemetryInput) -> tuple[float, ...] | None:
@@ -344,8 +355,8 @@ class Stream:
     key : callable or None
         :class:`TelemetryInput` → everything ``values`` reads, or None. While the key is
         unchanged the message would be identical, so the bridge re-sends its packed
-        payload instead of building and packing it again (the setpoint echoes go out at
-        50 Hz but change only at a step). ``tests/mavlink_bridge/test_telemetry.py``
+        payload instead of building and packing it again (HEARTBEAT, SYS_STATUS ... change
+        rarely). ``tests/mavlink_bridge/test_telemetry.py``
         checks that inputs with equal keys build equal messages.
     """
 
@@ -381,10 +392,10 @@ STREAMS: tuple[Stream, ...] = (
     Stream("HOME_POSITION", mav.MAVLINK_MSG_ID_HOME_POSITION, 0.5, home_position),
     Stream("ATTITUDE", mav.MAVLINK_MSG_ID_ATTITUDE, 50.0, attitude),
     Stream("ATTITUDE_QUATERNION", mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 50.0, attitude_quaternion),
-    Stream("ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, 50.0, attitude_target,
-           lambda t: (t.snap.setpoint[:3], time_boot_ms(t.snap.setpoint_time_s))),
+    Stream("ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, 50.0, attitude_target),
     Stream("POSITION_TARGET_LOCAL_NED", mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 50.0,
-           position_target_local_ned, lambda t: (t.snap.setpoint[3], time_boot_ms(t.snap.setpoint_time_s))),
+           position_target_local_ned),
+    Stream("NAMED_VALUE_INT", mav.MAVLINK_MSG_ID_NAMED_VALUE_INT, 10.0, setpoint_time),
     Stream("LOCAL_POSITION_NED", mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 30.0, local_position_ned),
     Stream("GLOBAL_POSITION_INT", mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 20.0, global_position_int),
     Stream("SERVO_OUTPUT_RAW", mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 10.0, servo_output_raw),

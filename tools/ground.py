@@ -116,6 +116,12 @@ class LinkStats:
                 f"{self.param_requests} parameter reads")
 
 
+#: What :attr:`GroundLink.on_sample` is called with: the graded samples, the setpoint
+#: echoes, and the NAMED_VALUE_INT that carries the step instant (``SP_TIME_MS``).
+_SAMPLE_KINDS = frozenset(("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_TARGET", "POSITION_TARGET_LOCAL_NED",
+                           "NAMED_VALUE_INT"))
+
+
 class GroundError(EmulatorError):
     """The autopilot did not answer, or refused what the tool needs."""
 
@@ -162,7 +168,7 @@ class GroundLink:
     url : str
         ``mavutil`` device string (``udpin:127.0.0.1:14550``).
     on_sample : callable, optional
-        Called with every ATTITUDE and LOCAL_POSITION_NED message (recording).
+        Called with every message of the kinds in ``_SAMPLE_KINDS`` (recording).
     """
 
     def __init__(self, url: str, on_sample: Callable[[Any], None] | None = None) -> None:
@@ -296,8 +302,7 @@ class GroundLink:
         listener = self._listeners.get(kind)
         if listener is not None:
             listener(msg)
-        if self.on_sample is not None and kind in ("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_TARGET",
-                                                   "POSITION_TARGET_LOCAL_NED"):
+        if self.on_sample is not None and kind in _SAMPLE_KINDS:
             self.on_sample(msg)
 
     def listen(self, kind: str, callback: Callable[[Any], None] | None) -> None:

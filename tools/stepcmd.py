@@ -20,8 +20,11 @@ PX4-style autopilot. The sequence (progress on stderr):
 5. stream the pre-step setpoint (level, current heading and altitude), enter OFFBOARD,
    hold until the graded signal is at rest (:func:`at_rest`);
 6. step the setpoint by ``--amplitude`` and record ``--duration`` vehicle seconds; the
-   step instant is the ``time_boot_ms`` of the first ATTITUDE_TARGET /
-   POSITION_TARGET_LOCAL_NED echoing the new setpoint; the telemetry samples missing
+   step instant is the vehicle's own: the ``value`` of its NAMED_VALUE_INT ``SP_TIME_MS``
+   (the time the active setpoint took effect) sent after the first ATTITUDE_TARGET /
+   POSITION_TARGET_LOCAL_NED echoing the new setpoint; an autopilot without it (PX4) is
+   taken to have stepped at that echo's ``time_boot_ms``, at most one echo period late
+   (:func:`_step_time`); the telemetry samples missing
    from the step window are counted and printed (:func:`find_gaps`);
 7. fetch the vehicle's own loop-rate record of the step window over the log protocol
    (:mod:`tools.logfetch`) and grade that, so the grade does not depend on which
@@ -65,6 +68,7 @@ import numpy as np
 from fcu.laws import Law
 from fcu.simulate import StepRun
 from mavlink_bridge.frames import euler_from_quaternion, frd_euler_from_paper
+from mavlink_bridge.telemetry import SETPOINT_TIME_NAME
 from plant.errors import EmulatorError
 from plant.linear import AXES
 from tools import cli
@@ -258,6 +262,7 @@ class Recorder:
         self.axis = axis
         self.samples: list[tuple[float, float]] = []
         self.echoes: list[tuple[float, float]] = []
+        self.marks: list[tuple[float, float]] = []  # (sent, the active setpoint's start), vehicle s
         self.active = False
 
     def __call__(self, msg: Any) -> None:
@@ -266,7 +271,10 @@ class Recorder:
             return
         kind = msg.get_type()
         t = msg.time_boot_ms / 1000.0
-        if self.axis == "z":
+        if kind == "NAMED_VALUE_INT":
+            if msg.name == SETPOINT_TIME_NAME:
+                self.marks.append((t, (msg.value % 2**32) / 1000.0))
+        elif self.axis == "z":
             if kind == "LOCAL_POSITION_NED":
                 self.samples.append((t, -msg.z))
             elif kind == "POSITION_TARGET_LOCAL_NED":
@@ -380,6 +388,7 @@ class Session:
             t_end = recorder.samples[-1][0]
             recorder.samples = [s for s in recorder.samples if s[0] >= t_end - STEADY_S]
         recorder.echoes = []  # the hold's first echoes may still carry the previous step
+        recorder.marks = []
         after = list(before)
         after[i] += amplitude
         _progress(f"step {axis} {amplitude:+.4g} {'m' if axis == 'z' else 'rad'}; recording {duration_s:g} s")
@@ -393,7 +402,7 @@ class Session:
             if link.t.custom_mode != offboard:
                 raise GroundError(f"the vehicle left OFFBOARD during the {axis} step (custom_mode "
                                   f"0x{link.t.custom_mode:08x}): were its setpoints streamed fast enough?")
-            t_step = _step_time(recorder.echoes, before[i], after[i])
+            t_step = _step_time(recorder.echoes, before[i], after[i], recorder.marks)
             elapsed = (recorder.samples[-1][0] - t_step) if (t_step is not None and recorder.samples) else 0.0
             pct = int(100 * min(max(elapsed, 0.0) / duration_s, 1.0))
             if pct // 25 != last_pct // 25:
@@ -499,12 +508,22 @@ def at_rest(samples: Sequence[tuple[float, float]], target: float, amplitude: fl
             and max(recent) - min(recent) <= REST_TOL * scale)
 
 
-def _step_time(echoes: Sequence[tuple[float, float]], before: float, after: float) -> float | None:
-    """Vehicle time of the first setpoint echo that carries the new setpoint."""
+def _step_time(echoes: Sequence[tuple[float, float]], before: float, after: float,
+               marks: Sequence[tuple[float, float]] = ()) -> float | None:
+    """Vehicle time of the step to ``after``, or None while no echo carries it.
+
+    ``echoes`` are (time sent, setpoint) of the vehicle's setpoint echoes, ``marks``
+    (time sent, time the active setpoint took effect) of its ``SP_TIME_MS`` values, s.
+    A mark sent at or after the first echo of the new setpoint, naming a time at or
+    before it, gives the step instant exactly (the setpoint stays ``after`` from then
+    on); without one the step is put at that echo, which is sent at most one echo
+    period after the vehicle stepped.
+    """
     tol = 1e-4 * max(abs(after - before), 1e-6)
     for t, v in echoes:
         if abs(v - after) <= tol + 1e-6:
-            return t
+            exact = [start for sent, start in marks if sent >= t and start <= t]
+            return exact[0] if exact else t
     return None
 
 

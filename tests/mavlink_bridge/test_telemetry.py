@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mav
 from fcu.modes import FlightMode, VehicleState
 from mavlink_bridge import MavlinkBridge, MemoryLink
 from mavlink_bridge.frames import paper_euler_from_frd_quaternion
-from mavlink_bridge.telemetry import STREAMS
+from mavlink_bridge.telemetry import SETPOINT_TIME_NAME, STREAMS
 from tests.mavlink_bridge.helpers import GCS_ADDR, NAN, Rig, all_floats, decode, snapshot
 
 ACCEPTED, DENIED, UNSUPPORTED = 0, 2, 3
@@ -126,21 +126,40 @@ def test_frames_and_units_of_the_attitude_and_position_messages() -> None:
     assert gp.hdg == round(math.degrees(-0.3) * 100) % 36000
 
 
-def test_targets_carry_the_setpoint_and_its_time() -> None:
+def test_targets_carry_the_setpoint_and_the_current_time() -> None:
     snap = snapshot(setpoint=(0.1, -0.05, 0.2, 3.0), setpoint_time_s=0.5, time_s=0.75)
     out = _publish_one(snap)
     at = out["ATTITUDE_TARGET"]
-    assert at.time_boot_ms == 500
+    assert at.time_boot_ms == 750
     assert paper_euler_from_frd_quaternion(tuple(at.q)) == pytest.approx((0.1, -0.05, 0.2), abs=1e-6)
     pt = out["POSITION_TARGET_LOCAL_NED"]
-    assert (pt.time_boot_ms, pt.coordinate_frame, pt.z) == (500, mav.MAV_FRAME_LOCAL_NED, -3.0)
+    assert (pt.time_boot_ms, pt.coordinate_frame, pt.z) == (750, mav.MAV_FRAME_LOCAL_NED, -3.0)
     assert not pt.type_mask & mav.POSITION_TARGET_TYPEMASK_Z_IGNORE
     assert pt.type_mask & mav.POSITION_TARGET_TYPEMASK_X_IGNORE
+    mark = out["NAMED_VALUE_INT"]
+    assert (mark.time_boot_ms, mark.name, mark.value) == (750, SETPOINT_TIME_NAME, 500)
 
 
-def test_a_setpoint_step_time_is_readable_from_attitude_target(rig: Rig) -> None:
+def test_a_setpoint_older_than_30_s_is_stamped_with_the_current_time() -> None:
+    """MAVProxy prints "Time has wrapped" for a time_boot_ms 30 s behind its clock."""
+    out = _publish_one(snapshot(setpoint=(0.1, 0.0, 0.0, 2.0), setpoint_time_s=1.0, time_s=45.0))
+    for name in ("ATTITUDE", "ATTITUDE_TARGET", "POSITION_TARGET_LOCAL_NED", "LOCAL_POSITION_NED",
+                 "GLOBAL_POSITION_INT", "NAMED_VALUE_INT"):
+        assert out[name].time_boot_ms == 45000, name
+    assert out["NAMED_VALUE_INT"].value == 1000  # the step instant, in a message of its own
+
+
+def test_the_step_instant_wraps_as_time_boot_ms() -> None:
+    late = 2**32 / 1000.0 - 1.0  # 1 s before time_boot_ms wraps
+    out = _publish_one(snapshot(setpoint_time_s=late, time_s=late + 2.0))
+    assert out["NAMED_VALUE_INT"].value % 2**32 == round(late * 1000)
+    assert out["ATTITUDE_TARGET"].time_boot_ms == round((late + 2.0) * 1000) % 2**32
+
+
+def test_a_setpoint_step_time_is_readable_from_its_named_value(rig: Rig) -> None:
     gcs = rig.peers[GCS_ADDR]
     _set_interval(rig, mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, 1000)
+    _set_interval(rig, mav.MAVLINK_MSG_ID_NAMED_VALUE_INT, 1000)
     rig.fw.arm()
     rig.step(10)
     q = [math.cos(0.05), math.sin(0.05), 0.0, 0.0]  # FRD roll 0.1 rad
@@ -152,8 +171,11 @@ def test_a_setpoint_step_time_is_readable_from_attitude_target(rig: Rig) -> None
                if paper_euler_from_frd_quaternion(tuple(t.q))[0] == pytest.approx(0.1, abs=1e-6)]
     assert stepped, "the new setpoint never showed"
     step_ms = round(rig.fw.setpoint_t_s * 1000)
-    assert {t.time_boot_ms for t in stepped} == {step_ms}  # every message names the step's tick
+    assert step_ms <= stepped[0].time_boot_ms <= step_ms + 1  # at 1 kHz: sent within a tick of the step
+    assert [t.time_boot_ms for t in stepped] == sorted({t.time_boot_ms for t in stepped})  # the clock runs
     assert targets.index(stepped[0]) > 0  # earlier messages carried the old setpoint
+    marks = [m for m in gcs.take("NAMED_VALUE_INT") if m.time_boot_ms >= stepped[0].time_boot_ms]
+    assert marks and {m.value for m in marks} == {step_ms}
 
 
 def test_extended_sys_state_landed_state(rig: Rig) -> None:

@@ -152,3 +152,12 @@ def test_all_axes_and_laws_print_the_paper_layout(tmp_path: Path) -> None:
 
 def test_module_entry_point_parses() -> None:
     assert stepcmd._parser().parse_args(["--axis", "z"]).amplitude is None
+
+
+def test_the_step_instant_is_the_vehicles_mark_else_the_first_echo() -> None:
+    """Echoes carry the time they are sent; the step instant comes from SP_TIME_MS when sent."""
+    echoes = [(1.00, 0.0), (1.02, 0.0), (1.04, 0.1), (1.06, 0.1)]
+    assert stepcmd._step_time(echoes, 0.0, 0.1) == 1.04  # no mark (PX4): the first echo, ≤ 20 ms late
+    marks = [(0.95, 0.5), (1.03, 0.5), (1.05, 1.027)]  # before the echo: the old setpoint's start
+    assert stepcmd._step_time(echoes, 0.0, 0.1, marks) == 1.027
+    assert stepcmd._step_time(echoes[:2], 0.0, 0.1, marks) is None
