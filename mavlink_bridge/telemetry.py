@@ -36,8 +36,9 @@ when it is set) and cannot fail, so every emulated sensor is healthy:
   read (the plant state). Present, enabled, healthy.
 * ``3D_MAG`` (0x4): the heading (yaw) measurement. Present, enabled, healthy.
 * ``ABSOLUTE_PRESSURE`` (0x8): the altitude measurement. Present, enabled, healthy.
-* ``GPS`` (0x20): the position measurement behind GLOBAL_POSITION_INT (local
-  position about the configured home). Present, enabled, healthy.
+* ``GPS`` (0x20): the emulated GPS receiver whose fix GPS_RAW_INT streams (the local
+  position about the configured home, see :func:`gps_raw_int`). Present, enabled,
+  healthy.
 * ``ATTITUDE_STABILIZATION`` (0x800), ``YAW_POSITION`` (0x1000),
   ``Z_ALTITUDE_CONTROL`` (0x2000): the roll/pitch, yaw and z laws. Present; enabled
   while armed; healthy.
@@ -49,9 +50,20 @@ when it is set) and cannot fail, so every emulated sensor is healthy:
 * ``PREARM_CHECK`` (0x10000000): present and enabled; healthy when
   :meth:`fcu.firmware.Firmware.arm` would pass its checks (on the nonlinear plant,
   tilt within :data:`fcu.modes.PREARM_MAX_TILT_RAD`; always on the paper plants).
-* ``GEOFENCE`` (0x100000): health only — there is no fence, so it is never breached.
 * Not present: rate control (the laws are attitude laws with no inner rate loop),
-  XY position control, RC receiver, and everything else.
+  XY position control, RC receiver, geofence (none is kept: no GEOFENCE bit, health
+  included), and everything else.
+
+The emulated GPS (GPS_RAW_INT) reports what PX4 SITL's simulated receiver does: a
+3-D fix at all times with :data:`GPS_SATELLITES` satellites, HDOP/VDOP
+:data:`GPS_HDOP` / :data:`GPS_VDOP` and horizontal/vertical accuracies
+:data:`GPS_H_ACC_MM` / :data:`GPS_V_ACC_MM`; position and velocity are the vehicle's
+(the same as GLOBAL_POSITION_INT: the emulator keeps no separate GPS error), and
+``alt_ellipsoid`` equals ``alt`` (no geoid model).
+
+VFR_HUD: with no wind, airspeed equals the horizontal ground speed; throttle is the
+collective thrust as a percentage of the rotors' full thrust (mean Ω² over Ω_max²; 0 on
+the paper plants, which have no rotors).
 
 Battery: a constant, never-depleting emulated 4S LiPo at :data:`BATTERY_CELL_MV` per
 cell (16.8 V) with :data:`BATTERY_REMAINING_PCT` remaining and unknown current; it is
@@ -96,7 +108,11 @@ _ALWAYS_OK = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_A
 _CONTROL = (mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
             | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
 _PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
-_FENCE = mav.MAV_SYS_STATUS_GEOFENCE
+
+#: The emulated GPS fix quality (PX4 SITL's simulated receiver; see the module docstring).
+GPS_SATELLITES = 10
+GPS_HDOP, GPS_VDOP = 0.7, 1.1
+GPS_H_ACC_MM, GPS_V_ACC_MM, GPS_VEL_ACC_MMPS = 900, 1780, 400
 
 #: NAMED_VALUE_INT.name of the step instant (see the module docstring).
 SETPOINT_TIME_NAME = "SP_TIME_MS"
@@ -239,6 +255,40 @@ def global_position_int(t: TelemetryInput) -> tuple[object, ...]:
         heading_cdeg(yaw))
 
 
+def gps_raw_int(t: TelemetryInput) -> tuple[object, ...]:
+    """GPS_RAW_INT: a 3-D fix at the vehicle's position and velocity (lat/lon 1e-7 deg, alt mm AMSL)."""
+    s = t.snap
+    n, e, _ = ned_from_paper(s.x_m, s.y_m, s.z_m)
+    lat, lon, alt = global_from_local(n, e, s.z_m, t.home)
+    vn, ve, _ = ned_from_paper(s.vx_mps, s.vy_mps, s.vz_mps)
+    alt_mm = clamp_int(alt * 1e3, _INT32_MIN, _INT32_MAX)
+    return (
+        time_usec(s.time_s), mav.GPS_FIX_TYPE_3D_FIX, clamp_int(lat * 1e7, -900_000_000, 900_000_000),
+        clamp_int(lon * 1e7, -1_800_000_000, 1_800_000_000), alt_mm, round(GPS_HDOP * 100),
+        round(GPS_VDOP * 100), clamp_int(math.hypot(vn, ve) * 100, 0, _UINT16_MAX - 1),
+        heading_cdeg(math.atan2(ve, vn)), GPS_SATELLITES, alt_mm, GPS_H_ACC_MM, GPS_V_ACC_MM,
+        GPS_VEL_ACC_MMPS, 0, 0)
+
+
+def _throttle_pct(t: TelemetryInput) -> int:
+    """Collective thrust as % of full thrust: mean Ω² / Ω_max² (0 on the paper plants)."""
+    rotors = _rotors(t)
+    top = t.omega_max_radps
+    if rotors is None or not top > 0:
+        return 0
+    return clamp_int(100.0 * sum(w * w for w in rotors) / (4.0 * top * top), 0, 100)
+
+
+def vfr_hud(t: TelemetryInput) -> tuple[object, ...]:
+    """VFR_HUD: ground speed = airspeed (m/s, no wind), heading (deg), throttle %, alt AMSL, climb (m/s)."""
+    s = t.snap
+    vn, ve, _ = ned_from_paper(s.vx_mps, s.vy_mps, s.vz_mps)
+    _, _, yaw = frd_euler_from_paper(s.roll_rad, s.pitch_rad, s.yaw_rad)
+    speed = math.hypot(vn, ve)
+    return (speed, speed, round(heading_cdeg(yaw) / 100.0) % 360, _throttle_pct(t), t.home[2] + s.z_m,
+            s.vz_mps)
+
+
 def _prearm_ok(t: TelemetryInput) -> bool:
     s = t.snap
     return s.plant == PlantKind.PAPER or max(abs(s.roll_rad), abs(s.pitch_rad)) <= PREARM_MAX_TILT_RAD
@@ -251,7 +301,7 @@ def sys_status(t: TelemetryInput) -> tuple[object, ...]:
     """
     present = _ALWAYS_OK | _CONTROL | _PREARM
     enabled = _ALWAYS_OK | _PREARM | (_CONTROL if t.state.armed else 0)
-    health = _ALWAYS_OK | _CONTROL | _FENCE | (_PREARM if _prearm_ok(t) else 0)
+    health = _ALWAYS_OK | _CONTROL | (_PREARM if _prearm_ok(t) else 0)
     return (present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV, -1, BATTERY_REMAINING_PCT,
             0, 0, 0, 0, 0, 0)
 
@@ -398,6 +448,8 @@ STREAMS: tuple[Stream, ...] = (
     Stream("NAMED_VALUE_INT", mav.MAVLINK_MSG_ID_NAMED_VALUE_INT, 10.0, setpoint_time),
     Stream("LOCAL_POSITION_NED", mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 30.0, local_position_ned),
     Stream("GLOBAL_POSITION_INT", mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 20.0, global_position_int),
+    Stream("GPS_RAW_INT", mav.MAVLINK_MSG_ID_GPS_RAW_INT, 1.0, gps_raw_int),
+    Stream("VFR_HUD", mav.MAVLINK_MSG_ID_VFR_HUD, 4.0, vfr_hud),
     Stream("SERVO_OUTPUT_RAW", mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 10.0, servo_output_raw),
     Stream("ACTUATOR_OUTPUT_STATUS", mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, 10.0, actuator_output_status),
 )

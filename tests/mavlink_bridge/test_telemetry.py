@@ -202,7 +202,8 @@ def test_sys_status_battery_servo() -> None:
         assert ss.onboard_control_sensors_present & bit and ss.onboard_control_sensors_health & bit, bit
     assert not ss.onboard_control_sensors_enabled & mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS  # disarmed
     assert not ss.onboard_control_sensors_present & mav.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
-    assert ss.onboard_control_sensors_health & mav.MAV_SYS_STATUS_GEOFENCE
+    fence = mav.MAV_SYS_STATUS_GEOFENCE  # no geofence is kept: not present, no health bit
+    assert not (ss.onboard_control_sensors_present | ss.onboard_control_sensors_health) & fence
     assert (ss.voltage_battery, ss.battery_remaining) == (16800, 100)
     bs = out["BATTERY_STATUS"]
     assert bs.voltages[:5] == [4200, 4200, 4200, 4200, 65535] and bs.battery_remaining == 100
@@ -228,8 +229,8 @@ def test_non_finite_snapshot_values_never_reach_the_wire() -> None:
                     setpoint_time_s=math.nan, z_m=1e300, y_m=-1e300)
     out = _publish_one(snap)
     stats = out.pop("_stats")
-    # 8 non-finite snapshot values, and y, z = ±1e300 overflow float32 in LOCAL_POSITION_NED.
-    assert stats.nonfinite_sanitized == 8 + 2  # type: ignore[attr-defined]
+    # 8 non-finite snapshot values; y, z = ±1e300 overflow float32 in LOCAL_POSITION_NED, z in VFR_HUD's alt.
+    assert stats.nonfinite_sanitized == 8 + 2 + 1  # type: ignore[attr-defined]
     assert stats.encode_errors == 0  # type: ignore[attr-defined]
     assert set(out) >= {s.name for s in STREAMS}
     for msg in out.values():
@@ -276,3 +277,52 @@ def test_equal_keys_build_equal_messages(stream: object) -> None:
                            FlightMode.AUTO_LOITER, VehicleState.LANDING, (47.0, 8.0, 400.0), 575.0)
     if stream.name != "BATTERY_STATUS":  # a constant
         assert stream.key(base) != stream.key(moved)
+
+
+def test_gps_raw_int_and_vfr_hud_from_the_state() -> None:
+    rig = Rig(plant="nonlinear")
+    top = rig.fw.airframe.omega_max_radps
+    snap = snapshot(plant="nonlinear", x_m=111.0, y_m=-50.0, z_m=10.0, vx_mps=3.0, vy_mps=-4.0, vz_mps=1.5,
+                    yaw_rad=-0.5, rotor_radps=(top / 2,) * 4, time_s=12.3456)
+    out = _publish_one(snap)
+    gps, gp, hud = out["GPS_RAW_INT"], out["GLOBAL_POSITION_INT"], out["VFR_HUD"]
+    assert (gps.fix_type, gps.satellites_visible) == (mav.GPS_FIX_TYPE_3D_FIX, 10)
+    assert (gps.lat, gps.lon, gps.alt) == (gp.lat, gp.lon, gp.alt) == (gp.lat, gp.lon, 498000)
+    assert gps.time_usec == 12345600
+    assert gps.vel == 500  # north 3, east 4 (y = -4 is to the right): 5 m/s
+    assert gps.cog == round(math.degrees(math.atan2(4.0, 3.0)) * 100)
+    assert (gps.eph, gps.epv) == (70, 110) and gps.h_acc > 0 and gps.v_acc > 0
+    assert (hud.groundspeed, hud.airspeed) == pytest.approx((5.0, 5.0))
+    assert hud.climb == pytest.approx(1.5) and hud.alt == pytest.approx(498.0)
+    assert hud.heading == round(gp.hdg / 100) == round(math.degrees(0.5))
+    assert hud.throttle == 25  # Ω = Ω_max / 2: a quarter of full thrust
+    paper = _publish_one(snapshot(z_m=2.0))
+    assert paper["VFR_HUD"].throttle == 0 and paper["VFR_HUD"].alt == pytest.approx(490.0)
+
+
+def test_gps_raw_int_and_vfr_hud_stream_in_flight() -> None:
+    """Over pymavlink, from a nonlinear vehicle taking off: sent, finite and consistent."""
+    rig = Rig(plant="nonlinear")
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    rig.step()
+    assert rig.fw.arm()[0].name == "ACCEPTED"
+    rig.fw.takeoff(5.0)
+    rig.run(4.0)
+    msgs = gcs.take()
+    gps = [m for m in msgs if m.get_type() == "GPS_RAW_INT"]
+    hud = [m for m in msgs if m.get_type() == "VFR_HUD"]
+    assert 3 <= len(gps) <= 5 and 15 <= len(hud) <= 17  # 1 Hz and 4 Hz, PX4's defaults
+    for m in gps + hud:
+        assert all(math.isfinite(f) for f in all_floats(m)), m
+    assert {m.fix_type for m in gps} == {mav.GPS_FIX_TYPE_3D_FIX}
+    climbing = [m for m in hud if m.climb > 0.1]
+    assert climbing and all(0 < m.throttle <= 100 for m in climbing)
+    last_gp = [m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"][-1]
+    assert hud[-1].alt == pytest.approx(last_gp.alt / 1000.0, abs=0.2)  # within 50 ms of each other
+    assert hud[-1].climb == pytest.approx(-last_gp.vz / 100.0, abs=0.2)
+    assert gps[-1].alt == pytest.approx(last_gp.alt, abs=1000)  # a second apart at most, climbing < 1 m/s
+    assert abs(gps[-1].lat - last_gp.lat) < 100 and abs(gps[-1].lon - last_gp.lon) < 100
+    assert gps[-1].time_usec // 1000 <= last_gp.time_boot_ms
+    ss = [m for m in msgs if m.get_type() == "SYS_STATUS"][-1]
+    assert ss.onboard_control_sensors_health & mav.MAV_SYS_STATUS_SENSOR_GPS  # and GPS_RAW_INT is sent
