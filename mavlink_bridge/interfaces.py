@@ -89,7 +89,7 @@ class LogEntryLike(Protocol):
 
     @property
     def id(self) -> int:
-        """Log id, from 1."""
+        """Log id (the recorder numbers from 0)."""
         ...
 
     @property
