@@ -110,9 +110,9 @@ logger = logging.getLogger(__name__)
 #: Height above the take-off point (m) at which the nonlinear vehicle counts as airborne.
 AIRBORNE_HEIGHT_M = 0.3
 #: Climb rate of AUTO.TAKEOFF's z setpoint ramp, m/s (PX4's MPC_TKO_SPEED default is 1.5).
+TAKEOFF_SPEED_MPS = 1.0
 #: AUTO.TAKEOFF is complete within this fraction of the climb below the take-off altitude.
 TAKEOFF_DONE_FRACTION = 0.02
-TAKEOFF_SPEED_MPS = 1.0
 #: Touchdown: within this height of the ground (m) and slower than this (m/s) ...
 TOUCHDOWN_HEIGHT_M = 0.05
 TOUCHDOWN_SPEED_MPS = 0.2
