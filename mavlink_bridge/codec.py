@@ -255,7 +255,7 @@ class FrameEncoder:
             # takes the slow path too), and packing refuses floats beyond the float32 range.
             try:
                 if math.isfinite(sum(values)):  # type: ignore[arg-type]
-                    payload = plan.packer.pack(*values).rstrip(b"\0") or b"\0"
+                    payload = trim_payload(plan.packer.pack(*values))
                     return Prepared(plan.msg_id, plan.crc_extra, payload, 0)
             except (OverflowError, TypeError):
                 pass
@@ -264,7 +264,7 @@ class FrameEncoder:
                 if not -FLOAT32_MAX <= v <= FLOAT32_MAX:  # type: ignore[operator]
                     values[i] = wire_float(float(v))  # type: ignore[arg-type]
                     bad += 1
-        return Prepared(plan.msg_id, plan.crc_extra, plan.packer.pack(*values).rstrip(b"\0") or b"\0", bad)
+        return Prepared(plan.msg_id, plan.crc_extra, trim_payload(plan.packer.pack(*values)), bad)
 
     def frame(self, prepared: Prepared) -> bytes:
         """Frame a prepared message with this link's next sequence number.
@@ -284,6 +284,11 @@ class FrameEncoder:
         frame = frame_payload(prepared.msg_id, prepared.crc_extra, prepared.payload, *key)
         prepared.frame_key, prepared.frame = key, frame
         return frame
+
+
+def trim_payload(packed: bytes) -> bytes:
+    """A packed payload as MAVLink 2 sends it: trailing zero bytes trimmed, at least one byte kept."""
+    return packed.rstrip(b"\0") or b"\0"
 
 
 def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int, *,

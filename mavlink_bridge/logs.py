@@ -42,7 +42,7 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from mavlink_bridge.codec import Prepared, mav
+from mavlink_bridge.codec import Prepared, mav, trim_payload
 from mavlink_bridge.interfaces import LogData, LogEntryLike, LogSource
 
 #: LOG_DATA (and LOG_ENTRY) messages a :meth:`LogServer.pump` call may send (per link service).
@@ -70,14 +70,9 @@ _LOG_ENTRY_ID = int(mav.MAVLINK_MSG_ID_LOG_ENTRY)
 _LOG_ENTRY_CRC = int(mav.MAVLink_log_entry_message.crc_extra)
 
 
-def _payload(packed: bytes) -> bytes:
-    """A MAVLink 2 payload: trailing zero bytes trimmed, at least one byte kept."""
-    return packed.rstrip(b"\0") or b"\0"
-
-
 def log_data(log_id: int, ofs: int, chunk: bytes) -> Prepared:
     """LOG_DATA carrying ``chunk`` (≤ 90 bytes) of log ``log_id`` from byte ``ofs``."""
-    return Prepared(_LOG_DATA_ID, _LOG_DATA_CRC, _payload(_LOG_DATA.pack(ofs, log_id, len(chunk), chunk)))
+    return Prepared(_LOG_DATA_ID, _LOG_DATA_CRC, trim_payload(_LOG_DATA.pack(ofs, log_id, len(chunk), chunk)))
 
 
 def log_entry(entry: LogEntryLike | None, num_logs: int, last_log_num: int) -> Prepared:
@@ -86,7 +81,7 @@ def log_entry(entry: LogEntryLike | None, num_logs: int, last_log_num: int) -> P
         fields = (0, 0, 0, num_logs, last_log_num)
     else:
         fields = (_u32(entry.time_utc), _u32(entry.size), entry.id & 0xFFFF, num_logs, last_log_num)
-    return Prepared(_LOG_ENTRY_ID, _LOG_ENTRY_CRC, _payload(_LOG_ENTRY.pack(*fields)))
+    return Prepared(_LOG_ENTRY_ID, _LOG_ENTRY_CRC, trim_payload(_LOG_ENTRY.pack(*fields)))
 
 
 def _u32(v: int) -> int:
