@@ -311,7 +311,7 @@ class LoopRecorder:
 
 
 class FrozenLog:
-    """Log 1 as it was listed: the ULog definitions, then the rows the ring held then.
+    """Log :data:`RING_LOG_ID` as it was listed: the ULog definitions, then the rows the ring held then.
 
     Rows the ring still holds are read from it; the recorder hands over each row before
     overwriting its slot (:meth:`keep`, oldest first), so the content never changes.
