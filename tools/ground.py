@@ -427,7 +427,7 @@ class GroundLink:
 
     def set_mode(self, main: int, sub: int, what: str) -> None:
         """PX4 mode by DO_SET_MODE, confirmed by the HEARTBEAT (a lost ACK is fine if it shows the mode)."""
-        want = (main << 16) | (sub << 24)
+        want = custom_mode((main, sub))
         self.require(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, what=what,
                      done=lambda: self.t.custom_mode == want)
         self.wait(lambda: self.t.custom_mode == want, wall_timeout_s=HEARTBEAT_WAIT_S, what=f"mode {what}")
