@@ -533,8 +533,11 @@ class MavlinkBridge:
         if self._shed_report_s is None:  # a new flood: report as soon as something is dropped
             self._shed_report_s = -math.inf
             self._shed_window_s = self._now_s
-            self._shed_reported = self._tally.counts["shed"] + sum(link.stats().kernel_drops
-                                                                   for link in self.links)
+            self._shed_reported = self._tally.counts["shed"] + self._kernel_drops()
+
+    def _kernel_drops(self) -> int:
+        """Datagrams the kernel has dropped on every link so far."""
+        return sum(link.stats().kernel_drops for link in self.links)
 
     def _report_shedding(self) -> None:
         """While input is shed: one STATUSTEXT and log line at most every :data:`SHED_REPORT_S`."""
@@ -542,7 +545,7 @@ class MavlinkBridge:
         if self._now_s - self._shed_report_s < SHED_REPORT_S:
             return
         shed = self._tally.counts["shed"]
-        kernel = sum(link.stats().kernel_drops for link in self.links)
+        kernel = self._kernel_drops()
         lost = shed + kernel - self._shed_reported
         if lost == 0:
             if not any(self._shedding) and self._now_s - self._shed_window_s >= SHED_REPORT_S:
