@@ -391,9 +391,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise cli.UsageError(f"--duration must be > 0 s, got {args.duration!r}")
         try:
             out, back = (impairment_from_args(args, d) for d in Direction)
-        except ValueError as exc:
-            raise cli.UsageError(str(exc)) from None
-        try:
             proxy = LinkProxy(args.listen, args.forward, out=out, back=back, seed=args.seed)
         except ValueError as exc:
             raise cli.UsageError(str(exc)) from None
