@@ -158,14 +158,20 @@ def unwritable(path: str | Path) -> str | None:
     """
     p = Path(path)
     try:
-        if p.exists():
-            mode = stat.S_IMODE(p.stat().st_mode)
-            if not mode & 0o222 or not os.access(p, os.W_OK):
-                return f"{p}: read-only file (mode {mode:04o})"
+        if p.exists() and (reason := _read_only(p, stat.S_IMODE(p.stat().st_mode))):
+            return reason
         if not os.access(p.parent, os.W_OK | os.X_OK):
             return f"{p}: directory {p.parent} is not writable"
     except OSError as exc:
         return f"{p}: {exc.strerror or exc}"
+    return None
+
+
+def _read_only(p: Path, mode: int) -> str | None:
+    """Why the existing file ``p`` with permission bits ``mode`` is read-only (the module
+    docstring's rule: no write bit, or this process may not write it), else None."""
+    if not mode & 0o222 or not os.access(p, os.W_OK):
+        return f"{p}: read-only file (mode {mode:04o})"
     return None
 
 
@@ -211,9 +217,10 @@ def save_values(path: str | Path, values: ParamValues) -> None:
     text = format_values(values)
     tmp: str | None = None
     try:
-        mode = stat.S_IMODE(p.stat().st_mode) if p.exists() else 0o644
-        if p.exists() and (not mode & 0o222 or not os.access(p, os.W_OK)):
-            raise ConfigError(f"{p}: read-only file (mode {mode:04o}): not replaced")
+        exists = p.exists()
+        mode = stat.S_IMODE(p.stat().st_mode) if exists else 0o644
+        if exists and (reason := _read_only(p, mode)):
+            raise ConfigError(f"{reason}: not replaced")
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
