@@ -289,7 +289,7 @@ class _PeerLink:
     _counters: _Counters
 
     def peers(self) -> list[Addr]:
-        """Where ``send(data)`` goes: the default peer (``udpout``) and the recent senders."""
+        """Where ``send(data)`` goes: the default peer (``udpout``) and the learned peers."""
         peers = [self.default_peer] if self.default_peer is not None else []
         return peers + [p for p in self._peers.all() if p not in peers]
 
