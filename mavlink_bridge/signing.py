@@ -116,7 +116,8 @@ class SigningClock:
     Parameters
     ----------
     floor : int
-        Lowest timestamp to start from (the saved one plus :data:`RESTART_MARGIN`).
+        Lowest timestamp to start from (our clock after a restart: :func:`restart_floor`;
+        the reference clock: the saved reference).
     wall : callable
         Unix time, s (default :func:`time.time`).
     monotonic_ns : callable
