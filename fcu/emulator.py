@@ -88,7 +88,8 @@ class Emulator:
         firmware's airframe and the loop period.
     recorder : LoopRecorder, optional
         Records every tick (setpoint, the vehicle's true outputs, u, saturation, mode,
-        state) after the firmware's tick and before the physics step; ``fcu`` passes one.
+        state) after the firmware's tick and before the physics step; ``fcu`` passes one
+        unless ``SDLOG_RING_S`` is 0.
     """
 
     def __init__(self, firmware: Firmware, config: LoopConfig, io: GroundIO | None = None,
