@@ -543,8 +543,9 @@ def open_session(path: Path, required: Sequence[bool],
 
 
 class StateSaver:
-    """Saves a session's state beside its key file every :data:`SAVE_PERIOD_S` when it changed,
-    from a thread of its own (never in the control loop), and once more at :meth:`close`.
+    """Saves a session's state beside its key file every :data:`SAVE_PERIOD_S` when it changed
+    or our clock has run half a :data:`RESTART_MARGIN` past the last save, from a thread of
+    its own (never in the control loop), and once more at :meth:`close`.
 
     A failed save is logged (thinned) and retried at the next period; it never raises.
     """
