@@ -422,8 +422,15 @@ class GroundLink:
         """:meth:`command` that must be ACCEPTED (or ``done``, see there)."""
         result = self.command(command, *params, done=done, resend_after_heartbeat=resend_after_heartbeat)
         if result != mav.MAV_RESULT_ACCEPTED:
-            last = f" ({self.t.statustext[-1]})" if self.t.statustext else ""
-            raise GroundError(f"{what} refused: MAV_RESULT {result}{last}")
+            raise self.refused(what, result)
+
+    def refused(self, what: str, result: int) -> GroundError:
+        """The error of a command refused with MAV_RESULT ``result`` (with the latest STATUSTEXT)."""
+        return GroundError(f"{what} refused: MAV_RESULT {result}{self._last_statustext()}")
+
+    def _last_statustext(self) -> str:
+        """`` (TEXT)`` of the latest STATUSTEXT, "" if none came."""
+        return f" ({self.t.statustext[-1]})" if self.t.statustext else ""
 
     def set_mode(self, main: int, sub: int, what: str) -> None:
         """PX4 mode by DO_SET_MODE, confirmed by the HEARTBEAT (a lost ACK is fine if it shows the mode)."""
@@ -499,8 +506,7 @@ class GroundLink:
                 break
         if got is None:
             raise GroundError(f"{name} = {number:g}: no PARAM_VALUE after {attempts} tries")
-        last = f" ({self.t.statustext[-1]})" if self.t.statustext else ""
-        raise GroundError(f"{name} = {number:g} refused, still {got:g}{last}")
+        raise GroundError(f"{name} = {number:g} refused, still {got:g}{self._last_statustext()}")
 
     # ---------------------------------------------------------------- setpoints
     def send_attitude(self, roll: float, pitch: float, yaw: float) -> None:

@@ -488,8 +488,7 @@ class Session:
         try:  # refused: the disarm may be on its way in the next heartbeats
             link.wait(landing_or_landed, wall_timeout_s=LAND_CONFIRM_S, what="landed")
         except GroundError:
-            last = f" ({link.t.statustext[-1]})" if link.t.statustext else ""
-            raise GroundError(f"land refused: MAV_RESULT {result}{last}") from None
+            raise link.refused("land", result) from None
 
 
 def at_rest(samples: Sequence[tuple[float, float]], target: float, amplitude: float) -> bool:
