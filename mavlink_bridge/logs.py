@@ -110,7 +110,7 @@ class _Transfer:
     block_ofs: int = 0
 
     def chunk(self, read_ahead: int) -> bytes:
-        """The next LOG_DATA's bytes (≤ 90), and the offset moved past them."""
+        """The next LOG_DATA's bytes (≤ 90); moves the offset past them."""
         stop = min(self.end, self.ofs + LOG_DATA_LEN)
         if stop > self.block_ofs + len(self.block):
             self.block_ofs = self.ofs
