@@ -225,6 +225,14 @@ def missing_ranges(have: set[int], first: int, stop: int,
     return runs
 
 
+def _quiet_s(rtt: float) -> float:
+    """Silence after which a request's stream counts as over, s.
+
+    :data:`QUIET_RTTS` round trips of ``rtt``, within :data:`QUIET_MIN_S` .. :data:`QUIET_MAX_S`.
+    """
+    return min(max(QUIET_RTTS * rtt, QUIET_MIN_S), QUIET_MAX_S)
+
+
 def download(link: GroundLink, entry: LogEntry, start: int, stop: int, *, wall_timeout_s: float,
              progress: Callable[[str], None] | None = None) -> tuple[bytes, DownloadStats]:
     """Bytes ``[start, stop)`` of log ``entry``, complete whatever the loss.
@@ -264,7 +272,7 @@ def download(link: GroundLink, entry: LogEntry, start: int, stop: int, *, wall_t
     link.listen("LOG_DATA", on_data)
     try:
         while time.monotonic() < end:
-            quiet = min(max(QUIET_RTTS * rtt, QUIET_MIN_S), QUIET_MAX_S)
+            quiet = _quiet_s(rtt)
             # Re-sending a received chunk costs 1/rate, a request rtt + quiet: merge the
             # holes closer than what a request costs in chunks.
             gap = min(max(int(rate * (rtt + quiet)), MERGE_GAP_CHUNKS), MAX_MERGE_GAP_CHUNKS)
@@ -281,7 +289,7 @@ def download(link: GroundLink, entry: LogEntry, start: int, stop: int, *, wall_t
                                                                entry.id, ofs, count))
                 counters["requests"] += 1
                 before = counters["chunks"]
-                quiet = min(max(QUIET_RTTS * rtt, QUIET_MIN_S), QUIET_MAX_S)
+                quiet = _quiet_s(rtt)
                 while (b - 1) not in chunks:
                     link.pump(0.002)
                     now = time.monotonic()
