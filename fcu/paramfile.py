@@ -32,16 +32,15 @@ True
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import os
 import stat
-import tempfile
 from pathlib import Path
 
 import yaml
 
+from fcu.atomicfile import write_atomic
 from fcu.paramvalues import ParamValues
 from plant.errors import ConfigError
 
@@ -215,42 +214,15 @@ def save_values(path: str | Path, values: ParamValues) -> None:
     """
     p = Path(path)
     text = format_values(values)
-    tmp: str | None = None
     try:
         exists = p.exists()
         mode = stat.S_IMODE(p.stat().st_mode) if exists else 0o644
         if exists and (reason := _read_only(p, mode)):
             raise ConfigError(f"{reason}: not replaced")
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, p)
-        tmp = None
-        _fsync_dir(p.parent)
+        write_atomic(p, text.encode("utf-8"), mode)
     except OSError as exc:
         raise ConfigError(f"{p}: cannot write: {exc.strerror or exc}") from exc
-    finally:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
     logger.info("%s: saved %d parameters", p, len(values.values))
-
-
-def _fsync_dir(directory: Path) -> None:
-    """Make a rename durable (POSIX); a no-op where directories cannot be opened."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 __all__ = ["check_path", "format_values", "load_values", "save_values", "unwritable"]

@@ -48,10 +48,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
-import stat
 import struct
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -59,10 +56,13 @@ from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 
+from fcu.atomicfile import write_atomic
 from plant.errors import ConfigError
 
 logger = logging.getLogger(__name__)
 
+#: Permission bits of the key file and the state file: the owner's only (read, write).
+_SECRET_MODE = 0o600
 #: Bytes in a secret key.
 KEY_LEN = 32
 #: The incompat flag of a signed frame.
@@ -441,24 +441,6 @@ def _is_hex(text: bytes) -> bool:
     return bool(text) and all(c in b"0123456789abcdefABCDEF" for c in text)
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file, fsync, rename (mode 0600)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, stat.S_IRUSR | stat.S_IWUSR)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 class KeyStore:
     """The key file and the signing state saved beside it (``FILE.state``, JSON).
 
@@ -499,7 +481,7 @@ class KeyStore:
     def save_key(self, key: bytes | None) -> None:
         """Write ``key`` (None: 32 zero bytes, no key) to the key file. Raises ConfigError."""
         try:
-            _write_atomic(self.path, key if key is not None else bytes(KEY_LEN))
+            write_atomic(self.path, key if key is not None else bytes(KEY_LEN), _SECRET_MODE)
         except OSError as exc:
             raise ConfigError(f"cannot write {self.path}: {exc.strerror or exc}") from None
 
@@ -507,7 +489,7 @@ class KeyStore:
         """Write ``state`` beside the key file. Raises OSError."""
         streams = sorted([*k, ts] for k, ts in state.streams.items())
         text = json.dumps({"timestamp": state.timestamp, "reference": state.reference, "streams": streams})
-        _write_atomic(self.state_path, text.encode())
+        write_atomic(self.state_path, text.encode(), _SECRET_MODE)
 
 
 def restart_floor(state: SigningState, wall: int) -> int:
