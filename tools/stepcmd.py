@@ -427,8 +427,8 @@ class Session:
         if record is not None:
             result = grade_record(axis, law_label, amplitude, before[i], after[i], record, record.t_s[0],
                                   duration_s, spec)
-            return dataclasses.replace(result, telemetry_gaps=gaps)
-        result = grade(axis, law_label, amplitude, t_step, before[i], recorder.samples, duration_s, spec)
+        else:
+            result = grade(axis, law_label, amplitude, t_step, before[i], recorder.samples, duration_s, spec)
         return dataclasses.replace(result, telemetry_gaps=gaps)
 
     def _fetch_record(self, since_s: float, until_s: float) -> LoopRecord | None:
