@@ -15,15 +15,24 @@ class FlightMode(Enum):
     STABILIZED = (7, 0)
     """Hold the current attitude and altitude setpoints (no position control)."""
     ALTCTL = (2, 0)
-    """As STABILIZED here (no stick input): hold attitude and altitude setpoints."""
+    """Sticks: roll/pitch stick → tilt (up to ``MPC_MAN_TILT_MAX``), throttle → climb rate,
+    yaw stick → yaw rate; altitude held with the throttle centred. No stick input: hold."""
+    POSCTL = (3, 0)
+    """Sticks → horizontal velocity (up to ``MPC_VEL_MANUAL``), climb rate and yaw rate;
+    position held with the sticks centred (nonlinear plant)."""
     OFFBOARD = (6, 0)
-    """Setpoints from SET_ATTITUDE_TARGET and the z of SET_POSITION_TARGET_LOCAL_NED."""
+    """Setpoints from SET_ATTITUDE_TARGET (attitude or rates, thrust) and
+    SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT (position, velocity, yaw)."""
     AUTO_TAKEOFF = (4, 2)
     """Climb to ``MIS_TAKEOFF_ALT`` above the take-off point, then HOLD."""
     AUTO_LOITER = (4, 3)
-    """HOLD: level attitude, current yaw and altitude."""
+    """HOLD: brake and hold position, yaw and altitude."""
+    AUTO_MISSION = (4, 4)
+    """Fly the uploaded mission; HOLD at its end."""
+    AUTO_RTL = (4, 5)
+    """Return to launch: climb to ``RTL_RETURN_ALT``, fly home, land."""
     AUTO_LAND = (4, 6)
-    """Descend at ``MPC_LAND_SPEED``; disarm on touchdown."""
+    """Descend at ``MPC_LAND_SPEED`` holding position; disarm on touchdown."""
 
     @property
     def custom_mode(self) -> int:
