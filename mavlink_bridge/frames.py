@@ -142,3 +142,43 @@ def global_from_local(north_m: float, east_m: float, up_m: float,
     coslat = max(math.cos(math.radians(lat0)), 1e-9)
     lon = lon0 + math.degrees(east_m / (EARTH_RADIUS_M * coslat))
     return (lat, lon, alt0 + up_m)
+
+
+def local_from_global(lat_deg: float, lon_deg: float, alt_m: float,
+                      home: tuple[float, float, float]) -> Triple:
+    """(lat deg, lon deg, alt m AMSL) → local (north m, east m, up m) about ``home``.
+
+    The inverse of :func:`global_from_local` (the same flat-earth approximation about
+    ``home = (lat_deg, lon_deg, alt_m)``): north = R dlat, east = R cos(lat_home) dlon,
+    up = alt − alt_home. The longitude difference is wrapped to [−180°, 180°), so a
+    point just across the antimeridian is near, not a world away.
+
+    Examples
+    --------
+    >>> home = (47.397742, 8.545594, 488.0)
+    >>> n, e, u = local_from_global(*global_from_local(10.0, -20.0, 5.0, home), home)
+    >>> round(n, 6), round(e, 6), round(u, 6)
+    (10.0, -20.0, 5.0)
+    """
+    lat0, lon0, alt0 = home
+    north = math.radians(lat_deg - lat0) * EARTH_RADIUS_M
+    dlon = (lon_deg - lon0 + 180.0) % 360.0 - 180.0
+    coslat = max(math.cos(math.radians(lat0)), 1e-9)
+    east = math.radians(dlon) * EARTH_RADIUS_M * coslat
+    return (north, east, alt_m - alt0)
+
+
+def north_east_from_heading(forward: float, right: float, yaw_frd_rad: float) -> tuple[float, float]:
+    """A horizontal vector along the heading (forward, right) → (north, east).
+
+    MAVLink's BODY_NED / BODY_OFFSET_NED frames: rotated about the vertical by the FRD
+    yaw (clockwise from north, rad) only, so a level forward offset stays level whatever
+    the vehicle's roll and pitch.
+
+    Examples
+    --------
+    >>> [round(c, 9) for c in north_east_from_heading(1.0, 0.0, math.pi / 2)]  # facing east
+    [0.0, 1.0]
+    """
+    c, s = math.cos(yaw_frd_rad), math.sin(yaw_frd_rad)
+    return (c * forward - s * right, s * forward + c * right)
