@@ -1,0 +1,289 @@
+"""What the MAVSDK flight tests share: a faster-than-real-time emulator, a flight recorder, PX4's limits.
+
+The emulator runs at :data:`SPEEDUP` simulated seconds per wall second. MAVSDK's own
+clocks are wall clocks: it resends the last offboard setpoint at 20 Hz and its GCS
+HEARTBEAT at 1 Hz, so at ``--speedup 5`` the vehicle sees a setpoint every 0.25 s and a
+heartbeat every 5 s of its time, inside ``COM_OF_LOSS_T`` (1 s) and ``COM_DL_LOSS_T``
+(10 s). Manual-control input is not resent by MAVSDK: the tests send it themselves
+(:data:`STICK_PERIOD_S`) often enough for ``COM_RC_LOSS_T``. Every wait in a flow is
+given in simulated seconds and converted with :func:`wall`.
+
+:class:`Recorder` subscribes to LOCAL_POSITION_NED (MAVSDK ``position_velocity_ned``),
+the flight mode, the armed state and STATUSTEXT for a whole flow, so that assertions read
+the path the vehicle flew, not one sample of it, and a failure message can quote what
+the vehicle said.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from collections.abc import AsyncGenerator, Callable, Coroutine, Sequence
+from contextlib import aclosing
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import pytest
+
+pytest.importorskip("mavsdk", minversion="4", reason="MAVSDK 4.x (PyPI 'mavsdk>=4') is not installed")
+
+from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
+
+from tests.clients.conftest import EmulatorProcess, StartEmulator
+from tests.clients.test_mavsdk import Drone
+
+#: Simulated seconds per wall second of the flight tests' emulator.
+SPEEDUP = 5.0
+#: Wall period of the manual-control input the tests send (10 Hz of simulated time).
+STICK_PERIOD_S = 0.02
+T = TypeVar("T")
+
+
+def wall(sim_s: float) -> float:
+    """Wall seconds for ``sim_s`` simulated seconds at :data:`SPEEDUP`."""
+    return sim_s / SPEEDUP
+
+
+async def sim_sleep(sim_s: float) -> None:
+    """Sleep ``sim_s`` simulated seconds (as the examples' ``asyncio.sleep``)."""
+    await asyncio.sleep(wall(sim_s))
+
+
+def start_flight_emulator(emulator: StartEmulator, *extra: str) -> EmulatorProcess:
+    """The nonlinear plant at :data:`SPEEDUP` with one link."""
+    return emulator("nonlinear", 1, "--speedup", f"{SPEEDUP:g}", *extra)
+
+
+def run_flow(scenario: Coroutine[Any, Any, None], sim_s: float, overhead_s: float = 25.0) -> None:
+    """Run one flow bounded by ``sim_s`` simulated seconds plus ``overhead_s`` wall (connection, params)."""
+    asyncio.run(asyncio.wait_for(scenario, wall(sim_s) + overhead_s))
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One LOCAL_POSITION_NED as MAVSDK reports it, with the wall time it arrived.
+
+    ``n_m, e_m, d_m``: position about home (m, NED); ``vn, ve, vd``: velocity (m/s, NED).
+    """
+
+    t_wall: float
+    n_m: float
+    e_m: float
+    d_m: float
+    vn: float
+    ve: float
+    vd: float
+
+    @property
+    def alt_m(self) -> float:
+        """Height above home, m up."""
+        return -self.d_m
+
+    @property
+    def speed_xy(self) -> float:
+        """Horizontal speed, m/s."""
+        return math.hypot(self.vn, self.ve)
+
+    def dist_xy(self, n_m: float, e_m: float) -> float:
+        """Horizontal distance to (``n_m``, ``e_m``), m."""
+        return math.hypot(self.n_m - n_m, self.e_m - e_m)
+
+    def show(self) -> str:
+        return (f"N {self.n_m:.2f} E {self.e_m:.2f} alt {self.alt_m:.2f} m, "
+                f"v ({self.vn:.2f}, {self.ve:.2f}, {self.vd:.2f}) m/s")
+
+
+class Recorder:
+    """Every position/velocity sample, flight mode, armed state and STATUSTEXT of a flow."""
+
+    def __init__(self, drone: Drone) -> None:
+        self.drone = drone
+        self.samples: list[Sample] = []
+        self.modes: list[tuple[float, FlightMode]] = []
+        self.armed: list[tuple[float, bool]] = []
+        self.texts: list[str] = []
+        self._tasks: list[asyncio.Task[None]] = []
+
+    async def __aenter__(self) -> Recorder:
+        t = self.drone.telemetry
+
+        def sample(pv: Any) -> Sample:
+            p, v = pv.position, pv.velocity
+            return Sample(time.monotonic(), p.north_m, p.east_m, p.down_m,
+                          v.north_m_s, v.east_m_s, v.down_m_s)
+
+        self._tasks = [
+            asyncio.create_task(self._record(t.subscribe_position_velocity_ned(), self.samples, sample)),
+            asyncio.create_task(self._record(t.subscribe_flight_mode(), self.modes,
+                                             lambda m: (time.monotonic(), m), changes_only=True)),
+            asyncio.create_task(self._record(t.subscribe_armed(), self.armed,
+                                             lambda a: (time.monotonic(), bool(a)), changes_only=True)),
+            asyncio.create_task(self._record(t.subscribe_status_text(), self.texts,
+                                             lambda s: f"{s.type.name}: {s.text}")),
+        ]
+        await self.wait(lambda s: True, 5.0 * SPEEDUP, "a first LOCAL_POSITION_NED")
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+
+    @staticmethod
+    async def _record(updates: AsyncGenerator[Any, None], into: list[Any], convert: Callable[[Any], Any],
+                      changes_only: bool = False) -> None:
+        async with aclosing(updates) as gen:
+            async for value in gen:
+                item = convert(value)
+                if not changes_only or not into or into[-1][1] != item[1]:
+                    into.append(item)
+
+    # ------------------------------------------------------------------ reading
+    @property
+    def last(self) -> Sample:
+        return self.samples[-1]
+
+    @property
+    def mode(self) -> FlightMode | None:
+        return self.modes[-1][1] if self.modes else None
+
+    def since(self, t_wall: float) -> list[Sample]:
+        """The samples that arrived at or after ``t_wall`` (``time.monotonic()``)."""
+        return [s for s in self.samples if s.t_wall >= t_wall]
+
+    def context(self) -> str:
+        """The last sample, the modes flown and the vehicle's last messages, for failure messages."""
+        modes = " > ".join(m.name for _, m in self.modes[-8:])
+        texts = " | ".join(self.texts[-8:])
+        last = self.last.show() if self.samples else "no sample"
+        return f"[last {last}; modes {modes}; STATUSTEXT {texts or 'none'}]"
+
+    # ------------------------------------------------------------------ waiting
+    async def wait(self, ok: Callable[[Sample], bool], timeout_sim_s: float, what: str) -> Sample:
+        """The first new sample (from now on) for which ``ok`` holds, within ``timeout_sim_s`` simulated."""
+        start = len(self.samples)
+        deadline = time.monotonic() + wall(timeout_sim_s)
+        while time.monotonic() < deadline:
+            for s in self.samples[start:]:
+                if ok(s):
+                    return s
+            start = len(self.samples)
+            await asyncio.sleep(0.01)
+        pytest.fail(f"vehicle: no {what} within {timeout_sim_s:g} s simulated {self.context()}")
+
+    async def wait_mode(self, mode: FlightMode, timeout_sim_s: float, what: str = "") -> float:
+        """Wall time at which the flight mode became ``mode`` (now if it already is)."""
+        deadline = time.monotonic() + wall(timeout_sim_s)
+        while time.monotonic() < deadline:
+            if self.mode == mode:
+                return self.modes[-1][0]
+            await asyncio.sleep(0.01)
+        pytest.fail(f"vehicle: not in {mode.name} {what} within {timeout_sim_s:g} s simulated "
+                    f"{self.context()}")
+
+    async def wait_disarmed(self, timeout_sim_s: float, what: str) -> Sample:
+        """The sample when the vehicle reported itself disarmed (after having been armed)."""
+        deadline = time.monotonic() + wall(timeout_sim_s)
+        while time.monotonic() < deadline:
+            if self.armed and not self.armed[-1][1] and any(a for _, a in self.armed):
+                t_off = self.armed[-1][0]
+                before = [s for s in self.samples if s.t_wall <= t_off]
+                return before[-1] if before else self.last
+            await asyncio.sleep(0.01)
+        pytest.fail(f"vehicle: not disarmed {what} within {timeout_sim_s:g} s simulated {self.context()}")
+
+    async def settle(self, n_m: float, e_m: float, alt_m: float, tol_m: float, timeout_sim_s: float,
+                     what: str) -> Sample:
+        """The first sample within ``tol_m`` (3-D) of a point and slower than 0.2 m/s."""
+        def there(s: Sample) -> bool:
+            return (math.dist((s.n_m, s.e_m, s.alt_m), (n_m, e_m, alt_m)) <= tol_m
+                    and math.hypot(s.speed_xy, s.vd) < 0.2)
+
+        return await self.wait(there, timeout_sim_s, f"{what}: within {tol_m} m of N {n_m:g} E {e_m:g} "
+                                                     f"alt {alt_m:g} and still")
+
+
+# ---------------------------------------------------------------------- parameters
+async def read_params(drone: Drone, names: Sequence[str]) -> dict[str, float]:
+    """The vehicle's values of ``names`` (floats or ints, from one parameter download); a
+    missing one fails the test by name (a single get would wait out MAVSDK's retries)."""
+    every = await drone.param.get_all_params()
+    known = {p.name: float(p.value) for p in (*every.int_params, *every.float_params)}
+    missing = [n for n in names if n not in known]
+    if missing:
+        pytest.fail(f"vehicle has no parameter {', '.join(missing)}")
+    return {n: known[n] for n in names}
+
+
+# ---------------------------------------------------------------------- common steps
+async def wait_ready(drone: Drone) -> None:
+    """What every example waits for before arming: a global position and a home position."""
+    async def healthy() -> None:
+        async with aclosing(drone.telemetry.subscribe_health()) as gen:
+            async for h in gen:
+                if h.is_global_position_ok and h.is_home_position_ok:
+                    return
+
+    async def on_ground() -> None:
+        async with aclosing(drone.telemetry.subscribe_landed_state()) as gen:
+            async for state in gen:
+                if state == LandedState.ON_GROUND:
+                    return
+
+    for wait, what in ((healthy, "health with global and home position ok"), (on_ground, "ON_GROUND")):
+        try:
+            await asyncio.wait_for(wait(), 10.0)
+        except TimeoutError:
+            pytest.fail(f"MAVSDK: no {what} within 10 s")
+
+
+async def arm(drone: Drone, rec: Recorder) -> None:
+    await drone.action.arm()
+    deadline = time.monotonic() + 5.0
+    while not (rec.armed and rec.armed[-1][1]):
+        assert time.monotonic() < deadline, f"not armed 5 s after action.arm {rec.context()}"
+        await asyncio.sleep(0.01)
+
+
+async def take_off(drone: Drone, rec: Recorder, alt_m: float, speed_mps: float = 1.0) -> Sample:
+    """``MIS_TAKEOFF_ALT`` = ``alt_m``, arm, ``action.takeoff`` and wait for HOLD; the sample there."""
+    await drone.action.set_takeoff_altitude(alt_m)
+    await arm(drone, rec)
+    await drone.action.takeoff()
+    await rec.wait_mode(FlightMode.TAKEOFF, 2.0 * SPEEDUP, "after action.takeoff")
+    await rec.wait_mode(FlightMode.HOLD, alt_m / speed_mps * 2.0 + 10.0, "after the takeoff")
+    return rec.last
+
+
+def max_speeds(samples: Sequence[Sample]) -> tuple[float, float, float]:
+    """Fastest horizontal, upward and downward speed of ``samples``, m/s."""
+    return (max(s.speed_xy for s in samples), max(-s.vd for s in samples), max(s.vd for s in samples))
+
+
+def assert_within_limits(samples: Sequence[Sample], limits: dict[str, float], rec: Recorder,
+                         margin: float = 0.1) -> None:
+    """No sample faster than ``MPC_XY_VEL_MAX``, ``MPC_Z_VEL_MAX_UP``, ``MPC_Z_VEL_MAX_DN`` (+ ``margin``)."""
+    xy, up, down = max_speeds(samples)
+    for name, speed in (("MPC_XY_VEL_MAX", xy), ("MPC_Z_VEL_MAX_UP", up), ("MPC_Z_VEL_MAX_DN", down)):
+        limit = limits[name]
+        assert speed <= limit * (1.0 + margin), (
+            f"flew at {speed:.2f} m/s, above {name} {limit:g} m/s (+{margin:.0%}) {rec.context()}")
+
+
+__all__ = [
+    "SPEEDUP",
+    "STICK_PERIOD_S",
+    "Recorder",
+    "Sample",
+    "arm",
+    "assert_within_limits",
+    "max_speeds",
+    "read_params",
+    "run_flow",
+    "sim_sleep",
+    "start_flight_emulator",
+    "take_off",
+    "wait_ready",
+    "wall",
+]

@@ -1,0 +1,558 @@
+"""The official MAVSDK-Python examples' flows, flown by MAVSDK 4.x against the nonlinear plant.
+
+One test per example (``examples/telemetry.py``, ``offboard_attitude.py``,
+``offboard_position_ned.py``, ``offboard_velocity_ned.py``, ``takeoff_and_land.py``,
+``goto.py``, ``manual_control.py``) and per PX4 behaviour a user of them relies on
+(``action.return_to_launch``, HOLD braking after offboard, LAND where commanded). Each
+runs the example's calls in its order, with its setpoints and (simulated) durations,
+and then asserts from the vehicle's telemetry what the vehicle did: where it went, how
+fast, in which mode, and that it landed and disarmed. PX4's limits are read from the
+vehicle's own parameters (``MPC_XY_VEL_MAX``, ``MPC_Z_VEL_MAX_UP``/``DN``,
+``MPC_ACC_HOR``, ``MIS_TAKEOFF_ALT``, ``COM_RC_LOSS_T``, ``NAV_RCL_ACT``,
+``RTL_RETURN_ALT``), so a changed default moves the bound with it.
+
+The emulator runs at :data:`~tests.clients.mavsdk_flight.SPEEDUP` (see
+:mod:`tests.clients.mavsdk_flight` for why MAVSDK tolerates it); every duration below is
+simulated seconds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from collections.abc import Callable
+from contextlib import suppress
+from typing import Any
+
+import pytest
+
+pytest.importorskip("mavsdk", minversion="4", reason="MAVSDK 4.x (PyPI 'mavsdk>=4') is not installed")
+
+from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
+from mavsdk.asyncio.plugins.offboard import Attitude, PositionNedYaw, VelocityNedYaw
+from mavsdk.asyncio.plugins.telemetry import FixType, FlightMode, LandedState
+
+from tests.clients.conftest import StartEmulator
+from tests.clients.mavsdk_flight import (
+    SPEEDUP,
+    STICK_PERIOD_S,
+    Recorder,
+    Sample,
+    arm,
+    assert_within_limits,
+    max_speeds,
+    read_params,
+    run_flow,
+    sim_sleep,
+    start_flight_emulator,
+    take_off,
+    wait_ready,
+    wall,
+)
+from tests.clients.test_mavsdk import Drone, collect, connect, first
+
+#: The emulator's default home (``fcu --home``), deg and m AMSL, and the radius its
+#: flat-earth conversion uses (WGS-84 equatorial), m.
+HOME_LAT, HOME_LON, HOME_ALT = 47.397742, 8.545594, 488.0
+EARTH_RADIUS_M = 6378137.0
+#: Normalised rotor speed (the attitude target's thrust) that hovers the nonlinear plant.
+HOVER_THRUST = 0.53
+SPEED_LIMITS = ("MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN")
+
+
+def local_from_global(lat_deg: float, lon_deg: float) -> tuple[float, float]:
+    """North and east of home (m) of a latitude/longitude, flat earth about home."""
+    north = math.radians(lat_deg - HOME_LAT) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - HOME_LON) * EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT))
+    return north, east
+
+
+async def heading_deg(drone: Drone) -> float:
+    euler = await first(drone.telemetry.subscribe_attitude_euler(), lambda e: math.isfinite(e.yaw_deg),
+                        2.0, "attitude_euler")
+    return float(euler.yaw_deg)
+
+
+def angle_diff_deg(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def mean_velocity(samples: list[Sample]) -> tuple[float, float, float]:
+    n = max(len(samples), 1)
+    return (sum(s.vn for s in samples) / n, sum(s.ve for s in samples) / n, sum(s.vd for s in samples) / n)
+
+
+# ============================================================== examples/telemetry.py
+def test_telemetry_example_battery_gps_in_air_position_home_health(emulator: StartEmulator) -> None:
+    """What ``telemetry.py`` prints (battery, gps_info, in_air, position) and what the other
+    examples wait for before arming (health with global and home position ok, home)."""
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone:
+            await wait_ready(drone)
+            battery = await first(drone.telemetry.subscribe_battery(),
+                                  lambda b: math.isfinite(b.remaining_percent), 5.0, "battery")
+            assert 0.0 < battery.remaining_percent <= 100.0 and battery.voltage_v > 10.0
+            gps = await first(drone.telemetry.subscribe_gps_info(), lambda g: g.fix_type == FixType.FIX_3D,
+                              5.0, "gps_info with a 3-D fix")
+            assert gps.num_satellites > 5
+            assert await first(drone.telemetry.subscribe_in_air(), lambda a: True, 5.0, "in_air") is False
+            pos = await first(drone.telemetry.subscribe_position(), lambda p: math.isfinite(p.latitude_deg),
+                              5.0, "position")
+            assert (pos.latitude_deg, pos.longitude_deg) == pytest.approx((HOME_LAT, HOME_LON), abs=1e-6)
+            assert pos.relative_altitude_m == pytest.approx(0.0, abs=0.05)
+            assert pos.absolute_altitude_m == pytest.approx(HOME_ALT, abs=0.05)
+            home = await first(drone.telemetry.subscribe_home(), lambda h: math.isfinite(h.latitude_deg),
+                               5.0, "home")
+            assert (home.latitude_deg, home.longitude_deg) == pytest.approx((HOME_LAT, HOME_LON), abs=1e-6)
+            assert home.absolute_altitude_m == pytest.approx(HOME_ALT, abs=0.01)
+
+    run_flow(scenario(), 0.0)
+    emu.assert_healthy()
+
+
+# ====================================================== examples/offboard_attitude.py
+def test_offboard_attitude_example_climbs_and_tilts(emulator: StartEmulator) -> None:
+    """Roll ±30° and 0° at 60 % thrust for 2 s each from the ground: the thrust lifts the
+    vehicle (60 % rotor speed is above hover, about 53 %) and the roll follows the target."""
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            await wait_ready(drone)
+            await arm(drone, rec)
+            await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.0))
+            await drone.offboard.start()
+            await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
+            ground = rec.last
+            rolls: dict[float, list[float]] = {}
+            for roll in (30.0, -30.0, 0.0):
+                await drone.offboard.set_attitude(Attitude(roll, 0.0, 0.0, 0.6))
+                euler = await collect(drone.telemetry.subscribe_attitude_euler(), wall(2.0))
+                rolls[roll] = [e.roll_deg for e in euler]
+            top = rec.last
+            await drone.offboard.stop()
+            await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
+
+            for roll, seen in rolls.items():
+                assert seen, f"no attitude during the {roll:g}° phase"
+                closest = min(abs(r - roll) for r in seen)
+                assert closest < 3.0, (f"roll never came within 3° of {roll:g}° in 2 s (seen "
+                                       f"{min(seen):.1f}..{max(seen):.1f}°) {rec.context()}")
+            assert top.alt_m > ground.alt_m + 2.0 and top.vd < -1.0, (
+                f"60 % thrust did not climb: {ground.alt_m:.2f} m → {top.alt_m:.2f} m, "
+                f"climb {-top.vd:.2f} m/s after 6 s {rec.context()}")
+
+    run_flow(scenario(), 15.0)
+    emu.assert_healthy()
+
+
+# ==================================================== examples/offboard_position_ned.py
+#: The example's legs: (north, east, down, yaw_deg) held for so many seconds.
+POSITION_LEGS: tuple[tuple[tuple[float, float, float, float], float], ...] = (
+    ((0.0, 0.0, -5.0, 0.0), 10.0),
+    ((5.0, 0.0, -5.0, 90.0), 10.0),
+    ((5.0, 10.0, -5.0, 90.0), 15.0),
+    ((0.0, 10.0, 0.0, 180.0), 10.0),
+)
+#: How far the vehicle may rise above the 5 m altitude step, m.
+ALT_OVERSHOOT_M = 0.25
+
+
+def test_offboard_position_ned_example_reaches_each_point_within_limits(emulator: StartEmulator) -> None:
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            limits = await read_params(drone, SPEED_LIMITS)
+            await wait_ready(drone)
+            await arm(drone, rec)
+            await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
+            await drone.offboard.start()
+            await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
+            t_start = time.monotonic()
+            for i, ((n, e, d, yaw), hold_s) in enumerate(POSITION_LEGS):
+                t_leg = time.monotonic()
+                await drone.offboard.set_position_ned(PositionNedYaw(n, e, d, yaw))
+                await sim_sleep(hold_s)
+                s = rec.last
+                miss = math.dist((s.n_m, s.e_m, s.d_m), (n, e, d))
+                assert miss <= 0.5, (f"leg {i}: {miss:.2f} m from N {n:g} E {e:g} D {d:g} after {hold_s:g} s "
+                                     f"{rec.context()}")
+                heading = await heading_deg(drone)
+                assert angle_diff_deg(heading, yaw) < 5.0, f"leg {i}: heading {heading:.1f}°, target {yaw:g}°"
+                if i == 0:
+                    peak = max(x.alt_m for x in rec.since(t_leg))
+                    assert peak <= 5.0 + ALT_OVERSHOOT_M, (
+                        f"the 5 m altitude step overshot to {peak:.2f} m (> {ALT_OVERSHOOT_M} m over) "
+                        f"{rec.context()}")
+            assert_within_limits(rec.since(t_start), limits, rec)
+            await drone.offboard.stop()
+
+    run_flow(scenario(), sum(h for _, h in POSITION_LEGS) + 5.0)
+    emu.assert_healthy()
+
+
+# ==================================================== examples/offboard_velocity_ned.py
+#: The example's legs: (v north, v east, v down, yaw_deg) held for so many seconds.
+VELOCITY_LEGS: tuple[tuple[tuple[float, float, float, float], float], ...] = (
+    ((0.0, 0.0, -2.0, 0.0), 4.0),
+    ((2.0, 0.0, 0.0, 90.0), 4.0),
+    ((-2.0, 0.0, 0.0, 270.0), 4.0),
+    ((0.0, -2.0, 0.0, 90.0), 4.0),
+    ((0.0, 2.0, 0.0, 90.0), 4.0),
+    ((0.0, 0.0, 0.0, 180.0), 2.0),
+    ((0.0, 0.0, 1.0, 0.0), 4.0),
+)
+#: |velocity − setpoint| allowed over the last half second of a leg, m/s.
+VELOCITY_TOL_MPS = 0.3
+
+
+def test_offboard_velocity_ned_example_tracks_each_velocity_within_limits(emulator: StartEmulator) -> None:
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            limits = await read_params(drone, SPEED_LIMITS)
+            await wait_ready(drone)
+            await arm(drone, rec)
+            await drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+            await drone.offboard.start()
+            await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
+            t_start = time.monotonic()
+            for i, ((vn, ve, vd, yaw), hold_s) in enumerate(VELOCITY_LEGS):
+                await drone.offboard.set_velocity_ned(VelocityNedYaw(vn, ve, vd, yaw))
+                await sim_sleep(hold_s - 0.5)
+                t_tail = time.monotonic()
+                await sim_sleep(0.5)
+                got = mean_velocity(rec.since(t_tail))
+                err = math.dist(got, (vn, ve, vd))
+                assert err <= VELOCITY_TOL_MPS, (
+                    f"leg {i}: velocity ({got[0]:.2f}, {got[1]:.2f}, {got[2]:.2f}) m/s NED after "
+                    f"{hold_s:g} s, setpoint ({vn:g}, {ve:g}, {vd:g}) {rec.context()}")
+                if hold_s >= 4.0:
+                    heading = await heading_deg(drone)
+                    assert angle_diff_deg(heading, yaw) < 5.0, f"leg {i}: heading {heading:.1f}° for {yaw:g}°"
+                assert rec.mode == FlightMode.OFFBOARD, f"leg {i}: left OFFBOARD {rec.context()}"
+            assert_within_limits(rec.since(t_start), limits, rec)
+            await drone.offboard.stop()
+
+    run_flow(scenario(), sum(h for _, h in VELOCITY_LEGS) + 5.0)
+    emu.assert_healthy()
+
+
+# ======================================================== examples/takeoff_and_land.py
+TAKEOFF_ALT_M = 10.0
+
+
+def test_takeoff_and_land_example_reaches_takeoff_altitude_then_lands_and_disarms(
+        emulator: StartEmulator) -> None:
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            await drone.action.set_takeoff_altitude(TAKEOFF_ALT_M)
+            params = await read_params(drone, ("MIS_TAKEOFF_ALT", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN"))
+            alt = params["MIS_TAKEOFF_ALT"]
+            assert alt == pytest.approx(TAKEOFF_ALT_M)
+            await wait_ready(drone)
+            await arm(drone, rec)
+            t_start = time.monotonic()
+            await drone.action.takeoff()
+            await rec.wait_mode(FlightMode.TAKEOFF, 2.0, "after action.takeoff")
+            t_done = await rec.wait_mode(FlightMode.HOLD, alt / 0.5 + 5.0, "after the takeoff")
+            done = [s for s in rec.samples if s.t_wall <= t_done][-1]
+            assert abs(done.alt_m - alt) <= 0.02 * alt, (
+                f"takeoff reported complete at {done.alt_m:.2f} m, MIS_TAKEOFF_ALT {alt:g} m (2 % is "
+                f"{0.02 * alt:.2f} m) {rec.context()}")
+            t_hold = time.monotonic()
+            await sim_sleep(5.0)  # the example sleeps 10 s after takeoff(): the rest is the climb
+            held = rec.since(t_hold)
+            worst = max(abs(s.alt_m - alt) for s in held)
+            assert worst <= 0.02 * alt, f"HOLD after takeoff left {alt:g} m by {worst:.2f} m {rec.context()}"
+            await drone.action.land()
+            await rec.wait_mode(FlightMode.LAND, 2.0, "after action.land")
+            touchdown = await rec.wait_disarmed(alt / 0.5 + 10.0, "after action.land")
+            landed = await first(drone.telemetry.subscribe_landed_state(),
+                                 lambda s: s == LandedState.ON_GROUND, 2.0, "landed state ON_GROUND")
+            assert landed == LandedState.ON_GROUND
+            assert touchdown.alt_m == pytest.approx(0.0, abs=0.1)
+            miss = touchdown.dist_xy(0.0, 0.0)
+            assert miss <= 1.0, f"landed {miss:.2f} m from the takeoff point {rec.context()}"
+            flight = rec.since(t_start)
+            _, up, down = max_speeds(flight)
+            assert up <= params["MPC_Z_VEL_MAX_UP"] * 1.1 and down <= params["MPC_Z_VEL_MAX_DN"] * 1.1, (
+                f"climbed at {up:.2f}, descended at {down:.2f} m/s {rec.context()}")
+
+    run_flow(scenario(), TAKEOFF_ALT_M / 0.5 * 2 + 30.0)
+    emu.assert_healthy()
+
+
+# =================================================================== examples/goto.py
+#: goto.py's target and height above home.
+GOTO_LAT, GOTO_LON, GOTO_HEIGHT_M = 47.397606, 8.543060, 20.0
+#: "Arrived": this close (m, horizontal and vertical) and slower than 0.2 m/s.
+GOTO_TOL_M = 2.0
+
+
+def test_goto_example_arrives_and_holds(emulator: StartEmulator) -> None:
+    emu = start_flight_emulator(emulator)
+    n_goal, e_goal = local_from_global(GOTO_LAT, GOTO_LON)
+    distance = math.hypot(n_goal, e_goal)  # about 191 m west-south-west
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            limits = await read_params(drone, SPEED_LIMITS)
+            await wait_ready(drone)
+            home = await first(drone.telemetry.subscribe_home(),
+                               lambda h: math.isfinite(h.absolute_altitude_m), 5.0, "home")
+            await arm(drone, rec)
+            await drone.action.takeoff()
+            await sim_sleep(1.0)
+            t_go = time.monotonic()
+            goal_amsl = home.absolute_altitude_m + GOTO_HEIGHT_M  # goto_location takes AMSL
+            await drone.action.goto_location(GOTO_LAT, GOTO_LON, goal_amsl, 0.0)
+            # At 2 m/s (slower than any PX4 cruise speed) plus the climb: a generous but finite bound.
+            there = await rec.settle(n_goal, e_goal, GOTO_HEIGHT_M, GOTO_TOL_M, distance / 2.0 + 20.0,
+                                     "goto_location")
+            assert rec.mode == FlightMode.HOLD, f"goto did not fly in HOLD {rec.context()}"
+            t_there = time.monotonic()
+            await sim_sleep(5.0)
+            drift = max(s.dist_xy(there.n_m, there.e_m) for s in rec.since(t_there))
+            assert drift <= 0.5 and abs(rec.last.alt_m - GOTO_HEIGHT_M) <= GOTO_TOL_M, (
+                f"did not hold at the goto point: drifted {drift:.2f} m in 5 s {rec.context()}")
+            assert_within_limits(rec.since(t_go), limits, rec)
+
+    run_flow(scenario(), distance / 2.0 + 40.0)
+    emu.assert_healthy()
+
+
+# ========================================================= examples/manual_control.py
+class Sticks:
+    """Streams MANUAL_CONTROL through MAVSDK's plugin every :data:`STICK_PERIOD_S` until stopped.
+
+    ``(x, y, z, r)`` as MAVSDK takes them: x pitch (forward +), y roll (right +), z throttle
+    0..1 (0.5 centre), r yaw.
+    """
+
+    def __init__(self, plugin: ManualControlAsync) -> None:
+        self.plugin = plugin
+        self.value = (0.0, 0.0, 0.5, 0.0)
+        self.last_sent = 0.0
+        self._task: asyncio.Task[None] | None = None
+
+    async def _send(self) -> None:
+        while True:
+            await self.plugin.set_manual_control_input(*self.value)
+            self.last_sent = time.monotonic()
+            await asyncio.sleep(STICK_PERIOD_S)
+
+    def start(self) -> None:
+        self._task = asyncio.create_task(self._send())
+
+    async def stop(self) -> float:
+        """Stop sending; the wall time of the last input sent."""
+        if self._task is not None:
+            self._task.cancel()
+            with suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        return self.last_sent
+
+
+#: NAV_RCL_ACT → the mode PX4's RC-loss failsafe switches to.
+RC_LOSS_MODES = {1: FlightMode.HOLD, 2: FlightMode.RETURN_TO_LAUNCH, 3: FlightMode.LAND}
+
+
+def test_manual_control_example_posctl_sticks_move_centred_hold_then_rc_loss(emulator: StartEmulator) -> None:
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            manual = ManualControlAsync(drone.system)
+            sticks = Sticks(manual)
+            try:
+                await fly_posctl(drone, rec, sticks, manual)
+            finally:
+                await sticks.stop()
+                manual.destroy()
+
+    run_flow(scenario(), 60.0)
+    emu.assert_healthy()
+
+
+async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: ManualControlAsync) -> None:
+    params = await read_params(drone, (*SPEED_LIMITS, "COM_RC_LOSS_T", "NAV_RCL_ACT"))
+    await wait_ready(drone)
+    sticks.start()  # centred sticks before arming, as the example
+    await take_off(drone, rec, 5.0)
+    await manual.start_position_control()
+    t_posctl = await rec.wait_mode(FlightMode.POSCTL, 2.0, "after start_position_control")
+    heading = math.radians(await heading_deg(drone))
+    fwd, right = (math.cos(heading), math.sin(heading)), (-math.sin(heading), math.cos(heading))
+
+    async def hold_still(what: str, seconds: float) -> Sample:
+        start = rec.last
+        t0 = time.monotonic()
+        await sim_sleep(seconds)
+        drift = max(s.dist_xy(start.n_m, start.e_m) for s in rec.since(t0))
+        climb = max(abs(s.alt_m - start.alt_m) for s in rec.since(t0))
+        assert drift <= 0.5 and climb <= 0.5, (f"{what}: centred sticks drifted {drift:.2f} m, "
+                                               f"{climb:.2f} m in height in {seconds:g} s {rec.context()}")
+        return rec.last
+
+    async def deflect(value: tuple[float, float, float, float], seconds: float) -> tuple[Sample, Sample]:
+        start = rec.last
+        sticks.value = value
+        await sim_sleep(seconds)
+        sticks.value = (0.0, 0.0, 0.5, 0.0)
+        return start, rec.last
+
+    def along(a: Sample, b: Sample, axis: tuple[float, float]) -> float:
+        return (b.n_m - a.n_m) * axis[0] + (b.e_m - a.e_m) * axis[1]
+
+    await hold_still("after entering POSCTL", 3.0)
+    for name, value, axis in (("forward", (0.5, 0.0, 0.5, 0.0), fwd), ("right", (0.0, 0.5, 0.5, 0.0), right)):
+        a, b = await deflect(value, 4.0)
+        moved = along(a, b, axis)
+        assert moved > 2.0, f"stick {name} 50 % for 4 s moved {moved:.2f} m {name} {rec.context()}"
+        await rec.wait(lambda s: s.speed_xy < 0.2, 5.0, f"stop after the {name} stick was centred")
+        await hold_still(f"after the {name} stick", 2.0)
+    a, b = await deflect((0.0, 0.0, 0.8, 0.0), 2.0)
+    assert b.alt_m - a.alt_m > 0.5, f"throttle 80 % for 2 s climbed {b.alt_m - a.alt_m:.2f} m {rec.context()}"
+    await rec.wait(lambda s: abs(s.vd) < 0.2, 3.0, "climb stopped after the throttle was centred")
+    await hold_still("after the throttle", 2.0)
+    modes_while_sending = [m for t, m in rec.modes if t >= t_posctl]
+    assert modes_while_sending == [FlightMode.POSCTL], f"left POSCTL while sticks were sent {rec.context()}"
+    assert_within_limits(rec.since(t_posctl), params, rec)
+
+    t_last = await sticks.stop()
+    loss_s, action = params["COM_RC_LOSS_T"], int(params["NAV_RCL_ACT"])
+    expected = RC_LOSS_MODES.get(action)
+    assert expected is not None, f"NAV_RCL_ACT {action}: no RC-loss failsafe mode to expect"
+    t_failsafe = await rec.wait_mode(expected, loss_s + 2.0,
+                                     f"(NAV_RCL_ACT {action}) after the sticks stopped")
+    after_s = (t_failsafe - t_last) * SPEEDUP
+    assert after_s >= loss_s * 0.5, f"RC-loss failsafe after ~{after_s:.2f} s, COM_RC_LOSS_T {loss_s:g} s"
+
+
+# ======================================================== action.return_to_launch
+RTL_ALT_M = 10.0
+
+
+def test_return_to_launch_flies_home_lands_within_1_m_and_disarms(emulator: StartEmulator) -> None:
+    emu = start_flight_emulator(emulator)
+    away_n, away_e = 30.0, 20.0
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            await drone.action.set_return_to_launch_altitude(RTL_ALT_M)
+            params = await read_params(drone, (*SPEED_LIMITS, "RTL_RETURN_ALT"))
+            assert params["RTL_RETURN_ALT"] == pytest.approx(RTL_ALT_M)
+            await wait_ready(drone)
+            await take_off(drone, rec, 5.0)
+            lat, lon = _global(away_n, away_e)
+            await drone.action.goto_location(lat, lon, HOME_ALT + 5.0, 0.0)
+            await rec.settle(away_n, away_e, 5.0, GOTO_TOL_M, 40.0, "goto_location away from home")
+            t_rtl = time.monotonic()
+            await drone.action.return_to_launch()
+            await rec.wait_mode(FlightMode.RETURN_TO_LAUNCH, 2.0, "after action.return_to_launch")
+            touchdown = await rec.wait_disarmed(80.0, "after return_to_launch")
+            flight = rec.since(t_rtl)
+            peak = max(s.alt_m for s in flight)
+            assert peak >= RTL_ALT_M * 0.95, f"RTL flew home at {peak:.2f} m, RTL_RETURN_ALT {RTL_ALT_M:g}"
+            miss = touchdown.dist_xy(0.0, 0.0)
+            assert miss <= 1.0, f"RTL landed {miss:.2f} m from home {rec.context()}"
+            assert touchdown.alt_m == pytest.approx(0.0, abs=0.1)
+            assert_within_limits(flight, params, rec)
+
+    run_flow(scenario(), 140.0)
+    emu.assert_healthy()
+
+
+def _global(north_m: float, east_m: float) -> tuple[float, float]:
+    lat = HOME_LAT + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = HOME_LON + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT))))
+    return lat, lon
+
+
+# ============================================== HOLD after offboard (offboard.stop())
+ROLL_DEG, ROLL_HOLD_S = 10.0, 3.0
+#: Beyond v²/(2·MPC_ACC_HOR): this long at the entry speed (the tilt reversal and the
+#: acceleration ramp), plus a fixed allowance, s and m.
+BRAKE_REACTION_S, BRAKE_EXTRA_M = 0.5, 0.5
+
+
+def test_hold_after_a_10_deg_roll_brakes_within_px4_braking_distance(
+        emulator: StartEmulator, record_property: Callable[[str, Any], None]) -> None:
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            params = await read_params(drone, ("MPC_ACC_HOR",))
+            await wait_ready(drone)
+            await take_off(drone, rec, 5.0)
+            thrust = HOVER_THRUST / math.sqrt(math.cos(math.radians(ROLL_DEG)))  # level flight at the tilt
+            await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, HOVER_THRUST))
+            await drone.offboard.start()
+            await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
+            await drone.offboard.set_attitude(Attitude(ROLL_DEG, 0.0, 0.0, thrust))
+            await sim_sleep(ROLL_HOLD_S)
+            await drone.offboard.stop()
+            t_hold = await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
+            entry = [s for s in rec.samples if s.t_wall <= t_hold][-1]
+            v0 = entry.speed_xy
+            assert v0 > 3.0, f"the 10° roll for 3 s built up only {v0:.2f} m/s {rec.context()}"
+            await rec.wait(lambda s: s.speed_xy < 0.1, 15.0, "stop in HOLD")
+            t_still = time.monotonic()
+            await sim_sleep(3.0)
+            path = rec.since(t_hold)
+            stop_m = max(s.dist_xy(entry.n_m, entry.e_m) for s in path)
+            acc = params["MPC_ACC_HOR"]
+            ideal = v0 * v0 / (2.0 * acc)
+            bound = ideal + v0 * BRAKE_REACTION_S + BRAKE_EXTRA_M
+            figure = (f"HOLD at {v0:.2f} m/s stopped in {stop_m:.2f} m; v²/(2·MPC_ACC_HOR {acc:g}) = "
+                      f"{ideal:.2f} m, bound {bound:.2f} m (+{BRAKE_REACTION_S:g} s·v + {BRAKE_EXTRA_M:g} m)")
+            record_property("hold_braking", figure)
+            print(figure)
+            assert stop_m <= bound, f"{figure} {rec.context()}"
+            held = rec.since(t_still)
+            drift = max(s.dist_xy(held[0].n_m, held[0].e_m) for s in held)
+            sag = max(abs(s.alt_m - entry.alt_m) for s in path)
+            assert drift <= 0.3, f"{figure}; then drifted {drift:.2f} m in 3 s {rec.context()}"
+            assert sag <= 1.0, f"{figure}; height changed by {sag:.2f} m while braking {rec.context()}"
+
+    run_flow(scenario(), 45.0)
+    emu.assert_healthy()
+
+
+# ============================================================ LAND where commanded
+LAND_SPEED_MPS = 1.0
+
+
+def test_land_while_moving_lands_within_1_m_of_where_commanded(emulator: StartEmulator) -> None:
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            await wait_ready(drone)
+            await take_off(drone, rec, 5.0)
+            await drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+            await drone.offboard.start()
+            await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
+            await drone.offboard.set_velocity_ned(VelocityNedYaw(LAND_SPEED_MPS, 0.0, 0.0, 0.0))
+            await sim_sleep(4.0)
+            await drone.action.land()
+            t_land = await rec.wait_mode(FlightMode.LAND, 2.0, "after action.land")
+            at_cmd = [s for s in rec.samples if s.t_wall <= t_land][-1]
+            assert at_cmd.speed_xy > 0.5 * LAND_SPEED_MPS, f"not moving when LAND came {rec.context()}"
+            touchdown = await rec.wait_disarmed(40.0, "after action.land")
+            miss = touchdown.dist_xy(at_cmd.n_m, at_cmd.e_m)
+            assert miss <= 1.0, (f"LAND commanded at {at_cmd.show()} touched down {miss:.2f} m away "
+                                 f"{rec.context()}")
+            assert touchdown.alt_m == pytest.approx(0.0, abs=0.1)
+
+    run_flow(scenario(), 70.0)
+    emu.assert_healthy()
