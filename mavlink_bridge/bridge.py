@@ -91,15 +91,26 @@ from typing import Any
 
 from fcu.events import Severity
 from fcu.modes import CommandResult, FlightMode
+from fcu.setpoints import Target
 from fcu.telemetry import Snapshot
 from mavlink_bridge.codec import Prepared, mav, parse_datagram, raw_frame
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
-from mavlink_bridge.frames import normalized_quaternion, paper_euler_from_frd_quaternion, z_up_from_down
 from mavlink_bridge.interfaces import FirmwareLike, LogSource
 from mavlink_bridge.logs import LOG_BATCH, LogServer
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
+from mavlink_bridge.setpoints import (
+    ATTITUDE_MESSAGE,
+    GLOBAL_MESSAGE,
+    LOCAL_MESSAGE,
+    Pose,
+    Refusal,
+    attitude_target,
+    global_int_target,
+    local_ned_target,
+    sticks,
+)
 from mavlink_bridge.signing import SigningSession, Verdict
 from mavlink_bridge.stats import BridgeStats, Tally
 from mavlink_bridge.statustext import statustext_messages
@@ -752,6 +763,8 @@ class MavlinkBridge:
         self._ack(sender, req.command, outcome)
         if outcome.refusal:
             self._refuse(outcome.refusal, outcome.reason)
+        if outcome.note:
+            self._text(Severity.INFO, outcome.note)
         for followup in outcome.followups:
             self._send_followup(followup, sender)
 
@@ -780,44 +793,60 @@ class MavlinkBridge:
         if result is not CommandResult.ACCEPTED:
             self._tally.refuse("firmware_refused")
 
+    def _pose(self) -> Pose:
+        """The vehicle now (paper frame) for offsets and body frames; the origin before the first tick."""
+        if self._source is None:
+            return Pose()
+        snap = self._current()
+        return Pose(snap.x_m, snap.y_m, snap.z_m, snap.yaw_rad)
+
     def _on_set_attitude_target(self, msg: Any, sender: Sender) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
             return
-        if msg.type_mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
-            self._refuse("attitude_ignored", "SET_ATTITUDE_TARGET: only the attitude quaternion is used "
-                         "(type_mask ignores it)", throttle=True)
+        rates = (float(msg.body_roll_rate), float(msg.body_pitch_rate), float(msg.body_yaw_rate))
+        target = attitude_target(int(msg.type_mask), tuple(msg.q), rates, float(msg.thrust))
+        if isinstance(target, Refusal):
+            self._refuse(target.key, target.text, throttle=True)
             return
-        q = normalized_quaternion(tuple(float(c) for c in msg.q))
-        if q is None:
-            self._refuse("bad_quaternion", "SET_ATTITUDE_TARGET: q is not a finite unit quaternion",
-                         throttle=True)
+        roll, pitch, yaw = (None, None, None) if target.attitude_rad is None else target.attitude_rad
+        if not self._firmware.set_attitude_target(roll, pitch, yaw, thrust=target.thrust,
+                                                  rates_radps=target.rates_radps):
+            self._refuse("firmware_refused", f"{ATTITUDE_MESSAGE}: refused by the firmware", throttle=True)
+
+    def _fly(self, target: Target | Refusal, message: str) -> None:
+        """Send a decoded position target to the firmware, or refuse it."""
+        if isinstance(target, Refusal):
+            self._refuse(target.key, target.text, throttle=True)
             return
-        roll, pitch, yaw = paper_euler_from_frd_quaternion(q)
-        if not self._firmware.set_attitude_target(roll, pitch, yaw):
-            self._refuse("firmware_refused", "SET_ATTITUDE_TARGET: refused by the firmware", throttle=True)
+        if not self._firmware.set_position_target(target):
+            self._refuse("firmware_refused", f"{message}: refused by the firmware", throttle=True)
 
     def _on_set_position_target_local_ned(self, msg: Any, sender: Sender) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
             return
-        frame = msg.coordinate_frame
-        if frame not in (mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED):
-            self._refuse("unsupported_frame", f"SET_POSITION_TARGET_LOCAL_NED: frame {frame} not supported "
-                         "(LOCAL_NED 1 or LOCAL_OFFSET_NED 7)", throttle=True)
+        self._fly(local_ned_target(int(msg.coordinate_frame), int(msg.type_mask),
+                                   (float(msg.x), float(msg.y), float(msg.z)),
+                                   (float(msg.vx), float(msg.vy), float(msg.vz)),
+                                   float(msg.yaw), float(msg.yaw_rate), self._pose()), LOCAL_MESSAGE)
+
+    def _on_set_position_target_global_int(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target_system, msg.target_component):
             return
-        if msg.type_mask & mav.POSITION_TARGET_TYPEMASK_Z_IGNORE:
-            self._refuse("z_ignored", "SET_POSITION_TARGET_LOCAL_NED: only the z position is used "
-                         "(type_mask ignores it)", throttle=True)
+        self._fly(global_int_target(int(msg.coordinate_frame), int(msg.type_mask), int(msg.lat_int),
+                                    int(msg.lon_int), float(msg.alt),
+                                    (float(msg.vx), float(msg.vy), float(msg.vz)),
+                                    float(msg.yaw), float(msg.yaw_rate), self._home, self._pose()),
+                  GLOBAL_MESSAGE)
+
+    def _on_manual_control(self, msg: Any, sender: Sender) -> None:
+        if not self._for_us(msg.target):
             return
-        z = float(msg.z)
-        if not math.isfinite(z):
-            self._refuse("nan_setpoint", "SET_POSITION_TARGET_LOCAL_NED: z must be a number", throttle=True)
+        got = sticks(int(msg.x), int(msg.y), int(msg.z), int(msg.r))
+        if isinstance(got, Refusal):
+            self._refuse(got.key, got.text, throttle=True)
             return
-        z_up = z_up_from_down(z)
-        if frame == mav.MAV_FRAME_LOCAL_OFFSET_NED:
-            z_up += self._current().z_m if self._source is not None else 0.0
-        if not self._firmware.set_z_target(z_up):
-            self._refuse("firmware_refused", "SET_POSITION_TARGET_LOCAL_NED: refused by the firmware",
-                         throttle=True)
+        if not self._firmware.manual_control(got):
+            self._refuse("firmware_refused", "MANUAL_CONTROL: refused by the firmware", throttle=True)
 
     def _on_param_request_list(self, msg: Any, sender: Sender) -> None:
         if self._for_us(msg.target_system, msg.target_component):
@@ -946,11 +975,19 @@ ACCEPTED: tuple[Accepted, ...] = (
              "PX4 custom_mode → flight mode (QGroundControl's mode switch); no ACK",
              MavlinkBridge._on_set_mode, controls=True),
     Accepted("SET_ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
-             "quaternion → offboard attitude setpoint (unit, finite; rates and thrust ignored)",
+             "offboard attitude or body rates, and thrust, per type_mask (see *Setpoints*); STATUSTEXT on "
+             "refusal",
              MavlinkBridge._on_set_attitude_target, controls=True),
     Accepted("SET_POSITION_TARGET_LOCAL_NED", mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
-             "z (LOCAL_NED or LOCAL_OFFSET_NED) → offboard altitude setpoint; other fields ignored",
-             MavlinkBridge._on_set_position_target_local_ned, controls=True),
+             "offboard position / velocity / yaw per type_mask and frame (see *Setpoints*); STATUSTEXT on "
+             "refusal", MavlinkBridge._on_set_position_target_local_ned, controls=True),
+    Accepted("SET_POSITION_TARGET_GLOBAL_INT", mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT,
+             "as SET_POSITION_TARGET_LOCAL_NED, lat/lon about home (GLOBAL_INT or GLOBAL_RELATIVE_ALT_INT)",
+             MavlinkBridge._on_set_position_target_global_int, controls=True),
+    Accepted("MANUAL_CONTROL", mav.MAVLINK_MSG_ID_MANUAL_CONTROL,
+             "for our system: x pitch, y roll, r yaw in [-1000, 1000], z throttle in [0, 1000] (500 centre) "
+             "→ sticks / 1000 (POSCTL, ALTCTL); out of range: refused (STATUSTEXT)",
+             MavlinkBridge._on_manual_control, controls=True),
     Accepted("PARAM_REQUEST_LIST", mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
              "every PARAM_VALUE, spread over ticks", MavlinkBridge._on_param_request_list),
     Accepted("PARAM_REQUEST_READ", mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,

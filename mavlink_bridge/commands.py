@@ -26,6 +26,7 @@ MAVProxy's ``takeoff 5`` sends the height above home and MAVSDK on PX4 sends NaN
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -33,8 +34,11 @@ from types import MappingProxyType
 from typing import Protocol
 
 from fcu.modes import CommandResult, FlightMode
+from fcu.setpoints import Target
 from mavlink_bridge.codec import mav
+from mavlink_bridge.frames import local_from_global, paper_from_ned
 from mavlink_bridge.interfaces import FirmwareLike
+from mavlink_bridge.setpoints import INT32_UNSET
 
 #: ARM_DISARM param2 values that force (PX4's 21196; 2989 is ArduPilot's).
 FORCE_CODES = (21196.0, 2989.0)
@@ -98,12 +102,16 @@ class CommandOutcome:
         Stats key when not accepted (``""`` when accepted).
     followups : tuple of Followup
         Messages to send after the ACK.
+    note : str
+        If not empty, sent as an INFO STATUSTEXT with an accepted command (a parameter
+        that was ignored).
     """
 
     result: int
     reason: str = ""
     refusal: str = ""
     followups: tuple[Followup, ...] = ()
+    note: str = ""
 
 
 class CommandHost(Protocol):
@@ -190,6 +198,78 @@ def _land(host: CommandHost, req: CommandRequest) -> CommandOutcome:
     return _firmware(host.firmware.land())
 
 
+def _return_to_launch(host: CommandHost, req: CommandRequest) -> CommandOutcome:
+    return _firmware(host.firmware.return_to_launch())
+
+
+def _optional(req: CommandRequest, i: int, what: str) -> float | None:
+    """param ``i`` (1-based): None for NaN (not given), refused for ±inf."""
+    v = req.params[i - 1]
+    if math.isnan(v):
+        return None
+    if not math.isfinite(v):
+        raise _Refused(f"{_name(req.command)}: param{i} ({what}) must be a number or NaN, got {v}",
+                       "nan_param")
+    return v
+
+
+def reposition_target(req: CommandRequest, home: tuple[float, float, float]) -> Target:
+    """DO_REPOSITION's point as a :class:`~fcu.setpoints.Target` (paper frame, about ``home``).
+
+    * param5/6 latitude/longitude: COMMAND_LONG in degrees, COMMAND_INT in 1e-7 degrees;
+      both NaN, both 0, or (COMMAND_INT) both INT32_MAX = keep the horizontal position.
+    * param7 altitude (NaN = keep): COMMAND_LONG AMSL (as PX4 reads it); COMMAND_INT
+      per its frame, GLOBAL / GLOBAL_INT AMSL, GLOBAL_RELATIVE_ALT(_INT) above home; other
+      frames are refused.
+    * param4 yaw, rad (as MAVSDK's ``goto_location`` sends it and PX4 reads it; FRD,
+      clockwise from north), NaN = keep.
+    * param1 ground speed, param2 flags, param3 radius: not used (the vehicle always
+      holds at the point, as PX4 with MAV_DO_REPOSITION_FLAGS_CHANGE_MODE).
+
+    Raises ``_Refused`` for a value it cannot use.
+
+    Examples
+    --------
+    >>> home = (47.397742, 8.545594, 488.0)
+    >>> t = reposition_target(CommandRequest(192, (-1.0, 1.0, 0.0, math.nan, 0.0, 0.0, 498.0)), home)
+    >>> t.x_m, t.y_m, t.z_m, t.yaw_rad
+    (None, None, 10.0, None)
+    """
+    frame = req.frame
+    if frame is not None and frame not in (*_AMSL_FRAMES, *_RELATIVE_FRAMES):
+        raise _Refused(f"DO_REPOSITION: frame {frame} not supported (GLOBAL, GLOBAL_INT, "
+                       "GLOBAL_RELATIVE_ALT, GLOBAL_RELATIVE_ALT_INT)", "unsupported_frame")
+    yaw = _optional(req, 4, "yaw rad")
+    lat, lon = req.params[4], req.params[5]
+    unset = (lat == 0.0 and lon == 0.0) or (math.isnan(lat) and math.isnan(lon)) or (
+        frame is not None and lat == lon == INT32_UNSET)
+    x = y = None
+    if not unset:
+        if not (math.isfinite(lat) and math.isfinite(lon)):
+            raise _Refused(f"DO_REPOSITION: latitude and longitude must both be numbers (or both NaN), "
+                           f"got {lat}, {lon}", "nan_param")
+        if frame is not None:
+            lat, lon = lat / 1e7, lon / 1e7
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise _Refused(f"DO_REPOSITION: latitude {lat:g}, longitude {lon:g} out of range")
+        north, east, _ = local_from_global(lat, lon, home[2], home)
+        x, y, _ = paper_from_ned(north, east, 0.0)
+    alt = _optional(req, 7, "altitude m")
+    z = None
+    if alt is not None:
+        z = alt if frame in _RELATIVE_FRAMES else alt - home[2]
+    return Target(x_m=x, y_m=y, z_m=z, yaw_rad=None if yaw is None else -yaw)
+
+
+def _reposition(host: CommandHost, req: CommandRequest) -> CommandOutcome:
+    outcome = _firmware(host.firmware.reposition(reposition_target(req, host.home)))
+    speed = req.params[0]
+    if outcome.result == mav.MAV_RESULT_ACCEPTED and math.isfinite(speed) and speed > 0.0:
+        return dataclasses.replace(outcome, note=f"DO_REPOSITION: ground speed {speed:g} m/s ignored "
+                                                 "(the position controller's speed limits apply)")
+    return outcome
+
+
 def _do_set_mode(host: CommandHost, req: CommandRequest) -> CommandOutcome:
     base = _integer(req, 1, "base mode", 0, 255)
     if not base & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
@@ -273,8 +353,15 @@ COMMANDS: Mapping[int, CommandSpec] = MappingProxyType({s.command: s for s in (
                 _takeoff),
     CommandSpec(mav.MAV_CMD_NAV_LAND, "NAV_LAND", "AUTO.LAND at the current position (params ignored)",
                 _land),
+    CommandSpec(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, "NAV_RETURN_TO_LAUNCH", "AUTO.RTL (params ignored)",
+                _return_to_launch),
+    CommandSpec(mav.MAV_CMD_DO_REPOSITION, "DO_REPOSITION",
+                "HOLD at the point: param5/6 lat/lon (COMMAND_LONG deg, COMMAND_INT 1e-7 deg; NaN or 0: "
+                "keep), param7 alt (AMSL; COMMAND_INT per frame, relative frames above home; NaN: keep), "
+                "param4 yaw rad (NaN: keep); param1 ground speed ignored (STATUSTEXT note)", _reposition),
     CommandSpec(mav.MAV_CMD_DO_SET_MODE, "DO_SET_MODE",
-                "param1 base mode with CUSTOM_MODE_ENABLED, param2 PX4 main mode, param3 sub mode (NaN: 0)",
+                "param1 base mode with CUSTOM_MODE_ENABLED, param2 PX4 main mode, param3 sub mode (NaN: 0); "
+                "the modes table lists them",
                 _do_set_mode),
     CommandSpec(mav.MAV_CMD_REQUEST_MESSAGE, "REQUEST_MESSAGE",
                 "ACK, then the message (param1 id; MESSAGE_INTERVAL: param2 = the id; param7 2 = broadcast); "

@@ -3,16 +3,31 @@
 Nothing is listed twice: streams come from :data:`mavlink_bridge.telemetry.STREAMS`,
 one-shot replies from :data:`mavlink_bridge.bridge.ONE_SHOT_MESSAGES`, handled
 messages from :data:`mavlink_bridge.bridge.ACCEPTED`, commands from
-:data:`mavlink_bridge.commands.COMMANDS`.
+:data:`mavlink_bridge.commands.COMMANDS`, setpoint type masks and frames from
+:mod:`mavlink_bridge.setpoints`, flight modes from :class:`fcu.modes.FlightMode`.
 """
 
 from __future__ import annotations
 
+import ast
+import inspect
 import re
 from dataclasses import dataclass
 
+from fcu.modes import FlightMode
 from mavlink_bridge.bridge import ACCEPTED, ONE_SHOT_MESSAGES
 from mavlink_bridge.commands import COMMANDS
+from mavlink_bridge.setpoints import (
+    ATTITUDE_GROUPS,
+    ATTITUDE_MESSAGE,
+    GLOBAL_FRAMES,
+    GLOBAL_MESSAGE,
+    LOCAL_FRAMES,
+    LOCAL_MESSAGE,
+    POSITION_GROUPS,
+    MaskGroup,
+    Position,
+)
 from mavlink_bridge.telemetry import STREAMS
 
 
@@ -79,8 +94,59 @@ def accepted_commands() -> list[AcceptedMessage]:
     return [AcceptedMessage(c.name, c.command, c.does) for c in specs]
 
 
+def mode_docs() -> dict[FlightMode, str]:
+    """Each flight mode's docstring (the string literal under its member in :mod:`fcu.modes`)."""
+    body = ast.parse(inspect.getsource(FlightMode)).body[0]
+    assert isinstance(body, ast.ClassDef)
+    out: dict[FlightMode, str] = {}
+    for stmt, after in zip(body.body, body.body[1:], strict=False):
+        if (isinstance(stmt, ast.Assign) and isinstance(stmt.targets[0], ast.Name)
+                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)):
+            out[FlightMode[stmt.targets[0].id]] = _plain(" ".join(after.value.value.split()))
+    return out
+
+
+def _groups_table(groups: tuple[MaskGroup, ...]) -> list[str]:
+    lines = ["| fields | bits | read as | given (bits clear) | ignored (bits set) |", "|---|---|---|---|---|"]
+    lines += [f"| {g.fields} | 0x{g.bits:03x} | {g.rule.value} | {g.given} | {g.ignored} |" for g in groups]
+    return lines
+
+
+def setpoint_tables() -> list[str]:
+    """The type-mask groups and frames of :mod:`mavlink_bridge.setpoints` as Markdown lines."""
+    lines = ["## Setpoints (type_mask and frame)", "",
+             "Every combination not accepted below is refused with a STATUSTEXT naming it (at most one per "
+             "reason a second) and counted in `refused`; none is dropped silently. Paper frame: x = north, "
+             "y = −east, z = −down, ψ = −yaw. `all or none`: some bits of the group set and some clear is "
+             "refused; `each`: an ignored component is 0.", "",
+             f"### {ATTITUDE_MESSAGE}", "", *_groups_table(ATTITUDE_GROUPS), "",
+             f"### {LOCAL_MESSAGE} and {GLOBAL_MESSAGE}", "",
+             "A message that gives no position and no velocity (yaw alone included) is refused (nothing to "
+             "fly).", "", *_groups_table(POSITION_GROUPS), "",
+             "### Frames (any other `coordinate_frame` is refused)", "",
+             "| frame | id | message | position | velocity |", "|---|---|---|---|---|"]
+    for message, rules in ((LOCAL_MESSAGE, LOCAL_FRAMES), (GLOBAL_MESSAGE, GLOBAL_FRAMES)):
+        for r in rules:
+            position = ("refused (velocities only, as PX4)" if r.position is Position.REFUSED
+                        else r.position.value)
+            lines.append(f"| {r.name} | {r.frame} | {message} | {position} | {r.velocity.value} |")
+    return lines
+
+
+def mode_table() -> list[str]:
+    """Every flight mode with its PX4 encoding, as Markdown lines."""
+    docs = mode_docs()
+    lines = ["## Flight modes (HEARTBEAT custom_mode; SET_MODE, DO_SET_MODE)", "",
+             "| mode | PX4 main.sub | custom_mode | what it does |", "|---|---|---|---|"]
+    for mode in FlightMode:
+        main, sub = mode.value
+        lines.append(f"| {mode.label} | {main}.{sub} | 0x{mode.custom_mode:08x} | {docs.get(mode, '')} |")
+    return lines
+
+
 def markdown() -> str:
-    """The three lists as Markdown tables (for ``docs/mavlink.md``); ends with a newline."""
+    """The lists as Markdown tables (for ``docs/mavlink.md``); ends with a newline."""
     lines = ["## Sent", "", "| message | id | default rate | content |", "|---|---|---|---|"]
     for m in sent_messages():
         rate = "on request" if m.default_rate_hz is None else f"{m.default_rate_hz:g} Hz"
@@ -90,4 +156,5 @@ def markdown() -> str:
     lines += ["", "## Commands (COMMAND_LONG / COMMAND_INT)", "", "| MAV_CMD | id | what the bridge does |",
               "|---|---|---|"]
     lines += [f"| {m.name} | {m.msg_id} | {m.does} |" for m in accepted_commands()]
+    lines += ["", *mode_table(), "", *setpoint_tables()]
     return "\n".join(lines) + "\n"

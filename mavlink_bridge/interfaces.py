@@ -4,8 +4,9 @@
 :class:`fcu.paramtable.ParamTable`, :class:`plant.airframe.Airframe` and
 :class:`fcu.recorder.LoopRecorder` (the logs, :class:`LogSource`) satisfy these;
 tests may pass small fakes. Only vocabulary types appear here (:mod:`fcu.modes`,
-:mod:`fcu.events`, :mod:`fcu.paramspec`), so importing the bridge does not import the
-firmware or its numerical stack (the parameter values' typed views need it).
+:mod:`fcu.events`, :mod:`fcu.paramspec`, :mod:`fcu.setpoints`, :mod:`fcu.mission`), so
+importing the bridge does not import the firmware or its numerical stack (the parameter
+values' typed views need it).
 """
 
 from __future__ import annotations
@@ -14,8 +15,10 @@ from collections.abc import Sequence
 from typing import Protocol
 
 from fcu.events import EventSource
+from fcu.mission import MissionItem
 from fcu.modes import CommandResult, FlightMode, VehicleState
 from fcu.paramspec import ParamSpec
+from fcu.setpoints import Sticks, Target
 
 
 class ParamResultLike(Protocol):
@@ -154,6 +157,58 @@ class FirmwareLike(EventSource, ParamOwnerLike, Protocol):
     def takeoff(self, altitude_m: float | None = None) -> tuple[CommandResult, str]: ...
     def land(self) -> tuple[CommandResult, str]: ...
     def set_mode(self, mode: FlightMode) -> tuple[CommandResult, str]: ...
-    def set_attitude_target(self, roll_rad: float, pitch_rad: float, yaw_rad: float | None) -> bool: ...
-    def set_z_target(self, z_m: float) -> bool: ...
+    def set_attitude_target(self, roll_rad: float | None, pitch_rad: float | None, yaw_rad: float | None, *,
+                            thrust: float | None = None,
+                            rates_radps: tuple[float, float, float] | None = None) -> bool:
+        """OFFBOARD attitude (rad, paper frame; roll/pitch None with ``rates_radps``: rates only),
+        collective thrust 0..1 (None: the z law holds altitude); False if refused."""
+        ...
+
+    def set_z_target(self, z_m: float) -> bool:
+        """OFFBOARD altitude target, m up (the paper's z law); False if refused."""
+        ...
+
+    def set_position_target(self, target: Target) -> bool:
+        """OFFBOARD position / velocity / yaw target for the outer loop (paper frame); False if refused."""
+        ...
+
+    def reposition(self, target: Target) -> tuple[CommandResult, str]:
+        """DO_REPOSITION: HOLD at ``target`` (x/y, z, yaw; None = keep)."""
+        ...
+
+    def return_to_launch(self) -> tuple[CommandResult, str]:
+        """AUTO.RTL."""
+        ...
+
+    def manual_control(self, sticks: Sticks) -> bool:
+        """One MANUAL_CONTROL sample (POSCTL / ALTCTL sticks; resets the RC-loss timer); False if refused."""
+        ...
+
+    def set_mission(self, items: Sequence[MissionItem]) -> tuple[CommandResult, str]:
+        """Replace the whole mission (paper frame); empty clears it."""
+        ...
+
+    def set_mission_current(self, seq: int) -> tuple[CommandResult, str]:
+        """Make ``seq`` the item flown next."""
+        ...
+
+    def start_mission(self) -> tuple[CommandResult, str]:
+        """AUTO.MISSION (MAV_CMD_MISSION_START)."""
+        ...
+
+    @property
+    def mission_current(self) -> int:
+        """Seq of the item being flown (0 if none)."""
+        ...
+
+    @property
+    def mission_reached(self) -> int:
+        """Seq of the last item reached (-1: none)."""
+        ...
+
+    @property
+    def mission_count(self) -> int:
+        """Items in the mission."""
+        ...
+
     def gcs_heartbeat(self) -> None: ...

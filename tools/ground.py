@@ -51,8 +51,9 @@ def custom_mode(main_sub: tuple[int, int]) -> int:
     return main_sub[0] << 16 | main_sub[1] << 24
 #: Only z of SET_POSITION_TARGET_LOCAL_NED is used: every other field is ignored.
 Z_ONLY_MASK = 1 | 2 | 8 | 16 | 32 | 64 | 128 | 256 | 1024 | 2048
-#: SET_ATTITUDE_TARGET: ignore the body rates, use the attitude (and thrust).
-ATTITUDE_ONLY_MASK = 1 | 2 | 4
+#: SET_ATTITUDE_TARGET: the attitude only (body rates and thrust ignored), so the altitude
+#: stays with the vehicle's z law on the z target (stepcmd's steps, one law per axis).
+ATTITUDE_ONLY_MASK = 1 | 2 | 4 | 64
 RECV_BUFFER_BYTES = 8 * 1024 * 1024
 #: Longest one :meth:`GroundLink.pump` keeps parsing while messages keep arriving, s
 #: (well inside the 60 s of vehicle time stepcmd allows between setpoints, even at 100x).
@@ -514,7 +515,7 @@ class GroundLink:
         q = quaternion_from_euler(roll, pitch, yaw)
         self._send(mav.MAVLink_set_attitude_target_message(
             int(self.t.sim_s * 1000) & 0xFFFFFFFF, self.target_system, self.target_component,
-            ATTITUDE_ONLY_MASK, list(q), 0.0, 0.0, 0.0, 0.5))
+            ATTITUDE_ONLY_MASK, list(q), 0.0, 0.0, 0.0, 0.0))
 
     def send_z(self, z_up_m: float) -> None:
         """Offboard altitude setpoint, m up (sent as NED z = −z_up)."""

@@ -1,4 +1,5 @@
-"""Test rig for the bridge: a real firmware and emulator, a scripted pymavlink peer over MemoryLink."""
+"""Test rigs for the bridge: a real firmware and emulator (:class:`Rig`) or a recording fake
+(:class:`FakeRig`), and a scripted pymavlink peer over MemoryLink."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from fcu.emulator import Emulator
 from fcu.firmware import Firmware
 from fcu.gains import load_gain_set
 from fcu.loop import LoopConfig
-from fcu.modes import FlightMode, VehicleState
+from fcu.modes import CommandResult, FlightMode, VehicleState
 from fcu.paramvalues import ParamValues
 from fcu.telemetry import Snapshot
 from mavlink_bridge import MavlinkBridge, MemoryLink
@@ -185,3 +186,142 @@ def values_of(hint: Any, floats: st.SearchStrategy[float]) -> st.SearchStrategy[
         return st.sampled_from(list(hint))
     assert dataclasses.is_dataclass(hint), hint
     return st.builds(hint, **{k: values_of(v, floats) for k, v in typing.get_type_hints(hint).items()})
+
+
+@dataclasses.dataclass(frozen=True)
+class Call:
+    """One recorded firmware call: method name, positional and keyword arguments."""
+
+    name: str
+    args: tuple[Any, ...]
+    kwargs: dict[str, Any]
+
+
+class _NoParams:
+    """An empty parameter table and values (the recording firmware has no parameters)."""
+
+    table = property(lambda self: self)
+
+    def __len__(self) -> int:
+        return 0
+
+    def names(self) -> list[str]:
+        return []
+
+    def index(self, name: str) -> int:
+        raise KeyError(name)
+
+    def spec(self, name: str) -> Any:
+        raise KeyError(name)
+
+    def get(self, name: str) -> float:
+        return 0.0
+
+
+class RecordingFirmware:
+    """A fake firmware that records every command and setpoint call the bridge makes.
+
+    ``accept`` is what the setpoint methods return, ``result`` what the commands return;
+    ``calls`` lists every call in order (:class:`Call`).
+    """
+
+    def __init__(self) -> None:
+        self.calls: list[Call] = []
+        self.accept = True
+        self.result: tuple[CommandResult, str] = (CommandResult.ACCEPTED, "")
+        self.mode = FlightMode.OFFBOARD
+        self.state = VehicleState.AIRBORNE
+        self.params = _NoParams()
+        self.airframe = type("Airframe", (), {"omega_max_radps": 1000.0})()
+        self.has_events = False
+        self.mission_current, self.mission_reached, self.mission_count = 0, -1, 0
+
+    def drain_events(self) -> tuple[()]:
+        return ()
+
+    def named(self, name: str) -> list[Call]:
+        """The recorded calls of one method."""
+        return [c for c in self.calls if c.name == name]
+
+    def _bool(self, name: str, *args: Any, **kwargs: Any) -> bool:
+        self.calls.append(Call(name, args, kwargs))
+        return self.accept
+
+    def _command(self, name: str, *args: Any, **kwargs: Any) -> tuple[CommandResult, str]:
+        self.calls.append(Call(name, args, kwargs))
+        return self.result
+
+    def set_attitude_target(self, roll_rad: Any, pitch_rad: Any, yaw_rad: Any, **kwargs: Any) -> bool:
+        return self._bool("set_attitude_target", roll_rad, pitch_rad, yaw_rad, **kwargs)
+
+    def set_z_target(self, z_m: float) -> bool:
+        return self._bool("set_z_target", z_m)
+
+    def set_position_target(self, target: Any) -> bool:
+        return self._bool("set_position_target", target)
+
+    def manual_control(self, sticks: Any) -> bool:
+        return self._bool("manual_control", sticks)
+
+    def reposition(self, target: Any) -> tuple[CommandResult, str]:
+        return self._command("reposition", target)
+
+    def return_to_launch(self) -> tuple[CommandResult, str]:
+        return self._command("return_to_launch")
+
+    def set_mode(self, mode: FlightMode) -> tuple[CommandResult, str]:
+        return self._command("set_mode", mode)
+
+    def arm(self, force: bool = False) -> tuple[CommandResult, str]:
+        return self._command("arm", force)
+
+    def disarm(self, force: bool = False) -> tuple[CommandResult, str]:
+        return self._command("disarm", force)
+
+    def takeoff(self, altitude_m: float | None = None) -> tuple[CommandResult, str]:
+        return self._command("takeoff", altitude_m)
+
+    def land(self) -> tuple[CommandResult, str]:
+        return self._command("land")
+
+    def set_mission(self, items: Any) -> tuple[CommandResult, str]:
+        return self._command("set_mission", tuple(items))
+
+    def set_mission_current(self, seq: int) -> tuple[CommandResult, str]:
+        return self._command("set_mission_current", seq)
+
+    def start_mission(self) -> tuple[CommandResult, str]:
+        return self._command("start_mission")
+
+    def set_param(self, name: str, value: float) -> Any:
+        raise KeyError(name)
+
+    def gcs_heartbeat(self) -> None:
+        self.calls.append(Call("gcs_heartbeat", (), {}))
+
+
+class FakeRig:
+    """A :class:`RecordingFirmware` behind a MavlinkBridge on one MemoryLink, no emulator.
+
+    ``publish(**snapshot_fields)`` gives the bridge the vehicle's state (:func:`snapshot`);
+    ``poll()`` handles what the peers sent. Same peer interface as :class:`Rig`.
+    """
+
+    def __init__(self, *, home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)) -> None:
+        self.fw = RecordingFirmware()
+        self.link = MemoryLink("test")
+        self.bridge = MavlinkBridge(self.fw, [self.link], home=home, loop_rate_hz=RATE_HZ,
+                                    input_budget_s=None)
+        self.peers: dict[Addr, Peer] = {}
+        self.sent: list[tuple[Addr, mav.MAVLink_message]] = []
+        self.t_s = 0.0
+
+    peer = Rig.peer
+    deliver = Rig.deliver
+
+    def poll(self) -> None:
+        self.bridge.poll(self.t_s)
+
+    def publish(self, **fields: object) -> None:
+        self.t_s += DT
+        self.bridge.publish(snapshot(time_s=self.t_s, **fields), self.t_s)

@@ -15,8 +15,10 @@ from mavlink_bridge.frames import (
     frd_quaternion_from_paper,
     global_from_local,
     heading_cdeg,
+    local_from_global,
     ned_from_paper,
     normalized_quaternion,
+    north_east_from_heading,
     paper_euler_from_frd,
     paper_euler_from_frd_quaternion,
     paper_from_ned,
@@ -118,3 +120,31 @@ def test_heading_and_wrap() -> None:
     assert heading_cdeg(-math.pi / 2) == 27000
     assert heading_cdeg(math.nan) == 0
     assert wrap_pi(3 * math.pi) == pytest.approx(-math.pi)
+
+
+HOMES = st.tuples(st.floats(-80.0, 80.0), st.floats(-180.0, 180.0), st.floats(-100.0, 5000.0))
+OFFSETS = st.floats(-5000.0, 5000.0)
+
+
+@given(OFFSETS, OFFSETS, st.floats(-500.0, 500.0), HOMES)
+def test_local_global_round_trip(north: float, east: float, up: float,
+                                 home: tuple[float, float, float]) -> None:
+    back = local_from_global(*global_from_local(north, east, up, home), home)
+    assert back == pytest.approx((north, east, up), abs=1e-6)
+
+
+def test_local_from_global_known_values() -> None:
+    home = (47.397742, 8.545594, 488.0)
+    # 1e-3 deg of latitude is R·π/180·1e-3 = 111.32 m; of longitude, that × cos 47.4° = 75.34 m.
+    north, east, up = local_from_global(47.398742, 8.546594, 498.0, home)
+    assert (north, east, up) == pytest.approx((111.319, 75.353, 10.0), abs=1e-3)
+    # Across the antimeridian: 0.002° of longitude east of 179.999° is near, not 360° away.
+    _, east, _ = local_from_global(0.0, -179.999, 0.0, (0.0, 179.999, 0.0))
+    assert east == pytest.approx(222.64, abs=0.01)
+
+
+def test_north_east_from_heading() -> None:
+    assert north_east_from_heading(1.0, 0.0, 0.0) == pytest.approx((1.0, 0.0))
+    assert north_east_from_heading(1.0, 0.0, math.pi / 2) == pytest.approx((0.0, 1.0))  # facing east
+    assert north_east_from_heading(0.0, 1.0, math.pi / 2) == pytest.approx((-1.0, 0.0))  # right = south
+    assert north_east_from_heading(2.0, 1.0, math.pi) == pytest.approx((-2.0, -1.0))
