@@ -7,8 +7,10 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from fcu.modes import FlightMode, VehicleState
-from tests.mavlink_bridge.helpers import API_ADDR, GCS_ADDR, NAN, Peer, Rig
+from fcu.modes import CommandResult, FlightMode, VehicleState
+from fcu.setpoints import Target
+from mavlink_bridge.frames import global_from_local
+from tests.mavlink_bridge.helpers import API_ADDR, GCS_ADDR, NAN, FakeRig, Peer, Rig
 
 ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED = 0, 1, 2, 3
 
@@ -158,7 +160,7 @@ def test_set_mode_message_like_qgc_has_no_ack(rig: Rig) -> None:
     assert rig.fw.mode is FlightMode.AUTO_LOITER
 
 
-@pytest.mark.parametrize("command", [12345, mav.MAV_CMD_DO_REPOSITION, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION,
+@pytest.mark.parametrize("command", [12345, mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION,
                                      mav.MAV_CMD_PREFLIGHT_CALIBRATION, 0])
 def test_everything_else_is_unsupported(rig: Rig, command: int) -> None:
     gcs = rig.peer()
@@ -191,3 +193,129 @@ def test_command_int(rig: Rig) -> None:
     gcs.send(mav.MAVLink_command_int_message(1, 1, 0, 31337, 0, 0, 0, 0, 0, 0, 0, 0, 0))
     rig.poll()
     assert _one_ack(gcs, 31337) == UNSUPPORTED
+
+
+# ---------------------------------------------------------------- RTL, reposition, modes (recording firmware)
+HOME = (47.397742, 8.545594, 488.0)
+INT32_MAX = 2**31 - 1
+
+
+@pytest.fixture
+def fake() -> FakeRig:
+    r = FakeRig(home=HOME)
+    r.publish()
+    return r
+
+
+def _command_int(peer: Peer, frame: int, command: int, p1_4: tuple[float, float, float, float],
+                 x: int, y: int, z: float) -> None:
+    peer.send(mav.MAVLink_command_int_message(1, 1, frame, command, 0, 0, *p1_4, x, y, z))
+
+
+def _reposition(fake: FakeRig, peer: Peer) -> Target:
+    fake.poll()
+    assert _one_ack(peer, mav.MAV_CMD_DO_REPOSITION) == ACCEPTED
+    (call,) = fake.fw.named("reposition")
+    fake.fw.calls.clear()
+    (target,) = call.args
+    return target
+
+
+def test_return_to_launch(fake: FakeRig) -> None:
+    gcs = fake.peer()
+    gcs.command_long(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    fake.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == ACCEPTED
+    assert [c.name for c in fake.fw.calls] == ["return_to_launch"]
+    fake.fw.result = (CommandResult.DENIED, "rtl refused: not armed")
+    gcs.command_long(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    fake.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == DENIED
+    assert fake.bridge.stats().refused == {"firmware_refused": 1}
+
+
+def test_reposition_as_mavsdk_goto_location_sends_it(fake: FakeRig) -> None:
+    """COMMAND_INT, frame GLOBAL_INT, lat/lon 1e-7 deg, z AMSL, param4 yaw in rad."""
+    gcs = fake.peer()
+    lat, lon, _ = global_from_local(30.0, -40.0, 0.0, HOME)  # 30 m north, 40 m west
+    _command_int(gcs, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_DO_REPOSITION,
+                 (NAN, 1.0, NAN, math.radians(90.0)), round(lat * 1e7), round(lon * 1e7), HOME[2] + 15.0)
+    t = _reposition(fake, gcs)
+    assert (t.x_m, t.y_m, t.z_m) == pytest.approx((30.0, 40.0, 15.0), abs=0.01)
+    assert t.yaw_rad == pytest.approx(-math.pi / 2)  # facing east: ψ = −yaw
+    assert t.vx_mps is None and t.yaw_rate_radps is None
+
+
+def test_reposition_relative_altitude_and_kept_fields(fake: FakeRig) -> None:
+    gcs = fake.peer()
+    # QGroundControl style: relative frame; x = y = 0 keeps the horizontal position.
+    _command_int(gcs, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_DO_REPOSITION, (-1.0, 1.0, 0.0, NAN),
+                 0, 0, 20.0)
+    assert _reposition(fake, gcs) == Target(z_m=20.0)
+    # INT32_MAX for x and y (PX4's "not given") and z NaN: only the yaw changes.
+    _command_int(gcs, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_DO_REPOSITION, (NAN, NAN, NAN, 0.5),
+                 INT32_MAX, INT32_MAX, NAN)
+    assert _reposition(fake, gcs) == Target(yaw_rad=-0.5)
+
+
+def test_reposition_by_command_long_is_in_degrees_amsl(fake: FakeRig) -> None:
+    gcs = fake.peer()
+    lat, lon, _ = global_from_local(-10.0, 5.0, 0.0, HOME)
+    gcs.command_long(mav.MAV_CMD_DO_REPOSITION, -1.0, 1.0, 0.0, NAN, lat, lon, HOME[2] + 3.0)
+    t = _reposition(fake, gcs)
+    # COMMAND_LONG carries lat/lon as float32 degrees: ~0.5 m of resolution at 47°, 8°.
+    assert (t.x_m, t.y_m, t.z_m) == pytest.approx((-10.0, -5.0, 3.0), abs=0.6)
+    gcs.command_long(mav.MAV_CMD_DO_REPOSITION, NAN, NAN, NAN, NAN, NAN, NAN, NAN)  # all NaN: hold here
+    assert _reposition(fake, gcs) == Target()
+
+
+def test_reposition_ground_speed_is_ignored_with_a_note(fake: FakeRig) -> None:
+    gcs = fake.peer()
+    gcs.command_long(mav.MAV_CMD_DO_REPOSITION, 5.0, 1.0, 0.0, NAN, NAN, NAN, HOME[2] + 3.0)
+    assert _reposition(fake, gcs) == Target(z_m=pytest.approx(3.0))
+    fake.publish()
+    texts = gcs.texts()
+    assert len(texts) == 1 and "ground speed 5 m/s ignored" in texts[0]
+
+
+@pytest.mark.parametrize(("frame", "params", "xyz", "words"), [
+    (mav.MAV_FRAME_LOCAL_NED, (NAN,) * 4, (0, 0, 5.0), ("frame 1 not supported", "GLOBAL_RELATIVE_ALT_INT")),
+    (mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, (NAN,) * 4, (0, 0, 5.0), ("frame 11",)),
+    (mav.MAV_FRAME_GLOBAL_INT, (NAN,) * 4, (950_000_000, 0, 5.0), ("latitude 95", "out of range")),
+    (mav.MAV_FRAME_GLOBAL_INT, (NAN, NAN, NAN, math.inf), (0, 0, 5.0), ("param4", "yaw")),
+    (mav.MAV_FRAME_GLOBAL_INT, (NAN,) * 4, (0, 0, math.inf), ("param7", "altitude")),
+])
+def test_reposition_refusals(fake: FakeRig, frame: int, params: tuple[float, ...],
+                             xyz: tuple[int, int, float], words: tuple[str, ...]) -> None:
+    gcs = fake.peer()
+    _command_int(gcs, frame, mav.MAV_CMD_DO_REPOSITION, params, *xyz)
+    fake.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_DO_REPOSITION) == DENIED
+    assert fake.fw.calls == []
+    fake.publish()
+    texts = gcs.texts()
+    assert len(texts) == 1 and texts[0].startswith("DO_REPOSITION: "), texts
+    assert all(w in texts[0] for w in words), texts
+
+
+def test_reposition_with_one_of_lat_lon_missing_is_refused(fake: FakeRig) -> None:
+    gcs = fake.peer()
+    gcs.command_long(mav.MAV_CMD_DO_REPOSITION, NAN, NAN, NAN, NAN, 47.4, NAN, NAN)
+    fake.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_DO_REPOSITION) == DENIED
+    assert fake.bridge.stats().refused == {"nan_param": 1}
+
+
+@pytest.mark.parametrize(("main", "sub", "mode"), [
+    (3, 0, FlightMode.POSCTL), (4, 4, FlightMode.AUTO_MISSION), (4, 5, FlightMode.AUTO_RTL),
+    (2, 0, FlightMode.ALTCTL), (4, 3, FlightMode.AUTO_LOITER),
+])
+def test_do_set_mode_reaches_every_mode(fake: FakeRig, main: int, sub: int, mode: FlightMode) -> None:
+    gcs = fake.peer()
+    gcs.command_long(mav.MAV_CMD_DO_SET_MODE, 129.0, float(main), float(sub))
+    fake.poll()
+    assert _one_ack(gcs, mav.MAV_CMD_DO_SET_MODE) == ACCEPTED
+    assert [(c.name, c.args) for c in fake.fw.calls] == [("set_mode", (mode,))]
+    gcs.send(mav.MAVLink_set_mode_message(1, 1, mode.custom_mode))  # QGroundControl's way
+    fake.poll()
+    assert [(c.name, c.args) for c in fake.fw.calls][1:] == [("set_mode", (mode,))]

@@ -92,11 +92,12 @@ def test_offboard_setpoints_and_their_refusals(rig: Rig) -> None:
         mav.MAVLink_set_attitude_target_message(0, 1, 1, 7, [math.nan, 0, 0, 1], 0, 0, 0, 0.5),
         mav.MAVLink_set_attitude_target_message(0, 1, 1, 7, [0.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5),
         mav.MAVLink_set_attitude_target_message(0, 1, 1, 7, [2.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5),
-        mav.MAVLink_set_attitude_target_message(0, 1, 1, 128, _q(0.5), 0, 0, 0, 0.5),  # attitude ignored
+        # attitude and every body rate ignored: nothing to fly
+        mav.MAVLink_set_attitude_target_message(0, 1, 1, 128 | 7, _q(0.5), 0, 0, 0, 0.5),
         mav.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0xFFF & ~4, 0, 0, math.inf,
                                                           0, 0, 0, 0, 0, 0, 0, 0),
         mav.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0xFFF, 0, 0, -9.0,
-                                                          0, 0, 0, 0, 0, 0, 0, 0),  # z ignored
+                                                          0, 0, 0, 0, 0, 0, 0, 0),  # all ignored
         mav.MAVLink_set_position_target_local_ned_message(0, 1, 1, mav.MAV_FRAME_BODY_NED, 0xFFF & ~4, 0, 0,
                                                           -9.0, 0, 0, 0, 0, 0, 0, 0, 0),
     ]
@@ -105,7 +106,7 @@ def test_offboard_setpoints_and_their_refusals(rig: Rig) -> None:
     rig.step(2)
     assert rig.fw.setpoint == pytest.approx([0.2, 0.0, 0.0, 3.0])
     assert rig.bridge.stats().refused == {"bad_quaternion": 6, "attitude_ignored": 2, "nan_setpoint": 2,
-                                          "z_ignored": 2, "unsupported_frame": 2}
+                                          "nothing_given": 2, "unsupported_frame": 2}
     assert len(gcs.texts()) == 5
     gcs.send(mav.MAVLink_set_position_target_local_ned_message(  # 1 m up from where it is now
         0, 1, 1, mav.MAV_FRAME_LOCAL_OFFSET_NED, 0xFFF & ~4, 0, 0, -1.0, 0, 0, 0, 0, 0, 0, 0, 0))
