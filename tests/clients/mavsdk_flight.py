@@ -17,6 +17,7 @@ the vehicle said.
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import time
 from collections.abc import AsyncGenerator, Callable, Coroutine, Sequence
@@ -28,6 +29,7 @@ import pytest
 
 pytest.importorskip("mavsdk", minversion="4", reason="MAVSDK 4.x (PyPI 'mavsdk>=4') is not installed")
 
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
 from tests.clients.conftest import EmulatorProcess, StartEmulator
@@ -45,29 +47,26 @@ def wall(sim_s: float) -> float:
     return sim_s / SPEEDUP
 
 
-async def sim_sleep(sim_s: float) -> None:
-    """Sleep ``sim_s`` simulated seconds (as the examples' ``asyncio.sleep``)."""
-    await asyncio.sleep(wall(sim_s))
-
-
 def start_flight_emulator(emulator: StartEmulator, *extra: str) -> EmulatorProcess:
     """The nonlinear plant at :data:`SPEEDUP` with one link."""
     return emulator("nonlinear", 1, "--speedup", f"{SPEEDUP:g}", *extra)
 
 
 def run_flow(scenario: Coroutine[Any, Any, None], sim_s: float, overhead_s: float = 25.0) -> None:
-    """Run one flow bounded by ``sim_s`` simulated seconds plus ``overhead_s`` wall (connection, params)."""
-    asyncio.run(asyncio.wait_for(scenario, wall(sim_s) + overhead_s))
+    """Run one flow bounded by ``sim_s`` simulated seconds (in wall time, :func:`_wall_cap`)
+    plus ``overhead_s`` wall (connection, parameter download)."""
+    asyncio.run(asyncio.wait_for(scenario, _wall_cap(sim_s) + overhead_s))
 
 
 @dataclass(frozen=True)
 class Sample:
-    """One LOCAL_POSITION_NED as MAVSDK reports it, with the wall time it arrived.
+    """One LOCAL_POSITION_NED: the vehicle's time, position and velocity.
 
-    ``n_m, e_m, d_m``: position about home (m, NED); ``vn, ve, vd``: velocity (m/s, NED).
+    ``t_s``: its ``time_boot_ms`` (simulated s); ``n_m, e_m, d_m``: position about home
+    (m, NED); ``vn, ve, vd``: velocity (m/s, NED).
     """
 
-    t_wall: float
+    t_s: float
     n_m: float
     e_m: float
     d_m: float
@@ -90,12 +89,25 @@ class Sample:
         return math.hypot(self.n_m - n_m, self.e_m - e_m)
 
     def show(self) -> str:
-        return (f"N {self.n_m:.2f} E {self.e_m:.2f} alt {self.alt_m:.2f} m, "
+        return (f"t {self.t_s:.2f} s: N {self.n_m:.2f} E {self.e_m:.2f} alt {self.alt_m:.2f} m, "
                 f"v ({self.vn:.2f}, {self.ve:.2f}, {self.vd:.2f}) m/s")
 
 
+def _sample(message: Any) -> Sample:
+    f = json.loads(message.fields_json)
+    return Sample(f["time_boot_ms"] / 1000.0, f["x"], f["y"], f["z"], f["vx"], f["vy"], f["vz"])
+
+
 class Recorder:
-    """Every position/velocity sample, flight mode, armed state and STATUSTEXT of a flow."""
+    """Every LOCAL_POSITION_NED, flight mode, armed state and STATUSTEXT of a flow, on the vehicle's clock.
+
+    The samples come raw (MAVSDK's ``mavlink_direct``), with their ``time_boot_ms``: the
+    vehicle's simulated time is the flow's clock (:attr:`now`), so the examples' sleeps
+    (:meth:`sleep`) and every timeout are simulated seconds even when the emulator runs
+    slower than :data:`SPEEDUP` on a loaded machine; each wait is also capped in wall time
+    (:func:`_wall_cap`). Modes, armed state and texts are stamped with :attr:`now` when
+    MAVSDK reports them.
+    """
 
     def __init__(self, drone: Drone) -> None:
         self.drone = drone
@@ -103,32 +115,33 @@ class Recorder:
         self.modes: list[tuple[float, FlightMode]] = []
         self.armed: list[tuple[float, bool]] = []
         self.texts: list[str] = []
+        self._direct = MavlinkDirectAsync(drone.system)
         self._tasks: list[asyncio.Task[None]] = []
 
     async def __aenter__(self) -> Recorder:
         t = self.drone.telemetry
-
-        def sample(pv: Any) -> Sample:
-            p, v = pv.position, pv.velocity
-            return Sample(time.monotonic(), p.north_m, p.east_m, p.down_m,
-                          v.north_m_s, v.east_m_s, v.down_m_s)
-
         self._tasks = [
-            asyncio.create_task(self._record(t.subscribe_position_velocity_ned(), self.samples, sample)),
+            asyncio.create_task(self._record(self._direct.subscribe_message("LOCAL_POSITION_NED"),
+                                             self.samples, _sample)),
             asyncio.create_task(self._record(t.subscribe_flight_mode(), self.modes,
-                                             lambda m: (time.monotonic(), m), changes_only=True)),
+                                             lambda m: (self.now, m), changes_only=True)),
             asyncio.create_task(self._record(t.subscribe_armed(), self.armed,
-                                             lambda a: (time.monotonic(), bool(a)), changes_only=True)),
+                                             lambda a: (self.now, bool(a)), changes_only=True)),
             asyncio.create_task(self._record(t.subscribe_status_text(), self.texts,
                                              lambda s: f"{s.type.name}: {s.text}")),
         ]
-        await self.wait(lambda s: True, 5.0 * SPEEDUP, "a first LOCAL_POSITION_NED")
+        deadline = time.monotonic() + 5.0
+        while not self.samples:
+            if time.monotonic() > deadline:
+                pytest.fail("MAVSDK: no LOCAL_POSITION_NED within 5 s")
+            await asyncio.sleep(0.01)
         return self
 
     async def __aexit__(self, *exc: object) -> None:
         for task in self._tasks:
             task.cancel()
         await asyncio.gather(*self._tasks, return_exceptions=True)
+        self._direct.destroy()
 
     @staticmethod
     async def _record(updates: AsyncGenerator[Any, None], into: list[Any], convert: Callable[[Any], Any],
@@ -145,12 +158,27 @@ class Recorder:
         return self.samples[-1]
 
     @property
+    def now(self) -> float:
+        """The vehicle's time of the newest sample, simulated s."""
+        return self.samples[-1].t_s if self.samples else 0.0
+
+    @property
     def mode(self) -> FlightMode | None:
         return self.modes[-1][1] if self.modes else None
 
-    def since(self, t_wall: float) -> list[Sample]:
-        """The samples that arrived at or after ``t_wall`` (``time.monotonic()``)."""
-        return [s for s in self.samples if s.t_wall >= t_wall]
+    def since(self, t_s: float) -> list[Sample]:
+        """The samples stamped at or after ``t_s`` (simulated s)."""
+        return [s for s in self.samples if s.t_s >= t_s]
+
+    def at(self, t_s: float) -> Sample:
+        """The last sample stamped at or before ``t_s`` (the first one if none)."""
+        before = [s for s in self.samples if s.t_s <= t_s]
+        return before[-1] if before else self.samples[0]
+
+    def modes_since(self, t_s: float) -> list[FlightMode]:
+        """The modes reported at or after ``t_s``, preceded by the one in force then."""
+        before = [m for t, m in self.modes if t < t_s][-1:]
+        return before + [m for t, m in self.modes if t >= t_s]
 
     def context(self) -> str:
         """The last sample, the modes flown and the vehicle's last messages, for failure messages."""
@@ -160,38 +188,50 @@ class Recorder:
         return f"[last {last}; modes {modes}; STATUSTEXT {texts or 'none'}]"
 
     # ------------------------------------------------------------------ waiting
+    async def _until(self, done: Callable[[], bool], timeout_sim_s: float) -> bool:
+        """Poll ``done`` until it holds or ``timeout_sim_s`` of the vehicle's time (wall-capped) pass."""
+        t_end = self.now + timeout_sim_s
+        wall_end = time.monotonic() + _wall_cap(timeout_sim_s)
+        while self.now < t_end and time.monotonic() < wall_end:
+            if done():
+                return True
+            await asyncio.sleep(0.005)
+        return done()
+
+    async def sleep(self, sim_s: float) -> None:
+        """Let ``sim_s`` of the vehicle's time pass (the examples' ``asyncio.sleep``)."""
+        t_end = self.now + sim_s
+        if not await self._until(lambda: self.now >= t_end, sim_s + 1.0):
+            pytest.fail(f"vehicle: its clock did not advance {sim_s:g} s {self.context()}")
+
     async def wait(self, ok: Callable[[Sample], bool], timeout_sim_s: float, what: str) -> Sample:
-        """The first new sample (from now on) for which ``ok`` holds, within ``timeout_sim_s`` simulated."""
-        start = len(self.samples)
-        deadline = time.monotonic() + wall(timeout_sim_s)
-        while time.monotonic() < deadline:
-            for s in self.samples[start:]:
-                if ok(s):
-                    return s
-            start = len(self.samples)
-            await asyncio.sleep(0.01)
-        pytest.fail(f"vehicle: no {what} within {timeout_sim_s:g} s simulated {self.context()}")
+        """The first new sample (from now on) for which ``ok`` holds, within ``timeout_sim_s``."""
+        seen = [len(self.samples)]
+        found: list[Sample] = []
+
+        def check() -> bool:
+            new, seen[0] = self.samples[seen[0]:], len(self.samples)
+            found.extend(s for s in new if ok(s))
+            return bool(found)
+
+        if not await self._until(check, timeout_sim_s):
+            pytest.fail(f"vehicle: no {what} within {timeout_sim_s:g} s {self.context()}")
+        return found[0]
 
     async def wait_mode(self, mode: FlightMode, timeout_sim_s: float, what: str = "") -> float:
-        """Wall time at which the flight mode became ``mode`` (now if it already is)."""
-        deadline = time.monotonic() + wall(timeout_sim_s)
-        while time.monotonic() < deadline:
-            if self.mode == mode:
-                return self.modes[-1][0]
-            await asyncio.sleep(0.01)
-        pytest.fail(f"vehicle: not in {mode.name} {what} within {timeout_sim_s:g} s simulated "
-                    f"{self.context()}")
+        """The vehicle's time at which MAVSDK reported ``mode`` (at once if it is in force)."""
+        if not await self._until(lambda: self.mode == mode, timeout_sim_s):
+            pytest.fail(f"vehicle: not in {mode.name} {what} within {timeout_sim_s:g} s {self.context()}")
+        return self.modes[-1][0]
 
     async def wait_disarmed(self, timeout_sim_s: float, what: str) -> Sample:
         """The sample when the vehicle reported itself disarmed (after having been armed)."""
-        deadline = time.monotonic() + wall(timeout_sim_s)
-        while time.monotonic() < deadline:
-            if self.armed and not self.armed[-1][1] and any(a for _, a in self.armed):
-                t_off = self.armed[-1][0]
-                before = [s for s in self.samples if s.t_wall <= t_off]
-                return before[-1] if before else self.last
-            await asyncio.sleep(0.01)
-        pytest.fail(f"vehicle: not disarmed {what} within {timeout_sim_s:g} s simulated {self.context()}")
+        def disarmed() -> bool:
+            return bool(self.armed) and not self.armed[-1][1] and any(a for _, a in self.armed)
+
+        if not await self._until(disarmed, timeout_sim_s):
+            pytest.fail(f"vehicle: not disarmed {what} within {timeout_sim_s:g} s {self.context()}")
+        return self.at(self.armed[-1][0])
 
     async def settle(self, n_m: float, e_m: float, alt_m: float, tol_m: float, timeout_sim_s: float,
                      what: str) -> Sample:
@@ -200,8 +240,31 @@ class Recorder:
             return (math.dist((s.n_m, s.e_m, s.alt_m), (n_m, e_m, alt_m)) <= tol_m
                     and math.hypot(s.speed_xy, s.vd) < 0.2)
 
-        return await self.wait(there, timeout_sim_s, f"{what}: within {tol_m} m of N {n_m:g} E {e_m:g} "
+        return await self.wait(there, timeout_sim_s, f"{what}: within {tol_m} m of N {n_m:.1f} E {e_m:.1f} "
                                                      f"alt {alt_m:g} and still")
+
+    async def during(self, updates: AsyncGenerator[T, None], sim_s: float) -> list[T]:
+        """Every update of a MAVSDK subscription while ``sim_s`` of the vehicle's time pass."""
+        got: list[T] = []
+
+        async def scan() -> None:
+            async with aclosing(updates) as gen:
+                async for value in gen:
+                    got.append(value)
+
+        task = asyncio.create_task(scan())
+        try:
+            await self.sleep(sim_s)
+        finally:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+        return got
+
+
+def _wall_cap(sim_s: float) -> float:
+    """The wall time a wait of ``sim_s`` simulated seconds may take at most: the emulator
+    may run at a third of :data:`SPEEDUP` on a loaded machine, plus MAVSDK's latency."""
+    return 3.0 * wall(sim_s) + 2.0
 
 
 # ---------------------------------------------------------------------- parameters
@@ -251,7 +314,7 @@ async def take_off(drone: Drone, rec: Recorder, alt_m: float, speed_mps: float =
     await drone.action.set_takeoff_altitude(alt_m)
     await arm(drone, rec)
     await drone.action.takeoff()
-    await rec.wait_mode(FlightMode.TAKEOFF, 2.0 * SPEEDUP, "after action.takeoff")
+    await rec.wait_mode(FlightMode.TAKEOFF, 5.0, "after action.takeoff")
     await rec.wait_mode(FlightMode.HOLD, alt_m / speed_mps * 2.0 + 10.0, "after the takeoff")
     return rec.last
 
@@ -281,7 +344,6 @@ __all__ = [
     "max_speeds",
     "read_params",
     "run_flow",
-    "sim_sleep",
     "start_flight_emulator",
     "take_off",
     "wait_ready",

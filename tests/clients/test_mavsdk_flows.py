@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import time
 from collections.abc import Callable
 from contextlib import suppress
 from typing import Any
@@ -35,7 +34,6 @@ from mavsdk.asyncio.plugins.telemetry import FixType, FlightMode, LandedState
 
 from tests.clients.conftest import StartEmulator
 from tests.clients.mavsdk_flight import (
-    SPEEDUP,
     STICK_PERIOD_S,
     Recorder,
     Sample,
@@ -44,13 +42,11 @@ from tests.clients.mavsdk_flight import (
     max_speeds,
     read_params,
     run_flow,
-    sim_sleep,
     start_flight_emulator,
     take_off,
     wait_ready,
-    wall,
 )
-from tests.clients.test_mavsdk import Drone, collect, connect, first
+from tests.clients.test_mavsdk import Drone, connect, first
 
 #: The emulator's default home (``fcu --home``), deg and m AMSL, and the radius its
 #: flat-earth conversion uses (WGS-84 equatorial), m.
@@ -130,7 +126,7 @@ def test_offboard_attitude_example_climbs_and_tilts(emulator: StartEmulator) -> 
             rolls: dict[float, list[float]] = {}
             for roll in (30.0, -30.0, 0.0):
                 await drone.offboard.set_attitude(Attitude(roll, 0.0, 0.0, 0.6))
-                euler = await collect(drone.telemetry.subscribe_attitude_euler(), wall(2.0))
+                euler = await rec.during(drone.telemetry.subscribe_attitude_euler(), 2.0)
                 rolls[roll] = [e.roll_deg for e in euler]
             top = rec.last
             await drone.offboard.stop()
@@ -172,11 +168,11 @@ def test_offboard_position_ned_example_reaches_each_point_within_limits(emulator
             await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
             await drone.offboard.start()
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
-            t_start = time.monotonic()
+            t_start = rec.now
             for i, ((n, e, d, yaw), hold_s) in enumerate(POSITION_LEGS):
-                t_leg = time.monotonic()
+                t_leg = rec.now
                 await drone.offboard.set_position_ned(PositionNedYaw(n, e, d, yaw))
-                await sim_sleep(hold_s)
+                await rec.sleep(hold_s)
                 s = rec.last
                 miss = math.dist((s.n_m, s.e_m, s.d_m), (n, e, d))
                 assert miss <= 0.5, (f"leg {i}: {miss:.2f} m from N {n:g} E {e:g} D {d:g} after {hold_s:g} s "
@@ -221,12 +217,12 @@ def test_offboard_velocity_ned_example_tracks_each_velocity_within_limits(emulat
             await drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
             await drone.offboard.start()
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
-            t_start = time.monotonic()
+            t_start = rec.now
             for i, ((vn, ve, vd, yaw), hold_s) in enumerate(VELOCITY_LEGS):
                 await drone.offboard.set_velocity_ned(VelocityNedYaw(vn, ve, vd, yaw))
-                await sim_sleep(hold_s - 0.5)
-                t_tail = time.monotonic()
-                await sim_sleep(0.5)
+                await rec.sleep(hold_s - 0.5)
+                t_tail = rec.now
+                await rec.sleep(0.5)
                 got = mean_velocity(rec.since(t_tail))
                 err = math.dist(got, (vn, ve, vd))
                 assert err <= VELOCITY_TOL_MPS, (
@@ -259,16 +255,16 @@ def test_takeoff_and_land_example_reaches_takeoff_altitude_then_lands_and_disarm
             assert alt == pytest.approx(TAKEOFF_ALT_M)
             await wait_ready(drone)
             await arm(drone, rec)
-            t_start = time.monotonic()
+            t_start = rec.now
             await drone.action.takeoff()
             await rec.wait_mode(FlightMode.TAKEOFF, 2.0, "after action.takeoff")
             t_done = await rec.wait_mode(FlightMode.HOLD, alt / 0.5 + 5.0, "after the takeoff")
-            done = [s for s in rec.samples if s.t_wall <= t_done][-1]
+            done = rec.at(t_done)
             assert abs(done.alt_m - alt) <= 0.02 * alt, (
                 f"takeoff reported complete at {done.alt_m:.2f} m, MIS_TAKEOFF_ALT {alt:g} m (2 % is "
                 f"{0.02 * alt:.2f} m) {rec.context()}")
-            t_hold = time.monotonic()
-            await sim_sleep(5.0)  # the example sleeps 10 s after takeoff(): the rest is the climb
+            t_hold = rec.now
+            await rec.sleep(5.0)  # the example sleeps 10 s after takeoff(): the rest is the climb
             held = rec.since(t_hold)
             worst = max(abs(s.alt_m - alt) for s in held)
             assert worst <= 0.02 * alt, f"HOLD after takeoff left {alt:g} m by {worst:.2f} m {rec.context()}"
@@ -310,16 +306,16 @@ def test_goto_example_arrives_and_holds(emulator: StartEmulator) -> None:
                                lambda h: math.isfinite(h.absolute_altitude_m), 5.0, "home")
             await arm(drone, rec)
             await drone.action.takeoff()
-            await sim_sleep(1.0)
-            t_go = time.monotonic()
+            await rec.sleep(1.0)
+            t_go = rec.now
             goal_amsl = home.absolute_altitude_m + GOTO_HEIGHT_M  # goto_location takes AMSL
             await drone.action.goto_location(GOTO_LAT, GOTO_LON, goal_amsl, 0.0)
             # At 2 m/s (slower than any PX4 cruise speed) plus the climb: a generous but finite bound.
             there = await rec.settle(n_goal, e_goal, GOTO_HEIGHT_M, GOTO_TOL_M, distance / 2.0 + 20.0,
                                      "goto_location")
             assert rec.mode == FlightMode.HOLD, f"goto did not fly in HOLD {rec.context()}"
-            t_there = time.monotonic()
-            await sim_sleep(5.0)
+            t_there = rec.now
+            await rec.sleep(5.0)
             drift = max(s.dist_xy(there.n_m, there.e_m) for s in rec.since(t_there))
             assert drift <= 0.5 and abs(rec.last.alt_m - GOTO_HEIGHT_M) <= GOTO_TOL_M, (
                 f"did not hold at the goto point: drifted {drift:.2f} m in 5 s {rec.context()}")
@@ -337,8 +333,9 @@ class Sticks:
     0..1 (0.5 centre), r yaw.
     """
 
-    def __init__(self, plugin: ManualControlAsync) -> None:
+    def __init__(self, plugin: ManualControlAsync, rec: Recorder) -> None:
         self.plugin = plugin
+        self.rec = rec
         self.value = (0.0, 0.0, 0.5, 0.0)
         self.last_sent = 0.0
         self._task: asyncio.Task[None] | None = None
@@ -346,14 +343,14 @@ class Sticks:
     async def _send(self) -> None:
         while True:
             await self.plugin.set_manual_control_input(*self.value)
-            self.last_sent = time.monotonic()
+            self.last_sent = self.rec.now
             await asyncio.sleep(STICK_PERIOD_S)
 
     def start(self) -> None:
         self._task = asyncio.create_task(self._send())
 
     async def stop(self) -> float:
-        """Stop sending; the wall time of the last input sent."""
+        """Stop sending; the vehicle's time (the recorder's clock) when the last input was sent."""
         if self._task is not None:
             self._task.cancel()
             with suppress(asyncio.CancelledError):
@@ -372,7 +369,7 @@ def test_manual_control_example_posctl_sticks_move_centred_hold_then_rc_loss(emu
     async def scenario() -> None:
         async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
             manual = ManualControlAsync(drone.system)
-            sticks = Sticks(manual)
+            sticks = Sticks(manual, rec)
             try:
                 await fly_posctl(drone, rec, sticks, manual)
             finally:
@@ -395,8 +392,8 @@ async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: Manual
 
     async def hold_still(what: str, seconds: float) -> Sample:
         start = rec.last
-        t0 = time.monotonic()
-        await sim_sleep(seconds)
+        t0 = rec.now
+        await rec.sleep(seconds)
         drift = max(s.dist_xy(start.n_m, start.e_m) for s in rec.since(t0))
         climb = max(abs(s.alt_m - start.alt_m) for s in rec.since(t0))
         assert drift <= 0.5 and climb <= 0.5, (f"{what}: centred sticks drifted {drift:.2f} m, "
@@ -406,7 +403,7 @@ async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: Manual
     async def deflect(value: tuple[float, float, float, float], seconds: float) -> tuple[Sample, Sample]:
         start = rec.last
         sticks.value = value
-        await sim_sleep(seconds)
+        await rec.sleep(seconds)
         sticks.value = (0.0, 0.0, 0.5, 0.0)
         return start, rec.last
 
@@ -424,7 +421,7 @@ async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: Manual
     assert b.alt_m - a.alt_m > 0.5, f"throttle 80 % for 2 s climbed {b.alt_m - a.alt_m:.2f} m {rec.context()}"
     await rec.wait(lambda s: abs(s.vd) < 0.2, 3.0, "climb stopped after the throttle was centred")
     await hold_still("after the throttle", 2.0)
-    modes_while_sending = [m for t, m in rec.modes if t >= t_posctl]
+    modes_while_sending = rec.modes_since(t_posctl)
     assert modes_while_sending == [FlightMode.POSCTL], f"left POSCTL while sticks were sent {rec.context()}"
     assert_within_limits(rec.since(t_posctl), params, rec)
 
@@ -434,8 +431,10 @@ async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: Manual
     assert expected is not None, f"NAV_RCL_ACT {action}: no RC-loss failsafe mode to expect"
     t_failsafe = await rec.wait_mode(expected, loss_s + 2.0,
                                      f"(NAV_RCL_ACT {action}) after the sticks stopped")
-    after_s = (t_failsafe - t_last) * SPEEDUP
-    assert after_s >= loss_s * 0.5, f"RC-loss failsafe after ~{after_s:.2f} s, COM_RC_LOSS_T {loss_s:g} s"
+    # Not before COM_RC_LOSS_T (less a sample period), and reported by the next HEARTBEAT (1 Hz).
+    after_s = t_failsafe - t_last
+    assert loss_s - 0.1 <= after_s <= loss_s + 1.5, (
+        f"RC-loss failsafe {after_s:.2f} s after the last input, COM_RC_LOSS_T {loss_s:g} s {rec.context()}")
 
 
 # ======================================================== action.return_to_launch
@@ -456,7 +455,7 @@ def test_return_to_launch_flies_home_lands_within_1_m_and_disarms(emulator: Star
             lat, lon = _global(away_n, away_e)
             await drone.action.goto_location(lat, lon, HOME_ALT + 5.0, 0.0)
             await rec.settle(away_n, away_e, 5.0, GOTO_TOL_M, 40.0, "goto_location away from home")
-            t_rtl = time.monotonic()
+            t_rtl = rec.now
             await drone.action.return_to_launch()
             await rec.wait_mode(FlightMode.RETURN_TO_LAUNCH, 2.0, "after action.return_to_launch")
             touchdown = await rec.wait_disarmed(80.0, "after return_to_launch")
@@ -499,15 +498,15 @@ def test_hold_after_a_10_deg_roll_brakes_within_px4_braking_distance(
             await drone.offboard.start()
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
             await drone.offboard.set_attitude(Attitude(ROLL_DEG, 0.0, 0.0, thrust))
-            await sim_sleep(ROLL_HOLD_S)
+            await rec.sleep(ROLL_HOLD_S)
             await drone.offboard.stop()
             t_hold = await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
-            entry = [s for s in rec.samples if s.t_wall <= t_hold][-1]
+            entry = rec.at(t_hold)
             v0 = entry.speed_xy
             assert v0 > 3.0, f"the 10° roll for 3 s built up only {v0:.2f} m/s {rec.context()}"
             await rec.wait(lambda s: s.speed_xy < 0.1, 15.0, "stop in HOLD")
-            t_still = time.monotonic()
-            await sim_sleep(3.0)
+            t_still = rec.now
+            await rec.sleep(3.0)
             path = rec.since(t_hold)
             stop_m = max(s.dist_xy(entry.n_m, entry.e_m) for s in path)
             acc = params["MPC_ACC_HOR"]
@@ -543,10 +542,10 @@ def test_land_while_moving_lands_within_1_m_of_where_commanded(emulator: StartEm
             await drone.offboard.start()
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
             await drone.offboard.set_velocity_ned(VelocityNedYaw(LAND_SPEED_MPS, 0.0, 0.0, 0.0))
-            await sim_sleep(4.0)
+            await rec.sleep(4.0)
             await drone.action.land()
             t_land = await rec.wait_mode(FlightMode.LAND, 2.0, "after action.land")
-            at_cmd = [s for s in rec.samples if s.t_wall <= t_land][-1]
+            at_cmd = rec.at(t_land)
             assert at_cmd.speed_xy > 0.5 * LAND_SPEED_MPS, f"not moving when LAND came {rec.context()}"
             touchdown = await rec.wait_disarmed(40.0, "after action.land")
             miss = touchdown.dist_xy(at_cmd.n_m, at_cmd.e_m)
