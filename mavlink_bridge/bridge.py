@@ -97,6 +97,7 @@ from mavlink_bridge.codec import Prepared, mav, parse_datagram, raw_frame
 from mavlink_bridge.commands import CommandOutcome, CommandRequest, Followup, handle_command
 from mavlink_bridge.interfaces import FirmwareLike, LogSource
 from mavlink_bridge.logs import LOG_BATCH, LogServer
+from mavlink_bridge.mission import Answer, MissionServer, WireItem, mission_current_values
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.params import PARAM_BATCH, ParamServer
 from mavlink_bridge.scheduler import OFF, StreamRate, StreamScheduler
@@ -312,6 +313,9 @@ class MavlinkBridge:
                                           loop_rate_hz)
         self._params: ParamServer[Sender] = ParamServer(firmware, param_batch)
         self._logs: LogServer[Sender] = LogServer(logs, log_batch)
+        # Retries and timeouts by wall time: the client's clock (see mavlink_bridge.mission).
+        self._mission: MissionServer[Sender] = MissionServer(firmware, self._home, clock)
+        self._reached = -1  # the last MISSION_ITEM_REACHED sent (the snapshot's mission_reached)
         self._source: Callable[[], Snapshot] | None = None
         self._raw: Snapshot | None = None  # the snapshot _clean was made from
         self._clean: Snapshot | None = None
@@ -379,6 +383,8 @@ class MavlinkBridge:
                 ready = sorted({*ready, *(fd_link[fd] for fd, _ in events if fd in fd_link)})
         if ready:
             self._read(ready)
+        if self._mission.busy:  # re-ask for a lost mission item (wall-time retries)
+            self._answer_mission(self._mission.pump())
         self._flush_texts()
         if self._out.queued:
             self._out.flush()
@@ -408,6 +414,7 @@ class MavlinkBridge:
         due = self._scheduler.due(now_s)
         if due and self.links:
             self._out.broadcast_streams(due, self._telemetry_input(self._current()))
+            self._report_reached()
         if self._pending or self._params.busy or self._texts or self._firmware.has_events:
             while self._pending:
                 followup, sender = self._pending.popleft()
@@ -695,7 +702,7 @@ class MavlinkBridge:
     def _telemetry_input(self, snap: Snapshot) -> TelemetryInput:
         omega_max = float(self._firmware.airframe.omega_max_radps)
         return TelemetryInput(snap, self._firmware.mode, self._firmware.state, self._home,
-                              omega_max if math.isfinite(omega_max) else 0.0)
+                              omega_max if math.isfinite(omega_max) else 0.0, self._mission.count)
 
     def can_send(self, msg_id: int) -> bool:
         """True if REQUEST_MESSAGE for ``msg_id`` is served (a stream or :data:`ONE_SHOT_MESSAGES`)."""
@@ -890,25 +897,77 @@ class MavlinkBridge:
         if self._for_us(msg.target_system, msg.target_component):
             self._logs.erase()
 
-    def _on_mission_request_list(self, msg: Any, sender: Sender) -> None:
-        if self._for_us(msg.target_system, msg.target_component):
-            self._send_to(sender, mav.MAVLink_mission_count_message(sender.sysid, sender.compid, 0,
-                                                                    msg.mission_type))
+    # -- the mission protocol (mavlink_bridge.mission keeps its state and decides the replies)
+    def _mission_for_us(self, msg: Any) -> bool:
+        # PX4 also takes mission messages addressed to the mission planner component (190).
+        comp = int(msg.target_component)
+        return self._for_us(msg.target_system, 0 if comp == mav.MAV_COMP_ID_MISSIONPLANNER else comp)
+
+    def _answer_mission(self, answer: Answer[Sender]) -> None:
+        for dest, reply in answer.sends:
+            self._send_to(dest, reply)
+        if answer.refusal:
+            self._refuse(answer.refusal, answer.text, throttle=True)
 
     def _on_mission_count(self, msg: Any, sender: Sender) -> None:
-        # An upload is refused at once with the protocol's answer, so a ground station does
-        # not wait out its timeouts: this vehicle flies no mission, fence or rally points.
-        if self._for_us(msg.target_system, msg.target_component):
-            self._refuse("mission_upload")
-            refusal = mav.MAVLink_mission_ack_message(sender.sysid, sender.compid,
-                                                      mav.MAV_MISSION_UNSUPPORTED, msg.mission_type)
-            self._send_to(sender, refusal)
+        if self._mission_for_us(msg):
+            self._answer_mission(self._mission.on_count(sender, int(msg.count), int(msg.mission_type)))
+
+    def _on_mission_item(self, msg: Any, sender: Sender) -> None:
+        if self._mission_for_us(msg):
+            legacy = msg.get_msgId() == mav.MAVLINK_MSG_ID_MISSION_ITEM
+            self._answer_mission(self._mission.on_item(sender, WireItem.from_message(msg),
+                                                       int(msg.mission_type), legacy))
+
+    def _on_mission_request_list(self, msg: Any, sender: Sender) -> None:
+        if self._mission_for_us(msg):
+            self._answer_mission(self._mission.on_request_list(sender, int(msg.mission_type)))
+
+    def _on_mission_request(self, msg: Any, sender: Sender) -> None:
+        if self._mission_for_us(msg):
+            legacy = msg.get_msgId() == mav.MAVLINK_MSG_ID_MISSION_REQUEST
+            current = self._current().mission_current if self._source is not None else 0
+            self._answer_mission(self._mission.on_request(sender, int(msg.seq), int(msg.mission_type),
+                                                          legacy, current))
+
+    def _on_mission_ack(self, msg: Any, sender: Sender) -> None:
+        if self._mission_for_us(msg):
+            self._answer_mission(self._mission.on_ack(sender, int(msg.type), int(msg.mission_type)))
 
     def _on_mission_clear_all(self, msg: Any, sender: Sender) -> None:
-        # Nothing is stored, so the plan of that type is already empty: accepted.
-        if self._for_us(msg.target_system, msg.target_component):
-            self._send_to(sender, mav.MAVLink_mission_ack_message(sender.sysid, sender.compid,
-                                                                  mav.MAV_MISSION_ACCEPTED, msg.mission_type))
+        if self._mission_for_us(msg):
+            self._answer_mission(self._mission.on_clear_all(sender, int(msg.mission_type)))
+
+    def _on_mission_set_current(self, msg: Any, sender: Sender) -> None:
+        if self._mission_for_us(msg):
+            result, reason = self.set_mission_current(int(msg.seq))
+            if result is not CommandResult.ACCEPTED:
+                self._refuse("mission_current" if reason else "firmware_refused", reason, throttle=True)
+
+    def set_mission_current(self, seq: int) -> tuple[CommandResult, str]:
+        """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: fly item ``seq`` next.
+
+        Accepted: MISSION_CURRENT with the new seq goes to every peer at once. Refused: the
+        reason to send as STATUSTEXT (``""`` when the firmware sends its own).
+        """
+        refusal = self._mission.current_refusal()
+        if refusal:
+            return CommandResult.DENIED, refusal
+        result, _why = self._firmware.set_mission_current(seq)  # a refusal arrives as the firmware's event
+        if result is CommandResult.ACCEPTED:
+            reached = self._current().mission_reached if self._source is not None else -1
+            values = mission_current_values(seq, self._mission.count, reached,
+                                            self._firmware.mode is FlightMode.AUTO_MISSION)
+            self._broadcast(mav.MAVLink_mission_current_message(*values))
+        return result, ""
+
+    def _report_reached(self) -> None:
+        """MISSION_ITEM_REACHED to every peer when the snapshot's last reached item changes."""
+        reached = self._current().mission_reached
+        if reached != self._reached:
+            self._reached = reached
+            if reached >= 0:
+                self._broadcast(mav.MAVLink_mission_item_reached_message(min(reached, 0xFFFF)))
 
     def _on_ping(self, msg: Any, sender: Sender) -> None:
         if msg.target_system == 0 and msg.target_component == 0:  # a request (replies name their target)
@@ -995,15 +1054,32 @@ ACCEPTED: tuple[Accepted, ...] = (
     Accepted("PARAM_SET", mav.MAVLINK_MSG_ID_PARAM_SET,
              "apply via the firmware; echo PARAM_VALUE in force; STATUSTEXT on refusal",
              MavlinkBridge._on_param_set, controls=True),
-    Accepted("MISSION_REQUEST_LIST", mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
-             "MISSION_COUNT 0 of the same mission_type (no missions)",
-             MavlinkBridge._on_mission_request_list),
     Accepted("MISSION_COUNT", mav.MAVLINK_MSG_ID_MISSION_COUNT,
-             "an upload (mission, fence or rally): MISSION_ACK MAV_MISSION_UNSUPPORTED at once (no plans are "
-             "flown or stored)", MavlinkBridge._on_mission_count, controls=True),
+             "start an upload (mission): MISSION_REQUEST_INT per item; fence, rally: 0 items ACCEPTED, more "
+             "UNSUPPORTED at once (see *Missions*)", MavlinkBridge._on_mission_count, controls=True),
+    Accepted("MISSION_ITEM_INT", mav.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+             "one uploaded item, checked (mission items table); the last: the mission to the firmware, "
+             "MISSION_ACK", MavlinkBridge._on_mission_item, controls=True),
+    Accepted("MISSION_ITEM", mav.MAVLINK_MSG_ID_MISSION_ITEM,
+             "as MISSION_ITEM_INT, lat/lon in float degrees (legacy; later requests are MISSION_REQUEST)",
+             MavlinkBridge._on_mission_item, controls=True),
+    Accepted("MISSION_REQUEST_LIST", mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+             "MISSION_COUNT of that mission_type (fence, rally: 0)", MavlinkBridge._on_mission_request_list),
+    Accepted("MISSION_REQUEST_INT", mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
+             "MISSION_ITEM_INT as uploaded (`current` marks the item flown); beyond the plan: MISSION_ACK "
+             "INVALID_SEQUENCE", MavlinkBridge._on_mission_request),
+    Accepted("MISSION_REQUEST", mav.MAVLINK_MSG_ID_MISSION_REQUEST,
+             "as MISSION_REQUEST_INT, answered with MISSION_ITEM (legacy)",
+             MavlinkBridge._on_mission_request),
+    Accepted("MISSION_ACK", mav.MAVLINK_MSG_ID_MISSION_ACK,
+             "ends the sender's download; during its upload UNSUPPORTED switches MISSION_REQUEST_INT ⇄ "
+             "MISSION_REQUEST, CANCELLED ends it", MavlinkBridge._on_mission_ack),
     Accepted("MISSION_CLEAR_ALL", mav.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
-             "MISSION_ACK MAV_MISSION_ACCEPTED of the same mission_type (nothing is stored)",
-             MavlinkBridge._on_mission_clear_all, controls=True),
+             "mission (or ALL): the firmware's mission cleared, MISSION_ACK ACCEPTED; fence, rally: ACCEPTED "
+             "(none kept)", MavlinkBridge._on_mission_clear_all, controls=True),
+    Accepted("MISSION_SET_CURRENT", mav.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
+             "fly item seq next: MISSION_CURRENT at once; refused: STATUSTEXT",
+             MavlinkBridge._on_mission_set_current, controls=True),
     Accepted("PING", mav.MAVLINK_MSG_ID_PING,
              "reply with the same time and seq, targeted at the sender", MavlinkBridge._on_ping),
     Accepted("TIMESYNC", mav.MAVLINK_MSG_ID_TIMESYNC,

@@ -129,6 +129,10 @@ class CommandHost(Protocol):
         """Apply SET_MESSAGE_INTERVAL; the interval now in force, or None if not a stream."""
         ...
 
+    def set_mission_current(self, seq: int) -> tuple[CommandResult, str]:
+        """Fly mission item ``seq`` next; a refusal's reason for STATUSTEXT (``""``: the firmware's own)."""
+        ...
+
 
 class _Refused(Exception):
     """Raised inside a handler: answer ``result`` and send ``reason`` as STATUSTEXT."""
@@ -312,6 +316,35 @@ def _get_message_interval(host: CommandHost, req: CommandRequest) -> CommandOutc
                           followups=(Followup(mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL, msg_id),))
 
 
+def _mission_item(req: CommandRequest) -> int | None:
+    """param1 as a mission item seq; None for NaN or -1 (no change)."""
+    if math.isnan(req.params[0]) or req.params[0] == -1.0:
+        return None
+    return _integer(req, 1, "mission item, -1 or NaN: unchanged", 0, 0xFFFF)
+
+
+def _set_current(host: CommandHost, seq: int) -> CommandOutcome | None:
+    """Make ``seq`` current; the refusal's outcome, or None if accepted."""
+    result, reason = host.set_mission_current(seq)
+    if result is CommandResult.ACCEPTED:
+        return None
+    if reason:
+        return CommandOutcome(int(result), reason, "mission_current")
+    return _firmware((result, ""))
+
+
+def _do_set_mission_current(host: CommandHost, req: CommandRequest) -> CommandOutcome:
+    seq = _mission_item(req)
+    refused = None if seq is None else _set_current(host, seq)
+    return refused or CommandOutcome(mav.MAV_RESULT_ACCEPTED)
+
+
+def _mission_start(host: CommandHost, req: CommandRequest) -> CommandOutcome:
+    seq = _mission_item(req)
+    refused = None if seq is None else _set_current(host, seq)
+    return refused or _firmware(host.firmware.start_mission())
+
+
 def _get_home_position(host: CommandHost, req: CommandRequest) -> CommandOutcome:
     return CommandOutcome(mav.MAV_RESULT_ACCEPTED, followups=(Followup(mav.MAVLINK_MSG_ID_HOME_POSITION),))
 
@@ -363,6 +396,12 @@ COMMANDS: Mapping[int, CommandSpec] = MappingProxyType({s.command: s for s in (
                 "param1 base mode with CUSTOM_MODE_ENABLED, param2 PX4 main mode, param3 sub mode (NaN: 0); "
                 "the modes table lists them",
                 _do_set_mode),
+    CommandSpec(mav.MAV_CMD_DO_SET_MISSION_CURRENT, "DO_SET_MISSION_CURRENT",
+                "param1 mission item to fly next (-1 or NaN: unchanged; MISSION_CURRENT follows); param2 "
+                "ignored", _do_set_mission_current),
+    CommandSpec(mav.MAV_CMD_MISSION_START, "MISSION_START",
+                "AUTO.MISSION from the current item (param1: from that item, -1 or NaN: the current one; "
+                "param2 ignored)", _mission_start),
     CommandSpec(mav.MAV_CMD_REQUEST_MESSAGE, "REQUEST_MESSAGE",
                 "ACK, then the message (param1 id; MESSAGE_INTERVAL: param2 = the id; param7 2 = broadcast); "
                 "UNSUPPORTED for ids not served", _request_message),

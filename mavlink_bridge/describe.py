@@ -4,7 +4,9 @@ Nothing is listed twice: streams come from :data:`mavlink_bridge.telemetry.STREA
 one-shot replies from :data:`mavlink_bridge.bridge.ONE_SHOT_MESSAGES`, handled
 messages from :data:`mavlink_bridge.bridge.ACCEPTED`, commands from
 :data:`mavlink_bridge.commands.COMMANDS`, setpoint type masks and frames from
-:mod:`mavlink_bridge.setpoints`, flight modes from :class:`fcu.modes.FlightMode`.
+:mod:`mavlink_bridge.setpoints`, flight modes from :class:`fcu.modes.FlightMode`, mission
+items, frames and plan types from :data:`mavlink_bridge.mission.ITEMS`,
+:data:`~mavlink_bridge.mission.FRAMES` and :data:`~mavlink_bridge.mission.PLANS`.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from dataclasses import dataclass
 
 from fcu.modes import FlightMode
 from mavlink_bridge.bridge import ACCEPTED, ONE_SHOT_MESSAGES
+from mavlink_bridge.codec import mav
 from mavlink_bridge.commands import COMMANDS
+from mavlink_bridge.mission import FRAMES, ITEMS, PLANS, frame_name
 from mavlink_bridge.setpoints import (
     ATTITUDE_GROUPS,
     ATTITUDE_MESSAGE,
@@ -145,6 +149,39 @@ def mode_table() -> list[str]:
     return lines
 
 
+def mission_items() -> list[AcceptedMessage]:
+    """Every mission item (MAV_CMD) an upload may hold; others get MAV_MISSION_UNSUPPORTED."""
+    specs = sorted(ITEMS.values(), key=lambda s: s.command)
+    return [AcceptedMessage(s.command.label, int(s.command), s.does) for s in specs]
+
+
+def mission_frames() -> list[AcceptedMessage]:
+    """Every MAV_FRAME, accepted (how it is read) or refused (MAV_MISSION_UNSUPPORTED_FRAME)."""
+    frames = sorted(f for f in mav.enums["MAV_FRAME"]
+                    if "RESERVED" not in frame_name(f) and not frame_name(f).endswith("ENUM_END"))
+    refused = "refused: MISSION_ACK UNSUPPORTED_FRAME"
+    return [AcceptedMessage(frame_name(f), f, FRAMES[f].does if f in FRAMES else refused) for f in frames]
+
+
+def mission_plans() -> list[AcceptedMessage]:
+    """Every MAV_MISSION_TYPE and what an upload, download and clear of it do."""
+    return [AcceptedMessage(t.name, int(t), does) for t, does in PLANS.items()]
+
+
+def mission_tables() -> list[str]:
+    """The mission items, frames and plan types as Markdown tables (lines)."""
+    lines = ["## Mission items (MISSION_ITEM_INT / MISSION_ITEM)", "", "| MAV_CMD | id | flown as |",
+             "|---|---|---|"]
+    lines += [f"| {m.name} | {m.msg_id} | {m.does} |" for m in mission_items()]
+    lines += ["| any other | | refused: MISSION_ACK UNSUPPORTED |"]
+    lines += ["", "## Mission frames", "", "| MAV_FRAME | id | x, y, z |", "|---|---|---|"]
+    lines += [f"| {m.name} | {m.msg_id} | {m.does} |" for m in mission_frames()]
+    lines += ["", "## Mission plan types (mission_type)", "", "| MAV_MISSION_TYPE | id | upload, download, "
+              "clear |", "|---|---|---|"]
+    lines += [f"| {m.name} | {m.msg_id} | {m.does} |" for m in mission_plans()]
+    return lines
+
+
 def markdown() -> str:
     """The lists as Markdown tables (for ``docs/mavlink.md``); ends with a newline."""
     lines = ["## Sent", "", "| message | id | default rate | content |", "|---|---|---|---|"]
@@ -156,5 +193,5 @@ def markdown() -> str:
     lines += ["", "## Commands (COMMAND_LONG / COMMAND_INT)", "", "| MAV_CMD | id | what the bridge does |",
               "|---|---|---|"]
     lines += [f"| {m.name} | {m.msg_id} | {m.does} |" for m in accepted_commands()]
-    lines += ["", *mode_table(), "", *setpoint_tables()]
+    lines += ["", *mode_table(), "", *setpoint_tables(), "", *mission_tables()]
     return "\n".join(lines) + "\n"

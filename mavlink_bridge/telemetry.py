@@ -89,6 +89,7 @@ from mavlink_bridge.frames import (
     heading_cdeg,
     ned_from_paper,
 )
+from mavlink_bridge.mission import mission_current_values
 from plant.axes import PlantKind
 
 logger = logging.getLogger(__name__)
@@ -199,6 +200,8 @@ class TelemetryInput:
         ``(lat_deg, lon_deg, alt_m)`` AMSL of the local origin (the take-off point).
     omega_max_radps : float
         Rotor speed that maps to 2000 µs in SERVO_OUTPUT_RAW, rad/s.
+    mission_total : int
+        Items of the mission in force (the bridge's mission protocol keeps them).
     """
 
     snap: Snapshot
@@ -206,6 +209,7 @@ class TelemetryInput:
     state: VehicleState
     home: tuple[float, float, float]
     omega_max_radps: float
+    mission_total: int = 0
 
 
 def heartbeat(t: TelemetryInput) -> tuple[object, ...]:
@@ -360,6 +364,13 @@ def setpoint_time(t: TelemetryInput) -> tuple[object, ...]:
     return (time_boot_ms(s.time_s), _SETPOINT_TIME_NAME_BYTES, int32_bits(time_boot_ms(s.setpoint_time_s)))
 
 
+def mission_current(t: TelemetryInput) -> tuple[object, ...]:
+    """MISSION_CURRENT: the item flown (seq), mission size (total; 65535: none), state and mode."""
+    s = t.snap
+    return mission_current_values(s.mission_current, t.mission_total, s.mission_reached,
+                                  t.mode is FlightMode.AUTO_MISSION)
+
+
 def _rotors(t: TelemetryInput) -> tuple[float, ...] | None:
     """Rotor speeds (rad/s), or None on the paper plants (they have no rotors)."""
     return None if t.snap.plant == PlantKind.PAPER else t.snap.rotor_radps
@@ -452,11 +463,18 @@ STREAMS: tuple[Stream, ...] = (
     Stream("VFR_HUD", mav.MAVLINK_MSG_ID_VFR_HUD, 4.0, vfr_hud),
     Stream("SERVO_OUTPUT_RAW", mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 10.0, servo_output_raw),
     Stream("ACTUATOR_OUTPUT_STATUS", mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, 10.0, actuator_output_status),
+    Stream("MISSION_CURRENT", mav.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0, mission_current,
+           lambda t: (t.snap.mission_current, t.snap.mission_reached, t.mission_total, t.mode)),
 )
 #: The streams by message id.
 STREAMS_BY_ID: Mapping[int, Stream] = MappingProxyType({s.msg_id: s for s in STREAMS})
 
 
+#: Messages whose floats go out as they are: an INT32 PARAM_VALUE carries its integer in a
+#: float's bytes and may look like a NaN; a downloaded mission item echoes the uploaded one,
+#: where NaN means "not given" (MAVSDK's unused params).
+UNSANITIZED = frozenset({mav.MAVLINK_MSG_ID_PARAM_VALUE, mav.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+                         mav.MAVLINK_MSG_ID_MISSION_ITEM})
 #: The counters a :class:`StreamPacker` keeps (names as in :class:`~mavlink_bridge.stats.BridgeStats`).
 PACKER_COUNTS: tuple[str, ...] = ("sent", "encode_errors", "nonfinite_sanitized")
 
@@ -485,8 +503,7 @@ class StreamPacker:
 
     def message(self, msg: mav.MAVLink_message) -> Prepared | None:
         """``msg`` packed (see the class docstring); None if it cannot be."""
-        # An INT32 PARAM_VALUE carries its integer in a float's bytes and may look like a NaN.
-        sanitize = msg.get_msgId() != mav.MAVLINK_MSG_ID_PARAM_VALUE
+        sanitize = msg.get_msgId() not in UNSANITIZED
         return self._guarded(msg.get_type(), self._pack_message, msg, sanitize)
 
     def streams(self, due: Iterable[int], inp: TelemetryInput) -> list[Prepared]:

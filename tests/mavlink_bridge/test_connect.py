@@ -137,11 +137,11 @@ def test_mission_request_list_gets_count_zero_of_the_same_type(rig: Rig) -> None
 
 
 def test_an_upload_is_refused_at_once_and_clear_all_is_accepted(rig: Rig) -> None:
-    """A mission, fence or rally upload (MISSION_COUNT) got no answer: clients waited out
-    their timeouts. Now MISSION_ACK UNSUPPORTED at once; MISSION_CLEAR_ALL is ACCEPTED."""
+    """A fence or rally upload (MISSION_COUNT) got no answer: clients waited out their
+    timeouts. Now MISSION_ACK UNSUPPORTED at once; MISSION_CLEAR_ALL is ACCEPTED. (Missions
+    are uploaded and flown: tests/mavlink_bridge/test_mission.py.)"""
     gcs = rig.peer()
-    for mission_type in (mav.MAV_MISSION_TYPE_MISSION, mav.MAV_MISSION_TYPE_FENCE,
-                         mav.MAV_MISSION_TYPE_RALLY):
+    for mission_type in (mav.MAV_MISSION_TYPE_FENCE, mav.MAV_MISSION_TYPE_RALLY):
         gcs.send(mav.MAVLink_mission_count_message(1, 1, 3, mission_type))
         rig.poll()
         (ack,) = gcs.take("MISSION_ACK")
@@ -155,7 +155,7 @@ def test_an_upload_is_refused_at_once_and_clear_all_is_accepted(rig: Rig) -> Non
     gcs.send(mav.MAVLink_mission_count_message(7, 1, 3, mav.MAV_MISSION_TYPE_MISSION))  # another vehicle's
     rig.poll()
     assert gcs.take("MISSION_ACK") == []
-    assert rig.bridge.stats().refused["mission_upload"] == 3
+    assert rig.bridge.stats().refused["mission_upload"] == 2
 
 
 def test_qgc_connection_sequence(rig: Rig) -> None:

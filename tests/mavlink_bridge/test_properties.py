@@ -54,6 +54,15 @@ MESSAGES: dict[str, st.SearchStrategy[Any]] = {
     "MISSION_REQUEST_LIST": st.builds(mav.MAVLink_mission_request_list_message, target_sys, target_comp, u8),
     "MISSION_COUNT": st.builds(mav.MAVLink_mission_count_message, target_sys, target_comp, u16, u8),
     "MISSION_CLEAR_ALL": st.builds(mav.MAVLink_mission_clear_all_message, target_sys, target_comp, u8),
+    "MISSION_ITEM_INT": st.builds(mav.MAVLink_mission_item_int_message, target_sys, target_comp, u16, u8, u16,
+                                  u8, u8, f32, f32, f32, f32, i32, i32, f32, u8),
+    "MISSION_ITEM": st.builds(mav.MAVLink_mission_item_message, target_sys, target_comp, u16, u8, u16, u8, u8,
+                              f32, f32, f32, f32, f32, f32, f32, u8),
+    "MISSION_REQUEST_INT": st.builds(mav.MAVLink_mission_request_int_message, target_sys, target_comp, u16,
+                                     u8),
+    "MISSION_REQUEST": st.builds(mav.MAVLink_mission_request_message, target_sys, target_comp, u16, u8),
+    "MISSION_ACK": st.builds(mav.MAVLink_mission_ack_message, target_sys, target_comp, u8, u8),
+    "MISSION_SET_CURRENT": st.builds(mav.MAVLink_mission_set_current_message, target_sys, target_comp, u16),
     "PING": st.builds(mav.MAVLink_ping_message, u64, u32, target_sys, target_comp),
     "TIMESYNC": st.builds(mav.MAVLink_timesync_message, i64, i64),
     "FILE_TRANSFER_PROTOCOL": st.builds(mav.MAVLink_file_transfer_protocol_message, u8, target_sys,
@@ -77,7 +86,9 @@ def _check_outgoing(rig: Rig) -> None:
     s = rig.bridge.stats()
     assert (s.handler_errors, s.encode_errors) == (0, 0)
     for _dest, msg in rig.sent:
-        if msg.get_type() != "PARAM_VALUE":  # an INT32 PARAM_VALUE may look like a NaN: its encoding
+        # An INT32 PARAM_VALUE may look like a NaN (its encoding); a downloaded mission item
+        # echoes the uploaded one, NaN ("not given") included.
+        if msg.get_type() not in ("PARAM_VALUE", "MISSION_ITEM_INT", "MISSION_ITEM"):
             assert all(math.isfinite(f) for f in all_floats(msg)), msg
     rig.sent.clear()
 
