@@ -146,7 +146,8 @@ class ControlCore:
             self.laws[axis].start(setpoint[i], meas[axis], u_prev[i], dt)
         self.limit = limit
 
-    def update(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], dt: float) -> Actuation:
+    def update(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], dt: float,
+               thrust_n: float | None = None) -> Actuation:
         """One tick: setpoints and measurements → the command to hold for the next period.
 
         Parameters
@@ -157,6 +158,10 @@ class ControlCore:
             This tick's measurement of each flown axis.
         dt : float
             Loop period, s.
+        thrust_n : float, optional
+            A collective thrust U1 (N) to fly instead of the altitude law's (an OFFBOARD
+            attitude target with thrust; with a mixer only). The z law still runs, its
+            output unused.
 
         Raises
         ------
@@ -181,13 +186,27 @@ class ControlCore:
         airframe = self.airframe
         if airframe is None:
             return Actuation(u, None, False)
-        mixed = allocate(u, meas, airframe)
+        if thrust_n is None:
+            mixed = allocate(u, meas, airframe)
+        else:
+            mixed = mix((thrust_n, u[0], u[1], u[2]), airframe)
         self.limit = mixed.saturated
         return Actuation(u, mixed.omega_cmd_tuple, mixed.saturated, mixed.u_achieved_tuple)
 
     def off(self) -> Actuation:
         """The motors-off command: zero inputs, and stopped rotors when there is a mixer."""
         return Actuation(_ZEROS, None if self.airframe is None else _ZEROS, False)
+
+
+def thrust_from_command(command: float, airframe: Airframe) -> float:
+    """Collective thrust U1 (N) for a normalised thrust command in [0, 1] (SET_ATTITUDE_TARGET).
+
+    The command is the rotor speed as a fraction of ``omega_max`` (PX4's normalised motor
+    output), so ``U1 = 4 b (command · omega_max)²`` (eq 28): hover is at
+    ``hover_omega / omega_max`` (0.53 for the shipped airframe), 1 is full thrust.
+    """
+    w = min(max(command, 0.0), 1.0) * airframe.omega_max_radps
+    return 4.0 * airframe.thrust_factor_b * w * w
 
 
 def allocate(u_axes: Sequence[float], meas: Mapping[str, Measurement], airframe: Airframe) -> MixResult:

@@ -104,6 +104,8 @@ class Emulator:
         self.io = io
         self.vehicle: Vehicle = (firmware.profile.vehicle(firmware.airframe, config.dt) if vehicle is None
                                  else vehicle)
+        #: The position source of the firmware's outer loop (bound once; None without one).
+        self._kinematics = self.vehicle.kinematics if firmware.profile.outer_loop else None
         self._script = sorted(script, key=lambda c: c.t_s)
         self._sensors = NoisySensors(seed, state_is_output_and_rate=firmware.profile.state_is_output_and_rate)
         self._k = 0
@@ -157,7 +159,7 @@ class Emulator:
         truth = meas = vehicle.measurements()
         if fw.sensor_noise.enabled:
             meas = self._sensors.read(meas, fw.sensor_noise)
-        act = fw.tick(meas, dt)
+        act = fw.tick(meas, dt, self._kinematics)
         if self.recorder is not None:  # before the vehicle moves: the paper axes are live objects
             self.recorder.record(self._k * dt, truth, act)
         try:
@@ -210,7 +212,13 @@ class Emulator:
     def _snapshot(self) -> Snapshot:
         fw = self.firmware
         last = fw.last
+        kin = self.vehicle.kinematics()
+        position = fw.target_position
+        velocity = fw.target_velocity
         return build_snapshot(
-            self.vehicle.kinematics(), time_s=self._k * self._dt, u=last.u, setpoint=tuple(fw.setpoint),
+            kin, time_s=self._k * self._dt, u=last.u, setpoint=tuple(fw.setpoint),
             setpoint_time_s=fw.setpoint_t_s, mode=fw.mode, state=fw.state, law_value=int(fw.law),
-            saturated=last.saturated, plant=fw.plant)
+            saturated=last.saturated, plant=fw.plant,
+            target_position=(kin.x_m, kin.y_m, kin.z_m) if position is None else position,
+            target_velocity=(0.0, 0.0, 0.0) if velocity is None else velocity,
+            mission_current=fw.mission_current, mission_reached=fw.mission_reached)

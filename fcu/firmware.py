@@ -78,10 +78,10 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
-from fcu.control import Actuation, ControlCore, build_core
+from fcu.control import Actuation, ControlCore, build_core, thrust_from_command
 from fcu.design import AxisModel
 from fcu.events import Event, Severity
 from fcu.failure import (
@@ -94,23 +94,26 @@ from fcu.failure import (
     FailureDetector,
     FailureKind,
 )
+from fcu.guidance import GUIDANCE_PERIOD_S, Guidance, GuidanceLimits, Kinematics
 from fcu.laws import ControlLaw, Law, Measurement
+from fcu.mission import MissionItem
 from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
+from fcu.navigator import MissionRunner, NavAction, NavSettings, NavStep, ReturnPlan
 from fcu.paramspec import format_value
 from fcu.paramvalues import ParamValues
 from fcu.profile import PlantProfile, profile_for
 from fcu.sensors import SensorNoise
+from fcu.setpoints import AttitudeTarget, Sticks, Target
 from fcu.stability import check_core
 from plant.airframe import Airframe
 from plant.axes import AXES, PlantKind
 from plant.errors import ConfigError
+from plant.state import QuadState
 
 logger = logging.getLogger(__name__)
 
 #: Height above the take-off point (m) at which the nonlinear vehicle counts as airborne.
 AIRBORNE_HEIGHT_M = 0.3
-#: Climb rate of AUTO.TAKEOFF's z setpoint ramp, m/s (PX4's MPC_TKO_SPEED default is 1.5).
-TAKEOFF_SPEED_MPS = 1.0
 #: AUTO.TAKEOFF is complete within this fraction of the climb below the take-off altitude.
 TAKEOFF_DONE_FRACTION = 0.02
 #: Touchdown: within this height of the ground (m) and slower than this (m/s) ...
@@ -121,11 +124,12 @@ TOUCHDOWN_TIME_S = 0.5
 # The members the 1 kHz tick tests, as module constants: an Enum class attribute lookup
 # goes through the metaclass (~75 ns each), and the tick makes a dozen of them.
 _STABILIZED, _ALTCTL, _OFFBOARD = FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.OFFBOARD
+_POSCTL = FlightMode.POSCTL
 _DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
 _ROLL, _PITCH, _YAW, _Z = AXES  # the measurements' keys
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
-_NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "SDLOG_", "FD_", "FCU_STAB_CHK")
+_NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "SDLOG_", "FD_", "RTL_", "FCU_STAB_CHK")
 #: The loop period (s) the closed-loop check assumes before the first tick has told the
 #: firmware its period: the loop's default rate, 1 kHz.
 DEFAULT_LOOP_PERIOD_S = 1e-3
@@ -137,6 +141,15 @@ VEHICLE_DETAIL_CHARS = 120
 #: At most one STATUSTEXT per this many simulated seconds about limited tilt targets.
 TILT_WARN_PERIOD_S = 1.0
 _AIRBORNE, _LANDING = VehicleState.AIRBORNE, VehicleState.LANDING
+#: Armed on the ground, the rotors idle (at this fraction of ``AF_OMEGA_MAX``, as ArduPilot's
+#: ``MOT_SPIN_ARM`` and PX4's minimum motor output) until a setpoint asks for more than
+#: :data:`IDLE_CLIMB_M` of height above the ground or an OFFBOARD thrust is given.
+IDLE_SPEED_FRACTION = 0.1
+IDLE_CLIMB_M = 0.05
+#: The modes that need the outer loop (position): refused on a plant without one.
+POSITION_MODES = frozenset({FlightMode.POSCTL, FlightMode.AUTO_MISSION, FlightMode.AUTO_RTL})
+#: The modes flown from MANUAL_CONTROL: entering needs fresh sticks (``COM_RC_LOSS_T``).
+STICK_MODES = frozenset({FlightMode.POSCTL, FlightMode.ALTCTL})
 
 
 @dataclass(frozen=True)
@@ -212,6 +225,34 @@ class Firmware:
         self._offboard_att: tuple[float, float, float] | None = None
         self._offboard_z: float | None = None
         self._offboard_t_s = -math.inf
+        #: The latest OFFBOARD attitude target's time (s), thrust (0..1) and rates (rad/s).
+        self._att_t_s = -math.inf
+        self._att_thrust: float | None = None
+        self._att_rates: tuple[float, float, float] | None = None
+        #: The latest OFFBOARD position/velocity target and its time (s).
+        self._offboard_target: Target | None = None
+        self._target_t_s = -math.inf
+        #: The collective thrust (N) flown instead of the z law's this tick, or None.
+        self._thrust_n: float | None = None
+        #: The latest MANUAL_CONTROL sticks and their time (s).
+        self._sticks: Sticks | None = None
+        self._sticks_t_s = -math.inf
+        #: The vehicle's position source (the emulator's ``vehicle.kinematics``), given at tick.
+        self._kinematics: Callable[[], QuadState] | None = None
+        self._guidance: Guidance | None = None
+        self._guided = False  # the last mode step went through the outer loop
+        self._guide_reset = True
+        self._guide_next_s = 0.0
+        self._guide_last_s = -math.inf
+        self._hold_target = Target()
+        self._land_xy: tuple[float, float] | None = None
+        self._takeoff_xy: tuple[float, float] | None = None
+        self._rtl: ReturnPlan | None = None
+        self._mission: tuple[MissionItem, ...] = ()
+        self._runner: MissionRunner | None = None
+        #: The mission item being flown (seq; 0 with no mission), the last reached (-1 none).
+        self.mission_current = 0
+        self.mission_reached = -1
         self._gcs_t_s: float | None = None
         self._takeoff_target_m = 0.0
         self._ground_z_m = 0.0
@@ -268,6 +309,25 @@ class Firmware:
         self._gcs_loss_action = int(params.get("NAV_DLL_ACT"))
         self._tilt_max_rad = math.radians(float(params.get("MPC_TILTMAX_AIR")))
         self._detector.configure(DetectorSettings.from_params(params.get))
+        self._takeoff_speed_mps = float(params.get("MPC_TKO_SPEED"))
+        self._rc_loss_s = float(params.get("COM_RC_LOSS_T"))
+        self._rc_loss_action = int(params.get("NAV_RCL_ACT"))
+        self._vel_manual_mps = float(params.get("MPC_VEL_MANUAL"))
+        self._man_tilt_rad = math.radians(float(params.get("MPC_MAN_TILT_MAX")))
+        self._man_yaw_radps = math.radians(float(params.get("MPC_MAN_Y_MAX")))
+        self._hold_dz = float(params.get("MPC_HOLD_DZ"))
+        self._z_vel_up_mps = float(params.get("MPC_Z_VEL_MAX_UP"))
+        self._z_vel_dn_mps = float(params.get("MPC_Z_VEL_MAX_DN"))
+        self._nav = NavSettings.from_params(params.get)
+        for plan in (self._rtl, self._runner):
+            if plan is not None:
+                plan.settings = self._nav
+        if self.profile.outer_loop:
+            limits = GuidanceLimits.from_params(params.get, float(params.get("AF_G")))
+            if self._guidance is None:
+                self._guidance = Guidance(limits)
+            else:
+                self._guidance.limits = limits
 
     def _build(self, params: ParamValues, law: Law, models: Mapping[str, AxisModel],
                airframe: Airframe) -> ControlCore:
@@ -406,8 +466,14 @@ class Firmware:
         self._detector.reset()
         self._fd_last_s = self._fd_next_s = self._next_t_s
         self._failsafe_landing = False
-        self.state = VehicleState.ARMED if self.profile.armed_on_ground else VehicleState.AIRBORNE
+        # The nonlinear plant's ground is z = 0: a vehicle armed above it (a start in hover) is flying.
+        on_ground = self.profile.armed_on_ground and (meas is None or meas[_Z].y < AIRBORNE_HEIGHT_M)
+        self.state = VehicleState.ARMED if on_ground else VehicleState.AIRBORNE
+        self._guide_reset = True
         self._event(Severity.INFO, "armed")
+        kin = self._read_kinematics()
+        if self.mode is FlightMode.AUTO_MISSION and kin is not None:
+            self._begin_mission(kin)
         return CommandResult.ACCEPTED, ""
 
     def disarm(self, force: bool = False) -> tuple[CommandResult, str]:
@@ -447,8 +513,8 @@ class Firmware:
             return self._deny(f"takeoff refused: altitude {alt:g} m out of range")
         z0 = self._meas[_Z].y if self._meas is not None else 0.0
         self._takeoff_target_m = z0 + alt
-        self.mode = FlightMode.AUTO_TAKEOFF
-        self._event(Severity.INFO, f"takeoff to {alt:g} m")
+        self._takeoff_xy = None
+        self._switch(FlightMode.AUTO_TAKEOFF, why=f"takeoff to {alt:g} m")
         return CommandResult.ACCEPTED, ""
 
     def land(self) -> tuple[CommandResult, str]:
@@ -462,36 +528,91 @@ class Firmware:
         """Switch flight mode (checks per mode, see the module docstring)."""
         if mode is self.mode:
             return CommandResult.ACCEPTED, ""
+        if mode in POSITION_MODES and not self.profile.outer_loop:
+            return self._deny(f"{mode.label} refused: the {self.plant} plant has no position control "
+                              "(attitude and altitude only)", CommandResult.UNSUPPORTED)
         if mode is FlightMode.OFFBOARD and not self._offboard_fresh(self._next_t_s):
             return self._deny("offboard refused: no fresh setpoint", CommandResult.TEMPORARILY_REJECTED)
+        if mode in STICK_MODES and self.profile.outer_loop and not self._sticks_fresh(self._next_t_s):
+            return self._deny(f"{mode.label} refused: no manual control input",
+                              CommandResult.TEMPORARILY_REJECTED)
         if mode is FlightMode.AUTO_TAKEOFF:
             return self.takeoff()
         if mode is FlightMode.AUTO_LAND and not self.state.armed:
             return self._deny("land refused: not armed")
+        if mode is FlightMode.AUTO_RTL and not self.state.armed:
+            return self._deny("return refused: not armed")
+        if mode is FlightMode.AUTO_MISSION and not self._mission:
+            return self._deny("mission refused: no mission uploaded")
         if mode is FlightMode.OFFBOARD:
             if self._offboard_z is None:
                 self._offboard_z = self.setpoint[3]
+        self._switch(mode)
+        return CommandResult.ACCEPTED, ""
+
+    def _switch(self, mode: FlightMode, hold: Target | None = None, why: str = "",
+                severity: Severity = Severity.INFO) -> None:
+        """Enter ``mode`` (no checks): set up what it flies from the vehicle's state now.
+
+        ``hold`` is HOLD's target (default: brake and hold where the vehicle stops).
+        """
+        kin = self._read_kinematics()
         if mode is FlightMode.AUTO_LAND:
             if self.state is VehicleState.AIRBORNE:
                 self.state = VehicleState.LANDING
             self._touchdown_since = None
+            self._land_xy = None if kin is None else (kin.x_m, kin.y_m)
+        if mode is FlightMode.AUTO_LOITER:
+            self._hold_target = Target() if hold is None else hold
+        if mode is FlightMode.AUTO_RTL and kin is not None:
+            self._rtl = ReturnPlan(kin, self._nav, self._ground_z_m)
+        if mode is FlightMode.AUTO_MISSION and kin is not None:
+            self._begin_mission(kin)
+        if self._guidance is not None:
+            self._guidance.cruise_mps = None if mode is not FlightMode.AUTO_LOITER or hold is None \
+                else self._nav.cruise_mps
+        self._guide_reset = True
+        self._guided = False
+        if self._thrust_n is not None:  # the altitude law takes over again: restart it from here
+            self._thrust_n = None
+            self._reset_due = True
         self.mode = mode
-        self._event(Severity.INFO, f"mode {mode.label}")
-        return CommandResult.ACCEPTED, ""
+        self._event(severity, why or f"mode {mode.label}")
 
-    def set_attitude_target(self, roll_rad: float, pitch_rad: float, yaw_rad: float | None) -> bool:
-        """Offboard attitude setpoint (rad, the paper's frame); False if refused (non-finite).
+    def _begin_mission(self, kin: Kinematics) -> None:
+        if self._runner is None:
+            self._runner = MissionRunner(self._mission, self._nav, self.mission_current)
+        self._runner.begin(kin, self.state is VehicleState.ARMED, self._ground_z_m)
+        if self.state is VehicleState.ARMED:  # from the ground: the mission's take-off
+            self._takeoff_xy = (kin.x_m, kin.y_m)
+
+    def set_attitude_target(self, roll_rad: float | None, pitch_rad: float | None, yaw_rad: float | None, *,
+                            thrust: float | None = None,
+                            rates_radps: tuple[float, float, float] | None = None) -> bool:
+        """Offboard attitude setpoint (rad, the paper's frame); False if refused.
+
+        ``roll_rad``/``pitch_rad`` None with ``rates_radps`` given: the Euler rates (rad/s)
+        move the attitude setpoint (the attitude laws fly it); ``yaw_rad`` None keeps the
+        heading (or turns at the yaw rate). ``thrust`` in [0, 1] is flown as the collective
+        thrust (:func:`fcu.control.thrust_from_command`, nonlinear plant only) instead of
+        the altitude law; None keeps the altitude law on the z target.
 
         The tilt vector ``(roll, pitch)`` longer than ``MPC_TILTMAX_AIR`` is scaled down
         to that length (its direction kept; the tilt angle ``acos(cos φ cos θ)`` is then
         at most the limit too), counted in :attr:`tilt_limited` and reported at most once
-        per :data:`TILT_WARN_PERIOD_S` of simulated time.
+        per :data:`TILT_WARN_PERIOD_S` of simulated time. Refused: a non-finite value, a
+        thrust outside [0, 1] or on a plant without a mixer, nothing given.
         """
-        vals = (roll_rad, pitch_rad, 0.0 if yaw_rad is None else yaw_rad)
-        if not all(math.isfinite(v) for v in vals):
+        attitude = None if roll_rad is None or pitch_rad is None else \
+            (roll_rad, pitch_rad, self.setpoint[2] if yaw_rad is None else yaw_rad)
+        target = AttitudeTarget(attitude, rates_radps, thrust)
+        if not target.valid() or (thrust is not None and not self.profile.mixer):
             return False
-        yaw = self.setpoint[2] if yaw_rad is None else float(yaw_rad)
-        roll, pitch = float(roll_rad), float(pitch_rad)
+        if attitude is None:
+            base = self._offboard_att or (self.setpoint[0], self.setpoint[1], self.setpoint[2])
+            roll, pitch, yaw = base
+        else:
+            roll, pitch, yaw = (float(v) for v in attitude)
         tilt = math.hypot(roll, pitch)
         if tilt > self._tilt_max_rad:
             scale = self._tilt_max_rad / tilt
@@ -502,29 +623,125 @@ class Firmware:
                 self._event(Severity.WARNING, f"attitude target tilt {math.degrees(tilt):.0f} deg limited to "
                                               f"MPC_TILTMAX_AIR {math.degrees(self._tilt_max_rad):.0f} deg")
         self._offboard_att = (roll, pitch, yaw)
-        self._offboard_t_s = self._next_t_s
+        self._att_rates = None if attitude is not None else rates_radps
+        self._att_thrust = thrust
+        self._offboard_t_s = self._att_t_s = self._next_t_s
         return True
 
     def set_z_target(self, z_m: float) -> bool:
         """Offboard altitude setpoint, m up; False if refused (non-finite)."""
-        if not math.isfinite(z_m):
+        return self.set_position_target(Target(z_m=z_m))
+
+    def set_position_target(self, target: Target) -> bool:
+        """Offboard position / velocity / yaw target (paper frame); False if refused.
+
+        With a fresh attitude target as well, only its ``z_m`` is used, as the altitude
+        law's setpoint (attitude and altitude offboard, the paper's scope); otherwise the
+        outer loop flies it (:mod:`fcu.guidance`). On a plant without the outer loop only
+        a z position is accepted. Refused: invalid (:meth:`fcu.setpoints.Target.valid`),
+        or nothing it could fly.
+        """
+        if not target.valid():
             return False
-        self._offboard_z = float(z_m)
-        self._offboard_t_s = self._next_t_s
+        if not self.profile.outer_loop and (target.x_m is not None or target.vx_mps is not None
+                                            or target.vz_mps is not None or target.z_m is None):
+            return False
+        if target.z_m is not None:
+            self._offboard_z = float(target.z_m)
+        self._offboard_target = target
+        self._offboard_t_s = self._target_t_s = self._next_t_s
         return True
+
+    def reposition(self, target: Target) -> tuple[CommandResult, str]:
+        """Fly to ``target`` (x, y, z; None keeps the current one) and hold there (HOLD), at
+        ``MPC_XY_CRUISE`` (MAV_CMD_DO_REPOSITION, QGC's go to, MAVSDK ``goto_location``)."""
+        if not self.profile.outer_loop:
+            return self._deny(f"reposition refused: the {self.plant} plant has no position control",
+                              CommandResult.UNSUPPORTED)
+        if not self.state.armed or not target.valid():
+            return self._deny("reposition refused: "
+                              + ("not armed" if not self.state.armed else "invalid target"))
+        kin = self._read_kinematics()
+        if kin is None:
+            return self._deny("reposition refused: no position yet", CommandResult.TEMPORARILY_REJECTED)
+        if self.state is VehicleState.ARMED:
+            return self._deny("reposition refused: on the ground (take off first)")
+        goal = Target(x_m=kin.x_m if target.x_m is None else target.x_m,
+                      y_m=kin.y_m if target.y_m is None else target.y_m,
+                      z_m=kin.z_m if target.z_m is None else target.z_m, yaw_rad=target.yaw_rad)
+        self._switch(FlightMode.AUTO_LOITER, hold=goal,
+                     why=f"reposition to x {goal.x_m:.1f} y {goal.y_m:.1f} z {goal.z_m:.1f} m: HOLD")
+        return CommandResult.ACCEPTED, ""
+
+    def return_to_launch(self) -> tuple[CommandResult, str]:
+        """AUTO.RTL (MAV_CMD_NAV_RETURN_TO_LAUNCH)."""
+        if self.mode is FlightMode.AUTO_RTL:
+            return CommandResult.ACCEPTED, "return in progress"
+        return self.set_mode(FlightMode.AUTO_RTL)
+
+    def manual_control(self, sticks: Sticks) -> bool:
+        """One MANUAL_CONTROL sample (resets the manual-control loss timer); False if invalid."""
+        if not sticks.valid():
+            return False
+        self._sticks = sticks
+        self._sticks_t_s = self._next_t_s
+        return True
+
+    def set_mission(self, items: Sequence[MissionItem]) -> tuple[CommandResult, str]:
+        """Replace the mission (empty: clear it); its items in seq order from 0.
+
+        Refused while AUTO.MISSION flies (PX4 would splice; switch mode first) and for an
+        invalid item. The current item goes back to 0.
+        """
+        items = tuple(items)
+        if any(not i.valid() or i.seq != k for k, i in enumerate(items)):
+            return self._deny("mission refused: invalid item or sequence")
+        if self.mode is FlightMode.AUTO_MISSION and self.state.armed:
+            return self._deny("mission refused: flying a mission (switch to HOLD first)")
+        if items and not self.profile.outer_loop:
+            return self._deny(f"mission refused: the {self.plant} plant has no position control",
+                              CommandResult.UNSUPPORTED)
+        self._mission = items
+        self._runner = None
+        self.mission_current, self.mission_reached = 0, -1
+        self._event(Severity.INFO, f"mission: {len(items)} items" if items else "mission cleared")
+        return CommandResult.ACCEPTED, ""
+
+    @property
+    def mission_count(self) -> int:
+        """Number of items of the mission in force."""
+        return len(self._mission)
+
+    def set_mission_current(self, seq: int) -> tuple[CommandResult, str]:
+        """Fly mission item ``seq`` next (MISSION_SET_CURRENT)."""
+        if not 0 <= seq < len(self._mission):
+            return self._deny(f"mission item {seq} refused: the mission has {len(self._mission)} items")
+        self.mission_current = seq
+        if self._runner is not None:
+            self._runner.set_current(seq)
+        return CommandResult.ACCEPTED, ""
+
+    def start_mission(self) -> tuple[CommandResult, str]:
+        """AUTO.MISSION from the current item (MAV_CMD_MISSION_START)."""
+        return self.set_mode(FlightMode.AUTO_MISSION)
 
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrived (resets the link-loss timer)."""
         self._gcs_t_s = self._next_t_s
 
     # ------------------------------------------------------------------------ loop
-    def tick(self, meas: Mapping[str, Measurement], dt: float) -> Actuation:
+    def tick(self, meas: Mapping[str, Measurement], dt: float,
+             kinematics: Callable[[], QuadState] | None = None) -> Actuation:
         """Run one loop period ``dt`` s: mode logic, the four laws, allocation.
 
-        ``meas`` maps each axis to its measurement (y, and the design-model state x).
-        Returns the actuator command to hold over the next period.
+        ``meas`` maps each axis to its measurement (y, and the design-model state x);
+        ``kinematics`` (the vehicle's ``kinematics`` method: position and velocity, paper
+        frame) is what the outer loop reads, when the plant has one. Returns the actuator
+        command to hold over the next period.
         """
         self._meas = meas  # this tick's (on the paper plant the same live axis objects every tick)
+        if kinematics is not None:
+            self._kinematics = kinematics
         self._dt = dt
         self.t_s = self._next_t_s
         self._next_t_s += dt
@@ -536,10 +753,22 @@ class Firmware:
         if self.state is _DISARMED:
             self._last = self._motors_off()
             return self._last
+        thrust_n = self._thrust_n
+        if self.state is _ARMED and thrust_n is None and self.profile.outer_loop \
+                and self.setpoint[3] <= self._ground_z_m + IDLE_CLIMB_M:
+            # On the ground and not asked to climb: the rotors idle, the laws restart on take-off.
+            self._reset_due = True
+            act = self._idle()
+            if self.t_s >= self._fd_next_s:
+                failure = self._check_limits(meas)
+                if failure is not None:
+                    return self._fail(failure, act)
+            self._last = act
+            return act
         try:
             if self._reset_due:
                 self._start_core(meas, dt)
-            act = self._update(self.setpoint, meas, dt)
+            act = self._update(self.setpoint, meas, dt, thrust_n)
         except (ArithmeticError, ValueError) as exc:  # SimulationError: a non-finite input
             return self._fail(Failure(FailureKind.NUMERIC, f"control failure ({exc})"))
         # The failure detector: a few float comparisons when all is well. A sum of squares
@@ -623,6 +852,37 @@ class Firmware:
     def _motors_off(self) -> Actuation:
         return self.core.off()
 
+    def _idle(self) -> Actuation:
+        w = IDLE_SPEED_FRACTION * self.airframe.omega_max_radps
+        return Actuation((0.0, 0.0, 0.0, 0.0), (w, w, w, w), False)
+
+    def _read_kinematics(self) -> Kinematics | None:
+        """The vehicle's position, velocity and heading now (None before the first tick or
+        on a plant without the outer loop)."""
+        source = self._kinematics
+        if source is None or not self.profile.outer_loop:
+            return None
+        q = source()
+        return Kinematics(q.x_m, q.y_m, q.z_m, q.vx_mps, q.vy_mps, q.vz_mps, q.yaw_rad)
+
+    @property
+    def target_position(self) -> tuple[float, float, float] | None:
+        """The outer loop's position reference (m, paper frame) while it flies the vehicle, else None."""
+        g = self._guidance
+        if g is None or not self._guided:
+            return None
+        x, y, z = g.p_ref
+        return (x, y, z)
+
+    @property
+    def target_velocity(self) -> tuple[float, float, float] | None:
+        """The outer loop's velocity reference (m/s) while it flies the vehicle, else None."""
+        g = self._guidance
+        if g is None or not self._guided:
+            return None
+        vx, vy, vz = g.v_ref
+        return (vx, vy, vz)
+
     def _set(self, sp: Sequence[float]) -> None:
         """Stage a setpoint change; it takes effect at the next tick (and is stamped then)."""
         new = [float(v) for v in sp]
@@ -632,31 +892,193 @@ class Firmware:
     def _mode_logic(self, dt: float) -> None:
         z = self._meas[_Z].y if self._meas is not None else 0.0
         mode = self.mode
-        if mode is _STABILIZED or mode is _ALTCTL:
+        if mode is _STABILIZED or (mode is _ALTCTL and not self.profile.outer_loop):
             pass  # hold the setpoints: nothing to stage (the common case, kept cheap)
-        elif mode is _OFFBOARD:
-            self._offboard_setpoint()
+        elif mode is _OFFBOARD and (not self.profile.outer_loop
+                                    or self.t_s - self._att_t_s <= self._offboard_loss_s):
+            self._guided = False
+            self._offboard_setpoint(dt)
+        elif self.profile.outer_loop:
+            if self.t_s >= self._guide_next_s:
+                self._guide()
         else:
             self._auto_setpoint(z, dt)
         if self.state is _ARMED and z - self._ground_z_m > AIRBORNE_HEIGHT_M:
             self.state = VehicleState.AIRBORNE
         self._prev_z = z
 
-    def _offboard_setpoint(self) -> None:
-        """OFFBOARD: stage the streamed attitude / z targets if they differ (no list per tick)."""
+    def _offboard_setpoint(self, dt: float) -> None:
+        """OFFBOARD attitude: stage the streamed attitude / z targets if they differ (no list
+        per tick); Euler rates move the attitude setpoint; a thrust replaces the z law."""
         base = self._pending or self.setpoint
         att, zt = self._offboard_att, self._offboard_z
+        rates = self._att_rates
+        if rates is not None and att is not None:
+            att = (att[0] + rates[0] * dt, att[1] + rates[1] * dt, att[2] + rates[2] * dt)
+            self._offboard_att = att
         r, p, y = att if att is not None else (base[0], base[1], base[2])
         z = base[3] if zt is None else zt
+        thrust = self._att_thrust
+        if thrust is None:
+            if self._thrust_n is not None:  # back to the altitude law: restart it from here
+                self._thrust_n = None
+                self._reset_due = True
+        else:
+            self._thrust_n = thrust_from_command(thrust, self.airframe)
         if r != base[0] or p != base[1] or y != base[2] or z != base[3]:
             self._pending = [r, p, y, z]
+
+    def _guide(self) -> None:
+        """One outer-loop step (every :data:`fcu.guidance.GUIDANCE_PERIOD_S`): the mode's
+        target through :class:`fcu.guidance.Guidance` to the laws' setpoint."""
+        g = self._guidance
+        kin = self._read_kinematics()
+        if g is None or kin is None:
+            return
+        now = self.t_s
+        dtg = min(now - self._guide_last_s, 2.0 * GUIDANCE_PERIOD_S)
+        if dtg <= 0.0:
+            dtg = GUIDANCE_PERIOD_S
+        self._guide_last_s, self._guide_next_s = now, now + GUIDANCE_PERIOD_S
+        if self._thrust_n is not None:
+            self._thrust_n = None
+            self._reset_due = True
+        sp = list(self._pending or self.setpoint)
+        if self._guide_reset or not self._guided:
+            g.reset(kin, sp[2])
+            self._guide_reset = False
+        self._guided = True
+        on_ground = self.state is _ARMED
+        mode = self.mode
+        land_at: tuple[float, float] | None = None
+        z_sp: float | None = None  # a z setpoint of the mode's own (take-off, landing), else the outer loop's
+        if mode is FlightMode.AUTO_TAKEOFF and self.state.armed:
+            target, z_sp = self._takeoff_step(kin, sp, dtg)
+        elif mode is FlightMode.AUTO_LAND and self.state.armed:
+            land_at = self._land_xy or (kin.x_m, kin.y_m)
+            target = Target(x_m=land_at[0], y_m=land_at[1])
+        elif mode is FlightMode.AUTO_RTL and self._rtl is not None and self.state.armed:
+            step = self._rtl.step(kin)
+            target, land_at = self._plan_step(step)
+        elif mode is FlightMode.AUTO_MISSION and self._runner is not None and self.state.armed:
+            target, land_at, z_sp = self._mission_step(kin, sp, dtg)
+        elif mode is _POSCTL or mode is _ALTCTL:
+            target = self._stick_target(kin)
+        elif mode is _OFFBOARD:
+            target = self._offboard_target or Target()
+        else:  # HOLD, and any mode while not armed
+            target = self._hold_target
+        if self.mode is not mode:  # the step switched modes (take-off complete, a mission's return)
+            return
+        roll, pitch, yaw, z_ref = g.update(target, kin, dtg, horizontal=mode is not _ALTCTL)
+        if mode is _ALTCTL:
+            roll, pitch = self._stick_tilt()
+        if on_ground:  # no tilting against the ground contact
+            roll = pitch = 0.0
+            g.hold_on_ground(kin, self._ground_z_m)
+            z_ref = max(z_ref, self._ground_z_m)
+        if land_at is not None:
+            z_sp = self._land_descent(sp[3], dtg)
+        sp[0], sp[1], sp[2], sp[3] = roll, pitch, yaw, z_ref if z_sp is None else z_sp
+        self._set(sp)
+
+    def _takeoff_step(self, kin: Kinematics, sp: Sequence[float], dtg: float) -> tuple[Target, float]:
+        """AUTO.TAKEOFF: hold the take-off point, ramp z at ``MPC_TKO_SPEED``; then HOLD at the
+        take-off altitude once within :data:`TAKEOFF_DONE_FRACTION` of the climb."""
+        if self._takeoff_xy is None:
+            self._takeoff_xy = (kin.x_m, kin.y_m)
+        x, y = self._takeoff_xy
+        z_sp = min(self._takeoff_target_m, max(sp[3], kin.z_m) + self._takeoff_speed_mps * dtg)
+        climb = max(self._takeoff_target_m - self._ground_z_m, 0.1)
+        if kin.z_m >= self._takeoff_target_m - TAKEOFF_DONE_FRACTION * climb:
+            self._takeoff_xy = None
+            self._switch(FlightMode.AUTO_LOITER, hold=Target(x_m=x, y_m=y, z_m=self._takeoff_target_m),
+                         why="takeoff complete: HOLD")
+        return Target(x_m=x, y_m=y), z_sp
+
+    def _plan_step(self, step: NavStep) -> tuple[Target, tuple[float, float] | None]:
+        """A plan's step as the target to fly and, when landing, where."""
+        g = self._guidance
+        if g is not None:
+            g.cruise_mps = step.cruise_mps
+        target = step.target
+        if step.action is NavAction.LAND:
+            if self.state is VehicleState.AIRBORNE:
+                self.state = VehicleState.LANDING
+            x = 0.0 if target.x_m is None else target.x_m
+            y = 0.0 if target.y_m is None else target.y_m
+            return Target(x_m=x, y_m=y), (x, y)
+        return target, None
+
+    def _mission_step(self, kin: Kinematics, sp: Sequence[float], dtg: float
+                      ) -> tuple[Target, tuple[float, float] | None, float | None]:
+        runner = self._runner
+        assert runner is not None
+        step = runner.step(kin, self.t_s)
+        self.mission_current = min(runner.current, max(len(self._mission) - 1, 0))
+        if runner.reached != self.mission_reached:
+            self.mission_reached = runner.reached
+            self._event(Severity.INFO, f"mission item {runner.reached} reached")
+        if step.action is NavAction.RETURN:
+            self._switch(FlightMode.AUTO_RTL, why="mission: return to launch")
+            return step.target, None, None
+        target, land_at = self._plan_step(step)
+        return target, land_at, None
+
+    def _land_descent(self, z_sp: float, dtg: float) -> float:
+        """AUTO.LAND's z setpoint after ``dtg`` s of descent at ``MPC_LAND_SPEED`` (down to the
+        plant's land floor); disarms after :data:`TOUCHDOWN_TIME_S` on the ground."""
+        z_sp = max(z_sp - self._land_speed_mps * dtg, self._ground_z_m - self.profile.land_floor_m)
+        if self._landed():
+            if self._touchdown_since is None:
+                self._touchdown_since = self.t_s
+            elif self.t_s - self._touchdown_since >= TOUCHDOWN_TIME_S:
+                self._disarm("landed: disarmed")
+        else:
+            self._touchdown_since = None
+        return z_sp
+
+    def _dead(self, v: float) -> float:
+        """A stick value with the ``MPC_HOLD_DZ`` deadzone taken out, rescaled to [-1, 1]."""
+        dz = self._hold_dz
+        if abs(v) <= dz:
+            return 0.0
+        return (v - math.copysign(dz, v)) / (1.0 - dz)
+
+    def _stick_target(self, kin: Kinematics) -> Target:
+        """POSCTL/ALTCTL sticks → velocity target (forward/right at ``MPC_VEL_MANUAL``), climb
+        rate (``MPC_Z_VEL_MAX_UP``/``_DN``) and yaw rate (``MPC_MAN_Y_MAX``); centred: hold."""
+        s = self._sticks if self._sticks_fresh(self.t_s) else None
+        if s is None:
+            return Target()
+        fwd = self._dead(s.pitch) * self._vel_manual_mps
+        right = self._dead(s.roll) * self._vel_manual_mps
+        climb = self._dead(2.0 * s.throttle - 1.0)
+        turn = self._dead(s.yaw)
+        c, sn = math.cos(kin.yaw_rad), math.sin(kin.yaw_rad)
+        moving = fwd != 0.0 or right != 0.0
+        return Target(vx_mps=c * fwd + sn * right if moving else None,
+                      vy_mps=sn * fwd - c * right if moving else None,
+                      vz_mps=(climb * (self._z_vel_up_mps if climb > 0.0 else self._z_vel_dn_mps))
+                      if climb != 0.0 else None,
+                      yaw_rate_radps=-turn * self._man_yaw_radps if turn != 0.0 else None)
+
+    def _stick_tilt(self) -> tuple[float, float]:
+        """ALTCTL: roll and pitch sticks → roll and pitch (rad, up to ``MPC_MAN_TILT_MAX``)."""
+        s = self._sticks if self._sticks_fresh(self.t_s) else None
+        if s is None:
+            return 0.0, 0.0
+        return self._dead(s.roll) * self._man_tilt_rad, self._dead(s.pitch) * self._man_tilt_rad
+
+    def _sticks_fresh(self, now_s: float) -> bool:
+        return now_s - self._sticks_t_s <= self._rc_loss_s
 
     def _auto_setpoint(self, z: float, dt: float) -> None:
         """The AUTO modes' setpoints (takeoff ramp, hold, land descent, touchdown)."""
         sp = list(self._pending or self.setpoint)
         if self.mode is FlightMode.AUTO_TAKEOFF and self.state.armed:
             sp[0] = sp[1] = 0.0
-            sp[3] = min(self._takeoff_target_m, max(sp[3], z) + TAKEOFF_SPEED_MPS * dt) \
+            sp[3] = min(self._takeoff_target_m, max(sp[3], z) + self._takeoff_speed_mps * dt) \
                 if self.profile.takeoff_ramp else self._takeoff_target_m
             climb = max(self._takeoff_target_m - self._ground_z_m, 0.1)
             if z >= self._takeoff_target_m - TAKEOFF_DONE_FRACTION * climb:
@@ -687,26 +1109,44 @@ class Firmware:
 
     def _failsafes(self) -> None:
         if self.mode is _OFFBOARD and not self._offboard_fresh(self.t_s):
-            self._event(Severity.WARNING, "offboard setpoints lost: HOLD")
-            self.mode = FlightMode.AUTO_LOITER
+            self._switch(FlightMode.AUTO_LOITER, why="offboard setpoints lost: HOLD",
+                         severity=Severity.WARNING)
         if self._gcs_t_s is not None and self.t_s - self._gcs_t_s > self._gcs_loss_s \
                 and self.state is not _DISARMED:
-            action = self._gcs_loss_action
             self._gcs_t_s = None  # act once per loss
-            if action == 1 and self.mode is not FlightMode.AUTO_LOITER:
-                self._event(Severity.CRITICAL, "GCS link lost: HOLD")
-                self.mode = FlightMode.AUTO_LOITER
-            elif action == 3 and self.mode is not FlightMode.AUTO_LAND:
-                self._event(Severity.CRITICAL, "GCS link lost: LAND")
-                self.set_mode(FlightMode.AUTO_LAND)
+            self._loss_action(self._gcs_loss_action, "GCS link lost")
+        if (self.mode is _POSCTL or self.mode is _ALTCTL) and self.profile.outer_loop \
+                and not self._sticks_fresh(self.t_s):
+            if self.state is _DISARMED:
+                self._switch(FlightMode.AUTO_LOITER, why="manual control lost: HOLD")
+            elif not self._loss_action(self._rc_loss_action, "manual control lost"):
+                self._sticks_t_s = self.t_s  # action 0: keep flying with the sticks centred
+                self._sticks = None
+
+    def _loss_action(self, action: int, what: str) -> bool:
+        """Act on a link loss with PX4's action encoding (0 none, 1 HOLD, 2 RTL, 3 LAND);
+        False if nothing was done. RTL on a plant without position control lands."""
+        if action == 2 and not self.profile.outer_loop:
+            action = 3
+        mode = {1: FlightMode.AUTO_LOITER, 2: FlightMode.AUTO_RTL, 3: FlightMode.AUTO_LAND}.get(action)
+        if mode is None or self.mode is mode:
+            return False
+        if mode is FlightMode.AUTO_LAND or mode is FlightMode.AUTO_RTL:
+            if not self.state.armed:
+                return False
+        self._switch(mode, why=f"{what}: {mode.label.removeprefix('AUTO.').replace('LOITER', 'HOLD')}",
+                     severity=Severity.CRITICAL)
+        return True
 
     def _offboard_fresh(self, now_s: float) -> bool:
         return now_s - self._offboard_t_s <= self._offboard_loss_s
 
     def _disarm(self, why: str) -> None:
         self.state = VehicleState.DISARMED
-        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD):
+        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD,
+                         FlightMode.AUTO_RTL, FlightMode.AUTO_MISSION):
             self.mode = FlightMode.AUTO_LOITER
+            self._hold_target = Target()
         self._touchdown_since = None
         self._event(Severity.INFO, why)
 

@@ -15,7 +15,7 @@ The table, in its stable order (the MAVLink ``param_index``):
   reference prefilter, 0/1), and the PX4-named ``MIS_TAKEOFF_ALT``, ``MPC_LAND_SPEED``,
   ``COM_OF_LOSS_T`` (offboard setpoint loss → HOLD), ``COM_DL_LOSS_T`` (GCS heartbeat
   loss) and ``NAV_DLL_ACT`` (action on GCS loss, PX4 encoding 0 disabled, 1 hold,
-  3 land; 2 is refused); ArduPilot's ``MAV_GCS_SYSID`` (the one ground station whose
+  2 return, 3 land); ArduPilot's ``MAV_GCS_SYSID`` (the one ground station whose
   HEARTBEAT counts, 0 = any; PX4 has no such parameter).
 * **Safety** — ``FCU_STAB_CHK`` (refuse gains whose closed loop is unstable,
   :mod:`fcu.stability`), PX4's ``MPC_TILTMAX_AIR`` (tilt limit of offboard attitude
@@ -26,6 +26,13 @@ The table, in its stable order (the MAVLink ``param_index``):
   standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
 * **Logging** — ``SDLOG_RING_S``: seconds of the loop-rate record (:mod:`fcu.recorder`), read
   at start; 0 turns it off (not a PX4 name: PX4's ``SDLOG_*`` configure its file logger).
+* **Outer loop, missions, return, manual control** — PX4's ``MPC_XY_VEL_MAX``,
+  ``MPC_XY_CRUISE``, ``MPC_Z_VEL_MAX_UP``/``_DN``, ``MPC_ACC_HOR``, ``MPC_ACC_UP_MAX``,
+  ``MPC_ACC_DOWN_MAX``, ``MPC_XY_P``, ``MPC_XY_VEL_P_ACC``, ``MPC_XY_VEL_I_ACC``,
+  ``MPC_YAWRAUTO_MAX``, ``MPC_TKO_SPEED``, ``MPC_VEL_MANUAL``, ``MPC_MAN_TILT_MAX``,
+  ``MPC_MAN_Y_MAX``, ``MPC_HOLD_DZ`` (:mod:`fcu.guidance`, the POSCTL/ALTCTL sticks),
+  ``NAV_ACC_RAD``, ``NAV_MC_ALT_RAD`` (waypoint acceptance), ``RTL_RETURN_ALT``,
+  ``RTL_DESCEND_ALT`` (AUTO.RTL), ``COM_RC_LOSS_T`` and ``NAV_RCL_ACT`` (manual control loss).
 * **Gains** of every law on every axis, one parameter per entry of the law's gain
   schema (:attr:`fcu.laws.Law.gains`, in schema order), named
   ``<PREFIX>_<A>_<SUFFIX>``: the law's :attr:`~fcu.laws.Law.param_prefix`, the axis
@@ -281,6 +288,7 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         raise ConfigError(f"gain set {gains.name!r}: per-entry prefilter overrides {overrides} cannot be "
                           "expressed by the single FCU_PREFILT parameter")
     fw = "Firmware"
+    mpc = "Multicopter position control"
     specs: list[ParamSpec] = [
         ParamSpec("FCU_LAW", "INT32", int(Law.PD2_LQR), 0, len(Law) - 1, "",
                   "active control law on every axis", fw, tuple((int(law), law.label) for law in Law)),
@@ -295,8 +303,8 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("COM_DL_LOSS_T", "REAL32", 10.0, 1.0, 300.0, "s",
                   "GCS heartbeat (data link) loss timeout; then NAV_DLL_ACT", "Commander"),
         ParamSpec("NAV_DLL_ACT", "INT32", 3, 0, 3, "",
-                  "action on GCS data link loss (PX4 encoding; 2 return is not supported)", "Navigator",
-                  ((0, "disabled"), (1, "hold"), (3, "land"))),
+                  "action on GCS data link loss (PX4 encoding)", "Navigator",
+                  ((0, "disabled"), (1, "hold"), (2, "return"), (3, "land"))),
         ParamSpec("MAV_GCS_SYSID", "INT32", 0, 0, 255, "",
                   "system id of the ground station whose HEARTBEAT keeps the data link alive "
                   "(ArduPilot's name; PX4 has none); 0 = any ground station", "MAVLink"),
@@ -340,6 +348,52 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
                   "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
                   "served as log 0); 0 = off; read at start (64 bytes per tick)", "SD Logging"),
+        ParamSpec("MPC_XY_VEL_MAX", "REAL32", 12.0, 0.5, 20.0, "m/s",
+                  "horizontal speed limit of the outer loop (every mode but OFFBOARD attitude)", mpc),
+        ParamSpec("MPC_XY_CRUISE", "REAL32", 5.0, 0.5, 20.0, "m/s",
+                  "horizontal speed of missions, return and reposition (at most MPC_XY_VEL_MAX)", mpc),
+        ParamSpec("MPC_Z_VEL_MAX_UP", "REAL32", 3.0, 0.5, 8.0, "m/s", "climb speed limit", mpc),
+        ParamSpec("MPC_Z_VEL_MAX_DN", "REAL32", 1.5, 0.5, 4.0, "m/s", "descent speed limit", mpc),
+        ParamSpec("MPC_ACC_HOR", "REAL32", 3.0, 1.0, 15.0, "m/s^2",
+                  "horizontal acceleration limit of the reference: braking from v takes v^2/(2 MPC_ACC_HOR)",
+                  mpc),
+        ParamSpec("MPC_ACC_UP_MAX", "REAL32", 4.0, 1.0, 15.0, "m/s^2",
+                  "upward acceleration limit of the reference", mpc),
+        ParamSpec("MPC_ACC_DOWN_MAX", "REAL32", 3.0, 1.0, 15.0, "m/s^2",
+                  "downward acceleration limit of the reference", mpc),
+        ParamSpec("MPC_XY_P", "REAL32", 0.95, 0.0, 2.0, "1/s", "horizontal position gain", mpc),
+        ParamSpec("MPC_XY_VEL_P_ACC", "REAL32", 1.8, 0.5, 5.0, "1/s",
+                  "horizontal velocity gain (acceleration per velocity error)", mpc),
+        ParamSpec("MPC_XY_VEL_I_ACC", "REAL32", 0.4, 0.0, 10.0, "1/s^2",
+                  "horizontal velocity integral gain", mpc),
+        ParamSpec("MPC_YAWRAUTO_MAX", "REAL32", 45.0, 5.0, 360.0, "deg/s",
+                  "yaw rate toward a target heading", mpc),
+        ParamSpec("MPC_TKO_SPEED", "REAL32", 1.0, 0.5, 5.0, "m/s",
+                  "climb speed of AUTO.TAKEOFF (PX4's default is 1.5)", mpc),
+        ParamSpec("MPC_VEL_MANUAL", "REAL32", 10.0, 1.0, 20.0, "m/s",
+                  "POSCTL: horizontal speed at full stick", mpc),
+        ParamSpec("MPC_MAN_TILT_MAX", "REAL32", 35.0, 5.0, 85.0, "deg",
+                  "ALTCTL: tilt at full stick", mpc),
+        ParamSpec("MPC_MAN_Y_MAX", "REAL32", 150.0, 5.0, 400.0, "deg/s",
+                  "POSCTL and ALTCTL: yaw rate at full stick", mpc),
+        ParamSpec("MPC_HOLD_DZ", "REAL32", 0.1, 0.0, 0.5, "",
+                  "stick deadzone: within it a stick is centred (position or altitude held)", mpc),
+        ParamSpec("NAV_ACC_RAD", "REAL32", 2.0, 0.05, 200.0, "m",
+                  "default horizontal acceptance radius of a waypoint (PX4's default is 10)", "Mission"),
+        ParamSpec("NAV_MC_ALT_RAD", "REAL32", 0.8, 0.05, 200.0, "m",
+                  "vertical acceptance radius of a waypoint", "Mission"),
+        ParamSpec("RTL_RETURN_ALT", "REAL32", 60.0, 0.0, 150.0, "m",
+                  "AUTO.RTL: climb to this height above home before returning (a higher vehicle stays "
+                  "at its height)", "Return mode"),
+        ParamSpec("RTL_DESCEND_ALT", "REAL32", 30.0, 2.0, 100.0, "m",
+                  "AUTO.RTL: over home, descend at MPC_Z_VEL_MAX_DN to this height, then land at "
+                  "MPC_LAND_SPEED", "Return mode"),
+        ParamSpec("COM_RC_LOSS_T", "REAL32", 0.5, 0.0, 35.0, "s",
+                  "manual control (MANUAL_CONTROL) loss timeout in POSCTL and ALTCTL; then NAV_RCL_ACT",
+                  "Commander"),
+        ParamSpec("NAV_RCL_ACT", "INT32", 2, 0, 3, "",
+                  "action on manual control loss (PX4 encoding)", "Navigator",
+                  ((0, "disabled"), (1, "hold"), (2, "return"), (3, "land"))),
     ]
     for law in Law:
         for axis in AXES:

@@ -17,6 +17,10 @@ design models                the paper's plants                  the hover linea
                                                                  (:func:`hover_axis_models`)
 vehicle                      :class:`fcu.vehicle.PaperVehicle`   :class:`fcu.vehicle.NonlinearVehicle`
 LQR state under noise        canonical state, exact              ``(y, ẏ)``: the noisy readings
+outer loop                   none: attitude and altitude only    position → velocity → attitude
+                                                                 (:mod:`fcu.guidance`): HOLD, LAND,
+                                                                 RTL, missions, POSCTL, idle on the
+                                                                 ground until a climb is asked
 ===========================  ==================================  ==================================
 
 :data:`PAPER` and :data:`NONLINEAR` are the two profiles; :func:`profile_for` picks one
@@ -113,6 +117,10 @@ class PlantProfile:
     vehicle : callable
         ``vehicle(airframe, dt)``: the simulated vehicle the emulator flies by default,
         at rest (on the ground, on the nonlinear plant); ``dt`` in s.
+    outer_loop : bool
+        Position control above the laws (:mod:`fcu.guidance`; the vehicle's position
+        and velocity are read) and the modes that need it; False: the paper's attitude
+        and altitude scope.
     """
 
     kind: PlantKind
@@ -125,6 +133,7 @@ class PlantProfile:
     state_is_output_and_rate: bool
     design_models: Callable[[Airframe], Mapping[str, AxisModel]]
     vehicle: Callable[[Airframe, float], Vehicle]
+    outer_loop: bool = False
 
 
 #: The paper's four independent linear plants.
@@ -135,7 +144,7 @@ PAPER = PlantProfile(kind=PlantKind.PAPER, armed_on_ground=False, prearm_tilt_ch
 NONLINEAR = PlantProfile(kind=PlantKind.NONLINEAR, armed_on_ground=True, prearm_tilt_check=True,
                          level_on_arm=True, mixer=True, takeoff_ramp=True, land_floor_m=1.0,
                          state_is_output_and_rate=True, design_models=hover_axis_models,
-                         vehicle=_nonlinear_vehicle)
+                         vehicle=_nonlinear_vehicle, outer_loop=True)
 
 
 def profile_for(kind: PlantKind | str) -> PlantProfile:

@@ -62,6 +62,15 @@ class Snapshot:
         The mixer saturated on the last tick.
     plant : PlantKind
         The plant flown (equal to its string, ``"paper"`` or ``"nonlinear"``).
+    target_position : tuple of 3 float
+        The outer loop's position reference x, y, z (m, paper frame); the vehicle's own
+        position when the outer loop is not flying (OFFBOARD attitude, the paper plants).
+    target_velocity : tuple of 3 float
+        Its velocity reference (m/s), zeros when the outer loop is not flying.
+    mission_current : int
+        The mission item being flown (its seq; 0 with no mission).
+    mission_reached : int
+        The seq of the last mission item reached, -1 if none.
     """
 
     time_s: float
@@ -86,6 +95,10 @@ class Snapshot:
     law_value: int
     saturated: bool
     plant: PlantKind
+    target_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    target_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mission_current: int = 0
+    mission_reached: int = -1
 
 
 #: Snapshot's field names in declaration order.

@@ -176,7 +176,7 @@ REFUSALS = [
     ("FCU_LAW", -1, "FCU_LAW: -1 is outside [0, 5]"),
     ("FCU_LAW", 2.5, "FCU_LAW: 2.5 is not an integer (INT32)"),
     ("FCU_PREFILT", 2, "FCU_PREFILT: 2 is outside [0, 1]"),
-    ("NAV_DLL_ACT", 2, "NAV_DLL_ACT: 2 is not one of 0 (disabled), 1 (hold), 3 (land)"),
+    ("FD_FAIL_ACT", 2, "FD_FAIL_ACT: 2 is not one of 0 (warning only), 3 (land), 5 (terminate)"),
     ("PID_R_P", math.nan, "PID_R_P: must be finite, got nan"),
     ("PID_R_P", math.inf, "PID_R_P: must be finite, got inf"),
     ("PID_R_P", -math.inf, "PID_R_P: must be finite, got -inf"),
@@ -341,7 +341,7 @@ def test_load_keeps_missing_names_and_checks_airframe_values_together(tmp_path: 
 
 def test_load_lists_every_problem_and_applies_nothing(tmp_path: Path) -> None:
     path = tmp_path / "bad.yaml"
-    path.write_text("FCU_LAW: 7\nPID_R_P: 5.0\nfcu_prefilt: 1\nNAV_DLL_ACT: 2\nPD_R_D: .nan\n"
+    path.write_text("FCU_LAW: 7\nPID_R_P: 5.0\nfcu_prefilt: 1\nFD_FAIL_ACT: 2\nPD_R_D: .nan\n"
                     "MIS_TAKEOFF_ALT: yes\nAF_OMEGA_MIN: 700\n")
     values = _values()
     before = values.as_dict()
@@ -350,7 +350,7 @@ def test_load_lists_every_problem_and_applies_nothing(tmp_path: Path) -> None:
     text = str(info.value)
     for line in [f"{path}:FCU_LAW: 7 is outside [0, 5]",
                  f"{path}:fcu_prefilt: unknown parameter; did you mean FCU_PREFILT?",
-                 f"{path}:NAV_DLL_ACT: 2 is not one of",
+                 f"{path}:FD_FAIL_ACT: 2 is not one of",
                  f"{path}:PD_R_D: must be finite, got nan",
                  f"{path}:MIS_TAKEOFF_ALT: expected a number, got True"]:
         assert line in text

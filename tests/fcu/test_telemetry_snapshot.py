@@ -26,7 +26,7 @@ from plant.state import QuadState
 def _values() -> tuple[object, ...]:
     return (1.5, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, (1.0, 2.0, 3.0, 4.0),
             (0.1, 0.2, 0.3, 0.4), (0.5, 0.6, 0.7, 0.8), 1.25, FlightMode.OFFBOARD, VehicleState.AIRBORNE,
-            5, True, PlantKind.PAPER)
+            5, True, PlantKind.PAPER, (7.0, 8.0, 9.0), (0.7, 0.8, 0.9), 3, 2)
 
 
 def _fast(values: tuple[object, ...]) -> Snapshot:
@@ -65,14 +65,16 @@ def test_wrong_fields_are_refused() -> None:
 
 def test_every_float_is_checked() -> None:
     snap = Snapshot(*_values())  # type: ignore[arg-type]
-    assert FLOAT_FIELDS[:2] == ("time_s", "roll_rad") and VECTOR_FIELDS == ("rotor_radps", "u", "setpoint")
+    assert FLOAT_FIELDS[:2] == ("time_s", "roll_rad") and VECTOR_FIELDS == (
+        "rotor_radps", "u", "setpoint", "target_position", "target_velocity")
     floats = snapshot_floats(snap)
-    assert len(floats) == len(FLOAT_FIELDS) + 4 * len(VECTOR_FIELDS) == 26
+    assert len(floats) == len(FLOAT_FIELDS) + 4 * 3 + 3 * 2 == 32
     assert finite_snapshot(snap)
     for name in FLOAT_FIELDS:
         assert not finite_snapshot(_replace(snap, name, math.nan)), name
     for name in VECTOR_FIELDS:
-        assert not finite_snapshot(_replace(snap, name, (0.0, math.inf, 0.0, 0.0))), name
+        size = len(getattr(snap, name))
+        assert not finite_snapshot(_replace(snap, name, (0.0, math.inf) + (0.0,) * (size - 2))), name
     assert finite_snapshot(dataclasses.replace(snap, x_m=1e308, y_m=1e308))  # the sum overflows, no value
 
 
