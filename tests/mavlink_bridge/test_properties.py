@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mav
 from mavlink_bridge.bridge import ACCEPTED
 from mavlink_bridge.commands import COMMANDS
 from mavlink_bridge.frames import QUATERNION_NORM_TOLERANCE
-from tests.mavlink_bridge.helpers import GCS_ADDR, Rig, all_floats, snapshot
+from tests.mavlink_bridge.helpers import GCS_ADDR, FakeRig, Rig, all_floats, snapshot
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -46,6 +46,12 @@ MESSAGES: dict[str, st.SearchStrategy[Any]] = {
     "SET_POSITION_TARGET_LOCAL_NED": st.builds(
         mav.MAVLink_set_position_target_local_ned_message, u32, target_sys, target_comp, u8, u16,
         f32, f32, f32, f32, f32, f32, f32, f32, f32, f32, f32),
+    "SET_POSITION_TARGET_GLOBAL_INT": st.builds(
+        mav.MAVLink_set_position_target_global_int_message, u32, target_sys, target_comp, u8, u16, i32, i32,
+        f32, f32, f32, f32, f32, f32, f32, f32, f32),
+    "MANUAL_CONTROL": st.builds(mav.MAVLink_manual_control_message, target_sys,
+                                *[st.one_of(st.sampled_from([-1000, 0, 500, 1000, 1001, 2**15 - 1]),
+                                            st.integers(-(2**15), 2**15 - 1))] * 4, u16),
     "PARAM_REQUEST_LIST": st.builds(mav.MAVLink_param_request_list_message, target_sys, target_comp),
     "PARAM_REQUEST_READ": st.builds(mav.MAVLink_param_request_read_message, target_sys, target_comp,
                                     name.map(str.encode), st.integers(-(2**15), 2**15 - 1)),
@@ -156,25 +162,43 @@ def _unit(q: list[float]) -> bool:
     return abs(math.sqrt(sum(c * c for c in q)) - 1) <= QUATERNION_NORM_TOLERANCE
 
 
+def _attitude_valid(msg: Any) -> bool:
+    """SET_ATTITUDE_TARGET flyable, written out from MAVLink's type_mask definition (an oracle)."""
+    mask = msg.type_mask
+    if mask & 32:  # THRUST_BODY_SET
+        return False
+    if not mask & 128:
+        flies = _unit(list(msg.q))
+    else:
+        used = [v for bit, v in zip((1, 2, 4), (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+                                    strict=True) if not mask & bit]
+        flies = bool(used) and all(math.isfinite(v) for v in used)
+    return flies and (bool(mask & 64) or (math.isfinite(msg.thrust) and 0.0 <= msg.thrust <= 1.0))
+
+
 def test_attitude_setpoints_are_refused_exactly_when_invalid() -> None:
-    rig = Rig()
+    rig = FakeRig()
     gcs = rig.peer()
-    rig.step()
+    rig.publish()
     unit_q = st.tuples(st.floats(-3, 3), st.floats(-1.5, 1.5), st.floats(-3, 3)).map(
         lambda e: [math.cos(e[0] / 2), math.sin(e[0] / 2), 0.0, 0.0])
+    masks = st.one_of(st.sampled_from([7, 7 | 64, 128, 128 | 7, 0, 32]), u8)
     msgs = st.builds(mav.MAVLink_set_attitude_target_message, u32, st.sampled_from([0, 1]),
-                     st.sampled_from([0, 1]), u8, st.one_of(unit_q, st.lists(f32, min_size=4, max_size=4)),
-                     f32, f32, f32, f32)
+                     st.sampled_from([0, 1]), masks,
+                     st.one_of(unit_q, st.lists(f32, min_size=4, max_size=4)), f32, f32, f32,
+                     st.one_of(st.floats(0.0, 1.0), f32))
 
     @SETTINGS
     @given(msgs)
     def one(msg: Any) -> None:
         before = sum(rig.bridge.stats().refused.values())
+        flown = len(rig.fw.calls)
         gcs.send(msg)
         rig.poll()
         refused = sum(rig.bridge.stats().refused.values()) - before
-        valid = not msg.type_mask & 128 and _unit(list(msg.q))
+        valid = _attitude_valid(msg)
         assert refused == (0 if valid else 1)
+        assert len(rig.fw.calls) - flown == (1 if valid else 0)
 
     one()
 
