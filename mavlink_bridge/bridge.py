@@ -702,7 +702,8 @@ class MavlinkBridge:
     def _telemetry_input(self, snap: Snapshot) -> TelemetryInput:
         omega_max = float(self._firmware.airframe.omega_max_radps)
         return TelemetryInput(snap, self._firmware.mode, self._firmware.state, self._home,
-                              omega_max if math.isfinite(omega_max) else 0.0, self._mission.count)
+                              omega_max if math.isfinite(omega_max) else 0.0, self._mission.count,
+                              self._mission.ends_home)
 
     def can_send(self, msg_id: int) -> bool:
         """True if REQUEST_MESSAGE for ``msg_id`` is served (a stream or :data:`ONE_SHOT_MESSAGES`)."""
@@ -956,8 +957,9 @@ class MavlinkBridge:
         result, _why = self._firmware.set_mission_current(seq)  # a refusal arrives as the firmware's event
         if result is CommandResult.ACCEPTED:
             reached = self._current().mission_reached if self._source is not None else -1
-            values = mission_current_values(seq, self._mission.count, reached,
-                                            self._firmware.mode is FlightMode.AUTO_MISSION)
+            flying = self._firmware.mode is FlightMode.AUTO_MISSION
+            mission = self._mission
+            values = mission_current_values(seq, mission.count, reached, flying, mission.ends_home)
             self._broadcast(mav.MAVLink_mission_current_message(*values))
         return result, ""
 

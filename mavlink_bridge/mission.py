@@ -453,30 +453,34 @@ def convert_item(item: WireItem, home: tuple[float, float, float]) -> MissionIte
 
 
 # -- MISSION_CURRENT ------------------------------------------------------------------
-def mission_state(total: int, reached: int, in_mission_mode: bool) -> int:
-    """MISSION_STATE from the mission's size, the last item reached and the mode.
+def mission_state(total: int, current: int, reached: int, in_mission_mode: bool, ends_home: bool) -> int:
+    """MISSION_STATE from the mission's size, the items flown and reached, and the mode.
 
-    NO_MISSION without items; COMPLETE once the last item is reached; ACTIVE while a
-    mission mode flies it; NOT_STARTED before any item is reached in another mode;
-    PAUSED after that (PX4's rule).
+    NO_MISSION without items; COMPLETE once the last item is reached, or once a mission
+    that ends with NAV_RETURN_TO_LAUNCH has handed over to that return (its current item
+    is the last, the vehicle has left the mission mode: the firmware flies AUTO.RTL and
+    the mission is over); ACTIVE while a mission mode flies it; NOT_STARTED before any
+    item is reached in another mode; PAUSED after that (PX4's rule).
     """
     if total <= 0:
         return int(mav.MISSION_STATE_NO_MISSION)
-    if reached >= total - 1:
+    if reached >= total - 1 or (ends_home and current >= total - 1 and reached >= 0 and not in_mission_mode):
         return int(mav.MISSION_STATE_COMPLETE)
     if in_mission_mode:
         return int(mav.MISSION_STATE_ACTIVE)
     return int(mav.MISSION_STATE_NOT_STARTED if reached < 0 else mav.MISSION_STATE_PAUSED)
 
 
-def mission_current_values(seq: int, total: int, reached: int, in_mission_mode: bool) -> tuple[int, ...]:
+def mission_current_values(seq: int, total: int, reached: int, in_mission_mode: bool,
+                           ends_home: bool = False) -> tuple[int, ...]:
     """MISSION_CURRENT's fields (seq, total, mission_state, mission_mode) for its constructor.
 
     ``total`` is the mission's item count; 0 goes out as :data:`NO_MISSION_TOTAL`, the
-    spec's "no mission".
+    spec's "no mission". ``ends_home``: the last item is NAV_RETURN_TO_LAUNCH
+    (:func:`mission_state`).
     """
     return (max(0, min(seq, 0xFFFF)), total if 0 < total <= 0xFFFF else NO_MISSION_TOTAL,
-            mission_state(total, reached, in_mission_mode),
+            mission_state(total, seq, reached, in_mission_mode, ends_home),
             MISSION_MODE_IN_MISSION if in_mission_mode else MISSION_MODE_SUSPENDED)
 
 
@@ -587,6 +591,11 @@ class MissionServer(Generic[D]):
     def count(self) -> int:
         """Items of the mission in force (as last accepted)."""
         return len(self._items)
+
+    @property
+    def ends_home(self) -> bool:
+        """The mission in force ends with NAV_RETURN_TO_LAUNCH (it is over once that return starts)."""
+        return bool(self._items) and self._items[-1].command == NavCommand.RETURN_TO_LAUNCH
 
     @property
     def items(self) -> tuple[WireItem, ...]:

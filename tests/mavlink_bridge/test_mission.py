@@ -215,12 +215,21 @@ def test_latitude_beyond_the_poles_is_refused() -> None:
 
 
 def test_mission_state_follows_px4() -> None:
-    assert mission_state(0, -1, False) == mav.MISSION_STATE_NO_MISSION
-    assert mission_state(3, -1, False) == mav.MISSION_STATE_NOT_STARTED
-    assert mission_state(3, -1, True) == mav.MISSION_STATE_ACTIVE
-    assert mission_state(3, 0, False) == mav.MISSION_STATE_PAUSED
-    assert mission_state(3, 2, True) == mav.MISSION_STATE_COMPLETE
+    assert mission_state(0, 0, -1, False, False) == mav.MISSION_STATE_NO_MISSION
+    assert mission_state(3, 0, -1, False, False) == mav.MISSION_STATE_NOT_STARTED
+    assert mission_state(3, 0, -1, True, False) == mav.MISSION_STATE_ACTIVE
+    assert mission_state(3, 1, 0, False, False) == mav.MISSION_STATE_PAUSED
+    assert mission_state(3, 2, 2, True, False) == mav.MISSION_STATE_COMPLETE
     assert mission_current_values(0, 0, -1, False)[1] == 0xFFFF  # total: "no mission"
+
+
+def test_a_mission_ending_with_rtl_is_complete_once_the_return_starts() -> None:
+    """The firmware hands the final NAV_RETURN_TO_LAUNCH to AUTO.RTL without reporting it
+    reached; MAVSDK's mission_progress counts the mission finished only on COMPLETE."""
+    assert mission_state(5, 4, 3, False, True) == mav.MISSION_STATE_COMPLETE
+    assert mission_state(5, 4, 3, True, True) == mav.MISSION_STATE_ACTIVE
+    assert mission_state(5, 4, 3, False, False) == mav.MISSION_STATE_PAUSED
+    assert mission_state(5, 4, -1, False, True) == mav.MISSION_STATE_NOT_STARTED
 
 
 # -- upload and download --------------------------------------------------------------
