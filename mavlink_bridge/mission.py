@@ -19,7 +19,9 @@ or the legacy MISSION_ITEM): every item is checked as it arrives
 upload with MISSION_ACK of the reason (``UNSUPPORTED_FRAME``, ``UNSUPPORTED``,
 ``INVALID_PARAMn``...) and a STATUSTEXT naming the item. After the last item the
 firmware gets the whole list; MISSION_ACK ``ACCEPTED`` only if it took it, else
-``ERROR`` (the firmware says why in its own STATUSTEXT) and the previous mission stays.
+``DENIED``, ``UNSUPPORTED`` or ``ERROR`` (the firmware says why in its own STATUSTEXT)
+and the previous mission stays. An accepted mission starts at the item uploaded with
+``current`` = 1 (PX4; MAVSDK and QGroundControl flag item 0).
 A lost item is asked for again every :data:`RETRY_S` of **wall** time, at most
 :data:`RETRIES` times, then the upload ends with MISSION_ACK ``ERROR``. Wall time,
 because the client's timeouts are wall time: with ``fcu --speedup max`` simulated time
@@ -712,6 +714,9 @@ class MissionServer(Generic[D]):
                              "firmware_refused")  # the firmware's event says why
         self._items = items
         self._done = (_key(peer), len(items)) if items else None
+        start = next((i.seq for i in items if i.current), 0)
+        if start:  # the firmware starts a new mission at item 0
+            self._firmware.set_mission_current(start)
         return self._ack(peer, _ACCEPTED, PlanType.MISSION)
 
     # -- download -----------------------------------------------------------------

@@ -292,6 +292,36 @@ def test_download_over_udp_loopback_with_a_pymavlink_peer() -> None:
         bridge.close()
 
 
+def test_qgroundcontrol_plan_upload_and_download(rig: MissionRig) -> None:
+    """QGroundControl's sequence: MISSION_ITEM_INT in GLOBAL_RELATIVE_ALT (3, not the _INT
+    frame), takeoff with the vehicle's position, RTL in the MISSION frame; it reads the
+    mission back after the upload; fence and rally it asks for only with MISSION_FENCE /
+    MISSION_RALLY, which are not advertised."""
+    gcs = rig.peer(compid=mav.MAV_COMP_ID_MISSIONPLANNER)
+    frame = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    items = [item(0, mav.MAV_CMD_NAV_TAKEOFF, frame, params=(0.0, 0.0, 0.0, NAN), z=15.0, current=0),
+             item(1, frame=frame, north=40.0, east=0.0, z=15.0, params=(0.0, 0.0, 0.0, NAN), current=0),
+             item(2, frame=frame, north=40.0, east=30.0, z=20.0, params=(0.0, 0.0, 0.0, NAN), current=0),
+             item(3, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, MISSION, params=(0.0, 0.0, 0.0, 0.0), z=0.0,
+                  current=0)]
+    assert upload(rig, gcs, items).type == mav.MAV_MISSION_ACCEPTED
+    got = download(rig, gcs)
+    at = mav.MAVLink_mission_item_int_message.fieldnames.index("current") - 2  # fields() drops the targets
+    assert [fields(m)[:at] + fields(m)[at + 1:] for m in got] == [fields(m)[:at] + fields(m)[at + 1:]
+                                                                 for m in items]
+    assert [m.current for m in got] == [1, 0, 0, 0]  # all as uploaded but current: the item flown next
+    flown = convert_item(wire(items[2]), HOME)
+    assert (flown.x_m, flown.y_m, flown.z_m) == (pytest.approx(40.0, abs=0.02),
+                                                 pytest.approx(-30.0, abs=0.02), 20.0)
+
+
+def test_the_item_uploaded_as_current_is_flown_first(rig: MissionRig) -> None:
+    gcs = rig.peer()
+    items = [item(k, north=10.0 * k, current=int(k == 2)) for k in range(4)]
+    assert upload(rig, gcs, items).type == mav.MAV_MISSION_ACCEPTED
+    assert rig.fw.mission_current == 2
+
+
 def test_legacy_mission_item_upload_and_mission_request_download(rig: MissionRig) -> None:
     gcs = rig.peer()
     lat, lon = latlon(20.0, -10.0)
