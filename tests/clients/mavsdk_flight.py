@@ -176,9 +176,9 @@ class Recorder:
         return before[-1] if before else self.samples[0]
 
     def modes_since(self, t_s: float) -> list[FlightMode]:
-        """The modes reported at or after ``t_s``, preceded by the one in force then."""
-        before = [m for t, m in self.modes if t < t_s][-1:]
-        return before + [m for t, m in self.modes if t >= t_s]
+        """The mode in force at ``t_s`` and every one reported after it."""
+        then = [m for t, m in self.modes if t <= t_s][-1:]
+        return then + [m for t, m in self.modes if t > t_s]
 
     def context(self) -> str:
         """The last sample, the modes flown and the vehicle's last messages, for failure messages."""
@@ -268,11 +268,16 @@ def _wall_cap(sim_s: float) -> float:
 
 
 # ---------------------------------------------------------------------- parameters
-async def read_params(drone: Drone, names: Sequence[str]) -> dict[str, float]:
-    """The vehicle's values of ``names`` (floats or ints, from one parameter download); a
-    missing one fails the test by name (a single get would wait out MAVSDK's retries)."""
+async def all_params(drone: Drone) -> dict[str, float]:
+    """Every parameter of the vehicle (one download), ints and floats as floats."""
     every = await drone.param.get_all_params()
-    known = {p.name: float(p.value) for p in (*every.int_params, *every.float_params)}
+    return {p.name: float(p.value) for p in (*every.int_params, *every.float_params)}
+
+
+async def read_params(drone: Drone, names: Sequence[str]) -> dict[str, float]:
+    """The vehicle's values of ``names`` (from one parameter download); a missing one fails
+    the test by name (a single get would wait out MAVSDK's retries first)."""
+    known = await all_params(drone)
     missing = [n for n in names if n not in known]
     if missing:
         pytest.fail(f"vehicle has no parameter {', '.join(missing)}")
@@ -325,13 +330,15 @@ def max_speeds(samples: Sequence[Sample]) -> tuple[float, float, float]:
 
 
 def assert_within_limits(samples: Sequence[Sample], limits: dict[str, float], rec: Recorder,
-                         margin: float = 0.1) -> None:
-    """No sample faster than ``MPC_XY_VEL_MAX``, ``MPC_Z_VEL_MAX_UP``, ``MPC_Z_VEL_MAX_DN`` (+ ``margin``)."""
+                         margin: float = 0.1) -> str:
+    """No sample faster than ``MPC_XY_VEL_MAX``, ``MPC_Z_VEL_MAX_UP``, ``MPC_Z_VEL_MAX_DN`` (+ ``margin``);
+    the fastest speeds, as a line for the test's report."""
     xy, up, down = max_speeds(samples)
     for name, speed in (("MPC_XY_VEL_MAX", xy), ("MPC_Z_VEL_MAX_UP", up), ("MPC_Z_VEL_MAX_DN", down)):
         limit = limits[name]
         assert speed <= limit * (1.0 + margin), (
             f"flew at {speed:.2f} m/s, above {name} {limit:g} m/s (+{margin:.0%}) {rec.context()}")
+    return f"fastest {xy:.2f} m/s horizontal, {up:.2f} up, {down:.2f} down"
 
 
 __all__ = [
@@ -339,6 +346,7 @@ __all__ = [
     "STICK_PERIOD_S",
     "Recorder",
     "Sample",
+    "all_params",
     "arm",
     "assert_within_limits",
     "max_speeds",

@@ -37,6 +37,7 @@ from tests.clients.mavsdk_flight import (
     STICK_PERIOD_S,
     Recorder,
     Sample,
+    all_params,
     arm,
     assert_within_limits,
     max_speeds,
@@ -52,7 +53,8 @@ from tests.clients.test_mavsdk import Drone, connect, first
 #: flat-earth conversion uses (WGS-84 equatorial), m.
 HOME_LAT, HOME_LON, HOME_ALT = 47.397742, 8.545594, 488.0
 EARTH_RADIUS_M = 6378137.0
-#: Normalised rotor speed (the attitude target's thrust) that hovers the nonlinear plant.
+#: The attitude target's thrust that hovers the nonlinear plant (its normalised rotor
+#: speed), unless the vehicle states it as PX4 does (``MPC_THR_HOVER``).
 HOVER_THRUST = 0.53
 SPEED_LIMITS = ("MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN")
 
@@ -168,13 +170,14 @@ def test_offboard_position_ned_example_reaches_each_point_within_limits(emulator
             await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
             await drone.offboard.start()
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
-            t_start = rec.now
+            t_start, misses, peak = rec.now, [], math.nan
             for i, ((n, e, d, yaw), hold_s) in enumerate(POSITION_LEGS):
                 t_leg = rec.now
                 await drone.offboard.set_position_ned(PositionNedYaw(n, e, d, yaw))
                 await rec.sleep(hold_s)
                 s = rec.last
                 miss = math.dist((s.n_m, s.e_m, s.d_m), (n, e, d))
+                misses.append(f"{miss:.2f}")
                 assert miss <= 0.5, (f"leg {i}: {miss:.2f} m from N {n:g} E {e:g} D {d:g} after {hold_s:g} s "
                                      f"{rec.context()}")
                 heading = await heading_deg(drone)
@@ -184,7 +187,8 @@ def test_offboard_position_ned_example_reaches_each_point_within_limits(emulator
                     assert peak <= 5.0 + ALT_OVERSHOOT_M, (
                         f"the 5 m altitude step overshot to {peak:.2f} m (> {ALT_OVERSHOOT_M} m over) "
                         f"{rec.context()}")
-            assert_within_limits(rec.since(t_start), limits, rec)
+            print(f"position_ned: leg misses {', '.join(misses)} m, 5 m step peak {peak:.2f} m, "
+                  f"{assert_within_limits(rec.since(t_start), limits, rec)}")
             await drone.offboard.stop()
 
     run_flow(scenario(), sum(h for _, h in POSITION_LEGS) + 5.0)
@@ -204,6 +208,9 @@ VELOCITY_LEGS: tuple[tuple[tuple[float, float, float, float], float], ...] = (
 )
 #: |velocity − setpoint| allowed over the last half second of a leg, m/s.
 VELOCITY_TOL_MPS = 0.3
+#: The slowest yaw rate a PX4 user may meet (MPC_YAWRAUTO_MAX's default), deg/s: a leg's
+#: heading is checked only if its turn had the time at this rate, plus a second.
+YAW_RATE_DEGPS = 45.0
 
 
 def test_offboard_velocity_ned_example_tracks_each_velocity_within_limits(emulator: StartEmulator) -> None:
@@ -218,21 +225,25 @@ def test_offboard_velocity_ned_example_tracks_each_velocity_within_limits(emulat
             await drone.offboard.start()
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
             t_start = rec.now
+            previous_yaw, errors = 0.0, []
             for i, ((vn, ve, vd, yaw), hold_s) in enumerate(VELOCITY_LEGS):
+                turn, previous_yaw = (yaw - previous_yaw + 180.0) % 360.0 - 180.0, yaw
                 await drone.offboard.set_velocity_ned(VelocityNedYaw(vn, ve, vd, yaw))
                 await rec.sleep(hold_s - 0.5)
                 t_tail = rec.now
                 await rec.sleep(0.5)
                 got = mean_velocity(rec.since(t_tail))
                 err = math.dist(got, (vn, ve, vd))
+                errors.append(f"{err:.2f}")
                 assert err <= VELOCITY_TOL_MPS, (
                     f"leg {i}: velocity ({got[0]:.2f}, {got[1]:.2f}, {got[2]:.2f}) m/s NED after "
                     f"{hold_s:g} s, setpoint ({vn:g}, {ve:g}, {vd:g}) {rec.context()}")
-                if hold_s >= 4.0:
+                if abs(turn) / YAW_RATE_DEGPS + 1.0 <= hold_s:  # the turn had time to finish
                     heading = await heading_deg(drone)
                     assert angle_diff_deg(heading, yaw) < 5.0, f"leg {i}: heading {heading:.1f}° for {yaw:g}°"
                 assert rec.mode == FlightMode.OFFBOARD, f"leg {i}: left OFFBOARD {rec.context()}"
-            assert_within_limits(rec.since(t_start), limits, rec)
+            print(f"velocity_ned: leg errors {', '.join(errors)} m/s, "
+                  f"{assert_within_limits(rec.since(t_start), limits, rec)}")
             await drone.offboard.stop()
 
     run_flow(scenario(), sum(h for _, h in VELOCITY_LEGS) + 5.0)
@@ -281,6 +292,8 @@ def test_takeoff_and_land_example_reaches_takeoff_altitude_then_lands_and_disarm
             _, up, down = max_speeds(flight)
             assert up <= params["MPC_Z_VEL_MAX_UP"] * 1.1 and down <= params["MPC_Z_VEL_MAX_DN"] * 1.1, (
                 f"climbed at {up:.2f}, descended at {down:.2f} m/s {rec.context()}")
+            print(f"takeoff_and_land: complete at {done.alt_m:.3f} m of {alt:g}, held within {worst:.3f} m, "
+                  f"landed {miss:.2f} m from the takeoff point, climb {up:.2f} m/s, descent {down:.2f} m/s")
 
     run_flow(scenario(), TAKEOFF_ALT_M / 0.5 * 2 + 30.0)
     emu.assert_healthy()
@@ -319,7 +332,10 @@ def test_goto_example_arrives_and_holds(emulator: StartEmulator) -> None:
             drift = max(s.dist_xy(there.n_m, there.e_m) for s in rec.since(t_there))
             assert drift <= 0.5 and abs(rec.last.alt_m - GOTO_HEIGHT_M) <= GOTO_TOL_M, (
                 f"did not hold at the goto point: drifted {drift:.2f} m in 5 s {rec.context()}")
-            assert_within_limits(rec.since(t_go), limits, rec)
+            speeds = assert_within_limits(rec.since(t_go), limits, rec)
+            miss = math.dist((there.n_m, there.e_m, there.alt_m), (n_goal, e_goal, GOTO_HEIGHT_M))
+            print(f"goto: {distance:.0f} m away, arrived {there.t_s - t_go:.1f} s after the command, "
+                  f"{miss:.2f} m from the target, held within {drift:.2f} m, {speeds}")
 
     run_flow(scenario(), distance / 2.0 + 40.0)
     emu.assert_healthy()
@@ -415,6 +431,7 @@ async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: Manual
         a, b = await deflect(value, 4.0)
         moved = along(a, b, axis)
         assert moved > 2.0, f"stick {name} 50 % for 4 s moved {moved:.2f} m {name} {rec.context()}"
+        print(f"manual_control: stick {name} 50 % for 4 s moved {moved:.2f} m")
         await rec.wait(lambda s: s.speed_xy < 0.2, 5.0, f"stop after the {name} stick was centred")
         await hold_still(f"after the {name} stick", 2.0)
     a, b = await deflect((0.0, 0.0, 0.8, 0.0), 2.0)
@@ -435,6 +452,7 @@ async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: Manual
     after_s = t_failsafe - t_last
     assert loss_s - 0.1 <= after_s <= loss_s + 1.5, (
         f"RC-loss failsafe {after_s:.2f} s after the last input, COM_RC_LOSS_T {loss_s:g} s {rec.context()}")
+    print(f"manual_control: {expected.name} {after_s:.2f} s after the last input, COM_RC_LOSS_T {loss_s:g} s")
 
 
 # ======================================================== action.return_to_launch
@@ -465,7 +483,8 @@ def test_return_to_launch_flies_home_lands_within_1_m_and_disarms(emulator: Star
             miss = touchdown.dist_xy(0.0, 0.0)
             assert miss <= 1.0, f"RTL landed {miss:.2f} m from home {rec.context()}"
             assert touchdown.alt_m == pytest.approx(0.0, abs=0.1)
-            assert_within_limits(flight, params, rec)
+            print(f"return_to_launch: flew home at up to {peak:.2f} m, landed {miss:.2f} m from home, "
+                  f"{assert_within_limits(flight, params, rec)}")
 
     run_flow(scenario(), 140.0)
     emu.assert_healthy()
@@ -491,17 +510,20 @@ def test_hold_after_a_10_deg_roll_brakes_within_px4_braking_distance(
     async def scenario() -> None:
         async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
             params = await read_params(drone, ("MPC_ACC_HOR",))
+            hover = (await all_params(drone)).get("MPC_THR_HOVER", HOVER_THRUST)
             await wait_ready(drone)
             await take_off(drone, rec, 5.0)
-            thrust = HOVER_THRUST / math.sqrt(math.cos(math.radians(ROLL_DEG)))  # level flight at the tilt
-            await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, HOVER_THRUST))
+            thrust = hover / math.sqrt(math.cos(math.radians(ROLL_DEG)))  # level flight at the tilt (T ∝ Ω²)
+            await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, hover))
             await drone.offboard.start()
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
             await drone.offboard.set_attitude(Attitude(ROLL_DEG, 0.0, 0.0, thrust))
             await rec.sleep(ROLL_HOLD_S)
+            # HEARTBEAT reports the mode up to 1 s late: the entry is the last sample before the command.
+            entry = rec.last
+            t_hold = entry.t_s
             await drone.offboard.stop()
-            t_hold = await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
-            entry = rec.at(t_hold)
+            await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
             v0 = entry.speed_xy
             assert v0 > 3.0, f"the 10° roll for 3 s built up only {v0:.2f} m/s {rec.context()}"
             await rec.wait(lambda s: s.speed_xy < 0.1, 15.0, "stop in HOLD")
@@ -543,15 +565,16 @@ def test_land_while_moving_lands_within_1_m_of_where_commanded(emulator: StartEm
             await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
             await drone.offboard.set_velocity_ned(VelocityNedYaw(LAND_SPEED_MPS, 0.0, 0.0, 0.0))
             await rec.sleep(4.0)
+            at_cmd = rec.last  # the mode shows in the next HEARTBEAT, up to 1 s later
             await drone.action.land()
-            t_land = await rec.wait_mode(FlightMode.LAND, 2.0, "after action.land")
-            at_cmd = rec.at(t_land)
+            await rec.wait_mode(FlightMode.LAND, 2.0, "after action.land")
             assert at_cmd.speed_xy > 0.5 * LAND_SPEED_MPS, f"not moving when LAND came {rec.context()}"
             touchdown = await rec.wait_disarmed(40.0, "after action.land")
             miss = touchdown.dist_xy(at_cmd.n_m, at_cmd.e_m)
             assert miss <= 1.0, (f"LAND commanded at {at_cmd.show()} touched down {miss:.2f} m away "
                                  f"{rec.context()}")
             assert touchdown.alt_m == pytest.approx(0.0, abs=0.1)
+            print(f"land: commanded at {at_cmd.speed_xy:.2f} m/s, touched down {miss:.2f} m away")
 
     run_flow(scenario(), 70.0)
     emu.assert_healthy()
