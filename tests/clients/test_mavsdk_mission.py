@@ -184,6 +184,27 @@ def test_mission_raw_example_round_trip_is_exact_and_fence_rally_are_refused_at_
     emu.assert_healthy()
 
 
+def test_transfers_complete_at_speedup_max(emulator: StartEmulator) -> None:
+    """``--speedup max`` runs simulated time many times faster than wall time: the vehicle
+    re-asks for a missing item by wall time, so MAVSDK (which counts a repeated request
+    as a retry and gives up after a few) sees no flood of requests and finishes."""
+    emu = emulator("nonlinear", 1, "--speedup", "max")
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, plugins(drone) as m:
+            for _ in range(3):
+                plan = example_plan()
+                await m.mission.upload_mission(plan)
+                assert_same_plan(await m.mission.download_mission(), plan)
+                items = raw_example_items()
+                await m.raw.upload_mission(items)
+                assert [_raw_fields(i) for i in await m.raw.download_mission()] == [_raw_fields(i)
+                                                                                    for i in items]
+
+    asyncio.run(asyncio.wait_for(scenario(), 40.0))
+    emu.assert_healthy()
+
+
 def test_an_unsupported_item_is_refused_by_the_upload(emulator: StartEmulator) -> None:
     """MAVSDK turns a loiter time into MAV_CMD_NAV_DELAY, which the vehicle does not fly:
     the upload fails as UNSUPPORTED, with the vehicle's reason, and the old mission stays."""
