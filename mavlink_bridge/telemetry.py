@@ -42,6 +42,8 @@ when it is set) and cannot fail, so every emulated sensor is healthy:
 * ``ATTITUDE_STABILIZATION`` (0x800), ``YAW_POSITION`` (0x1000),
   ``Z_ALTITUDE_CONTROL`` (0x2000): the roll/pitch, yaw and z laws. Present; enabled
   while armed; healthy.
+* ``XY_POSITION_CONTROL`` (0x4000): the outer loop (:mod:`fcu.guidance`), on the
+  nonlinear plant only. Present there; enabled while armed; healthy.
 * ``MOTOR_OUTPUTS`` (0x8000): the mixer's rotor commands (the axis inputs on the
   paper plants). Present; enabled while armed; healthy (saturation is normal
   operation, not a fault: it is visible in the rotor speeds).
@@ -51,8 +53,8 @@ when it is set) and cannot fail, so every emulated sensor is healthy:
   :meth:`fcu.firmware.Firmware.arm` would pass its checks (on the nonlinear plant,
   tilt within :data:`fcu.modes.PREARM_MAX_TILT_RAD`; always on the paper plants).
 * Not present: rate control (the laws are attitude laws with no inner rate loop),
-  XY position control, RC receiver, geofence (none is kept: no GEOFENCE bit, health
-  included), and everything else.
+  XY position control on the paper plants, RC receiver (MANUAL_CONTROL is not one),
+  geofence (none is kept: no GEOFENCE bit, health included), and everything else.
 
 The emulated GPS (GPS_RAW_INT) reports what PX4 SITL's simulated receiver does: a
 3-D fix at all times with :data:`GPS_SATELLITES` satellites, HDOP/VDOP
@@ -109,6 +111,7 @@ _ALWAYS_OK = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_A
 _CONTROL = (mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
             | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
 _PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
+_XY_CONTROL = mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
 
 #: The emulated GPS fix quality (PX4 SITL's simulated receiver; see the module docstring).
 GPS_SATELLITES = 10
@@ -124,9 +127,15 @@ ATTITUDE_TARGET_MASK = (mav.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
                         | mav.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                         | mav.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
                         | mav.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
-#: POSITION_TARGET_LOCAL_NED.type_mask we send: everything ignored but z.
+#: POSITION_TARGET_LOCAL_NED.type_mask we send on the paper plants: z and yaw only (no
+#: horizontal position control there).
 POSITION_TARGET_Z_ONLY_MASK = 0xFFF & ~(mav.POSITION_TARGET_TYPEMASK_Z_IGNORE
-                                        | mav.POSITION_TARGET_TYPEMASK_FORCE_SET)
+                                        | mav.POSITION_TARGET_TYPEMASK_FORCE_SET
+                                        | mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE)
+#: ... and with the outer loop (nonlinear plant): position, velocity and yaw.
+POSITION_TARGET_MASK = (mav.POSITION_TARGET_TYPEMASK_AX_IGNORE | mav.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                        | mav.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+                        | mav.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
 
 
 def clamp_int(value: float, lo: int, hi: int) -> int:
@@ -307,9 +316,10 @@ def sys_status(t: TelemetryInput) -> tuple[object, ...]:
 
     The meaning of each bit here is in the module docstring.
     """
-    present = _ALWAYS_OK | _CONTROL | _PREARM
-    enabled = _ALWAYS_OK | _PREARM | (_CONTROL if t.state.armed else 0)
-    health = _ALWAYS_OK | _CONTROL | (_PREARM if _prearm_ok(t) else 0)
+    control = _CONTROL | (0 if t.snap.plant == PlantKind.PAPER else _XY_CONTROL)
+    present = _ALWAYS_OK | control | _PREARM
+    enabled = _ALWAYS_OK | _PREARM | (control if t.state.armed else 0)
+    health = _ALWAYS_OK | control | (_PREARM if _prearm_ok(t) else 0)
     return (present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV, -1, BATTERY_REMAINING_PCT,
             0, 0, 0, 0, 0, 0)
 
@@ -354,12 +364,39 @@ def attitude_target(t: TelemetryInput) -> tuple[object, ...]:
     return (time_boot_ms(s.time_s), ATTITUDE_TARGET_MASK, list(q), 0.0, 0.0, 0.0, 0.0)
 
 
-def position_target_local_ned(t: TelemetryInput) -> tuple[object, ...]:
-    """POSITION_TARGET_LOCAL_NED: the active z setpoint (down, m)."""
+_Vector = tuple[float, float, float]
+
+
+def _position_target(t: TelemetryInput) -> tuple[int, _Vector, _Vector, float]:
+    """(type_mask, NED position m, NED velocity m/s, FRD yaw rad) of the active position target.
+
+    The horizontal position and velocity are the outer loop's references (the snapshot's
+    ``target_position`` / ``target_velocity``: the vehicle's own position and zero velocity
+    when the outer loop is not flying it); z is the z law's setpoint (``setpoint[3]``, the
+    outer loop's altitude reference while it flies), so an altitude step shows here as sent.
+    The paper plants have no horizontal control: z and yaw only.
+    """
     s = t.snap
-    return (
-        time_boot_ms(s.time_s), mav.MAV_FRAME_LOCAL_NED, POSITION_TARGET_Z_ONLY_MASK,
-        0.0, 0.0, -s.setpoint[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    x, y, _ = s.target_position
+    _, _, yaw = frd_euler_from_paper(0.0, 0.0, s.setpoint[2])
+    mask = POSITION_TARGET_Z_ONLY_MASK if s.plant == PlantKind.PAPER else POSITION_TARGET_MASK
+    return mask, ned_from_paper(x, y, s.setpoint[3]), ned_from_paper(*s.target_velocity), yaw
+
+
+def position_target_local_ned(t: TelemetryInput) -> tuple[object, ...]:
+    """POSITION_TARGET_LOCAL_NED: the active position target (NED m, m/s; z the altitude setpoint) and yaw."""
+    mask, (n, e, d), (vn, ve, vd), yaw = _position_target(t)
+    return (time_boot_ms(t.snap.time_s), mav.MAV_FRAME_LOCAL_NED, mask, n, e, d, vn, ve, vd, 0.0, 0.0, 0.0,
+            yaw, 0.0)
+
+
+def position_target_global_int(t: TelemetryInput) -> tuple[object, ...]:
+    """POSITION_TARGET_GLOBAL_INT: the same target as lat/lon (1e-7 deg) about home, alt m AMSL."""
+    mask, (n, e, d), (vn, ve, vd), yaw = _position_target(t)
+    lat, lon, alt = global_from_local(n, e, -d, t.home)
+    return (time_boot_ms(t.snap.time_s), mav.MAV_FRAME_GLOBAL_INT, mask,
+            clamp_int(lat * 1e7, -900_000_000, 900_000_000),
+            clamp_int(lon * 1e7, -1_800_000_000, 1_800_000_000), alt, vn, ve, vd, 0.0, 0.0, 0.0, yaw, 0.0)
 
 
 def setpoint_time(t: TelemetryInput) -> tuple[object, ...]:
@@ -450,7 +487,8 @@ class Stream:
 #: Every stream, in the order they go out when due together (HEARTBEAT first).
 STREAMS: tuple[Stream, ...] = (
     Stream("HEARTBEAT", mav.MAVLINK_MSG_ID_HEARTBEAT, 1.0, heartbeat, lambda t: (t.mode, t.state)),
-    Stream("SYS_STATUS", mav.MAVLINK_MSG_ID_SYS_STATUS, 1.0, sys_status, lambda t: (t.state, _prearm_ok(t))),
+    Stream("SYS_STATUS", mav.MAVLINK_MSG_ID_SYS_STATUS, 1.0, sys_status,
+           lambda t: (t.state, _prearm_ok(t), t.snap.plant)),
     Stream("BATTERY_STATUS", mav.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, battery_status, lambda t: ()),
     Stream("EXTENDED_SYS_STATE", mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0, extended_sys_state,
            lambda t: (t.state, t.mode)),
@@ -460,6 +498,8 @@ STREAMS: tuple[Stream, ...] = (
     Stream("ATTITUDE_TARGET", mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, 50.0, attitude_target),
     Stream("POSITION_TARGET_LOCAL_NED", mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 50.0,
            position_target_local_ned),
+    Stream("POSITION_TARGET_GLOBAL_INT", mav.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT, 1.0,
+           position_target_global_int),
     Stream("NAMED_VALUE_INT", mav.MAVLINK_MSG_ID_NAMED_VALUE_INT, 10.0, setpoint_time),
     Stream("LOCAL_POSITION_NED", mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 30.0, local_position_ned),
     Stream("GLOBAL_POSITION_INT", mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 20.0, global_position_int),

@@ -9,9 +9,10 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from fcu.modes import FlightMode, VehicleState
-from mavlink_bridge import MavlinkBridge, MemoryLink
-from mavlink_bridge.frames import paper_euler_from_frd_quaternion
-from mavlink_bridge.telemetry import SETPOINT_TIME_NAME, STREAMS
+from mavlink_bridge import DEFAULT_HOME, MavlinkBridge, MemoryLink
+from mavlink_bridge.frames import local_from_global, paper_euler_from_frd_quaternion
+from mavlink_bridge.telemetry import POSITION_TARGET_MASK, SETPOINT_TIME_NAME, STREAMS
+from plant.axes import PlantKind
 from tests.mavlink_bridge.helpers import GCS_ADDR, NAN, Rig, all_floats, decode, snapshot
 
 ACCEPTED, DENIED, UNSUPPORTED = 0, 2, 3
@@ -140,6 +141,24 @@ def test_targets_carry_the_setpoint_and_the_current_time() -> None:
     assert (mark.time_boot_ms, mark.name, mark.value) == (750, SETPOINT_TIME_NAME, 500)
 
 
+def test_position_targets_carry_the_outer_loops_reference() -> None:
+    """Nonlinear plant: x, y and the velocity are the outer loop's references, z the altitude setpoint."""
+    snap = snapshot(plant=PlantKind.NONLINEAR, setpoint=(0.0, 0.0, 0.3, 4.0),
+                    target_position=(10.0, -5.0, 3.9), target_velocity=(1.0, 2.0, 0.5), time_s=2.0)
+    out = _publish_one(snap)
+    pt = out["POSITION_TARGET_LOCAL_NED"]
+    assert (pt.x, pt.y, pt.z, pt.vx, pt.vy, pt.vz) == pytest.approx((10.0, 5.0, -4.0, 1.0, -2.0, -0.5))
+    assert pt.yaw == pytest.approx(-0.3) and pt.type_mask == POSITION_TARGET_MASK
+    for bit in (1, 2, 4, 8, 16, 32, 1024):  # position, velocity and yaw given
+        assert not pt.type_mask & bit
+    gt = out["POSITION_TARGET_GLOBAL_INT"]
+    assert (gt.time_boot_ms, gt.coordinate_frame, gt.type_mask) == (2000, mav.MAV_FRAME_GLOBAL_INT,
+                                                                     POSITION_TARGET_MASK)
+    north, east, up = local_from_global(gt.lat_int / 1e7, gt.lon_int / 1e7, gt.alt, DEFAULT_HOME)
+    assert (north, east, up) == pytest.approx((10.0, 5.0, 4.0), abs=0.02)
+    assert (gt.vx, gt.vy, gt.vz, gt.yaw) == pytest.approx((1.0, -2.0, -0.5, -0.3))
+
+
 def test_a_setpoint_older_than_30_s_is_stamped_with_the_current_time() -> None:
     """MAVProxy prints "Time has wrapped" for a time_boot_ms 30 s behind its clock."""
     out = _publish_one(snapshot(setpoint=(0.1, 0.0, 0.0, 2.0), setpoint_time_s=1.0, time_s=45.0))
@@ -209,6 +228,10 @@ def test_sys_status_battery_servo() -> None:
     assert bs.voltages[:5] == [4200, 4200, 4200, 4200, 65535] and bs.battery_remaining == 100
     assert out["SERVO_OUTPUT_RAW"].servo1_raw == 0  # paper plants: no rotors
     assert out["ACTUATOR_OUTPUT_STATUS"].active == 0
+    xy = mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL  # no outer loop on the paper plants
+    assert not (ss.onboard_control_sensors_present | ss.onboard_control_sensors_health) & xy
+    nonlinear = _publish_one(snapshot(plant=PlantKind.NONLINEAR))["SYS_STATUS"]
+    assert nonlinear.onboard_control_sensors_present & nonlinear.onboard_control_sensors_health & xy
 
 
 def test_rotor_outputs_on_the_nonlinear_plant() -> None:
