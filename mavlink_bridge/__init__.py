@@ -4,7 +4,8 @@ Modules, one job each: :mod:`~mavlink_bridge.transport` (device strings, UDP and
 in-memory links), :mod:`~mavlink_bridge.frames` (paper frame ⇄ NED/FRD),
 :mod:`~mavlink_bridge.telemetry` (the streamed messages), :mod:`~mavlink_bridge.scheduler`
 (stream rates by simulated time), :mod:`~mavlink_bridge.commands` (MAV_CMD handling),
-:mod:`~mavlink_bridge.params` (parameter protocol), :mod:`~mavlink_bridge.statustext`,
+:mod:`~mavlink_bridge.params` (parameter protocol), :mod:`~mavlink_bridge.mission`
+(mission protocol), :mod:`~mavlink_bridge.statustext`,
 :mod:`~mavlink_bridge.stats`, :mod:`~mavlink_bridge.codec` (MAVLink: parsing, framing),
 :mod:`~mavlink_bridge.signing` (MAVLink 2 signing: keys, signatures, per-link checks),
 :mod:`~mavlink_bridge.outbound` and :mod:`~mavlink_bridge.offload` (sending, in this

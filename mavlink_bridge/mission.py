@@ -557,10 +557,7 @@ class _Download(Generic[D]):
 
 
 def _key(peer: Peer) -> tuple[int, int]:
-    return (peer.sysid, peer.compid)
-
-
-def _target(peer: Peer) -> tuple[int, int]:
+    """A client's (system, component): who a transfer is with, and the replies' target."""
     return (peer.sysid, peer.compid)
 
 
@@ -754,7 +751,7 @@ class MissionServer(Generic[D]):
                              f"Mission: item {seq} requested, the plan has {count}")
         if t is not None:
             self._transfer = dataclasses.replace(t, heard_s=now)
-        return Answer(((peer, self._items[seq].message(_target(peer), seq == current, legacy)),))
+        return Answer(((peer, self._items[seq].message(_key(peer), seq == current, legacy)),))
 
     def on_ack(self, peer: D, result: int, plan: int) -> Answer[D]:
         """MISSION_ACK from a client: ends its download; UNSUPPORTED during an upload asks
