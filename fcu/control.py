@@ -21,7 +21,9 @@ order) and each axis's measurement (y, x, ẏ; :class:`fcu.laws.Measurement`):
    * ``U2, U3, U4 = u_roll, u_pitch, u_yaw`` (N m),
 
    and the mixer (:func:`fcu.mixer.mix`, eq 29 with saturation) turns U into rotor-speed
-   commands.
+   commands. An OFFBOARD attitude target with a thrust gives ``U1`` itself
+   (:func:`thrust_from_command`; ``update(..., thrust_n=U1)``), along the body z axis
+   with no tilt compensation, as PX4 flies a thrust setpoint.
 
 A core may hold a subset of the axes (one paper axis flown alone); the mixer needs all
 four. :meth:`ControlCore.start` is the bumpless start each law owns

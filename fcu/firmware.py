@@ -14,28 +14,53 @@ State machine (:class:`fcu.modes.VehicleState`)::
 What differs between the plants comes from the injected :class:`fcu.profile.PlantProfile`.
 On the paper plants there is no ground: arming goes straight to AIRBORNE, the four axes
 are independent and the setpoint of each axis is its reference r. On the nonlinear
-plant ARMED means on the ground with the laws running; the vehicle becomes AIRBORNE
-once it is more than :data:`AIRBORNE_HEIGHT_M` up.
+plant ARMED means on the ground (its ground is z = 0; armed above it, a start in hover,
+is AIRBORNE at once), rotors idling; the vehicle becomes AIRBORNE once it is more than
+:data:`AIRBORNE_HEIGHT_M` up.
 
 Each tick's control is :meth:`fcu.control.ControlCore.update` (the laws, the saturation
 flag, the thrust feed-forward and mixer): the same core the offline rig
 (:mod:`fcu.rig`) flies.
 
-Setpoints per mode (r = roll, pitch, yaw in rad, z in m up):
+Setpoints per mode (r = roll, pitch, yaw in rad, z in m up). On the nonlinear plant
+every mode but STABILIZED and OFFBOARD attitude flies through the outer loop
+(:mod:`fcu.guidance`, every :data:`fcu.guidance.GUIDANCE_PERIOD_S`): the mode's
+:class:`fcu.setpoints.Target` becomes the laws' setpoint within PX4's speed, acceleration
+and tilt limits (``MPC_*``); the paper plants have no position, so their modes keep the
+attitude and altitude scope (HOLD level with z kept, no POSCTL, RTL, missions or
+reposition: refused).
 
-* STABILIZED, ALTCTL: keep the current setpoints.
-* OFFBOARD: attitude from SET_ATTITUDE_TARGET, z from SET_POSITION_TARGET_LOCAL_NED;
-  the attitude target's thrust is ignored (altitude always comes from the z setpoint,
-  or the altitude at OFFBOARD entry). Entering needs a setpoint younger than
-  ``COM_OF_LOSS_T``; older than that in flight → HOLD.
-* AUTO.TAKEOFF: z ramps at :data:`TAKEOFF_SPEED_MPS` to ``MIS_TAKEOFF_ALT`` above the
-  take-off point, level attitude; complete once within :data:`TAKEOFF_DONE_FRACTION` of
-  the climb below that altitude; then HOLD at the take-off altitude.
-* AUTO.LOITER (HOLD): level attitude; yaw and z setpoints kept.
-* AUTO.LAND: level; z descends at ``MPC_LAND_SPEED``; disarm on touchdown.
+* STABILIZED: keep the current setpoints.
+* ALTCTL, POSCTL (MANUAL_CONTROL sticks, :class:`fcu.setpoints.Sticks`; entering needs
+  sticks younger than ``COM_RC_LOSS_T``): ALTCTL tilts with the roll/pitch sticks (up to
+  ``MPC_MAN_TILT_MAX``), POSCTL flies the horizontal velocity they ask (up to
+  ``MPC_VEL_MANUAL``, along the heading); the throttle asks a climb rate, the yaw stick a
+  yaw rate (``MPC_MAN_Y_MAX``); centred sticks (``MPC_HOLD_DZ``) hold. Sticks older than
+  ``COM_RC_LOSS_T``: the ``NAV_RCL_ACT`` action (0 none: sticks centred, 1 HOLD, 2 RTL,
+  3 LAND).
+* OFFBOARD: with a fresh SET_ATTITUDE_TARGET, its attitude (or the attitude its Euler rates
+  move) goes straight to the attitude laws, and either its thrust
+  (:func:`fcu.control.thrust_from_command`) or the altitude law on the latest z target
+  (the paper's attitude and altitude scope: what ``stepcmd`` steps); otherwise the outer
+  loop flies the latest SET_POSITION_TARGET (position, velocity, yaw). Entering needs a
+  setpoint younger than ``COM_OF_LOSS_T``; older than that in flight → HOLD.
+* AUTO.TAKEOFF: z ramps at ``MPC_TKO_SPEED`` to ``MIS_TAKEOFF_ALT`` above the take-off
+  point (the paper plants: a step), holding the take-off point; complete once within
+  :data:`TAKEOFF_DONE_FRACTION` of the climb below that altitude; then HOLD at the
+  take-off altitude.
+* AUTO.LOITER (HOLD): brake at ``MPC_ACC_HOR`` and hold where the vehicle stops (a
+  reposition: fly to its point at ``MPC_XY_CRUISE`` and hold there); yaw and z kept.
+* AUTO.LAND: hold the horizontal position where LAND was commanded; z descends at
+  ``MPC_LAND_SPEED``; disarm on touchdown.
+* AUTO.RTL and AUTO.MISSION: the plans of :mod:`fcu.navigator` (return: climb to
+  ``RTL_RETURN_ALT``, home at ``MPC_XY_CRUISE``, descend to ``RTL_DESCEND_ALT``, land;
+  mission: its items in order, HOLD after the last).
+
+Armed on the ground (the nonlinear plant), the rotors idle at :data:`IDLE_SPEED_FRACTION`
+of ``AF_OMEGA_MAX`` until a setpoint asks to climb; the laws start bumplessly then.
 
 GCS link loss: with no GCS heartbeat for ``COM_DL_LOSS_T`` (after one was seen), the
-``NAV_DLL_ACT`` action: 0 none, 1 HOLD, 3 LAND.
+``NAV_DLL_ACT`` action: 0 none, 1 HOLD, 2 RTL (LAND on the paper plants), 3 LAND.
 
 Failures (:mod:`fcu.failure`). While armed, every tick's law output must be finite and
 below :data:`fcu.failure.U_MAX` before it is handed out; every

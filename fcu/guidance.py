@@ -8,22 +8,24 @@ z up, yaw counter-clockwise.
 
 Two stages, each run every :data:`GUIDANCE_PERIOD_S` of simulated time:
 
-1. **Reference** (:func:`slew`, :func:`approach_speed`): a position and velocity
-   reference ``(p_ref, v_ref)`` moves toward the target with the speed and acceleration
-   limits: horizontally ``MPC_XY_VEL_MAX`` (the target's own cruise speed below that)
-   and ``MPC_ACC_HOR``; vertically ``MPC_Z_VEL_MAX_UP``/``_DN`` and
-   ``MPC_ACC_UP_MAX``/``MPC_ACC_DOWN_MAX``. Toward a position the speed is
-   ``min(limit, sqrt(a d), k d)`` for the distance ``d`` left: the stop needs at most
-   half the acceleration limit on the square-root branch and at most the limit on the
-   linear one, so the reference arrives without overshoot. No position or velocity: the
-   reference brakes at the acceleration limit and holds where it stopped (HOLD's
-   braking distance is ``v²/(2·MPC_ACC_HOR)`` for a speed ``v`` when braking starts).
+1. **Reference** (:func:`slew`, :func:`approach_speed`, :func:`jerk_limited_acceleration`):
+   a position and velocity reference ``(p_ref, v_ref)`` moves toward the target with the
+   speed, acceleration and jerk limits: horizontally ``MPC_XY_VEL_MAX`` (a mode's cruise
+   speed below that), ``MPC_ACC_HOR`` and ``MPC_JERK_AUTO``; vertically
+   ``MPC_Z_VEL_MAX_UP``/``_DN`` and ``MPC_ACC_UP_MAX``/``MPC_ACC_DOWN_MAX``. Toward a
+   position the speed is ``min(limit, sqrt(a d), k d)`` for the distance ``d`` left: the
+   stop needs at most half the acceleration limit on the square-root branch and at most
+   the limit on the linear one, which leaves room for the jerk-limited ramps, so the
+   reference arrives without overshoot (``tests/fcu/test_guidance.py``: within 1 mm). No
+   position or velocity: the reference brakes and holds where it stopped; HOLD's braking
+   distance from a speed ``v`` is PX4's ``v²/(2·MPC_ACC_HOR) + v·MPC_ACC_HOR/(2·MPC_JERK_AUTO)``
+   (5.3 m from 5.1 m/s at the defaults).
 2. **Tracking**: vertically the reference height *is* the paper's z setpoint (its
    altitude law is the vertical position loop). Horizontally, PX4's cascade:
-   ``v_sp = v_ref + MPC_XY_P (p_ref − p)``, then ``a = a_ref + MPC_XY_VEL_P_ACC (v_sp − v)
-   + MPC_XY_VEL_I_ACC ∫(v_sp − v)``, limited to ``g tan(MPC_TILTMAX_AIR)``, and the tilt
-   that gives that acceleration at the current heading with the vertical thrust
-   cancelling gravity (eq 36 solved at ż̈ = 0): ``θ = atan(a_f / g)``,
+   ``v_sp = v_ref + MPC_XY_P (p_ref − p)`` (within the speed limit), then
+   ``a = a_ref + MPC_XY_VEL_P_ACC (v_sp − v) + MPC_XY_VEL_I_ACC ∫(v_sp − v)``, limited
+   to ``g tan(MPC_TILTMAX_AIR)``, and the tilt that gives that acceleration at the
+   current heading with the vertical thrust cancelling gravity (eq 36 solved at ż̈ = 0): ``θ = atan(a_f / g)``,
    ``φ = atan(−a_l cos θ / g)`` for ``a_f``, ``a_l`` along the heading and to its left.
 
 Yaw: a target heading is approached at ``MPC_YAWRAUTO_MAX``, a yaw rate integrated,
@@ -42,7 +44,7 @@ from fcu.setpoints import Target
 #: controller at 50–100 Hz, well below the attitude loop.
 GUIDANCE_PERIOD_S = 0.01
 #: Gain of the linear branch of the approach speed, 1/s (see :func:`approach_speed`).
-APPROACH_GAIN_PER_S = 2.0
+APPROACH_GAIN_PER_S = 1.5
 #: The reference is kept within this distance of the vehicle (m): a vehicle that cannot
 #: follow (tilt-limited) is not chased by a reference running away from it.
 LEASH_M = 5.0
@@ -70,6 +72,8 @@ class GuidanceLimits:
         ``MPC_XY_VEL_P_ACC`` (1/s), ``MPC_XY_VEL_I_ACC`` (1/s²): velocity loop gains.
     yaw_rate_max_radps : float
         ``MPC_YAWRAUTO_MAX``: yaw rate toward a target heading, rad/s.
+    jerk_mps3 : float
+        ``MPC_JERK_AUTO``: jerk limit of the horizontal reference, m/s³.
     g_mps2 : float
         Gravity, m/s².
     """
@@ -85,6 +89,7 @@ class GuidanceLimits:
     xy_vel_p: float = 1.8
     xy_vel_i: float = 0.4
     yaw_rate_max_radps: float = math.radians(45.0)
+    jerk_mps3: float = 8.0
     g_mps2: float = 9.81
 
     @classmethod
@@ -95,7 +100,8 @@ class GuidanceLimits:
                    acc_up_mps2=float(get("MPC_ACC_UP_MAX")), acc_dn_mps2=float(get("MPC_ACC_DOWN_MAX")),
                    tilt_max_rad=math.radians(float(get("MPC_TILTMAX_AIR"))), xy_p=float(get("MPC_XY_P")),
                    xy_vel_p=float(get("MPC_XY_VEL_P_ACC")), xy_vel_i=float(get("MPC_XY_VEL_I_ACC")),
-                   yaw_rate_max_radps=math.radians(float(get("MPC_YAWRAUTO_MAX"))), g_mps2=float(g_mps2))
+                   yaw_rate_max_radps=math.radians(float(get("MPC_YAWRAUTO_MAX"))),
+                   jerk_mps3=float(get("MPC_JERK_AUTO")), g_mps2=float(g_mps2))
 
 
 def approach_speed(distance_m: float, limit_mps: float, acc_mps2: float) -> float:
@@ -137,6 +143,39 @@ def tilt_for_acceleration(ax_mps2: float, ay_mps2: float, yaw_rad: float, g_mps2
     pitch = math.atan2(a_f, g_mps2)
     roll = math.atan2(-a_l * math.cos(pitch), g_mps2)
     return roll, pitch
+
+
+def jerk_limited_acceleration(dv: tuple[float, float], a: tuple[float, float], acc_max: float,
+                              jerk_max: float, dt: float) -> tuple[float, float]:
+    """The reference's next acceleration (m/s², 2-D) toward closing the velocity error ``dv`` (m/s).
+
+    The demand is ``min(acc_max, sqrt(2 J e))`` along the error, ``e`` being what is left
+    of it once the acceleration now held (``a``) is ramped down to zero at the jerk limit
+    ``J`` (that ramp still adds ``|a|²/(2 J)``), so the velocity arrives without
+    overshoot; the acceleration moves toward the demand by at most ``J dt``.
+    """
+    ex, ey = dv
+    ax, ay = a
+    a_now = math.hypot(ax, ay)
+    e = math.hypot(ex, ey)
+    if e > 1e-12:
+        ux, uy = ex / e, ey / e
+        ahead = e - a_now * a_now / (2.0 * jerk_max)  # the ramp-down's share of the error
+        mag = math.copysign(min(acc_max, math.sqrt(2.0 * jerk_max * abs(ahead))), ahead)
+        tx, ty = ux * mag, uy * mag
+    else:
+        tx = ty = 0.0
+    step = jerk_max * dt
+    cx, cy = tx - ax, ty - ay
+    c = math.hypot(cx, cy)
+    if c > step:
+        cx, cy = cx * step / c, cy * step / c
+    ax, ay = ax + cx, ay + cy
+    # The ramp-down does not reach zero in whole steps: never step past the velocity error.
+    if ax * ax + ay * ay > 0.0 and (ax * dt) ** 2 + (ay * dt) ** 2 > e * e and ax * ex + ay * ey > 0.0:
+        scale = e / (math.hypot(ax, ay) * dt)
+        ax, ay = ax * scale, ay * scale
+    return ax, ay
 
 
 @dataclass(frozen=True, slots=True)
@@ -225,14 +264,10 @@ class Guidance:
                 vdx, vdy = vdx * limit / speed, vdy * limit / speed
         else:
             vdx = vdy = 0.0
-        dvx, dvy = vdx - v[0], vdy - v[1]
-        dv = math.hypot(dvx, dvy)
-        step = lim.acc_hor_mps2 * dt
-        if dv > step:
-            dvx, dvy = dvx * step / dv, dvy * step / dv
-        v[0] += dvx
-        v[1] += dvy
-        self._a_ref = (dvx / dt, dvy / dt)
+        self._a_ref = ax_ref, ay_ref = jerk_limited_acceleration(
+            (vdx - v[0], vdy - v[1]), self._a_ref, lim.acc_hor_mps2, lim.jerk_mps3, dt)
+        v[0] += ax_ref * dt
+        v[1] += ay_ref * dt
         p[0] += v[0] * dt
         p[1] += v[1] * dt
         # Keep the reference on its leash: a vehicle that cannot follow is waited for.
@@ -240,8 +275,14 @@ class Guidance:
         lead = math.hypot(lx, ly)
         if lead > LEASH_M:
             p[0], p[1] = kin.x_m + lx * LEASH_M / lead, kin.y_m + ly * LEASH_M / lead
-        vsx = v[0] + lim.xy_p * (p[0] - kin.x_m) - kin.vx_mps
-        vsy = v[1] + lim.xy_p * (p[1] - kin.y_m) - kin.vy_mps
+        # PX4's velocity setpoint, within the speed limit: a vehicle lagging its reference
+        # catches up at the limit, not above it.
+        spx = v[0] + lim.xy_p * (p[0] - kin.x_m)
+        spy = v[1] + lim.xy_p * (p[1] - kin.y_m)
+        sp = math.hypot(spx, spy)
+        if sp > limit:
+            spx, spy = spx * limit / sp, spy * limit / sp
+        vsx, vsy = spx - kin.vx_mps, spy - kin.vy_mps
         ax = self._a_ref[0] + lim.xy_vel_p * vsx + lim.xy_vel_i * self._integral[0]
         ay = self._a_ref[1] + lim.xy_vel_p * vsy + lim.xy_vel_i * self._integral[1]
         a_max = lim.g_mps2 * math.tan(lim.tilt_max_rad)

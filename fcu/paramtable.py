@@ -357,6 +357,8 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("MPC_ACC_HOR", "REAL32", 3.0, 1.0, 15.0, "m/s^2",
                   "horizontal acceleration limit of the reference: braking from v takes v^2/(2 MPC_ACC_HOR)",
                   mpc),
+        ParamSpec("MPC_JERK_AUTO", "REAL32", 8.0, 1.0, 80.0, "m/s^3",
+                  "horizontal jerk limit of the reference (PX4's default is 4)", mpc),
         ParamSpec("MPC_ACC_UP_MAX", "REAL32", 4.0, 1.0, 15.0, "m/s^2",
                   "upward acceleration limit of the reference", mpc),
         ParamSpec("MPC_ACC_DOWN_MAX", "REAL32", 3.0, 1.0, 15.0, "m/s^2",
