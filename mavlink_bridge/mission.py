@@ -554,6 +554,14 @@ class _Download(Generic[D]):
 
     partner: D
     heard_s: float
+    count: int
+    served: frozenset[int] = frozenset()
+
+    @property
+    def complete(self) -> bool:
+        """Every item has gone out: all that is missing is the client's MISSION_ACK,
+        which some clients never send (MAVProxy's ``wp list``)."""
+        return len(self.served) >= self.count
 
 
 def _key(peer: Peer) -> tuple[int, int]:
@@ -616,7 +624,11 @@ class MissionServer(Generic[D]):
         return t
 
     def _busy_with_other(self, peer: D, now: float) -> bool:
+        """A transfer with another client is in progress (a download that has sent every
+        item is over for another client: it only waits for an ACK that may never come)."""
         t = self._active(now)
+        if isinstance(t, _Download) and t.complete and _key(t.partner) != _key(peer):
+            self._transfer = t = None
         return t is not None and _key(t.partner) != _key(peer)
 
     # -- replies ------------------------------------------------------------------
@@ -727,7 +739,7 @@ class MissionServer(Generic[D]):
             return self._denied(peer, plan, "download")
         count = self.count if plan == PlanType.MISSION else 0
         if plan == PlanType.MISSION:
-            self._transfer = _Download(peer, now) if count else None
+            self._transfer = _Download(peer, now, count) if count else None
         return Answer(((peer, mav.MAVLink_mission_count_message(peer.sysid, peer.compid, count, plan)),))
 
     def on_request(self, peer: D, seq: int, plan: int, legacy: bool, current: int) -> Answer[D]:
@@ -739,9 +751,9 @@ class MissionServer(Generic[D]):
         this client's own upload.
         """
         now = self._clock()
-        t = self._active(now)
-        if t is not None and _key(t.partner) != _key(peer):
+        if self._busy_with_other(peer, now):
             return self._denied(peer, plan, "item request")
+        t = self._transfer
         if isinstance(t, _Upload):
             return Answer()
         count = self.count if plan == PlanType.MISSION else 0
@@ -750,7 +762,7 @@ class MissionServer(Generic[D]):
             return self._ack(peer, _INVALID_SEQUENCE, plan, "mission_sequence",
                              f"Mission: item {seq} requested, the plan has {count}")
         if t is not None:
-            self._transfer = dataclasses.replace(t, heard_s=now)
+            self._transfer = dataclasses.replace(t, heard_s=now, served=t.served | {seq})
         return Answer(((peer, self._items[seq].message(_key(peer), seq == current, legacy)),))
 
     def on_ack(self, peer: D, result: int, plan: int) -> Answer[D]:

@@ -582,6 +582,17 @@ def test_a_silent_download_times_out(rig: MissionRig) -> None:
     assert other.take("MISSION_COUNT")[0].count == len(plan())
 
 
+def test_a_download_that_sent_everything_does_not_block_another_client(rig: MissionRig) -> None:
+    """MAVProxy's ``wp list`` asks for several items at once and sends no MISSION_ACK."""
+    gcs, other = rig.peer(), rig.peer(OTHER_GCS, sysid=254)
+    upload(rig, gcs, plan())
+    gcs.send(mav.MAVLink_mission_request_list_message(1, 1, 0))
+    gcs.send(*(mav.MAVLink_mission_request_int_message(1, 1, seq, 0) for seq in reversed(range(len(plan())))))
+    rig.poll()
+    assert sorted(m.seq for m in gcs.take("MISSION_ITEM_INT")) == list(range(len(plan())))
+    assert upload(rig, other, plan()[:2]).type == mav.MAV_MISSION_ACCEPTED
+
+
 def test_out_of_order_duplicate_and_stray_items(rig: MissionRig) -> None:
     gcs = rig.peer()
     items = plan()
