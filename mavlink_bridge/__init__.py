@@ -4,6 +4,7 @@ Modules, one job each: :mod:`~mavlink_bridge.transport` (device strings, UDP and
 in-memory links), :mod:`~mavlink_bridge.frames` (paper frame ⇄ NED/FRD),
 :mod:`~mavlink_bridge.telemetry` (the streamed messages), :mod:`~mavlink_bridge.scheduler`
 (stream rates by simulated time), :mod:`~mavlink_bridge.commands` (MAV_CMD handling),
+:mod:`~mavlink_bridge.setpoints` (setpoint type masks and frames),
 :mod:`~mavlink_bridge.params` (parameter protocol), :mod:`~mavlink_bridge.mission`
 (mission protocol), :mod:`~mavlink_bridge.statustext`,
 :mod:`~mavlink_bridge.stats`, :mod:`~mavlink_bridge.codec` (MAVLink: parsing, framing),
@@ -15,10 +16,10 @@ bridge needs of the firmware), :mod:`~mavlink_bridge.bridge` (the bridge) and
 :mod:`~mavlink_bridge.describe` (what is sent and accepted, for the docs).
 
 Of the firmware's packages the bridge imports only vocabulary (:mod:`fcu.modes`,
-:mod:`fcu.events`, :mod:`fcu.paramspec`, :mod:`fcu.telemetry`, :mod:`plant.axes`,
-:mod:`plant.errors`), never numpy, SciPy or python-control, so the names below are
-imported plainly: the send process of :mod:`~mavlink_bridge.offload` starts light all
-the same.
+:mod:`fcu.events`, :mod:`fcu.paramspec`, :mod:`fcu.setpoints`, :mod:`fcu.mission`,
+:mod:`fcu.telemetry`, :mod:`plant.axes`, :mod:`plant.errors`), never numpy, SciPy or
+python-control, so the names below are imported plainly: the send process of
+:mod:`~mavlink_bridge.offload` starts light all the same.
 """
 
 from __future__ import annotations
