@@ -355,7 +355,8 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("MPC_Z_VEL_MAX_UP", "REAL32", 3.0, 0.5, 8.0, "m/s", "climb speed limit", mpc),
         ParamSpec("MPC_Z_VEL_MAX_DN", "REAL32", 1.5, 0.5, 4.0, "m/s", "descent speed limit", mpc),
         ParamSpec("MPC_ACC_HOR", "REAL32", 3.0, 1.0, 15.0, "m/s^2",
-                  "horizontal acceleration limit of the reference: braking from v takes v^2/(2 MPC_ACC_HOR)",
+                  "horizontal acceleration limit of the reference: braking from v takes "
+                  "v^2/(2 MPC_ACC_HOR) + v MPC_ACC_HOR/(2 MPC_JERK_AUTO)",
                   mpc),
         ParamSpec("MPC_JERK_AUTO", "REAL32", 8.0, 1.0, 80.0, "m/s^3",
                   "horizontal jerk limit of the reference (PX4's default is 4)", mpc),
