@@ -117,6 +117,7 @@ class Recorder:
         self.texts: list[str] = []
         self._direct = MavlinkDirectAsync(drone.system)
         self._tasks: list[asyncio.Task[None]] = []
+        self._wall0 = time.monotonic()
 
     async def __aenter__(self) -> Recorder:
         t = self.drone.telemetry
@@ -135,6 +136,7 @@ class Recorder:
             if time.monotonic() > deadline:
                 pytest.fail("MAVSDK: no LOCAL_POSITION_NED within 5 s")
             await asyncio.sleep(0.01)
+        self._wall0 = time.monotonic()
         return self
 
     async def __aexit__(self, *exc: object) -> None:
@@ -185,7 +187,13 @@ class Recorder:
         modes = " > ".join(m.name for _, m in self.modes[-8:])
         texts = " | ".join(self.texts[-8:])
         last = self.last.show() if self.samples else "no sample"
-        return f"[last {last}; modes {modes}; STATUSTEXT {texts or 'none'}]"
+        return f"[last {last}; modes {modes}; STATUSTEXT {texts or 'none'}; {self.pace()}]"
+
+    def pace(self) -> str:
+        """How fast the vehicle's clock ran against the wall clock since the recording began."""
+        wall_s = time.monotonic() - self._wall0
+        sim_s = self.now - self.samples[0].t_s if self.samples else 0.0
+        return f"{sim_s:.1f} s simulated in {wall_s:.1f} s wall (x{sim_s / max(wall_s, 1e-9):.1f})"
 
     # ------------------------------------------------------------------ waiting
     async def _until(self, done: Callable[[], bool], timeout_sim_s: float) -> bool:

@@ -503,37 +503,50 @@ ROLL_DEG, ROLL_HOLD_S = 10.0, 3.0
 BRAKE_REACTION_S, BRAKE_EXTRA_M = 0.5, 0.5
 
 
+async def roll_away(drone: Drone, rec: Recorder) -> Sample:
+    """Take off to 5 m, then roll :data:`ROLL_DEG` in OFFBOARD attitude for :data:`ROLL_HOLD_S`
+    at the thrust that keeps the height; the last sample before the caller's next command.
+
+    The entry is that sample, not the one at which MAVSDK reports the next mode: HEARTBEAT
+    reports a mode up to 1 s late.
+    """
+    hover = (await all_params(drone)).get("MPC_THR_HOVER", HOVER_THRUST)
+    await wait_ready(drone)
+    await take_off(drone, rec, 5.0)
+    thrust = hover / math.sqrt(math.cos(math.radians(ROLL_DEG)))  # level flight at the tilt (T ∝ Ω²)
+    await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, hover))
+    await drone.offboard.start()
+    await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
+    await drone.offboard.set_attitude(Attitude(ROLL_DEG, 0.0, 0.0, thrust))
+    await rec.sleep(ROLL_HOLD_S)
+    entry = rec.last
+    assert entry.speed_xy > 3.0, f"a 10° roll for 3 s built up {entry.speed_xy:.2f} m/s only {rec.context()}"
+    return entry
+
+
+def braking(v0: float, acc: float) -> tuple[float, float]:
+    """PX4's braking distance v²/(2·MPC_ACC_HOR) and the bound the tests allow, m."""
+    ideal = v0 * v0 / (2.0 * acc)
+    return ideal, ideal + v0 * BRAKE_REACTION_S + BRAKE_EXTRA_M
+
+
 def test_hold_after_a_10_deg_roll_brakes_within_px4_braking_distance(
         emulator: StartEmulator, record_property: Callable[[str, Any], None]) -> None:
     emu = start_flight_emulator(emulator)
 
     async def scenario() -> None:
         async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
-            params = await read_params(drone, ("MPC_ACC_HOR",))
-            hover = (await all_params(drone)).get("MPC_THR_HOVER", HOVER_THRUST)
-            await wait_ready(drone)
-            await take_off(drone, rec, 5.0)
-            thrust = hover / math.sqrt(math.cos(math.radians(ROLL_DEG)))  # level flight at the tilt (T ∝ Ω²)
-            await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, hover))
-            await drone.offboard.start()
-            await rec.wait_mode(FlightMode.OFFBOARD, 2.0)
-            await drone.offboard.set_attitude(Attitude(ROLL_DEG, 0.0, 0.0, thrust))
-            await rec.sleep(ROLL_HOLD_S)
-            # HEARTBEAT reports the mode up to 1 s late: the entry is the last sample before the command.
-            entry = rec.last
-            t_hold = entry.t_s
+            acc = (await read_params(drone, ("MPC_ACC_HOR",)))["MPC_ACC_HOR"]
+            entry = await roll_away(drone, rec)
             await drone.offboard.stop()
             await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
             v0 = entry.speed_xy
-            assert v0 > 3.0, f"the 10° roll for 3 s built up only {v0:.2f} m/s {rec.context()}"
             await rec.wait(lambda s: s.speed_xy < 0.1, 15.0, "stop in HOLD")
             t_still = rec.now
             await rec.sleep(3.0)
-            path = rec.since(t_hold)
+            path = rec.since(entry.t_s)
             stop_m = max(s.dist_xy(entry.n_m, entry.e_m) for s in path)
-            acc = params["MPC_ACC_HOR"]
-            ideal = v0 * v0 / (2.0 * acc)
-            bound = ideal + v0 * BRAKE_REACTION_S + BRAKE_EXTRA_M
+            ideal, bound = braking(v0, acc)
             figure = (f"HOLD at {v0:.2f} m/s stopped in {stop_m:.2f} m; v²/(2·MPC_ACC_HOR {acc:g}) = "
                       f"{ideal:.2f} m, bound {bound:.2f} m (+{BRAKE_REACTION_S:g} s·v + {BRAKE_EXTRA_M:g} m)")
             record_property("hold_braking", figure)
@@ -577,4 +590,31 @@ def test_land_while_moving_lands_within_1_m_of_where_commanded(emulator: StartEm
             print(f"land: commanded at {at_cmd.speed_xy:.2f} m/s, touched down {miss:.2f} m away")
 
     run_flow(scenario(), 70.0)
+    emu.assert_healthy()
+
+
+def test_land_after_a_10_deg_roll_lands_within_1_m_of_where_commanded(
+        emulator: StartEmulator, record_property: Callable[[str, Any], None]) -> None:
+    """LAND straight from the roll that once left the vehicle sliding on (landing 116 m away):
+    it brakes, comes back and touches down within 1 m of where LAND was commanded, although
+    braking alone takes it v²/(2·MPC_ACC_HOR) past that point."""
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            acc = (await read_params(drone, ("MPC_ACC_HOR",)))["MPC_ACC_HOR"]
+            entry = await roll_away(drone, rec)
+            await drone.action.land()
+            await rec.wait_mode(FlightMode.LAND, 2.0, "after action.land")
+            touchdown = await rec.wait_disarmed(40.0, "after action.land")
+            miss = touchdown.dist_xy(entry.n_m, entry.e_m)
+            ideal, _ = braking(entry.speed_xy, acc)
+            figure = (f"LAND at {entry.speed_xy:.2f} m/s touched down {miss:.2f} m from where it was "
+                      f"commanded (braking alone: v²/(2·MPC_ACC_HOR {acc:g}) = {ideal:.2f} m)")
+            record_property("land_braking", figure)
+            print(figure)
+            assert miss <= 1.0, f"{figure} {rec.context()}"
+            assert touchdown.alt_m == pytest.approx(0.0, abs=0.1)
+
+    run_flow(scenario(), 50.0)
     emu.assert_healthy()
