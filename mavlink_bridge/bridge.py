@@ -108,6 +108,7 @@ from mavlink_bridge.setpoints import (
     Pose,
     Refusal,
     attitude_target,
+    given_fields,
     global_int_target,
     local_ned_target,
     sticks,
@@ -819,7 +820,8 @@ class MavlinkBridge:
         roll, pitch, yaw = (None, None, None) if target.attitude_rad is None else target.attitude_rad
         if not self._firmware.set_attitude_target(roll, pitch, yaw, thrust=target.thrust,
                                                   rates_radps=target.rates_radps):
-            self._refuse("firmware_refused", f"{ATTITUDE_MESSAGE}: refused by the firmware", throttle=True)
+            self._refuse("firmware_refused", f"{ATTITUDE_MESSAGE}: refused by the firmware "
+                         f"({given_fields(target)})", throttle=True)
 
     def _fly(self, target: Target | Refusal, message: str) -> None:
         """Send a decoded position target to the firmware, or refuse it."""
@@ -827,7 +829,8 @@ class MavlinkBridge:
             self._refuse(target.key, target.text, throttle=True)
             return
         if not self._firmware.set_position_target(target):
-            self._refuse("firmware_refused", f"{message}: refused by the firmware", throttle=True)
+            self._refuse("firmware_refused", f"{message}: refused by the firmware ({given_fields(target)})",
+                         throttle=True)
 
     def _on_set_position_target_local_ned(self, msg: Any, sender: Sender) -> None:
         if not self._for_us(msg.target_system, msg.target_component):

@@ -468,6 +468,28 @@ def global_int_target(frame: int, mask: int, lat_int: int, lon_int: int, alt_m: 
     return Target(**fields)
 
 
+def given_fields(target: Target | AttitudeTarget) -> str:
+    """The fields a target gives, for a refusal's text (paper-frame names, values as given).
+
+    Examples
+    --------
+    >>> given_fields(Target(x_m=1.0, y_m=2.0, z_m=3.0))
+    'x 1, y 2, z 3'
+    >>> given_fields(AttitudeTarget((0.1, 0.0, 0.0), None, 0.5))
+    'attitude, thrust 0.5'
+    """
+    if isinstance(target, AttitudeTarget):
+        parts = [name for name, v in (("attitude", target.attitude_rad), ("rates", target.rates_radps))
+                 if v is not None]
+        if target.thrust is not None:
+            parts.append(f"thrust {target.thrust:g}")
+        return ", ".join(parts)
+    names = (("x", target.x_m), ("y", target.y_m), ("z", target.z_m), ("vx", target.vx_mps),
+             ("vy", target.vy_mps), ("vz", target.vz_mps), ("yaw", target.yaw_rad),
+             ("yaw rate", target.yaw_rate_radps))
+    return ", ".join(f"{name} {v:.3g}" for name, v in names if v is not None)
+
+
 #: MANUAL_CONTROL's full scale: x, y, r in [−1000, 1000], z in [0, 1000] (MAVSDK and
 #: QGroundControl on PX4 send the throttle as 0..1000, 500 centred).
 STICK_FULL_SCALE = 1000

@@ -152,7 +152,12 @@ def test_a_firmware_refusal_is_reported_once_per_second(rig: FakeRig) -> None:
     assert len(rig.fw.named("set_attitude_target")) == 3
     assert rig.bridge.stats().refused == {"firmware_refused": 3}
     rig.publish()
-    assert gcs.texts() == ["SET_ATTITUDE_TARGET: refused by the firmware"]
+    assert gcs.texts() == ["SET_ATTITUDE_TARGET: refused by the firmware (attitude, thrust 0.5)"]
+    rig.t_s += 1.0  # the next refusal text of that kind a second later
+    _local(gcs, mav.MAV_FRAME_LOCAL_NED, POSITION_ONLY, pos=(3.0, 4.0, -5.0))
+    rig.poll()
+    rig.publish()
+    assert gcs.texts() == ["SET_POSITION_TARGET_LOCAL_NED: refused by the firmware (x 3, y -4, z 5)"]
 
 
 # ---------------------------------------------------------------- SET_POSITION_TARGET_LOCAL_NED
