@@ -11,6 +11,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from fcu.modes import FlightMode
 from fcu.setpoints import Sticks, Target
 from mavlink_bridge import describe
 from mavlink_bridge.frames import global_from_local, quaternion_from_euler
@@ -24,7 +25,7 @@ from mavlink_bridge.setpoints import (
     Rule,
     local_ned_target,
 )
-from tests.mavlink_bridge.helpers import NAN, FakeRig, Peer
+from tests.mavlink_bridge.helpers import NAN, FakeRig, Peer, Rig
 from tools.ground import ATTITUDE_ONLY_MASK, Z_ONLY_MASK
 
 HOME = (47.397742, 8.545594, 488.0)
@@ -345,3 +346,42 @@ def test_the_docs_table_is_the_declaration() -> None:
         assert f"| {group.fields} | 0x{group.bits:03x} |" in text, group.fields
     for rule in (*LOCAL_FRAMES, *GLOBAL_FRAMES):
         assert f"| {rule.name} | {rule.frame} |" in text, rule.name
+
+
+# ---------------------------------------------------------------- flown by the real firmware
+def test_a_global_target_is_flown_by_the_nonlinear_vehicle() -> None:
+    """SET_POSITION_TARGET_GLOBAL_INT streamed at 10 Hz in OFFBOARD: the vehicle gets there."""
+    rig = Rig(plant="nonlinear")
+    gcs = rig.peer()
+    rig.fw.arm()
+    rig.fw.takeoff(3.0)
+    rig.run(8.0)
+    lat, lon, _ = global_from_local(10.0, 5.0, 0.0, rig.bridge.home)  # 10 m north, 5 m east
+    for i in range(200):
+        _global(gcs, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_ONLY, _e7(lat), _e7(lon), 4.0)
+        if i == 1:
+            gcs.command_long(mav.MAV_CMD_DO_SET_MODE, 129.0, 6.0, 0.0)
+        rig.run(0.1)
+    s = rig.emu.snapshot
+    assert rig.fw.mode is FlightMode.OFFBOARD
+    assert (s.x_m, s.y_m, s.z_m) == pytest.approx((10.0, -5.0, 4.0), abs=0.3)
+    assert rig.bridge.stats().refused == {}
+
+
+def test_body_rates_turn_the_nonlinear_vehicle() -> None:
+    """SET_ATTITUDE_TARGET rates only (thrust ignored): a yaw rate of 0.5 rad/s FRD for 2 s turns it 1 rad."""
+    rig = Rig(plant="nonlinear")
+    gcs = rig.peer()
+    rig.fw.arm()
+    rig.fw.takeoff(3.0)
+    rig.run(8.0)
+    yaw0, z0 = rig.emu.snapshot.yaw_rad, rig.emu.snapshot.z_m
+    for i in range(20):
+        _attitude(gcs, 128 | 64, [0.0, 0.0, 0.0, 0.0], rates=(0.0, 0.0, 0.5))
+        if i == 1:
+            gcs.command_long(mav.MAV_CMD_DO_SET_MODE, 129.0, 6.0, 0.0)
+        rig.run(0.1)
+    s = rig.emu.snapshot
+    assert rig.fw.mode is FlightMode.OFFBOARD and rig.bridge.stats().refused == {}
+    assert s.yaw_rad - yaw0 == pytest.approx(-0.5 * 1.9, abs=0.2)  # turning clockwise seen from above
+    assert s.z_m == pytest.approx(z0, abs=0.3)
