@@ -620,19 +620,22 @@ class Firmware:
         move the attitude setpoint (the attitude laws fly it); ``yaw_rad`` None keeps the
         heading (or turns at the yaw rate). ``thrust`` in [0, 1] is flown as the collective
         thrust (:func:`fcu.control.thrust_from_command`, nonlinear plant only) instead of
-        the altitude law; None keeps the altitude law on the z target.
+        the altitude law; None keeps the altitude law on the z target. The paper plants
+        have no thrust to fly: theirs is ignored (MAVSDK's ``set_attitude`` always sends one).
 
         The tilt vector ``(roll, pitch)`` longer than ``MPC_TILTMAX_AIR`` is scaled down
         to that length (its direction kept; the tilt angle ``acos(cos φ cos θ)`` is then
         at most the limit too), counted in :attr:`tilt_limited` and reported at most once
         per :data:`TILT_WARN_PERIOD_S` of simulated time. Refused: a non-finite value, a
-        thrust outside [0, 1] or on a plant without a mixer, nothing given.
+        thrust outside [0, 1], nothing given.
         """
         attitude = None if roll_rad is None or pitch_rad is None else \
             (roll_rad, pitch_rad, self.setpoint[2] if yaw_rad is None else yaw_rad)
         target = AttitudeTarget(attitude, rates_radps, thrust)
-        if not target.valid() or (thrust is not None and not self.profile.mixer):
+        if not target.valid():
             return False
+        if not self.profile.mixer:  # the paper plants' altitude is the z law's: no thrust to fly
+            thrust = None
         if attitude is None:
             base = self._offboard_att or (self.setpoint[0], self.setpoint[1], self.setpoint[2])
             roll, pitch, yaw = base

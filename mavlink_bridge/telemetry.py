@@ -332,9 +332,12 @@ def battery_status(t: TelemetryInput) -> tuple[object, ...]:
         BATTERY_REMAINING_PCT, 0, mav.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
 
 
-def landed_state(state: VehicleState, mode: FlightMode) -> int:
+def landed_state(state: VehicleState, mode: FlightMode, plant: PlantKind = PlantKind.NONLINEAR) -> int:
     """MAV_LANDED_STATE for the firmware state: ON_GROUND (disarmed or armed on the ground),
-    TAKEOFF (airborne in AUTO.TAKEOFF), IN_AIR (airborne), LANDING."""
+    TAKEOFF (airborne in AUTO.TAKEOFF), IN_AIR (airborne), LANDING; UNDEFINED on the paper
+    plants, which have no ground to be on or above (armed, they are flying; disarmed, at rest)."""
+    if plant == PlantKind.PAPER:
+        return int(mav.MAV_LANDED_STATE_UNDEFINED)
     if state is VehicleState.LANDING:
         return int(mav.MAV_LANDED_STATE_LANDING)
     if state is VehicleState.AIRBORNE:
@@ -344,8 +347,9 @@ def landed_state(state: VehicleState, mode: FlightMode) -> int:
 
 
 def extended_sys_state(t: TelemetryInput) -> tuple[object, ...]:
-    """EXTENDED_SYS_STATE: landed state ON_GROUND / TAKEOFF / IN_AIR / LANDING (:func:`landed_state`)."""
-    return (mav.MAV_VTOL_STATE_UNDEFINED, landed_state(t.state, t.mode))
+    """EXTENDED_SYS_STATE: landed state ON_GROUND / TAKEOFF / IN_AIR / LANDING, UNDEFINED on the
+    paper plants (:func:`landed_state`)."""
+    return (mav.MAV_VTOL_STATE_UNDEFINED, landed_state(t.state, t.mode, t.snap.plant))
 
 
 def home_position(t: TelemetryInput) -> tuple[object, ...]:

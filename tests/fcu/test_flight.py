@@ -307,4 +307,8 @@ def test_the_paper_plants_keep_their_attitude_and_altitude_scope() -> None:
     assert fw.set_position_target(Target(z_m=1.0))
     mission = [MissionItem(0, NavCommand.WAYPOINT, 1.0, 1.0, 1.0)]
     assert fw.set_mission(mission)[0] is CommandResult.UNSUPPORTED
-    assert not fw.set_attitude_target(0.0, 0.0, 0.0, thrust=0.5)
+    # MAVSDK's set_attitude always sends a thrust: accepted, and the z law keeps flying the z target.
+    assert fw.set_attitude_target(0.0, 0.0, 0.0, thrust=0.5)
+    assert fw.set_mode(FlightMode.OFFBOARD)[0] is CommandResult.ACCEPTED
+    _fly(emu, 2.0, lambda: fw.set_attitude_target(0.0, 0.0, 0.0, thrust=0.5))
+    assert fw.setpoint[3] == 1.0 and _state(emu).z_m == pytest.approx(1.0, abs=0.1)

@@ -198,18 +198,41 @@ def test_a_setpoint_step_time_is_readable_from_its_named_value(rig: Rig) -> None
 
 
 def test_extended_sys_state_landed_state(rig: Rig) -> None:
+    """The paper plants have no ground: neither on it nor in the air (UNDEFINED), armed or not."""
     gcs = rig.peers[GCS_ADDR]
 
     def landed() -> int:
         rig.run(0.5)
         return int(gcs.take("EXTENDED_SYS_STATE")[-1].landed_state)
 
-    assert landed() == mav.MAV_LANDED_STATE_ON_GROUND
+    assert landed() == mav.MAV_LANDED_STATE_UNDEFINED
     rig.fw.arm()
-    assert landed() == mav.MAV_LANDED_STATE_IN_AIR  # the paper plants have no ground: airborne at once
+    assert landed() == mav.MAV_LANDED_STATE_UNDEFINED
     rig.fw.set_mode(FlightMode.AUTO_LAND)
     assert rig.fw.state is VehicleState.LANDING
+    assert landed() == mav.MAV_LANDED_STATE_UNDEFINED
+
+
+def test_extended_sys_state_landed_state_on_the_nonlinear_plant() -> None:
+    """Armed on the ground it stays ON_GROUND (rotors idle) until it takes off."""
+    rig = Rig(plant="nonlinear")
+    rig.peer().send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    rig.step()
+    gcs = rig.peers[GCS_ADDR]
+
+    def landed(seconds: float = 0.5) -> int:
+        rig.run(seconds)
+        return int(gcs.take("EXTENDED_SYS_STATE")[-1].landed_state)
+
+    assert landed() == mav.MAV_LANDED_STATE_ON_GROUND
+    rig.fw.arm()
+    assert landed() == mav.MAV_LANDED_STATE_ON_GROUND
+    rig.fw.takeoff(2.0)
+    assert landed(1.0) == mav.MAV_LANDED_STATE_TAKEOFF
+    assert landed(5.0) == mav.MAV_LANDED_STATE_IN_AIR
+    rig.fw.land()
     assert landed() == mav.MAV_LANDED_STATE_LANDING
+    assert landed(8.0) == mav.MAV_LANDED_STATE_ON_GROUND and not rig.fw.state.armed
 
 
 def test_sys_status_battery_servo() -> None:
