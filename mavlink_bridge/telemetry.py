@@ -332,7 +332,8 @@ def battery_status(t: TelemetryInput) -> tuple[object, ...]:
         BATTERY_REMAINING_PCT, 0, mav.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
 
 
-def landed_state(state: VehicleState, mode: FlightMode, plant: PlantKind = PlantKind.NONLINEAR) -> int:
+def landed_state(state: VehicleState, mode: FlightMode, plant: PlantKind = PlantKind.NONLINEAR
+                 ) -> int:
     """MAV_LANDED_STATE for the firmware state: ON_GROUND (disarmed or armed on the ground),
     TAKEOFF (airborne in AUTO.TAKEOFF), IN_AIR (airborne), LANDING; UNDEFINED on the paper
     plants, which have no ground to be on or above (armed, they are flying; disarmed, at rest)."""
@@ -495,7 +496,7 @@ STREAMS: tuple[Stream, ...] = (
            lambda t: (t.state, _prearm_ok(t), t.snap.plant)),
     Stream("BATTERY_STATUS", mav.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, battery_status, lambda t: ()),
     Stream("EXTENDED_SYS_STATE", mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0, extended_sys_state,
-           lambda t: (t.state, t.mode)),
+           lambda t: (t.state, t.mode, t.snap.plant)),
     Stream("HOME_POSITION", mav.MAVLINK_MSG_ID_HOME_POSITION, 0.5, home_position),
     Stream("ATTITUDE", mav.MAVLINK_MSG_ID_ATTITUDE, 50.0, attitude),
     Stream("ATTITUDE_QUATERNION", mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 50.0, attitude_quaternion),
