@@ -8,7 +8,7 @@ runs the example's calls in its order, with its setpoints and (simulated) durati
 and then asserts from the vehicle's telemetry what the vehicle did: where it went, how
 fast, in which mode, and that it landed and disarmed. PX4's limits are read from the
 vehicle's own parameters (``MPC_XY_VEL_MAX``, ``MPC_Z_VEL_MAX_UP``/``DN``,
-``MPC_ACC_HOR``, ``MIS_TAKEOFF_ALT``, ``COM_RC_LOSS_T``, ``NAV_RCL_ACT``,
+``MPC_ACC_HOR``, ``MPC_JERK_AUTO``, ``MIS_TAKEOFF_ALT``, ``COM_RC_LOSS_T``, ``NAV_RCL_ACT``,
 ``RTL_RETURN_ALT``), so a changed default moves the bound with it.
 
 The emulator runs at :data:`~tests.clients.mavsdk_flight.SPEEDUP` (see
@@ -498,9 +498,10 @@ def _global(north_m: float, east_m: float) -> tuple[float, float]:
 
 # ============================================== HOLD after offboard (offboard.stop())
 ROLL_DEG, ROLL_HOLD_S = 10.0, 3.0
-#: Beyond v²/(2·MPC_ACC_HOR): this long at the entry speed (the tilt reversal and the
-#: acceleration ramp), plus a fixed allowance, s and m.
-BRAKE_REACTION_S, BRAKE_EXTRA_M = 0.5, 0.5
+#: Beyond PX4's jerk-limited braking distance: this long at the entry speed (the command's
+#: way from MAVSDK to the vehicle, which at SPEEDUP 5 is 5 times longer in the vehicle's
+#: time, and the attitude loop's lag), plus a fixed allowance, s and m.
+BRAKE_REACTION_S, BRAKE_EXTRA_M = 0.2, 0.3
 
 
 async def roll_away(drone: Drone, rec: Recorder) -> Sample:
@@ -524,9 +525,11 @@ async def roll_away(drone: Drone, rec: Recorder) -> Sample:
     return entry
 
 
-def braking(v0: float, acc: float) -> tuple[float, float]:
-    """PX4's braking distance v²/(2·MPC_ACC_HOR) and the bound the tests allow, m."""
-    ideal = v0 * v0 / (2.0 * acc)
+def braking(v0: float, acc: float, jerk: float) -> tuple[float, float]:
+    """PX4's braking distance from ``v0`` (m/s) at ``MPC_ACC_HOR`` (m/s²) and ``MPC_JERK_AUTO``
+    (m/s³), v²/(2a) + v·a/(2j) (the acceleration ramps up and down at the jerk limit), and
+    the bound the tests allow, m."""
+    ideal = v0 * v0 / (2.0 * acc) + v0 * acc / (2.0 * jerk)
     return ideal, ideal + v0 * BRAKE_REACTION_S + BRAKE_EXTRA_M
 
 
@@ -536,7 +539,8 @@ def test_hold_after_a_10_deg_roll_brakes_within_px4_braking_distance(
 
     async def scenario() -> None:
         async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
-            acc = (await read_params(drone, ("MPC_ACC_HOR",)))["MPC_ACC_HOR"]
+            params = await read_params(drone, ("MPC_ACC_HOR", "MPC_JERK_AUTO"))
+            acc, jerk = params["MPC_ACC_HOR"], params["MPC_JERK_AUTO"]
             entry = await roll_away(drone, rec)
             await drone.offboard.stop()
             await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
@@ -546,9 +550,10 @@ def test_hold_after_a_10_deg_roll_brakes_within_px4_braking_distance(
             await rec.sleep(3.0)
             path = rec.since(entry.t_s)
             stop_m = max(s.dist_xy(entry.n_m, entry.e_m) for s in path)
-            ideal, bound = braking(v0, acc)
-            figure = (f"HOLD at {v0:.2f} m/s stopped in {stop_m:.2f} m; v²/(2·MPC_ACC_HOR {acc:g}) = "
-                      f"{ideal:.2f} m, bound {bound:.2f} m (+{BRAKE_REACTION_S:g} s·v + {BRAKE_EXTRA_M:g} m)")
+            ideal, bound = braking(v0, acc, jerk)
+            figure = (f"HOLD at {v0:.2f} m/s stopped in {stop_m:.2f} m; v²/(2a) + v·a/(2j) = {ideal:.2f} m "
+                      f"(MPC_ACC_HOR {acc:g}, MPC_JERK_AUTO {jerk:g}), bound {bound:.2f} m "
+                      f"(+{BRAKE_REACTION_S:g} s·v + {BRAKE_EXTRA_M:g} m)")
             record_property("hold_braking", figure)
             print(figure)
             assert stop_m <= bound, f"{figure} {rec.context()}"
@@ -602,15 +607,15 @@ def test_land_after_a_10_deg_roll_lands_within_1_m_of_where_commanded(
 
     async def scenario() -> None:
         async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
-            acc = (await read_params(drone, ("MPC_ACC_HOR",)))["MPC_ACC_HOR"]
+            params = await read_params(drone, ("MPC_ACC_HOR", "MPC_JERK_AUTO"))
             entry = await roll_away(drone, rec)
             await drone.action.land()
             await rec.wait_mode(FlightMode.LAND, 2.0, "after action.land")
             touchdown = await rec.wait_disarmed(40.0, "after action.land")
             miss = touchdown.dist_xy(entry.n_m, entry.e_m)
-            ideal, _ = braking(entry.speed_xy, acc)
+            ideal, _ = braking(entry.speed_xy, params["MPC_ACC_HOR"], params["MPC_JERK_AUTO"])
             figure = (f"LAND at {entry.speed_xy:.2f} m/s touched down {miss:.2f} m from where it was "
-                      f"commanded (braking alone: v²/(2·MPC_ACC_HOR {acc:g}) = {ideal:.2f} m)")
+                      f"commanded (braking alone takes {ideal:.2f} m)")
             record_property("land_braking", figure)
             print(figure)
             assert miss <= 1.0, f"{figure} {rec.context()}"
