@@ -112,6 +112,10 @@ def test_telemetry_example_battery_gps_in_air_position_home_health(emulator: Sta
 
 
 # ====================================================== examples/offboard_attitude.py
+#: offboard_attitude.py's thrust: the attitude target's normalised rotor speed.
+THRUST = 0.6
+
+
 def test_offboard_attitude_example_climbs_and_tilts(emulator: StartEmulator) -> None:
     """Roll ±30° and 0° at 60 % thrust for 2 s each from the ground: the thrust lifts the
     vehicle (60 % rotor speed is above hover, about 53 %) and the roll follows the target."""
@@ -127,9 +131,11 @@ def test_offboard_attitude_example_climbs_and_tilts(emulator: StartEmulator) -> 
             ground = rec.last
             rolls: dict[float, list[float]] = {}
             for roll in (30.0, -30.0, 0.0):
-                await drone.offboard.set_attitude(Attitude(roll, 0.0, 0.0, 0.6))
+                await drone.offboard.set_attitude(Attitude(roll, 0.0, 0.0, THRUST))
+                huds = asyncio.create_task(rec.during(drone.telemetry.subscribe_fixedwing_metrics(), 2.0))
                 euler = await rec.during(drone.telemetry.subscribe_attitude_euler(), 2.0)
                 rolls[roll] = [e.roll_deg for e in euler]
+                hud = await huds  # the last phase's: level
             top = rec.last
             await drone.offboard.stop()
             await rec.wait_mode(FlightMode.HOLD, 2.0, "after offboard.stop")
@@ -142,6 +148,14 @@ def test_offboard_attitude_example_climbs_and_tilts(emulator: StartEmulator) -> 
             assert top.alt_m > ground.alt_m + 2.0 and top.vd < -1.0, (
                 f"60 % thrust did not climb: {ground.alt_m:.2f} m → {top.alt_m:.2f} m, "
                 f"climb {-top.vd:.2f} m/s after 6 s {rec.context()}")
+            # VFR_HUD's throttle is the collective thrust as a share of full thrust, mean Ω²/Ω_max²
+            # (MAVSDK's "percentage" is that share, 0..1).
+            throttle = sorted({round(m.throttle_percentage, 2) for m in hud})
+            assert throttle and all(abs(t - THRUST ** 2) <= 0.04 for t in throttle), (
+                f"level at thrust {THRUST:g}: VFR_HUD throttle {throttle}, expected {THRUST ** 2:.2f} "
+                f"{rec.context()}")
+            print(f"offboard_attitude: climbed {top.alt_m - ground.alt_m:.1f} m in 6 s, climbing at "
+                  f"{-top.vd:.1f} m/s; VFR_HUD throttle {throttle} at thrust {THRUST:g}")
 
     run_flow(scenario(), 15.0)
     emu.assert_healthy()
@@ -332,6 +346,17 @@ def test_goto_example_arrives_and_holds(emulator: StartEmulator) -> None:
             drift = max(s.dist_xy(there.n_m, there.e_m) for s in rec.since(t_there))
             assert drift <= 0.5 and abs(rec.last.alt_m - GOTO_HEIGHT_M) <= GOTO_TOL_M, (
                 f"did not hold at the goto point: drifted {drift:.2f} m in 5 s {rec.context()}")
+            # What a ground station shows there: GLOBAL_POSITION_INT and GPS_RAW_INT at the target.
+            pos = await first(drone.telemetry.subscribe_position(), lambda p: True, 2.0, "position")
+            raw = await first(drone.telemetry.subscribe_raw_gps(), lambda r: True, 2.0, "raw_gps")
+            for name, fix in (("position", pos), ("raw_gps", raw)):
+                n, e = local_from_global(fix.latitude_deg, fix.longitude_deg)
+                amsl = fix.absolute_altitude_m
+                off = math.hypot(n - n_goal, e - e_goal)
+                assert off <= GOTO_TOL_M and abs(amsl - goal_amsl) <= GOTO_TOL_M, (
+                    f"{name} at the goto point: {off:.2f} m from the target, {amsl:.2f} m AMSL for "
+                    f"{goal_amsl:.2f}")
+            assert pos.relative_altitude_m == pytest.approx(GOTO_HEIGHT_M, abs=GOTO_TOL_M)
             speeds = assert_within_limits(rec.since(t_go), limits, rec)
             miss = math.dist((there.n_m, there.e_m, there.alt_m), (n_goal, e_goal, GOTO_HEIGHT_M))
             print(f"goto: {distance:.0f} m away, arrived {there.t_s - t_go:.1f} s after the command, "
