@@ -704,7 +704,7 @@ class MavlinkBridge:
         omega_max = float(self._firmware.airframe.omega_max_radps)
         return TelemetryInput(snap, self._firmware.mode, self._firmware.state, self._home,
                               omega_max if math.isfinite(omega_max) else 0.0, self._mission.count,
-                              self._mission.ends_home)
+                              self._mission.final)
 
     def can_send(self, msg_id: int) -> bool:
         """True if REQUEST_MESSAGE for ``msg_id`` is served (a stream or :data:`ONE_SHOT_MESSAGES`)."""
@@ -962,7 +962,7 @@ class MavlinkBridge:
             reached = self._current().mission_reached if self._source is not None else -1
             flying = self._firmware.mode is FlightMode.AUTO_MISSION
             mission = self._mission
-            values = mission_current_values(seq, mission.count, reached, flying, mission.ends_home)
+            values = mission_current_values(seq, mission.count, reached, flying, mission.final)
             self._broadcast(mav.MAVLink_mission_current_message(*values))
         return result, ""
 

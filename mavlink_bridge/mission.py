@@ -455,18 +455,18 @@ def convert_item(item: WireItem, home: tuple[float, float, float]) -> MissionIte
 
 
 # -- MISSION_CURRENT ------------------------------------------------------------------
-def mission_state(total: int, current: int, reached: int, in_mission_mode: bool, ends_home: bool) -> int:
+def mission_state(total: int, current: int, reached: int, in_mission_mode: bool, final: int) -> int:
     """MISSION_STATE from the mission's size, the items flown and reached, and the mode.
 
-    NO_MISSION without items; COMPLETE once the last item is reached, or once a mission
-    that ends with NAV_RETURN_TO_LAUNCH has handed over to that return (its current item
-    is the last, the vehicle has left the mission mode: the firmware flies AUTO.RTL and
-    the mission is over); ACTIVE while a mission mode flies it; NOT_STARTED before any
-    item is reached in another mode; PAUSED after that (PX4's rule).
+    NO_MISSION without items; COMPLETE once the last item is reached, or once the last
+    item with a position (``final``) is reached and the vehicle has left the mission mode
+    (what follows it, DO_CHANGE_SPEED or NAV_RETURN_TO_LAUNCH, is done at once or hands
+    over to AUTO.RTL, and is not reported reached); ACTIVE while a mission mode flies it;
+    NOT_STARTED before any item is reached in another mode; PAUSED after that (PX4's rule).
     """
     if total <= 0:
         return int(mav.MISSION_STATE_NO_MISSION)
-    if reached >= total - 1 or (ends_home and current >= total - 1 and reached >= 0 and not in_mission_mode):
+    if reached >= total - 1 or (0 <= final <= reached and current >= final and not in_mission_mode):
         return int(mav.MISSION_STATE_COMPLETE)
     if in_mission_mode:
         return int(mav.MISSION_STATE_ACTIVE)
@@ -474,15 +474,15 @@ def mission_state(total: int, current: int, reached: int, in_mission_mode: bool,
 
 
 def mission_current_values(seq: int, total: int, reached: int, in_mission_mode: bool,
-                           ends_home: bool = False) -> tuple[int, ...]:
+                           final: int = -1) -> tuple[int, ...]:
     """MISSION_CURRENT's fields (seq, total, mission_state, mission_mode) for its constructor.
 
     ``total`` is the mission's item count; 0 goes out as :data:`NO_MISSION_TOTAL`, the
-    spec's "no mission". ``ends_home``: the last item is NAV_RETURN_TO_LAUNCH
+    spec's "no mission". ``final``: the seq of the last item with a position, -1 if none
     (:func:`mission_state`).
     """
     return (max(0, min(seq, 0xFFFF)), total if 0 < total <= 0xFFFF else NO_MISSION_TOTAL,
-            mission_state(total, seq, reached, in_mission_mode, ends_home),
+            mission_state(total, seq, reached, in_mission_mode, final),
             MISSION_MODE_IN_MISSION if in_mission_mode else MISSION_MODE_SUSPENDED)
 
 
@@ -600,9 +600,10 @@ class MissionServer(Generic[D]):
         return len(self._items)
 
     @property
-    def ends_home(self) -> bool:
-        """The mission in force ends with NAV_RETURN_TO_LAUNCH (it is over once that return starts)."""
-        return bool(self._items) and self._items[-1].command == NavCommand.RETURN_TO_LAUNCH
+    def final(self) -> int:
+        """Seq of the mission's last item with a position (-1: none): once it is reached and
+        the mission mode left, the mission is complete (:func:`mission_state`)."""
+        return max((i.seq for i in self._items if ITEMS[i.command].positional), default=-1)
 
     @property
     def items(self) -> tuple[WireItem, ...]:

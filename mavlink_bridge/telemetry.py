@@ -211,9 +211,9 @@ class TelemetryInput:
         Rotor speed that maps to 2000 µs in SERVO_OUTPUT_RAW, rad/s.
     mission_total : int
         Items of the mission in force (the bridge's mission protocol keeps them).
-    mission_ends_home : bool
-        Its last item is NAV_RETURN_TO_LAUNCH (MISSION_CURRENT's state: complete once that
-        return starts).
+    mission_final : int
+        Seq of its last item with a position, -1 if none (MISSION_CURRENT's state: complete
+        once it is reached and the mission mode left).
     """
 
     snap: Snapshot
@@ -222,7 +222,7 @@ class TelemetryInput:
     home: tuple[float, float, float]
     omega_max_radps: float
     mission_total: int = 0
-    mission_ends_home: bool = False
+    mission_final: int = -1
 
 
 def heartbeat(t: TelemetryInput) -> tuple[object, ...]:
@@ -414,7 +414,7 @@ def mission_current(t: TelemetryInput) -> tuple[object, ...]:
     """MISSION_CURRENT: the item flown (seq), mission size (total; 65535: none), state and mode."""
     s = t.snap
     return mission_current_values(s.mission_current, t.mission_total, s.mission_reached,
-                                  t.mode is FlightMode.AUTO_MISSION, t.mission_ends_home)
+                                  t.mode is FlightMode.AUTO_MISSION, t.mission_final)
 
 
 def _rotors(t: TelemetryInput) -> tuple[float, ...] | None:
@@ -513,7 +513,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream("SERVO_OUTPUT_RAW", mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 10.0, servo_output_raw),
     Stream("ACTUATOR_OUTPUT_STATUS", mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, 10.0, actuator_output_status),
     Stream("MISSION_CURRENT", mav.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0, mission_current,
-           lambda t: (t.snap.mission_current, t.snap.mission_reached, t.mission_total, t.mission_ends_home,
+           lambda t: (t.snap.mission_current, t.snap.mission_reached, t.mission_total, t.mission_final,
                       t.mode)),
 )
 #: The streams by message id.

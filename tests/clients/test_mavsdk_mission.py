@@ -103,6 +103,24 @@ def assert_same_plan(got: MissionPlan, want: MissionPlan) -> None:
         assert not diff, f"item {k} downloaded differently: {diff}"
 
 
+async def upload(m: Missions, plan: MissionPlan | list[RawItem]) -> None:
+    """``upload_mission`` (of ``mission``, or of ``mission_raw`` for raw items), again if
+    MAVSDK says BUSY: right after a transfer its client may not have retired the last one
+    yet (MAVSDK's own state, not the vehicle's)."""
+    for _ in range(20):
+        try:
+            if isinstance(plan, MissionPlan):
+                await m.mission.upload_mission(plan)
+            else:
+                await m.raw.upload_mission(plan)
+            return
+        except (MissionError, MissionRawError) as err:
+            if err.result.name != "BUSY":
+                raise
+            await asyncio.sleep(0.05)
+    pytest.fail("MAVSDK stayed BUSY for 1 s")
+
+
 @dataclass
 class Missions:
     """MAVSDK's mission and mission_raw plugins on a connected system."""
@@ -142,7 +160,7 @@ def test_mission_example_plan_uploads_downloads_equal_and_clears(emulator: Start
         async with connect(emu.ports[0]) as drone, plugins(drone) as m:
             plan = example_plan()
             await m.mission.set_return_to_launch_after_mission(True)
-            await m.mission.upload_mission(plan)
+            await upload(m, plan)
             got = await m.mission.download_mission()
             assert_same_plan(got, plan)
             assert await m.mission.get_return_to_launch_after_mission() is True  # the RTL item came back
@@ -165,14 +183,14 @@ def test_mission_raw_example_round_trip_is_exact_and_fence_rally_are_refused_at_
     async def scenario() -> None:
         async with connect(emu.ports[0]) as drone, plugins(drone) as m:
             items = raw_example_items()
-            await m.raw.upload_mission(items)
+            await upload(m, items)
             got = await m.raw.download_mission()
             assert [_raw_fields(i) for i in got] == [_raw_fields(i) for i in items]
-            for upload, plan_type, command in ((m.raw.upload_geofence, 1, 5001),
-                                               (m.raw.upload_rally_points, 2, 5100)):
+            for upload_plan, plan_type, command in ((m.raw.upload_geofence, 1, 5001),
+                                                    (m.raw.upload_rally_points, 2, 5100)):
                 t0 = time.monotonic()
                 with pytest.raises(MissionRawError) as refused:
-                    await upload([RawItem(0, 6, command, 1, 1, 4.0, 0.0, 0.0, 0.0, int(HOME_LAT * 1e7),
+                    await upload_plan([RawItem(0, 6, command, 1, 1, 4.0, 0.0, 0.0, 0.0, int(HOME_LAT * 1e7),
                                           int(HOME_LON * 1e7), 0.0, plan_type)])
                 assert refused.value.result == MissionRawResult.UNSUPPORTED, refused.value
                 assert time.monotonic() - t0 < AT_ONCE_S, "the refusal waited for a client timeout"
@@ -194,10 +212,10 @@ def test_transfers_complete_at_speedup_max(emulator: StartEmulator) -> None:
         async with connect(emu.ports[0]) as drone, plugins(drone) as m:
             for _ in range(3):
                 plan = example_plan()
-                await m.mission.upload_mission(plan)
+                await upload(m, plan)
                 assert_same_plan(await m.mission.download_mission(), plan)
                 items = raw_example_items()
-                await m.raw.upload_mission(items)
+                await upload(m, items)
                 assert [_raw_fields(i) for i in await m.raw.download_mission()] == [_raw_fields(i)
                                                                                     for i in items]
 
@@ -212,13 +230,13 @@ def test_an_unsupported_item_is_refused_by_the_upload(emulator: StartEmulator) -
 
     async def scenario() -> None:
         async with connect(emu.ports[0]) as drone, plugins(drone) as m:
-            await m.mission.upload_mission(example_plan())
+            await upload(m, example_plan())
             lat, lon = EXAMPLE_WAYPOINTS[0]
             delayed = MissionPlan([MissionItem(lat, lon, 10.0, NAN, False, NAN, NAN,
                                                MissionItem.CameraAction.NONE, 5.0, NAN, NAN, NAN, NAN,
                                                MissionItem.VehicleAction.NONE)])
             with pytest.raises(MissionError) as refused:
-                await m.mission.upload_mission(delayed)
+                await upload(m, delayed)
             assert refused.value.result.name == "UNSUPPORTED", refused.value
             assert_same_plan(await m.mission.download_mission(), example_plan())
 
@@ -236,7 +254,7 @@ def test_mission_example_flies_each_waypoint_returns_and_lands(emulator: StartEm
         async with connect(emu.ports[0]) as drone, plugins(drone) as m, Recorder(drone) as rec:
             plan = example_plan()
             await m.mission.set_return_to_launch_after_mission(True)
-            await m.mission.upload_mission(plan)
+            await upload(m, plan)
             await wait_ready(drone)
             progress: list[tuple[int, int]] = []
 

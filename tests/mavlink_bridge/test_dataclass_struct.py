@@ -64,8 +64,8 @@ def test_the_format_is_the_fields_in_order() -> None:
     assert plain.format == "<26d2Bq?B6d2q"
     assert wider.format == plain.format + "dB" and wider.size == plain.size + 9
     # ... then the input's mode and state, home, the top rotor speed, the mission's size and
-    # whether it ends with a return
-    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d2q2B4dq?"
+    # its last item with a position
+    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d2q2B4d2q"
 
 
 def test_values_come_back_bit_for_bit() -> None:

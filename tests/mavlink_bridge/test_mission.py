@@ -215,21 +215,32 @@ def test_latitude_beyond_the_poles_is_refused() -> None:
 
 
 def test_mission_state_follows_px4() -> None:
-    assert mission_state(0, 0, -1, False, False) == mav.MISSION_STATE_NO_MISSION
-    assert mission_state(3, 0, -1, False, False) == mav.MISSION_STATE_NOT_STARTED
-    assert mission_state(3, 0, -1, True, False) == mav.MISSION_STATE_ACTIVE
-    assert mission_state(3, 1, 0, False, False) == mav.MISSION_STATE_PAUSED
-    assert mission_state(3, 2, 2, True, False) == mav.MISSION_STATE_COMPLETE
+    assert mission_state(0, 0, -1, False, -1) == mav.MISSION_STATE_NO_MISSION
+    assert mission_state(3, 0, -1, False, 2) == mav.MISSION_STATE_NOT_STARTED
+    assert mission_state(3, 0, -1, True, 2) == mav.MISSION_STATE_ACTIVE
+    assert mission_state(3, 1, 0, False, 2) == mav.MISSION_STATE_PAUSED
+    assert mission_state(3, 2, 2, True, 2) == mav.MISSION_STATE_COMPLETE
     assert mission_current_values(0, 0, -1, False)[1] == 0xFFFF  # total: "no mission"
 
 
-def test_a_mission_ending_with_rtl_is_complete_once_the_return_starts() -> None:
-    """The firmware hands the final NAV_RETURN_TO_LAUNCH to AUTO.RTL without reporting it
-    reached; MAVSDK's mission_progress counts the mission finished only on COMPLETE."""
-    assert mission_state(5, 4, 3, False, True) == mav.MISSION_STATE_COMPLETE
-    assert mission_state(5, 4, 3, True, True) == mav.MISSION_STATE_ACTIVE
-    assert mission_state(5, 4, 3, False, False) == mav.MISSION_STATE_PAUSED
-    assert mission_state(5, 4, -1, False, True) == mav.MISSION_STATE_NOT_STARTED
+def test_a_mission_is_complete_once_its_last_position_is_reached_and_the_mission_mode_left() -> None:
+    """The firmware does the items after the last position (DO_CHANGE_SPEED at once, the
+    final NAV_RETURN_TO_LAUNCH by handing over to AUTO.RTL) without reporting them reached;
+    MAVSDK's mission_progress counts a mission finished only on COMPLETE."""
+    # MAVSDK's example with RTL: WP 0, speed 1, WP 2, speed 3, WP 4, speed 5, RTL 6
+    assert mission_state(7, 6, 4, False, 4) == mav.MISSION_STATE_COMPLETE  # AUTO.RTL flies the return
+    assert mission_state(7, 5, 4, True, 4) == mav.MISSION_STATE_ACTIVE
+    assert mission_state(7, 4, 2, False, 4) == mav.MISSION_STATE_PAUSED  # HOLD on the way to WP 4
+    assert mission_state(6, 5, 4, False, 4) == mav.MISSION_STATE_COMPLETE  # ... without RTL: HOLD at the end
+    assert mission_state(5, 4, -1, False, 3) == mav.MISSION_STATE_NOT_STARTED
+
+
+def test_the_final_item_with_a_position(rig: MissionRig) -> None:
+    gcs = rig.peer()
+    upload(rig, gcs, plan())
+    assert rig.bridge._mission.final == 5  # NAV_LAND; the RTL after it has no position
+    upload(rig, gcs, plan()[:3])
+    assert rig.bridge._mission.final == 1
 
 
 # -- upload and download --------------------------------------------------------------
