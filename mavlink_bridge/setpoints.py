@@ -190,7 +190,8 @@ ATTITUDE_GROUPS: tuple[MaskGroup, ...] = (
               "with q ignored: FRD body rates p, q, r (rad/s) → Euler rates (φ̇, θ̇, ψ̇) = (p, −q, −r)",
               "rate 0 (that angle held); with q also ignored the message is refused (nothing to fly)"),
     MaskGroup("thrust", mav.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, Rule.ALL_OR_NONE,
-              "collective thrust in [0, 1] (outside: refused)",
+              "collective thrust in [0, 1], outside refused (the paper plants, without rotors, keep the z "
+              "law)",
               "the paper's z law holds the latest altitude target"),
     MaskGroup("thrust_body (THRUST_BODY_SET)", ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET, Rule.REFUSED_IF_SET,
               "refused (a thrust vector is not supported)", "`thrust` is used"),
