@@ -458,15 +458,16 @@ def convert_item(item: WireItem, home: tuple[float, float, float]) -> MissionIte
 def mission_state(total: int, current: int, reached: int, in_mission_mode: bool, final: int) -> int:
     """MISSION_STATE from the mission's size, the items flown and reached, and the mode.
 
-    NO_MISSION without items; COMPLETE once the last item is reached, or once the last
-    item with a position (``final``) is reached and the vehicle has left the mission mode
-    (what follows it, DO_CHANGE_SPEED or NAV_RETURN_TO_LAUNCH, is done at once or hands
-    over to AUTO.RTL, and is not reported reached); ACTIVE while a mission mode flies it;
-    NOT_STARTED before any item is reached in another mode; PAUSED after that (PX4's rule).
+    NO_MISSION without items; COMPLETE once the last item is reached, or the last item
+    with a position (``final``) is (what may follow it, DO_CHANGE_SPEED or
+    NAV_RETURN_TO_LAUNCH, the firmware does at once or hands over to AUTO.RTL without
+    reporting it reached) while the current item is not before it (a mission set back to
+    an earlier item is not complete); ACTIVE while a mission mode flies it; NOT_STARTED
+    before any item is reached in another mode; PAUSED after that (PX4's rule).
     """
     if total <= 0:
         return int(mav.MISSION_STATE_NO_MISSION)
-    if reached >= total - 1 or (0 <= final <= reached and current >= final and not in_mission_mode):
+    if reached >= total - 1 or (0 <= final <= reached and current >= final):
         return int(mav.MISSION_STATE_COMPLETE)
     if in_mission_mode:
         return int(mav.MISSION_STATE_ACTIVE)
@@ -601,8 +602,8 @@ class MissionServer(Generic[D]):
 
     @property
     def final(self) -> int:
-        """Seq of the mission's last item with a position (-1: none): once it is reached and
-        the mission mode left, the mission is complete (:func:`mission_state`)."""
+        """Seq of the mission's last item with a position (-1: none): once it is reached the
+        mission is complete (:func:`mission_state`)."""
         return max((i.seq for i in self._items if ITEMS[i.command].positional), default=-1)
 
     @property

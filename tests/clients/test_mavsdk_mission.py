@@ -296,3 +296,41 @@ def test_mission_example_flies_each_waypoint_returns_and_lands(emulator: StartEm
 
     run_flow(scenario(), 200.0)
     emu.assert_healthy()
+
+
+def test_mission_without_return_finishes_at_the_last_waypoint(emulator: StartEmulator) -> None:
+    """``set_return_to_launch_after_mission(False)``: the plan ends with the last
+    waypoint's DO_CHANGE_SPEED; mission_progress reaches 3/3 there and the vehicle stays."""
+    emu = start_flight_emulator(emulator)
+    last_n, last_e = _local(*EXAMPLE_WAYPOINTS[-1])
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, plugins(drone) as m, Recorder(drone) as rec:
+            await m.mission.set_return_to_launch_after_mission(False)
+            await upload(m, example_plan())
+            await wait_ready(drone)
+            progress: list[tuple[int, int]] = []
+
+            async def watch() -> None:
+                async with aclosing(m.mission.subscribe_mission_progress()) as gen:
+                    async for p in gen:
+                        progress.append((p.current, p.total))
+
+            watcher = asyncio.create_task(watch())
+            try:
+                await arm(drone, rec)
+                await m.mission.start_mission()
+                done = await rec.wait(lambda _s: bool(progress) and progress[-1] == (3, 3), 120.0,
+                                      f"mission_progress 3/3 (got {progress[-3:]})")
+            finally:
+                watcher.cancel()
+                await asyncio.gather(watcher, return_exceptions=True)
+            assert done.dist_xy(last_n, last_e) <= PASS_TOL_M, (
+                f"finished away from the last waypoint {rec.context()}")
+            assert abs(done.alt_m - EXAMPLE_ALT_M) <= ALT_TOL_M, rec.context()
+            assert await m.mission.is_mission_finished() is True
+            await rec.sleep(3.0)
+            assert rec.last.dist_xy(last_n, last_e) <= PASS_TOL_M, f"left the last waypoint {rec.context()}"
+
+    run_flow(scenario(), 130.0)
+    emu.assert_healthy()

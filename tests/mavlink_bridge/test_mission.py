@@ -223,15 +223,18 @@ def test_mission_state_follows_px4() -> None:
     assert mission_current_values(0, 0, -1, False)[1] == 0xFFFF  # total: "no mission"
 
 
-def test_a_mission_is_complete_once_its_last_position_is_reached_and_the_mission_mode_left() -> None:
+def test_a_mission_is_complete_once_its_last_position_is_reached() -> None:
     """The firmware does the items after the last position (DO_CHANGE_SPEED at once, the
-    final NAV_RETURN_TO_LAUNCH by handing over to AUTO.RTL) without reporting them reached;
-    MAVSDK's mission_progress counts a mission finished only on COMPLETE."""
+    final NAV_RETURN_TO_LAUNCH by handing over to AUTO.RTL) without reporting them reached,
+    and at the end of a mission without a return it stays in AUTO.MISSION; MAVSDK's
+    mission_progress counts a mission finished only on COMPLETE."""
     # MAVSDK's example with RTL: WP 0, speed 1, WP 2, speed 3, WP 4, speed 5, RTL 6
     assert mission_state(7, 6, 4, False, 4) == mav.MISSION_STATE_COMPLETE  # AUTO.RTL flies the return
-    assert mission_state(7, 5, 4, True, 4) == mav.MISSION_STATE_ACTIVE
+    assert mission_state(7, 5, 4, True, 4) == mav.MISSION_STATE_COMPLETE  # speed 5 done at once
+    assert mission_state(7, 4, 2, True, 4) == mav.MISSION_STATE_ACTIVE
     assert mission_state(7, 4, 2, False, 4) == mav.MISSION_STATE_PAUSED  # HOLD on the way to WP 4
-    assert mission_state(6, 5, 4, False, 4) == mav.MISSION_STATE_COMPLETE  # ... without RTL: HOLD at the end
+    assert mission_state(7, 0, 4, True, 4) == mav.MISSION_STATE_ACTIVE  # set back to item 0: flown again
+    assert mission_state(6, 5, 4, True, 4) == mav.MISSION_STATE_COMPLETE  # no RTL: still AUTO.MISSION
     assert mission_state(5, 4, -1, False, 3) == mav.MISSION_STATE_NOT_STARTED
 
 
