@@ -316,7 +316,8 @@ class MavlinkBridge:
         self._logs: LogServer[Sender] = LogServer(logs, log_batch)
         # Retries and timeouts by wall time: the client's clock (see mavlink_bridge.mission).
         self._mission: MissionServer[Sender] = MissionServer(firmware, self._home, clock)
-        self._reached = -1  # the last MISSION_ITEM_REACHED sent (the snapshot's mission_reached)
+        # The snapshot's mission_reached and mission_current last reported.
+        self._reached, self._flown = -1, 0
         self._source: Callable[[], Snapshot] | None = None
         self._raw: Snapshot | None = None  # the snapshot _clean was made from
         self._clean: Snapshot | None = None
@@ -415,7 +416,7 @@ class MavlinkBridge:
         due = self._scheduler.due(now_s)
         if due and self.links:
             self._out.broadcast_streams(due, self._telemetry_input(self._current()))
-            self._report_reached()
+            self._report_mission_progress()
         if self._pending or self._params.busy or self._texts or self._firmware.has_events:
             while self._pending:
                 followup, sender = self._pending.popleft()
@@ -966,13 +967,19 @@ class MavlinkBridge:
             self._broadcast(mav.MAVLink_mission_current_message(*values))
         return result, ""
 
-    def _report_reached(self) -> None:
-        """MISSION_ITEM_REACHED to every peer when the snapshot's last reached item changes."""
-        reached = self._current().mission_reached
+    def _report_mission_progress(self) -> None:
+        """To every peer, as PX4 does: MISSION_ITEM_REACHED when the snapshot's last reached
+        item changes, MISSION_CURRENT at once (not only at its 1 Hz) when the current one does."""
+        snap = self._current()
+        reached = snap.mission_reached
         if reached != self._reached:
             self._reached = reached
             if reached >= 0:
                 self._broadcast(mav.MAVLink_mission_item_reached_message(min(reached, 0xFFFF)))
+        if snap.mission_current != self._flown:
+            self._flown = snap.mission_current
+            current = STREAMS_BY_ID[mav.MAVLINK_MSG_ID_MISSION_CURRENT]
+            self._broadcast(current.build(self._telemetry_input(snap)))
 
     def _on_ping(self, msg: Any, sender: Sender) -> None:
         if msg.target_system == 0 and msg.target_component == 0:  # a request (replies name their target)

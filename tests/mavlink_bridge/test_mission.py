@@ -533,10 +533,14 @@ def test_mission_item_reached_is_sent_when_the_snapshot_says_so(rig: MissionRig)
     gcs = heard(rig)
     t = rig.emu.t_s
     for k, reached in enumerate((-1, -1, 0, 0, 1, 3)):
-        rig.bridge.publish(snapshot(time_s=t + k, mission_reached=reached, mission_current=reached + 1,
-                                    mode=FlightMode.AUTO_MISSION), t + k)
+        now = t + 0.1 * k  # faster than MISSION_CURRENT's 1 Hz
+        rig.bridge.publish(snapshot(time_s=now, mission_reached=reached, mission_current=reached + 1,
+                                    mode=FlightMode.AUTO_MISSION), now)
     rig.deliver()
     assert [m.seq for m in gcs.take("MISSION_ITEM_REACHED")] == [0, 1, 3]
+    # MISSION_CURRENT at once whenever the current item changes, not only at 1 Hz
+    seqs = [m.seq for m in gcs.take("MISSION_CURRENT")]
+    assert [s for k, s in enumerate(seqs) if k == 0 or s != seqs[k - 1]][-3:] == [1, 2, 4]
 
 
 def test_mission_start_and_autopilot_version(rig: MissionRig) -> None:
