@@ -4,14 +4,18 @@ The emulator runs at :data:`SPEEDUP` simulated seconds per wall second. MAVSDK's
 clocks are wall clocks: it resends the last offboard setpoint at 20 Hz and its GCS
 HEARTBEAT at 1 Hz, so at ``--speedup 5`` the vehicle sees a setpoint every 0.25 s and a
 heartbeat every 5 s of its time, inside ``COM_OF_LOSS_T`` (1 s) and ``COM_DL_LOSS_T``
-(10 s). Manual-control input is not resent by MAVSDK: the tests send it themselves
-(:data:`STICK_PERIOD_S`) often enough for ``COM_RC_LOSS_T``. Every wait in a flow is
-given in simulated seconds and converted with :func:`wall`.
+(10 s); at 10 the heartbeats would come exactly ``COM_DL_LOSS_T`` apart and trip the
+link-loss failsafe. Manual-control input is not resent by MAVSDK: the tests send it
+themselves every :data:`STICK_PERIOD_S` (0.1 s of the vehicle's time, inside
+``COM_RC_LOSS_T`` 0.5 s). MAVSDK's command timeouts are wall time too, and ample: the
+emulator answers a command within a tick.
 
-:class:`Recorder` subscribes to LOCAL_POSITION_NED (MAVSDK ``position_velocity_ned``),
-the flight mode, the armed state and STATUSTEXT for a whole flow, so that assertions read
-the path the vehicle flew, not one sample of it, and a failure message can quote what
-the vehicle said.
+:class:`Recorder` records the raw LOCAL_POSITION_NED (through MAVSDK's ``mavlink_direct``,
+with its ``time_boot_ms``), the flight mode, the armed state and STATUSTEXT for a whole
+flow, so that assertions read the path the vehicle flew, not one sample of it, and a
+failure message can quote what the vehicle said. The vehicle's time is the flows' clock:
+every sleep and timeout is simulated seconds, so a loaded machine that slows the
+emulator does not shorten the examples' legs.
 """
 
 from __future__ import annotations
