@@ -204,7 +204,8 @@ class SetpointStreamer:
             boot_ms = int((time.monotonic() - t0) * 1e3)
             r = self.roll_rad
             q = [math.cos(r / 2), math.sin(r / 2), 0.0, 0.0]
-            self.conn.mav.set_attitude_target_send(boot_ms, 1, 1, 0b0000_0111, q, 0.0, 0.0, 0.0, 0.5)
+            # Rates and thrust ignored: the altitude is the z law's, on the z target below.
+            self.conn.mav.set_attitude_target_send(boot_ms, 1, 1, 0b0100_0111, q, 0.0, 0.0, 0.0, 0.5)
             if self.z_ned_m is not None:
                 self.conn.mav.set_position_target_local_ned_send(
                     boot_ms, 1, 1, mav.MAV_FRAME_LOCAL_NED, Z_ONLY_TYPEMASK,

@@ -30,6 +30,7 @@ from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync
 from mavsdk.asyncio.plugins.param import ParamAsync, ParamError, ParamResult
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
 
+from plant.airframe import load_airframe
 from tests.clients.conftest import StartEmulator
 
 SCENARIO_TIMEOUT_S = 60.0
@@ -149,16 +150,18 @@ async def check_connection_attitude_and_params(drone: Drone) -> None:
     assert wrong.value.result == ParamResult.WRONG_TYPE
 
 
-async def attitude_step_in_offboard(drone: Drone) -> None:
-    """Setpoint first, offboard.start, a roll step and back, as MAVSDK's offboard examples do."""
-    await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.5))
+async def attitude_step_in_offboard(drone: Drone, thrust: float = 0.5) -> None:
+    """Setpoint first, offboard.start, a roll step and back, as MAVSDK's offboard examples do
+    (``thrust``: the collective thrust command, flown on the nonlinear plant, ignored on the
+    paper plants)."""
+    await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, thrust))
     await drone.offboard.start()
     await first(drone.telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 5.0,
                 "flight mode OFFBOARD")
     assert await drone.offboard.is_active()
-    await drone.offboard.set_attitude(Attitude(STEP_DEG, 0.0, 0.0, 0.5))
+    await drone.offboard.set_attitude(Attitude(STEP_DEG, 0.0, 0.0, thrust))
     await roll_tracks(drone, STEP_DEG)
-    await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.5))
+    await drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, thrust))
     await roll_tracks(drone, 0.0)
 
 
@@ -203,10 +206,13 @@ def test_nonlinear_plant_takeoff_offboard_step_hold_land(emulator: StartEmulator
             await first(drone.telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 10.0,
                         "HOLD after the takeoff")
 
-            await attitude_step_in_offboard(drone)
+            # The thrust is flown (PX4's attitude offboard): at the hover command the vehicle
+            # neither climbs nor falls away while it rolls 10° and back.
+            af = load_airframe()
+            await attitude_step_in_offboard(drone, af.hover_omega_radps / af.omega_max_radps)
             position = await first(drone.telemetry.subscribe_position(),
                                    lambda p: math.isfinite(p.relative_altitude_m), 2.0, "position")
-            assert position.relative_altitude_m == pytest.approx(2.0, abs=0.3)  # z held at entry
+            assert position.relative_altitude_m == pytest.approx(2.0, abs=1.0)
 
             await drone.action.hold()
             await first(drone.telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 5.0,
