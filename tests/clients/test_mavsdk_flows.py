@@ -2,14 +2,16 @@
 
 One test per example (``examples/telemetry.py``, ``offboard_attitude.py``,
 ``offboard_position_ned.py``, ``offboard_velocity_ned.py``, ``takeoff_and_land.py``,
-``goto.py``, ``manual_control.py``) and per PX4 behaviour a user of them relies on
-(``action.return_to_launch``, HOLD braking after offboard, LAND where commanded). Each
+``goto.py``, ``manual_control.py`` in POSCTL and in ALTCTL) and per PX4 behaviour a user
+of them relies on (``action.return_to_launch``, HOLD braking after offboard, LAND where
+commanded). Each
 runs the example's calls in its order, with its setpoints and (simulated) durations,
 and then asserts from the vehicle's telemetry what the vehicle did: where it went, how
 fast, in which mode, and that it landed and disarmed. PX4's limits are read from the
 vehicle's own parameters (``MPC_XY_VEL_MAX``, ``MPC_Z_VEL_MAX_UP``/``DN``,
 ``MPC_ACC_HOR``, ``MPC_JERK_AUTO``, ``MIS_TAKEOFF_ALT``, ``COM_RC_LOSS_T``, ``NAV_RCL_ACT``,
-``RTL_RETURN_ALT``), so a changed default moves the bound with it.
+``RTL_RETURN_ALT``, ``MPC_MAN_TILT_MAX``, ``MPC_HOLD_DZ``), so a changed default moves the
+bound with it.
 
 The emulator runs at :data:`~tests.clients.mavsdk_flight.SPEEDUP` (see
 :mod:`tests.clients.mavsdk_flight` for why MAVSDK tolerates it); every duration below is
@@ -400,6 +402,8 @@ class Sticks:
         return self.last_sent
 
 
+#: The roll stick of the ALTCTL flow (a share of full deflection).
+STICK_ROLL = 0.3
 #: NAV_RCL_ACT → the mode PX4's RC-loss failsafe switches to.
 RC_LOSS_MODES = {1: FlightMode.HOLD, 2: FlightMode.RETURN_TO_LAUNCH, 3: FlightMode.LAND}
 
@@ -478,6 +482,59 @@ async def fly_posctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: Manual
     assert loss_s - 0.1 <= after_s <= loss_s + 1.5, (
         f"RC-loss failsafe {after_s:.2f} s after the last input, COM_RC_LOSS_T {loss_s:g} s {rec.context()}")
     print(f"manual_control: {expected.name} {after_s:.2f} s after the last input, COM_RC_LOSS_T {loss_s:g} s")
+
+
+def test_manual_control_altitude_control_sticks_tilt_and_turn_centred_throttle_holds_height(
+        emulator: StartEmulator) -> None:
+    """``start_altitude_control`` (ALTCTL), the example's other mode: the roll stick tilts the
+    vehicle by its share of ``MPC_MAN_TILT_MAX``, the yaw stick turns it clockwise, and the
+    centred throttle holds the height throughout (there is no position hold in ALTCTL)."""
+    emu = start_flight_emulator(emulator)
+
+    async def scenario() -> None:
+        async with connect(emu.ports[0]) as drone, Recorder(drone) as rec:
+            manual = ManualControlAsync(drone.system)
+            sticks = Sticks(manual, rec)
+            try:
+                await fly_altctl(drone, rec, sticks, manual)
+            finally:
+                await sticks.stop()
+                manual.destroy()
+
+    run_flow(scenario(), 40.0)
+    emu.assert_healthy()
+
+
+async def fly_altctl(drone: Drone, rec: Recorder, sticks: Sticks, manual: ManualControlAsync) -> None:
+    params = await read_params(drone, ("MPC_MAN_TILT_MAX", "MPC_HOLD_DZ"))
+    tilt_max, dz = params["MPC_MAN_TILT_MAX"], params["MPC_HOLD_DZ"]
+    await wait_ready(drone)
+    sticks.start()
+    start = await take_off(drone, rec, 5.0)
+    await manual.start_altitude_control()
+    t_altctl = await rec.wait_mode(FlightMode.ALTCTL, 2.0, "after start_altitude_control")
+    sticks.value = (0.0, STICK_ROLL, 0.5, 0.0)
+    await rec.sleep(1.0)
+    euler = await rec.during(drone.telemetry.subscribe_attitude_euler(), 0.5)
+    # The stick's share of MPC_MAN_TILT_MAX, measured from the deadzone's edge or not.
+    low, high = tilt_max * (STICK_ROLL - dz) / (1.0 - dz), tilt_max * STICK_ROLL
+    roll = sum(e.roll_deg for e in euler) / max(len(euler), 1)
+    assert low - 1.0 <= roll <= high + 1.0, (
+        f"roll stick {STICK_ROLL:g}: roll {roll:.1f}°, not {low:.1f}..{high:.1f}° (MPC_MAN_TILT_MAX "
+        f"{tilt_max:g}°, MPC_HOLD_DZ {dz:g}) {rec.context()}")
+    sticks.value = (0.0, 0.0, 0.5, 0.0)
+    heading0 = await heading_deg(drone)
+    sticks.value = (0.0, 0.0, 0.5, 0.3)
+    await rec.sleep(1.0)
+    sticks.value = (0.0, 0.0, 0.5, 0.0)
+    turned = (await heading_deg(drone) - heading0 + 180.0) % 360.0 - 180.0
+    assert turned > 10.0, f"yaw stick 0.3 for 1 s turned {turned:.1f}° {rec.context()}"
+    await rec.sleep(2.0)
+    height = max(abs(s.alt_m - start.alt_m) for s in rec.since(t_altctl))
+    assert height <= 0.5, f"centred throttle in ALTCTL: height changed {height:.2f} m {rec.context()}"
+    assert rec.modes_since(t_altctl) == [FlightMode.ALTCTL], f"left ALTCTL {rec.context()}"
+    print(f"altctl: roll {roll:.1f}° (for {low:.1f}..{high:.1f}°), turned {turned:.1f}°, "
+          f"height within {height:.2f} m")
 
 
 # ======================================================== action.return_to_launch
