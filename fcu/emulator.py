@@ -221,4 +221,5 @@ class Emulator:
             saturated=last.saturated, plant=fw.plant,
             target_position=(kin.x_m, kin.y_m, kin.z_m) if position is None else position,
             target_velocity=(0.0, 0.0, 0.0) if velocity is None else velocity,
+            target_active=position is not None,
             mission_current=fw.mission_current, mission_reached=fw.mission_reached)

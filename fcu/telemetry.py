@@ -67,6 +67,9 @@ class Snapshot:
         position when the outer loop is not flying (OFFBOARD attitude, the paper plants).
     target_velocity : tuple of 3 float
         Its velocity reference (m/s), zeros when the outer loop is not flying.
+    target_active : bool
+        The outer loop flies the vehicle (its references above are targets, not the vehicle's
+        own state).
     mission_current : int
         The mission item being flown (its seq; 0 with no mission).
     mission_reached : int
@@ -97,6 +100,7 @@ class Snapshot:
     plant: PlantKind
     target_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     target_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    target_active: bool = False
     mission_current: int = 0
     mission_reached: int = -1
 

@@ -376,15 +376,16 @@ def _position_target(t: TelemetryInput) -> tuple[int, _Vector, _Vector, float]:
     """(type_mask, NED position m, NED velocity m/s, FRD yaw rad) of the active position target.
 
     The horizontal position and velocity are the outer loop's references (the snapshot's
-    ``target_position`` / ``target_velocity``: the vehicle's own position and zero velocity
-    when the outer loop is not flying it); z is the z law's setpoint (``setpoint[3]``, the
-    outer loop's altitude reference while it flies), so an altitude step shows here as sent.
-    The paper plants have no horizontal control: z and yaw only.
+    ``target_position`` / ``target_velocity``); z is the z law's setpoint (``setpoint[3]``,
+    the outer loop's altitude reference while it flies), so an altitude step shows here as
+    sent. When the outer loop does not fly the vehicle (OFFBOARD attitude, STABILIZED) and on
+    the paper plants, which have no horizontal control: z and yaw only (the type mask says so).
     """
     s = t.snap
     x, y, _ = s.target_position
     _, _, yaw = frd_euler_from_paper(0.0, 0.0, s.setpoint[2])
-    mask = POSITION_TARGET_Z_ONLY_MASK if s.plant == PlantKind.PAPER else POSITION_TARGET_MASK
+    horizontal = s.target_active and s.plant != PlantKind.PAPER
+    mask = POSITION_TARGET_MASK if horizontal else POSITION_TARGET_Z_ONLY_MASK
     return mask, ned_from_paper(x, y, s.setpoint[3]), ned_from_paper(*s.target_velocity), yaw
 
 

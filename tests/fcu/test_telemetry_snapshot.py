@@ -26,7 +26,7 @@ from plant.state import QuadState
 def _values() -> tuple[object, ...]:
     return (1.5, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, (1.0, 2.0, 3.0, 4.0),
             (0.1, 0.2, 0.3, 0.4), (0.5, 0.6, 0.7, 0.8), 1.25, FlightMode.OFFBOARD, VehicleState.AIRBORNE,
-            5, True, PlantKind.PAPER, (7.0, 8.0, 9.0), (0.7, 0.8, 0.9), 3, 2)
+            5, True, PlantKind.PAPER, (7.0, 8.0, 9.0), (0.7, 0.8, 0.9), True, 3, 2)
 
 
 def _fast(values: tuple[object, ...]) -> Snapshot:

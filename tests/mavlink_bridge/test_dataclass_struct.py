@@ -60,12 +60,13 @@ def test_the_format_is_the_fields_in_order() -> None:
     """Each added float is 8 more bytes of the snapshot's record: nothing else to edit."""
     plain, wider = DataclassStruct(Snapshot), DataclassStruct(WiderSnapshot)
     # 26 floats (time, kinematics, rotors, u, setpoint, its time), mode, state, law, saturated, plant,
-    # the outer loop's target position and velocity, the mission's current and reached items
-    assert plain.format == "<26d2Bq?B6d2q"
+    # the outer loop's target position and velocity and whether it flies, the mission's current
+    # and reached items
+    assert plain.format == "<26d2Bq?B6d?2q"
     assert wider.format == plain.format + "dB" and wider.size == plain.size + 9
     # ... then the input's mode and state, home, the top rotor speed, the mission's size and
     # its last item with a position
-    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d2q2B4d2q"
+    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d?2q2B4d2q"
 
 
 def test_values_come_back_bit_for_bit() -> None:

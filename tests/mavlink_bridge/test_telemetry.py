@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 
@@ -11,7 +12,12 @@ from pymavlink.dialects.v20 import common as mav
 from fcu.modes import FlightMode, VehicleState
 from mavlink_bridge import DEFAULT_HOME, MavlinkBridge, MemoryLink
 from mavlink_bridge.frames import local_from_global, paper_euler_from_frd_quaternion
-from mavlink_bridge.telemetry import POSITION_TARGET_MASK, SETPOINT_TIME_NAME, STREAMS
+from mavlink_bridge.telemetry import (
+    POSITION_TARGET_MASK,
+    POSITION_TARGET_Z_ONLY_MASK,
+    SETPOINT_TIME_NAME,
+    STREAMS,
+)
 from plant.axes import PlantKind
 from tests.mavlink_bridge.helpers import GCS_ADDR, NAN, Rig, all_floats, decode, snapshot
 
@@ -144,7 +150,8 @@ def test_targets_carry_the_setpoint_and_the_current_time() -> None:
 def test_position_targets_carry_the_outer_loops_reference() -> None:
     """Nonlinear plant: x, y and the velocity are the outer loop's references, z the altitude setpoint."""
     snap = snapshot(plant=PlantKind.NONLINEAR, setpoint=(0.0, 0.0, 0.3, 4.0),
-                    target_position=(10.0, -5.0, 3.9), target_velocity=(1.0, 2.0, 0.5), time_s=2.0)
+                    target_position=(10.0, -5.0, 3.9), target_velocity=(1.0, 2.0, 0.5), target_active=True,
+                    time_s=2.0)
     out = _publish_one(snap)
     pt = out["POSITION_TARGET_LOCAL_NED"]
     assert (pt.x, pt.y, pt.z, pt.vx, pt.vy, pt.vz) == pytest.approx((10.0, 5.0, -4.0, 1.0, -2.0, -0.5))
@@ -157,6 +164,9 @@ def test_position_targets_carry_the_outer_loops_reference() -> None:
     north, east, up = local_from_global(gt.lat_int / 1e7, gt.lon_int / 1e7, gt.alt, DEFAULT_HOME)
     assert (north, east, up) == pytest.approx((10.0, 5.0, 4.0), abs=0.02)
     assert (gt.vx, gt.vy, gt.vz, gt.yaw) == pytest.approx((1.0, -2.0, -0.5, -0.3))
+    # The outer loop not flying (OFFBOARD attitude): the altitude setpoint and yaw only.
+    idle = _publish_one(dataclasses.replace(snap, target_active=False))["POSITION_TARGET_LOCAL_NED"]
+    assert idle.type_mask == POSITION_TARGET_Z_ONLY_MASK and idle.z == pytest.approx(-4.0)
 
 
 def test_a_setpoint_older_than_30_s_is_stamped_with_the_current_time() -> None:
