@@ -715,24 +715,33 @@ class Firmware:
         self._sticks_t_s = self._next_t_s
         return True
 
-    def set_mission(self, items: Sequence[MissionItem]) -> tuple[CommandResult, str]:
-        """Replace the mission (empty: clear it); its items in seq order from 0.
+    def set_mission(self, items: Sequence[MissionItem], current: int = 0) -> tuple[CommandResult, str]:
+        """Replace the mission (empty: clear it); its items in seq order from 0, flown from
+        item ``current``.
 
-        Refused while AUTO.MISSION flies (PX4 would splice; switch mode first) and for an
-        invalid item. The current item goes back to 0.
+        While AUTO.MISSION flies, as on PX4: the new mission is flown on from ``current``
+        at once, and a cleared one leaves the vehicle in HOLD where it brakes. Refused: an
+        invalid item or sequence, a mission on a plant without position control.
         """
         items = tuple(items)
         if any(not i.valid() or i.seq != k for k, i in enumerate(items)):
             return self._deny("mission refused: invalid item or sequence")
-        if self.mode is FlightMode.AUTO_MISSION and self.state.armed:
-            return self._deny("mission refused: flying a mission (switch to HOLD first)")
         if items and not self.profile.outer_loop:
             return self._deny(f"mission refused: the {self.plant} plant has no position control",
                               CommandResult.UNSUPPORTED)
         self._mission = items
         self._runner = None
-        self.mission_current, self.mission_reached = 0, -1
+        self.mission_current = min(max(current, 0), max(len(items) - 1, 0))
+        self.mission_reached = -1
         self._event(Severity.INFO, f"mission: {len(items)} items" if items else "mission cleared")
+        if self.mode is FlightMode.AUTO_MISSION:
+            if items:
+                kin = self._read_kinematics()
+                if kin is not None:
+                    self._begin_mission(kin)
+                self._guide_reset = True
+            else:
+                self._switch(FlightMode.AUTO_LOITER, why="mission cleared: HOLD")
         return CommandResult.ACCEPTED, ""
 
     @property

@@ -16,7 +16,10 @@ position is reached within the item's acceptance radius (``NAV_ACC_RAD`` if 0)
 horizontally and ``NAV_MC_ALT_RAD`` vertically; then its hold time runs. A mission
 started on the ground without a take-off item first climbs to its first position's
 height (at least ``MIS_TAKEOFF_ALT``), as PX4 does. After the last item the vehicle
-holds (:attr:`NavAction.DONE`); NAV_LAND and NAV_RETURN_TO_LAUNCH end it landing.
+holds (:attr:`NavAction.DONE`); NAV_LAND and NAV_RETURN_TO_LAUNCH end it landing. Every
+item is reached in turn (:attr:`MissionRunner.reached`), one a step, so a ground station
+told of each change hears of every item: DO_CHANGE_SPEED as soon as it is flown,
+NAV_RETURN_TO_LAUNCH when the return takes over.
 """
 
 from __future__ import annotations
@@ -209,13 +212,18 @@ class MissionRunner:
             z = az if item.z_m is None else item.z_m
             target = Target(x_m=x, y_m=y, z_m=z, yaw_rad=item.yaw_rad)
             cmd = item.command
-            if cmd is NavCommand.DO_CHANGE_SPEED:
+            if cmd is NavCommand.DO_CHANGE_SPEED:  # done, hence reached, as soon as it is flown
                 self._cruise = item.speed_mps if item.speed_mps is not None else self._cruise
+                self.reached = item.seq
+                last = self.current == len(self.items) - 1
                 self._advance()
-                continue
+                if last:
+                    break
+                return NavStep(NavAction.FLY, Target(x_m=ax, y_m=ay, z_m=az), self._speed())
             if cmd is NavCommand.LAND:
                 return NavStep(NavAction.LAND, Target(x_m=x, y_m=y), self._speed())
-            if cmd is NavCommand.RETURN_TO_LAUNCH:
+            if cmd is NavCommand.RETURN_TO_LAUNCH:  # reached once the return takes over
+                self.reached = item.seq
                 return NavStep(NavAction.RETURN, Target())
             radius = item.acceptance_radius_m or s.acc_rad_m
             if cmd is NavCommand.TAKEOFF:
@@ -225,17 +233,20 @@ class MissionRunner:
                 at = horizontal_distance(kin, x, y) <= radius and abs(kin.z_m - z) <= s.alt_rad_m
             if not at and self._hold_until is None:
                 return NavStep(NavAction.FLY, target, self._speed())
-            if self._hold_until is None:
+            if self._hold_until is None:  # reached: one item a step, so each is seen reached
                 self.reached = item.seq
                 self._hold_until = t_s + (item.hold_s if cmd in (NavCommand.WAYPOINT, NavCommand.LOITER_TIME)
                                           else 0.0)
+                return NavStep(NavAction.FLY, target, self._speed())
             if t_s < self._hold_until:
                 return NavStep(NavAction.FLY, target, self._speed())
             if self.current == len(self.items) - 1:
                 return NavStep(NavAction.DONE, target, self._speed())
             self._advance()
-        last = self._anchor or (kin.x_m, kin.y_m, kin.z_m)
-        return NavStep(NavAction.DONE, Target(x_m=last[0], y_m=last[1], z_m=last[2]))
+        if self._anchor is None:  # the mission ended on an item without a position: hold here
+            self._anchor = (kin.x_m, kin.y_m, kin.z_m)
+        x, y, z = self._anchor
+        return NavStep(NavAction.DONE, Target(x_m=x, y_m=y, z_m=z))
 
     def _advance(self) -> None:
         if self.current < len(self.items) - 1:

@@ -416,6 +416,9 @@ class MavlinkBridge:
         due = self._scheduler.due(now_s)
         if due and self.links:
             self._out.broadcast_streams(due, self._telemetry_input(self._current()))
+        if self.links and (due or self._firmware.has_events):
+            # The firmware reports each item reached as an event too: a publish for that
+            # tick sees it, so no item reached between two stream instants goes unsaid.
             self._report_mission_progress()
         if self._pending or self._params.busy or self._texts or self._firmware.has_events:
             while self._pending:

@@ -269,11 +269,10 @@ def test_a_mission_from_the_ground_takes_off_flies_its_waypoints_and_lands() -> 
     assert fw.start_mission()[0] is CommandResult.ACCEPTED
     reached: list[int] = []
 
-    def watch() -> None:
-        if fw.mission_reached not in reached and fw.mission_reached >= 0:
-            reached.append(fw.mission_reached)
+    def watch() -> None:  # every item reached is an event (the bridge's MISSION_ITEM_REACHED)
+        reached.extend(int(e.text.split()[2]) for e in fw.drain_events() if e.text.endswith(" reached"))
     states = _fly(emu, 180.0, watch, until=lambda: not fw.state.armed)
-    assert reached == [0, 2, 3]
+    assert reached == [0, 1, 2, 3]
     assert max(math.hypot(s.vx_mps, s.vy_mps) for s in states) <= 3.0 * 1.1
     end = _state(emu)
     assert fw.state is VehicleState.DISARMED and math.hypot(end.x_m - 10.0, end.y_m + 10.0) < 1.0
@@ -290,9 +289,14 @@ def test_a_mission_ends_in_hold_at_its_last_waypoint() -> None:
     s = _state(emu)
     assert fw.mission_reached == 0 and fw.mission_current == 0 and fw.mode is FlightMode.AUTO_MISSION
     assert math.hypot(s.x_m - 5.0, s.y_m - 5.0) < 0.3 and math.hypot(s.vx_mps, s.vy_mps) < 0.05
-    assert fw.set_mission([])[0] is CommandResult.DENIED  # not while flying it
-    fw.set_mode(FlightMode.AUTO_LOITER)
+    # A new mission while flying one is flown on at once; a cleared one leaves HOLD.
+    assert fw.set_mission([MissionItem(0, NavCommand.DO_CHANGE_SPEED, speed_mps=2.0),
+                           MissionItem(1, NavCommand.WAYPOINT, 0.0, 5.0, 6.0)])[0] is CommandResult.ACCEPTED
+    _fly(emu, 20.0)
+    s = _state(emu)
+    assert fw.mission_reached == 1 and math.hypot(s.x_m, s.y_m - 5.0) < 0.3 and abs(s.z_m - 6.0) < 0.3
     assert fw.set_mission([])[0] is CommandResult.ACCEPTED and fw.mission_count == 0
+    assert fw.mode is FlightMode.AUTO_LOITER
 
 
 def test_the_paper_plants_keep_their_attitude_and_altitude_scope() -> None:

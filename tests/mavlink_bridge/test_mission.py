@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mav
 from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
 from fcu.mission import MissionItem, NavCommand
-from fcu.modes import FlightMode
+from fcu.modes import CommandResult, FlightMode
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge.frames import global_from_local
 from mavlink_bridge.mission import (
@@ -686,3 +686,23 @@ def test_any_mission_traffic_is_answered_without_a_traceback(msgs: list[mav.MAVL
     for m in gcs.take():
         assert all(math.isfinite(v) for v in (getattr(m, f) for f in m.get_fieldnames())
                    if isinstance(v, float)) or m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
+
+
+def test_every_item_flown_is_reported_reached_even_when_they_follow_within_a_tick(rig: MissionRig) -> None:
+    """The real firmware flies the plan from the ground: each item, DO_CHANGE_SPEED (reached as
+    soon as it is flown) and a zero-hold waypoint followed at once by the next item included,
+    gets one MISSION_ITEM_REACHED, in order."""
+    gcs = heard(rig)
+    items = [item(0, mav.MAV_CMD_NAV_TAKEOFF, params=(NAN, NAN, NAN, NAN), z=3.0),
+             item(1, mav.MAV_CMD_DO_CHANGE_SPEED, MISSION, params=(1.0, 4.0, -1.0, 0.0), z=NAN),
+             item(2, north=6.0, east=0.0, z=3.0, params=(0.0, 1.0, 0.0, NAN)),
+             item(3, mav.MAV_CMD_DO_CHANGE_SPEED, MISSION, params=(1.0, 2.0, -1.0, 0.0), z=NAN),
+             item(4, north=6.0, east=4.0, z=3.0, params=(0.0, 1.0, 0.0, NAN)),
+             item(5, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, MISSION, params=(NAN, NAN, NAN, NAN), z=0.0)]
+    assert upload(rig, gcs, items).type == mav.MAV_MISSION_ACCEPTED
+    assert rig.fw.set_param("RTL_RETURN_ALT", 3.0).accepted
+    rig.fw.arm()
+    assert rig.fw.start_mission()[0] is CommandResult.ACCEPTED
+    rig.run(60.0)
+    assert [m.seq for m in gcs.take("MISSION_ITEM_REACHED")] == [0, 1, 2, 3, 4, 5]
+    assert not rig.fw.state.armed  # returned and landed
