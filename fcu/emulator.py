@@ -213,13 +213,12 @@ class Emulator:
         fw = self.firmware
         last = fw.last
         kin = self.vehicle.kinematics()
-        position = fw.target_position
-        velocity = fw.target_velocity
+        reference = fw.reference
         return build_snapshot(
             kin, time_s=self._k * self._dt, u=last.u, setpoint=tuple(fw.setpoint),
             setpoint_time_s=fw.setpoint_t_s, mode=fw.mode, state=fw.state, law_value=int(fw.law),
             saturated=last.saturated, plant=fw.plant,
-            target_position=(kin.x_m, kin.y_m, kin.z_m) if position is None else position,
-            target_velocity=(0.0, 0.0, 0.0) if velocity is None else velocity,
-            target_active=position is not None,
+            target_position=(kin.x_m, kin.y_m, kin.z_m) if reference is None else reference[0],
+            target_velocity=(0.0, 0.0, 0.0) if reference is None else reference[1],
+            target_active=reference is not None,
             mission_current=fw.mission_current, mission_reached=fw.mission_reached)

@@ -119,7 +119,7 @@ from fcu.failure import (
     FailureDetector,
     FailureKind,
 )
-from fcu.guidance import GUIDANCE_PERIOD_S, Guidance, GuidanceLimits, Kinematics
+from fcu.guidance import GUIDANCE_PERIOD_S, Guidance, GuidanceLimits
 from fcu.laws import ControlLaw, Law, Measurement
 from fcu.mission import MissionItem
 from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
@@ -604,7 +604,7 @@ class Firmware:
         self.mode = mode
         self._event(severity, why or f"mode {mode.label}")
 
-    def _begin_mission(self, kin: Kinematics) -> None:
+    def _begin_mission(self, kin: QuadState) -> None:
         if self._runner is None:
             self._runner = MissionRunner(self._mission, self._nav, self.mission_current)
         self._runner.begin(kin, self.state is VehicleState.ARMED, self._ground_z_m)
@@ -893,32 +893,23 @@ class Firmware:
         w = IDLE_SPEED_FRACTION * self.airframe.omega_max_radps
         return Actuation((0.0, 0.0, 0.0, 0.0), (w, w, w, w), False)
 
-    def _read_kinematics(self) -> Kinematics | None:
-        """The vehicle's position, velocity and heading now (None before the first tick or
-        on a plant without the outer loop)."""
+    def _read_kinematics(self) -> QuadState | None:
+        """The vehicle's state now, paper frame (None before the first tick or on a plant
+        without the outer loop)."""
         source = self._kinematics
         if source is None or not self.profile.outer_loop:
             return None
-        q = source()
-        return Kinematics(q.x_m, q.y_m, q.z_m, q.vx_mps, q.vy_mps, q.vz_mps, q.yaw_rad)
+        return source()
 
     @property
-    def target_position(self) -> tuple[float, float, float] | None:
-        """The outer loop's position reference (m, paper frame) while it flies the vehicle, else None."""
+    def reference(self) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
+        """The outer loop's position (m) and velocity (m/s) references, paper frame, while it
+        flies the vehicle; else None."""
         g = self._guidance
         if g is None or not self._guided:
             return None
-        x, y, z = g.p_ref
-        return (x, y, z)
-
-    @property
-    def target_velocity(self) -> tuple[float, float, float] | None:
-        """The outer loop's velocity reference (m/s) while it flies the vehicle, else None."""
-        g = self._guidance
-        if g is None or not self._guided:
-            return None
-        vx, vy, vz = g.v_ref
-        return (vx, vy, vz)
+        (x, y, z), (vx, vy, vz) = g.p_ref, g.v_ref
+        return (x, y, z), (vx, vy, vz)
 
     def _set(self, sp: Sequence[float]) -> None:
         """Stage a setpoint change; it takes effect at the next tick (and is stamped then)."""
@@ -1019,7 +1010,7 @@ class Firmware:
         sp[0], sp[1], sp[2], sp[3] = roll, pitch, yaw, z_ref if z_sp is None else z_sp
         self._set(sp)
 
-    def _takeoff_step(self, kin: Kinematics, sp: Sequence[float], dtg: float) -> tuple[Target, float]:
+    def _takeoff_step(self, kin: QuadState, sp: Sequence[float], dtg: float) -> tuple[Target, float]:
         """AUTO.TAKEOFF: hold the take-off point, ramp z at ``MPC_TKO_SPEED``; then HOLD at the
         take-off altitude once within :data:`TAKEOFF_DONE_FRACTION` of the climb."""
         if self._takeoff_xy is None:
@@ -1047,7 +1038,7 @@ class Firmware:
             return Target(x_m=x, y_m=y), (x, y)
         return target, None
 
-    def _mission_step(self, kin: Kinematics, sp: Sequence[float], dtg: float
+    def _mission_step(self, kin: QuadState, sp: Sequence[float], dtg: float
                       ) -> tuple[Target, tuple[float, float] | None, float | None]:
         runner = self._runner
         assert runner is not None
@@ -1082,7 +1073,7 @@ class Firmware:
             return 0.0
         return (v - math.copysign(dz, v)) / (1.0 - dz)
 
-    def _stick_target(self, kin: Kinematics) -> Target:
+    def _stick_target(self, kin: QuadState) -> Target:
         """POSCTL/ALTCTL sticks → velocity target (forward/right at ``MPC_VEL_MANUAL``), climb
         rate (``MPC_Z_VEL_MAX_UP``/``_DN``) and yaw rate (``MPC_MAN_Y_MAX``); centred: hold."""
         s = self._sticks if self._sticks_fresh(self.t_s) else None

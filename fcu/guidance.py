@@ -28,7 +28,8 @@ Two stages, each run every :data:`GUIDANCE_PERIOD_S` of simulated time:
    current heading with the vertical thrust cancelling gravity (eq 36 solved at ż̈ = 0): ``θ = atan(a_f / g)``,
    ``φ = atan(−a_l cos θ / g)`` for ``a_f``, ``a_l`` along the heading and to its left.
 
-Yaw: a target heading is approached at ``MPC_YAWRAUTO_MAX``, a yaw rate integrated,
+The vehicle's state is read as :class:`plant.state.QuadState` (position, velocity and
+heading, paper frame). Yaw: a target heading is approached at ``MPC_YAWRAUTO_MAX``, a yaw rate integrated,
 and neither holds the heading; the yaw setpoint is kept continuous (no wrap).
 """
 
@@ -39,6 +40,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from fcu.setpoints import Target
+from plant.state import QuadState
 
 #: The outer loop runs at this period of simulated time (s): PX4 runs its position
 #: controller at 50–100 Hz, well below the attitude loop.
@@ -178,19 +180,6 @@ def jerk_limited_acceleration(dv: tuple[float, float], a: tuple[float, float], a
     return ax, ay
 
 
-@dataclass(frozen=True, slots=True)
-class Kinematics:
-    """The vehicle's position and velocity (paper frame, m and m/s) and heading (rad)."""
-
-    x_m: float
-    y_m: float
-    z_m: float
-    vx_mps: float
-    vy_mps: float
-    vz_mps: float
-    yaw_rad: float
-
-
 class Guidance:
     """The outer loop's state: references, velocity integral, yaw setpoint (module docstring).
 
@@ -212,7 +201,7 @@ class Guidance:
         self.cruise_mps: float | None = None
         self.active = False
 
-    def reset(self, kin: Kinematics, yaw_sp: float) -> None:
+    def reset(self, kin: QuadState, yaw_sp: float) -> None:
         """Start from the vehicle's state: the references at its position and velocity (so a
         moving vehicle brakes from its speed), no integral, yaw setpoint ``yaw_sp``."""
         self.p_ref = [kin.x_m, kin.y_m, kin.z_m]
@@ -222,7 +211,7 @@ class Guidance:
         self.yaw_sp = yaw_sp
         self.active = True
 
-    def hold_on_ground(self, kin: Kinematics, ground_z_m: float) -> None:
+    def hold_on_ground(self, kin: QuadState, ground_z_m: float) -> None:
         """On the ground: the horizontal reference stays with the vehicle (nothing to fly
         against the ground contact) and the height reference not below ``ground_z_m`` (m)."""
         p, v = self.p_ref, self.v_ref
@@ -233,7 +222,7 @@ class Guidance:
             p[2] = ground_z_m
             v[2] = max(v[2], 0.0)
 
-    def update(self, target: Target, kin: Kinematics, dt: float, *, horizontal: bool = True
+    def update(self, target: Target, kin: QuadState, dt: float, *, horizontal: bool = True
                ) -> tuple[float, float, float, float]:
         """One outer-loop period ``dt`` (s): the setpoint ``(roll, pitch, yaw, z)`` (rad, m up).
 
@@ -248,7 +237,7 @@ class Guidance:
         z_sp = self._vertical(target, kin, dt, lim)
         return roll, pitch, self._yaw(target, kin, dt, lim), z_sp
 
-    def _horizontal(self, target: Target, kin: Kinematics, dt: float, lim: GuidanceLimits
+    def _horizontal(self, target: Target, kin: QuadState, dt: float, lim: GuidanceLimits
                     ) -> tuple[float, float]:
         p, v = self.p_ref, self.v_ref
         limit = lim.xy_vel_max_mps if self.cruise_mps is None else min(self.cruise_mps, lim.xy_vel_max_mps)
@@ -294,7 +283,7 @@ class Guidance:
             self._integral[1] += vsy * dt
         return tilt_for_acceleration(ax, ay, kin.yaw_rad, lim.g_mps2)
 
-    def _vertical(self, target: Target, kin: Kinematics, dt: float, lim: GuidanceLimits) -> float:
+    def _vertical(self, target: Target, kin: QuadState, dt: float, lim: GuidanceLimits) -> float:
         p, v = self.p_ref, self.v_ref
         if target.z_m is not None:
             e = target.z_m - p[2]
@@ -315,7 +304,7 @@ class Guidance:
             p[2] = kin.z_m + math.copysign(LEASH_M, lead)
         return p[2]
 
-    def _yaw(self, target: Target, kin: Kinematics, dt: float, lim: GuidanceLimits) -> float:
+    def _yaw(self, target: Target, kin: QuadState, dt: float, lim: GuidanceLimits) -> float:
         if target.yaw_rad is not None:
             goal = nearest_angle(target.yaw_rad, self.yaw_sp)
             self.yaw_sp = slew(self.yaw_sp, goal, lim.yaw_rate_max_radps * dt)

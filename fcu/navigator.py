@@ -29,9 +29,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum
 
-from fcu.guidance import Kinematics
 from fcu.mission import MissionItem, NavCommand
 from fcu.setpoints import Target
+from plant.state import QuadState
 
 
 class NavAction(Enum):
@@ -94,7 +94,7 @@ class NavSettings:
 STOPPED_MPS = 0.5
 
 
-def horizontal_distance(kin: Kinematics, x_m: float, y_m: float) -> float:
+def horizontal_distance(kin: QuadState, x_m: float, y_m: float) -> float:
     """Horizontal distance (m) from the vehicle to ``(x_m, y_m)``."""
     return math.hypot(x_m - kin.x_m, y_m - kin.y_m)
 
@@ -104,7 +104,7 @@ class ReturnPlan:
 
     Parameters
     ----------
-    kin : Kinematics
+    kin : QuadState
         The vehicle when the return starts.
     settings : NavSettings
         Heights, speed and acceptance.
@@ -112,14 +112,14 @@ class ReturnPlan:
         The ground height at home, m up.
     """
 
-    def __init__(self, kin: Kinematics, settings: NavSettings, home_z_m: float = 0.0) -> None:
+    def __init__(self, kin: QuadState, settings: NavSettings, home_z_m: float = 0.0) -> None:
         self.settings = settings
         self._home_z = home_z_m
         self._alt = max(kin.z_m, home_z_m + settings.rtl_return_alt_m)
         self._start = (kin.x_m, kin.y_m)
         self.phase = "climb"
 
-    def step(self, kin: Kinematics) -> NavStep:
+    def step(self, kin: QuadState) -> NavStep:
         """The target of the current phase, moving to the next once it is reached."""
         s = self.settings
         if self.phase == "climb":
@@ -172,7 +172,7 @@ class MissionRunner:
         self._takeoff_z: float | None = None
         self._anchor: tuple[float, float, float] | None = None  # where an item without a position started
 
-    def begin(self, kin: Kinematics, on_ground: bool, ground_z_m: float) -> None:
+    def begin(self, kin: QuadState, on_ground: bool, ground_z_m: float) -> None:
         """Start (or restart) at :attr:`current`: from the ground an implicit take-off
         first, unless the item is a take-off."""
         self._hold_until = None
@@ -191,7 +191,7 @@ class MissionRunner:
         self._hold_until = None
         self._anchor = None
 
-    def step(self, kin: Kinematics, t_s: float) -> NavStep:
+    def step(self, kin: QuadState, t_s: float) -> NavStep:
         """The target for this step; advances through the items as they are reached."""
         s = self.settings
         if self._takeoff_z is not None:

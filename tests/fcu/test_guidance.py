@@ -13,7 +13,6 @@ from fcu.guidance import (
     APPROACH_GAIN_PER_S,
     Guidance,
     GuidanceLimits,
-    Kinematics,
     approach_speed,
     nearest_angle,
     slew,
@@ -22,6 +21,7 @@ from fcu.guidance import (
 from fcu.setpoints import Target
 from plant.airframe import load_airframe
 from plant.quadcopter import rigid_body_dynamics
+from plant.state import QuadState
 
 
 @given(st.floats(0.0, 500.0), st.floats(0.1, 20.0), st.floats(0.5, 15.0))
@@ -37,12 +37,13 @@ def test_approach_speed_is_within_the_limit_and_stops_without_overshoot(d: float
 
 def test_a_reference_slewed_at_the_limit_arrives_without_overshoot() -> None:
     g = Guidance(GuidanceLimits())
-    kin = Kinematics(0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 0.0)
+    kin = QuadState(z_m=5.0)
     g.reset(kin, 0.0)
     dt = 0.01
     peak = 0.0
     for _ in range(3000):
-        kin = Kinematics(g.p_ref[0], g.p_ref[1], g.p_ref[2], g.v_ref[0], g.v_ref[1], g.v_ref[2], 0.0)
+        kin = QuadState(x_m=g.p_ref[0], y_m=g.p_ref[1], z_m=g.p_ref[2], vx_mps=g.v_ref[0], vy_mps=g.v_ref[1],
+                         vz_mps=g.v_ref[2])
         g.update(Target(x_m=30.0, y_m=0.0, z_m=10.0), kin, dt)
         peak = max(peak, g.p_ref[0])
         assert math.hypot(g.v_ref[0], g.v_ref[1]) <= GuidanceLimits().xy_vel_max_mps + 1e-9
@@ -55,10 +56,10 @@ def test_braking_from_speed_takes_px4s_distance() -> None:
     """v²/(2a) + v a/(2 j): the deceleration ramps up at the jerk limit, then holds at a."""
     lim = GuidanceLimits(acc_hor_mps2=3.0, jerk_mps3=8.0)
     g = Guidance(lim)
-    g.reset(Kinematics(0.0, 0.0, 5.0, 6.0, 0.0, 0.0, 0.0), 0.0)
+    g.reset(QuadState(z_m=5.0, vx_mps=6.0), 0.0)
     dt = 0.001
     for _ in range(5000):
-        g.update(Target(), Kinematics(g.p_ref[0], 0.0, 5.0, g.v_ref[0], 0.0, 0.0, 0.0), dt)
+        g.update(Target(), QuadState(x_m=g.p_ref[0], z_m=5.0, vx_mps=g.v_ref[0]), dt)
     assert g.v_ref[0] == pytest.approx(0.0, abs=1e-9)
     assert g.p_ref[0] == pytest.approx(6.0**2 / (2 * 3.0) + 6.0 * 3.0 / (2 * 8.0), abs=0.1)
 
