@@ -246,6 +246,11 @@ class Guidance:
             dist = math.hypot(ex, ey)
             speed = approach_speed(dist, limit, lim.acc_hor_mps2)
             vdx, vdy = (ex / dist * speed, ey / dist * speed) if dist > 1e-9 else (0.0, 0.0)
+            if target.vx_mps is not None and target.vy_mps is not None:  # feed-forward of a moving point
+                vdx, vdy = vdx + target.vx_mps, vdy + target.vy_mps
+                speed = math.hypot(vdx, vdy)
+                if speed > limit:
+                    vdx, vdy = vdx * limit / speed, vdy * limit / speed
         elif target.vx_mps is not None and target.vy_mps is not None:
             vdx, vdy = target.vx_mps, target.vy_mps
             speed = math.hypot(vdx, vdy)
@@ -291,6 +296,8 @@ class Guidance:
             speed = approach_speed(abs(e), lim.z_vel_up_mps if up else lim.z_vel_dn_mps,
                                    lim.acc_up_mps2 if up else lim.acc_dn_mps2)
             vd = speed if up else -speed
+            if target.vz_mps is not None:  # feed-forward
+                vd = min(max(vd + target.vz_mps, -lim.z_vel_dn_mps), lim.z_vel_up_mps)
         elif target.vz_mps is not None:
             vd = min(max(target.vz_mps, -lim.z_vel_dn_mps), lim.z_vel_up_mps)
         else:

@@ -83,3 +83,17 @@ def test_the_tilt_gives_that_acceleration_on_the_plant(yaw: float, ax: float, ay
     deriv = rigid_body_dynamics(0.0, x, np.array([u1, 0.0, 0.0, 0.0]), af)
     assert deriv[3] == pytest.approx(ax, abs=1e-9) and deriv[4] == pytest.approx(ay, abs=1e-9)
     assert deriv[5] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_velocity_with_a_position_is_its_feed_forward() -> None:
+    """A point moving at 2 m/s (position and velocity both given) is followed at its speed."""
+    g = Guidance(GuidanceLimits())
+    g.reset(QuadState(z_m=5.0), 0.0)
+    dt = 0.01
+    for k in range(2000):
+        t = k * dt
+        kin = QuadState(x_m=g.p_ref[0], y_m=g.p_ref[1], z_m=g.p_ref[2], vx_mps=g.v_ref[0], vy_mps=g.v_ref[1],
+                        vz_mps=g.v_ref[2])
+        g.update(Target(x_m=2.0 * t, y_m=0.0, z_m=5.0, vx_mps=2.0, vy_mps=0.0), kin, dt)
+    assert g.v_ref[0] == pytest.approx(2.0, abs=1e-3)
+    assert g.p_ref[0] == pytest.approx(2.0 * 1999 * dt, abs=0.05)
