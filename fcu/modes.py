@@ -15,11 +15,13 @@ class FlightMode(Enum):
     STABILIZED = (7, 0)
     """Hold the current attitude and altitude setpoints (no position control)."""
     ALTCTL = (2, 0)
-    """Sticks: roll/pitch stick → tilt (up to ``MPC_MAN_TILT_MAX``), throttle → climb rate,
-    yaw stick → yaw rate; altitude held with the throttle centred. No stick input: hold."""
+    """Sticks (MANUAL_CONTROL, needed to enter it on the nonlinear plant): roll/pitch stick →
+    tilt (up to ``MPC_MAN_TILT_MAX``), throttle → climb rate, yaw stick → yaw rate; altitude
+    held with the throttle centred. The paper plants: hold the setpoints."""
     POSCTL = (3, 0)
-    """Sticks → horizontal velocity (up to ``MPC_VEL_MANUAL``), climb rate and yaw rate;
-    position held with the sticks centred (nonlinear plant)."""
+    """Sticks (MANUAL_CONTROL, needed to enter it) → horizontal velocity (up to
+    ``MPC_VEL_MANUAL``), climb rate and yaw rate; position held with the sticks centred
+    (nonlinear plant)."""
     OFFBOARD = (6, 0)
     """Setpoints from SET_ATTITUDE_TARGET (attitude or rates, thrust) and
     SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT (position, velocity, yaw)."""
@@ -28,9 +30,9 @@ class FlightMode(Enum):
     AUTO_LOITER = (4, 3)
     """HOLD: brake and hold position, yaw and altitude."""
     AUTO_MISSION = (4, 4)
-    """Fly the uploaded mission; HOLD at its end."""
+    """Fly the uploaded mission (nonlinear plant); hold at its last item."""
     AUTO_RTL = (4, 5)
-    """Return to launch: climb to ``RTL_RETURN_ALT``, fly home, land."""
+    """Return to launch: climb to ``RTL_RETURN_ALT``, fly home, land (nonlinear plant)."""
     AUTO_LAND = (4, 6)
     """Descend at ``MPC_LAND_SPEED`` holding position; disarm on touchdown."""
 

@@ -21,8 +21,8 @@ Row of tick k (simulated time ``t = k·dt``; :meth:`LoopRecorder.record`):
   outputs, :attr:`fcu.control.Actuation.u`);
 * ``saturated``: 1 if the mixer saturated at this tick;
 * ``mode``: PX4's ``vehicle_status.nav_state`` code of the flight mode
-  (:data:`MODE_CODES`: 1 ALTCTL, 4 AUTO.LOITER, 14 OFFBOARD, 15 STABILIZED, 17
-  AUTO.TAKEOFF, 18 AUTO.LAND; 255 for a mode without one);
+  (:data:`MODE_CODES`: 1 ALTCTL, 2 POSCTL, 3 AUTO.MISSION, 4 AUTO.LOITER, 5 AUTO.RTL,
+  14 OFFBOARD, 15 STABILIZED, 17 AUTO.TAKEOFF, 18 AUTO.LAND; 255 for a mode without one);
 * ``state``: the vehicle state (:data:`STATE_CODES`: 0 disarmed, 1 armed, 2 airborne,
   3 landing; 255 otherwise).
 
@@ -65,8 +65,9 @@ FCU_LOOP_MSG_ID = 0
 RING_LOG_ID = 0
 #: PX4's ``vehicle_status.nav_state`` of each flight mode.
 MODE_CODES: Mapping[FlightMode, int] = {
-    FlightMode.ALTCTL: 1, FlightMode.AUTO_LOITER: 4, FlightMode.OFFBOARD: 14,
-    FlightMode.STABILIZED: 15, FlightMode.AUTO_TAKEOFF: 17, FlightMode.AUTO_LAND: 18,
+    FlightMode.ALTCTL: 1, FlightMode.POSCTL: 2, FlightMode.AUTO_MISSION: 3, FlightMode.AUTO_LOITER: 4,
+    FlightMode.AUTO_RTL: 5, FlightMode.OFFBOARD: 14, FlightMode.STABILIZED: 15, FlightMode.AUTO_TAKEOFF: 17,
+    FlightMode.AUTO_LAND: 18,
 }
 #: The code of each vehicle state.
 STATE_CODES: Mapping[VehicleState, int] = {

@@ -185,3 +185,10 @@ def test_ring_length() -> None:
             ring_ticks(bad, 1000.0)
     with pytest.raises(ConfigError):
         LoopRecorder(_firmware(), 0)
+
+
+def test_every_flight_mode_has_px4s_nav_state_code() -> None:
+    """The log's mode column names every mode as PX4's vehicle_status.nav_state does."""
+    px4 = {"ALTCTL": 1, "POSCTL": 2, "AUTO_MISSION": 3, "AUTO_LOITER": 4, "AUTO_RTL": 5, "OFFBOARD": 14,
+           "STABILIZED": 15, "AUTO_TAKEOFF": 17, "AUTO_LAND": 18}
+    assert {m.name: c for m, c in MODE_CODES.items()} == px4 and set(MODE_CODES) == set(FlightMode)
