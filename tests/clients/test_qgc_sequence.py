@@ -4,8 +4,9 @@ QGC cannot run headless here, so a scripted peer sends what QGC sends, in QGC's 
 (``src/Vehicle/InitialConnectStateMachine.cc``: AUTOPILOT_VERSION, standard modes,
 component information, parameters, mission, then geofence and rally only if the
 capabilities announce them), then switches modes the way QGC does on PX4 (the SET_MODE
-message, no ACK; it watches the HEARTBEAT) and pings. Every answer is checked against
-what QGC needs of a PX4 vehicle. Everything runs against ``python -m fcu`` in real time.
+message, no ACK; it watches the HEARTBEAT) and pings; and a plan as QGC uploads,
+verifies and starts it. Every answer is checked against what QGC needs of a PX4 vehicle.
+Everything runs against ``python -m fcu``, in real time (the plan's flight at 5×).
 """
 
 from __future__ import annotations
@@ -200,3 +201,70 @@ def test_qgc_initial_connect_then_mode_switch_and_ping(vehicle: EmulatorProcess,
     assert {(m.get_srcSystem(), m.get_srcComponent()) for m in qgc.received} == {(1, 1)}
     assert all(m.get_msgbuf()[0] == 0xFD for m in qgc.received)
     vehicle.assert_healthy()
+
+
+def _qgc_item(seq: int, command: int, frame: int, params: tuple[float, float, float, float],
+              lat_lon: tuple[float, float] | None, alt_m: float) -> Any:
+    """A MISSION_ITEM_INT as QGroundControl's plan manager sends it to PX4 (autocontinue 1,
+    current 0, GLOBAL_RELATIVE_ALT with integer degrees × 1e7, MISSION for DO and RTL items)."""
+    lat, lon = (0, 0) if lat_lon is None else (round(lat_lon[0] * 1e7), round(lat_lon[1] * 1e7))
+    return mav.MAVLink_mission_item_int_message(1, mav.MAV_COMP_ID_AUTOPILOT1, seq, frame, command, 0, 1,
+                                                *params, lat, lon, alt_m, mav.MAV_MISSION_TYPE_MISSION)
+
+
+def test_qgc_plan_upload_download_and_flight(emulator: StartEmulator) -> None:
+    """A plan as QGC uploads it (take-off, waypoint, speed change, return), read back item by
+    item as QGC verifies it, started with MISSION_START and flown to the landing at home."""
+    vehicle = emulator("nonlinear", 1, "--speedup", "5")
+    qgc = QgcPeer(vehicle)
+    try:
+        home = qgc.wait_type("HOME_POSITION", 10.0)
+        lat0, lon0 = home.latitude / 1e7, home.longitude / 1e7
+        north = (lat0 + 10.0 / 6378137.0 * 57.29577951308232, lon0)  # 10 m north of home
+        rel, mission = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_MISSION
+        nan = float("nan")
+        plan = [_qgc_item(0, mav.MAV_CMD_NAV_TAKEOFF, rel, (0.0, 0.0, 0.0, nan), (lat0, lon0), 5.0),
+                _qgc_item(1, mav.MAV_CMD_DO_CHANGE_SPEED, mission, (1.0, 3.0, -1.0, 0.0), None, 0.0),
+                _qgc_item(2, mav.MAV_CMD_NAV_WAYPOINT, rel, (0.0, 0.0, 0.0, nan), north, 5.0),
+                _qgc_item(3, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, mission, (0.0, 0.0, 0.0, 0.0), None, 0.0)]
+        qgc.conn.mav.param_set_send(1, mav.MAV_COMP_ID_AUTOPILOT1, b"RTL_RETURN_ALT", 5.0,
+                                    mav.MAV_PARAM_TYPE_REAL32)
+        qgc.wait_type("PARAM_VALUE", 3.0, lambda m: m.param_id == "RTL_RETURN_ALT" and m.param_value == 5.0)
+
+        # Upload: MISSION_COUNT, then each MISSION_REQUEST_INT answered, then MISSION_ACK.
+        qgc.conn.mav.mission_count_send(1, mav.MAV_COMP_ID_AUTOPILOT1, len(plan),
+                                        mav.MAV_MISSION_TYPE_MISSION)
+        for item in plan:
+            req = qgc.wait_type("MISSION_REQUEST_INT", 3.0)
+            assert (req.seq, req.target_system, req.target_component) == (item.seq, QGC_SYSID, QGC_COMPID)
+            qgc.conn.mav.send(item)
+        ack = qgc.wait_type("MISSION_ACK", 3.0)
+        assert (ack.type, ack.mission_type) == (mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_MISSION)
+
+        # Download, as QGC reads a vehicle's plan: every item comes back as sent.
+        qgc.conn.mav.mission_request_list_send(1, mav.MAV_COMP_ID_AUTOPILOT1, mav.MAV_MISSION_TYPE_MISSION)
+        assert qgc.wait_type("MISSION_COUNT", 3.0).count == len(plan)
+        for item in plan:
+            qgc.conn.mav.mission_request_int_send(1, mav.MAV_COMP_ID_AUTOPILOT1, item.seq,
+                                                  mav.MAV_MISSION_TYPE_MISSION)
+            back = qgc.wait_type("MISSION_ITEM_INT", 3.0, lambda m, s=item.seq: m.seq == s)
+            for name in ("frame", "command", "x", "y", "autocontinue"):
+                assert getattr(back, name) == getattr(item, name), (item.seq, name)
+            assert back.z == pytest.approx(item.z)
+            for name in ("param1", "param2", "param3", "param4"):
+                a, b = getattr(back, name), getattr(item, name)
+                assert (a != a and b != b) or a == pytest.approx(b), (item.seq, name)
+        qgc.conn.mav.mission_ack_send(1, mav.MAV_COMP_ID_AUTOPILOT1, mav.MAV_MISSION_ACCEPTED,
+                                      mav.MAV_MISSION_TYPE_MISSION)
+
+        # Fly it: arm, MISSION_START (QGC's "Start Mission" on PX4); every item reached in order.
+        assert qgc.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0).result == mav.MAV_RESULT_ACCEPTED
+        assert qgc.command_long(mav.MAV_CMD_MISSION_START, 0.0, 0.0).result == mav.MAV_RESULT_ACCEPTED
+        qgc.wait_type("HEARTBEAT", 30.0, lambda m: not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        reached = [m.seq for m in qgc.received if m.get_type() == "MISSION_ITEM_REACHED"]
+        assert reached == [0, 1, 2, 3], reached
+        position = qgc.wait_type("LOCAL_POSITION_NED", 3.0)
+        assert abs(position.x) < 1.0 and abs(position.y) < 1.0 and abs(position.z) < 0.1  # landed at home
+        vehicle.assert_healthy()
+    finally:
+        qgc.close()
