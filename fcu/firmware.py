@@ -60,7 +60,8 @@ Armed on the ground (the nonlinear plant), the rotors idle at :data:`IDLE_SPEED_
 of ``AF_OMEGA_MAX`` until a setpoint asks to climb; the laws start bumplessly then.
 
 GCS link loss: with no GCS heartbeat for ``COM_DL_LOSS_T`` (after one was seen), the
-``NAV_DLL_ACT`` action: 0 none, 1 HOLD, 2 RTL (LAND on the paper plants), 3 LAND.
+``NAV_DLL_ACT`` action: 0 none, 1 HOLD, 2 RTL (LAND on the paper plants and on the
+ground, as a return commanded on the ground is), 3 LAND.
 
 Failures (:mod:`fcu.failure`). While armed, every tick's law output must be finite and
 below :data:`fcu.failure.U_MAX` before it is handed out; every
@@ -567,6 +568,10 @@ class Firmware:
             return self._deny("land refused: not armed")
         if mode is FlightMode.AUTO_RTL and not self.state.armed:
             return self._deny("return refused: not armed")
+        if mode is FlightMode.AUTO_RTL and self.state is VehicleState.ARMED:
+            # On the ground there is nothing to return from: land (disarm), not climb away.
+            self._switch(FlightMode.AUTO_LAND, why="return on the ground: LAND")
+            return CommandResult.ACCEPTED, ""
         if mode is FlightMode.AUTO_MISSION and not self._mission:
             return self._deny("mission refused: no mission uploaded")
         if mode is FlightMode.OFFBOARD:
@@ -1154,8 +1159,8 @@ class Firmware:
     def _loss_action(self, action: int, what: str) -> bool:
         """Act on a link loss with PX4's action encoding (0 none, 1 HOLD, 2 RTL, 3 LAND);
         False if nothing was done. RTL on a plant without position control lands."""
-        if action == 2 and not self.profile.outer_loop:
-            action = 3
+        if action == 2 and (not self.profile.outer_loop or self.state is VehicleState.ARMED):
+            action = 3  # no position to return with, or on the ground: land
         mode = {1: FlightMode.AUTO_LOITER, 2: FlightMode.AUTO_RTL, 3: FlightMode.AUTO_LAND}.get(action)
         if mode is None or self.mode is mode:
             return False

@@ -316,3 +316,13 @@ def test_the_paper_plants_keep_their_attitude_and_altitude_scope() -> None:
     assert fw.set_mode(FlightMode.OFFBOARD)[0] is CommandResult.ACCEPTED
     _fly(emu, 2.0, lambda: fw.set_attitude_target(0.0, 0.0, 0.0, thrust=0.5))
     assert fw.setpoint[3] == 1.0 and _state(emu).z_m == pytest.approx(1.0, abs=0.1)
+
+
+def test_a_return_on_the_ground_lands_and_disarms_instead_of_climbing() -> None:
+    emu = _emulator()
+    fw = emu.firmware
+    fw.arm()
+    _fly(emu, 0.5)
+    assert fw.return_to_launch()[0] is CommandResult.ACCEPTED and fw.mode is FlightMode.AUTO_LAND
+    states = _fly(emu, 3.0)
+    assert fw.state is VehicleState.DISARMED and max(s.z_m for s in states) < 0.01
