@@ -1107,7 +1107,8 @@ class Firmware:
         return now_s - self._sticks_t_s <= self._rc_loss_s
 
     def _auto_setpoint(self, z: float, dt: float) -> None:
-        """The AUTO modes' setpoints (takeoff ramp, hold, land descent, touchdown)."""
+        """The AUTO modes' setpoints on the paper plants (take-off step, level HOLD, land descent,
+        touchdown): attitude and altitude only, no outer loop."""
         sp = list(self._pending or self.setpoint)
         if self.mode is FlightMode.AUTO_TAKEOFF and self.state.armed:
             sp[0] = sp[1] = 0.0
@@ -1122,15 +1123,7 @@ class Firmware:
             sp[0] = sp[1] = 0.0
         if self.mode is FlightMode.AUTO_LAND and self.state.armed:
             sp[0] = sp[1] = 0.0
-            sp[3] = sp[3] - self._land_speed_mps * dt
-            sp[3] = max(sp[3], self._ground_z_m - self.profile.land_floor_m)
-            if self._landed():
-                if self._touchdown_since is None:
-                    self._touchdown_since = self.t_s
-                elif self.t_s - self._touchdown_since >= TOUCHDOWN_TIME_S:
-                    self._disarm("landed: disarmed")
-            else:
-                self._touchdown_since = None
+            sp[3] = self._land_descent(sp[3], dt)
         self._set(sp)
 
     def _landed(self) -> bool:
