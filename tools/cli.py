@@ -11,13 +11,15 @@ way (one line, no usage text) parse with :class:`Parser`; the others keep
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import NoReturn
 
 from plant.errors import EmulatorError
 
-__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "fail", "run"]
+__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "fail", "run", "version"]
 
 #: Exit code of bad usage or input.
 EXIT_ERROR = 2
@@ -75,3 +77,41 @@ def run(prog: str, body: Callable[[], int], *,
         return body()
     except errors as exc:
         return fail(prog, exc)
+
+
+def check_output(path: Path, option: str) -> None:
+    """Raise :class:`UsageError` unless ``path`` can be written as a file, before any long work.
+
+    The parent folder must exist and be writable, and ``path`` must not be a folder (nor
+    an existing file that cannot be written). Nothing is created.
+
+    Parameters
+    ----------
+    path : Path
+        The output file.
+    option : str
+        The option that named it (``--json``), for the message.
+    """
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder, not a file")
+    if not parent.is_dir():
+        raise UsageError(f"{option} {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise UsageError(f"{option} {path}: not writable")
+
+
+def version(package: str = "fcu-emulator") -> str:
+    """The installed ``package``'s version, else the one ``pyproject.toml`` declares (a checkout)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        import tomllib
+
+        pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+        try:
+            return str(tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]["version"])
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            return "unknown"

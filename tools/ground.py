@@ -161,18 +161,62 @@ class Telemetry:
     statustext: list[str] = field(default_factory=list)
 
 
+#: The connection forms :func:`parse_url` accepts (named in its error message).
+URL_FORMS = ("udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT",
+             "udpin://HOST:PORT", "udpout://HOST:PORT", "udp://[HOST]:PORT", "tcp://HOST:PORT")
+
+
+def parse_url(text: str) -> str:
+    """The ``mavutil`` device string of a connection URL (pymavlink's or MAVSDK's form).
+
+    MAVSDK's ``udpin://``, ``udpout://`` and ``tcp://`` are pymavlink's ``udpin:``,
+    ``udpout:`` and ``tcp:``. MAVSDK's older ``udp://[HOST]:PORT`` listens (MAVSDK 2
+    names it ``udpin://``), and an empty host is every interface, as in MAVSDK:
+    ``udp://:14540`` is ``udpin:0.0.0.0:14540``.
+
+    Raises
+    ------
+    GroundError
+        Anything else, with one line naming the accepted forms (:data:`URL_FORMS`).
+
+    Examples
+    --------
+    >>> parse_url("udpin://127.0.0.1:14560"), parse_url("udp://:14540")
+    ('udpin:127.0.0.1:14560', 'udpin:0.0.0.0:14540')
+    >>> parse_url("udpout:127.0.0.1:14550")
+    'udpout:127.0.0.1:14550'
+    """
+    scheme, sep, rest = text.strip().partition("://")
+    if sep:
+        kind = {"udpin": "udpin", "udp": "udpin", "udpout": "udpout", "tcp": "tcp"}.get(scheme)
+    else:
+        scheme, sep, rest = text.strip().partition(":")
+        kind = scheme if sep and scheme in ("udpin", "udpout", "tcp") else None
+    host, colon, port_text = rest.rpartition(":")
+    if kind == "udpin" and scheme == "udp" and colon and not host:
+        host = "0.0.0.0"  # MAVSDK's udp://:PORT listens on every interface
+    if kind and host and ":" not in host and port_text.isdigit() and 1 <= int(port_text) <= 65535:
+        return f"{kind}:{host}:{int(port_text)}"
+    raise GroundError(f"--connect {text!r}: expected one of {', '.join(URL_FORMS)} (PORT 1..65535)")
+
+
 class GroundLink:
     """One ground-station connection to one vehicle.
 
     Parameters
     ----------
     url : str
-        ``mavutil`` device string (``udpin:127.0.0.1:14550``).
+        ``mavutil`` device string (``udpin:127.0.0.1:14540``; :func:`parse_url` accepts MAVSDK's forms too).
     on_sample : callable, optional
         Called with every message of the kinds in ``_SAMPLE_KINDS`` (recording).
+    target_system : int, optional
+        The vehicle's system id: only its heartbeat ends :meth:`wait_heartbeat` (default:
+        the first autopilot heard). Commands, parameters and setpoints go to it, and only
+        its messages are handled.
     """
 
-    def __init__(self, url: str, on_sample: Callable[[Any], None] | None = None) -> None:
+    def __init__(self, url: str, on_sample: Callable[[Any], None] | None = None, *,
+                 target_system: int | None = None) -> None:
         try:
             self.conn = mavutil.mavlink_connection(url, source_system=SOURCE_SYSTEM,
                                                    source_component=SOURCE_COMPONENT, autoreconnect=False)
@@ -190,7 +234,8 @@ class GroundLink:
         self.url = url
         self.t = Telemetry()
         self.on_sample = on_sample
-        self.target_system = 1
+        self._wanted_system = target_system
+        self.target_system = 1 if target_system is None else target_system
         self.target_component = 1
         self._last_hb_wall = 0.0
         self._acks: dict[int, int] = {}
@@ -341,12 +386,14 @@ class GroundLink:
                 self.conn.select(0.2)
                 continue
             for i, msg in enumerate(msgs):
-                if msg.get_type() == "HEARTBEAT" and msg.type != mav.MAV_TYPE_GCS:
+                if (msg.get_type() == "HEARTBEAT" and msg.type != mav.MAV_TYPE_GCS
+                        and self._wanted_system in (None, msg.get_srcSystem())):
                     self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
                     for rest in msgs[i:]:  # the vehicle's messages that came with its heartbeat
                         self._handle(rest)
                     return
-        raise GroundError(f"no heartbeat on {self.url} within {timeout_s:g} s")
+        whose = "" if self._wanted_system is None else f" from system {self._wanted_system}"
+        raise GroundError(f"no heartbeat{whose} on {self.url} within {timeout_s:g} s")
 
     def wait(self, predicate: Callable[[], bool], *, wall_timeout_s: float, what: str) -> None:
         """Pump until ``predicate()`` holds; :class:`GroundError` naming ``what`` on timeout."""

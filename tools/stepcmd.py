@@ -4,7 +4,13 @@
 
     stepcmd --axis roll|pitch|yaw|z [--amplitude A] [--law L] [--connect URL] [--duration S]
             [--spec paper|FILE] [--json FILE] [--csv FILE] [--plot FILE.png] [--junit FILE]
-            [--timeout S] [--all] [--spawn [EMULATOR ARGS...]]
+            [--timeout S] [--target-system N] [--all] [--quiet] [--version]
+            [--spawn [EMULATOR ARGS...]]
+
+``--connect`` defaults to ``udpin:127.0.0.1:14540``, the API port PX4 SITL and ``fcu``
+send to; MAVSDK's ``udpin://``, ``udpout://`` and ``udp://[HOST]:PORT`` are accepted
+(:func:`tools.ground.parse_url`). Every argument and output path is checked before
+connecting (exit 2). With ``--all`` the outputs are rewritten after each step.
 
 Works against this project's emulator and, as far as the protocol allows, any
 PX4-style autopilot. The sequence (progress on stderr):
@@ -84,6 +90,7 @@ from tools.ground import (
     GroundLink,
     custom_mode,
     mav,
+    parse_url,
 )
 from tools.logfetch import LoopRecord, NoLog, fetch_record
 
@@ -665,15 +672,40 @@ def _paper_style(results: Sequence[StepResult]) -> str:
 
 
 # ------------------------------------------------------------------------ main
+#: The URL ``stepcmd`` listens on without ``--connect`` (or ``--spawn``): the API port, where
+#: PX4 SITL (and ``fcu``) send to MAVSDK and scripts; 14550 is the ground station's.
+DEFAULT_CONNECT = "udpin:127.0.0.1:14540"
+
+
+def _system_id(text: str) -> int:
+    """``--target-system``: a MAVLink system id, 1..255."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 1 <= n <= 255:
+        raise argparse.ArgumentTypeError(f"must be 1..255, got {n}")
+    return n
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="stepcmd", description=__doc__.split("\n\n")[0])
+    p = cli.Parser(
+        prog="stepcmd", description=__doc__.split("\n\n")[0],
+        epilog="Everything after --spawn goes to the spawned fcu (e.g. --spawn --plant nonlinear "
+               "--speedup max); stepcmd then listens on a free loopback port the fcu sends to, "
+               "or on --connect's port if given.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {cli.version()}")
     p.add_argument("--axis", choices=AXES, help="axis to step (required unless --all)")
     p.add_argument("--amplitude", type=float,
                    help="step size: degrees for attitude (default 10), m for z (1)")
     p.add_argument("--law", help="switch FCU_LAW to this law first (pid|pd|lqr|plqr|pdlqr|pd2lqr); "
                                  "restored after")
-    p.add_argument("--connect", default="udpin:127.0.0.1:14550", metavar="URL",
-                   help="MAVLink connection (default udpin:127.0.0.1:14550)")
+    p.add_argument("--connect", metavar="URL",
+                   help=f"MAVLink connection (default {DEFAULT_CONNECT}, the API port): udpin:HOST:PORT, "
+                        "udpout:HOST:PORT, tcp:HOST:PORT, or MAVSDK's udpin://HOST:PORT, "
+                        "udpout://HOST:PORT, udp://[HOST]:PORT (listen; no HOST: every interface)")
+    p.add_argument("--target-system", type=_system_id, metavar="N",
+                   help="grade vehicle N (1..255; default: the first autopilot heard)")
     p.add_argument("--duration", type=float, default=3.0, metavar="S", help="recording after the step, s (3)")
     p.add_argument("--spec", default="paper",
                    help="paper, or a YAML of your own bands (the paper's spec schema)")
@@ -683,8 +715,29 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--junit", type=Path, metavar="FILE")
     p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="heartbeat wait, wall s (10)")
     p.add_argument("--all", action="store_true",
-                   help="every axis x law (switching FCU_LAW); paper-style tables")
+                   help="every axis x law (switching FCU_LAW); paper-style tables; --json/--csv/--junit "
+                        "rewritten after each step")
+    p.add_argument("--quiet", action="store_true",
+                   help="no per-step progress (k of N, elapsed, ETA) for --all")
+    p.add_argument("--spawn", nargs=argparse.REMAINDER, metavar="FCU ARGS",
+                   help="start an emulator (python -m fcu) for the run, with every argument that follows")
     return p
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    """Every argument checked before connecting or spawning (:class:`cli.UsageError`)."""
+    if not args.all and args.axis is None:
+        raise cli.UsageError("--axis is required (or --all)")
+    if args.amplitude is not None and not (math.isfinite(args.amplitude) and args.amplitude != 0.0):
+        raise cli.UsageError(f"--amplitude must be a finite non-zero number, got {args.amplitude!r}")
+    if not (math.isfinite(args.duration) and 0.1 <= args.duration <= 600):
+        raise cli.UsageError(f"--duration must be 0.1..600 s, got {args.duration!r}")
+    if not (math.isfinite(args.timeout) and 0.0 < args.timeout <= 3600):
+        raise cli.UsageError(f"--timeout must be over 0 and at most 3600 s, got {args.timeout!r}")
+    for option in ("json", "csv", "plot", "junit"):
+        path = getattr(args, option)
+        if path is not None:
+            cli.check_output(path, f"--{option}")
 
 
 def _free_port() -> int:
@@ -717,29 +770,72 @@ def stop_spawned(proc: subprocess.Popen[bytes]) -> str:
     return err
 
 
+def _replace_file(path: Path, write: Any) -> None:
+    """Call ``write(tmp)`` on a sibling temporary file, then move it over ``path`` (never half-written)."""
+    tmp = path.with_name(f".{path.name}.partial")
+    write(tmp)
+    tmp.replace(path)
+
+
+def write_results(results: Sequence[StepResult], args: argparse.Namespace) -> None:
+    """``--json``, ``--csv`` and ``--junit`` of the steps graded so far (each file replaced whole)."""
+    if not results:
+        return
+    if args.json:
+        graded = [a for a in AXES if any(r.axis == a for r in results)]
+        data: Any = results[0].to_json() if not args.all else {
+            a: {r.law: r.to_json() for r in results if r.axis == a} for a in graded}
+        text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+        _replace_file(args.json, lambda tmp: tmp.write_text(text))
+    if args.csv:
+        _replace_file(args.csv, lambda tmp: write_csv(results, tmp))
+    if args.junit:
+        _replace_file(args.junit, lambda tmp: write_junit(results, tmp))
+
+
+def _clock(seconds: float) -> str:
+    """``1m05s`` (or ``42s``)."""
+    m, sec = divmod(round(seconds), 60)
+    return f"{m}m{sec:02d}s" if m else f"{sec}s"
+
+
+def step_progress(k: int, n: int, what: str, passed: bool, elapsed_s: float) -> str:
+    """The ``--all`` line after step ``k`` of ``n``: the count, the verdict, elapsed and ETA.
+
+    The ETA assumes the remaining steps take the mean of those done.
+
+    Examples
+    --------
+    >>> step_progress(6, 24, "roll PID", True, 60.0)
+    'step 6 of 24 (roll PID): PASS; elapsed 1m00s, ETA 3m00s'
+    """
+    eta = elapsed_s / k * (n - k)
+    verdict = "PASS" if passed else "FAIL"
+    return f"step {k} of {n} ({what}): {verdict}; elapsed {_clock(elapsed_s)}, ETA {_clock(eta)}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (0 pass, 1 spec failed, 2 error)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     spawn_args: list[str] | None = None
-    if "--spawn" in argv:
+    if "--spawn" in argv:  # everything after it is the emulator's, even --help
         i = argv.index("--spawn")
         argv, spawn_args = argv[:i], argv[i + 1:]
-    args = _parser().parse_args(argv)
-    if not args.all and args.axis is None:
-        return cli.fail("stepcmd", cli.UsageError("--axis is required (or --all)"))
     proc: subprocess.Popen[bytes] | None = None
     link: GroundLink | None = None
     try:
+        args = _parser().parse_args(argv)
+        _check_args(args)
         spec = load_spec(args.spec)
-        if not (math.isfinite(args.duration) and 0.1 <= args.duration <= 600):
-            raise EmulatorError(f"--duration must be 0.1..600 s, got {args.duration!r}")
         laws = [Law.parse(args.law)] if args.law else []
-        connect = args.connect if "--connect" in argv else None
+        connect = parse_url(args.connect) if args.connect is not None else None
+        if connect is not None and connect.startswith("udpin:0.0.0.0:"):
+            _progress(f"listening on every interface ({connect}): any host can reach this run")
         if spawn_args is not None:
             proc, url = _spawn(spawn_args, connect)
         else:
-            url = args.connect
-        link = GroundLink(url)
+            url = connect or DEFAULT_CONNECT
+        link = GroundLink(url, target_system=args.target_system)
         _progress(f"waiting for a heartbeat on {url}")
         spawned = proc
 
@@ -762,11 +858,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             plan: list[tuple[str, Law | None]] = [(axis, law) for axis in AXES for law in pt.PAPER_ORDER]
         else:
             plan = [(args.axis, laws[0] if laws else original_law)]
+        started = time.monotonic()
         try:
             session.prepare(plan[0][0])
             session.offboard()
             current = original_law
-            for axis, law in plan:
+            for k, (axis, law) in enumerate(plan, 1):
                 if law is not None and law is not current:
                     session.set_param("FCU_LAW", int(law))
                     current = law
@@ -776,20 +873,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                 results.append(session.step(axis, amplitude, args.duration, label, spec))
                 if not args.all:
                     print_result(results[-1])
+                else:
+                    write_results(results, args)  # an interrupted run keeps what it graded
+                    if not args.quiet:
+                        _progress(step_progress(k, len(plan), f"{axis} {label}", results[-1].passed,
+                                                time.monotonic() - started))
         finally:
             session.close()
         if args.all:
             table = _paper_style(results)
             print(table)
             print(f"{sum(r.passed for r in results)} of {len(results)} steps passed the spec")
-        if args.json:
-            data: Any = results[0].to_json() if not args.all else {
-                a: {r.law: r.to_json() for r in results if r.axis == a} for a in AXES}
-            args.json.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
-        if args.csv:
-            write_csv(results, args.csv)
-        if args.junit:
-            write_junit(results, args.junit)
+        write_results(results, args)
         if args.plot:
             write_plot(results, args.plot, spec)
         return 0 if all(r.passed for r in results) else 1

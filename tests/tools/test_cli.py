@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import tomllib
+from pathlib import Path
+
 import pytest
 
 from plant.errors import ConfigError, SimulationError
@@ -38,3 +42,27 @@ def test_parser_usage_errors_raise_instead_of_exiting() -> None:
     with pytest.raises(SystemExit) as info:  # --help still prints and exits 0
         p.parse_args(["--help"])
     assert info.value.code == 0
+
+
+def test_an_output_path_is_checked_before_any_work(tmp_path: Path) -> None:
+    cli.check_output(tmp_path / "r.json", "--json")  # a new file in a writable folder
+    with pytest.raises(cli.UsageError, match=r"^--json .*: folder .* does not exist$"):
+        cli.check_output(tmp_path / "nope" / "r.json", "--json")
+    with pytest.raises(cli.UsageError, match="is a folder"):
+        cli.check_output(tmp_path, "--csv")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if not os.access(locked, os.W_OK):  # root writes anywhere
+            with pytest.raises(cli.UsageError, match="not writable"):
+                cli.check_output(locked / "r.xml", "--junit")
+    finally:
+        locked.chmod(0o700)
+    assert not (tmp_path / "r.json").exists()  # nothing created
+
+
+def test_version_is_the_package_s_or_pyproject_s() -> None:
+    declared = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())
+    assert cli.version() == declared["project"]["version"]
+    assert cli.version("no-such-package-here") == declared["project"]["version"]

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 import pytest
 
 from mavlink_bridge.codec import mav, parse_datagram
-from tools.ground import PUMP_SLICE_S, GroundError, GroundLink
+from tools.ground import PUMP_SLICE_S, GroundError, GroundLink, parse_url
 
 
 class _Flood:
@@ -144,4 +144,62 @@ def test_the_ground_link_frames_like_pymavlink_with_its_own_ids() -> None:
             assert not truncated and (got.get_srcSystem(), got.get_srcComponent()) == (255, 190)
     finally:
         link.conn = real
+        link.close()
+
+
+@pytest.mark.parametrize(("url", "device"), [
+    ("udpin:127.0.0.1:14540", "udpin:127.0.0.1:14540"),
+    ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14550"),
+    ("udpin://127.0.0.1:14560", "udpin:127.0.0.1:14560"),  # MAVSDK 2
+    ("udpout://10.0.0.2:14550", "udpout:10.0.0.2:14550"),
+    ("udp://:14540", "udpin:0.0.0.0:14540"),  # MAVSDK 1: listen, on every interface
+    ("udp://127.0.0.1:14540", "udpin:127.0.0.1:14540"),
+    ("tcp://localhost:5760", "tcp:localhost:5760"),
+])
+def test_pymavlink_and_mavsdk_urls_become_device_strings(url: str, device: str) -> None:
+    assert parse_url(url) == device
+
+
+@pytest.mark.parametrize("url", ["foo:bar", "udpin:127.0.0.1:x", "udpin:127.0.0.1", "udpin:127.0.0.1:0",
+                                 "udpin:127.0.0.1:70000", "serial:/dev/ttyS0", "udpin://:14540", "udp://"])
+def test_a_malformed_url_names_the_accepted_forms(url: str) -> None:
+    with pytest.raises(GroundError, match=r"expected one of udpin:HOST:PORT, .*udp://\[HOST\]:PORT") as info:
+        parse_url(url)
+    assert "loopback" not in str(info.value) and "\n" not in str(info.value)
+
+
+def _heartbeat_from(system: int) -> bytes:
+    return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, 0, 0, 0, 3).pack(
+        mav.MAVLink(None, system, 1))
+
+
+def test_target_system_waits_for_that_vehicle_and_ignores_the_others() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    link = GroundLink(f"udpin:127.0.0.1:{port}", target_system=2)
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as vehicle:
+            vehicle.sendto(_heartbeat_from(1), ("127.0.0.1", port))
+            with pytest.raises(GroundError, match="no heartbeat from system 2"):
+                link.wait_heartbeat(0.5)
+            vehicle.sendto(_heartbeat_from(1), ("127.0.0.1", port))
+            vehicle.sendto(_heartbeat_from(2), ("127.0.0.1", port))
+            link.wait_heartbeat(2.0)
+        assert link.target_system == 2
+    finally:
+        link.close()
+
+
+def test_without_target_system_the_first_autopilot_heard_is_the_target() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    link = GroundLink(f"udpin:127.0.0.1:{port}")
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as vehicle:
+            vehicle.sendto(_heartbeat_from(3), ("127.0.0.1", port))
+            link.wait_heartbeat(2.0)
+        assert link.target_system == 3
+    finally:
         link.close()

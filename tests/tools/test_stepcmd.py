@@ -9,9 +9,10 @@ import socket
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 from xml.etree import ElementTree as ET
 
+import numpy as np
 import pytest
 import yaml
 
@@ -20,6 +21,7 @@ from fcu.laws import Law
 from plant.axes import Axis
 from tools import paper_tables as pt
 from tools import stepcmd
+from tools.ground import LinkStats
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -161,3 +163,126 @@ def test_the_step_instant_is_the_vehicles_mark_else_the_first_echo() -> None:
     marks = [(0.95, 0.5), (1.03, 0.5), (1.05, 1.027)]  # before the echo: the old setpoint's start
     assert stepcmd._step_time(echoes, 0.0, 0.1, marks) == 1.027
     assert stepcmd._step_time(echoes[:2], 0.0, 0.1, marks) is None
+
+
+def test_help_lists_spawn_and_says_what_follows_it_goes_to_fcu() -> None:
+    proc = _run("--help", timeout=30)
+    assert proc.returncode == 0
+    text = " ".join(proc.stdout.split())
+    assert "--spawn" in text and "Everything after --spawn goes to the spawned fcu" in text
+    for option in ("--target-system", "--version", "--quiet", "udpin:127.0.0.1:14540", "udp://[HOST]:PORT"):
+        assert option in text
+
+
+def test_version_is_the_package_s() -> None:
+    proc = _run("--version", timeout=30)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"stepcmd {stepcmd.cli.version()}"
+
+
+def test_what_follows_spawn_is_the_emulator_s_even_its_options() -> None:
+    argv = ["--axis", "roll", "--spawn", "--plant", "nonlinear", "--speedup", "max"]
+    args = stepcmd._parser().parse_args(argv)
+    assert args.spawn == ["--plant", "nonlinear", "--speedup", "max"] and args.axis == "roll"
+
+
+#: How stepcmd opened its links: (url, target_system) each.
+Opened = list[tuple[str, int | None]]
+
+
+class _NoVehicle:
+    """Stands in for :class:`tools.ground.GroundLink`: records how it was opened, hears nothing."""
+
+    opened: ClassVar[list[tuple[str, int | None]]] = []
+
+    def __init__(self, url: str, on_sample: Any = None, *, target_system: int | None = None) -> None:
+        self.opened.append((url, target_system))
+        self.stats = LinkStats()
+
+    def wait_heartbeat(self, timeout_s: float, abort: Any = None) -> None:
+        raise stepcmd.GroundError("no heartbeat (test)")
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.fixture
+def no_vehicle(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, int | None]]:
+    _NoVehicle.opened = []
+    monkeypatch.setattr(stepcmd, "GroundLink", _NoVehicle)
+    return _NoVehicle.opened
+
+
+@pytest.mark.parametrize(("connect", "url"), [
+    ([], "udpin:127.0.0.1:14540"),  # the API port, as PX4 SITL and MAVSDK
+    (["--connect", "udpin://127.0.0.1:14560"], "udpin:127.0.0.1:14560"),
+    (["--connect", "udp://:14541"], "udpin:0.0.0.0:14541"),  # MAVSDK: every interface
+    (["--connect", "udpout://127.0.0.1:14580"], "udpout:127.0.0.1:14580"),
+])
+def test_the_default_connection_is_the_api_port_and_mavsdk_urls_are_accepted(
+        no_vehicle: list[tuple[str, int | None]], connect: list[str], url: str) -> None:
+    assert stepcmd.main(["--axis", "roll", *connect]) == 2
+    assert no_vehicle == [(url, None)]
+
+
+def test_target_system_is_the_only_vehicle_heard(no_vehicle: list[tuple[str, int | None]]) -> None:
+    assert stepcmd.main(["--axis", "roll", "--target-system", "3"]) == 2
+    assert no_vehicle == [("udpin:127.0.0.1:14540", 3)]
+
+
+@pytest.mark.parametrize(("args", "match"), [
+    (["--amplitude", "nan"], "--amplitude must be a finite"),
+    (["--amplitude", "inf"], "--amplitude must be a finite"),
+    (["--duration", "-1"], "--duration"),
+    (["--timeout", "-1"], "--timeout"),
+    (["--timeout", "nan"], "--timeout"),
+    (["--connect", "foo:bar"], "expected one of udpin:HOST:PORT"),
+    (["--connect", "udpin:127.0.0.1:x"], "expected one of udpin:HOST:PORT"),
+    (["--target-system", "0"], "--target-system: must be 1..255"),
+    (["--target-system", "256"], "--target-system: must be 1..255"),
+    (["--json", "/nonexistent-dir/r.json"], "--json /nonexistent-dir/r.json: folder"),
+    (["--csv", "/tmp"], "--csv /tmp: is a folder"),
+    (["--plot", "/nonexistent-dir/r.png"], "--plot"),
+    (["--junit", "/nonexistent-dir/r.xml"], "--junit"),
+])
+def test_bad_arguments_are_one_line_before_connecting(no_vehicle: Opened, args: list[str], match: str,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    assert stepcmd.main(["--axis", "roll", *args, "--spawn", "--speedup", "max"]) == 2
+    err = capsys.readouterr().err
+    assert no_vehicle == [] and "spawning" not in err  # nothing opened, nothing started
+    assert err.count("\n") == 1 and err.startswith("stepcmd: error: ") and match in err
+    assert "invalid literal" not in err and "loopback" not in err
+
+
+def test_a_bad_spec_file_is_refused_before_connecting(no_vehicle: Opened, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bands.yaml"
+    bad.write_text("spec: {overshoot_max_pct: [\n")
+    assert stepcmd.main(["--axis", "roll", "--spec", str(bad)]) == 2
+    assert no_vehicle == [] and "not valid YAML" in capsys.readouterr().err
+
+
+def _result(axis: str, law: str) -> stepcmd.StepResult:
+    t = np.linspace(0.0, 1.0, 11)
+    y = 1.0 - np.exp(-10.0 * t)
+    spec = stepcmd.StepSpec.paper()
+    return stepcmd.grade(axis, law, 1.0, 0.0, 0.0, list(zip(t.tolist(), y.tolist(), strict=True)), 1.0, spec)
+
+
+def test_all_results_written_so_far_are_on_disk(tmp_path: Path) -> None:
+    args = stepcmd._parser().parse_args(["--all", "--json", str(tmp_path / "a.json"), "--csv",
+                                         str(tmp_path / "a.csv"), "--junit", str(tmp_path / "a.xml")])
+    done = [_result("roll", "PID")]
+    stepcmd.write_results(done, args)
+    assert json.loads((tmp_path / "a.json").read_text()) == {"roll": {"PID": done[0].to_json()}}
+    done.append(_result("pitch", "PD"))
+    stepcmd.write_results(done, args)
+    assert sorted(json.loads((tmp_path / "a.json").read_text())) == ["pitch", "roll"]
+    rows = (tmp_path / "a.csv").read_text().splitlines()[1:]
+    assert {row.split(",")[0] for row in rows} == {"roll", "pitch"}
+    assert ET.parse(tmp_path / "a.xml").getroot().get("tests") == "2"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "a.json", "a.xml"]  # no partial file left
+
+
+def test_progress_counts_steps_with_elapsed_and_eta() -> None:
+    assert stepcmd.step_progress(1, 24, "roll PID", False, 5.0) == \
+        "step 1 of 24 (roll PID): FAIL; elapsed 5s, ETA 1m55s"
