@@ -890,6 +890,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if all(r.passed for r in results) else 1
     except (cli.UsageError, EmulatorError, OSError, ValueError) as exc:
         return cli.fail("stepcmd", exc)
+    except KeyboardInterrupt:  # Ctrl-C: the vehicle was landed and restored by Session.close
+        _progress("interrupted" + (" (the steps graded so far are written)" if "--all" in argv else ""))
+        return 130
     finally:
         if link is not None:
             _progress(f"link: {link.stats.describe()}")

@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any, ClassVar
 from xml.etree import ElementTree as ET
@@ -150,6 +151,28 @@ def test_all_axes_and_laws_print_the_paper_layout(tmp_path: Path) -> None:
     data = json.loads(out.read_text())
     assert sorted(data) == sorted(["roll", "pitch", "yaw", "z"])
     assert all(sorted(row) == sorted(law.label for law in Law) for row in data.values())
+    assert "step 24 of 24 (" in proc.stderr and "ETA 0s" in proc.stderr  # progress per step
+
+
+def test_an_interrupted_all_keeps_the_steps_graded(tmp_path: Path) -> None:
+    out = tmp_path / "all.json"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "tools" / "stepcmd"), "--all", "--json", str(out),
+                             "--spawn", "--speedup", "max"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 200.0
+        while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert out.exists(), "no step graded"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    data = json.loads(out.read_text())
+    assert data["roll"] and all(r["axis"] == "roll" for r in data["roll"].values())
 
 
 def test_module_entry_point_parses() -> None:
