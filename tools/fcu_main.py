@@ -54,7 +54,7 @@ from mavlink_bridge.signing import (
 )
 from mavlink_bridge.transport import Link, UdpLink, is_loopback, parse_device
 from plant.errors import EmulatorError
-from tools.cli import fail
+from tools.cli import fail, version
 
 if TYPE_CHECKING:  # imported by build (see there)
     from fcu.emulator import Emulator
@@ -91,6 +91,7 @@ def _home(text: str) -> tuple[float, float, float]:
 def parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     p = argparse.ArgumentParser(prog="fcu", description="Emulated quadcopter autopilot (MAVLink 2 over UDP).")
+    p.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper")
     p.add_argument("--law", help="pid|pd|lqr|plqr|pdlqr|pd2lqr (default pd2lqr, or FCU_LAW of --params)")
     p.add_argument("--gains", help="gain set name or YAML (default: 'tuned' for the paper plant, the six "

@@ -326,6 +326,7 @@ def write_plots(results: Mapping[Axis, Mapping[Law, Cell]], directory: Path) -> 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="paper-tables", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {cli.version()}")
     p.add_argument("--gains", default="paper", help="shipped gain set name or gain-set YAML (default paper)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
     p.add_argument("--prefilter", action=argparse.BooleanOptionalAction, default=None,

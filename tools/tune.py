@@ -697,6 +697,7 @@ PROG = "fcu-tune"
 
 def _parser() -> argparse.ArgumentParser:
     p = cli.Parser(prog=PROG, description=(__doc__ or "").split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {cli.version()}")
     p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper",
                    help="paper transfer functions or the nonlinear quadcopter (default paper)")
     p.add_argument("--axis", choices=AXES, help="axis to tune")

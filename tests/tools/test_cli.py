@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -66,3 +68,17 @@ def test_version_is_the_package_s_or_pyproject_s() -> None:
     declared = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())
     assert cli.version() == declared["project"]["version"]
     assert cli.version("no-such-package-here") == declared["project"]["version"]
+
+
+TOOLS = [("fcu", "fcu"), ("tools.stepcmd", "stepcmd"), ("tools.tune", "fcu-tune"),
+         ("tools.paper_tables", "paper-tables")]
+
+
+@pytest.mark.parametrize(("module", "name"), TOOLS)
+def test_every_console_tool_says_its_version(module: str, name: str) -> None:
+    """``--version``: the tool's name and the package's version, exit 0, nothing run."""
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-m", module, "--version"], capture_output=True, text=True,
+                          timeout=60, check=False, cwd=root)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"{name} {cli.version()}"
