@@ -346,6 +346,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
         raise EmulatorError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
+    for path, option in ((args.json, "--json"), (args.markdown, "--markdown")):
+        if path is not None:  # before flying 24 loops: a typo must not cost the run
+            cli.check_output(path, option)
+    if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
+        raise cli.UsageError(f"--plot {args.plot}: is a file; --plot names the folder the PNGs go to")
     gains = load_gain_set(args.gains)
     if gains.plant != "paper":
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant; "

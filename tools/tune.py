@@ -811,6 +811,8 @@ def _main(argv: Sequence[str] | None) -> int:
         out.flush()
 
     args = _parser().parse_args(argv)
+    if args.out is not None:  # before minutes of tuning: a typo must not cost the run
+        cli.check_output(args.out, "--out")
     if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
         raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
     if args.starts < 1 or args.maxiter < 1:

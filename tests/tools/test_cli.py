@@ -82,3 +82,17 @@ def test_every_console_tool_says_its_version(module: str, name: str) -> None:
                           timeout=60, check=False, cwd=root)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"{name} {cli.version()}"
+
+
+@pytest.mark.parametrize(("module", "args"), [
+    ("tools.paper_tables", ["--json", "/nonexistent-dir/x.json"]),
+    ("tools.paper_tables", ["--markdown", "/nonexistent-dir/x.md"]),
+    ("tools.tune", ["--axis", "roll", "--law", "pd", "--out", "/nonexistent-dir/g.yaml"])])
+def test_an_output_path_that_cannot_be_written_is_refused_before_any_work(module: str,
+                                                                         args: list[str]) -> None:
+    """One line and exit 2 at once, not after the tables are flown or the tuner has run."""
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=60,
+                          check=False, cwd=root)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and "does not exist" in proc.stderr, proc.stderr
