@@ -10,21 +10,21 @@
 # Offline build: put wheels of every dependency (and setuptools, the build backend) in
 # docker/wheels/ (git-ignored; `.ci/podman_grade` fills it with the host's `pip download`); the
 # build then installs with `pip install --no-index --find-links` and needs no network at all.
-# EXTRAS=dev (default) installs what the README installs; `--build-arg EXTRAS=` gives a much smaller
-# image with only the run-time dependencies (no pytest, mypy, ruff, MAVProxy/OpenCV, MAVSDK).
+# EXTRAS=plot (default): the run-time dependencies and matplotlib for stepcmd's --plot (no pytest,
+# mypy, ruff, MAVProxy/OpenCV, MAVSDK); `--build-arg EXTRAS=` drops matplotlib too, and
+# `--build-arg EXTRAS=dev` installs what the README installs (the whole test suite's tools).
 ARG BASE=python:3.11-slim
 
 # --- build stage: the whole context (filtered by Dockerfile.dockerignore) lives only here ------------
 FROM ${BASE} AS build
-ARG EXTRAS=dev
+ARG EXTRAS=plot
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1 PYTHONDONTWRITEBYTECODE=1
 COPY . /src
 # A virtual environment, not the system site-packages: Debian's python3 is "externally managed"
 # (PEP 668) and refuses a system-wide pip install; the venv also copies cleanly to the final stage.
 #
-# `pip install /src[dev]` is the README's `pip install -e .[dev]` without `-e`: the same package,
-# the same extras (the test tools and MAVLink clients, so the image can run them too), but
-# built into a wheel and installed into site-packages. An editable install would leave the venv
+# `pip install /src[plot]` is the README's `pip install -e .[dev]` without `-e` and with only the
+# extras the image needs: the same package, built into a wheel and installed into site-packages. An editable install would leave the venv
 # pointing at /src, which does not exist in the final stage; the wheel also proves that the package
 # data (gain sets, airframe YAML) is declared and shipped, not picked up from a source checkout.
 # Stale build/ and *.egg-info from a developer's tree would leak into the wheel: drop them first.

@@ -29,7 +29,9 @@ def _pins() -> dict[str, Version]:
 
 def _requirements() -> list[Requirement]:
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    return [Requirement(r) for r in [*project["dependencies"], *project["optional-dependencies"]["dev"]]]
+    extras = project["optional-dependencies"]
+    extra_reqs = [r for reqs in extras.values() for r in reqs]
+    return [Requirement(r) for r in [*project["dependencies"], *extra_reqs]]
 
 
 def test_every_requirement_is_pinned_inside_its_range() -> None:
@@ -55,3 +57,10 @@ def test_ci_and_the_image_install_the_tested_versions_and_the_readme_does_not() 
     assert re.search(r"pip download [^\n]*\\\n\s*-c constraints\.txt", grade)  # the offline wheels match
     readme = (ROOT / "README.md").read_text()
     assert "pip install -e .[dev] && stepcmd" in readme  # the quick start stays unpinned
+
+
+def test_dev_is_every_other_extra() -> None:
+    """The README's ``.[dev]`` installs what each narrower extra does, nothing less and nothing else."""
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    others = {r for name, reqs in extras.items() if name != "dev" for r in reqs}
+    assert set(extras["dev"]) == others

@@ -19,7 +19,8 @@ from typing import NoReturn
 
 from plant.errors import EmulatorError
 
-__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "fail", "run", "version"]
+__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "fail", "require_module", "run",
+           "version"]
 
 #: Exit code of bad usage or input.
 EXIT_ERROR = 2
@@ -99,6 +100,26 @@ def check_output(path: Path, option: str) -> None:
         raise UsageError(f"{option} {path}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise UsageError(f"{option} {path}: not writable")
+
+
+def require_module(module: str, option: str, extra: str) -> None:
+    """Raise :class:`UsageError` naming the extra to install unless ``module`` can be imported
+    (an optional dependency, checked before any long work, without importing it).
+
+    Parameters
+    ----------
+    module : str
+        The module an option needs (``matplotlib``).
+    option : str
+        The option (``--plot``), for the message.
+    extra : str
+        The package extra that installs it (``plot``).
+    """
+    from importlib.util import find_spec
+
+    if find_spec(module) is None:
+        raise UsageError(f"{option} needs {module}, which is not installed: "
+                         f"pip install 'fcu-emulator[{extra}]'")
 
 
 def version(package: str = "fcu-emulator") -> str:

@@ -351,6 +351,8 @@ def _main(args: argparse.Namespace) -> int:
             cli.check_output(path, option)
     if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
         raise cli.UsageError(f"--plot {args.plot}: is a file; --plot names the folder the PNGs go to")
+    if args.plot is not None:
+        cli.require_module("matplotlib", "--plot", "plot")
     gains = load_gain_set(args.gains)
     if gains.plant != "paper":
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant; "

@@ -738,6 +738,8 @@ def _check_args(args: argparse.Namespace) -> None:
         path = getattr(args, option)
         if path is not None:
             cli.check_output(path, f"--{option}")
+    if args.plot is not None:
+        cli.require_module("matplotlib", "--plot", "plot")
 
 
 def _free_port() -> int:

@@ -96,3 +96,10 @@ def test_an_output_path_that_cannot_be_written_is_refused_before_any_work(module
                           check=False, cwd=root)
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and "does not exist" in proc.stderr, proc.stderr
+
+
+def test_an_optional_module_missing_names_the_extra_to_install() -> None:
+    cli.require_module("json", "--json", "none")  # present: nothing happens
+    with pytest.raises(cli.UsageError, match=r"--plot needs no_such_module_xyz, which is not installed: "
+                                             r"pip install 'fcu-emulator\[plot\]'"):
+        cli.require_module("no_such_module_xyz", "--plot", "plot")
