@@ -98,17 +98,37 @@ class Device:
         return f"{self.kind}:{self.host}:{self.port}"
 
 
+#: The link forms :func:`parse_device` takes: pymavlink's, then MAVSDK's.
+DEVICE_FORMS = ("udpin:HOST:PORT", "udpout:HOST:PORT", "udpin://HOST:PORT", "udpout://HOST:PORT",
+                "udp://[HOST]:PORT")
+
+
 def parse_device(text: str) -> Device:
-    """Parse ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``.
+    """Parse a UDP link: pymavlink's ``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` or MAVSDK's
+    ``udpin://HOST:PORT`` / ``udpout://HOST:PORT`` / ``udp://[HOST]:PORT``.
+
+    MAVSDK's older ``udp://`` listens (MAVSDK 2 calls it ``udpin://``), on every interface
+    when the host is empty (``udp://:14540`` is ``udpin:0.0.0.0:14540``).
 
     Examples
     --------
     >>> parse_device("udpout:127.0.0.1:14550")
     Device(kind='udpout', host='127.0.0.1', port=14550)
+    >>> parse_device("udpin://127.0.0.1:14560"), parse_device("udp://:14540")
+    (Device(kind='udpin', host='127.0.0.1', port=14560), Device(kind='udpin', host='0.0.0.0', port=14540))
     """
-    parts = text.strip().split(":")
+    forms = ", ".join(DEVICE_FORMS)
+    scheme, sep, rest = text.strip().partition("://")
+    if sep:
+        kind_text = {"udpin": "udpin", "udpout": "udpout", "udp": "udpin"}.get(scheme, "")
+        host, colon, port_text = rest.rpartition(":")
+        if scheme == "udp" and colon and not host:
+            host = "0.0.0.0"  # MAVSDK: no host, every interface
+        parts = [kind_text, host, port_text] if colon and ":" not in host else []
+    else:
+        parts = text.strip().split(":")
     if len(parts) != 3 or parts[0] not in ("udpin", "udpout") or not parts[1]:
-        raise ConfigError(f"device {text!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+        raise ConfigError(f"device {text!r}: expected one of {forms}")
     kind, host, port_text = parts
     try:
         port = int(port_text)

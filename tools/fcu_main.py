@@ -102,7 +102,8 @@ def parser() -> argparse.ArgumentParser:
                    help="simulated seconds per wall second, or max (lockstep); default 1")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--mavlink", action="append", metavar="URL",
-                   help=f"link (repeatable); default udpout:127.0.0.1:{GCS_PORT} and "
+                   help=f"link (repeatable): udpin:HOST:PORT or udpout:HOST:PORT (or MAVSDK's "
+                        f"udpin://, udpout://, udp://[HOST]:PORT); default udpout:127.0.0.1:{GCS_PORT} and "
                         f"udpout:127.0.0.1:{API_PORT}+N; 'none' for no MAVLink. Append ',signed' to "
                         f"refuse unsigned messages on it, ',unsigned' to accept them (default: signed "
                         f"when --signing-key is given)")

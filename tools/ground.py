@@ -37,7 +37,8 @@ from pymavlink import mavutil
 from mavlink_bridge.codec import FrameEncoder, StreamParser, mav, parse_datagram
 from mavlink_bridge.frames import quaternion_from_euler
 from mavlink_bridge.params import int32_to_wire, wire_to_int32
-from plant.errors import EmulatorError
+from mavlink_bridge.transport import DEVICE_FORMS, parse_device
+from plant.errors import ConfigError, EmulatorError
 
 #: PX4 (main, sub) of the modes the tools use.
 PX4_OFFBOARD = (6, 0)
@@ -162,17 +163,16 @@ class Telemetry:
 
 
 #: The connection forms :func:`parse_url` accepts (named in its error message).
-URL_FORMS = ("udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT",
-             "udpin://HOST:PORT", "udpout://HOST:PORT", "udp://[HOST]:PORT", "tcp://HOST:PORT")
+#: The connection forms :func:`parse_url` takes: the bridge's UDP forms, and TCP (pymavlink's and MAVSDK's).
+URL_FORMS = (*DEVICE_FORMS, "tcp:HOST:PORT", "tcp://HOST:PORT")
 
 
 def parse_url(text: str) -> str:
     """The ``mavutil`` device string of a connection URL (pymavlink's or MAVSDK's form).
 
-    MAVSDK's ``udpin://``, ``udpout://`` and ``tcp://`` are pymavlink's ``udpin:``,
-    ``udpout:`` and ``tcp:``. MAVSDK's older ``udp://[HOST]:PORT`` listens (MAVSDK 2
-    names it ``udpin://``), and an empty host is every interface, as in MAVSDK:
-    ``udp://:14540`` is ``udpin:0.0.0.0:14540``.
+    UDP links are read as the vehicle reads them (:func:`mavlink_bridge.transport.parse_device`:
+    MAVSDK's ``udpin://``, ``udpout://`` and ``udp://[HOST]:PORT``, which listens, on every
+    interface without a host); ``tcp:HOST:PORT`` and ``tcp://HOST:PORT`` are pymavlink's TCP.
 
     Raises
     ------
@@ -183,21 +183,24 @@ def parse_url(text: str) -> str:
     --------
     >>> parse_url("udpin://127.0.0.1:14560"), parse_url("udp://:14540")
     ('udpin:127.0.0.1:14560', 'udpin:0.0.0.0:14540')
-    >>> parse_url("udpout:127.0.0.1:14550")
-    'udpout:127.0.0.1:14550'
+    >>> parse_url("udpout:127.0.0.1:14550"), parse_url("tcp://127.0.0.1:5760")
+    ('udpout:127.0.0.1:14550', 'tcp:127.0.0.1:5760')
     """
-    scheme, sep, rest = text.strip().partition("://")
-    if sep:
-        kind = {"udpin": "udpin", "udp": "udpin", "udpout": "udpout", "tcp": "tcp"}.get(scheme)
-    else:
-        scheme, sep, rest = text.strip().partition(":")
-        kind = scheme if sep and scheme in ("udpin", "udpout", "tcp") else None
-    host, colon, port_text = rest.rpartition(":")
-    if kind == "udpin" and scheme == "udp" and colon and not host:
-        host = "0.0.0.0"  # MAVSDK's udp://:PORT listens on every interface
-    if kind and host and ":" not in host and port_text.isdigit() and 1 <= int(port_text) <= 65535:
-        return f"{kind}:{host}:{int(port_text)}"
-    raise GroundError(f"--connect {text!r}: expected one of {', '.join(URL_FORMS)} (PORT 1..65535)")
+    refused = GroundError(f"--connect {text!r}: expected one of {', '.join(URL_FORMS)} (PORT 1..65535)")
+    stripped = text.strip()
+    for prefix in ("tcp://", "tcp:"):
+        if stripped.startswith(prefix):
+            host, colon, port_text = stripped[len(prefix):].rpartition(":")
+            if host and colon and ":" not in host and port_text.isdigit() and 1 <= int(port_text) <= 65535:
+                return f"tcp:{host}:{int(port_text)}"
+            raise refused
+    try:
+        device = parse_device(stripped)
+    except ConfigError:
+        raise refused from None
+    if device.port == 0:
+        raise refused
+    return str(device)
 
 
 class GroundLink:

@@ -375,3 +375,16 @@ def test_mavsdk_which_cannot_sign_works_on_an_unsigned_loopback_link_of_a_signin
     run(scenario())
     assert emu.wait_log("armed", 5.0)
     emu.assert_healthy()
+
+
+def test_mavsdk_style_link_urls_are_taken_and_others_refused_with_the_forms() -> None:
+    """``udpin://`` and ``udpout://`` are pymavlink's forms; ``udp://:PORT`` listens on every
+    interface, so the non-loopback rule applies; anything else names the accepted forms."""
+    (port,) = free_udp_ports(1)
+    assert run_fcu("--mavlink", f"udpin://127.0.0.1:{port}").returncode == 0
+    assert run_fcu("--mavlink", f"udpout://127.0.0.1:{port}").returncode == 0
+    done = run_fcu("--mavlink", f"udp://:{port}")
+    assert done.returncode == 2 and f"udpin:0.0.0.0:{port}: not a loopback address" in done.stderr
+    done = run_fcu("--mavlink", "foo:bar")
+    assert done.returncode == 2 and "expected one of udpin:HOST:PORT" in done.stderr and "udp://" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr

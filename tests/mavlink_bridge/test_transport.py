@@ -23,10 +23,18 @@ def test_parse_device() -> None:
     assert parse_device("udpout:127.0.0.1:14550") == Device("udpout", "127.0.0.1", 14550)
     assert parse_device(" udpin:localhost:0 ") == Device("udpin", "localhost", 0)
     assert str(parse_device("udpin:127.0.0.1:14540")) == "udpin:127.0.0.1:14540"
+    # MAVSDK's forms: udpin://, udpout://, and udp:// (listen; no host: every interface)
+    assert parse_device("udpin://127.0.0.1:14560") == Device("udpin", "127.0.0.1", 14560)
+    assert parse_device("udpout://127.0.0.1:14550") == Device("udpout", "127.0.0.1", 14550)
+    assert parse_device("udp://:14540") == Device("udpin", "0.0.0.0", 14540)
+    assert parse_device("udp://127.0.0.1:14540") == Device("udpin", "127.0.0.1", 14540)
     for bad in ("udp:127.0.0.1:1", "udpout:127.0.0.1", "udpout::1", "udpout:127.0.0.1:x",
-                "udpout:127.0.0.1:70000", "udpout:127.0.0.1:0", "tcp:127.0.0.1:5760"):
-        with pytest.raises(ConfigError):
+                "udpout:127.0.0.1:70000", "udpout:127.0.0.1:0", "tcp:127.0.0.1:5760", "tcp://127.0.0.1:5760",
+                "serial:///dev/ttyUSB0", "udpin://127.0.0.1", "udpout://:14550"):
+        with pytest.raises(ConfigError, match="expected one of|out of range|not an integer"):
             parse_device(bad)
+    with pytest.raises(ConfigError, match=r"expected one of udpin:HOST:PORT, udpout:HOST:PORT, udpin://"):
+        parse_device("udpin://127.0.0.1")
 
 
 def test_loopback_only_by_default() -> None:
