@@ -19,8 +19,8 @@ from typing import NoReturn
 
 from plant.errors import EmulatorError
 
-__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "fail", "require_module", "run",
-           "version"]
+__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "clock", "fail", "progress_line",
+           "require_module", "run", "version"]
 
 #: Exit code of bad usage or input.
 EXIT_ERROR = 2
@@ -120,6 +120,27 @@ def require_module(module: str, option: str, extra: str) -> None:
     if find_spec(module) is None:
         raise UsageError(f"{option} needs {module}, which is not installed: "
                          f"pip install 'fcu-emulator[{extra}]'")
+
+
+def clock(seconds: float) -> str:
+    """A duration as ``1m05s`` (or ``42s``), rounded to the second.
+
+    >>> clock(65.2), clock(42.0)
+    ('1m05s', '42s')
+    """
+    m, sec = divmod(round(seconds), 60)
+    return f"{m}m{sec:02d}s" if m else f"{sec}s"
+
+
+def progress_line(noun: str, k: int, n: int, what: str, outcome: str, elapsed_s: float) -> str:
+    """The progress line of a long run after item ``k`` of ``n``: the count, what it was, its
+    outcome, the wall time elapsed (s) and the ETA (the remaining items at the mean so far).
+
+    >>> progress_line("step", 6, 24, "roll PID", "PASS", 60.0)
+    'step 6 of 24 (roll PID): PASS; elapsed 1m00s, ETA 3m00s'
+    """
+    eta = elapsed_s / k * (n - k)
+    return f"{noun} {k} of {n} ({what}): {outcome}; elapsed {clock(elapsed_s)}, ETA {clock(eta)}"
 
 
 def version(package: str = "fcu-emulator") -> str:

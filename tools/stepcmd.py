@@ -795,25 +795,15 @@ def write_results(results: Sequence[StepResult], args: argparse.Namespace) -> No
         _replace_file(args.junit, lambda tmp: write_junit(results, tmp))
 
 
-def _clock(seconds: float) -> str:
-    """``1m05s`` (or ``42s``)."""
-    m, sec = divmod(round(seconds), 60)
-    return f"{m}m{sec:02d}s" if m else f"{sec}s"
-
-
 def step_progress(k: int, n: int, what: str, passed: bool, elapsed_s: float) -> str:
-    """The ``--all`` line after step ``k`` of ``n``: the count, the verdict, elapsed and ETA.
-
-    The ETA assumes the remaining steps take the mean of those done.
+    """The ``--all`` line after step ``k`` of ``n`` (:func:`tools.cli.progress_line`).
 
     Examples
     --------
     >>> step_progress(6, 24, "roll PID", True, 60.0)
     'step 6 of 24 (roll PID): PASS; elapsed 1m00s, ETA 3m00s'
     """
-    eta = elapsed_s / k * (n - k)
-    verdict = "PASS" if passed else "FAIL"
-    return f"step {k} of {n} ({what}): {verdict}; elapsed {_clock(elapsed_s)}, ETA {_clock(eta)}"
+    return cli.progress_line("step", k, n, what, "PASS" if passed else "FAIL", elapsed_s)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -386,5 +386,6 @@ def test_mavsdk_style_link_urls_are_taken_and_others_refused_with_the_forms() ->
     done = run_fcu("--mavlink", f"udp://:{port}")
     assert done.returncode == 2 and f"udpin:0.0.0.0:{port}: not a loopback address" in done.stderr
     done = run_fcu("--mavlink", "foo:bar")
-    assert done.returncode == 2 and "expected one of udpin:HOST:PORT" in done.stderr and "udp://" in done.stderr
+    assert done.returncode == 2 and "expected one of udpin:HOST:PORT" in done.stderr
+    assert "udp://" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr

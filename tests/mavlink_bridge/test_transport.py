@@ -31,7 +31,7 @@ def test_parse_device() -> None:
     for bad in ("udp:127.0.0.1:1", "udpout:127.0.0.1", "udpout::1", "udpout:127.0.0.1:x",
                 "udpout:127.0.0.1:70000", "udpout:127.0.0.1:0", "tcp:127.0.0.1:5760", "tcp://127.0.0.1:5760",
                 "serial:///dev/ttyUSB0", "udpin://127.0.0.1", "udpout://:14550"):
-        with pytest.raises(ConfigError, match="expected one of|out of range|not an integer"):
+        with pytest.raises(ConfigError, match=r"expected one of|out of range|not an integer"):
             parse_device(bad)
     with pytest.raises(ConfigError, match=r"expected one of udpin:HOST:PORT, udpout:HOST:PORT, udpin://"):
         parse_device("udpin://127.0.0.1")

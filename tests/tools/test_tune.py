@@ -33,10 +33,13 @@ def test_pd_meets_the_envelope_on_every_paper_axis(axis: str, tmp_path: Path,
     out = tmp_path / "g.yaml"
     code = tn.main(["--plant", "paper", "--axis", axis, "--law", "pd", "--maxiter", "8",
                     "--out", str(out)])
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
     assert code == 0, text
     assert "feasible" in text and "INFEASIBLE" not in text
-    assert "start 1/1" in text and "batch 1" in text
+    # progress on stderr, results on stdout
+    assert "start 1/1" in captured.err and "batch 1" in captured.err and "start 1/1" not in text
+    assert f"entry 1 of 1 (PD {axis}): feasible; elapsed" in captured.err
     for name in ("upper envelope", "lower envelope", "precision", "overshoot"):
         assert f"PASS  {name}" in text
     # --out loads back with fcu's loader and flies as graded.
@@ -193,3 +196,12 @@ def test_nonlinear_problem_flies_the_law_on_every_axis_as_the_firmware_does() ->
     run = problem.fly(gs.gains(Law.PID, "roll"))
     ref = flights.fly_set(gs, Law.PID, "roll", load_airframe(), dt=problem.dt_s)
     assert np.array_equal(run.y, ref.y)
+
+
+
+def test_quiet_keeps_the_results_and_drops_the_progress(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    code = tn.main(["--plant", "paper", "--axis", "roll", "--law", "pd", "--maxiter", "2", "--quiet"])
+    captured = capsys.readouterr()
+    assert code in (0, 1) and captured.err == ""
+    assert "PASS  overshoot" in captured.out or "FAIL  overshoot" in captured.out
