@@ -603,9 +603,7 @@ class Firmware:
                 else self._nav.cruise_mps
         self._guide_reset = True
         self._guided = False
-        if self._thrust_n is not None:  # the altitude law takes over again: restart it from here
-            self._thrust_n = None
-            self._reset_due = True
+        self._end_thrust()
         self.mode = mode
         self._event(severity, why or f"mode {mode.label}")
 
@@ -801,24 +799,20 @@ class Firmware:
             # On the ground and not asked to climb: the rotors idle, the laws restart on take-off.
             self._reset_due = True
             act = self._idle()
-            if self.t_s >= self._fd_next_s:
-                failure = self._check_limits(meas)
-                if failure is not None:
-                    return self._fail(failure, act)
-            self._last = act
-            return act
-        try:
-            if self._reset_due:
-                self._start_core(meas, dt)
-            act = self._update(self.setpoint, meas, dt, thrust_n)
-        except (ArithmeticError, ValueError) as exc:  # SimulationError: a non-finite input
-            return self._fail(Failure(FailureKind.NUMERIC, f"control failure ({exc})"))
-        # The failure detector: a few float comparisons when all is well. A sum of squares
-        # below its bound is False for NaN, infinity and divergence alike.
-        u0, u1, u2, u3 = act.u
-        if not u0 * u0 + u1 * u1 + u2 * u2 + u3 * u3 < U_MAX_SQ:
-            shown = ", ".join(f"{v:.3g}" for v in act.u)
-            return self._fail(Failure(FailureKind.NUMERIC, f"law output ({shown}) non-finite or divergent"))
+        else:
+            try:
+                if self._reset_due:
+                    self._start_core(meas, dt)
+                act = self._update(self.setpoint, meas, dt, thrust_n)
+            except (ArithmeticError, ValueError) as exc:  # SimulationError: a non-finite input
+                return self._fail(Failure(FailureKind.NUMERIC, f"control failure ({exc})"))
+            # The failure detector: a few float comparisons when all is well. A sum of squares
+            # below its bound is False for NaN, infinity and divergence alike.
+            u0, u1, u2, u3 = act.u
+            if not u0 * u0 + u1 * u1 + u2 * u2 + u3 * u3 < U_MAX_SQ:
+                shown = ", ".join(f"{v:.3g}" for v in act.u)
+                why = f"law output ({shown}) non-finite or divergent"
+                return self._fail(Failure(FailureKind.NUMERIC, why))
         if self.t_s >= self._fd_next_s:
             failure = self._check_limits(meas)
             if failure is not None:
@@ -953,13 +947,17 @@ class Firmware:
         z = base[3] if zt is None else zt
         thrust = self._att_thrust
         if thrust is None:
-            if self._thrust_n is not None:  # back to the altitude law: restart it from here
-                self._thrust_n = None
-                self._reset_due = True
+            self._end_thrust()
         else:
             self._thrust_n = thrust_from_command(thrust, self.airframe)
         if r != base[0] or p != base[1] or y != base[2] or z != base[3]:
             self._pending = [r, p, y, z]
+
+    def _end_thrust(self) -> None:
+        """The altitude law takes over from an OFFBOARD thrust: restart it from here (bumpless)."""
+        if self._thrust_n is not None:
+            self._thrust_n = None
+            self._reset_due = True
 
     def _guide(self) -> None:
         """One outer-loop step (every :data:`fcu.guidance.GUIDANCE_PERIOD_S`): the mode's
@@ -973,9 +971,7 @@ class Firmware:
         if dtg <= 0.0:
             dtg = GUIDANCE_PERIOD_S
         self._guide_last_s, self._guide_next_s = now, now + GUIDANCE_PERIOD_S
-        if self._thrust_n is not None:
-            self._thrust_n = None
-            self._reset_due = True
+        self._end_thrust()
         sp = list(self._pending or self.setpoint)
         if self._guide_reset or not self._guided:
             g.reset(kin, sp[2])
@@ -994,7 +990,7 @@ class Firmware:
             step = self._rtl.step(kin)
             target, land_at = self._plan_step(step)
         elif mode is FlightMode.AUTO_MISSION and self._runner is not None and self.state.armed:
-            target, land_at, z_sp = self._mission_step(kin, sp, dtg)
+            target, land_at = self._mission_step(kin)
         elif mode is _POSCTL or mode is _ALTCTL:
             target = self._stick_target(kin)
         elif mode is _OFFBOARD:
@@ -1043,8 +1039,9 @@ class Firmware:
             return Target(x_m=x, y_m=y), (x, y)
         return target, None
 
-    def _mission_step(self, kin: QuadState, sp: Sequence[float], dtg: float
-                      ) -> tuple[Target, tuple[float, float] | None, float | None]:
+    def _mission_step(self, kin: QuadState) -> tuple[Target, tuple[float, float] | None]:
+        """AUTO.MISSION's step: the target to fly and, when landing, where; a mission's return
+        switches to AUTO.RTL; each item reached is an event."""
         runner = self._runner
         assert runner is not None
         step = runner.step(kin, self.t_s)
@@ -1054,9 +1051,8 @@ class Firmware:
             self._event(Severity.INFO, f"mission item {runner.reached} reached")
         if step.action is NavAction.RETURN:
             self._switch(FlightMode.AUTO_RTL, why="mission: return to launch")
-            return step.target, None, None
-        target, land_at = self._plan_step(step)
-        return target, land_at, None
+            return step.target, None
+        return self._plan_step(step)
 
     def _land_descent(self, z_sp: float, dtg: float) -> float:
         """AUTO.LAND's z setpoint after ``dtg`` s of descent at ``MPC_LAND_SPEED`` (down to the

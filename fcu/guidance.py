@@ -199,7 +199,6 @@ class Guidance:
         self.yaw_sp = 0.0
         #: Horizontal speed limit of the current target (m/s; None: ``MPC_XY_VEL_MAX``).
         self.cruise_mps: float | None = None
-        self.active = False
 
     def reset(self, kin: QuadState, yaw_sp: float) -> None:
         """Start from the vehicle's state: the references at its position and velocity (so a
@@ -209,7 +208,6 @@ class Guidance:
         self._a_ref = (0.0, 0.0)
         self._integral = [0.0, 0.0]
         self.yaw_sp = yaw_sp
-        self.active = True
 
     def hold_on_ground(self, kin: QuadState, ground_z_m: float) -> None:
         """On the ground: the horizontal reference stays with the vehicle (nothing to fly
