@@ -55,6 +55,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import io
 import json
 import math
 import signal
@@ -71,6 +72,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from fcu.atomicfile import write_atomic
 from fcu.laws import Law
 from fcu.simulate import StepRun
 from mavlink_bridge.frames import euler_from_quaternion, frd_euler_from_paper
@@ -96,6 +98,8 @@ from tools.logfetch import LoopRecord, NoLog, fetch_record
 
 GRADED_RATE_HZ = 250.0
 SETPOINT_RATE_HZ = 50.0
+#: Permission bits of the result files (--json, --csv, --junit), as a umask of 022 gives.
+OUTPUT_MODE = 0o644
 #: Pre-step hold: at rest when, over the last STEADY_S of vehicle time, every graded
 #: sample is within STEADY_TOL of the setpoint and they span at most REST_TOL (both
 #: fractions of the amplitude). REST_TOL bounds the drift carried into the step to
@@ -611,18 +615,20 @@ def print_result(r: StepResult) -> None:
     print(f"  verdict: {'PASS' if r.passed else 'FAIL'}")
 
 
-def write_csv(results: Sequence[StepResult], path: Path) -> None:
+def csv_text(results: Sequence[StepResult]) -> str:
     """One row per sample: axis, law, time since the step (s), setpoint and response."""
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["axis", "law", "t_s", "setpoint", "response"])
-        for r in results:
-            for t, sp, y in zip(r.t_s, r.setpoint, r.y, strict=True):
-                w.writerow([r.axis, r.law, f"{t:.6f}", f"{sp:.9g}", f"{y:.9g}"])
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(["axis", "law", "t_s", "setpoint", "response"])
+    for r in results:
+        for t, sp, y in zip(r.t_s, r.setpoint, r.y, strict=True):
+            w.writerow([r.axis, r.law, f"{t:.6f}", f"{sp:.9g}", f"{y:.9g}"])
+    return buf.getvalue()
 
 
-def write_junit(results: Sequence[StepResult], path: Path) -> None:
-    """JUnit XML: one test case per graded step; failures carry the failed spec lines."""
+def junit_xml(results: Sequence[StepResult]) -> bytes:
+    """JUnit XML (UTF-8, with its declaration): one test case per graded step; failures carry
+    the failed spec lines."""
     suite = ET.Element("testsuite", name="stepcmd", tests=str(len(results)),
                        failures=str(sum(not r.passed for r in results)))
     for r in results:
@@ -632,7 +638,7 @@ def write_junit(results: Sequence[StepResult], path: Path) -> None:
             failed = [f"{c.name}: {c.detail}" for c in r.checks if not c.passed]
             ET.SubElement(case, "failure", message="; ".join(failed)).text = "\n".join(failed)
         ET.SubElement(case, "system-out").text = json.dumps(r.to_json())
-    ET.ElementTree(suite).write(path, encoding="utf-8", xml_declaration=True)
+    return ET.tostring(suite, encoding="utf-8", xml_declaration=True)
 
 
 def write_plot(results: Sequence[StepResult], path: Path, spec: StepSpec) -> None:
@@ -772,15 +778,9 @@ def stop_spawned(proc: subprocess.Popen[bytes]) -> str:
     return err
 
 
-def _replace_file(path: Path, write: Any) -> None:
-    """Call ``write(tmp)`` on a sibling temporary file, then move it over ``path`` (never half-written)."""
-    tmp = path.with_name(f".{path.name}.partial")
-    write(tmp)
-    tmp.replace(path)
-
-
 def write_results(results: Sequence[StepResult], args: argparse.Namespace) -> None:
-    """``--json``, ``--csv`` and ``--junit`` of the steps graded so far (each file replaced whole)."""
+    """``--json``, ``--csv`` and ``--junit`` of the steps graded so far, each file replaced whole
+    and atomically (:func:`fcu.atomicfile.write_atomic`: never half-written, nothing left behind)."""
     if not results:
         return
     if args.json:
@@ -788,11 +788,11 @@ def write_results(results: Sequence[StepResult], args: argparse.Namespace) -> No
         data: Any = results[0].to_json() if not args.all else {
             a: {r.law: r.to_json() for r in results if r.axis == a} for a in graded}
         text = json.dumps(data, indent=2, allow_nan=False) + "\n"
-        _replace_file(args.json, lambda tmp: tmp.write_text(text))
+        write_atomic(args.json, text.encode(), OUTPUT_MODE)
     if args.csv:
-        _replace_file(args.csv, lambda tmp: write_csv(results, tmp))
+        write_atomic(args.csv, csv_text(results).encode(), OUTPUT_MODE)
     if args.junit:
-        _replace_file(args.junit, lambda tmp: write_junit(results, tmp))
+        write_atomic(args.junit, junit_xml(results), OUTPUT_MODE)
 
 
 def step_progress(k: int, n: int, what: str, passed: bool, elapsed_s: float) -> str:
