@@ -56,6 +56,30 @@ def drain(sock: socket.socket) -> list[mav.MAVLink_message]:
         out += decode(data)
 
 
+def backlog_drops() -> int:
+    """Packets the kernel dropped before any socket saw them, machine-wide since boot.
+
+    A loopback datagram waits in a per-CPU input backlog (``netdev_max_backlog``) until the
+    kernel delivers it; when a busy machine defers that work, the backlog overflows and the
+    datagram is dropped there, counted in ``/proc/net/softnet_stat`` (second column, hex)
+    but in no socket's drop count. Other traffic counts too, so a difference of two
+    readings bounds from above what a test's own datagrams lost there. 0 where the file
+    cannot be read (no such drops can then be bounded: callers compare exactly).
+    """
+    try:
+        with open("/proc/net/softnet_stat", encoding="ascii") as f:
+            return sum(int(line.split()[1], 16) for line in f if line.strip())
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def assert_every_datagram_accounted(read: int, socket_drops: int, sent: int, backlog_before: int) -> None:
+    """Every one of ``sent`` datagrams was read, dropped by the socket (SO_RXQ_OVFL) or
+    dropped in the kernel's input backlog since ``backlog_before`` (:func:`backlog_drops`)."""
+    backlog = backlog_drops() - backlog_before
+    assert sent - backlog <= read + socket_drops <= sent, (read, socket_drops, sent, backlog)
+
+
 class Peer:
     """A scripted ground station on a MemoryLink: packs with its own ids, reads what is sent to it."""
 

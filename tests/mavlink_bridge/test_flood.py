@@ -15,7 +15,7 @@ from fcu.emulator import Emulator
 from fcu.loop import LoopConfig
 from mavlink_bridge import MavlinkBridge, MemoryLink, UdpLink
 from mavlink_bridge.bridge import INPUT_BUDGET_S, PEER_QUOTA, SHED_READ, SHED_REPORT_S
-from tests.mavlink_bridge.helpers import RATE_HZ, Rig
+from tests.mavlink_bridge.helpers import RATE_HZ, Rig, assert_every_datagram_accounted, backlog_drops
 
 STRANGER = ("127.0.0.1", 40001)
 
@@ -162,6 +162,7 @@ def test_a_200k_datagram_per_second_flood_keeps_real_time() -> None:
 def test_the_kernels_drops_are_counted() -> None:
     with UdpLink("udpin:127.0.0.1:0") as link:
         flooder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        backlog_before = backlog_drops()
         try:
             for _ in range(5000):  # far more than a default receive buffer holds
                 flooder.sendto(b"\x01" * 32, link.local_addr)
@@ -174,6 +175,7 @@ def test_the_kernels_drops_are_counted() -> None:
             time.sleep(0.01)
             read += len(link.recv())
             s = link.stats()
-            assert s.kernel_drops > 0 and read + s.kernel_drops == 5001
+            assert s.kernel_drops > 0
+            assert_every_datagram_accounted(read, s.kernel_drops, 5001, backlog_before)
         finally:
             flooder.close()

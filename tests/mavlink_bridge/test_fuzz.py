@@ -28,7 +28,14 @@ from fcu.loop import LOCKSTEP_IO_EVERY, LoopConfig
 from mavlink_bridge import MavlinkBridge, UdpLink
 from mavlink_bridge.bridge import ACCEPTED
 from mavlink_bridge.commands import COMMANDS
-from tests.mavlink_bridge.helpers import GCS_ADDR, RATE_HZ, Rig, decode
+from tests.mavlink_bridge.helpers import (
+    GCS_ADDR,
+    RATE_HZ,
+    Rig,
+    assert_every_datagram_accounted,
+    backlog_drops,
+    decode,
+)
 
 #: Frames per run, and the wall-time bound the suite allows for them.
 N_FRAMES = 100_000
@@ -206,6 +213,7 @@ def test_hostile_datagrams_over_udp_into_a_running_emulator() -> None:
         fuzzer = FrameFuzzer(2, rig.table.names())
         senders = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(3)]
         n = 5_000
+        backlog_before = backlog_drops()
         try:
             for k in range(n):
                 senders[k % 3].sendto(fuzzer.datagram(), link.local_addr)
@@ -240,10 +248,19 @@ def test_hostile_datagrams_over_udp_into_a_running_emulator() -> None:
                 except TimeoutError:
                     pass
             assert pong is not None
-            # Every datagram read or dropped by the kernel (the PING, read from an empty
-            # socket, carries the kernel's final drop count).
+            # Every datagram read or dropped by the kernel. The drop count rides on a datagram
+            # read first after the socket was found empty: a last one, sent once the rest are
+            # read, brings the final count (a busy machine may also drop some in its input
+            # backlog, before the socket).
+            for _ in range(2 * LOCKSTEP_IO_EVERY):
+                emu.tick()
+            read = bridge.stats().datagrams_in
+            gcs.sendto(b"\x00", link.local_addr)
+            deadline = time.monotonic() + 10.0
+            while bridge.stats().datagrams_in == read and time.monotonic() < deadline:
+                emu.tick()
             s = bridge.stats()
-            assert s.datagrams_in + s.kernel_drops == n + 1
+            assert_every_datagram_accounted(s.datagrams_in, s.kernel_drops, n + 2, backlog_before)
         finally:
             for sock in senders:
                 sock.close()
