@@ -38,6 +38,12 @@ Each law class also declares its gains once, as data: ``GAINS``, a tuple of
 generated documents all read that schema (``Law.gains``), and :func:`make_law`
 constructs a law from values keyed by it, so adding a gain to a law is one edit here.
 
+After each :meth:`ControlLaw.update` a law's ``terms`` (:class:`LawTerms`) hold that
+tick's output split into its parts — reference feed-forward ``ff`` (F·r, the LQR family),
+proportional ``p`` (Kp·e), integral ``i`` (PID), derivative ``d`` (the −Kd terms) and state
+feedback ``sf`` (−K·x, the LQR family) — with ``u = ff + p + i + d + sf`` (before a PID's
+output clamp): what the flight log and PID_TUNING report.
+
 Derivatives act on the measurement, not the error: with a constant reference this
 is eq 49–52 exactly (dr/dt = 0) and a setpoint step gives no derivative kick. The
 hybrid laws are cascades: the outer P / PD / PD² loop on the output error closes
@@ -305,12 +311,52 @@ class LinearTerms:
     deriv_filter_radps: float | None = None
 
 
+class LawTerms:
+    """The parts of a law's last output, axis input units (0 for a part the law has not).
+
+    Written in place by every :meth:`ControlLaw.update` (one object per law, no
+    allocation per tick); ``u = ff + p + i + d + sf`` up to rounding, before a PID's
+    output clamp.
+
+    Attributes
+    ----------
+    ff : float
+        Reference feed-forward F·r of the LQR family's inner loop.
+    p : float
+        Proportional term Kp·e, e = F·r − y.
+    i : float
+        Integral term (PID): the integrated error the output used.
+    d : float
+        Derivative terms on the measurement: −Kd·ẏ_f, or −Kd1·ẏ_f − Kd2·ÿ_f.
+    sf : float
+        State feedback −K·x of the LQR family.
+    """
+
+    __slots__ = ("d", "ff", "i", "p", "sf")
+
+    def __init__(self) -> None:
+        self.ff = self.p = self.i = self.d = self.sf = 0.0
+
+    def clear(self) -> None:
+        """Every part 0 (a law reset or started: no output yet)."""
+        self.ff = self.p = self.i = self.d = self.sf = 0.0
+
+    def as_tuple(self) -> tuple[float, float, float, float, float]:
+        """``(ff, p, i, d, sf)``."""
+        return (self.ff, self.p, self.i, self.d, self.sf)
+
+    def __repr__(self) -> str:
+        return "LawTerms(ff={}, p={}, i={}, d={}, sf={})".format(*self.as_tuple())
+
+
 class ControlLaw(Protocol):
     """The interface every law implements."""
 
     law: Law
     #: Static reference gain F (1 = off); set by :func:`fcu.gains.build_law`.
     prefilter: float
+    #: The parts of the last output (:class:`LawTerms`).
+    terms: LawTerms
 
     def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
@@ -469,11 +515,13 @@ class PID:
         self.u_limit = u_limit
         self._deriv = FilteredDerivative(deriv_filter_radps)
         self.integral = 0.0
+        self.terms = LawTerms()
 
     def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Zero the integral and seed the derivative with ``measurement.y`` and ``rate``."""
         self.integral = 0.0
         self._deriv.reset(None if measurement is None else measurement.y, rate)
+        self.terms.clear()
 
     def start(self, reference: float, measurement: Measurement, u_prev: float, dt: float) -> None:
         """Bumpless start (:meth:`ControlLaw.start`): the integral is preset so that the
@@ -490,7 +538,9 @@ class PID:
         _check_finite(reference, "reference")
         _check_finite(y, "measurement")
         e = self.prefilter * reference - y
-        u = self.kp * e + self.integral - self.kd * self._deriv.update(y, dt)
+        terms = self.terms
+        terms.p, terms.i, terms.d = self.kp * e, self.integral, -self.kd * self._deriv.update(y, dt)
+        u = terms.p + terms.i + terms.d
         if self.u_limit is not None and abs(u) > self.u_limit:
             u = math.copysign(self.u_limit, u)
             limit = True
@@ -530,10 +580,12 @@ class PD:
         self.kp, self.kd = _gain(kp, "Kp"), _gain(kd, "Kd")
         self.prefilter = _gain(prefilter, "prefilter")
         self._deriv = FilteredDerivative(deriv_filter_radps)
+        self.terms = LawTerms()
 
     def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Seed the derivative with ``measurement.y`` and ``rate``."""
         self._deriv.reset(None if measurement is None else measurement.y, rate)
+        self.terms.clear()
 
     def start(self, reference: float, measurement: Measurement, u_prev: float, dt: float) -> None:
         """Bumpless start (:meth:`ControlLaw.start`); no integral to preset."""
@@ -545,7 +597,9 @@ class PD:
         y = measurement.y
         _check_finite(reference, "reference")
         _check_finite(y, "measurement")
-        return self.kp * (self.prefilter * reference - y) - self.kd * self._deriv.update(y, dt)
+        terms = self.terms
+        terms.p, terms.d = self.kp * (self.prefilter * reference - y), -self.kd * self._deriv.update(y, dt)
+        return terms.p + terms.d
 
     def dc_form(self) -> tuple[float, float, tuple[float, ...]]:
         """At steady state ``u = Kp·r − Kp·y``."""
@@ -576,12 +630,14 @@ class _LQRCascade:
         self.prefilter = _gain(prefilter, "prefilter")
         self._d1 = FilteredDerivative(deriv_filter_radps)
         self._d2 = FilteredDerivative(deriv_filter_radps)
+        self.terms = LawTerms()
 
     def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Seed the first derivative with ``measurement.y`` and ``rate``; the second
         derivative starts from ``rate`` with zero output."""
         self._d1.reset(None if measurement is None else measurement.y, rate)
         self._d2.reset(None if measurement is None else rate)
+        self.terms.clear()
 
     def start(self, reference: float, measurement: Measurement, u_prev: float, dt: float) -> None:
         """Bumpless start (:meth:`ControlLaw.start`); no integral to preset."""
@@ -610,14 +666,22 @@ class _LQRCascade:
             _check_finite(y, "measurement")
             raise SimulationError(f"state measurement is not finite: {x!r}")
         r = self.prefilter * reference
+        terms = self.terms
+        terms.ff, terms.sf = r, -kx
         u = r - kx
         if self.kp:
-            u += self.kp * (r - y)
+            terms.p = self.kp * (r - y)
+            u += terms.p
         if self.kd1 or self.kd2:
             dy = self._d1.update(y, dt)
-            u -= self.kd1 * dy
+            d1 = self.kd1 * dy
+            u -= d1
             if self.kd2:
-                u -= self.kd2 * self._d2.update(dy, dt)
+                d2 = self.kd2 * self._d2.update(dy, dt)
+                u -= d2
+                terms.d = -d1 - d2
+            else:
+                terms.d = -d1
         return u
 
     def dc_form(self) -> tuple[float, float, tuple[float, ...]]:

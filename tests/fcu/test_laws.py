@@ -107,3 +107,36 @@ def test_lqr_refuses_a_state_of_the_wrong_size_and_bad_gains() -> None:
         LQR(k=(1.0, 2.0)).update(1.0, AxisMeasurement(0.0, (0.0,)), DT)
     with pytest.raises(ConfigError, match="finite"):
         PD(kp=math.nan, kd=1.0)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: PID(kp=2.0, ki=3.0, kd=0.4, deriv_filter_radps=100.0),
+    lambda: PD(kp=2.0, kd=0.4, deriv_filter_radps=100.0),
+    lambda: LQR(k=[1.5, 0.3], prefilter=1.2),
+    lambda: PLQR(k=[1.5, 0.3], kp=0.7),
+    lambda: PDLQR(k=[1.5, 0.3], kp=0.7, kd=0.2, deriv_filter_radps=100.0),
+    lambda: PD2LQR(k=[1.5, 0.3], kp=0.7, kd1=0.2, kd2=0.01, deriv_filter_radps=100.0),
+], ids=[law.cli for law in Law])
+def test_terms_are_the_parts_of_each_output(make) -> None:  # type: ignore[no-untyped-def]
+    law = make()
+    # Given a ramping measurement under a constant reference, every tick's terms sum to u ...
+    for k in range(50):
+        y = 0.01 * k
+        m = AxisMeasurement(y, (y, 0.5 - 0.01 * k), 0.01 / DT)
+        u = law.update(0.3, m, DT)
+        t = law.terms
+        assert t.ff + t.p + t.i + t.d + t.sf == pytest.approx(u, rel=1e-12, abs=1e-12)
+    e = law.prefilter * 0.3 - y
+    # ... and each term is the law's own: P on the error, state feedback −K·x, F·r fed forward.
+    assert t.p == pytest.approx(getattr(law, "kp", 0.0) * e)
+    if law.law.uses_lqr:
+        assert t.ff == pytest.approx(law.prefilter * 0.3)
+        assert t.sf == pytest.approx(-(1.5 * m.x[0] + 0.3 * m.x[1]))
+        assert t.i == 0.0
+    else:
+        assert t.ff == t.sf == 0.0
+        assert (t.i != 0.0) is (law.law is Law.PID)
+    assert (t.d != 0.0) is (law.law not in (Law.LQR, Law.P_LQR))
+    # A reset clears them (no output since).
+    law.reset()
+    assert law.terms.as_tuple() == (0.0, 0.0, 0.0, 0.0, 0.0)
