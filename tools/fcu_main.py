@@ -5,7 +5,7 @@
     fcu [--plant paper|nonlinear] [--law pid|pd|lqr|plqr|pdlqr|pd2lqr] [--gains NAME|FILE]
         [--rate HZ] [--speedup X|max] [--duration S] [--mavlink URL[,signed|,unsigned]]...
         [--signing-key FILE] [--allow-unsigned-remote] [--instance N]
-        [--params FILE] [--seed N] [--home LAT,LON,ALT] [--no-send-process] [-v]
+        [--params FILE] [--log DIR] [--seed N] [--home LAT,LON,ALT] [--no-send-process] [-v]
 
 This is the only module that wires the layers together: parameters and firmware
 (``fcu``), the vehicle (``plant``), and the MAVLink bridge (``mavlink_bridge``). It
@@ -41,6 +41,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
+from fcu.logpaths import check_log_dir
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.offload import OffloadedOutbound
 from mavlink_bridge.outbound import InlineOutbound, Outbound
@@ -118,6 +119,11 @@ def parser() -> argparse.ArgumentParser:
                    help="PX4-style multi-vehicle instance: sysid N+1, API port 14540+N")
     p.add_argument("--params", type=Path, metavar="FILE",
                    help="load parameters from FILE and persist them there")
+    p.add_argument("--log", type=Path, metavar="DIR",
+                   help="write logs under DIR (created if missing), named as PX4 names them "
+                        "(DIR/YYYY-MM-DD/HH_MM_SS.ulg): a ULog flight log per arming (SDLOG_MODE), "
+                        "served to ground stations by the log protocol, and a .tlog of every MAVLink "
+                        "message sent and received in the run")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="seed of the measurement noise (SIM_NOISE_* parameters, off by default); default 0")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
@@ -130,11 +136,15 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _check_ids(args: argparse.Namespace) -> None:
-    """Refuse a bad ``--seed`` or ``--instance`` (before anything is started)."""
+    """Refuse a bad ``--seed``, ``--instance`` or ``--log`` folder (before anything is started)."""
     if args.seed < 0:
         raise EmulatorError(f"--seed must be a non-negative integer, got {args.seed}")
     if not 0 <= args.instance <= 254:
         raise EmulatorError(f"--instance must be 0..254, got {args.instance}")
+    if args.log is not None:
+        why = check_log_dir(args.log)
+        if why is not None:
+            raise EmulatorError(f"--log: {why}")
 
 
 def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
