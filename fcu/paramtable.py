@@ -347,7 +347,7 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "climb rate measurement noise, standard deviation", "Simulator"),
         ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
                   "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
-                  "served as log 0); 0 = off; read at start (64 bytes per tick)", "SD Logging"),
+                  "served as log 0); 0 = off; read at start (144 bytes per tick)", "SD Logging"),
         ParamSpec("MPC_XY_VEL_MAX", "REAL32", 12.0, 0.5, 20.0, "m/s",
                   "horizontal speed limit of the outer loop (every mode but OFFBOARD attitude)", mpc),
         ParamSpec("MPC_XY_CRUISE", "REAL32", 5.0, 0.5, 20.0, "m/s",

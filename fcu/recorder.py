@@ -2,9 +2,9 @@
 
 :class:`LoopRecorder` keeps one row per tick of the last ``capacity`` ticks
 (``SDLOG_RING_S`` seconds at the loop rate) in one preallocated buffer, so its memory
-is fixed at construction however long the run (:attr:`LoopRecorder.nbytes`: 64 bytes
-a tick, 7.7 MB for 120 s at 1 kHz). Each row is already a ULog ``'D'`` message of the
-:data:`fcu.ulog.FCU_LOOP` topic (header, msg_id, then the record: 5 + 59 bytes), so
+is fixed at construction however long the run (:attr:`LoopRecorder.nbytes`: 144 bytes
+a tick, 17 MB for 120 s at 1 kHz). Each row is already a ULog ``'D'`` message of the
+:data:`fcu.ulog.FCU_LOOP` topic (header, msg_id, then the record: 5 + 139 bytes), so
 recording a tick is one ``struct.pack_into`` into its slot, and the ring's rows in
 order are a ULog data section as they stand.
 
@@ -19,6 +19,9 @@ Row of tick k (simulated time ``t = k·dt``; :meth:`LoopRecorder.record`):
   attitude and altitude at t;
 * ``u``: the control input computed at t and held over the next period (the axis laws'
   outputs, :attr:`fcu.control.Actuation.u`);
+* ``ff``, ``p``, ``i``, ``d``, ``sf``: the parts of each axis's ``u``
+  (:class:`fcu.laws.LawTerms`: reference feed-forward, proportional, integral,
+  derivative, state feedback; 0 for an axis the core does not fly);
 * ``saturated``: 1 if the mixer saturated at this tick;
 * ``mode``: PX4's ``vehicle_status.nav_state`` code of the flight mode
   (:data:`MODE_CODES`: 1 ALTCTL, 2 POSCTL, 3 AUTO.MISSION, 4 AUTO.LOITER, 5 AUTO.RTL,
@@ -38,6 +41,10 @@ empties the ring. Freezing copies nothing (a full ring's copy would stall the lo
 several ms): the frozen log reads its rows from the ring, and :meth:`LoopRecorder.record`
 hands it each row it still needs just before overwriting that slot, so its content never
 changes and it grows to at most the ring's size. At most one frozen log exists at a time.
+
+A :class:`RowSink` (the flight logger, :class:`fcu.filelog.FlightLogger`) may take every
+row as it is recorded (:attr:`LoopRecorder.sink`): the ring is the one place a row is
+built.
 """
 
 from __future__ import annotations
@@ -50,7 +57,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from fcu.control import Actuation
-from fcu.laws import Measurement
+from fcu.laws import ControlLaw, LawTerms, Measurement
 from fcu.modes import FlightMode, VehicleState
 from fcu.paramvalues import ParamValues
 from fcu.ulog import FCU_LOOP, ulog_bytes
@@ -58,6 +65,8 @@ from plant.axes import AXES
 from plant.errors import ConfigError
 
 _ROLL, _PITCH, _YAW, _Z = AXES
+#: The parts of an axis no law flies (never written).
+_NO_TERMS = LawTerms()
 
 #: The ULog msg_id of the loop record.
 FCU_LOOP_MSG_ID = 0
@@ -86,10 +95,18 @@ ROW_BYTES = len(_PREFIX) + _RECORD.size
 assert len(_PREFIX) == 5  # record() writes the record at this offset into its slot
 
 
+class _Core(Protocol):
+    @property
+    def laws(self) -> Mapping[str, ControlLaw]: ...
+
+
 class RecordedFirmware(Protocol):
     """What the recorder reads of the firmware (:class:`fcu.firmware.Firmware`)."""
 
     setpoint: list[float]
+
+    @property
+    def core(self) -> _Core: ...
 
     @property
     def mode(self) -> FlightMode: ...
@@ -118,6 +135,14 @@ class LogEntry:
     time_utc: int
 
 
+class RowSink(Protocol):
+    """Takes each row as it is recorded (:class:`fcu.filelog.FlightLogger`)."""
+
+    def row(self, t_us: int, row: memoryview) -> None:
+        """Row of tick ``t_us`` (µs): a whole ULog ``'D'`` message, valid only during the call."""
+        ...
+
+
 def ring_ticks(ring_s: float, rate_hz: float) -> int:
     """Rows of a ring of ``ring_s`` seconds at ``rate_hz`` (0 turns recording off).
 
@@ -131,6 +156,12 @@ def ring_ticks(ring_s: float, rate_hz: float) -> int:
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ConfigError(f"loop rate must be positive, got {rate_hz!r}")
     return round(ring_s * rate_hz)
+
+
+def terms_of(laws: Mapping[str, ControlLaw]) -> tuple[LawTerms, ...]:
+    """Each axis's :class:`fcu.laws.LawTerms` in :data:`plant.axes.AXES` order (zeros for
+    an axis without a law)."""
+    return tuple(laws[a].terms if a in laws else _NO_TERMS for a in AXES)
 
 
 def _f32(v: float) -> float:
@@ -176,6 +207,10 @@ class LoopRecorder:
         #: Byte offset of the ring slot whose row the frozen log must keep before it is
         #: overwritten (-1: none).
         self._keep_at = -1
+        self._core: object = None
+        self._terms: tuple[LawTerms, ...] = (_NO_TERMS,) * 4
+        #: Takes every row as it is recorded (None: none).
+        self.sink: RowSink | None = None
 
     @property
     def nbytes(self) -> int:
@@ -197,17 +232,26 @@ class LoopRecorder:
         mode, state = fw.mode, fw.state
         if mode is not self._mode or state is not self._state:
             self._codes(mode, state)
+        if fw.core is not self._core:  # a new law, gains or airframe: new law objects
+            self._core = fw.core
+            self._terms = terms_of(fw.core.laws)
         sp = fw.setpoint
         u = act.u
+        tr, tp, ty, tz = self._terms
         i = self._next
         if i == self._keep_at:  # the frozen log still needs the row this slot holds
             self._keep_row(i)
+        t_us = int(t_s * 1e6 + 0.5)
         try:
-            _RECORD.pack_into(self._buf, i + 5, int(t_s * 1e6 + 0.5), sp[0], sp[1], sp[2], sp[3],
+            _RECORD.pack_into(self._buf, i + 5, t_us, sp[0], sp[1], sp[2], sp[3],
                               truth[_ROLL].y, truth[_PITCH].y, truth[_YAW].y, truth[_Z].y,
-                              u[0], u[1], u[2], u[3], act.saturated, self._mode_code, self._state_code)
+                              u[0], u[1], u[2], u[3], tr.ff, tp.ff, ty.ff, tz.ff, tr.p, tp.p, ty.p, tz.p,
+                              tr.i, tp.i, ty.i, tz.i, tr.d, tp.d, ty.d, tz.d, tr.sf, tp.sf, ty.sf, tz.sf,
+                              act.saturated, self._mode_code, self._state_code)
         except (OverflowError, KeyError, IndexError, TypeError, ValueError, struct.error):
-            self._record_checked(i, t_s, truth, act)
+            t_us = self._record_checked(i, t_s, truth, act)
+        if self.sink is not None:
+            self.sink.row(t_us, memoryview(self._buf)[i:i + ROW_BYTES])
         i += ROW_BYTES
         if i == self._end:
             i = 0
@@ -220,8 +264,9 @@ class LoopRecorder:
         self._mode_code = MODE_CODES.get(mode, UNKNOWN_CODE)  # type: ignore[call-overload]
         self._state_code = STATE_CODES.get(state, UNKNOWN_CODE)  # type: ignore[call-overload]
 
-    def _record_checked(self, i: int, t_s: float, truth: Mapping[str, Measurement], act: Actuation) -> None:
-        """The slow path of :meth:`record`: every value checked (out of float32 range, missing axis)."""
+    def _record_checked(self, i: int, t_s: float, truth: Mapping[str, Measurement], act: Actuation) -> int:
+        """The slow path of :meth:`record`: every value checked (out of float32 range, missing
+        axis); returns the row's timestamp, µs."""
         def num(get: Callable[[], object]) -> float:
             try:
                 return _f32(float(get()))  # type: ignore[arg-type]
@@ -231,9 +276,12 @@ class LoopRecorder:
         values = [num(lambda k=k: sp[k]) for k in range(4)]  # type: ignore[misc]
         values += [num(lambda a=a: truth[a].y) for a in AXES]  # type: ignore[misc]
         values += [num(lambda k=k: act.u[k]) for k in range(4)]  # type: ignore[misc]
-        t_us = int(t_s * 1e6 + 0.5) if math.isfinite(t_s) and t_s >= 0 else 0
-        _RECORD.pack_into(self._buf, i + 5, min(t_us, 2**64 - 1), *values, 1 if act.saturated else 0,
+        for part in ("ff", "p", "i", "d", "sf"):
+            values += [num(lambda t=t, part=part: getattr(t, part)) for t in self._terms]  # type: ignore[misc]
+        t_us = min(int(t_s * 1e6 + 0.5) if math.isfinite(t_s) and t_s >= 0 else 0, 2**64 - 1)
+        _RECORD.pack_into(self._buf, i + 5, t_us, *values, 1 if act.saturated else 0,
                           self._mode_code, self._state_code)
+        return t_us
 
     # -- the log source --------------------------------------------------------------
     def _ring_parts(self) -> tuple[memoryview, ...]:
@@ -254,10 +302,14 @@ class LoopRecorder:
     def _definitions(self, first: memoryview) -> bytes:
         """The ULog file's definitions (everything before the rows); ``first`` starts with
         the oldest row (or is empty)."""
-        t0 = _RECORD.unpack_from(first, 5)[0] if len(first) else 0
+        return self.definitions(_RECORD.unpack_from(first, 5)[0] if len(first) else 0)
+
+    def definitions(self, t0_us: int) -> bytes:
+        """The definitions of a ULog file of rows from ``t0_us`` (µs) on: header, the loop
+        topic, ``sys_name`` and ``ver_sw``, the parameters in force now."""
         params = self._fw.params
         return ulog_bytes(
-            timestamp_us=t0, info={"sys_name": "fcu-emulator", "ver_sw": self._software_version()},
+            timestamp_us=t0_us, info={"sys_name": "fcu-emulator", "ver_sw": self._software_version()},
             params=((s.name, params.get(s.name), s.kind) for s in params.table),
             topics={FCU_LOOP_MSG_ID: FCU_LOOP}, data=())
 
@@ -277,7 +329,7 @@ class LoopRecorder:
 
         Nothing is copied now (a copy of a full ring would stall the loop for several
         ms): the frozen log reads the rows from the ring, and :meth:`record` keeps each
-        row it still needs just before the ring overwrites it (64 bytes a tick until
+        row it still needs just before the ring overwrites it (144 bytes a tick until
         every row is kept, at most the ring's size).
         """
         first = self._next // ROW_BYTES if self._wrapped else 0

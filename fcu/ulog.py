@@ -12,6 +12,9 @@ header followed by messages, each ``uint16 msg_size`` (bytes after the 3-byte he
 * ``'I'`` info and ``'P'`` parameter: ``uint8 key_len``, the key ``"type name"``
   (``char[12] sys_name``, ``float MPC_LAND_SPEED``, ``int32_t FCU_LAW``), the value's bytes;
 * ``'A'`` add logged message: ``uint8 multi_id``, ``uint16 msg_id``, the format's name;
+* ``'L'`` logged string: ``uint8 log_level`` (ASCII ``'0'``..``'7'``), ``uint64`` timestamp
+  (µs), the text (:func:`logged_string`); a ``'P'`` message after the definitions is a
+  parameter changed in flight;
 * ``'D'`` data: ``uint16 msg_id``, then one record of the format; the first field of a
   logged format is ``uint64_t timestamp`` (µs).
 
@@ -178,11 +181,23 @@ def ulog_bytes(*, timestamp_us: int, info: Mapping[str, str | int],
 
 #: The loop record, one message per tick (:mod:`fcu.recorder`): the tick's simulated time
 #: (µs), setpoint (roll, pitch, yaw rad; z m up), the vehicle's output y in the same
-#: order, the control input u (the axis laws' outputs), the mixer's saturation flag (0/1)
-#: and the mode and vehicle-state codes of :mod:`fcu.recorder`.
+#: order, the control input u (the axis laws' outputs), its parts (:class:`fcu.laws.LawTerms`:
+#: reference feed-forward ff, proportional p, integral i, derivative d, state feedback sf;
+#: u = ff + p + i + d + sf), the mixer's saturation flag (0/1) and the mode and
+#: vehicle-state codes of :mod:`fcu.recorder`.
 FCU_LOOP = Topic("fcu_loop", (("uint64_t", "timestamp"), ("float[4]", "setpoint"), ("float[4]", "y"),
-                              ("float[4]", "u"), ("uint8_t", "saturated"), ("uint8_t", "mode"),
-                              ("uint8_t", "state")))
+                              ("float[4]", "u"), ("float[4]", "ff"), ("float[4]", "p"), ("float[4]", "i"),
+                              ("float[4]", "d"), ("float[4]", "sf"), ("uint8_t", "saturated"),
+                              ("uint8_t", "mode"), ("uint8_t", "state")))
+
+
+def logged_string(level: int, timestamp_us: int, text: str) -> bytes:
+    """An ``'L'`` message: a line of text at ``timestamp_us`` (µs) with syslog ``level``
+    0 (emergency) .. 7 (debug), the values of MAVLink's ``MAV_SEVERITY``; stored as the
+    ASCII digit, as PX4 writes it (pyulog's ``logged_messages``)."""
+    data = text.encode("utf-8")[:0xFFFF - 9]
+    return _message(b"L", bytes((ord("0") + min(max(int(level), 0), 7),))
+                    + struct.pack("<Q", max(0, int(timestamp_us))) + data)
 
 
 def data_section_offset(data: bytes) -> int | None:

@@ -64,6 +64,12 @@ def test_each_row_is_what_the_emulator_did_at_that_tick() -> None:
         np.testing.assert_allclose(d[f"u[{i}]"], u[:, i].astype(np.float32), rtol=0, atol=0)
         np.testing.assert_allclose(d[f"y[{i}]"], y[:, i].astype(np.float32), rtol=0, atol=0)
     assert list(d["saturated"]) == [int(s.saturated) for s in snaps]
+    # Each u is the sum of its parts, the law's own: PD2-LQR has no integral, and its
+    # state feedback and feed-forward are live.
+    for i in range(4):
+        parts = sum(d[f"{part}[{i}]"].astype(np.float64) for part in ("ff", "p", "i", "d", "sf"))
+        np.testing.assert_allclose(parts, d[f"u[{i}]"], rtol=1e-5, atol=1e-6)
+    assert not d["i[0]"].any() and d["sf[0]"].any() and d["ff[0]"].any() and d["d[0]"].any()
     assert list(d["mode"]) == [MODE_CODES[s.mode] for s in snaps]
     assert list(d["state"]) == [STATE_CODES[s.state] for s in snaps]
     step = int(np.argmax(d["setpoint[0]"] > 0.05))
@@ -76,11 +82,11 @@ def test_each_row_is_what_the_emulator_did_at_that_tick() -> None:
 def test_the_ring_keeps_the_last_ticks_in_fixed_memory() -> None:
     fw = _firmware()
     rec = LoopRecorder(fw, 500)
-    assert rec.nbytes == 500 * ROW_BYTES == 500 * 64
+    assert rec.nbytes == 500 * ROW_BYTES == 500 * 144
     emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None, duration_s=2.0), script=_step_script(),
                    recorder=rec)
     emu.run()
-    assert rec.rows == 500 and rec.recorded == 2000 and rec.nbytes == 500 * 64
+    assert rec.rows == 500 and rec.recorded == 2000 and rec.nbytes == 500 * 144
     t = _data(rec.freeze())["timestamp"]
     assert list(t) == [1000 * k for k in range(1500, 2000)]  # the last 500 ticks, oldest first
     # A long run: the ring and whatever the recording allocates stay the same size.
@@ -163,7 +169,8 @@ def test_the_frozen_log_never_changes_while_the_ring_moves_on(ticks_before: int)
 
 def test_an_unrecordable_value_never_raises() -> None:
     fw = SimpleNamespace(setpoint=[1e39, -1e39, math.nan, 0.5], mode=FlightMode.OFFBOARD,
-                         state=VehicleState.AIRBORNE, params=_firmware().params)
+                         state=VehicleState.AIRBORNE, params=_firmware().params,
+                         core=SimpleNamespace(laws={}))
     rec = LoopRecorder(fw, 4)
     axis = SimpleNamespace(y=2.0)
     rec.record(0.001, {"roll": axis}, Actuation((1e300, 0.0, 0.0, 0.0), None, True))
