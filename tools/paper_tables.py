@@ -295,31 +295,20 @@ def to_json(results: Mapping[Axis, Mapping[Law, Cell]]) -> dict[str, dict[str, d
 
 
 def write_plots(results: Mapping[Axis, Mapping[Law, Cell]], directory: Path) -> list[Path]:
-    """One PNG per axis in the style of Figures 10–13: six responses and the §4 envelope."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """One PNG per axis in the style of Figures 10–13: six responses and the §4 envelope
+    (:func:`tools.plots.write_step_figure`)."""
+    from tools import plots  # matplotlib only when a plot is asked for
 
     spec = StepSpec.paper()
     directory.mkdir(parents=True, exist_ok=True)
     written = []
     for axis, row in results.items():
-        fig, ax = plt.subplots(figsize=(8, 5), dpi=100)
-        for law, cell in row.items():
-            ax.plot(cell.run.t_s, cell.run.y, label=law.label, linewidth=1.2)
-        t_end = max(c.run.t_s[-1] for c in row.values())
-        ax.hlines(spec.upper_bound, 0.0, t_end, colors="k", linestyles="--", linewidth=0.8,
-                  label="envelope")
-        for seg in spec.lower_envelope:
-            ax.hlines(seg.y_min, seg.t0_s, seg.t1_s, colors="k", linestyles="--", linewidth=0.8)
+        curves = [plots.Curve(law.label, cell.run.t_s, cell.run.y) for law, cell in row.items()]
         unit = "m" if axis == "z" else "rad"
-        ax.set(xlabel="time (s)", ylabel=f"{axis} ({unit})",
-               title=f"Step response, {axis} (Table {TABLE_OF_AXIS[axis]})", xlim=(0.0, t_end))
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="lower right")
+        panel = plots.Panel(f"Step response, {axis} (Table {TABLE_OF_AXIS[axis]})", curves,
+                            ylabel=f"{axis} ({unit})")
         path = directory / f"{axis}.png"
-        fig.savefig(path)
-        plt.close(fig)
+        plots.write_step_figure([panel], path, spec=spec, xlabel="time (s)")
         written.append(path)
     return written
 

@@ -642,26 +642,11 @@ def junit_xml(results: Sequence[StepResult]) -> bytes:
 
 
 def write_plot(results: Sequence[StepResult], path: Path, spec: StepSpec) -> None:
-    """PNG of each response with its setpoint and the spec's envelope (scaled to the step)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """PNG of the graded responses, normalised to the step, with the setpoint and the spec's
+    envelope: one panel per axis stepped (:func:`tools.plots.step_results_figure`)."""
+    from tools import plots  # matplotlib only when a plot is asked for
 
-    fig, ax = plt.subplots(figsize=(8, 5), dpi=100)
-    for r in results:
-        a = r.amplitude
-        ax.plot(r.t_s, r.y / a, label=f"{r.axis} {r.law}")
-    t_end = max(r.t_s[-1] for r in results)
-    ax.step([0.0, t_end], [1.0, 1.0], "k:", linewidth=0.8, label="setpoint")
-    ax.hlines(spec.upper_bound, 0.0, t_end, colors="r", linestyles="--", linewidth=0.8, label="envelope")
-    for seg in spec.lower_envelope:
-        ax.hlines(seg.y_min, seg.t0_s, seg.t1_s, colors="r", linestyles="--", linewidth=0.8)
-    ax.set(xlabel="time since the step (s)", ylabel="response / step amplitude", xlim=(0.0, t_end),
-           title="stepcmd: graded step response")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right")
-    fig.savefig(path)
-    plt.close(fig)
+    plots.write_step_results(results, path, spec)
 
 
 def _paper_style(results: Sequence[StepResult]) -> str:
