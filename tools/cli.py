@@ -19,8 +19,8 @@ from typing import NoReturn
 
 from plant.errors import EmulatorError
 
-__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "clock", "fail", "progress_line",
-           "require_module", "run", "version"]
+__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "clock", "fail", "prog",
+           "progress", "progress_line", "require_module", "run", "version"]
 
 #: Exit code of bad usage or input.
 EXIT_ERROR = 2
@@ -122,6 +122,22 @@ def require_module(module: str, option: str, extra: str) -> None:
                          f"pip install 'fcu-emulator[{extra}]'")
 
 
+def prog(name: str, *aliases: str) -> str:
+    """The tool's name as started: the basename of ``sys.argv[0]`` when it is ``name`` or one
+    of its ``aliases`` (a console script of ``pyproject.toml`` or a checkout shim in ``tools/``),
+    else ``name`` (``python -m``, or ``main`` called in-process).
+
+    Parameters
+    ----------
+    name : str
+        The module's own name for the tool (``stepcmd``).
+    aliases : str
+        Its other console-script names (``fcu-step``).
+    """
+    used = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return used if used in (name, *aliases) else name
+
+
 def clock(seconds: float) -> str:
     """A duration as ``1m05s`` (or ``42s``), rounded to the second.
 
@@ -130,6 +146,17 @@ def clock(seconds: float) -> str:
     """
     m, sec = divmod(round(seconds), 60)
     return f"{m}m{sec:02d}s" if m else f"{sec}s"
+
+
+def progress(line: str) -> None:
+    """Write one progress line on stderr, flushed at once (the results stay on stdout).
+
+    Every long run prints its progress this way unless ``--quiet``, whether or not stderr
+    is a terminal: the lines are whole (no carriage-return animation), so a CI log or a
+    file keeps them readable, and a quiet ten-minute job does not look hung.
+    """
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
 
 
 def progress_line(noun: str, k: int, n: int, what: str, outcome: str, elapsed_s: float) -> str:

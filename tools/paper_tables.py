@@ -26,17 +26,18 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from decimal import ROUND_HALF_EVEN, Context, Decimal
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
-from fcu.simulate import StepRun
 from plant.axes import AXES, Axis
 from plant.config import load_package_yaml
 from plant.errors import EmulatorError
-from plant.linear import paper_plants
 from tools import cli
-from tools.flights import fly_paper
 from tools.grading import METRIC_KEYS, StepMetrics, StepSpec, step_metrics
+
+if TYPE_CHECKING:  # the gain sets and the flights load SciPy: imported where they are used
+    from fcu.gains import GainSet
+    from fcu.simulate import StepRun
 
 #: The paper's table number for each axis.
 TABLE_OF_AXIS: dict[str, int] = {"pitch": 8, "roll": 9, "yaw": 10, "z": 11}
@@ -142,6 +143,9 @@ def run_all(gains: GainSet, *, rate_hz: float = 1000.0, prefilter: bool | None =
     dict
         ``{axis: {Law: Cell}}`` for every axis of :data:`plant.linear.AXES`.
     """
+    from plant.linear import paper_plants  # SciPy (the plants' ZOH): not needed by --help
+    from tools.flights import fly_paper
+
     plants = paper_plants()
     use_prefilter = gains.prefilter if prefilter is None else prefilter
     dt = 1.0 / rate_hz
@@ -342,6 +346,8 @@ def _main(args: argparse.Namespace) -> int:
         raise cli.UsageError(f"--plot {args.plot}: is a file; --plot names the folder the PNGs go to")
     if args.plot is not None:
         cli.require_module("matplotlib", "--plot", "plot")
+    from fcu.gains import load_gain_set  # SciPy (the LQR design): after the arguments are checked
+
     gains = load_gain_set(args.gains)
     if gains.plant != "paper":
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant; "

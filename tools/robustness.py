@@ -36,10 +36,13 @@ plant. Its state is not measured: the LQR still reads the paper plant's state.
 
 Usage::
 
-    python -m tools.robustness [--gains tuned|FILE] [--rate HZ]
+    python -m tools.robustness [--gains tuned|FILE] [--rate HZ] [--quiet]
 
 prints the table of :func:`format_table` (paper plants; ``--gains`` of a nonlinear set
-flies the nonlinear plant). Exit codes: 0, 2 on bad input (one line on stderr).
+flies the nonlinear plant) on stdout, and on stderr a progress line after each law ×
+axis entry ("entry k of 24 (law axis): n of 6 cases pass; elapsed, ETA",
+:func:`tools.cli.progress_line`), off with ``--quiet``. Exit codes: 0, 2 on bad input
+(one line on stderr).
 """
 
 from __future__ import annotations
@@ -47,20 +50,25 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
-from fcu.simulate import StepRun
 from plant.airframe import Airframe, load_airframe
+from plant.axes import AXES
 from plant.errors import ConfigError, EmulatorError, SimulationError
-from plant.linear import AXES, AxisPlant, paper_plants
-from tools import cli, flights
+from tools import cli
 from tools.grading import StepMetrics, StepSpec, check_spec, step_metrics
 from tools.paper_tables import PAPER_ORDER, shown
+
+if TYPE_CHECKING:  # the gain sets, plants and flights load SciPy: imported where used, after parsing
+    from fcu.gains import GainSet
+    from fcu.simulate import StepRun
+    from plant.linear import AxisPlant
 
 __all__ = [
     "CASES",
@@ -157,6 +165,9 @@ def fly(gains: GainSet, law: Law, axis: str, case: Case, *, dt: float = 1e-3,
     ``plant/data/airframe.yaml``, which also supplies the motor τ). ``dt`` and
     ``horizon_s`` in s.
     """
+    from plant.linear import paper_plants  # SciPy: not loaded by --help (see the module's imports)
+    from tools import flights
+
     af = airframe or load_airframe()
     if gains.plant == "paper":
         plant = (plants or paper_plants())[axis]
@@ -192,8 +203,8 @@ class Outcome:
 
 
 def robustness(gains: GainSet, *, cases: Sequence[Case] = CASES, rate_hz: float = 1000.0,
-               spec: StepSpec | None = None,
-               airframe: Airframe | None = None) -> dict[str, dict[Law, dict[str, Outcome]]]:
+               spec: StepSpec | None = None, airframe: Airframe | None = None,
+               report: Callable[[str], None] | None = None) -> dict[str, dict[Law, dict[str, Outcome]]]:
     """Grade every law × axis of ``gains`` under every case, on the set's plant.
 
     Parameters
@@ -208,17 +219,23 @@ def robustness(gains: GainSet, *, cases: Sequence[Case] = CASES, rate_hz: float 
         Default: the paper's §4 specification.
     airframe : Airframe, optional
         The nominal airframe (default ``plant/data/airframe.yaml``).
+    report : callable, optional
+        Receives a progress line (:func:`tools.cli.progress_line`) after each law × axis
+        entry: how many of its cases pass, the wall time elapsed and the ETA.
 
     Returns
     -------
     dict
         ``{axis: {Law: {case name: Outcome}}}``.
     """
+    from plant.linear import paper_plants  # SciPy: not loaded by --help (see the module's imports)
+
     spec = spec or StepSpec.paper()
     af = airframe or load_airframe()
     plants = paper_plants() if gains.plant == "paper" else None
     dt = 1.0 / rate_hz
     out: dict[str, dict[Law, dict[str, Outcome]]] = {}
+    started, k, n = time.monotonic(), 0, len(AXES) * len(PAPER_ORDER)
     for axis in AXES:
         out[axis] = {}
         for law in PAPER_ORDER:
@@ -236,6 +253,11 @@ def robustness(gains: GainSet, *, cases: Sequence[Case] = CASES, rate_hz: float 
                     continue
                 row[case.name] = Outcome(metrics, tuple(c.name for c in checks if not c.passed))
             out[axis][law] = row
+            k += 1
+            if report is not None:
+                ok = sum(o.passed for o in row.values())
+                report(cli.progress_line("entry", k, n, f"{law.label} {axis}",
+                                         f"{ok} of {len(row)} cases pass", time.monotonic() - started))
     return out
 
 
@@ -284,6 +306,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--gains", default="tuned", help="shipped gain set name or YAML (default tuned)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress on stderr (entry k of 24, elapsed, ETA; the table still on stdout)")
     args = p.parse_args(argv)
     return cli.run("robustness", lambda: _main(args))
 
@@ -291,8 +315,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
         raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
+    from fcu.gains import load_gain_set  # SciPy: after the arguments are checked
+
     gains = load_gain_set(args.gains)
-    sys.stdout.write(format_table(robustness(gains, rate_hz=args.rate)))
+    sys.stdout.write(format_table(robustness(gains, rate_hz=args.rate,
+                                             report=None if args.quiet else cli.progress)))
     return 0
 
 

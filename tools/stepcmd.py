@@ -3,7 +3,7 @@
 ::
 
     stepcmd --axis roll|pitch|yaw|z [--amplitude A] [--law L] [--connect URL] [--duration S]
-            [--spec paper|FILE] [--json FILE] [--csv FILE] [--plot FILE.png] [--junit FILE]
+            [--spec paper|FILE] [--json FILE] [--csv FILE] [--plot FILE.png] [--junit FILE] [--tlog FILE]
             [--timeout S] [--target-system N] [--all] [--quiet] [--version]
             [--spawn [EMULATOR ARGS...]]
 
@@ -11,6 +11,8 @@
 send to; MAVSDK's ``udpin://``, ``udpout://`` and ``udp://[HOST]:PORT`` are accepted
 (:func:`tools.ground.parse_url`). Every argument and output path is checked before
 connecting (exit 2). With ``--all`` the outputs are rewritten after each step.
+``--tlog FILE`` records every MAVLink message sent and received, as MAVProxy's telemetry
+logs (``mavlogdump.py FILE``, MAVExplorer).
 
 Works against this project's emulator and, as far as the protocol allows, any
 PX4-style autopilot. The sequence (progress on stderr):
@@ -67,34 +69,25 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from xml.etree import ElementTree as ET
 
 import numpy as np
 
 from fcu.atomicfile import write_atomic
 from fcu.laws import Law
-from fcu.simulate import StepRun
-from mavlink_bridge.frames import euler_from_quaternion, frd_euler_from_paper
-from mavlink_bridge.telemetry import SETPOINT_TIME_NAME
+from plant.axes import AXES
 from plant.errors import EmulatorError
-from plant.linear import AXES
 from tools import cli
 from tools import paper_tables as pt
 from tools.grading import METRIC_KEYS, SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, step_metrics
-from tools.ground import (
-    HEARTBEAT_WAIT_S,
-    PX4_HOLD,
-    PX4_LAND,
-    PX4_OFFBOARD,
-    PX4_TAKEOFF,
-    GroundError,
-    GroundLink,
-    custom_mode,
-    mav,
-    parse_url,
-)
-from tools.logfetch import LoopRecord, NoLog, fetch_record
+
+# pymavlink (tools.ground, tools.logfetch, mavlink_bridge) and SciPy (fcu.simulate) are
+# imported inside the functions that use them, once the arguments are checked: --help and
+# usage errors answer without loading them (docs/architecture.md, "Start-up and imports").
+if TYPE_CHECKING:
+    from tools.ground import GroundLink
+    from tools.logfetch import LoopRecord
 
 GRADED_RATE_HZ = 250.0
 SETPOINT_RATE_HZ = 50.0
@@ -280,6 +273,9 @@ class Recorder:
         """pymavlink message callback (see :class:`tools.ground.GroundLink`)."""
         if not self.active:
             return
+        from mavlink_bridge.frames import euler_from_quaternion  # pymavlink: see the imports above
+        from mavlink_bridge.telemetry import SETPOINT_TIME_NAME
+
         kind = msg.get_type()
         t = msg.time_boot_ms / 1000.0
         if kind == "NAMED_VALUE_INT":
@@ -297,8 +293,12 @@ class Recorder:
             self.echoes.append((t, {"roll": r, "pitch": p, "yaw": y}[self.axis]))
 
 
+#: The tool's name in its messages: as started (``fcu-step`` or ``stepcmd``).
+PROG = cli.prog("stepcmd", "fcu-step")
+
+
 def _progress(text: str) -> None:
-    sys.stderr.write(f"stepcmd: {text}\n")
+    sys.stderr.write(f"{PROG}: {text}\n")
     sys.stderr.flush()
 
 
@@ -325,6 +325,9 @@ class Session:
 
     def prepare(self, axis: str) -> None:
         """Streams, failsafe settings, arming and take-off (once per session)."""
+        # pymavlink: see the imports above
+        from tools.ground import HEARTBEAT_WAIT_S, PX4_HOLD, PX4_TAKEOFF, GroundError, custom_mode, mav
+
         link = self.link
         for name, value in (("COM_OF_LOSS_T", 60.0), ("NAV_DLL_ACT", 0)):
             try:
@@ -368,6 +371,8 @@ class Session:
 
     def offboard(self) -> None:
         """Stream the hold setpoint, then enter OFFBOARD (PX4 wants setpoints first)."""
+        from tools.ground import PX4_OFFBOARD  # pymavlink: see the imports above
+
         for _ in range(10):
             self.stream(self.hold)
             self.link.pump(1.0 / SETPOINT_RATE_HZ)
@@ -376,6 +381,8 @@ class Session:
     def step(self, axis: str, amplitude: float, duration_s: float, law_label: str,
              spec: StepSpec) -> StepResult:
         """Hold until at rest, step, record and grade (the vehicle is in OFFBOARD)."""
+        from tools.ground import PX4_OFFBOARD, GroundError, custom_mode  # pymavlink: see the imports above
+
         link = self.link
         i = AXES.index(axis)
         before = list(self.hold)
@@ -447,6 +454,9 @@ class Session:
 
         A vehicle without one is asked once per session.
         """
+        from tools.ground import GroundError  # pymavlink: see the imports above
+        from tools.logfetch import NoLog, fetch_record
+
         if not self.has_log:
             return None
         try:
@@ -466,6 +476,8 @@ class Session:
 
     def close(self) -> None:
         """HOLD, land and disarm if we armed, restore parameters (best effort, reported)."""
+        from tools.ground import PX4_HOLD, GroundError  # pymavlink: see the imports above
+
         link = self.link
         try:
             link.set_mode(*PX4_HOLD, what="HOLD")
@@ -489,6 +501,8 @@ class Session:
         After a lost ACK the retried NAV_LAND may reach a vehicle that has already
         landed and disarmed, which refuses a landing; that refusal is the success.
         """
+        from tools.ground import PX4_LAND, GroundError, custom_mode, mav  # pymavlink: see the imports above
+
         link = self.link
 
         def landing_or_landed() -> bool:
@@ -547,6 +561,8 @@ def grade(axis: str, law: str, amplitude: float, t_step: float, y0: float,
     previous step or law switch) is not graded as an undershoot of the new step: the
     spec's lower bound 0 on the first 0.5 s tolerates none.
     """
+    from tools.ground import GroundError  # pymavlink: see the imports above
+
     data = sorted({t: v for t, v in samples}.items())
     t = np.array([s[0] for s in data])
     y = np.array([s[1] for s in data])
@@ -564,10 +580,6 @@ def grade(axis: str, law: str, amplitude: float, t_step: float, y0: float,
     return StepResult(axis, law, amplitude, t_step, t, y, np.full_like(t, amplitude), metrics, checks)
 
 
-#: MAVLink's FRD angles from the paper's (FLU) and z up, per axis: roll, −pitch, −yaw, z.
-_FRD_SIGN: dict[str, float] = dict(zip(AXES, (*frd_euler_from_paper(1.0, 1.0, 1.0), 1.0), strict=True))
-
-
 def grade_record(axis: str, law: str, amplitude: float, before: float, after: float, record: LoopRecord,
                  since_s: float, duration_s: float, spec: StepSpec) -> StepResult:
     """Grade a step from the vehicle's loop record (every tick, :mod:`tools.logfetch`).
@@ -581,8 +593,12 @@ def grade_record(axis: str, law: str, amplitude: float, before: float, after: fl
     GroundError
         The record holds no tick with the new setpoint, or ticks are missing.
     """
+    from mavlink_bridge.frames import frd_euler_from_paper  # pymavlink: see the imports above
+    from tools.ground import GroundError
+
     i = AXES.index(axis)
-    sign = _FRD_SIGN[axis]
+    # MAVLink's FRD angles from the paper's (FLU), and z up: roll, −pitch, −yaw, z.
+    sign = (*frd_euler_from_paper(1.0, 1.0, 1.0), 1.0)[i]
     t = record.t_s
     sp, y = sign * record.setpoint[:, i], sign * record.y[:, i]
     tol = 1e-4 * max(abs(after - before), 1e-6) + 1e-6  # the record holds float32
@@ -650,6 +666,8 @@ def write_plot(results: Sequence[StepResult], path: Path, spec: StepSpec) -> Non
 
 
 def _paper_style(results: Sequence[StepResult]) -> str:
+    from fcu.simulate import StepRun  # SciPy: see the imports above
+
     cells: dict[str, dict[Law, pt.Cell]] = {}
     for r in results:
         run = StepRun(r.t_s, r.y / r.amplitude, np.zeros_like(r.t_s), 1.0)
@@ -681,7 +699,7 @@ def _system_id(text: str) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     p = cli.Parser(
-        prog="stepcmd", description=__doc__.split("\n\n")[0],
+        prog=PROG, description=__doc__.split("\n\n")[0],
         epilog="Everything after --spawn goes to the spawned fcu (e.g. --spawn --plant nonlinear "
                "--speedup max); stepcmd then listens on a free loopback port the fcu sends to, "
                "or on --connect's port if given.")
@@ -704,6 +722,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", type=Path, metavar="FILE")
     p.add_argument("--plot", type=Path, metavar="FILE.png")
     p.add_argument("--junit", type=Path, metavar="FILE")
+    p.add_argument("--tlog", type=Path, metavar="FILE",
+                   help="record every MAVLink message sent and received in FILE (a MAVProxy-style "
+                        ".tlog: mavlogdump.py, MAVExplorer)")
     p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="heartbeat wait, wall s (10)")
     p.add_argument("--all", action="store_true",
                    help="every axis x law (switching FCU_LAW); paper-style tables; --json/--csv/--junit "
@@ -725,7 +746,7 @@ def _check_args(args: argparse.Namespace) -> None:
         raise cli.UsageError(f"--duration must be 0.1..600 s, got {args.duration!r}")
     if not (math.isfinite(args.timeout) and 0.0 < args.timeout <= 3600):
         raise cli.UsageError(f"--timeout must be over 0 and at most 3600 s, got {args.timeout!r}")
-    for option in ("json", "csv", "plot", "junit"):
+    for option in ("json", "csv", "plot", "junit", "tlog"):
         path = getattr(args, option)
         if path is not None:
             cli.check_output(path, f"--{option}")
@@ -805,6 +826,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         _check_args(args)
         spec = load_spec(args.spec)
         laws = [Law.parse(args.law)] if args.law else []
+        from tools.ground import GroundError, GroundLink, parse_url  # pymavlink: after the arguments
+
         connect = parse_url(args.connect) if args.connect is not None else None
         if connect is not None and connect.startswith("udpin:0.0.0.0:"):
             _progress(f"listening on every interface ({connect}): any host can reach this run")
@@ -812,7 +835,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             proc, url = _spawn(spawn_args, connect)
         else:
             url = connect or DEFAULT_CONNECT
-        link = GroundLink(url, target_system=args.target_system)
+        link = GroundLink(url, target_system=args.target_system, tlog=args.tlog)
         _progress(f"waiting for a heartbeat on {url}")
         spawned = proc
 
@@ -866,7 +889,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             write_plot(results, args.plot, spec)
         return 0 if all(r.passed for r in results) else 1
     except (cli.UsageError, EmulatorError, OSError, ValueError) as exc:
-        return cli.fail("stepcmd", exc)
+        return cli.fail(PROG, exc)
     except KeyboardInterrupt:  # Ctrl-C: the vehicle was landed and restored by Session.close
         _progress("interrupted" + (" (the steps graded so far are written)" if "--all" in argv else ""))
         return 130
@@ -877,7 +900,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if proc is not None:
             err = stop_spawned(proc)
             if proc.returncode not in (0, None) and err:
-                sys.stderr.write(f"stepcmd: emulator: {err.strip().splitlines()[-1]}\n")
+                sys.stderr.write(f"{PROG}: emulator: {err.strip().splitlines()[-1]}\n")
 
 
 if __name__ == "__main__":

@@ -104,21 +104,18 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.optimize
 import yaml
 from numpy.typing import NDArray
 
-from fcu.gains import AxisGains, GainSet, load_gain_set
 from fcu.laws import Gain, GainKind, GainValue, Law, Tuning
-from fcu.simulate import StepRun
 from plant.airframe import load_airframe
+from plant.axes import AXES
 from plant.config import load_package_yaml, load_yaml
 from plant.errors import ConfigError, EmulatorError
-from plant.linear import AXES
-from tools import cli, flights
+from tools import cli
 from tools.grading import (
     SpecCheck,
     SpecMargins,
@@ -130,6 +127,12 @@ from tools.grading import (
     spec_margins,
     step_metrics,
 )
+
+if TYPE_CHECKING:  # SciPy (the optimiser, the LQR design, the flights): imported where used, after parsing
+    import scipy.optimize
+
+    from fcu.gains import AxisGains, GainSet
+    from fcu.simulate import StepRun
 
 __all__ = [
     "Evaluation",
@@ -614,6 +617,8 @@ def _phase_one(oracle: _Oracle, z0: FloatArray, bounds: scipy.optimize.Bounds,
         if worst >= 0.0:
             raise StopIteration
 
+    import scipy.optimize  # SciPy: not loaded by --help (see the module's imports)
+
     oracle.report(f"  start {oracle.start}: infeasible start (min g = {-s0:+.3e}), feasibility phase")
     lo = np.append(bounds.lb, 0.0)
     hi = np.append(bounds.ub, CLIP)
@@ -650,6 +655,8 @@ def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
     """
     if starts < 1 or maxiter < 1:
         raise ConfigError(f"need starts >= 1 and maxiter >= 1, got {starts}, {maxiter}")
+    import scipy.optimize  # SciPy: not loaded by --help (see the module's imports)
+
     say = report or (lambda line: logger.info("%s", line))
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
@@ -734,6 +741,9 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
                   stride: int = 1, margin: float = DEFAULT_MARGIN,
                   effort_weight: float = DEFAULT_EFFORT_WEIGHT) -> Problem:
     """Assemble the :class:`Problem` for one law × axis of ``plant`` from a starting gain set."""
+    from fcu.gains import load_gain_set  # SciPy: not loaded by --help (see the module's imports)
+    from tools import flights
+
     if axis not in AXES:
         raise ConfigError(f"unknown axis {axis!r}; expected one of {AXES}")
     if gains.plant != plant:
@@ -791,6 +801,8 @@ def format_report(result: TuneResult, problem: Problem) -> str:
 def write_gain_set(gains: GainSet, law: Law, axis: str, entry: AxisGains, path: Path,
                    note: str) -> GainSet:
     """Write ``gains`` with ``(law, axis)`` replaced by ``entry``; return the set loaded back."""
+    from fcu.gains import load_gain_set  # SciPy: not loaded by --help (see the module's imports)
+
     entries = dict(gains.entries)
     entries[law, axis] = entry
     tuned = replace(gains, entries=entries)
@@ -824,6 +836,8 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.all == (args.axis is not None or args.law is not None) or (
             not args.all and (args.axis is None or args.law is None)):
         raise cli.UsageError("give either --all or both --axis and --law")
+    from fcu.gains import load_gain_set  # SciPy: after the arguments are checked
+
     gains = load_gain_set(args.source or args.plant)
     if args.prefilter is not None:
         gains = replace(gains, prefilter=args.prefilter)
@@ -835,11 +849,7 @@ def _main(argv: Sequence[str] | None) -> int:
                               bounds=bounds, rate_hz=args.rate, tune_q=args.tune_q,
                               stride=args.stride, margin=args.margin,
                               effort_weight=args.effort_weight) for law, axis in combos]
-    def progress(line: str) -> None:
-        sys.stderr.write(line + "\n")
-        sys.stderr.flush()
-
-    report = None if args.quiet else progress
+    report = None if args.quiet else cli.progress
     results: list[TuneResult] = []
     started = time.monotonic()
     for k, problem in enumerate(problems, 1):

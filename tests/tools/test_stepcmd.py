@@ -20,9 +20,9 @@ import yaml
 from fcu.gains import load_gain_set
 from fcu.laws import Law
 from plant.axes import Axis
+from tools import ground, stepcmd
 from tools import paper_tables as pt
-from tools import stepcmd
-from tools.ground import LinkStats
+from tools.ground import GroundError, LinkStats
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -222,7 +222,7 @@ class _NoVehicle:
         self.stats = LinkStats()
 
     def wait_heartbeat(self, timeout_s: float, abort: Any = None) -> None:
-        raise stepcmd.GroundError("no heartbeat (test)")
+        raise GroundError("no heartbeat (test)")
 
     def close(self) -> None:
         pass
@@ -231,7 +231,7 @@ class _NoVehicle:
 @pytest.fixture
 def no_vehicle(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, int | None]]:
     _NoVehicle.opened = []
-    monkeypatch.setattr(stepcmd, "GroundLink", _NoVehicle)
+    monkeypatch.setattr(ground, "GroundLink", _NoVehicle)  # stepcmd imports it after parsing
     return _NoVehicle.opened
 
 
