@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +19,7 @@ from fcu.loop import LoopConfig
 from fcu.modes import FlightMode
 from fcu.paramvalues import ParamValues
 from fcu.recorder import LoopRecorder
-from fcu.ulog import Topic, ulog_bytes
+from fcu.ulog import FCU_LOOP, Topic, logged_string, ulog_bytes
 from plant.airframe import load_airframe
 from plant.axes import AXES
 from tools import logplot, plots, stepcmd
@@ -90,37 +89,33 @@ def test_a_single_step_is_one_panel_with_its_own_legend(tmp_path: Path) -> None:
 
 
 # ----------------------------------------------------------------------- log plots
-#: The loop record's fields as logs written before the law terms were recorded have them.
+#: The loop record's fields as logs written before the law terms were recorded have them
+#: (fcu.ulog.FCU_LOOP is today's, with them).
 _OLD_LOOP = Topic("fcu_loop", (("uint64_t", "timestamp"), ("float[4]", "setpoint"), ("float[4]", "y"),
                                ("float[4]", "u"), ("uint8_t", "saturated"), ("uint8_t", "mode"),
                                ("uint8_t", "state")))
-#: The loop record with the law terms (u = ff + p + i + d + sf).
-_TERMS_LOOP = Topic("fcu_loop", (("uint64_t", "timestamp"), ("float[4]", "setpoint"), ("float[4]", "y"),
-                                 ("float[4]", "u"), ("float[4]", "ff"), ("float[4]", "p"), ("float[4]", "i"),
-                                 ("float[4]", "d"), ("float[4]", "sf"), ("uint8_t", "saturated"),
-                                 ("uint8_t", "mode"), ("uint8_t", "state")))
-
-
-def _logged_string(t_us: int, text: str) -> bytes:
-    """A ULog 'L' message at level INFO."""
-    payload = b"6" + struct.pack("<Q", t_us) + text.encode()
-    return struct.pack("<HB", len(payload), ord("L")) + payload
 
 
 def _synthetic_log(path: Path, topic: Topic, events: tuple[tuple[int, str], ...] = ()) -> Path:
-    """One second at 100 Hz of a roll step at 0.2 s; terms (if the topic has them) that sum to u."""
+    """One second at 100 Hz of a roll step at 0.2 s in ``topic``'s fields: terms p and d (if
+    the topic has them) that sum to u, the mixer saturated over 0.3..0.35 s, and ``events``
+    ((µs, text)) as logged strings."""
     rows = []
     for k in range(100):
         t_us = k * 10_000
         sp = 0.1 if t_us >= 200_000 else 0.0
         y = sp * (1.0 - np.exp(-max(0.0, t_us / 1e6 - 0.2) * 8.0))
         p, d = 2.0 * (sp - y), -0.1 * sp
-        values: list[float | int] = [t_us, sp, 0, 0, 0, y, 0, 0, 0, p + d, 0, 0, 0]
-        if topic is _TERMS_LOOP:
-            values += [0.0] * 4 + [p, 0, 0, 0] + [0.0] * 4 + [d, 0, 0, 0] + [0.0] * 4
-        values += [int(0.3 < t_us / 1e6 < 0.35), 14, 2]
+        row: dict[str, float | int | list[float]] = {
+            "timestamp": t_us, "setpoint": [sp, 0, 0, 0], "y": [y, 0, 0, 0], "u": [p + d, 0, 0, 0],
+            "p": [p, 0, 0, 0], "d": [d, 0, 0, 0], "saturated": int(0.3 < t_us / 1e6 < 0.35), "mode": 14,
+            "state": 2}
+        values: list[float | int] = []
+        for type_text, name in topic.fields:
+            v = row.get(name, [0.0] * 4 if type_text.endswith("[4]") else 0)
+            values += v if isinstance(v, list) else [v]
         rows.append(topic.data_message(0, *values))
-    rows += [_logged_string(t_us, text) for t_us, text in events]
+    rows += [logged_string(6, t_us, text) for t_us, text in events]
     path.write_bytes(ulog_bytes(timestamp_us=0, info={"sys_name": "test"}, params=(), topics={0: topic},
                                 data=rows))
     return path
@@ -161,12 +156,13 @@ def test_plots_a_flown_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     fig = _figure(log)
     top, bottom = fig.axes  # type: ignore[attr-defined]
     assert top.get_title().startswith("roll") and _labels(top) == ["setpoint", "y"]  # only roll moved
-    assert _labels(bottom)[0] == "u"
+    assert _labels(bottom)[0] == "u" and len(_labels(bottom)) > 1  # and the law's terms the record carries
+    assert "u = ff + p + i + d + sf" in bottom.get_title()
     assert top.get_ylabel() == "roll (rad)" and bottom.get_xlabel() == "log time (s)"
 
 
 def test_plots_the_law_terms_and_the_events(tmp_path: Path) -> None:
-    log = _synthetic_log(tmp_path / "terms.ulg", _TERMS_LOOP, events=((200_000, "OFFBOARD step"),
+    log = _synthetic_log(tmp_path / "terms.ulg", FCU_LOOP, events=((200_000, "OFFBOARD step"),
                                                                       (5_000_000, "after the span")))
     fig = _figure(log, ["roll", "z"])
     roll_top, _z_top, roll_bottom, z_bottom = fig.axes  # type: ignore[attr-defined]
