@@ -40,6 +40,12 @@ sender; refused frames are counted by reason (``unsigned``, ``bad_signature``,
 reason per :data:`REFUSAL_TEXT_INTERVAL_S`. SETUP_SIGNING installs a new key where the
 session allows it, and the outbound signs with it from then on.
 
+Telemetry log: when the outbound records a tlog (:attr:`~mavlink_bridge.outbound.Outbound.recording`,
+``fcu --log DIR``), every received frame that passed the signing check is handed to it
+(:meth:`~mavlink_bridge.outbound.Outbound.received`) before it is acted on, so the log
+holds a request before its reply; garbage, bad checksums, unknown ids and refused frames
+are not logged.
+
 Peers and senders: a link learns a sender as a telemetry peer only from a datagram
 with a valid frame (:meth:`~mavlink_bridge.transport.Link.learn_peer`; see
 :mod:`mavlink_bridge.transport` for why a live ground station is never evicted).
@@ -609,6 +615,7 @@ class MavlinkBridge:
         if truncated:  # the datagram ended inside a frame
             self._tally.add("truncated")
         learned = False
+        recording = self._out.recording
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
@@ -619,6 +626,8 @@ class MavlinkBridge:
                 continue
             if not self._authentic(i, msg):
                 continue
+            if recording:  # the tlog: every frame taken in, before the replies it causes
+                self._out.received(i, raw_frame(msg))
             self._tally.add("parsed")
             sender = Sender(i, addr, msg.get_srcSystem(), msg.get_srcComponent())
             own = sender.sysid == self.sysid

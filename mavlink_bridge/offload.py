@@ -24,7 +24,10 @@ costs the writer more than the write). Records:
 * ``PEERS``: the peers a link's receiving side has learned (sent when they change);
 * ``FLUSH``: send the queued broadcasts, packetised;
 * ``SIGNING``: sign every frame from now on with this key and timestamp floor (or stop
-  signing); the key travels only through this private pipe, never on a command line.
+  signing); the key travels only through this private pipe, never on a command line;
+* ``RECEIVED``: a frame a link received and when (wall clock), for the tlog: with a tlog
+  (``--tlog FILE``) the send process is its one writer (:class:`~mavlink_bridge.outbound.InlineOutbound`
+  records what it frames), so received and sent frames are logged in the loop's order.
 
 One process frames everything, so each link keeps one MAVLink sequence and the
 loop's order of replies and telemetry. The send side's link counters and its stream
@@ -38,7 +41,7 @@ else) a flush waits until the pipe has taken everything; paced (``block=False``)
 a flush never waits: what the pipe cannot take stays buffered, and beyond
 :data:`MAX_BACKLOG` bytes new messages are dropped and counted (``dropped``). If the
 send process dies or stalls for :data:`STALL_TIMEOUT_S`, the outbound logs it and
-falls back to sending from this process.
+falls back to sending from this process (appending to the same tlog from then on).
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from mavlink_bridge.codec import Prepared
 from mavlink_bridge.dataclass_struct import DataclassStruct
@@ -71,10 +75,13 @@ logger = logging.getLogger(__name__)
 RECORD = struct.Struct("<BBIBB")
 #: An IPv4 address and port in a record.
 ADDR = struct.Struct("<4sH")
-BROADCAST, DIRECTED, PEERS, FLUSH, STREAMS, SIGNING = 1, 2, 3, 4, 5, 6
+BROADCAST, DIRECTED, PEERS, FLUSH, STREAMS, SIGNING, RECEIVED = 1, 2, 3, 4, 5, 6, 7
 #: A SIGNING record's body (n = 1): the 32-byte key and the timestamp floor.
 _SIGNING_BODY = struct.Struct("<32sQ")
 _FLUSH_RECORD = RECORD.pack(FLUSH, 0, 0, 0, 0)
+#: A RECEIVED record's time, µs since 1970, before the frame (whose length is in the id field:
+#: a signed frame is longer than the 255 that ``n`` holds).
+_RECEIVED_US = struct.Struct("<Q")
 #: How often the send process looks at the pipe, s (a reply waits at most this long).
 POLL_S = 0.001
 #: Pipe capacity asked for, bytes (Linux ``F_SETPIPE_SZ``; the system's default elsewhere).
@@ -112,7 +119,8 @@ _IDS = tuple(struct.Struct(f"<{n}I") for n in range(256))
 
 @dataclass(frozen=True)
 class Record:
-    """One decoded record (see the module docstring); ``prepared`` for BROADCAST and DIRECTED."""
+    """One decoded record (see the module docstring); ``prepared`` for BROADCAST and DIRECTED;
+    ``frame`` for RECEIVED, with ``timestamp`` its wall time (µs since 1970; SIGNING: the floor)."""
 
     kind: int
     link: int
@@ -122,6 +130,7 @@ class Record:
     inp: TelemetryInput | None = None
     key: bytes | None = None
     timestamp: int = 0
+    frame: bytes = b""
 
 
 def _addr_bytes(addr: Addr) -> bytes:
@@ -153,6 +162,11 @@ def encode_signing(key: bytes | None, timestamp: int) -> bytes:
     if key is None:
         return RECORD.pack(SIGNING, 0, 0, 0, 0)
     return RECORD.pack(SIGNING, 0, 0, 0, 1) + _SIGNING_BODY.pack(key, timestamp)
+
+
+def encode_received(link: int, frame: bytes | bytearray, utc_us: int) -> bytes:
+    """A RECEIVED record: ``frame`` came in on link ``link`` at ``utc_us`` (µs since 1970)."""
+    return RECORD.pack(RECEIVED, link, len(frame), 0, 0) + _RECEIVED_US.pack(utc_us) + frame
 
 
 def encode_flush() -> bytes:
@@ -207,6 +221,13 @@ def decode_records(buf: bytes | bytearray | memoryview) -> tuple[list[Record], i
                 break
             key, ts = _SIGNING_BODY.unpack_from(buf, body) if n else (None, 0)
             out.append(Record(kind, link, key=key, timestamp=ts))
+        elif kind == RECEIVED:
+            frame = body + _RECEIVED_US.size
+            stop = frame + msg_id
+            if stop > end:
+                break
+            (us,) = _RECEIVED_US.unpack_from(buf, body)
+            out.append(Record(kind, link, timestamp=us, frame=bytes(buf[frame:stop])))
         else:
             raise ValueError(f"record kind {kind} at byte {pos}: the stream is corrupt")
         pos = stop
@@ -231,6 +252,8 @@ def apply_records(out: InlineOutbound, records: Sequence[Record]) -> None:
                 link.set_peers(list(rec.addrs))
         elif rec.kind == SIGNING:
             out.set_signing(rec.key, rec.timestamp)
+        elif rec.kind == RECEIVED:
+            out.received(rec.link, rec.frame, rec.timestamp / 1e6)
         else:
             out.flush()
 
@@ -279,10 +302,13 @@ class OffloadedOutbound:
         Wait for the pipe when it is full (lockstep) instead of buffering, then dropping.
     poll_s : float
         The send process's polling period, s.
+    tlog : Path or None
+        The .tlog the send process records every frame in (appended to; a fall-back to this
+        process goes on appending); None: no log.
     """
 
     def __init__(self, links: Sequence[Link], sysid: int, compid: int, *, block: bool = False,
-                 poll_s: float = POLL_S) -> None:
+                 poll_s: float = POLL_S, tlog: Path | None = None) -> None:
         udp = [link for link in links if isinstance(link, UdpLink)]
         if len(udp) != len(links) or any(link.fileno() is None for link in udp):
             raise ConfigError("the send process needs open UDP links")
@@ -297,6 +323,8 @@ class OffloadedOutbound:
         self._closed = False
         self._final: tuple[tuple[LinkStats, ...], dict[str, int]] | None = None
         self._signing: tuple[bytes | None, int] = (None, 0)  # kept for a fall-back
+        self._tlog = tlog
+        self.recording = tlog is not None
         #: Messages dropped because the send process lagged (paced mode) or died.
         self.dropped = 0
         self._stats = _SharedStats(len(self.links))
@@ -312,7 +340,8 @@ class OffloadedOutbound:
                     pass
             os.set_blocking(self._write_fd, False)
             cmd = [sys.executable, "-m", "mavlink_bridge.offload", "--sysid", str(sysid), "--compid",
-                   str(compid), "--stats-fd", str(self._stats.fd), "--poll-s", repr(poll_s), *specs]
+                   str(compid), "--stats-fd", str(self._stats.fd), "--poll-s", repr(poll_s),
+                   *([f"--tlog={tlog}"] if tlog is not None else []), "--", *specs]
             # Own session: a Ctrl-C in the terminal stops the loop process, which then closes
             # the pipe; the send process drains it and exits (it never dies with data queued).
             self._proc = subprocess.Popen(cmd, stdin=read_fd, stdout=subprocess.PIPE,
@@ -378,6 +407,16 @@ class OffloadedOutbound:
         elif self._room():
             self._buf += encode_prepared(prepared, link, addr)
 
+    def received(self, link: int, frame: bytes | bytearray) -> None:
+        """Hand ``frame``, received on link ``link`` now, to the send process's tlog (in order
+        with the replies it causes); nothing without a tlog."""
+        if not self.recording:
+            return
+        if self._inline is not None:
+            self._inline.received(link, frame)
+        elif self._room():
+            self._buf += encode_received(link, frame, int(time.time() * 1e6))
+
     def set_signing(self, key: bytes | None, timestamp: int) -> None:
         """Have the send process sign every frame from now on with ``key`` (None: unsigned),
         timestamps from ``timestamp`` up; in order with the messages handed over before."""
@@ -436,15 +475,21 @@ class OffloadedOutbound:
                 return
 
     def _fall_back(self, why: str) -> None:
-        """Send from this process from now on (new sequence numbers; the unsent buffer is lost)."""
+        """Send from this process from now on (new sequence numbers; the unsent buffer is lost;
+        the tlog appended to from here, after what the send process wrote)."""
         logger.error("%s: sending from the loop process from now on (%d bytes of queued messages lost)",
                      why, len(self._buf))
         self.dropped += 1
         self._buf.clear()
-        self._inline = InlineOutbound(self.links, *self._ids)
+        self._stop_process(timeout_s=0.0)  # dead or stalled: do not wait for it
+        try:
+            self._inline = InlineOutbound(self.links, *self._ids, tlog=self._tlog)
+        except OSError as exc:
+            logger.error("tlog %s: cannot reopen it (%s): no tlog from now on", self._tlog, exc)
+            self._inline = InlineOutbound(self.links, *self._ids)
+            self.recording = False
         if self._signing[0] is not None:
             self._inline.set_signing(*self._signing)
-        self._stop_process(timeout_s=0.0)  # dead or stalled: do not wait for it
 
     def _stop_process(self, timeout_s: float) -> None:
         """Close the pipe (end of file for the send process) and reap it, killing it after ``timeout_s``."""
@@ -523,18 +568,25 @@ def _link_spec(text: str) -> tuple[int, str, Addr | None]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The send process: ``python -m mavlink_bridge.offload --sysid N --compid N --stats-fd FD
-    FD=DEVICE=HOST:PORT|-...``, records on stdin (started by :class:`OffloadedOutbound`)."""
+    [--tlog FILE] -- FD=DEVICE=HOST:PORT|-...``, records on stdin (started by :class:`OffloadedOutbound`)."""
     ap = argparse.ArgumentParser(prog="mavlink_bridge.offload", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sysid", type=int, required=True)
     ap.add_argument("--compid", type=int, required=True)
     ap.add_argument("--stats-fd", type=int, required=True)
     ap.add_argument("--poll-s", type=float, default=POLL_S)
+    ap.add_argument("--tlog", type=Path)
     ap.add_argument("links", nargs="*", type=_link_spec)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="fcu send process: %(message)s", stream=sys.stderr)
     links = [UdpLink.adopt(socket.socket(fileno=fd), parse_device(device), peer)
              for fd, device, peer in args.links]
     stats = _SharedStats(len(links), args.stats_fd)
+    try:
+        out = InlineOutbound(links, args.sysid, args.compid, tlog=args.tlog)
+    except OSError as exc:  # before READY: the loop process sees a failed start
+        logger.error("tlog %s: %s", args.tlog, exc.strerror or exc)
+        stats.close()
+        return 2
     os.nice(NICE)  # yield to the loop process when the two share a core
     try:
         os.write(sys.stdout.fileno(), _READY)  # the loop process waits for this (unbuffered:
@@ -545,12 +597,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         sys.stdout.close()
     try:
-        serve(sys.stdin.fileno(), InlineOutbound(links, args.sysid, args.compid), stats, args.poll_s)
+        serve(sys.stdin.fileno(), out, stats, args.poll_s)
     except ValueError as exc:
         logger.error("%s", exc)
         return 3
     finally:
         stats.close()
+        if out.tlog is not None:
+            out.tlog.close()  # what the last second buffered
     return 0
 
 

@@ -14,6 +14,11 @@ numbers, as they were framed.
 Once a signing key is set (:meth:`InlineOutbound.set_signing`) every frame on every link
 is signed, link ``i`` with link id ``i`` (:class:`~mavlink_bridge.signing.Signer`).
 
+With a tlog (:class:`~mavlink_bridge.tlog.TlogWriter`) the outbound records every frame
+as it frames it: a broadcast once, as framed for link 0, a reply as sent; and the frames
+the bridge received, which it hands over (:meth:`Outbound.received`). The one process
+that frames is the one writer, so the log keeps the order of the wire.
+
 :class:`mavlink_bridge.offload.OffloadedOutbound` has the same interface
 (:class:`Outbound`) and runs an :class:`InlineOutbound` in a child process, so the
 stream packing, the framing and the ``sendto`` calls leave the control loop's core.
@@ -22,11 +27,13 @@ stream packing, the framing and the ``sendto`` calls leave the control loop's co
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Protocol
 
 from mavlink_bridge.codec import FrameEncoder, Prepared
 from mavlink_bridge.signing import Signer, SigningClock
 from mavlink_bridge.telemetry import StreamPacker, TelemetryInput
+from mavlink_bridge.tlog import TlogWriter
 from mavlink_bridge.transport import Addr, Link, LinkStats
 
 #: Largest broadcast datagram, bytes: a 1500-byte Ethernet MTU less IPv4 and UDP headers
@@ -39,6 +46,8 @@ class Outbound(Protocol):
 
     #: Messages dropped because they could not be handed over (counted in ``backlog_dropped``).
     dropped: int
+    #: True if a tlog records the frames: only then is :meth:`received` worth calling.
+    recording: bool
 
     def broadcast(self, prepared: Prepared) -> None:
         """Queue ``prepared`` for every link's peers; :meth:`flush` sends the queue."""
@@ -51,6 +60,11 @@ class Outbound(Protocol):
 
     def send_to(self, link: int, addr: Addr, prepared: Prepared) -> None:
         """Send ``prepared`` now to ``addr`` on link ``link`` (a reply), in order with the broadcasts."""
+        ...
+
+    def received(self, link: int, frame: bytes | bytearray) -> None:
+        """Record ``frame``, received on link ``link`` now, in the tlog (in order with what is
+        sent; nothing without a tlog)."""
         ...
 
     def counters(self) -> Mapping[str, int]:
@@ -76,7 +90,7 @@ class Outbound(Protocol):
         ...
 
     def close(self) -> None:
-        """Send what is queued and release the links."""
+        """Send what is queued and release the links (and the tlog)."""
         ...
 
 
@@ -105,15 +119,25 @@ class InlineOutbound:
         The transports; :meth:`close` closes them.
     sysid, compid : int
         Our MAVLink system and component id.
+    tlog : Path or None
+        Record every frame in this .tlog (appended to; :mod:`mavlink_bridge.tlog`); None: no log.
+
+    Raises
+    ------
+    OSError
+        The tlog cannot be opened.
     """
 
-    def __init__(self, links: Sequence[Link], sysid: int, compid: int) -> None:
+    def __init__(self, links: Sequence[Link], sysid: int, compid: int, *, tlog: Path | None = None) -> None:
         self.links = tuple(links)
         self._encoders = [FrameEncoder(sysid, compid) for _ in self.links]
         self._streams = StreamPacker(sysid, compid)
         self._outbox: list[list[bytes]] = [[] for _ in self.links]
         self._queued = False
         self.dropped = 0  # nothing is ever dropped here: the links count their own errors
+        #: The tlog writer (None: no log).
+        self.tlog = TlogWriter(tlog) if tlog is not None else None
+        self.recording = self.tlog is not None
 
     @property
     def queued(self) -> bool:
@@ -126,6 +150,8 @@ class InlineOutbound:
             return
         for enc, box in zip(self._encoders, self._outbox, strict=True):
             box.append(enc.frame(prepared))
+        if self.tlog is not None:
+            self.tlog.sent(self._outbox[0][-1])
         self._queued = True
 
     def broadcast_streams(self, due: Sequence[int], inp: TelemetryInput) -> None:
@@ -133,6 +159,12 @@ class InlineOutbound:
         if self.links:
             for prepared in self._streams.streams(due, inp):
                 self.broadcast(prepared)
+
+    def received(self, link: int, frame: bytes | bytearray, utc_s: float | None = None) -> None:
+        """Record ``frame``, received on link ``link`` at ``utc_s`` (wall s since 1970; default
+        now), in the tlog."""
+        if self.tlog is not None:
+            self.tlog.received(frame, link, utc_s)
 
     def counters(self) -> Mapping[str, int]:
         """The stream packer's counts."""
@@ -148,7 +180,10 @@ class InlineOutbound:
         if self._outbox[link]:
             self._send_box(link)
             self._queued = any(self._outbox)
-        self.links[link].send(self._encoders[link].frame(prepared), addr)
+        frame = self._encoders[link].frame(prepared)
+        self.links[link].send(frame, addr)
+        if self.tlog is not None:
+            self.tlog.sent(frame)
 
     def _send_box(self, i: int) -> None:
         """Send link ``i``'s queued frames, packetised (:func:`packetise`), to its peers."""
@@ -179,7 +214,9 @@ class InlineOutbound:
             enc.signer = None if key is None else Signer(key, i, clock)
 
     def close(self) -> None:
-        """Flush, then close every link."""
+        """Flush, then close every link and the tlog."""
         self.flush()
         for link in self.links:
             link.close()
+        if self.tlog is not None:
+            self.tlog.close()

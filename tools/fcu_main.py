@@ -41,7 +41,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from fcu.logpaths import check_log_dir
+from fcu.logpaths import TLOG_SUFFIX, check_log_dir, new_log_path
 from mavlink_bridge.bridge import MavlinkBridge
 from mavlink_bridge.offload import OffloadedOutbound
 from mavlink_bridge.outbound import InlineOutbound, Outbound
@@ -285,7 +285,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         session, saver = _signing(args, link_args)
         links = [UdpLink(a.device, allow_remote=True) for a in link_args]
         sysid = args.instance + 1
-        make = outbound_factory(not args.no_send_process, lockstep=args.speedup is None)
+        tlog = new_log_path(args.log, TLOG_SUFFIX) if args.log is not None and links else None
+        if tlog is not None:
+            logger.info("tlog: %s", tlog)
+        make = outbound_factory(not args.no_send_process, lockstep=args.speedup is None, tlog=tlog)
         # A worker thread starts the send process (and waits until it runs) while this
         # thread imports and builds the firmware: the two start-ups overlap on two cores.
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="fcu-outbound") as pool:
@@ -379,19 +382,21 @@ def _discard(starting: Future[Outbound]) -> None:
         logger.debug("closing the unwanted outbound failed", exc_info=True)
 
 
-def outbound_factory(send_process: bool, *,
-                     lockstep: bool) -> Callable[[tuple[Link, ...], int, int], Outbound]:
+def outbound_factory(send_process: bool, *, lockstep: bool,
+                     tlog: Path | None = None) -> Callable[[tuple[Link, ...], int, int], Outbound]:
     """The ``outbound`` for :class:`~mavlink_bridge.bridge.MavlinkBridge` that ``fcu`` uses:
     the send process (waiting for it when it lags in lockstep, where nothing is paced),
-    or this process if ``send_process`` is False or the child cannot start (logged)."""
+    or this process if ``send_process`` is False or the child cannot start (logged).
+    With ``tlog`` the outbound records every frame sent and received there
+    (:mod:`mavlink_bridge.tlog`; ``OSError`` if it cannot be opened)."""
 
     def make(links: tuple[Link, ...], sysid: int, compid: int) -> Outbound:
         if send_process:
             try:
-                return OffloadedOutbound(links, sysid, compid, block=lockstep)
+                return OffloadedOutbound(links, sysid, compid, block=lockstep, tlog=tlog)
             except EmulatorError as exc:
                 logger.warning("%s: sending from the loop process", exc)
-        return InlineOutbound(links, sysid, compid)
+        return InlineOutbound(links, sysid, compid, tlog=tlog)
     return make
 
 

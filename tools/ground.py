@@ -21,6 +21,12 @@ retries).
 
 Frames on the wire are MAVLink's: NED, FRD body; the tools grade in that frame, except
 altitude, which is reported up (``z_up = −z_ned``).
+
+With ``tlog`` (``stepcmd --tlog FILE``) the link records every frame it sends and every
+frame it receives in a telemetry log (:class:`mavlink_bridge.tlog.TlogWriter`, MAVProxy's
+format: ``mavlogdump.py``, MAVExplorer), received ones as parsed (bad checksums left out)
+and the datagrams :meth:`GroundLink.catch_up` discards unparsed cut into frames by their
+headers.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from pymavlink import mavutil
@@ -37,6 +44,7 @@ from pymavlink import mavutil
 from mavlink_bridge.codec import FrameEncoder, StreamParser, mav, parse_datagram
 from mavlink_bridge.frames import quaternion_from_euler
 from mavlink_bridge.params import int32_to_wire, wire_to_int32
+from mavlink_bridge.tlog import TlogWriter
 from mavlink_bridge.transport import DEVICE_FORMS, parse_device
 from plant.errors import ConfigError, EmulatorError
 
@@ -216,14 +224,27 @@ class GroundLink:
         The vehicle's system id: only its heartbeat ends :meth:`wait_heartbeat` (default:
         the first autopilot heard). Commands, parameters and setpoints go to it, and only
         its messages are handled.
+    tlog : Path, optional
+        Record every frame sent and received in this telemetry log (replaced if it exists).
+
+    Raises
+    ------
+    GroundError
+        The connection cannot be opened.
+    OSError
+        The tlog cannot be opened.
     """
 
     def __init__(self, url: str, on_sample: Callable[[Any], None] | None = None, *,
-                 target_system: int | None = None) -> None:
+                 target_system: int | None = None, tlog: Path | None = None) -> None:
+        #: The telemetry log (None: none).
+        self.tlog = TlogWriter(tlog, truncate=True) if tlog is not None else None
         try:
             self.conn = mavutil.mavlink_connection(url, source_system=SOURCE_SYSTEM,
                                                    source_component=SOURCE_COMPONENT, autoreconnect=False)
         except (OSError, ValueError) as exc:
+            if self.tlog is not None:
+                self.tlog.close()
             raise GroundError(f"cannot open {url}: {exc}") from exc
         port = getattr(self.conn, "port", None)
         #: UDP: datagrams are read and parsed whole (see :meth:`_next_messages`).
@@ -254,8 +275,10 @@ class GroundLink:
         self.keepalive: Callable[[], None] | None = None
 
     def close(self) -> None:
-        """Close the connection."""
+        """Close the connection (and write out the tlog)."""
         self.conn.close()
+        if self.tlog is not None:
+            self.tlog.close()
 
     # ---------------------------------------------------------------- receiving
     def catch_up(self) -> int:
@@ -265,14 +288,21 @@ class GroundLink:
         A lockstep emulator sends telemetry faster than this tool parses it, so whatever
         waits in the socket can be many vehicle seconds old. Called before a request (the
         answer then queues behind fresh telemetry only) and before a step's hold (the
-        hold judges fresh samples). Reading a datagram without parsing it costs ~1 µs.
+        hold judges fresh samples). Reading a datagram without parsing it costs ~1 µs
+        (cutting it into frames for the tlog, a few µs more).
         """
         if not self._datagrams:
             return 0
         n = 0
         stop = time.monotonic() + CATCH_UP_SLICE_S
-        while (n % 256 or time.monotonic() < stop) and self.conn.recv():
+        tlog = self.tlog
+        while n % 256 or time.monotonic() < stop:
+            data = self.conn.recv()
+            if not data:
+                break
             n += 1
+            if tlog is not None:
+                tlog.received_datagram(data)
         if self.keepalive is not None:
             self.keepalive()
         return n
@@ -317,13 +347,19 @@ class GroundLink:
         data = self.conn.recv()
         if not data:
             return None
-        if self._datagrams:
-            return parse_datagram(data)[0]
-        return self._stream.feed(data)
+        msgs = parse_datagram(data)[0] if self._datagrams else self._stream.feed(data)
+        if self.tlog is not None:
+            for msg in msgs:
+                if msg.get_type() != "BAD_DATA":
+                    self.tlog.received(msg.get_msgbuf())
+        return msgs
 
     def _send(self, msg: Any) -> None:
-        """Frame ``msg`` with our ids and the next sequence number and send it."""
-        self.conn.write(self._encoder.encode(msg, sanitize=False)[0])
+        """Frame ``msg`` with our ids and the next sequence number and send it (and log it)."""
+        frame = self._encoder.encode(msg, sanitize=False)[0]
+        self.conn.write(frame)
+        if self.tlog is not None:
+            self.tlog.sent(frame)
 
     def _handle(self, msg: Any) -> None:
         kind = msg.get_type()
