@@ -37,7 +37,8 @@ from plant.axes import AXES
 from tools import cli
 from tools.plots import TERM_NAMES, LoopSeries, write_log_figure
 
-PROG = "python -m tools.logplot"
+#: The tool's name in its messages: as started (the ``fcu-logplot`` console script or ``python -m``).
+PROG = cli.prog("python -m tools.logplot", "fcu-logplot")
 #: The loop record's topic.
 TOPIC = "fcu_loop"
 #: The fields every loop record has (arrays of 4 in AXES order).

@@ -317,8 +317,12 @@ def write_plots(results: Mapping[Axis, Mapping[Law, Cell]], directory: Path) -> 
     return written
 
 
+#: The tool's name in its messages: as started (``fcu-tables`` or ``paper-tables``).
+PROG = cli.prog("paper-tables", "fcu-tables")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="paper-tables", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("--version", action="version", version=f"%(prog)s {cli.version()}")
     p.add_argument("--gains", default="paper", help="shipped gain set name or gain-set YAML (default paper)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
@@ -333,7 +337,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
     args = _parser().parse_args(argv)
-    return cli.run("paper-tables", lambda: _main(args))
+    return cli.run(PROG, lambda: _main(args))
 
 
 def _main(args: argparse.Namespace) -> int:
