@@ -155,7 +155,8 @@ _DISARMED, _ARMED = VehicleState.DISARMED, VehicleState.ARMED
 _ROLL, _PITCH, _YAW, _Z = AXES  # the measurements' keys
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
-_NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "SDLOG_", "FD_", "RTL_", "FCU_STAB_CHK")
+_NOT_LAW_PREFIXES = ("SIM_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "GCS_", "SDLOG_", "FD_", "RTL_",
+                     "FCU_STAB_CHK")
 #: The loop period (s) the closed-loop check assumes before the first tick has told the
 #: firmware its period: the loop's default rate, 1 kHz.
 DEFAULT_LOOP_PERIOD_S = 1e-3
@@ -303,6 +304,9 @@ class Firmware:
         #: True while :meth:`drain_events` has something to return (read-only; a plain
         #: attribute because the loop reads it every tick, see :class:`fcu.events.EventSource`).
         self.has_events = False
+        #: Called with every event as it is queued (the flight log's; see :meth:`drain_events`
+        #: for the ground station's queue).
+        self.event_listeners: list[Callable[[Event], object]] = []
         self._params = params
         self.law = params.law()
         self.airframe = params.airframe()
@@ -1183,8 +1187,11 @@ class Firmware:
 
     def _event(self, severity: Severity, text: str) -> None:
         logger.info("%s", text)
-        self._events.append(Event(severity, text))  # the oldest goes when 64 are unread
+        event = Event(severity, text)
+        self._events.append(event)  # the oldest goes when 64 are unread
         self.has_events = True
+        for listener in self.event_listeners:
+            listener(event)
 
     def drain_events(self) -> tuple[Event, ...]:
         """Every event since the last drain, oldest first (at most the last 64); then none.

@@ -16,7 +16,8 @@ The table, in its stable order (the MAVLink ``param_index``):
   ``COM_OF_LOSS_T`` (offboard setpoint loss → HOLD), ``COM_DL_LOSS_T`` (GCS heartbeat
   loss) and ``NAV_DLL_ACT`` (action on GCS loss, PX4 encoding 0 disabled, 1 hold,
   2 return, 3 land); ArduPilot's ``MAV_GCS_SYSID`` (the one ground station whose
-  HEARTBEAT counts, 0 = any; PX4 has no such parameter).
+  HEARTBEAT counts, 0 = any; PX4 has no such parameter) and ``GCS_PID_MASK`` (the axes
+  whose PID_TUNING is streamed, a bit each: roll, pitch, yaw, z; 0 = none).
 * **Safety** — ``FCU_STAB_CHK`` (refuse gains whose closed loop is unstable,
   :mod:`fcu.stability`), PX4's ``MPC_TILTMAX_AIR`` (tilt limit of offboard attitude
   targets, deg) and the failure detector's ``FD_FAIL_R``, ``FD_FAIL_P`` (deg),
@@ -25,7 +26,9 @@ The table, in its stable order (the MAVLink ``param_index``):
 * **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
   standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
 * **Logging** — ``SDLOG_RING_S``: seconds of the loop-rate record (:mod:`fcu.recorder`), read
-  at start; 0 turns it off (not a PX4 name: PX4's ``SDLOG_*`` configure its file logger).
+  at start; 0 turns it off (not a PX4 name). ``SDLOG_MODE`` (PX4's values -1..2): when
+  ``fcu --log DIR`` writes a flight log (:mod:`fcu.filelog`); ``SDLOG_RATE_HZ`` (ours): its
+  rows per second.
 * **Outer loop, missions, return, manual control** — PX4's ``MPC_XY_VEL_MAX``,
   ``MPC_XY_CRUISE``, ``MPC_Z_VEL_MAX_UP``/``_DN``, ``MPC_ACC_HOR``, ``MPC_ACC_UP_MAX``,
   ``MPC_ACC_DOWN_MAX``, ``MPC_XY_P``, ``MPC_XY_VEL_P_ACC``, ``MPC_XY_VEL_I_ACC``,
@@ -308,6 +311,9 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("MAV_GCS_SYSID", "INT32", 0, 0, 255, "",
                   "system id of the ground station whose HEARTBEAT keeps the data link alive "
                   "(ArduPilot's name; PX4 has none); 0 = any ground station", "MAVLink"),
+        ParamSpec("GCS_PID_MASK", "INT32", 0, 0, 15, "",
+                  "axes whose PID_TUNING is streamed, a bit each: 1 roll, 2 pitch, 4 yaw, 8 z (sent as "
+                  "ArduPilot's ACCZ axis); 0 = none (ArduPilot's name and default)", "MAVLink"),
         ParamSpec("FCU_STAB_CHK", "INT32", 1, 0, 1, "",
                   "refuse gains whose closed loop is unstable on the axis's design model at the loop "
                   "period (poles outside the unit circle), at start and on every change", "Firmware",
@@ -348,6 +354,14 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
                   "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
                   "served as log 0); 0 = off; read at start (144 bytes per tick)", "SD Logging"),
+        ParamSpec("SDLOG_MODE", "INT32", 0, -1, 2, "",
+                  "when fcu --log DIR writes a ULog flight log (read when a log would start)",
+                  "SD Logging", values=((-1, "disabled"), (0, "from arming until disarm"),
+                                        (1, "from boot until disarm, then per arming"),
+                                        (2, "from boot until shutdown"))),
+        ParamSpec("SDLOG_RATE_HZ", "REAL32", 0.0, 0.0, 10000.0, "Hz",
+                  "rows per second of the flight log (every n-th tick, n = loop rate / this, rounded); "
+                  "0 = every tick; read when a log starts", "SD Logging"),
         ParamSpec("MPC_XY_VEL_MAX", "REAL32", 12.0, 0.5, 20.0, "m/s",
                   "horizontal speed limit of the outer loop (every mode but OFFBOARD attitude)", mpc),
         ParamSpec("MPC_XY_CRUISE", "REAL32", 5.0, 0.5, 20.0, "m/s",

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING
 
 from fcu.logpaths import TLOG_SUFFIX, check_log_dir, new_log_path
 from mavlink_bridge.bridge import MavlinkBridge
+from mavlink_bridge.interfaces import LogSource
 from mavlink_bridge.offload import OffloadedOutbound
 from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.signing import (
@@ -59,6 +60,7 @@ from tools.cli import fail, version
 
 if TYPE_CHECKING:  # imported by build (see there)
     from fcu.emulator import Emulator
+    from fcu.filelog import FlightLogger
     from fcu.firmware import Firmware
     from fcu.paramsaver import ParamSaver
     from fcu.paramvalues import ParamValues
@@ -208,16 +210,31 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
     config = LoopConfig(rate_hz=args.rate, speedup=args.speedup, duration_s=args.duration,
                         io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
     firmware = Firmware(values, args.plant, loop_period_s=config.dt)  # the closed-loop check's period
-    return Emulator(firmware, config, seed=args.seed, recorder=_recorder(firmware, args.rate)), on_disk
+    recorder = _recorder(firmware, args.rate, args.log)
+    return Emulator(firmware, config, seed=args.seed, recorder=recorder), on_disk
 
 
-def _recorder(firmware: Firmware, rate_hz: float) -> LoopRecorder | None:
-    """The loop-rate record of the last ``SDLOG_RING_S`` seconds (None when 0), which the
-    bridge serves as log 0 of the log protocol (the ground tool grades a step from it)."""
+def _recorder(firmware: Firmware, rate_hz: float, log_dir: Path | None) -> LoopRecorder | None:
+    """The loop-rate record of the last ``SDLOG_RING_S`` seconds, which the bridge serves
+    as log 0 of the log protocol (the ground tool grades a step from it); with a
+    ``log_dir`` at least one row, where the flight logger's rows are built
+    (:func:`_flight_logger`). None when neither is wanted."""
     from fcu.recorder import LoopRecorder, ring_ticks
 
     ticks = ring_ticks(float(firmware.params.get("SDLOG_RING_S")), rate_hz)
-    return LoopRecorder(firmware, ticks) if ticks else None
+    if not ticks and log_dir is None:
+        return None
+    return LoopRecorder(firmware, max(ticks, 1))
+
+
+def _flight_logger(emulator: Emulator, log_dir: Path, rate_hz: float) -> FlightLogger:
+    """The flight logger of ``fcu --log DIR`` (:mod:`fcu.filelog`) on the emulator's recorder:
+    it also serves the logs, the ring (unless ``SDLOG_RING_S`` is 0) and the files."""
+    from fcu.filelog import FlightLogger
+
+    assert emulator.recorder is not None  # built with a log folder: see _recorder
+    ring = float(emulator.firmware.params.get("SDLOG_RING_S")) > 0.0
+    return FlightLogger(emulator.recorder, emulator.firmware, log_dir, loop_rate_hz=rate_hz, serve_ring=ring)
 
 
 def _links(args: argparse.Namespace) -> list[str]:
@@ -276,6 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     outbound: Outbound | None = None
     bridge: MavlinkBridge | None = None
     saver: StateSaver | None = None
+    flight_logger: FlightLogger | None = None
     try:
         _check_ids(args)
         link_args = _link_args(args)
@@ -300,9 +318,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     _discard(starting)
                 raise
             outbound = starting.result() if starting is not None else None
+        if args.log is not None:
+            flight_logger = _flight_logger(emulator, args.log, args.rate)
+        logs: LogSource | None = flight_logger if flight_logger is not None else emulator.recorder
         if outbound is not None:
             bridge = MavlinkBridge(emulator.firmware, links, sysid=sysid, compid=1,
-                                   home=args.home, loop_rate_hz=args.rate, logs=emulator.recorder,
+                                   home=args.home, loop_rate_hz=args.rate, logs=logs,
                                    outbound=lambda *_: outbound, signing=session, speedup=args.speedup)
             emulator.io = bridge
     except (EmulatorError, OSError, KeyboardInterrupt) as exc:
@@ -339,6 +360,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except EmulatorError as exc:
         status = fail("fcu", exc)
     finally:
+        if flight_logger is not None:
+            flight_logger.close()  # the log being written ends with the run
         if param_saver is not None:
             problem = param_saver.close(firmware.params)
             if problem is not None:

@@ -16,6 +16,7 @@ import struct
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -265,6 +266,77 @@ def test_qgc_plan_upload_download_and_flight(emulator: StartEmulator) -> None:
         assert reached == [0, 1, 2, 3], reached
         position = qgc.wait_type("LOCAL_POSITION_NED", 3.0)
         assert abs(position.x) < 1.0 and abs(position.y) < 1.0 and abs(position.z) < 0.1  # landed at home
+        vehicle.assert_healthy()
+    finally:
+        qgc.close()
+
+
+#: QGroundControl's log download chunk (LogDownloadController: 512 bins of one LOG_DATA).
+QGC_CHUNK = 512 * 90
+
+
+def _qgc_download(qgc: QgcPeer, log_id: int, size: int) -> bytes:
+    """Download log ``log_id`` of ``size`` bytes as QGC does: a LOG_REQUEST_DATA per chunk,
+    the chunk's missing bins asked for again, a LOG_REQUEST_END at the end."""
+    data = bytearray(size)
+    for start in range(0, size, QGC_CHUNK):
+        count = min(QGC_CHUNK, size - start)
+        missing = set(range(start, start + count, 90))
+        for _attempt in range(5):
+            qgc.conn.mav.log_request_data_send(1, mav.MAV_COMP_ID_AUTOPILOT1, log_id, min(missing),
+                                               start + count - min(missing))
+            deadline = time.monotonic() + 3.0
+            while missing and time.monotonic() < deadline:
+                msg = qgc.conn.recv_match(type="LOG_DATA", blocking=True, timeout=0.2)
+                if msg is None or msg.id != log_id:
+                    continue
+                data[msg.ofs:msg.ofs + msg.count] = bytes(msg.data[:msg.count])
+                missing.discard(msg.ofs)
+                if msg.ofs + msg.count >= start + count:
+                    break
+            if not missing:
+                break
+        assert not missing, f"chunk at {start}: {len(missing)} bins missing"
+    qgc.conn.mav.log_request_end_send(1, mav.MAV_COMP_ID_AUTOPILOT1)
+    return bytes(data)
+
+
+def test_qgc_lists_and_downloads_a_flight_log(emulator: StartEmulator, tmp_path: Path) -> None:
+    from pyulog import ULog
+
+    vehicle = emulator("paper", 1, "--log", str(tmp_path / "log"))
+    qgc = QgcPeer(vehicle)
+    try:
+        qgc.wait_type("HEARTBEAT", 15.0)
+        qgc.wait_type("HEARTBEAT", 3.0)
+        # A short flight: armed, held, landed (the paper plant's landing disarms): one log.
+        assert qgc.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0).result == mav.MAV_RESULT_ACCEPTED
+        qgc.drain(1.0)
+        assert qgc.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0).result == \
+            mav.MAV_RESULT_ACCEPTED
+        qgc.wait_type("HEARTBEAT", 3.0, lambda m: not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        (path,) = sorted((tmp_path / "log").glob("*/*.ulg"))
+        # QGC's log page: LOG_REQUEST_LIST(0, 0xFFFF), then every LOG_ENTRY.
+        qgc.conn.mav.log_request_list_send(1, mav.MAV_COMP_ID_AUTOPILOT1, 0, 0xFFFF)
+        entries: dict[int, Any] = {}
+
+        def listed(m: Any) -> bool:
+            if m.get_type() == "LOG_ENTRY":
+                entries[m.id] = m
+            return bool(entries) and len(entries) == next(iter(entries.values())).num_logs
+
+        qgc.wait(listed, 5.0, "every LOG_ENTRY")
+        assert sorted(entries) == [0, 1]  # the ring (log 0) and the flight's file
+        entry = entries[1]
+        assert entry.last_log_num == 1 and entry.size == path.stat().st_size and entry.time_utc > 1.7e9
+        blob = _qgc_download(qgc, 1, entry.size)
+        assert blob == path.read_bytes()
+        (tmp_path / "downloaded.ulg").write_bytes(blob)
+        ulog = ULog(str(tmp_path / "downloaded.ulg"))
+        assert not ulog.file_corruption
+        rows = ulog.get_dataset("fcu_loop").data
+        assert 0.8e6 <= rows["timestamp"][-1] - rows["timestamp"][0] <= 3e6  # the second armed, in µs
+        assert any("armed" in m.message.lower() for m in ulog.logged_messages)
         vehicle.assert_healthy()
     finally:
         qgc.close()
