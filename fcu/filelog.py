@@ -12,8 +12,8 @@ named as PX4 names its logs (:func:`fcu.logpaths.new_log_path`:
 * one ``fcu_loop`` row every n-th tick (``SDLOG_RATE_HZ``; 0: every tick), with the
   setpoint, the output, u and its terms, saturation, mode and state codes;
 * every firmware event (arming, mode changes, refusals, failsafes: what is also sent as
-  STATUSTEXT) as a ULog logged string at the time of the last row, with its severity
-  (pyulog's ``logged_messages``);
+  STATUSTEXT) as a ULog logged string at the time of the tick it happened in, with its
+  severity (pyulog's ``logged_messages``);
 * every parameter changed in flight as a ``'P'`` message after the rows before the
   change (pyulog's ``changed_parameters``).
 
@@ -40,6 +40,7 @@ from __future__ import annotations
 import logging
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from enum import IntEnum
 from pathlib import Path
@@ -191,7 +192,7 @@ class FlightLogger:
         self._file: _LogFile | None = None
         self._state: object = None  # the state at the last row (None: no row yet)
         self._params = firmware.params
-        self._t_us = 0
+        self._events: deque[Event] = deque(maxlen=64)  # this tick's (bounded: a storm keeps the last)
         self._countdown = 1
         self._listed: dict[int, FileLogData] = {}
         #: Logs started since construction.
@@ -207,12 +208,17 @@ class FlightLogger:
     # -- the loop's side -------------------------------------------------------------
     def row(self, t_us: int, row: memoryview) -> None:
         """One recorded row (:class:`fcu.recorder.RowSink`): starts and ends logs on the
-        vehicle's state and appends the row when one is being written."""
-        self._t_us = t_us
+        vehicle's state and appends the row, after the tick's events, when one is being
+        written."""
         state = self._fw.state
         if state is not self._state:
             self._on_state(state, t_us)
         f = self._file
+        if self._events:
+            if f is not None:
+                for event in self._events:
+                    f.buf += logged_string(int(event.severity), t_us, event.text)
+            self._events.clear()
         if f is None:
             return
         params = self._fw.params
@@ -226,10 +232,9 @@ class FlightLogger:
                 self._flush()
 
     def event(self, event: Event) -> None:
-        """A firmware event, as a logged string at the last row's time (when a log is open)."""
-        f = self._file
-        if f is not None:
-            f.buf += logged_string(int(event.severity), self._t_us, event.text)
+        """A firmware event: logged with the row of its tick (the tick that arms opens the
+        log, so its "armed" is in it), at that tick's time."""
+        self._events.append(event)
 
     def _on_state(self, state: object, t_us: int) -> None:
         first = self._state is None

@@ -336,7 +336,7 @@ def test_qgc_lists_and_downloads_a_flight_log(emulator: StartEmulator, tmp_path:
         assert not ulog.file_corruption
         rows = ulog.get_dataset("fcu_loop").data
         assert 0.8e6 <= rows["timestamp"][-1] - rows["timestamp"][0] <= 3e6  # the second armed, in µs
-        assert any("armed" in m.message.lower() for m in ulog.logged_messages)
+        assert ulog.logged_messages[0].message == "armed"  # the log opens with its arming
         vehicle.assert_healthy()
     finally:
         qgc.close()

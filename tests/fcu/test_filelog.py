@@ -81,6 +81,7 @@ def test_a_log_per_arming_holds_rows_terms_events_and_parameter_changes(tmp_path
     changed = [(ts, name, value) for ts, name, value in ulog.changed_parameters if name == "PD2_R_P"]
     assert len(changed) == 1 and changed[0][2] == pytest.approx(2.5) and 299_000 <= changed[0][0] <= 301_000
     texts = [m.message for m in ulog.logged_messages]
+    assert texts[0] == "armed" and ulog.logged_messages[0].timestamp == 0  # the tick that armed
     assert any("OFFBOARD" in text for text in texts), texts
     assert all(m.log_level_str() in ("INFO", "NOTICE", "WARNING") for m in ulog.logged_messages)
     # The second log starts at the second arming and runs to the end of the run.
