@@ -520,6 +520,8 @@ class OffloadedOutbound:
         self._stats.close()
         for link in self.links:
             link.close()
+        if self._inline is not None and self._inline.tlog is not None:
+            self._inline.tlog.close()
 
 
 # ---------------------------------------------------------------------------- the send process
