@@ -1,23 +1,32 @@
-"""Benchmark ``fcu`` start-up: wall time from process start to the first HEARTBEAT.
+"""Benchmark start-up: every console script's ``--help``, ``fcu``'s first HEARTBEAT, ``stepcmd --spawn``'s.
 
 Usage::
 
-    python bench/bench_startup.py [--repeats 7] [--plant paper|nonlinear] [--compare DIR]...
+    python bench/bench_startup.py [--repeats 7] [--plant paper|nonlinear]... [--compare DIR]...
 
-Each run starts ``python -m fcu --mavlink udpout:127.0.0.1:PORT`` (a free loopback port
-bound here first) and times, from just before the process is spawned, the arrival of
-the first datagram that holds a MAVLink 2 HEARTBEAT; the process is then stopped as
-Ctrl-C stops it. This is what a ground station waits for after launching the emulator: the
-interpreter, the imports of the vehicle process, building the parameters and the laws,
-and the first publish.
+One run measures, wall time from just before the process is spawned:
 
-The baseline measured in the same run is ``python -c "import pymavlink.dialects.v20.common"``
-(the interpreter plus the one heavy import the bridge cannot avoid), so the result is
-also printed as a ratio that does not depend on the machine's speed. Best and median of
-``--repeats`` runs are printed (noise only slows a run, so the best is the figure to
-compare; one warm-up run first fills the bytecode caches).
+* ``NAME --help`` of each console script of ``pyproject.toml`` (aliases of one entry point
+  are measured once): what a user waits for before reading the options, and the cost of
+  a usage error. The script is run as its generated wrapper runs it (import the entry
+  point, call it), from the checkout on ``PYTHONPATH``;
+* ``fcu``'s first HEARTBEAT on each ``--plant`` (default both): ``python -m fcu --mavlink
+  udpout:127.0.0.1:PORT`` to a free loopback port bound here first, until the first
+  datagram that holds a MAVLink 2 HEARTBEAT (the interpreter, the vehicle process's
+  imports, building the parameters and the laws, and the first publish); the process is
+  then stopped as Ctrl-C stops it;
+* ``stepcmd --axis roll --spawn`` until it has heard the spawned ``fcu``'s first
+  HEARTBEAT: the line ``stepcmd: connected to system N`` it writes on stderr then (its
+  own start-up, the emulator's, and the wait); it is then stopped with Ctrl-C, which
+  lands nothing (it had not armed) and stops its emulator.
 
-``--compare DIR`` (repeatable) measures another checkout (its ``fcu`` on ``PYTHONPATH``)
+The baseline measured in the same run is ``python -c pass`` (the interpreter alone), so
+each figure is also printed as a ratio that does not depend on the machine's speed.
+Best and median of ``--repeats`` runs are printed (noise only slows a run, so the best
+is the figure to compare; one warm-up round first fills the bytecode caches), with the
+target each is held to.
+
+``--compare DIR`` (repeatable) measures another checkout (its code on ``PYTHONPATH``)
 interleaved with this one, run for run, so old and new code are compared under the same
 load.
 """
@@ -27,11 +36,16 @@ from __future__ import annotations
 import argparse
 import os
 import select
+import signal
 import socket
 import statistics
 import subprocess
 import sys
 import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,6 +56,12 @@ from tools.stepcmd import stop_spawned  # noqa: E402
 
 #: Longest wait for a heartbeat, s.
 TIMEOUT_S = 30.0
+#: What ``stepcmd`` writes on stderr once it has heard the vehicle's first HEARTBEAT.
+CONNECTED = ": connected to system "
+
+
+def _env(root: Path) -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(root)}
 
 
 def has_heartbeat(datagram: bytes) -> bool:
@@ -67,10 +87,9 @@ def first_heartbeat_s(root: Path, plant: str) -> float:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     port = sock.getsockname()[1]
-    env = {**os.environ, "PYTHONPATH": str(root)}
     cmd = [sys.executable, "-m", "fcu", "--plant", plant, "--mavlink", f"udpout:127.0.0.1:{port}"]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, cwd=root, env=_env(root), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = t0 + TIMEOUT_S
         while True:
@@ -88,43 +107,129 @@ def first_heartbeat_s(root: Path, plant: str) -> float:
         sock.close()
 
 
-def baseline_s() -> float:
-    """Seconds to run ``python -c "import pymavlink.dialects.v20.common"`` to completion."""
+def stepcmd_heartbeat_s(root: Path) -> float:
+    """Seconds from starting ``stepcmd --axis roll --spawn`` (code from ``root``) to its
+    ``connected to system`` line, written when it has heard the spawned ``fcu``'s first HEARTBEAT."""
+    cmd = [sys.executable, "-m", "tools.stepcmd", "--axis", "roll", "--spawn"]
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import pymavlink.dialects.v20.common"], check=True)
+    proc = subprocess.Popen(cmd, cwd=root, env=_env(root), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    assert proc.stderr is not None
+    try:
+        seen: list[str] = []
+        for line in proc.stderr:
+            if CONNECTED in line:
+                return time.perf_counter() - t0
+            seen.append(line)
+            if time.perf_counter() - t0 > TIMEOUT_S:
+                break
+        raise SystemExit(f"bench_startup: stepcmd from {root} heard no HEARTBEAT: {''.join(seen[-3:])}")
+    finally:
+        if proc.poll() is None:  # Ctrl-C: stepcmd stops the emulator it spawned
+            proc.send_signal(signal.SIGINT)
+        try:
+            proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+
+
+def entry_points(root: Path = ROOT) -> dict[str, list[str]]:
+    """The console scripts of ``root``'s ``pyproject.toml``: ``{"module:function": [names]}``."""
+    scripts: dict[str, str] = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))[
+        "project"]["scripts"]
+    out: dict[str, list[str]] = {}
+    for name, target in scripts.items():
+        out.setdefault(target, []).append(name)
+    return out
+
+
+def help_s(root: Path, target: str, name: str) -> float | None:
+    """Seconds for ``NAME --help`` of the console script ``target`` (``module:function``), run as
+    the generated wrapper runs it, with ``root`` on ``PYTHONPATH``; None if ``root`` has no such
+    module (a checkout from before the script)."""
+    module, function = target.split(":")
+    if not (root / (module.replace(".", "/") + ".py")).is_file():
+        return None
+    code = f"import sys; sys.argv[0] = {name!r}; from {module} import {function}; sys.exit({function}())"
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code, "--help"], cwd=root, env=_env(root),
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=False)
+    elapsed = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"bench_startup: {name} --help failed in {root}: {proc.stderr.strip()}")
+    return elapsed
+
+
+def baseline_s() -> float:
+    """Seconds to run ``python -c pass`` to completion."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
     return time.perf_counter() - t0
 
 
-def _line(label: str, times: list[float], base: float) -> str:
+@dataclass(frozen=True)
+class Figure:
+    """One start-up figure: its label, the target it is held to (s) and how one run measures it."""
+
+    label: str
+    target_s: float
+    measure: Callable[[Path], float | None]  # None: not in that checkout
+
+
+def figures(plants: list[str]) -> list[Figure]:
+    """Every figure of a run: each console script's ``--help``, ``fcu``'s first HEARTBEAT on
+    ``plants``, and ``stepcmd --spawn``'s."""
+    out = [Figure(f"{' / '.join(names)} --help", 0.2, partial(help_s, target=target, name=names[0]))
+           for target, names in entry_points().items()]
+    targets = {"paper": 0.5, "nonlinear": 0.8}
+    out += [Figure(f"fcu --plant {plant}: first HEARTBEAT", targets[plant],
+                   partial(first_heartbeat_s, plant=plant)) for plant in plants]
+    out.append(Figure("stepcmd --spawn: first HEARTBEAT", 1.2, stepcmd_heartbeat_s))
+    return out
+
+
+def _line(label: str, times: list[float], base: float, target_s: float) -> str:
+    if not times:
+        return f"  {label:<40} (not in this checkout)"
     best, median = min(times), statistics.median(times)
-    return (f"{label:<28} best {best * 1e3:7.0f} ms  median {median * 1e3:7.0f} ms  "
-            f"({best / base:4.1f}x / {median / base:4.1f}x baseline)")
+    return (f"  {label:<40} best {best * 1e3:6.0f} ms  median {median * 1e3:6.0f} ms  "
+            f"({best / base:5.1f}x / {median / base:5.1f}x baseline; target {target_s * 1e3:.0f} ms)")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; prints the table and returns 0."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=7, metavar="N", help="runs of each (default 7)")
-    p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper")
+    p.add_argument("--plant", choices=("paper", "nonlinear"), action="append", default=None,
+                   help="fcu's plant for the HEARTBEAT figure (repeatable; default both)")
     p.add_argument("--compare", type=Path, action="append", default=[], metavar="DIR",
                    help="another checkout to measure alongside (repeatable)")
     args = p.parse_args(argv)
     roots = [ROOT, *(d.resolve() for d in args.compare)]
-    for root in roots:  # warm-up: bytecode caches
-        first_heartbeat_s(root, args.plant)
+    measured = figures(args.plant or ["paper", "nonlinear"])
+    for figure in measured:  # warm-up: bytecode caches
+        for root in roots:
+            figure.measure(root)
     baseline_s()
     base: list[float] = []
-    times: dict[Path, list[float]] = {root: [] for root in roots}
-    for _ in range(max(1, args.repeats)):
+    times: dict[tuple[str, Path], list[float]] = {(f.label, root): [] for f in measured for root in roots}
+    repeats = max(1, args.repeats)
+    for _ in range(repeats):
         base.append(baseline_s())
-        for root in roots:
-            times[root].append(first_heartbeat_s(root, args.plant))
+        for figure in measured:
+            for root in roots:
+                t = figure.measure(root)
+                if t is not None:
+                    times[figure.label, root].append(t)
     b = min(base)
-    print(f"first HEARTBEAT of `fcu --plant {args.plant}`, {args.repeats} runs each "
-          f"(baseline: python -c 'import pymavlink.dialects.v20.common', best {b * 1e3:.0f} ms, "
+    print(f"start-up, {repeats} run(s) each (baseline: python -c pass, best {b * 1e3:.0f} ms, "
           f"median {statistics.median(base) * 1e3:.0f} ms)")
-    for root in roots:
-        print(_line("this checkout" if root == ROOT else str(root), times[root], b))
+    for figure in measured:
+        print(figure.label)
+        for root in roots:
+            print(_line("this checkout" if root == ROOT else str(root), times[figure.label, root], b,
+                        figure.target_s))
     return 0
 
 
