@@ -30,11 +30,13 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from fcu.firmware import Firmware
+from fcu.laws import LawTerms
 from fcu.loop import LoopConfig, LoopStats, run_loop
 from fcu.recorder import LoopRecorder
 from fcu.sensors import NoisySensors
-from fcu.telemetry import Snapshot, build_snapshot
+from fcu.telemetry import NO_TERMS, Snapshot, build_snapshot, term_fields
 from fcu.vehicle import Vehicle
+from plant.axes import AXES
 from plant.errors import ConfigError, SimulationError
 
 
@@ -111,6 +113,8 @@ class Emulator:
         self._k = 0
         self._snap: Snapshot | None = None
         self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source
+        self._terms_core: object = None  # the control core whose laws' terms _law_terms holds
+        self._law_terms: tuple[LawTerms | None, ...] = ()
         #: The loop-rate record (:class:`fcu.recorder.LoopRecorder`) fed every tick, or None.
         self.recorder = recorder
 
@@ -214,6 +218,7 @@ class Emulator:
         last = fw.last
         kin = self.vehicle.kinematics()
         reference = fw.reference
+        terms = self._terms() if fw.state.armed else NO_TERMS
         return build_snapshot(
             kin, time_s=self._k * self._dt, u=last.u, setpoint=tuple(fw.setpoint),
             setpoint_time_s=fw.setpoint_t_s, mode=fw.mode, state=fw.state, law_value=int(fw.law),
@@ -221,4 +226,13 @@ class Emulator:
             target_position=(kin.x_m, kin.y_m, kin.z_m) if reference is None else reference[0],
             target_velocity=(0.0, 0.0, 0.0) if reference is None else reference[1],
             target_active=reference is not None,
-            mission_current=fw.mission_current, mission_reached=fw.mission_reached)
+            mission_current=fw.mission_current, mission_reached=fw.mission_reached, **terms)
+
+    def _terms(self) -> dict[str, tuple[float, ...]]:
+        """The snapshot's law-term fields from the firmware's laws (:func:`fcu.telemetry.term_fields`)."""
+        core = self.firmware.core
+        if core is not self._terms_core:  # a new core (law, gain or airframe change): its laws' terms
+            laws = core.laws
+            self._terms_core = core
+            self._law_terms = tuple(laws[a].terms if a in laws else None for a in AXES)
+        return term_fields(self._law_terms)

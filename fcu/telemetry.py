@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import chain
 from math import isfinite
 from operator import attrgetter
-from typing import Any
+from types import MappingProxyType
+from typing import Any, Protocol
 
 from fcu.modes import FlightMode, VehicleState
 from plant.axes import PlantKind
@@ -74,6 +75,14 @@ class Snapshot:
         The mission item being flown (its seq; 0 with no mission).
     mission_reached : int
         The seq of the last mission item reached, -1 if none.
+    ff, p, i, d, sf : tuple of 4 float
+        The parts of each axis's ``u`` (roll, pitch, yaw, z; axis input units), as the
+        axis's law split its last output (:class:`fcu.laws.LawTerms`): reference
+        feed-forward F·r, proportional Kp·e, integral, derivative and the state feedback
+        −K·x, with ``u = ff + p + i + d + sf`` before a PID's output clamp. 0 for a part
+        the law has not, and all 0 while disarmed (the laws do not run); armed on the
+        ground with idling rotors (the nonlinear plant) the laws do not run either, and
+        these are their last run's.
     """
 
     time_s: float
@@ -103,6 +112,11 @@ class Snapshot:
     target_active: bool = False
     mission_current: int = 0
     mission_reached: int = -1
+    ff: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    p: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    i: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    d: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    sf: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
 #: Snapshot's field names in declaration order.
@@ -153,7 +167,7 @@ def build_snapshot(kinematics: QuadState, **fields: object) -> Snapshot:
         Every one of :data:`FIRMWARE_FIELDS` (units in :class:`Snapshot`), no other.
 
     Equal to ``Snapshot(...)`` but without the frozen dataclass ``__init__``, which
-    sets its 22 fields one by one through ``object.__setattr__`` (~7 µs, most of the
+    sets its fields one by one through ``object.__setattr__`` (~7 µs, most of the
     telemetry cost per lockstep tick); filling the instance dictionary directly gives
     the same frozen object in a fraction of that. ``tests/fcu/test_telemetry_snapshot.py``
     checks it against the constructor.
@@ -172,6 +186,35 @@ def build_snapshot(kinematics: QuadState, **fields: object) -> Snapshot:
     values.update(zip(KINEMATIC_FIELDS, _KINEMATICS(kinematics), strict=True))
     values.update(fields)
     return snap
+
+
+#: The fields of the laws' terms, in :class:`fcu.laws.LawTerms` order.
+TERM_FIELDS: tuple[str, ...] = ("ff", "p", "i", "d", "sf")
+_NO_TERM = (0.0, 0.0, 0.0, 0.0, 0.0)
+#: The term fields while the laws do not run (disarmed): every part 0.
+NO_TERMS: Mapping[str, tuple[float, ...]] = MappingProxyType(dict.fromkeys(TERM_FIELDS, (0.0, 0.0, 0.0, 0.0)))
+
+
+class _HasTerms(Protocol):
+    def as_tuple(self) -> tuple[float, float, float, float, float]: ...
+
+
+def term_fields(terms: Sequence[_HasTerms | None]) -> dict[str, tuple[float, ...]]:
+    """The snapshot's :data:`TERM_FIELDS` from each axis's law terms.
+
+    ``terms`` holds one :class:`fcu.laws.LawTerms` per axis in :data:`plant.axes.AXES`
+    order (None for an axis without a law: its parts are 0).
+
+    Examples
+    --------
+    >>> from fcu.laws import LawTerms
+    >>> roll = LawTerms()
+    >>> roll.p, roll.sf = 0.5, -0.25
+    >>> term_fields([roll, None, None, None])["sf"]
+    (-0.25, 0.0, 0.0, 0.0)
+    """
+    return dict(zip(TERM_FIELDS, zip(*[_NO_TERM if t is None else t.as_tuple() for t in terms],
+                                     strict=True), strict=True))
 
 
 def snapshot_floats(s: Snapshot) -> tuple[float, ...]:

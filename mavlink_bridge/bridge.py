@@ -124,6 +124,8 @@ from mavlink_bridge.stats import BridgeStats, Tally
 from mavlink_bridge.statustext import statustext_messages
 from mavlink_bridge.telemetry import (
     PACKER_COUNTS,
+    PID_MASK_ALL,
+    PID_MASK_PARAM,
     STREAMS,
     STREAMS_BY_ID,
     StreamPacker,
@@ -326,6 +328,8 @@ class MavlinkBridge:
         self._reached, self._flown = -1, 0
         self._source: Callable[[], Snapshot] | None = None
         self._raw: Snapshot | None = None  # the snapshot _clean was made from
+        self._pid_params: object = None  # the parameter values _pid_mask_value was read from
+        self._pid_mask_value = 0
         self._clean: Snapshot | None = None
         #: The loop may skip :meth:`publish` before this simulated time (s) when it is not
         #: flushing and the firmware has no new events: nothing is due or queued until then.
@@ -717,7 +721,19 @@ class MavlinkBridge:
         omega_max = float(self._firmware.airframe.omega_max_radps)
         return TelemetryInput(snap, self._firmware.mode, self._firmware.state, self._home,
                               omega_max if math.isfinite(omega_max) else 0.0, self._mission.count,
-                              self._mission.final)
+                              self._mission.final, self._pid_mask())
+
+    def _pid_mask(self) -> int:
+        """``GCS_PID_MASK`` (the axes PID_TUNING reports), 0 if the firmware has no such parameter;
+        read again only when the parameter values are replaced (a change)."""
+        params = self._firmware.params
+        if params is not self._pid_params:
+            try:
+                self._pid_mask_value = int(params.get(PID_MASK_PARAM)) & PID_MASK_ALL
+            except ConfigError:
+                self._pid_mask_value = 0
+            self._pid_params = params
+        return self._pid_mask_value
 
     def can_send(self, msg_id: int) -> bool:
         """True if REQUEST_MESSAGE for ``msg_id`` is served (a stream or :data:`ONE_SHOT_MESSAGES`)."""
@@ -747,9 +763,14 @@ class MavlinkBridge:
                     self._tally.add("backlog_dropped")
                 self._pending.append((followup, sender))
                 return
-            msg = STREAMS_BY_ID[msg_id].build(self._telemetry_input(self._current()))
+            for msg in STREAMS_BY_ID[msg_id].messages(self._telemetry_input(self._current())):
+                self._reply(followup, sender, msg)
+            return
         else:
             return
+        self._reply(followup, sender, msg)
+
+    def _reply(self, followup: Followup, sender: Sender, msg: mav.MAVLink_message) -> None:
         if followup.broadcast:
             self._broadcast(msg)
         else:

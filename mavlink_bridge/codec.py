@@ -6,6 +6,12 @@ takes its MAVLink from here:
 * :data:`mav`: pymavlink's ``common`` dialect for MAVLink 2 (message classes
   ``mav.MAVLink_<name>_message``, ids ``mav.MAVLINK_MSG_ID_<NAME>``, enums). It always
   frames MAVLink 2, so no ``MAVLINK20`` environment variable is needed.
+* :func:`message_class`: the class of a message id, from ``common`` or, for the few
+  messages we send that only ArduPilot's dialect defines (:data:`ARDUPILOT_MESSAGES`:
+  PID_TUNING), from pymavlink's ``ardupilotmega`` dialect, imported on first use (it
+  costs ~13 ms, and nothing needs it while those messages are off). Our parsers read
+  ``common``: such a message comes back from them as ``UNKNOWN_<id>`` (ground stations
+  such as MAVProxy and QGroundControl read ArduPilot's dialect).
 * Reading: :func:`parse_datagram` (a UDP datagram carries whole frames) and
   :class:`StreamParser` (a byte stream, where frames span reads), both pymavlink's
   robust parser.
@@ -41,6 +47,7 @@ that no non-finite value is ever sent.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
 import struct
@@ -74,6 +81,23 @@ def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
     '0x6f91'
     """
     return _mcrf4xx(data, crc)
+
+
+#: Ids of the messages we send that ``common`` lacks: their classes come from ``ardupilotmega``.
+ARDUPILOT_MESSAGES = frozenset({194})  # PID_TUNING
+
+
+@functools.cache
+def message_class(msg_id: int) -> type[mav.MAVLink_message]:
+    """The pymavlink class of message ``msg_id`` (see the module docstring); KeyError if unknown."""
+    cls = mav.mavlink_map.get(msg_id)
+    if cls is not None:
+        return cls
+    if msg_id not in ARDUPILOT_MESSAGES:
+        raise KeyError(msg_id)
+    from pymavlink.dialects.v20 import ardupilotmega  # lazy: see the module docstring
+
+    return ardupilotmega.mavlink_map[msg_id]
 
 
 def _robust_parser() -> mav.MAVLink:

@@ -70,6 +70,23 @@ the paper plants, which have no rotors).
 Battery: a constant, never-depleting emulated 4S LiPo at :data:`BATTERY_CELL_MV` per
 cell (16.8 V) with :data:`BATTERY_REMAINING_PCT` remaining and unknown current; it is
 reported only so that ground stations that insist on a battery are satisfied.
+
+PID_TUNING (ArduPilot's tuning message; ``docs/mavlink.md`` has the table): one message
+per axis selected by the ``GCS_PID_MASK`` parameter (:data:`PID_MASK_PARAM`; bit 0 roll,
+1 pitch, 2 yaw, 3 z; 0, the default, sends none, as ArduPilot), every stream interval
+(default :data:`PID_TUNING_RATE_HZ`; SET_MESSAGE_INTERVAL sets it as for every stream).
+``axis`` is ArduPilot's PID_TUNING_AXIS: ROLL 1, PITCH 2, YAW 3 and, for the z law, ACCZ
+4 — here the altitude *position* law, not an acceleration loop. ``desired`` is the axis
+setpoint the law used (the snapshot's ``setpoint``), ``achieved`` the vehicle's output at
+the snapshot, one loop period after the measurement the law used (the true output: no
+``SIM_NOISE_*``): rad, FRD as ATTITUDE, for roll, pitch and yaw; m, up, for z. ``FF``,
+``P``, ``I``, ``D`` are the law's reference feed-forward F·r, Kp·e, integral and derivative
+terms, and the extension field ``SRate`` carries its state feedback −K·x (the LQR family;
+ArduPilot's slew rate, which no law here has), all in the axis input unit and in the same
+frame (pitch and yaw negated, as their angles are), so that FF + P + I + D + SRate is the
+axis input (before a PID's output clamp). ``PDmod`` is 1 (ArduPilot: P and D not scaled
+down). The terms are 0 while disarmed. ``common`` lacks the message (ArduPilot's dialect
+defines it, :func:`mavlink_bridge.codec.message_class`).
 """
 
 from __future__ import annotations
@@ -83,7 +100,7 @@ from types import MappingProxyType
 
 from fcu.modes import PREARM_MAX_TILT_RAD, FlightMode, VehicleState
 from fcu.telemetry import FLOAT_FIELDS, VECTOR_FIELDS, Snapshot, finite_snapshot
-from mavlink_bridge.codec import FrameEncoder, Prepared, mav
+from mavlink_bridge.codec import FrameEncoder, Prepared, mav, message_class
 from mavlink_bridge.frames import (
     frd_euler_from_paper,
     frd_quaternion_from_paper,
@@ -214,6 +231,8 @@ class TelemetryInput:
     mission_final : int
         Seq of its last item with a position, -1 if none (MISSION_CURRENT's state: complete
         once it is reached and the mission mode left).
+    pid_mask : int
+        The axes PID_TUNING reports (``GCS_PID_MASK``: bit 0 roll, 1 pitch, 2 yaw, 3 z).
     """
 
     snap: Snapshot
@@ -223,6 +242,7 @@ class TelemetryInput:
     omega_max_radps: float
     mission_total: int = 0
     mission_final: int = -1
+    pid_mask: int = 0
 
 
 def heartbeat(t: TelemetryInput) -> tuple[object, ...]:
@@ -411,6 +431,43 @@ def setpoint_time(t: TelemetryInput) -> tuple[object, ...]:
     return (time_boot_ms(s.time_s), _SETPOINT_TIME_NAME_BYTES, int32_bits(time_boot_ms(s.setpoint_time_s)))
 
 
+#: The parameter whose bits select the axes PID_TUNING reports (ArduPilot's name).
+PID_MASK_PARAM = "GCS_PID_MASK"
+#: Every axis: the largest ``GCS_PID_MASK``.
+PID_MASK_ALL = 0b1111
+#: PID_TUNING's message id (ArduPilot's dialect).
+MSG_ID_PID_TUNING = 194
+#: PID_TUNING's default rate, Hz (while ``GCS_PID_MASK`` selects an axis).
+PID_TUNING_RATE_HZ = 10.0
+#: PID_TUNING.axis of each axis in :data:`plant.axes.AXES` order: ArduPilot's
+#: PID_TUNING_AXIS ROLL, PITCH, YAW, and ACCZ for the z (altitude position) law.
+PID_TUNING_AXES = (1, 2, 3, 4)
+#: PID_TUNING.PDmod: no law here scales its P and D down (ArduPilot's 1).
+PID_TUNING_PDMOD = 1.0
+#: Each axis's sign in PID_TUNING: FRD for roll, pitch, yaw (as ATTITUDE); z up (ArduPilot's ACCZ).
+_PID_SIGNS = (*frd_euler_from_paper(1.0, 1.0, 1.0), 1.0)
+
+
+def pid_tuning_axis(t: TelemetryInput, k: int) -> tuple[object, ...]:
+    """PID_TUNING's field values for axis ``k`` (:data:`plant.axes.AXES` index; see the module docstring)."""
+    s = t.snap
+    sign = _PID_SIGNS[k]
+    achieved = (s.roll_rad, s.pitch_rad, s.yaw_rad, s.z_m)[k]
+    return (PID_TUNING_AXES[k], sign * s.setpoint[k], sign * achieved, sign * s.ff[k], sign * s.p[k],
+            sign * s.i[k], sign * s.d[k], sign * s.sf[k], PID_TUNING_PDMOD)
+
+
+def pid_tuning(t: TelemetryInput) -> tuple[object, ...]:
+    """PID_TUNING: per axis in GCS_PID_MASK, desired, achieved, the law's FF, P, I, D and its −K·x in SRate.
+
+    One message per selected axis, roll first; none when ``GCS_PID_MASK`` is 0.
+    """
+    mask = t.pid_mask
+    if not mask:
+        return ()
+    return tuple(pid_tuning_axis(t, k) for k in range(len(PID_TUNING_AXES)) if mask >> k & 1)
+
+
 def mission_current(t: TelemetryInput) -> tuple[object, ...]:
     """MISSION_CURRENT: the item flown (seq), mission size (total; 65535: none), state and mode."""
     s = t.snap
@@ -459,13 +516,18 @@ class Stream:
     default_rate_hz : float
         Rate before any SET_MESSAGE_INTERVAL, Hz (clamped to the loop rate).
     values : callable
-        :class:`TelemetryInput` → the message's field values, in its constructor's order.
+        :class:`TelemetryInput` → the message's field values, in its constructor's order;
+        with ``each``, the field values of each message it sends now (a tuple of them,
+        possibly empty).
     key : callable or None
         :class:`TelemetryInput` → everything ``values`` reads, or None. While the key is
         unchanged the message would be identical, so the bridge re-sends its packed
         payload instead of building and packing it again (HEARTBEAT, SYS_STATUS ... change
         rarely). ``tests/mavlink_bridge/test_telemetry.py``
         checks that inputs with equal keys build equal messages.
+    each : bool
+        The stream sends several messages per instant, or none (PID_TUNING: one per
+        selected axis); ``values`` gives them all.
     """
 
     name: str
@@ -473,14 +535,29 @@ class Stream:
     default_rate_hz: float
     values: Callable[[TelemetryInput], tuple[object, ...]]
     key: Callable[[TelemetryInput], Hashable] | None = None
+    each: bool = False
 
     @property
     def cls(self) -> type[mav.MAVLink_message]:
-        """The pymavlink message class."""
-        return mav.mavlink_map[self.msg_id]
+        """The pymavlink message class (:func:`mavlink_bridge.codec.message_class`)."""
+        return message_class(self.msg_id)
+
+    def rows(self, t: TelemetryInput) -> tuple[tuple[object, ...], ...]:
+        """The field values of every message the stream sends for ``t``, in sending order."""
+        return self.values(t) if self.each else (self.values(t),)  # type: ignore[return-value]
+
+    def messages(self, t: TelemetryInput) -> list[mav.MAVLink_message]:
+        """The message objects for ``t`` (:meth:`rows`)."""
+        rows = self.rows(t)
+        if not rows:
+            return []
+        cls = self.cls
+        return [cls(*row) for row in rows]
 
     def build(self, t: TelemetryInput) -> mav.MAVLink_message:
-        """The message object for ``t``."""
+        """The message object for ``t`` (a stream of one message per instant only; else :meth:`messages`)."""
+        if self.each:
+            raise TypeError(f"{self.name} sends several messages per instant: use messages()")
         return self.cls(*self.values(t))
 
     @property
@@ -516,6 +593,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream("MISSION_CURRENT", mav.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0, mission_current,
            lambda t: (t.snap.mission_current, t.snap.mission_reached, t.mission_total, t.mission_final,
                       t.mode)),
+    Stream("PID_TUNING", MSG_ID_PID_TUNING, PID_TUNING_RATE_HZ, pid_tuning, each=True),
 )
 #: The streams by message id.
 STREAMS_BY_ID: Mapping[int, Stream] = MappingProxyType({s.msg_id: s for s in STREAMS})
@@ -563,6 +641,12 @@ class StreamPacker:
         cache = self._cache
         for msg_id in due:
             stream = STREAMS_BY_ID[msg_id]
+            if stream.each:
+                for row in stream.values(inp):
+                    prepared = self._guarded(stream.name, self._pack_row, stream, row)
+                    if prepared is not None:
+                        out.append(prepared)
+                continue
             key = None if stream.key is None else stream.key(inp)
             if key is not None:
                 hit = cache.get(msg_id)
@@ -582,6 +666,9 @@ class StreamPacker:
 
     def _pack_stream(self, stream: Stream, inp: TelemetryInput) -> Prepared:
         return self._enc.prepare_fields(stream.cls, stream.values(inp))
+
+    def _pack_row(self, stream: Stream, row: tuple[object, ...]) -> Prepared:
+        return self._enc.prepare_fields(stream.cls, row)
 
     def _guarded(self, name: str, pack: Callable[..., Prepared], *args: object) -> Prepared | None:
         try:

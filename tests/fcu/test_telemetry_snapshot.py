@@ -26,7 +26,9 @@ from plant.state import QuadState
 def _values() -> tuple[object, ...]:
     return (1.5, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, (1.0, 2.0, 3.0, 4.0),
             (0.1, 0.2, 0.3, 0.4), (0.5, 0.6, 0.7, 0.8), 1.25, FlightMode.OFFBOARD, VehicleState.AIRBORNE,
-            5, True, PlantKind.PAPER, (7.0, 8.0, 9.0), (0.7, 0.8, 0.9), True, 3, 2)
+            5, True, PlantKind.PAPER, (7.0, 8.0, 9.0), (0.7, 0.8, 0.9), True, 3, 2,
+            (0.1, 0.0, 0.0, 0.4), (1.0, 2.0, 3.0, 4.0), (0.5, 0.0, 0.0, 0.0), (-1.0, -2.0, -3.0, -4.0),
+            (-0.3, -0.2, 0.0, -0.1))
 
 
 def _fast(values: tuple[object, ...]) -> Snapshot:
@@ -66,9 +68,9 @@ def test_wrong_fields_are_refused() -> None:
 def test_every_float_is_checked() -> None:
     snap = Snapshot(*_values())  # type: ignore[arg-type]
     assert FLOAT_FIELDS[:2] == ("time_s", "roll_rad") and VECTOR_FIELDS == (
-        "rotor_radps", "u", "setpoint", "target_position", "target_velocity")
+        "rotor_radps", "u", "setpoint", "target_position", "target_velocity", "ff", "p", "i", "d", "sf")
     floats = snapshot_floats(snap)
-    assert len(floats) == len(FLOAT_FIELDS) + 4 * 3 + 3 * 2 == 32
+    assert len(floats) == len(FLOAT_FIELDS) + 4 * 3 + 3 * 2 + 4 * 5 == 52
     assert finite_snapshot(snap)
     for name in FLOAT_FIELDS:
         assert not finite_snapshot(_replace(snap, name, math.nan)), name

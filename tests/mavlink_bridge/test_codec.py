@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 import math
 import os
 import struct
@@ -11,10 +12,18 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as apm
 from pymavlink.dialects.v20 import common as mav
 
-from mavlink_bridge.codec import FLOAT32_MAX, FrameEncoder, StreamParser, parse_datagram, x25_crc
-from mavlink_bridge.telemetry import STREAMS
+from mavlink_bridge.codec import (
+    ARDUPILOT_MESSAGES,
+    FLOAT32_MAX,
+    FrameEncoder,
+    StreamParser,
+    parse_datagram,
+    x25_crc,
+)
+from mavlink_bridge.telemetry import PID_MASK_ALL, STREAMS, TelemetryInput
 
 from .helpers import Rig, decode
 
@@ -42,17 +51,28 @@ def test_crc_matches_pymavlink_on_random_data() -> None:
     assert x25_crc(b"123456789") == 0x6F91  # the CRC-16/MCRF4XX check value
 
 
+def _every_stream_input(rig: Rig) -> TelemetryInput:
+    """The rig's telemetry input with every PID_TUNING axis selected (so every stream sends)."""
+    return dataclasses.replace(rig.bridge._telemetry_input(rig.emu.snapshot), pid_mask=PID_MASK_ALL)
+
+
 def test_every_stream_message_is_framed_byte_for_byte_like_pymavlink() -> None:
     rig = Rig()
     rig.run(0.05)
-    inp = rig.bridge._telemetry_input(rig.emu.snapshot)
+    inp = _every_stream_input(rig)
     enc = FrameEncoder(7, 1)
-    for seq, stream in enumerate(STREAMS):
-        msg = stream.build(inp)
-        frame, bad = enc.encode(msg)
-        assert bad == 0
-        assert frame == _reference(msg, seq, 7, 1), stream.name
-        assert [m.get_type() for m in decode(frame)] == [stream.name]
+    ardupilot = apm.MAVLink(None)  # PID_TUNING is ArduPilot's: common's parser reads it as UNKNOWN_194
+    for stream in STREAMS:
+        msgs = stream.messages(inp)
+        assert msgs, stream.name
+        for msg in msgs:
+            seq = enc.seq
+            frame, bad = enc.encode(msg)
+            assert bad == 0
+            assert frame == _reference(msg, seq, 7, 1), stream.name
+            apm_only = stream.msg_id in ARDUPILOT_MESSAGES
+            parsed = ardupilot.parse_buffer(frame) if apm_only else decode(frame)
+            assert [m.get_type() for m in parsed or []] == [stream.name]
 
 
 def test_char_messages_go_through_pymavlink_and_share_the_sequence() -> None:
@@ -118,13 +138,15 @@ def test_a_prepared_message_framed_on_several_links_matches_pymavlink_each_time(
 def test_streams_packed_from_field_values_equal_packing_the_message() -> None:
     rig = Rig()
     rig.run(0.05)
-    inp = rig.bridge._telemetry_input(rig.emu.snapshot)
+    inp = _every_stream_input(rig)
     enc = FrameEncoder(1, 1)
     for stream in STREAMS:
-        fast = enc.prepare_fields(stream.cls, stream.values(inp))
-        slow = enc.prepare(stream.build(inp))
-        assert (fast.payload, fast.sanitized) == (slow.payload, slow.sanitized), stream.name
-        assert enc.frame(fast) == _reference(stream.build(inp), enc.seq - 1 if enc.seq else 255), stream.name
+        for row in stream.rows(inp):
+            fast = enc.prepare_fields(stream.cls, row)
+            slow = enc.prepare(stream.cls(*row))
+            assert (fast.payload, fast.sanitized) == (slow.payload, slow.sanitized), stream.name
+            seq = enc.seq - 1 if enc.seq else 255
+            assert enc.frame(fast) == _reference(stream.cls(*row), seq), stream.name
 
 
 def test_a_datagram_is_parsed_whole_and_a_partial_frame_is_dropped() -> None:

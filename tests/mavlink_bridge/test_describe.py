@@ -5,6 +5,7 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import common as mav
 
 from mavlink_bridge.bridge import ACCEPTED, ONE_SHOT_MESSAGES, MavlinkBridge
+from mavlink_bridge.codec import message_class
 from mavlink_bridge.commands import COMMANDS
 from mavlink_bridge.describe import accepted_commands, accepted_messages, markdown, sent_messages
 from mavlink_bridge.telemetry import STREAMS
@@ -13,7 +14,7 @@ from mavlink_bridge.telemetry import STREAMS
 def test_lists_come_from_the_tables() -> None:
     sent = sent_messages()
     assert [m.name for m in sent] == [s.name for s in STREAMS] + list(ONE_SHOT_MESSAGES.values())
-    assert all(m.msg_id == mav.mavlink_map[m.msg_id].id and m.name == mav.mavlink_map[m.msg_id].msgname
+    assert all(m.msg_id == message_class(m.msg_id).id and m.name == message_class(m.msg_id).msgname
                for m in sent)
     rates = {m.name: m.default_rate_hz for m in sent}
     assert rates["HEARTBEAT"] == 1.0 and rates["ATTITUDE"] == 50.0 and rates["AUTOPILOT_VERSION"] is None

@@ -36,10 +36,11 @@ def rig() -> Rig:
 def test_default_rates_over_simulated_time(rig: Rig) -> None:
     rig.run(2.0)
     counts = Counter(m.get_type() for m in rig.peers[GCS_ADDR].take())
-    expected = {s.name: s.default_rate_hz * 2.0 for s in STREAMS}
+    expected = {s.name: s.default_rate_hz * 2.0 for s in STREAMS if not s.each}
     for name, n in expected.items():
         assert abs(counts[name] - n) <= 1, (name, counts[name], n)
     assert expected["ATTITUDE"] == 100 and expected["HEARTBEAT"] == 2
+    assert counts["UNKNOWN_194"] == 0  # PID_TUNING (ArduPilot's dialect): no axis selected by default
 
 
 def _set_interval(rig: Rig, msg_id: float, interval_us: float) -> tuple[int, int | None]:
@@ -288,7 +289,7 @@ def test_non_finite_snapshot_values_never_reach_the_wire() -> None:
     # 8 non-finite snapshot values; y, z = ±1e300 overflow float32 in LOCAL_POSITION_NED, z in VFR_HUD's alt.
     assert stats.nonfinite_sanitized == 8 + 2 + 1  # type: ignore[attr-defined]
     assert stats.encode_errors == 0  # type: ignore[attr-defined]
-    assert set(out) >= {s.name for s in STREAMS}
+    assert set(out) >= {s.name for s in STREAMS if not s.each}  # PID_TUNING: no axis selected
     for msg in out.values():
         assert all(math.isfinite(f) for f in all_floats(msg)), msg
     assert out["GLOBAL_POSITION_INT"].relative_alt == 2**31 - 1  # huge but finite: clamped to the field
