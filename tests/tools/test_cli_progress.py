@@ -1,0 +1,54 @@
+"""Progress of the long runs: "k of N", elapsed and ETA on stderr (:func:`tools.cli.progress_line`),
+off with --quiet."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fcu.gains import load_gain_set
+from tools import cli
+from tools import robustness as rb
+
+ROOT = Path(__file__).resolve().parents[2]
+LINE = re.compile(r"^entry (\d+) of 24 \((\S+) (roll|pitch|yaw|z)\): (\d) of 6 cases pass; "
+                  r"elapsed \d+s, ETA \d+s$")
+
+
+def test_robustness_reports_each_entry_with_elapsed_and_eta() -> None:
+    lines: list[str] = []
+    results = rb.robustness(load_gain_set("paper"), rate_hz=100.0, cases=rb.CASES[:2], report=lines.append)
+    assert len(lines) == 24
+    assert lines[0].startswith("entry 1 of 24 (PD roll): ")
+    assert lines[-1].startswith("entry 24 of 24 (PD2-LQR z): ")
+    assert all(" of 2 cases pass; elapsed " in line and ", ETA " in line for line in lines)
+    passed = [int(line.split(": ")[1].split(" of ")[0]) for line in lines]
+    assert passed == [sum(o.passed for o in row.values()) for r in results.values() for row in r.values()]
+
+
+def test_robustness_progress_goes_to_stderr_and_quiet_drops_it(capsys: pytest.CaptureFixture[str]) -> None:
+    """The table stays on stdout; stderr (not a terminal here) gets the lines unless --quiet."""
+    assert rb.main(["--gains", "paper", "--rate", "100"]) == 0
+    out, err = capsys.readouterr()
+    assert "Runs meeting the §4 specification" in out and "entry" not in out
+    lines = err.splitlines()
+    assert [int(m.group(1)) for m in map(LINE.match, lines) if m] == list(range(1, 25)), err
+    assert rb.main(["--gains", "paper", "--rate", "100", "--quiet"]) == 0
+    quiet_out, quiet_err = capsys.readouterr()
+    assert quiet_out == out and quiet_err == ""
+
+
+def test_progress_is_one_flushed_line_on_stderr(capsys: pytest.CaptureFixture[str]) -> None:
+    cli.progress(cli.progress_line("entry", 1, 4, "PD roll", "feasible", 10.0))
+    assert capsys.readouterr() == ("", "entry 1 of 4 (PD roll): feasible; elapsed 10s, ETA 30s\n")
+
+
+@pytest.mark.parametrize("module", ["tools.stepcmd", "tools.tune", "tools.robustness"])
+def test_every_long_run_offers_quiet(module: str) -> None:
+    proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True,
+                          timeout=60, check=False, cwd=ROOT)
+    assert proc.returncode == 0 and "--quiet" in proc.stdout
