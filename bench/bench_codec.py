@@ -97,7 +97,7 @@ def telemetry_mix() -> list[tuple[type[mav.MAVLink_message], tuple[object, ...]]
     inp = airborne_input()
     due = [(k / s.default_rate_hz, i) for i, s in enumerate(STREAMS)
            for k in range(max(1, round(s.default_rate_hz * MIX_S)))]
-    return [(STREAMS[i].cls, STREAMS[i].values(inp)) for _, i in sorted(due)]
+    return [(STREAMS[i].cls, row) for _, i in sorted(due) for row in STREAMS[i].rows(inp)]
 
 
 
