@@ -168,3 +168,12 @@ def test_a_log_folder_that_cannot_be_written_is_a_warning_not_a_crash(tmp_path: 
     logger = _fly(fw, blocker, _two_flights()[:1], 0.1)
     assert logger.current_path is None and logger.started == 0
     assert any("flight log not started" in e.text for e in fw.drain_events())
+
+
+def test_the_logging_benchmark_runs_and_prints_every_figure(capsys: pytest.CaptureFixture[str]) -> None:
+    from bench.bench_logging import main
+
+    assert main(["--seconds", "0.05", "--repeats", "1", "--plant", "paper"]) == 0
+    out = capsys.readouterr().out
+    for name in ("baseline", "ring", "ring + file", "x baseline", "kB/s"):
+        assert name in out, out
