@@ -458,9 +458,9 @@ def pid_tuning_axis(t: TelemetryInput, k: int) -> tuple[object, ...]:
 
 
 def pid_tuning(t: TelemetryInput) -> tuple[object, ...]:
-    """PID_TUNING: per axis in GCS_PID_MASK, desired, achieved, the law's FF, P, I, D and its −K·x in SRate.
+    """PID_TUNING: per axis in GCS_PID_MASK (none by default): desired, achieved, FF, P, I, D; −K·x in SRate.
 
-    One message per selected axis, roll first; none when ``GCS_PID_MASK`` is 0.
+    Roll first; the fields are the module docstring's.
     """
     mask = t.pid_mask
     if not mask:
