@@ -322,7 +322,7 @@ PROG = cli.prog("paper-tables", "fcu-tables")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    p = cli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("--version", action="version", version=f"%(prog)s {cli.version()}")
     p.add_argument("--gains", default="paper", help="shipped gain set name or gain-set YAML (default paper)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
@@ -336,8 +336,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
-    args = _parser().parse_args(argv)
-    return cli.run(PROG, lambda: _main(args))
+    return cli.run(PROG, lambda: _main(_parser().parse_args(argv)))
 
 
 def _main(args: argparse.Namespace) -> int:

@@ -302,14 +302,12 @@ def format_table(results: Mapping[str, Mapping[Law, Mapping[str, Outcome]]],
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point: print the robustness table of a gain set; returns the exit code."""
-    p = argparse.ArgumentParser(prog="python -m tools.robustness",
-                                description=(__doc__ or "").split("\n\n")[0])
+    p = cli.Parser(prog="python -m tools.robustness", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--gains", default="tuned", help="shipped gain set name or YAML (default tuned)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
     p.add_argument("--quiet", action="store_true",
                    help="no progress on stderr (entry k of 24, elapsed, ETA; the table still on stdout)")
-    args = p.parse_args(argv)
-    return cli.run("robustness", lambda: _main(args))
+    return cli.run("robustness", lambda: _main(p.parse_args(argv)))
 
 
 def _main(args: argparse.Namespace) -> int:
