@@ -59,6 +59,7 @@ WORKDIR /home/fcu
 # pass --mavlink URLs that reach the ground station from the container's own network (a
 # non-loopback link needs --signing-key, or --allow-unsigned-remote: docs/mavlink.md).
 EXPOSE 14550/udp 14540/udp
-# Arguments after the image name go to the emulator; other tools: --entrypoint stepcmd|paper-tables.
+# Arguments after the image name go to the emulator; other tools: --entrypoint fcu-step|fcu-tune|fcu-tables
+# (or the aliases stepcmd|paper-tables).
 ENTRYPOINT ["fcu"]
 CMD ["--plant", "paper", "--speedup", "1"]
