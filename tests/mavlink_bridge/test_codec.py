@@ -145,7 +145,7 @@ def test_streams_packed_from_field_values_equal_packing_the_message() -> None:
             fast = enc.prepare_fields(stream.cls, row)
             slow = enc.prepare(stream.cls(*row))
             assert (fast.payload, fast.sanitized) == (slow.payload, slow.sanitized), stream.name
-            seq = enc.seq - 1 if enc.seq else 255
+            seq = enc.seq
             assert enc.frame(fast) == _reference(stream.cls(*row), seq), stream.name
 
 
