@@ -29,15 +29,19 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Protocol
 
+from fcu.control import ControlCore
 from fcu.firmware import Firmware
 from fcu.laws import LawTerms
 from fcu.loop import LoopConfig, LoopStats, run_loop
 from fcu.recorder import LoopRecorder
 from fcu.sensors import NoisySensors
-from fcu.telemetry import NO_TERMS, Snapshot, build_snapshot, term_fields
-from fcu.vehicle import Vehicle
+from fcu.telemetry import Snapshot, build_snapshot
+from fcu.vehicle import Vehicle, wind_settings
 from plant.axes import AXES
 from plant.errors import ConfigError, SimulationError
+
+#: The snapshot's law terms while disarmed (the laws do not run).
+_ZEROS = (0.0, 0.0, 0.0, 0.0)
 
 
 class GroundIO(Protocol):
@@ -83,11 +87,14 @@ class Emulator:
         Commands at fixed simulated times.
     seed : int
         Seed of the measurement noise (:mod:`fcu.sensors`; used only while a
-        ``SIM_NOISE_*`` parameter is non-zero).
+        ``SIM_NOISE_*`` parameter is non-zero) and of the default vehicle's turbulence
+        (:mod:`plant.wind`, its own stream).
     vehicle : Vehicle, optional
         The vehicle flown, of the firmware's plant (for example a nonlinear vehicle
         starting in hover in the air); default the profile's, at rest, with the
-        firmware's airframe and the loop period.
+        firmware's airframe, the loop period and ``seed``. The wind parameters
+        (``SIH_WIND_*``, ``SIM_WIND_*``) are handed to a vehicle with a ``set_wind``
+        (the nonlinear one) at the start if the air moves, and whenever they change.
     recorder : LoopRecorder, optional
         Records every tick (setpoint, the vehicle's true outputs, u, saturation, mode,
         state) after the firmware's tick and before the physics step; ``fcu`` passes one
@@ -104,8 +111,13 @@ class Emulator:
         self.firmware = firmware
         self.config = config  # the property below also caches dt and io_every for the tick
         self.io = io
-        self.vehicle: Vehicle = (firmware.profile.vehicle(firmware.airframe, config.dt) if vehicle is None
+        self.vehicle: Vehicle = (firmware.profile.vehicle(firmware.airframe, config.dt, seed) if vehicle is None
                                  else vehicle)
+        #: The parameters whose wind the vehicle flies in (checked by identity every tick).
+        self._wind_params = firmware.params
+        self._wind = wind_settings(firmware.params.get)
+        if self._wind.enabled:
+            self._set_wind(self._wind)
         #: The position source of the firmware's outer loop (bound once; None without one).
         self._kinematics = self.vehicle.kinematics if firmware.profile.outer_loop else None
         self._script = sorted(script, key=lambda c: c.t_s)
@@ -114,7 +126,7 @@ class Emulator:
         self._snap: Snapshot | None = None
         self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source
         self._terms_core: object = None  # the control core whose laws' terms _law_terms holds
-        self._law_terms: tuple[LawTerms | None, ...] = ()
+        self._law_terms: tuple[LawTerms, ...] = ()
         #: The loop-rate record (:class:`fcu.recorder.LoopRecorder`) fed every tick, or None.
         self.recorder = recorder
 
@@ -164,6 +176,8 @@ class Emulator:
         if fw.sensor_noise.enabled:
             meas = self._sensors.read(meas, fw.sensor_noise)
         act = fw.tick(meas, dt, self._kinematics)
+        if fw.params is not self._wind_params:  # a parameter changed: the wind's too?
+            self._wind_changed()
         if self.recorder is not None:  # before the vehicle moves: the paper axes are live objects
             self.recorder.record(self._k * dt, truth, act)
         try:
@@ -183,6 +197,18 @@ class Emulator:
             flush = self._k % every == 0
             if flush or t >= io.next_publish_s or fw.has_events:
                 io.publish(self._snapshot_fn, t, flush=flush)
+
+    def _set_wind(self, wind: object) -> None:
+        set_wind = getattr(self.vehicle, "set_wind", None)  # the paper plants have no air
+        if set_wind is not None:
+            set_wind(wind)
+
+    def _wind_changed(self) -> None:
+        params = self._wind_params = self.firmware.params
+        wind = wind_settings(params.get)
+        if wind != self._wind:
+            self._wind = wind
+            self._set_wind(wind)
 
     def _snapshot_source(self) -> Snapshot:
         # A bound method handed to the bridge: no closure is built per tick.
@@ -218,7 +244,12 @@ class Emulator:
         last = fw.last
         kin = self.vehicle.kinematics()
         reference = fw.reference
-        terms = self._terms() if fw.state.armed else NO_TERMS
+        if fw.state.armed:  # the laws' terms (one LawTerms per axis, AXES order), spelled out: per snapshot
+            r, q, y, z = self._terms_of(fw.core)
+            ff, p, i = (r.ff, q.ff, y.ff, z.ff), (r.p, q.p, y.p, z.p), (r.i, q.i, y.i, z.i)
+            d, sf = (r.d, q.d, y.d, z.d), (r.sf, q.sf, y.sf, z.sf)
+        else:  # disarmed: the laws do not run
+            ff = p = i = d = sf = _ZEROS
         return build_snapshot(
             kin, time_s=self._k * self._dt, u=last.u, setpoint=tuple(fw.setpoint),
             setpoint_time_s=fw.setpoint_t_s, mode=fw.mode, state=fw.state, law_value=int(fw.law),
@@ -226,13 +257,14 @@ class Emulator:
             target_position=(kin.x_m, kin.y_m, kin.z_m) if reference is None else reference[0],
             target_velocity=(0.0, 0.0, 0.0) if reference is None else reference[1],
             target_active=reference is not None,
-            mission_current=fw.mission_current, mission_reached=fw.mission_reached, **terms)
+            mission_current=fw.mission_current, mission_reached=fw.mission_reached,
+            ff=ff, p=p, i=i, d=d, sf=sf)
 
-    def _terms(self) -> dict[str, tuple[float, ...]]:
-        """The snapshot's law-term fields from the firmware's laws (:func:`fcu.telemetry.term_fields`)."""
-        core = self.firmware.core
-        if core is not self._terms_core:  # a new core (law, gain or airframe change): its laws' terms
+    def _terms_of(self, core: ControlCore) -> tuple[LawTerms, ...]:
+        """Each axis's :class:`~fcu.laws.LawTerms` in :data:`plant.axes.AXES` order (an axis
+        without a law: parts 0), looked up again only for a new core (a law, gain or airframe change)."""
+        if core is not self._terms_core:
             laws = core.laws
             self._terms_core = core
-            self._law_terms = tuple(laws[a].terms if a in laws else None for a in AXES)
-        return term_fields(self._law_terms)
+            self._law_terms = tuple(laws[a].terms if a in laws else LawTerms() for a in AXES)
+        return self._law_terms

@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import chain
 from math import isfinite
 from operator import attrgetter
-from types import MappingProxyType
-from typing import Any, Protocol
+from typing import Any
 
 from fcu.modes import FlightMode, VehicleState
 from plant.axes import PlantKind
@@ -186,35 +185,6 @@ def build_snapshot(kinematics: QuadState, **fields: object) -> Snapshot:
     values.update(zip(KINEMATIC_FIELDS, _KINEMATICS(kinematics), strict=True))
     values.update(fields)
     return snap
-
-
-#: The fields of the laws' terms, in :class:`fcu.laws.LawTerms` order.
-TERM_FIELDS: tuple[str, ...] = ("ff", "p", "i", "d", "sf")
-_NO_TERM = (0.0, 0.0, 0.0, 0.0, 0.0)
-#: The term fields while the laws do not run (disarmed): every part 0.
-NO_TERMS: Mapping[str, tuple[float, ...]] = MappingProxyType(dict.fromkeys(TERM_FIELDS, (0.0, 0.0, 0.0, 0.0)))
-
-
-class _HasTerms(Protocol):
-    def as_tuple(self) -> tuple[float, float, float, float, float]: ...
-
-
-def term_fields(terms: Sequence[_HasTerms | None]) -> dict[str, tuple[float, ...]]:
-    """The snapshot's :data:`TERM_FIELDS` from each axis's law terms.
-
-    ``terms`` holds one :class:`fcu.laws.LawTerms` per axis in :data:`plant.axes.AXES`
-    order (None for an axis without a law: its parts are 0).
-
-    Examples
-    --------
-    >>> from fcu.laws import LawTerms
-    >>> roll = LawTerms()
-    >>> roll.p, roll.sf = 0.5, -0.25
-    >>> term_fields([roll, None, None, None])["sf"]
-    (-0.25, 0.0, 0.0, 0.0)
-    """
-    return dict(zip(TERM_FIELDS, zip(*[_NO_TERM if t is None else t.as_tuple() for t in terms],
-                                     strict=True), strict=True))
 
 
 def snapshot_floats(s: Snapshot) -> tuple[float, ...]:
