@@ -217,7 +217,8 @@ class _NoVehicle:
 
     opened: ClassVar[list[tuple[str, int | None]]] = []
 
-    def __init__(self, url: str, on_sample: Any = None, *, target_system: int | None = None) -> None:
+    def __init__(self, url: str, on_sample: Any = None, *, target_system: int | None = None,
+                 tlog: Path | None = None) -> None:
         self.opened.append((url, target_system))
         self.stats = LinkStats()
 
