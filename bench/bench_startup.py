@@ -17,8 +17,8 @@ One run measures, wall time from just before the process is spawned:
   then stopped as Ctrl-C stops it;
 * ``stepcmd --axis roll --spawn`` until it has heard the spawned ``fcu``'s first
   HEARTBEAT: the line ``stepcmd: connected to system N`` it writes on stderr then (its
-  own start-up, the emulator's, and the wait); it is then stopped with Ctrl-C, which
-  lands nothing (it had not armed) and stops its emulator.
+  own start-up, the emulator's, and the wait); it is then stopped with Ctrl-C (it
+  restores what it changed and stops its emulator).
 
 The baseline measured in the same run is ``python -c pass`` (the interpreter alone), so
 each figure is also printed as a ratio that does not depend on the machine's speed.
