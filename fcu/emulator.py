@@ -7,7 +7,8 @@ Each tick (simulated time ``t = k·dt``):
 2. scripted commands due at ``t`` (:class:`ScriptedCommand`, for deterministic tests
    and benchmarks);
 3. ``firmware.tick(measurements, dt)``: modes, laws, mixer; the optional
-   :class:`~fcu.recorder.LoopRecorder` records the tick;
+   :class:`~fcu.recorder.LoopRecorder` records the tick; if a parameter changed, the
+   vehicle gets the wind parameters' air (:func:`fcu.vehicle.wind_settings`);
 4. ``vehicle.apply(actuation)``: one period of physics. If the physics fails (a
    :class:`~plant.errors.SimulationError`: the plant diverged), the firmware reports the
    failure and disarms (:meth:`~fcu.firmware.Firmware.vehicle_failed`) and the vehicle is
@@ -36,7 +37,7 @@ from fcu.loop import LoopConfig, LoopStats, run_loop
 from fcu.recorder import LoopRecorder
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
-from fcu.vehicle import Vehicle
+from fcu.vehicle import Vehicle, wind_settings
 from plant.axes import AXES
 from plant.errors import ConfigError, SimulationError
 
@@ -87,11 +88,14 @@ class Emulator:
         Commands at fixed simulated times.
     seed : int
         Seed of the measurement noise (:mod:`fcu.sensors`; used only while a
-        ``SIM_NOISE_*`` parameter is non-zero).
+        ``SIM_NOISE_*`` parameter is non-zero) and of the default vehicle's turbulence
+        (:mod:`plant.wind`, its own stream).
     vehicle : Vehicle, optional
         The vehicle flown, of the firmware's plant (for example a nonlinear vehicle
         starting in hover in the air); default the profile's, at rest, with the
-        firmware's airframe and the loop period.
+        firmware's airframe, the loop period and ``seed``. The wind parameters
+        (``SIH_WIND_*``, ``SIM_WIND_*``) are handed to a vehicle with a ``set_wind``
+        (the nonlinear one) at the start if the air moves, and whenever they change.
     recorder : LoopRecorder, optional
         Records every tick (setpoint, the vehicle's true outputs, u, saturation, mode,
         state) after the firmware's tick and before the physics step; ``fcu`` passes one
@@ -108,8 +112,13 @@ class Emulator:
         self.firmware = firmware
         self.config = config  # the property below also caches dt and io_every for the tick
         self.io = io
-        self.vehicle: Vehicle = (firmware.profile.vehicle(firmware.airframe, config.dt) if vehicle is None
-                                 else vehicle)
+        self.vehicle: Vehicle = (firmware.profile.vehicle(firmware.airframe, config.dt, seed)
+                                 if vehicle is None else vehicle)
+        #: The parameters whose wind the vehicle flies in (checked by identity every tick).
+        self._wind_params = firmware.params
+        self._wind = wind_settings(firmware.params.get)
+        if self._wind.enabled:
+            self._set_wind(self._wind)
         #: The position source of the firmware's outer loop (bound once; None without one).
         self._kinematics = self.vehicle.kinematics if firmware.profile.outer_loop else None
         self._script = sorted(script, key=lambda c: c.t_s)
@@ -168,6 +177,8 @@ class Emulator:
         if fw.sensor_noise.enabled:
             meas = self._sensors.read(meas, fw.sensor_noise)
         act = fw.tick(meas, dt, self._kinematics)
+        if fw.params is not self._wind_params:  # a parameter changed: the wind's too?
+            self._wind_changed()
         if self.recorder is not None:  # before the vehicle moves: the paper axes are live objects
             self.recorder.record(self._k * dt, truth, act)
         try:
@@ -187,6 +198,18 @@ class Emulator:
             flush = self._k % every == 0
             if flush or t >= io.next_publish_s or fw.has_events:
                 io.publish(self._snapshot_fn, t, flush=flush)
+
+    def _set_wind(self, wind: object) -> None:
+        set_wind = getattr(self.vehicle, "set_wind", None)  # the paper plants have no air
+        if set_wind is not None:
+            set_wind(wind)
+
+    def _wind_changed(self) -> None:
+        params = self._wind_params = self.firmware.params
+        wind = wind_settings(params.get)
+        if wind != self._wind:
+            self._wind = wind
+            self._set_wind(wind)
 
     def _snapshot_source(self) -> Snapshot:
         # A bound method handed to the bridge: no closure is built per tick.

@@ -24,7 +24,11 @@ The table, in its stable order (the MAVLink ``param_index``):
   ``FD_FAIL_R_TTRI``, ``FD_FAIL_P_TTRI`` (s), ``FD_FAIL_RATE`` (deg/s), ``FD_FAIL_RATE_T``
   (s) and ``FD_FAIL_ACT`` (0 warning only, 3 land, 5 terminate; :mod:`fcu.failure`).
 * **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
-  standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default.
+  standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default;
+  the air of the nonlinear plant (:mod:`plant.wind`, :func:`fcu.vehicle.wind_settings`):
+  PX4's SIH ``SIH_WIND_N``, ``SIH_WIND_E`` (steady wind from north, from east) and ours,
+  ``SIM_WIND_W20`` (Dryden turbulence), ``SIM_WIND_GST_N``, ``SIM_WIND_GST_E``,
+  ``SIM_WIND_GST_T0``, ``SIM_WIND_GST_DUR`` (a 1-cosine gust); all 0 by default.
 * **Logging** — ``SDLOG_RING_S``: seconds of the loop-rate record (:mod:`fcu.recorder`), read
   at start; 0 turns it off (not a PX4 name). ``SDLOG_MODE`` (PX4's values -1..2): when
   ``fcu --log DIR`` writes a flight log (:mod:`fcu.filelog`); ``SDLOG_RATE_HZ`` (ours): its
@@ -47,8 +51,8 @@ The table, in its stable order (the MAVLink ``param_index``):
   set's resolved (inherited) values. ``docs/mavlink.md`` lists them all (generated).
 * **Airframe** — ``AF_MASS``, ``AF_ARM_LEN``, ``AF_THRUST_B``, ``AF_DRAG_D``, ``AF_IXX``,
   ``AF_IYY``, ``AF_IZZ``, ``AF_ROTOR_JR``, ``AF_OMEGA_MIN``, ``AF_OMEGA_MAX``,
-  ``AF_MOTOR_TAU``, ``AF_G``: the :class:`plant.airframe.Airframe` fields, SI units
-  (:data:`AIRFRAME_PARAMS`).
+  ``AF_MOTOR_TAU``, ``AF_G``, ``AF_KDV``: the :class:`plant.airframe.Airframe` fields, SI
+  units (:data:`AIRFRAME_PARAMS`).
 
 Ranges. Gains may be anything in ±1e6: the paper tuned within ±150, but its own PID z
 Kp is 98.96 and the nonlinear set has gains above 150, so ±150 would refuse shipped
@@ -130,6 +134,9 @@ AIRFRAME_PARAMS: Mapping[str, tuple[str, str, float, float, str]] = {
                      "highest rotor speed (must reach the hover speed)"),
     "AF_MOTOR_TAU": ("motor_tau_s", "s", 1e-5, 10.0, "first-order motor time constant"),
     "AF_G": ("g_mps2", "m/s^2", 0.0, 100.0, "gravitational acceleration g"),
+    "AF_KDV": ("linear_drag_nspm", "N/(m/s)", 0.0, 100.0,
+               "translational drag against the air, F = -k (v - wind) (PX4's SIH_KDV; 0 = none, "
+               "as eq 36; the wind acts through it)"),
 }
 
 
@@ -351,6 +358,22 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "altitude measurement noise, standard deviation", "Simulator"),
         ParamSpec("SIM_NOISE_VZ", "REAL32", 0.0, 0.0, 1.0, "m/s",
                   "climb rate measurement noise, standard deviation", "Simulator"),
+        ParamSpec("SIH_WIND_N", "REAL32", 0.0, -30.0, 30.0, "m/s",
+                  "steady wind blowing from north (PX4's SIH; nonlinear plant, acts through AF_KDV)",
+                  "Simulator"),
+        ParamSpec("SIH_WIND_E", "REAL32", 0.0, -30.0, 30.0, "m/s",
+                  "steady wind blowing from east (PX4's SIH)", "Simulator"),
+        ParamSpec("SIM_WIND_W20", "REAL32", 0.0, 0.0, 30.0, "m/s",
+                  "Dryden turbulence (MIL-F-8785C low altitude): wind speed at 6 m; 0 = none; "
+                  "7.7 light, 15.4 moderate, 23.2 severe (seeded by --seed)", "Simulator"),
+        ParamSpec("SIM_WIND_GST_N", "REAL32", 0.0, -30.0, 30.0, "m/s",
+                  "peak of the 1-cosine gust, blowing from north", "Simulator"),
+        ParamSpec("SIM_WIND_GST_E", "REAL32", 0.0, -30.0, 30.0, "m/s",
+                  "peak of the 1-cosine gust, blowing from east", "Simulator"),
+        ParamSpec("SIM_WIND_GST_T0", "REAL32", 0.0, 0.0, 1e6, "s",
+                  "simulated time (since start) at which the gust starts", "Simulator"),
+        ParamSpec("SIM_WIND_GST_DUR", "REAL32", 0.0, 0.0, 60.0, "s",
+                  "length of the gust (peak at half of it); 0 = no gust", "Simulator"),
         ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
                   "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
                   "served as log 0); 0 = off; read at start (144 bytes per tick)", "SD Logging"),

@@ -76,12 +76,12 @@ def _paper_models(airframe: Airframe) -> Mapping[str, AxisModel]:
     return paper_plants()
 
 
-def _paper_vehicle(airframe: Airframe, dt: float) -> Vehicle:
+def _paper_vehicle(airframe: Airframe, dt: float, seed: int = 0) -> Vehicle:
     return PaperVehicle(dt)
 
 
-def _nonlinear_vehicle(airframe: Airframe, dt: float) -> Vehicle:
-    return NonlinearVehicle(airframe, dt)
+def _nonlinear_vehicle(airframe: Airframe, dt: float, seed: int = 0) -> Vehicle:
+    return NonlinearVehicle(airframe, dt, seed=seed)
 
 
 @dataclass(frozen=True)
@@ -115,8 +115,9 @@ class PlantProfile:
     design_models : callable
         ``design_models(airframe)``: the per-axis models the laws are designed on.
     vehicle : callable
-        ``vehicle(airframe, dt)``: the simulated vehicle the emulator flies by default,
-        at rest (on the ground, on the nonlinear plant); ``dt`` in s.
+        ``vehicle(airframe, dt, seed)``: the simulated vehicle the emulator flies by default,
+        at rest (on the ground, on the nonlinear plant); ``dt`` in s, ``seed`` the
+        turbulence's (:mod:`plant.wind`; the paper plants have no air).
     outer_loop : bool
         Position control above the laws (:mod:`fcu.guidance`; the vehicle's position
         and velocity are read) and the modes that need it; False: the paper's attitude
@@ -132,7 +133,7 @@ class PlantProfile:
     land_floor_m: float
     state_is_output_and_rate: bool
     design_models: Callable[[Airframe], Mapping[str, AxisModel]]
-    vehicle: Callable[[Airframe, float], Vehicle]
+    vehicle: Callable[[Airframe, float, int], Vehicle]
     outer_loop: bool = False
 
 

@@ -12,13 +12,17 @@ it flies:
 * :class:`NonlinearVehicle`: the 6-DOF quadcopter (eq 36), RK4 at the loop period,
   starting at rest on the ground or in a given state (hover in the air). Measurements
   are truth (:func:`state_measurements`, no estimator): angle or altitude,
-  ``(y, rate)`` as the LQR state, and the rate.
+  ``(y, rate)`` as the LQR state, and the rate. It flies in the air of
+  :mod:`plant.wind` (steady wind, gust, Dryden turbulence; still by default), seeded by
+  its ``seed``, which acts through the airframe's drag; the paper plants have no air.
+  :func:`wind_settings` reads the air from the parameters (``SIH_WIND_N``, ``SIH_WIND_E``,
+  ``SIM_WIND_*``).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Protocol
 
 from fcu.control import Actuation
@@ -28,6 +32,7 @@ from plant.axes import AXES, PlantKind
 from plant.linear import AxisPlant, LinearPlant, paper_plants
 from plant.quadcopter import Quadcopter
 from plant.state import AXIS_STATE_INDEX, N_STATES, QuadState, state_from_values
+from plant.wind import WindSettings, air_velocity, new_wind_state
 
 _ROLL, _PITCH, _YAW, _Z = AXES
 
@@ -124,6 +129,15 @@ class PaperVehicle:
         return state_from_values(values)
 
 
+def wind_settings(get: Callable[[str], float]) -> WindSettings:
+    """The air of the parameters: ``SIH_WIND_N``, ``SIH_WIND_E`` (PX4's SIH: wind from north
+    and from east, m/s), ``SIM_WIND_W20`` (Dryden turbulence, wind at 6 m, m/s) and the gust's
+    ``SIM_WIND_GST_N``, ``SIM_WIND_GST_E`` (m/s), ``SIM_WIND_GST_T0`` and ``SIM_WIND_GST_DUR`` (s)."""
+    return WindSettings(float(get("SIH_WIND_N")), float(get("SIH_WIND_E")), float(get("SIM_WIND_W20")),
+                        float(get("SIM_WIND_GST_N")), float(get("SIM_WIND_GST_E")),
+                        float(get("SIM_WIND_GST_T0")), float(get("SIM_WIND_GST_DUR")))
+
+
 class NonlinearVehicle:
     """The nonlinear 6-DOF quadcopter.
 
@@ -136,13 +150,30 @@ class NonlinearVehicle:
     state : QuadState, optional
         Initial state (default at rest on the ground at the origin, rotors stopped;
         :func:`plant.quadcopter.hover_state` for a start in the air).
+    wind : WindSettings, optional
+        The air it flies in (:mod:`plant.wind`; default still air); :meth:`set_wind`
+        changes it in flight.
+    seed : int
+        Seed of the turbulence (>= 0; its own stream, apart from the measurement noise).
     """
 
     plant = PlantKind.NONLINEAR
 
-    def __init__(self, airframe: Airframe, dt: float, state: QuadState | None = None) -> None:
+    def __init__(self, airframe: Airframe, dt: float, state: QuadState | None = None, *,
+                 wind: WindSettings | None = None, seed: int = 0) -> None:
         self.dt = dt
         self.quad = Quadcopter(airframe, state)
+        self._air = new_wind_state(seed)
+        self.set_wind(WindSettings() if wind is None else wind)
+
+    wind: WindSettings
+    _wind_on: bool
+
+    def set_wind(self, wind: WindSettings) -> None:
+        """Fly in ``wind`` from the next :meth:`apply` on (the turbulence's state and the gust's
+        clock, time since the vehicle was made, carry on)."""
+        self.wind = wind
+        self._wind_on = wind.enabled
 
     def measurements(self) -> Mapping[str, Measurement]:
         """Angle/altitude and rate of each axis (truth)."""
@@ -151,7 +182,13 @@ class NonlinearVehicle:
     def apply(self, act: Actuation) -> None:
         """Integrate one period with the rotor commands (all zero when disarmed)."""
         omega = act.omega_cmd_radps if act.omega_cmd_radps is not None else (0.0, 0.0, 0.0, 0.0)
-        self.quad.step(omega, self.dt)
+        quad = self.quad
+        if not self._wind_on:
+            self._air.ticks += 1  # the gust's clock runs in still air too
+            quad.step(omega, self.dt)
+            return
+        s = quad.state
+        quad.step(omega, self.dt, air_velocity(self._air, self.wind, s.z_m, s.vx_mps, s.vy_mps, self.dt))
 
     def kinematics(self) -> QuadState:
         """The full state."""

@@ -5,7 +5,7 @@ with x towards rotor 1, y towards rotor 4, z up. Rotors 1 and 3 lie on the body 
 (at +l and -l), rotors 2 and 4 on the body y axis (at -l and +l), as eq 21-22 imply.
 
 The shipped default is ``plant/data/airframe.yaml``; its comments justify every value the
-paper does not give (g, J_r, rotor speed limits, motor time constant).
+paper does not give (g, J_r, rotor speed limits, motor time constant, translational drag).
 """
 
 from __future__ import annotations
@@ -40,7 +40,11 @@ _BOUNDS: dict[str, tuple[float, bool]] = {
     "omega_max_radps": (0.0, True),
     "motor_tau_s": (0.0, True),
     "g_mps2": (0.0, False),
+    "linear_drag_nspm": (0.0, False),
 }
+#: Fields a file may leave out, with the value they then take (added after the first files
+#: were written; 0 keeps the paper's eq 36, which has no aerodynamic drag).
+OPTIONAL_FIELDS: dict[str, float] = {"linear_drag_nspm": 0.0}
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,10 @@ class Airframe:
         Time constant of the first-order motor lag ``dΩ/dt = (Ω_cmd - Ω)/tau``, s (> 0).
     g_mps2 : float
         Gravitational acceleration g, m/s^2 (>= 0; eq 15).
+    linear_drag_nspm : float
+        Translational drag against the air, N/(m/s) (>= 0; not in the paper, default 0):
+        ``F = −k (v − w)`` with v the vehicle's and w the air's velocity (PX4's SIH
+        ``SIH_KDV``, whose default is 1). The wind (:mod:`plant.wind`) acts through it only.
 
     Raises
     ------
@@ -93,6 +101,7 @@ class Airframe:
     omega_max_radps: float
     motor_tau_s: float
     g_mps2: float
+    linear_drag_nspm: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -117,7 +126,8 @@ class Airframe:
         Parameters
         ----------
         data : mapping
-            One entry per field of :class:`Airframe` (SI units, names as the fields).
+            One entry per field of :class:`Airframe` (SI units, names as the fields); those
+            of :data:`OPTIONAL_FIELDS` may be left out.
         where : str
             Name of the source (a file name, a key path), used in error messages.
 
@@ -135,6 +145,9 @@ class Airframe:
             raise ConfigError(f"{where}: unknown key(s) {bad}; expected {', '.join(names)}")
         values = {}
         for name in names:
+            if name in OPTIONAL_FIELDS and name not in data:
+                values[name] = OPTIONAL_FIELDS[name]
+                continue
             lo, lo_open = _BOUNDS[name]
             values[name] = get_float(data, name, where, lo=lo, lo_open=lo_open)
         try:

@@ -33,6 +33,14 @@ the opposite sign to the one printed in eq 35, a common slip in this model famil
 term is implemented **as printed in eq 35** (``+J_r Ω_r θ̇ / I_x`` on φ̈); it vanishes at
 hover, where ``Ω_r = 0``.
 
+Air
+---
+The paper's eq 36 has no aerodynamics. The airframe's ``linear_drag_nspm`` k_dv (0 by
+default, as PX4's SIH ``SIH_KDV``) adds a translational drag against the air,
+``F = −k_dv (v − w)``, with w the air's velocity (:mod:`plant.wind`: steady wind, gust,
+turbulence) held over each step; it is the only way the wind acts. With no drag and no
+wind :meth:`Quadcopter.step` runs eq 36 exactly as before (:func:`_plant_rhs` alone).
+
 Ground contact
 --------------
 The dynamics know no ground. :class:`Quadcopter` applies :func:`project_ground_contact`
@@ -80,6 +88,8 @@ _P = TypeVar("_P")
 _Z, _VX, _VY, _VZ = (int(i) for i in (StateIndex.Z_M, StateIndex.VX_MPS, StateIndex.VY_MPS,
                                       StateIndex.VZ_MPS))
 _ROLL, _PITCH = int(StateIndex.ROLL_RAD), int(StateIndex.PITCH_RAD)
+#: The air's velocity of a step without wind, m/s.
+_STILL_AIR = (0.0, 0.0, 0.0)
 _P_RATE, _Q_RATE, _R_RATE = (int(i) for i in (StateIndex.ROLL_RATE_RADPS, StateIndex.PITCH_RATE_RADPS,
                                               StateIndex.YAW_RATE_RADPS))
 
@@ -177,6 +187,7 @@ class _PlantConstants(NamedTuple):
     omega_max: float  #: rad/s
     tau: float  #: motor time constant, s
     weight_n: float  #: m g, N
+    drag_per_kg: float  #: translational drag / mass, 1/s (0: eq 36 as printed)
 
 
 @lru_cache(maxsize=32)
@@ -199,6 +210,7 @@ def _constants(p: Airframe) -> _PlantConstants:
         omega_max=p.omega_max_radps,
         tau=p.motor_tau_s,
         weight_n=p.hover_thrust_n,
+        drag_per_kg=p.linear_drag_nspm / p.mass_kg,
     )
 
 
@@ -247,7 +259,7 @@ def _plant_rhs(
     # One unpacking in StateIndex order (named locals, no index per entry); the list
     # returned below is in the same order.
     _, _, _, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi, w1, w2, w3, w4 = s
-    b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, _, _, tau, _ = c  # one op, no lookups
+    b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, _, _, tau, _, _ = c  # one op, no lookups
     if wrench is None:
         q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
         u1 = b * (q1 + q2 + q3 + q4)  # eq 28
@@ -281,6 +293,28 @@ def _plant_rhs(
         (c3 - w3) / tau,
         (c4 - w4) / tau,
     ]
+
+
+def _plant_rhs_air(
+    t: float,
+    s: Sequence[float],
+    u: tuple[tuple[float, float, float, float], tuple[float, float, float]],
+    c: _PlantConstants,
+) -> list[float]:
+    """:func:`_plant_rhs` plus the translational drag against the air, on plain floats.
+
+    ``u`` is ``(cmd, (wx, wy, wz))``: the clipped rotor commands and the air's velocity
+    in E (m/s), both held over the step. The drag ``F = −k_dv (v − w)`` adds
+    ``−(k_dv / m)(v − w)`` to the three accelerations. Only :meth:`Quadcopter.step` with
+    a drag or a wind uses it, so a flight without either runs :func:`_plant_rhs` alone.
+    """
+    cmd, (wx, wy, wz) = u
+    ds = _plant_rhs(t, s, cmd, c)
+    k = c.drag_per_kg
+    ds[_VX] -= k * (s[_VX] - wx)
+    ds[_VY] -= k * (s[_VY] - wy)
+    ds[_VZ] -= k * (s[_VZ] - wz)
+    return ds
 
 
 def _ground_contact(x: list[float], c: _PlantConstants) -> None:
@@ -362,11 +396,16 @@ def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: Airframe) -> np.nda
     -------
     ndarray, shape (16,)
         ``dx/dt``: the rigid-body entries from :func:`rigid_body_dynamics` with ``U`` from
-        eq 28 and ``Ω_r`` from eq 25, the rotor entries ``(clip(Ω_cmd) − Ω)/τ_m``.
+        eq 28 and ``Ω_r`` from eq 25, the rotor entries ``(clip(Ω_cmd) − Ω)/τ_m``; with
+        the airframe's ``linear_drag_nspm`` > 0, its drag in still air (``−k_dv v / m``)
+        on the accelerations.
     """
     c = _constants(params)
     s = np.asarray(x, dtype=float).tolist()
-    return np.array(_plant_rhs(t, s, _clip_commands(np.asarray(u, dtype=float).tolist(), c), c))
+    cmd = _clip_commands(np.asarray(u, dtype=float).tolist(), c)
+    if c.drag_per_kg:
+        return np.array(_plant_rhs_air(t, s, (cmd, _STILL_AIR), c))
+    return np.array(_plant_rhs(t, s, cmd, c))
 
 
 def project_ground_contact(x: np.ndarray, params: Airframe) -> np.ndarray:
@@ -585,7 +624,8 @@ class Quadcopter:
         self._state = None
         self._t_s = 0.0
 
-    def step(self, omega_cmd: np.ndarray | Sequence[float], dt: float) -> QuadState:
+    def step(self, omega_cmd: np.ndarray | Sequence[float], dt: float,
+             wind: tuple[float, float, float] | None = None) -> QuadState:
         """Advance by ``dt`` with the rotor-speed commands held constant.
 
         Parameters
@@ -595,6 +635,10 @@ class Quadcopter:
             range by the motor model).
         dt : float
             Step, s; ``0 < dt <= motor_tau_s / 2`` so that RK4 resolves the motor lag.
+        wind : tuple of 3 float, optional
+            The air's velocity in E (m/s, x north, y west, z up; :mod:`plant.wind`), held
+            over the step; it acts through the airframe's drag ``linear_drag_nspm``.
+            None: still air.
 
         Returns
         -------
@@ -616,7 +660,11 @@ class Quadcopter:
                 "(at most half the motor time constant)"
             )
         try:
-            x_next = rk4_step_16(_plant_rhs, self._t_s, self._x, _clip_commands(u, c), dt, c)
+            if wind is None and not c.drag_per_kg:  # eq 36 as printed: no air
+                x_next = rk4_step_16(_plant_rhs, self._t_s, self._x, _clip_commands(u, c), dt, c)
+            else:
+                air = (_clip_commands(u, c), _STILL_AIR if wind is None else wind)
+                x_next = rk4_step_16(_plant_rhs_air, self._t_s, self._x, air, dt, c)
         except ValueError as exc:  # math.sin(inf) in a stage: the step diverged
             raise self._diverged(dt, str(exc)) from exc
         # A finite sum means every entry is finite; only otherwise look closer (overflow).

@@ -3,8 +3,9 @@
 # The first seven values are Table 1 of Shauqee, Rajendran & Suhadis (2021), copied as
 # printed. The rest are ASSUMPTIONS: the paper's model needs them (eq 25/35 use J_r,
 # a real rotor has speed limits and a finite spin-up time) but the paper gives none.
-# Each assumption says why its value was chosen. Every key is required; unknown keys
-# are refused (a typo must not silently fall back to a default).
+# Each assumption says why its value was chosen. Every key is required but the last
+# (linear_drag_nspm, 0 when left out); unknown keys are refused (a typo must not
+# silently fall back to a default).
 
 # --- Table 1 ------------------------------------------------------------------------
 mass_kg: 1.2                 # m
@@ -39,3 +40,8 @@ motor_tau_s: 0.02            # first-order motor + ESC time constant, dOmega/dt 
                              # (Omega_cmd - Omega)/tau. 20 ms is typical of brushless motors
                              # driving 10" props; 20x the 1 kHz loop period, so RK4 at 1 kHz
                              # resolves it accurately.
+
+linear_drag_nspm: 0.0        # translational drag against the air, N/(m/s): F = -k (v - w_air).
+                             # 0 keeps the paper's eq 36 (no aerodynamics), so wind
+                             # (plant/wind.py) has no effect until this is set; PX4's SIH
+                             # uses 1.0 (SIH_KDV) for its 1 kg quad. Optional in a file.
