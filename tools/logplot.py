@@ -30,12 +30,15 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from plant.axes import AXES
 from tools import cli
-from tools.plots import TERM_NAMES, LoopSeries, write_log_figure
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from tools.plots import LoopSeries
 
 #: The tool's name in its messages: as started (the ``fcu-logplot`` console script or ``python -m``).
 PROG = cli.prog("python -m tools.logplot", "fcu-logplot")
@@ -105,6 +108,10 @@ def loop_series(data: dict[str, np.ndarray], events: Sequence[tuple[float, str]]
     cli.UsageError
         No sample in the span.
     """
+    import numpy as np
+
+    from tools.plots import TERM_NAMES, LoopSeries
+
     t = np.asarray(data["timestamp"], dtype=float) / 1e6
     lo = float(t[0]) if start_s is None else start_s
     hi = float(t[-1]) if end_s is None else end_s
@@ -124,6 +131,8 @@ def loop_series(data: dict[str, np.ndarray], events: Sequence[tuple[float, str]]
 
 def moving_axes(series: LoopSeries) -> list[str]:
     """The axes whose setpoint or response changes in ``series`` (all four if none does)."""
+    import numpy as np
+
     moving = [str(a) for k, a in enumerate(AXES)
               if np.ptp(series.setpoint[:, k]) > 0 or np.ptp(series.y[:, k]) > 0]
     return moving or [str(a) for a in AXES]
@@ -150,6 +159,8 @@ def _main(args: argparse.Namespace) -> int:
     series = loop_series(data, events, args.start, args.end)
     axes = list(dict.fromkeys(args.axis)) if args.axis else moving_axes(series)
     t = series.t_s
+    from tools.plots import write_log_figure
+
     write_log_figure(series, axes, args.out, title=f"{args.log.name}: {TOPIC}, {t[0]:.3f} to {t[-1]:.3f} s")
     sys.stdout.write(f"wrote {args.out}\n")
     return 0
