@@ -4,10 +4,12 @@
 default rate, builder); the bridge's scheduler, REQUEST_MESSAGE and
 :mod:`mavlink_bridge.describe` all read it. Builders are pure functions of a
 :class:`TelemetryInput` (a sanitised snapshot plus the live firmware state they need)
-returning the message's field values in the order of its pymavlink constructor;
-:meth:`Stream.build` makes the message object (REQUEST_MESSAGE, tests), while the
-bridge's stream path packs the values directly (:meth:`mavlink_bridge.codec.FrameEncoder.prepare_fields`),
-skipping the object — the same bytes, about a third of the work per message.
+returning the message's field values in the order of its pymavlink constructor (a
+stream of several messages per instant, :attr:`Stream.each`, returns each one's: PID_TUNING,
+one per selected axis); :meth:`Stream.messages` makes the message objects (REQUEST_MESSAGE,
+tests), while the bridge's stream path packs the values directly
+(:meth:`mavlink_bridge.codec.FrameEncoder.prepare_fields`), skipping the object — the same
+bytes, about a third of the work per message.
 
 Conventions, for every message:
 

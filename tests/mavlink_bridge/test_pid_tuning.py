@@ -221,3 +221,23 @@ def test_every_message_is_finite_when_the_terms_are_not() -> None:
     msgs = _pid_tuning(gcs)
     assert len(msgs) == 4 and msgs[0].P == 0.0 and msgs[1].SRate == 0.0
     assert rig.bridge.stats().nonfinite_sanitized == 2
+
+
+def test_nonlinear_plant_terms_in_newtons_sum_to_the_z_input() -> None:
+    """On the quadcopter the terms are forces and moments (the z law's in N, before the hover
+    feed-forward): after a take-off to 2 m they still sum to the axis inputs."""
+    rig = Rig(plant="nonlinear", GCS_PID_MASK=15)
+    gcs = rig.peer()
+    gcs.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    rig.step()
+    assert rig.fw.arm()[0] == ACCEPTED and rig.fw.takeoff(2.0)[0] == ACCEPTED
+    rig.run(4.0)
+    snap = rig.emu.snapshot
+    msgs = _pid_tuning(gcs)[-4:]
+    assert [m.axis for m in msgs] == [1, 2, 3, 4] and snap.state is VehicleState.AIRBORNE
+    z = msgs[3]
+    assert z.desired == pytest.approx(snap.setpoint[3], abs=1e-6)
+    assert z.achieved == pytest.approx(2.0, abs=0.05)
+    parts = (z.FF, z.P, z.I, z.D, z.SRate)
+    assert max(map(abs, parts)) > 10.0  # newtons: large terms that nearly cancel in hover
+    assert sum(parts) == pytest.approx(snap.u[3], abs=1e-6 * sum(map(abs, parts)))
