@@ -25,7 +25,7 @@ from fcu.paramvalues import ParamValues
 from fcu.profile import profile_for
 from fcu.rig import Flight, fly
 from fcu.simulate import simulate_step
-from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle
+from fcu.vehicle import NonlinearVehicle, PaperVehicle, Vehicle, wind_settings
 from plant.airframe import load_airframe
 from plant.axes import AXES, PlantKind
 from plant.errors import ConfigError
@@ -141,3 +141,43 @@ def test_a_perturbed_paper_plant_is_a_vehicle_option() -> None:
     lagged = simulate_step(plant, law, dt=DT, motor_lag_s=0.04)
     assert np.array_equal(nominal.y, same.y) and np.array_equal(nominal.u, same.u)
     assert lagged.y[10] < 0.5 * nominal.y[10]
+
+
+@pytest.mark.parametrize("law", [Law.PID, Law.PD2_LQR], ids=lambda law: law.cli)
+def test_rig_and_emulator_fly_bit_identical_steps_in_wind(law: Law) -> None:
+    """With a drag, a steady wind, a gust and Dryden turbulence set by the parameters, the
+    emulator (which hands the parameters' wind to its vehicle) and the rig (a vehicle built
+    with the same wind and seed) fly the same z step, bit for bit."""
+    wind_params = {"AF_KDV": 0.5, "SIH_WIND_N": 4.0, "SIH_WIND_E": -2.0, "SIM_WIND_W20": 15.4,
+                   "SIM_WIND_GST_N": 3.0, "SIM_WIND_GST_T0": 0.3, "SIM_WIND_GST_DUR": 0.4}
+    gains = load_gain_set("nonlinear")
+    values = ParamValues.from_gains(gains, AF).with_values(
+        {"FCU_LAW": int(law), "COM_OF_LOSS_T": 10.0, **wind_params})
+    fw = Firmware(values, "nonlinear")
+    af = fw.airframe
+    hold, stepped = _setpoints(PlantKind.NONLINEAR, "z")
+    script = (ScriptedCommand(0.0, lambda f: f.arm()),
+              ScriptedCommand(0.0, lambda f: f.set_attitude_target(*hold[:3])),
+              ScriptedCommand(0.0, lambda f: f.set_z_target(hold[3])),
+              ScriptedCommand(0.0, lambda f: f.set_mode(FlightMode.OFFBOARD)),
+              ScriptedCommand(T_STEP_S, lambda f: f.set_z_target(stepped[3])))
+    emu_vehicle = NonlinearVehicle(af, DT, hover_state(af, z_m=ALTITUDE_M), seed=4)
+    emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None), script=script, vehicle=emu_vehicle)
+    ys, acts = [], []
+    for _ in range(N_TICKS):
+        meas = emu_vehicle.measurements()
+        ys.append([meas[a].y for a in AXES])
+        emu.tick()
+        acts.append(fw.last)
+    profile = profile_for(PlantKind.NONLINEAR)
+    core = build_core(law, gains, profile.design_models(af), prefilter=gains.prefilter, airframe=af)
+    rig_vehicle = NonlinearVehicle(af, DT, hover_state(af, z_m=ALTITUDE_M), seed=4,
+                                   wind=wind_settings(values.get))
+    rigged = fly(core, rig_vehicle, start=hold, changes=[(K_STEP, stepped)], dt=DT, n_ticks=N_TICKS,
+                 record=AXES)
+    assert emu_vehicle.wind == rig_vehicle.wind and emu_vehicle.wind.enabled
+    assert np.array_equal(rigged.y, np.array(ys))
+    assert np.array_equal(rigged.u, np.array([a.u for a in acts]))
+    assert rig_vehicle.kinematics() == emu_vehicle.kinematics()
+    s = rig_vehicle.kinematics()
+    assert s.x_m < -0.01 and s.y_m != 0.0  # the air moved it: the wind is on
