@@ -13,7 +13,8 @@ parsing of the expressions, the dialect decoding PID_TUNING (ArduPilot's ``ardup
 MAVProxy's default), and the evaluation per message.
 
 The session is what an ArduPilot user does: ``param set GCS_PID_MASK 1`` (roll), then
-``graph PID_TUNING.P PID_TUNING.SRate PID_TUNING.desired``, then a 10° roll step in
+``graph PID_TUNING.P PID_TUNING.SRate PID_TUNING.desired``, ``long SET_MESSAGE_INTERVAL
+194 20000`` (50 Hz), then a 10° roll step in
 OFFBOARD (setpoints from a pymavlink sender on the second link, as in ``test_mavproxy``).
 The test shows that the graph receives rows while the vehicle flies the step, that ``P``
 and ``SRate`` (the state feedback of the default PD2-LQR) move and are non-zero, that
@@ -115,6 +116,9 @@ def test_mavproxy_graph_of_pid_tuning_sees_the_terms(emulator: StartEmulator, tm
         console.expect(r"headless graph of PID_TUNING\.P,PID_TUNING\.SRate,PID_TUNING\.desired", 5.0,
                        "the graph window (stand-in)")
 
+        console.command("long SET_MESSAGE_INTERVAL 194 20000")  # 50 Hz instead of the default 10
+        assert console.ack("SET_MESSAGE_INTERVAL") == "ACCEPTED"
+
         console.command("arm throttle")
         assert console.ack("COMPONENT_ARM_DISARM") == "ACCEPTED"
         console.wait_armed(True, 5.0)
@@ -133,8 +137,8 @@ def test_mavproxy_graph_of_pid_tuning_sees_the_terms(emulator: StartEmulator, tm
         saved = int(console.child.match.group(1))
         time.sleep(0.2)
         rows = _rows(console.transcript.getvalue())
-        # 10 Hz for the few seconds of the step (and before it): the graph saw them all.
-        assert saved >= 20 and len(rows) >= 20, console.tail()
+        # 50 Hz for the seconds of the step (and before it): the graph saw them all.
+        assert saved >= 50 and len(rows) >= 50, console.tail()
         assert (tmp_path / "pid.png").stat().st_size > 1000
         p = [r[0] for r in rows]
         srate = [r[1] for r in rows]
