@@ -243,6 +243,9 @@ class LoopSeries:
     events: Sequence[tuple[float, str]] = ()
 
 
+#: Longest series whose legends are placed where they hide the least (matplotlib's "best"
+#: scans every point: seconds for a long log); a longer one's go to the upper right.
+BEST_LEGEND_MAX_SAMPLES = 20_000
 #: Events annotated with their text (later ones are markers only).
 MAX_EVENT_LABELS = 30
 
@@ -284,7 +287,7 @@ def log_figure(series: LoopSeries, axes: Sequence[str], *, title: str = "") -> F
         for ax in (top, bottom):
             _draw_events(ax, series.events, text=ax is top)
             ax.grid(True, alpha=0.3)
-            ax.legend(loc="best", fontsize=8)
+            ax.legend(loc="best" if len(t) <= BEST_LEGEND_MAX_SAMPLES else "upper right", fontsize=8)
         if len(t):
             top.set_xlim(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1e-3)
     if title:
