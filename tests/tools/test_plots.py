@@ -12,6 +12,7 @@ import pytest
 pytest.importorskip("matplotlib")
 
 from fcu.emulator import Emulator, ScriptedCommand
+from fcu.filelog import FlightLogger
 from fcu.firmware import Firmware
 from fcu.gains import load_gain_set
 from fcu.laws import Law
@@ -121,8 +122,9 @@ def _synthetic_log(path: Path, topic: Topic, events: tuple[tuple[int, str], ...]
     return path
 
 
-def _flown_log(path: Path) -> Path:
-    """The recorder's ULog of an emulator run: a 0.1 rad offboard roll step at 0.2 s (paper plant)."""
+def _flown_log(folder: Path) -> Path:
+    """The flight log (``fcu --log``'s file) of an emulator run: arm, OFFBOARD, a 0.1 rad roll
+    step at 0.2 s (paper plant), 1 s."""
     fw = Firmware(ParamValues.from_gains(load_gain_set("paper"), load_airframe()), "paper")
 
     def offboard(fw: Firmware) -> None:
@@ -131,9 +133,11 @@ def _flown_log(path: Path) -> Path:
     script = [ScriptedCommand(0.0, lambda fw: fw.arm()), ScriptedCommand(0.05, offboard),
               ScriptedCommand(0.2, lambda fw: fw.set_attitude_target(0.1, 0.0, None))]
     rec = LoopRecorder(fw, 1000)
+    logger = FlightLogger(rec, fw, folder, loop_rate_hz=1000.0)
     Emulator(fw, LoopConfig(rate_hz=1000.0, speedup=None, duration_s=1.0), script=script, recorder=rec).run()
-    path.write_bytes(rec.freeze())
-    return path
+    logger.close()
+    (log,) = folder.glob("*/*.ulg")
+    return log
 
 
 def _figure(log: Path, axes: list[str] | None = None, start: float | None = None,
@@ -148,7 +152,7 @@ def _labels(ax: object) -> list[str]:
 
 
 def test_plots_a_flown_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    log = _flown_log(tmp_path / "flight.ulg")
+    log = _flown_log(tmp_path / "log")
     out = tmp_path / "flight.png"
     assert logplot.main([str(log), "--out", str(out), "--start", "0.1", "--end", "0.9"]) == 0
     assert out.read_bytes()[:8] == PNG
@@ -159,6 +163,8 @@ def test_plots_a_flown_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert _labels(bottom)[0] == "u" and len(_labels(bottom)) > 1  # and the law's terms the record carries
     assert "u = ff + p + i + d + sf" in bottom.get_title()
     assert top.get_ylabel() == "roll (rad)" and bottom.get_xlabel() == "log time (s)"
+    events = [t.get_text() for t in top.texts]  # the firmware's events, logged as strings
+    assert events[0] == "armed" and any("OFFBOARD" in e for e in events), events
 
 
 def test_plots_the_law_terms_and_the_events(tmp_path: Path) -> None:
