@@ -118,9 +118,8 @@ def _draw_spec(ax: Axes, spec: StepSpec | None, t_end: float) -> None:
 
 def step_figure(panels: Sequence[Panel], *, spec: StepSpec | None = None, title: str = "",
                 xlabel: str = "time since the step (s)") -> Figure:
-    """A figure of step responses: one panel per entry of ``panels`` (a 2-column grid
-    when there are more than two), each with its curves, the setpoint and ``spec``'s
-    envelope.
+    """A figure of step responses: one panel per entry of ``panels`` (in two columns when
+    there are several), each with its curves, the setpoint and ``spec``'s envelope.
 
     One panel has its legend inside; several share one legend of every label below them.
     """
