@@ -17,8 +17,8 @@ The steady wind and the gust are given as PX4's SIH gives ``SIH_WIND_N`` and
 
 Gust
 ----
-One discrete gust of the 1-cosine shape (MIL-F-8785C §3.7.5; FAR/CS 25.341's discrete
-gust), in time: for ``t0 <= t <= t0 + T``
+One discrete gust of the 1-cosine shape (MIL-F-8785C's discrete gust; FAR/CS 25.341), in
+time: for ``t0 <= t <= t0 + T``
 
     w_g(t) = (A / 2) (1 − cos(2π (t − t0) / T))
 
@@ -28,8 +28,8 @@ simulated time since the vehicle was made (``k·dt``).
 
 Turbulence (Dryden, low altitude)
 ---------------------------------
-The Dryden spectra of MIL-F-8785C (§3.7.2, Table IV; also MIL-HDBK-1797 §3.7, which
-writes the same transverse spectra with half scale lengths), in temporal frequency
+The Dryden spectra of MIL-F-8785C (§3.7, atmospheric disturbances; also MIL-HDBK-1797,
+which writes the same transverse spectra with half scale lengths), in temporal frequency
 ω = VΩ (Taylor's frozen field, carried past the vehicle at speed V):
 
     Φ_u(ω) = σ_u² (2 L_u / (π V)) / (1 + (L_u ω / V)²)
