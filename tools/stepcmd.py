@@ -72,20 +72,20 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from xml.etree import ElementTree as ET
 
-import numpy as np
-
 from fcu.atomicfile import write_atomic
 from fcu.laws import Law
 from plant.axes import AXES
 from plant.errors import EmulatorError
 from tools import cli
-from tools import paper_tables as pt
-from tools.grading import METRIC_KEYS, SpecCheck, StepMetrics, StepSpec, check_spec, load_spec, step_metrics
 
-# pymavlink (tools.ground, tools.logfetch, mavlink_bridge) and SciPy (fcu.simulate) are
-# imported inside the functions that use them, once the arguments are checked: --help and
-# usage errors answer without loading them (docs/architecture.md, "Start-up and imports").
+# numpy (with the grading, tools.grading, and the tables, tools.paper_tables), pymavlink
+# (tools.ground, tools.logfetch, mavlink_bridge) and SciPy (fcu.simulate) are imported inside
+# the functions that use them, once the arguments are checked: --help and usage errors answer
+# without loading them (docs/architecture.md, "Start-up and imports").
 if TYPE_CHECKING:
+    import numpy as np
+
+    from tools.grading import SpecCheck, StepMetrics, StepSpec
     from tools.ground import GroundLink
     from tools.logfetch import LoopRecord
 
@@ -233,6 +233,8 @@ def find_gaps(t_s: Sequence[float] | np.ndarray, period_s: float | None = None,
     >>> find_gaps([0.008, 0.012], 0.004, span=(0.0, 0.02)).missing  # 0, 0.004, 0.016, 0.02
     4
     """
+    import numpy as np  # numpy: see the imports above
+
     t = np.asarray(t_s, dtype=float)
     period = period_s if period_s is not None else (float(np.median(np.diff(t))) if t.size >= 2 else math.nan)
     if not period > 0.0:
@@ -561,7 +563,10 @@ def grade(axis: str, law: str, amplitude: float, t_step: float, y0: float,
     previous step or law switch) is not graded as an undershoot of the new step: the
     spec's lower bound 0 on the first 0.5 s tolerates none.
     """
-    from tools.ground import GroundError  # pymavlink: see the imports above
+    import numpy as np  # numpy and pymavlink: see the imports above
+
+    from tools.grading import check_spec, step_metrics
+    from tools.ground import GroundError
 
     data = sorted({t: v for t, v in samples}.items())
     t = np.array([s[0] for s in data])
@@ -593,7 +598,9 @@ def grade_record(axis: str, law: str, amplitude: float, before: float, after: fl
     GroundError
         The record holds no tick with the new setpoint, or ticks are missing.
     """
-    from mavlink_bridge.frames import frd_euler_from_paper  # pymavlink: see the imports above
+    import numpy as np  # numpy and pymavlink: see the imports above
+
+    from mavlink_bridge.frames import frd_euler_from_paper
     from tools.ground import GroundError
 
     i = AXES.index(axis)
@@ -619,6 +626,8 @@ def grade_record(axis: str, law: str, amplitude: float, before: float, after: fl
 # ------------------------------------------------------------------------ outputs
 def print_result(r: StepResult) -> None:
     """The metrics table and the spec lines on stdout."""
+    from tools.grading import METRIC_KEYS  # numpy: see the imports above
+
     unit = "m" if r.axis == "z" else "rad"
     print(f"{r.axis} step {r.amplitude:+.5g} {unit}, law {r.law}, step at t = {r.t_step_s:.3f} s")
     print(f"  graded from the {r.source.value}" + (" (the vehicle has no loop record)"
@@ -666,7 +675,11 @@ def write_plot(results: Sequence[StepResult], path: Path, spec: StepSpec) -> Non
 
 
 def _paper_style(results: Sequence[StepResult]) -> str:
-    from fcu.simulate import StepRun  # SciPy: see the imports above
+    import numpy as np  # numpy and SciPy: see the imports above
+
+    from fcu.simulate import StepRun
+    from tools import paper_tables as pt
+    from tools.grading import step_metrics
 
     cells: dict[str, dict[Law, pt.Cell]] = {}
     for r in results:
@@ -824,9 +837,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         _check_args(args)
-        spec = load_spec(args.spec)
         laws = [Law.parse(args.law)] if args.law else []
-        from tools.ground import GroundError, GroundLink, parse_url  # pymavlink: after the arguments
+        # numpy and pymavlink: after the arguments (see the imports above)
+        from tools import paper_tables as pt
+        from tools.grading import load_spec
+        from tools.ground import GroundError, GroundLink, parse_url
+
+        spec = load_spec(args.spec)
 
         connect = parse_url(args.connect) if args.connect is not None else None
         if connect is not None and connect.startswith("udpin:0.0.0.0:"):

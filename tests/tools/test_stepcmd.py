@@ -22,6 +22,7 @@ from fcu.laws import Law
 from plant.axes import Axis
 from tools import ground, stepcmd
 from tools import paper_tables as pt
+from tools.grading import StepSpec
 from tools.ground import GroundError, LinkStats
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -288,7 +289,7 @@ def test_a_bad_spec_file_is_refused_before_connecting(no_vehicle: Opened, tmp_pa
 def _result(axis: str, law: str) -> stepcmd.StepResult:
     t = np.linspace(0.0, 1.0, 11)
     y = 1.0 - np.exp(-10.0 * t)
-    spec = stepcmd.StepSpec.paper()
+    spec = StepSpec.paper()
     return stepcmd.grade(axis, law, 1.0, 0.0, 0.0, list(zip(t.tolist(), y.tolist(), strict=True)), 1.0, spec)
 
 

@@ -17,6 +17,7 @@ import pytest
 from fcu.laws import Law
 from plant.linear import AXES
 from tools import stepcmd
+from tools.grading import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 EMULATOR = ["--spawn", "--plant", "nonlinear", "--gains", "nonlinear", "--speedup", "max"]
@@ -62,7 +63,7 @@ def test_at_rest_needs_the_whole_window_still_and_near() -> None:
 
 def test_grade_is_relative_to_the_value_at_the_step() -> None:
     """A pre-step residual of the hold is not graded as part of the step."""
-    spec = stepcmd.load_spec("paper")
+    spec = load_spec("paper")
     samples = [(-0.004, -4e-4), (0.0, -4e-4)] + [(k * 0.004, -4e-4 + min(k * 0.004 / 0.4, 1.0))
                                                    for k in range(1, 751)]
     r = stepcmd.grade("z", "PD", 1.0, 0.0, 0.0, samples, 3.0, spec)
