@@ -168,12 +168,17 @@ def dryden_parameters(h_m: float, w20_mps: float) -> DrydenParams:
     >>> round(p.sigma_w, 3), round(p.sigma_u, 3), round(p.length_w, 2), round(p.length_u, 1)
     (1.5, 2.912, 5.0, 36.6)
     """
+    sigma_u, sigma_w, length_u, length_w = _dryden(h_m, w20_mps)
+    return DrydenParams(sigma_u, sigma_u, sigma_w, length_u, length_u, length_w)
+
+
+def _dryden(h_m: float, w20_mps: float) -> tuple[float, float, float, float]:
+    """``(σ_u = σ_v, σ_w, L_u = L_v, L_w)`` of :func:`dryden_parameters`, as a plain tuple
+    (the tick's path: no record built), with ``k^1.2`` as ``(k^0.4)³``."""
     h_ft = min(max(h_m, H_MIN_M), H_MAX_M) / FT_M
-    k = 0.177 + 0.000823 * h_ft
+    k04 = (0.177 + 0.000823 * h_ft) ** 0.4
     sigma_w = 0.1 * w20_mps
-    sigma_u = sigma_w / k**0.4
-    length_u = h_ft / k**1.2 * FT_M
-    return DrydenParams(sigma_u, sigma_u, sigma_w, length_u, length_u, h_ft * FT_M)
+    return sigma_w / k04, sigma_w, h_ft / (k04 * k04 * k04) * FT_M, h_ft * FT_M
 
 
 def dryden_psd(f_hz: np.ndarray, sigma: float, length_m: float, speed_mps: float, *,
@@ -296,17 +301,18 @@ def air_velocity(state: WindState, s: WindSettings, z_m: float, vx_mps: float, v
     if not s.w20_mps:
         return wx, wy, wz
     n = state.block
-    p = dryden_parameters(z_m, s.w20_mps)
+    sigma_uv, sigma_w, length_uv, length_w = _dryden(z_m, s.w20_mps)
     mx, my = s.mean_air_mps
     speed = max(hypot(vx_mps - mx, vy_mps - my), V_MIN_MPS)
     # output this tick's sample, then advance every filter one exact step
-    u = p.sigma_u * state.u
-    v = p.sigma_v * _SQRT_HALF * (_SQRT3 * state.v1 + (1.0 - _SQRT3) * state.v2)
-    w = p.sigma_w * _SQRT_HALF * (_SQRT3 * state.w1 + (1.0 - _SQRT3) * state.w2)
-    a, b = first_order_step(dt * speed / p.length_u)
+    u = sigma_uv * state.u
+    v = sigma_uv * _SQRT_HALF * (_SQRT3 * state.v1 + (1.0 - _SQRT3) * state.v2)
+    w = sigma_w * _SQRT_HALF * (_SQRT3 * state.w1 + (1.0 - _SQRT3) * state.w2)
+    r_uv = dt * speed / length_uv
+    a, b = first_order_step(r_uv)
     state.u = a * state.u + b * n[i]
-    state.v1, state.v2 = _advance(state.v1, state.v2, dt * speed / p.length_v, n[i + 1], n[i + 2])
-    state.w1, state.w2 = _advance(state.w1, state.w2, dt * speed / p.length_w, n[i + 3], n[i + 4])
+    state.v1, state.v2 = _advance(state.v1, state.v2, r_uv, n[i + 1], n[i + 2])
+    state.w1, state.w2 = _advance(state.w1, state.w2, dt * speed / length_w, n[i + 3], n[i + 4])
     ex, ey = s.along
     return wx + ex * u - ey * v, wy + ey * u + ex * v, wz + w
 
