@@ -17,6 +17,8 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import replace
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,7 +36,7 @@ from fcu.profile import profile_for
 from fcu.rig import Flight, fly
 from fcu.vehicle import NonlinearVehicle, wind_settings
 from plant.airframe import load_airframe
-from plant.quadcopter import Quadcopter, hover_state
+from plant.quadcopter import Quadcopter, dynamics, hover_state, pack_state
 from plant.wind import (
     WindSettings,
     air_velocity,
@@ -211,3 +213,17 @@ def test_turbulence_shakes_a_hover_the_same_way_for_a_seed() -> None:
     assert np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u) and va.kinematics() == vb.kinematics()
     assert not np.array_equal(a.u, c.u)
     assert va.kinematics().y_m != 0.0  # the air moved it
+
+
+
+def test_the_drag_is_in_the_plant_dynamics_and_optional_in_an_airframe_file(tmp_path: Path) -> None:
+    x = pack_state(replace(hover_state(AF_DRAG, z_m=5.0), vx_mps=2.0, vy_mps=-1.0, vz_mps=0.5))
+    u = x[12:].copy()
+    with_drag, without = dynamics(0.0, x, u, AF_DRAG), dynamics(0.0, x, u, AF)
+    assert with_drag[3:6] - without[3:6] == pytest.approx(-KDV / AF.mass_kg * np.array([2.0, -1.0, 0.5]))
+    assert np.array_equal(with_drag[6:], without[6:])
+    shipped = (resources.files("plant") / "data" / "airframe.yaml").read_text(encoding="utf-8")
+    path = tmp_path / "older.yaml"  # a file written before the drag existed
+    path.write_text("".join(line for line in shipped.splitlines(True) if not line.startswith("linear_drag")),
+                    encoding="utf-8")
+    assert load_airframe(path) == AF and AF.linear_drag_nspm == 0.0
