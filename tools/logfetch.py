@@ -25,7 +25,6 @@ session's setpoints streaming while the download waits).
 
 from __future__ import annotations
 
-import io
 import math
 import struct
 import time
@@ -34,10 +33,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from pyulog import ULog
 
 from mavlink_bridge.codec import mav
 from tools.ground import GroundError, GroundLink, attempt_timeout_s
+from tools.looplog import LoopLogError, NoLoopTopic, read_loop_topic
 
 #: Bytes of one LOG_DATA.
 CHUNK = 90
@@ -66,8 +65,6 @@ QUIET_MAX_S = 0.5
 #: ULog: the 16-byte file header, then messages of (uint16 size, uint8 type, payload).
 ULOG_HEADER_LEN = 16
 _MSG_HEADER = struct.Struct("<HB")
-#: The topic of the loop record and its fields (arrays of 4: roll, pitch, yaw, z).
-TOPIC = "fcu_loop"
 
 
 class NoLog(GroundError):
@@ -364,13 +361,11 @@ def parse_record(data: bytes, stats: DownloadStats) -> LoopRecord:
         Not readable.
     """
     try:
-        ulog = ULog(io.BytesIO(data), [TOPIC])
-    except Exception as exc:  # pyulog raises a variety of types on a damaged file
+        f = read_loop_topic(data).data
+    except NoLoopTopic as exc:
+        raise NoLog(f"the vehicle's log: {exc}") from exc
+    except LoopLogError as exc:
         raise GroundError(f"the vehicle's log cannot be read: {exc}") from exc
-    found = [d for d in ulog.data_list if d.name == TOPIC]
-    if not found:
-        raise NoLog(f"the vehicle's log has no {TOPIC} topic")
-    f = found[0].data
 
     def quad(name: str) -> np.ndarray:
         return np.column_stack([np.asarray(f[f"{name}[{k}]"], dtype=float) for k in range(4)])

@@ -24,8 +24,6 @@ an unknown axis, an empty or inverted time span, an output folder that does not 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import math
 import sys
 from collections.abc import Sequence
@@ -42,7 +40,7 @@ if TYPE_CHECKING:
 
 #: The tool's name in its messages: as started (the ``fcu-logplot`` console script or ``python -m``).
 PROG = cli.prog("python -m tools.logplot", "fcu-logplot")
-#: The loop record's topic.
+#: The loop record's topic (:data:`tools.looplog.TOPIC`, not imported: it would load pyulog's module).
 TOPIC = "fcu_loop"
 #: The fields every loop record has (arrays of 4 in AXES order).
 REQUIRED_ARRAYS: tuple[str, ...] = ("setpoint", "y", "u")
@@ -63,39 +61,28 @@ def _parser() -> argparse.ArgumentParser:
 
 def read_loop(path: Path) -> tuple[dict[str, np.ndarray], list[tuple[float, str]]]:
     """The ``fcu_loop`` fields of the ULog file ``path`` (pyulog's names: ``u[0]``; the
-    timestamp in µs) and its logged messages as ``(log time s, text)``.
+    timestamp in µs) and its logged messages as ``(log time s, text)``
+    (:func:`tools.looplog.read_loop_topic`).
 
     Raises
     ------
     cli.UsageError
-        Not a ULog file, or no ``fcu_loop`` data in it.
+        Not a ULog file, no ``fcu_loop`` data in it, or a field missing.
     OSError
         The file cannot be read.
     """
-    from pyulog import ULog
+    from tools.looplog import LoopLogError, read_loop_topic
 
-    with path.open("rb") as f:
-        head = f.read(7)
-    if head[:4] != b"ULog":
-        raise cli.UsageError(f"{path}: not a ULog file")
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints what it finds damaged
-            log = ULog(str(path), [TOPIC])
-    except OSError:
-        raise
-    except Exception as exc:  # pyulog raises a variety of types on a damaged file
-        raise cli.UsageError(f"{path}: not a readable ULog file ({exc})") from exc
-    found = [d for d in log.data_list if d.name == TOPIC]
-    if not found:
-        raise cli.UsageError(f"{path}: no {TOPIC} data in this ULog file "
-                             f"(its topics: {', '.join(sorted({d.name for d in log.data_list})) or 'none'})")
-    data = found[0].data
+        topic = read_loop_topic(path)
+    except LoopLogError as exc:
+        raise cli.UsageError(f"{path}: {exc}") from exc
+    data = topic.data
     missing = [f for f in ("timestamp", *(f"{name}[{k}]" for name in REQUIRED_ARRAYS for k in range(4)))
                if f not in data]
     if missing:
         raise cli.UsageError(f"{path}: the {TOPIC} topic lacks the field {missing[0]}")
-    events = [(m.timestamp / 1e6, str(m.message)) for m in log.logged_messages]
-    return data, events
+    return data, topic.messages
 
 
 def loop_series(data: dict[str, np.ndarray], events: Sequence[tuple[float, str]], start_s: float | None,
