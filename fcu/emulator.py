@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from fcu.control import ControlCore
+from fcu.events import Severity
 from fcu.firmware import Firmware
 from fcu.laws import LawTerms
 from fcu.loop import LoopConfig, LoopStats, run_loop
@@ -40,6 +41,7 @@ from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import Vehicle, wind_settings
 from plant.axes import AXES
 from plant.errors import ConfigError, SimulationError
+from plant.wind import WindSettings
 
 #: The snapshot's law terms while disarmed (the laws do not run).
 _ZEROS = (0.0, 0.0, 0.0, 0.0)
@@ -199,10 +201,13 @@ class Emulator:
             if flush or t >= io.next_publish_s or fw.has_events:
                 io.publish(self._snapshot_fn, t, flush=flush)
 
-    def _set_wind(self, wind: object) -> None:
+    def _set_wind(self, wind: WindSettings) -> None:
         set_wind = getattr(self.vehicle, "set_wind", None)  # the paper plants have no air
         if set_wind is not None:
             set_wind(wind)
+            if wind.enabled and not getattr(self.vehicle, "air_acts", True):
+                self.firmware.report(Severity.WARNING, "wind set, but the vehicle has no drag (AF_KDV was 0 "
+                                     "when it was made): the air cannot push it")
 
     def _wind_changed(self) -> None:
         params = self._wind_params = self.firmware.params

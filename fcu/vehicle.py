@@ -169,6 +169,11 @@ class NonlinearVehicle:
     wind: WindSettings
     _wind_on: bool
 
+    @property
+    def air_acts(self) -> bool:
+        """True if the air can push the vehicle: its airframe has a drag (``linear_drag_nspm`` > 0)."""
+        return self.quad.airframe.linear_drag_nspm > 0.0
+
     def set_wind(self, wind: WindSettings) -> None:
         """Fly in ``wind`` from the next :meth:`apply` on (the turbulence's state and the gust's
         clock, time since the vehicle was made, carry on)."""

@@ -227,3 +227,15 @@ def test_the_drag_is_in_the_plant_dynamics_and_optional_in_an_airframe_file(tmp_
     path.write_text("".join(line for line in shipped.splitlines(True) if not line.startswith("linear_drag")),
                     encoding="utf-8")
     assert load_airframe(path) == AF and AF.linear_drag_nspm == 0.0
+
+
+def test_wind_on_a_vehicle_without_drag_is_a_warning() -> None:
+    """Wind set in flight on a vehicle made without drag cannot act: the ground station is told."""
+    fw = Firmware(ParamValues.from_gains(load_gain_set("nonlinear"), AF), "nonlinear")
+    emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None))
+    emu.tick()
+    fw.drain_events()
+    assert fw.set_param("SIH_WIND_N", 5.0)
+    emu.tick()
+    texts = [e.text for e in fw.drain_events()]
+    assert any("no drag (AF_KDV was 0" in t for t in texts), texts
