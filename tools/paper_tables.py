@@ -10,7 +10,7 @@ it is "—"), so the tables are the same on every machine (:func:`round_decimal`
 
 Usage::
 
-    paper-tables [--gains paper|FILE] [--rate HZ] [--prefilter] [--json FILE] [--plot DIR]
+    paper-tables [--gains paper|FILE] [--rate HZ] [--prefilter] [--json FILE] [--plot FILE.png]
                  [--markdown FILE]
 
 Exit codes: 0 success, 2 bad usage or input (one line on stderr).
@@ -298,23 +298,19 @@ def to_json(results: Mapping[Axis, Mapping[Law, Cell]]) -> dict[str, dict[str, d
     }
 
 
-def write_plots(results: Mapping[Axis, Mapping[Law, Cell]], directory: Path) -> list[Path]:
-    """One PNG per axis in the style of Figures 10–13: six responses and the §4 envelope
-    (:func:`tools.plots.write_step_figure`)."""
+def write_plot(results: Mapping[Axis, Mapping[Law, Cell]], path: Path) -> None:
+    """One PNG with a panel per axis in the style of Figures 10–13: each the six laws'
+    responses and the §4 envelope (:func:`tools.plots.write_step_figure`), as
+    ``stepcmd --all --plot`` draws the graded steps."""
     from tools import plots  # matplotlib only when a plot is asked for
 
-    spec = StepSpec.paper()
-    directory.mkdir(parents=True, exist_ok=True)
-    written = []
+    panels = []
     for axis, row in results.items():
         curves = [plots.Curve(law.label, cell.run.t_s, cell.run.y) for law, cell in row.items()]
         unit = "m" if axis == "z" else "rad"
-        panel = plots.Panel(f"Step response, {axis} (Table {TABLE_OF_AXIS[axis]})", curves,
-                            ylabel=f"{axis} ({unit})")
-        path = directory / f"{axis}.png"
-        plots.write_step_figure([panel], path, spec=spec, xlabel="time (s)")
-        written.append(path)
-    return written
+        panels.append(plots.Panel(f"Step response, {axis} (Table {TABLE_OF_AXIS[axis]})", curves,
+                                  ylabel=f"{axis} ({unit})"))
+    plots.write_step_figure(panels, path, spec=StepSpec.paper(), xlabel="time (s)")
 
 
 #: The tool's name in its messages: as started (``fcu-tables`` or ``paper-tables``).
@@ -329,7 +325,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--prefilter", action=argparse.BooleanOptionalAction, default=None,
                    help="force the unit-DC reference prefilter on or off (default: the gain set's)")
     p.add_argument("--json", type=Path, metavar="FILE", help="write {axis: {law: metrics}} as JSON")
-    p.add_argument("--plot", type=Path, metavar="DIR", help="write one PNG per axis into DIR")
+    p.add_argument("--plot", type=Path, metavar="FILE.png",
+                   help="write the responses as one PNG, a panel per axis (as stepcmd --all --plot)")
     p.add_argument("--markdown", type=Path, metavar="FILE", help="also write the tables as Markdown")
     return p
 
@@ -342,11 +339,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
         raise EmulatorError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
-    for path, option in ((args.json, "--json"), (args.markdown, "--markdown")):
+    for path, option in ((args.json, "--json"), (args.markdown, "--markdown"), (args.plot, "--plot")):
         if path is not None:  # before flying 24 loops: a typo must not cost the run
             cli.check_output(path, option)
-    if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
-        raise cli.UsageError(f"--plot {args.plot}: is a file; --plot names the folder the PNGs go to")
     if args.plot is not None:
         cli.require_module("matplotlib", "--plot", "plot")
     from fcu.gains import load_gain_set  # SciPy (the LQR design): after the arguments are checked
@@ -365,8 +360,8 @@ def _main(args: argparse.Namespace) -> int:
     if args.markdown:
         args.markdown.write_text(format_tables(results, markdown=True, title=title))
     if args.plot:
-        for path in write_plots(results, args.plot):
-            sys.stdout.write(f"wrote {path}\n")
+        write_plot(results, args.plot)
+        sys.stdout.write(f"wrote {args.plot}\n")
     return 0
 
 

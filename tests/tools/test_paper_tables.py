@@ -92,10 +92,24 @@ def test_json_output_schema(tmp_path: Path) -> None:
             assert all(v is None or isinstance(v, float) for v in metrics.values())
 
 
-def test_plots_one_png_per_axis(tmp_path: Path) -> None:
-    assert pt.main(["--plot", str(tmp_path / "fig")]) == 0
-    for axis in AXES:
-        assert (tmp_path / "fig" / f"{axis}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+def test_plots_one_png_with_a_panel_per_axis(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from tools import plots
+
+    drawn: list[list[plots.Panel]] = []
+    real = plots.write_step_figure
+
+    def spy(panels: list[plots.Panel], path: Path, **kwargs: Any) -> None:
+        drawn.append(list(panels))
+        real(panels, path, **kwargs)
+
+    monkeypatch.setattr(plots, "write_step_figure", spy)
+    assert pt.main(["--plot", str(tmp_path / "steps.png")]) == 0
+    assert (tmp_path / "steps.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (panels,) = drawn
+    assert [p.title.split(", ")[1].split()[0] for p in panels] == list(AXES)
+    assert all(sorted(c.label for c in p.curves) == sorted(law.label for law in Law) for p in panels)
+    # A folder is not a file: one line, before any flight.
+    assert pt.main(["--plot", str(tmp_path)]) == 2
 
 
 def test_prefilter_changes_only_the_steady_state(results_1k: Any) -> None:
