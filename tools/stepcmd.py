@@ -731,10 +731,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=3.0, metavar="S", help="recording after the step, s (3)")
     p.add_argument("--spec", default="paper",
                    help="paper, or a YAML of your own bands (the paper's spec schema)")
-    p.add_argument("--json", type=Path, metavar="FILE")
-    p.add_argument("--csv", type=Path, metavar="FILE")
-    p.add_argument("--plot", type=Path, metavar="FILE.png")
-    p.add_argument("--junit", type=Path, metavar="FILE")
+    p.add_argument("--json", type=Path, metavar="FILE", help="write the metrics and spec checks as JSON")
+    p.add_argument("--csv", type=Path, metavar="FILE",
+                   help="write the response samples (axis,law,t_s,setpoint,response)")
+    p.add_argument("--plot", type=Path, metavar="FILE.png",
+                   help="draw the responses, one panel per axis stepped (needs the plot extra)")
+    p.add_argument("--junit", type=Path, metavar="FILE", help="write a JUnit XML report, a test case a step")
     p.add_argument("--tlog", type=Path, metavar="FILE",
                    help="record every MAVLink message sent and received in FILE (a MAVProxy-style "
                         ".tlog: mavlogdump.py, MAVExplorer)")
