@@ -215,7 +215,8 @@ def second_order_step(r: float) -> tuple[float, float, float, float]:
     ``z1 ← a z1 + l11 n1``, ``z2 ← a (r z1 + z2) + l21 n1 + l22 n2``: ``Φ = e^{−r}[[1, 0],
     [r, 1]]`` and the Cholesky factor of the step's noise covariance ``Q``, with
     ``Q11 = 1 − e^{−2r}``, ``Q12 = e^{−r}(sinh r − r e^{−r})`` and
-    ``det Q = e^{−2r}(sinh r − r)(sinh r + r)`` (module docstring).
+    ``det Q = e^{−2r}(sinh r − r)(sinh r + r)`` (module docstring; for ``r >= 1`` the same
+    written in ``e^{−2r}``, which cannot overflow).
 
     Examples
     --------
@@ -225,10 +226,15 @@ def second_order_step(r: float) -> tuple[float, float, float, float]:
     """
     a = exp(-r)
     q11 = -expm1(-2.0 * r)
-    smx = _sinh_minus_x(r)
-    sinh_r = smx + r
-    q12 = a * (sinh_r - r * a)
-    det = a * a * smx * (sinh_r + r)
+    if r < 1.0:  # the sinh forms, free of cancellation for small r
+        smx = _sinh_minus_x(r)
+        sinh_r = smx + r
+        q12 = a * (sinh_r - r * a)
+        det = a * a * smx * (sinh_r + r)
+    else:  # the same in e^{-2r} = a², free of overflow for large r
+        e2 = a * a
+        q12 = 0.5 * (q11 - 2.0 * r * e2)
+        det = 0.25 * (q11 * q11 - 4.0 * r * r * e2)
     l11 = sqrt(q11)
     return a, l11, q12 / l11, sqrt(det / q11)
 

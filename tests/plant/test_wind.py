@@ -88,7 +88,7 @@ def test_the_psd_formulas_integrate_to_the_variance() -> None:
 def test_the_second_order_step_is_exact_at_small_and_large_steps() -> None:
     """The step's noise keeps the stationary covariance [[1, 1/2], [1/2, 1/2]] at any r."""
     p = np.array([[1.0, 0.5], [0.5, 0.5]])
-    for r in (1e-7, 1e-3, 0.05, 0.5, 3.0):
+    for r in (1e-7, 1e-3, 0.05, 0.5, 0.999, 1.0, 3.0, 1e3):
         a, l11, l21, l22 = second_order_step(r)
         phi = a * np.array([[1.0, 0.0], [r, 1.0]])
         chol = np.array([[l11, 0.0], [l21, l22]])
