@@ -151,12 +151,32 @@ def clock(seconds: float) -> str:
 def progress(line: str) -> None:
     """Write one progress line on stderr, flushed at once (the results stay on stdout).
 
-    Every long run prints its progress this way unless ``--quiet``, whether or not stderr
-    is a terminal: the lines are whole (no carriage-return animation), so a CI log or a
-    file keeps them readable, and a quiet ten-minute job does not look hung.
+    The lines are whole (no carriage-return animation), so a CI log or a file that asks
+    for them (``--progress``) keeps them readable.
     """
     sys.stderr.write(line + "\n")
     sys.stderr.flush()
+
+
+def add_progress_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--quiet`` and ``--progress`` of a long run whose progress lines are ``what``.
+
+    As usual for command-line tools, progress shows when stderr is a terminal;
+    ``--progress`` shows it anyway (a CI log), ``--quiet`` never.
+    """
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--quiet", action="store_true", help=f"no progress on stderr ({what})")
+    group.add_argument("--progress", action="store_true",
+                       help="progress on stderr even when it is not a terminal (a CI log, a file)")
+
+
+def progress_reporter(args: argparse.Namespace) -> Callable[[str], None] | None:
+    """:func:`progress` if the run's progress is to be shown (see :func:`add_progress_options`), else None."""
+    if getattr(args, "quiet", False):
+        return None
+    if getattr(args, "progress", False) or sys.stderr.isatty():
+        return progress
+    return None
 
 
 def progress_line(noun: str, k: int, n: int, what: str, outcome: str, elapsed_s: float) -> str:

@@ -36,13 +36,13 @@ plant. Its state is not measured: the LQR still reads the paper plant's state.
 
 Usage::
 
-    python -m tools.robustness [--gains tuned|FILE] [--rate HZ] [--quiet]
+    python -m tools.robustness [--gains tuned|FILE] [--rate HZ] [--quiet|--progress]
 
 prints the table of :func:`format_table` (paper plants; ``--gains`` of a nonlinear set
 flies the nonlinear plant) on stdout, and on stderr a progress line after each law ×
 axis entry ("entry k of 24 (law axis): n of 6 cases pass; elapsed, ETA",
-:func:`tools.cli.progress_line`), off with ``--quiet``. Exit codes: 0, 2 on bad input
-(one line on stderr).
+:func:`tools.cli.progress_line`), on a terminal or with ``--progress``, never with
+``--quiet``. Exit codes: 0, 2 on bad input (one line on stderr).
 """
 
 from __future__ import annotations
@@ -305,8 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = cli.Parser(prog="python -m tools.robustness", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--gains", default="tuned", help="shipped gain set name or YAML (default tuned)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
-    p.add_argument("--quiet", action="store_true",
-                   help="no progress on stderr (entry k of 24, elapsed, ETA; the table still on stdout)")
+    cli.add_progress_options(p, "entry k of 24, elapsed, ETA; the table still on stdout")
     return cli.run("robustness", lambda: _main(p.parse_args(argv)))
 
 
@@ -317,7 +316,7 @@ def _main(args: argparse.Namespace) -> int:
 
     gains = load_gain_set(args.gains)
     sys.stdout.write(format_table(robustness(gains, rate_hz=args.rate,
-                                             report=None if args.quiet else cli.progress)))
+                                             report=cli.progress_reporter(args))))
     return 0
 
 

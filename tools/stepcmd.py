@@ -4,7 +4,7 @@
 
     stepcmd --axis roll|pitch|yaw|z [--amplitude A] [--law L] [--connect URL] [--duration S]
             [--spec paper|FILE] [--json FILE] [--csv FILE] [--plot FILE.png] [--junit FILE] [--tlog FILE]
-            [--timeout S] [--target-system N] [--all] [--quiet] [--version]
+            [--timeout S] [--target-system N] [--all] [--quiet|--progress] [--version]
             [--spawn [EMULATOR ARGS...]]
 
 ``--connect`` defaults to ``udpin:127.0.0.1:14540``, the API port PX4 SITL and ``fcu``
@@ -744,8 +744,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--all", action="store_true",
                    help="every axis x law (switching FCU_LAW); paper-style tables; --json/--csv/--junit "
                         "rewritten after each step")
-    p.add_argument("--quiet", action="store_true",
-                   help="no per-step progress (k of N, elapsed, ETA) for --all")
+    cli.add_progress_options(p, "--all's step k of N, elapsed, ETA")
     p.add_argument("--spawn", nargs=argparse.REMAINDER, metavar="FCU ARGS",
                    help="start an emulator (python -m fcu) for the run, with every argument that follows")
     return p
@@ -878,6 +877,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             plan = [(args.axis, laws[0] if laws else original_law)]
         started = time.monotonic()
+        report = _progress if cli.progress_reporter(args) is not None else None  # prefixed with our name
         try:
             session.prepare(plan[0][0])
             session.offboard()
@@ -894,9 +894,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print_result(results[-1])
                 else:
                     write_results(results, args)  # an interrupted run keeps what it graded
-                    if not args.quiet:
-                        _progress(step_progress(k, len(plan), f"{axis} {label}", results[-1].passed,
-                                                time.monotonic() - started))
+                    if report is not None:
+                        report(step_progress(k, len(plan), f"{axis} {label}", results[-1].passed,
+                                             time.monotonic() - started))
         finally:
             session.close()
         if args.all:

@@ -14,10 +14,11 @@ Usage::
     fcu-tune --plant paper|nonlinear (--axis roll|pitch|yaw|z --law L | --all) [--from gains.yaml]
              [--out gains.yaml] [--seed N] [--starts K] [--spec paper|FILE] [--rate HZ]
              [--maxiter N] [--tune-q] [--prefilter|--no-prefilter] [--effort-weight RHO]
-             [--stride N] [--margin M] [--quiet] [--version]
+             [--stride N] [--margin M] [--quiet|--progress] [--version]
 
 Results (each entry's report, the summary, what was written) go to stdout; progress (each
-start, and "entry k of N (law axis): feasible; elapsed, ETA") to stderr, off with ``--quiet``.
+start, and "entry k of N (law axis): feasible; elapsed, ETA") to stderr on a terminal or with
+``--progress``, never with ``--quiet``.
 
 Decision variables (:func:`decision_variables`, read from the law's gain schema,
 :attr:`fcu.laws.Law.gains`)
@@ -718,7 +719,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="starting gain set (shipped name or YAML; default: the plant's shipped set)")
     p.add_argument("--out", type=Path, metavar="FILE", help="write the full gain set with the tuned entry")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr (results still on stdout)")
+    cli.add_progress_options(p, "starts, batches, entry k of N, elapsed, ETA; results still on stdout")
     p.add_argument("--starts", type=int, default=1, metavar="K", help="number of starts (default 1)")
     p.add_argument("--spec", default="paper", metavar="paper|FILE", help="step spec (default paper)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
@@ -849,7 +850,7 @@ def _main(argv: Sequence[str] | None) -> int:
                               bounds=bounds, rate_hz=args.rate, tune_q=args.tune_q,
                               stride=args.stride, margin=args.margin,
                               effort_weight=args.effort_weight) for law, axis in combos]
-    report = None if args.quiet else cli.progress
+    report = cli.progress_reporter(args)
     results: list[TuneResult] = []
     started = time.monotonic()
     for k, problem in enumerate(problems, 1):

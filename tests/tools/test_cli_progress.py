@@ -1,5 +1,5 @@
 """Progress of the long runs: "k of N", elapsed and ETA on stderr (:func:`tools.cli.progress_line`),
-off with --quiet."""
+shown on a terminal or with --progress, never with --quiet."""
 
 from __future__ import annotations
 
@@ -31,12 +31,15 @@ def test_robustness_reports_each_entry_with_elapsed_and_eta() -> None:
 
 
 def test_robustness_progress_goes_to_stderr_and_quiet_drops_it(capsys: pytest.CaptureFixture[str]) -> None:
-    """The table stays on stdout; stderr (not a terminal here) gets the lines unless --quiet."""
-    assert rb.main(["--gains", "paper", "--rate", "100"]) == 0
+    """The table stays on stdout; stderr gets the lines with --progress (it is not a terminal
+    here: without it, as with --quiet, none)."""
+    assert rb.main(["--gains", "paper", "--rate", "100", "--progress"]) == 0
     out, err = capsys.readouterr()
     assert "Runs meeting the §4 specification" in out and "entry" not in out
     lines = err.splitlines()
     assert [int(m.group(1)) for m in map(LINE.match, lines) if m] == list(range(1, 25)), err
+    assert rb.main(["--gains", "paper", "--rate", "100"]) == 0
+    assert capsys.readouterr().err == ""
     assert rb.main(["--gains", "paper", "--rate", "100", "--quiet"]) == 0
     quiet_out, quiet_err = capsys.readouterr()
     assert quiet_out == out and quiet_err == ""
@@ -48,7 +51,22 @@ def test_progress_is_one_flushed_line_on_stderr(capsys: pytest.CaptureFixture[st
 
 
 @pytest.mark.parametrize("module", ["tools.stepcmd", "tools.tune", "tools.robustness"])
-def test_every_long_run_offers_quiet(module: str) -> None:
+def test_every_long_run_offers_quiet_and_progress(module: str) -> None:
     proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True,
                           timeout=60, check=False, cwd=ROOT)
-    assert proc.returncode == 0 and "--quiet" in proc.stdout
+    assert proc.returncode == 0 and "--quiet" in proc.stdout and "--progress" in proc.stdout
+
+
+def test_progress_shows_on_a_terminal_unless_quiet(monkeypatch: pytest.MonkeyPatch) -> None:
+    import argparse
+
+    p = argparse.ArgumentParser()
+    cli.add_progress_options(p, "k of N")
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert cli.progress_reporter(p.parse_args([])) is cli.progress
+    assert cli.progress_reporter(p.parse_args(["--quiet"])) is None
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    assert cli.progress_reporter(p.parse_args([])) is None
+    assert cli.progress_reporter(p.parse_args(["--progress"])) is cli.progress
+    with pytest.raises(SystemExit):  # one or the other
+        p.parse_args(["--quiet", "--progress"])

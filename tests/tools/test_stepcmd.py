@@ -146,7 +146,7 @@ def test_against_a_running_emulator_and_law_is_restored(tmp_path: Path) -> None:
 
 def test_all_axes_and_laws_print_the_paper_layout(tmp_path: Path) -> None:
     out = tmp_path / "all.json"
-    proc = _run("--all", "--json", str(out), "--spawn", "--speedup", "max", timeout=400)
+    proc = _run("--all", "--progress", "--json", str(out), "--spawn", "--speedup", "max", timeout=400)
     assert proc.returncode in (0, 1), proc.stderr
     assert "Table 8 — pitch" in proc.stdout and "Table 12" in proc.stdout
     data = json.loads(out.read_text())

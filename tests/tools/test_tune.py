@@ -32,7 +32,7 @@ def test_pd_meets_the_envelope_on_every_paper_axis(axis: str, tmp_path: Path,
     """Given the paper's PD gains, when tuned, then the written set passes the §4 spec."""
     out = tmp_path / "g.yaml"
     code = tn.main(["--plant", "paper", "--axis", axis, "--law", "pd", "--maxiter", "8",
-                    "--out", str(out)])
+                    "--out", str(out), "--progress"])
     captured = capsys.readouterr()
     text = captured.out
     assert code == 0, text
