@@ -127,7 +127,8 @@ def parser() -> argparse.ArgumentParser:
                         "served to ground stations by the log protocol, and a .tlog of every MAVLink "
                         "message sent and received in the run")
     p.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="seed of the measurement noise (SIM_NOISE_* parameters, off by default); default 0")
+                   help="seed of the measurement noise (SIM_NOISE_*) and the turbulence (SIM_WIND_W20), "
+                        "both off by default; default 0")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="home position for GLOBAL_POSITION_INT (default PX4 SITL's Zurich home)")
     p.add_argument("--no-send-process", action="store_true",
