@@ -88,8 +88,9 @@ stabilising solution, or — with ``FCU_STAB_CHK`` 1 — a closed loop unstable 
 axis's design model at the loop period, :mod:`fcu.stability`) leaves the old values and
 the old core in force; the same check refuses such values at construction.
 :meth:`Firmware.set_param` validates one value and reconfigures. Changes of the
-``SIM_``, ``SIH_``, ``MIS_``, ``MPC_``, ``COM_``, ``NAV_``, ``MAV_``, ``SDLOG_`` and ``FD_``
-parameters and of ``FCU_STAB_CHK`` keep the laws running.
+``SIM_``, ``SIH_``, ``MIS_``, ``MPC_``, ``COM_``, ``NAV_``, ``MAV_``, ``GCS_``, ``SDLOG_``, ``FD_``,
+``RTL_``, the estimator's ``ATT_``, ``INAV_`` and ``IMU_`` parameters and of ``FCU_STAB_CHK``
+keep the laws running.
 A law change is **bumpless**: the new core is swapped in at once and started at the next
 tick (:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
 filters are seeded as if they had been running (previous sample ``y − ẏ·dt`` with
@@ -156,7 +157,7 @@ _ROLL, _PITCH, _YAW, _Z = AXES  # the measurements' keys
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
 _NOT_LAW_PREFIXES = ("SIM_", "SIH_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "GCS_", "SDLOG_", "FD_", "RTL_",
-                     "FCU_STAB_CHK")
+                     "ATT_", "INAV_", "IMU_", "FCU_STAB_CHK")
 #: The loop period (s) the closed-loop check assumes before the first tick has told the
 #: firmware its period: the loop's default rate, 1 kHz.
 DEFAULT_LOOP_PERIOD_S = 1e-3
