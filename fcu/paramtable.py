@@ -29,6 +29,13 @@ The table, in its stable order (the MAVLink ``param_index``):
   PX4's SIH ``SIH_WIND_N``, ``SIH_WIND_E`` (steady wind from north, from east) and ours,
   ``SIM_WIND_W20`` (Dryden turbulence), ``SIM_WIND_GST_N``, ``SIM_WIND_GST_E``,
   ``SIM_WIND_GST_T0``, ``SIM_WIND_GST_DUR`` (a 1-cosine gust); all 0 by default.
+  ``SIM_ESTIMATOR`` (0: the laws read the exact state, the default; 1: the nonlinear plant's
+  instruments, :mod:`plant.imu`, and estimator, :mod:`fcu.estimator`) with the instruments'
+  ``SIM_GYRO_*``, ``SIM_ACC_*``, ``SIM_BARO_*``, ``SIM_GPS_*``, ``SIM_MAG_NOISE``.
+* **Estimator** — the complementary filters' gains, PX4's names of ``attitude_estimator_q``
+  (``ATT_W_ACC``, ``ATT_W_MAG``, ``ATT_W_GYRO_BIAS``, ``ATT_ACC_COMP``), of
+  ``position_estimator_inav`` (``INAV_W_Z_BARO``, ``INAV_W_ACC_BIAS``, ``INAV_W_XY_GPS_P``,
+  ``INAV_W_XY_GPS_V``) and ``IMU_GYRO_CUTOFF``; read only with ``SIM_ESTIMATOR`` 1.
 * **Logging** — ``SDLOG_RING_S``: seconds of the loop-rate record (:mod:`fcu.recorder`), read
   at start; 0 turns it off (not a PX4 name). ``SDLOG_MODE`` (PX4's values -1..2): when
   ``fcu --log DIR`` writes a flight log (:mod:`fcu.filelog`); ``SDLOG_RATE_HZ`` (ours): its
@@ -374,6 +381,54 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "simulated time (since start) at which the gust starts", "Simulator"),
         ParamSpec("SIM_WIND_GST_DUR", "REAL32", 0.0, 0.0, 60.0, "s",
                   "length of the gust (peak at half of it); 0 = no gust", "Simulator"),
+        ParamSpec("SIM_ESTIMATOR", "INT32", 0, 0, 1, "",
+                  "what the nonlinear plant's laws and outer loop read (the paper plants: always the exact state)",
+                  "Simulator", values=((0, "the exact state"),
+                                       (1, "instruments and the complementary filters (ATT_*, INAV_*)"))),
+        ParamSpec("SIM_GYRO_NOISE", "REAL32", 0.07, 0.0, 1.0, "rad/s",
+                  "gyroscope white noise, standard deviation of a sample (every tick)", "Simulator"),
+        ParamSpec("SIM_GYRO_RW", "REAL32", 1e-3, 0.0, 0.1, "rad/s/sqrt(s)",
+                  "gyroscope bias random walk", "Simulator"),
+        ParamSpec("SIM_ACC_NOISE", "REAL32", 1.4, 0.0, 10.0, "m/s^2",
+                  "accelerometer white noise, standard deviation of a sample (every tick)", "Simulator"),
+        ParamSpec("SIM_ACC_RW", "REAL32", 3e-3, 0.0, 1.0, "m/s^2/sqrt(s)",
+                  "accelerometer bias random walk", "Simulator"),
+        ParamSpec("SIM_BARO_NOISE", "REAL32", 0.14, 0.0, 10.0, "m",
+                  "barometric altitude white noise", "Simulator"),
+        ParamSpec("SIM_BARO_RW", "REAL32", 0.01, 0.0, 1.0, "m/sqrt(s)",
+                  "barometric altitude bias random walk", "Simulator"),
+        ParamSpec("SIM_BARO_RATE", "REAL32", 20.0, 1.0, 1000.0, "Hz",
+                  "barometer sample rate (a whole number of loop periods)", "Simulator"),
+        ParamSpec("SIM_GPS_NOISE", "REAL32", 0.2, 0.0, 10.0, "m",
+                  "GPS horizontal position white noise", "Simulator"),
+        ParamSpec("SIM_GPS_V_NOISE", "REAL32", 0.077, 0.0, 10.0, "m/s",
+                  "GPS velocity white noise", "Simulator"),
+        ParamSpec("SIM_GPS_RW", "REAL32", 0.02, 0.0, 1.0, "m/sqrt(s)",
+                  "GPS horizontal position bias random walk", "Simulator"),
+        ParamSpec("SIM_GPS_RATE", "REAL32", 20.0, 1.0, 1000.0, "Hz",
+                  "GPS sample rate (a whole number of loop periods)", "Simulator"),
+        ParamSpec("SIM_MAG_NOISE", "REAL32", 0.05, 0.0, 1.0, "rad",
+                  "heading source (magnetometer) white noise, 50 Hz", "Simulator"),
+        ParamSpec("ATT_W_ACC", "REAL32", 0.2, 0.0, 10.0, "1/s",
+                  "attitude filter: weight of the accelerometer's tilt", "Estimator"),
+        ParamSpec("ATT_W_MAG", "REAL32", 0.1, 0.0, 10.0, "1/s",
+                  "attitude filter: weight of the heading source; 0 = yaw from the gyroscope only", "Estimator"),
+        ParamSpec("ATT_W_GYRO_BIAS", "REAL32", 0.1, 0.0, 10.0, "1/s^2",
+                  "attitude filter: gyroscope bias gain", "Estimator"),
+        ParamSpec("ATT_ACC_COMP", "INT32", 1, 0, 1, "",
+                  "attitude filter: subtract the GPS-derived acceleration from the accelerometer", "Estimator",
+                  values=((0, "off"), (1, "on"))),
+        ParamSpec("IMU_GYRO_CUTOFF", "REAL32", 40.0, 0.0, 1000.0, "Hz",
+                  "low-pass cut-off of the estimated rates the laws read; 0 = none", "Estimator"),
+        ParamSpec("INAV_W_Z_BARO", "REAL32", 0.5, 0.0, 10.0, "1/s",
+                  "inertial navigation: weight of the barometer", "Estimator"),
+        ParamSpec("INAV_W_ACC_BIAS", "REAL32", 0.05, 0.0, 1.0, "1/s",
+                  "inertial navigation: vertical accelerometer bias gain (stable below INAV_W_Z_BARO)",
+                  "Estimator"),
+        ParamSpec("INAV_W_XY_GPS_P", "REAL32", 1.0, 0.0, 10.0, "1/s",
+                  "inertial navigation: weight of the GPS position", "Estimator"),
+        ParamSpec("INAV_W_XY_GPS_V", "REAL32", 2.0, 0.0, 10.0, "1/s",
+                  "inertial navigation: weight of the GPS velocity", "Estimator"),
         ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
                   "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
                   "served as log 0); 0 = off; read at start (144 bytes per tick)", "SD Logging"),
