@@ -10,6 +10,7 @@ import typing
 from collections.abc import Iterable
 from dataclasses import replace
 from enum import Enum
+from pathlib import Path
 from typing import Any
 
 from hypothesis import strategies as st
@@ -54,6 +55,21 @@ def drain(sock: socket.socket) -> list[mav.MAVLink_message]:
         except BlockingIOError:
             return out
         out += decode(data)
+
+
+def read_tlog(path: Path) -> list[mav.MAVLink_message]:
+    """Every message of a .tlog as pymavlink reads it (each with ``_timestamp`` and ``_link``)."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(path))
+    msgs = []
+    try:
+        while (msg := log.recv_msg()) is not None:
+            if msg.get_type() != "BAD_DATA":
+                msgs.append(msg)
+    finally:
+        log.close()
+    return msgs
 
 
 def backlog_drops() -> int:

@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from fcu.emulator import Emulator
@@ -29,7 +28,7 @@ from mavlink_bridge.outbound import InlineOutbound, Outbound
 from mavlink_bridge.signing import Signer, SigningClock
 from mavlink_bridge.tlog import SENT_LINK, TIMESTAMP, TlogWriter, split_frames
 from mavlink_bridge.transport import Link
-from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser
+from tests.mavlink_bridge.helpers import RATE_HZ, Rig, new_parser, read_tlog
 
 WALL_LIMIT_S = 10.0
 ROOT = Path(__file__).resolve().parents[2]
@@ -46,19 +45,6 @@ def _records(path: Path) -> list[tuple[int, bytes]]:
         out.append((us, frame))
         pos += TIMESTAMP.size + len(frame)
     return out
-
-
-def _read(path: Path) -> list[Any]:
-    """Every message of a tlog as pymavlink reads it (with ``_timestamp`` and ``_link``)."""
-    log = mavutil.mavlink_connection(str(path))
-    msgs = []
-    try:
-        while (msg := log.recv_msg()) is not None:
-            if msg.get_type() != "BAD_DATA":
-                msgs.append(msg)
-    finally:
-        log.close()
-    return msgs
 
 
 def _frame(msg: Any, sysid: int = 255, compid: int = 190, seq: int = 0) -> bytes:
@@ -83,7 +69,7 @@ def test_records_are_a_big_endian_microsecond_stamp_then_the_frame(tmp_path: Pat
     tlog.close()
     assert _records(path) == [(1_700_000_000_000_000 | SENT_LINK, hb), (1_700_000_000_500_000 | 1, arm),
                               (1_700_000_000_500_000 | 2, hb)]  # never back in time
-    msgs = _read(path)
+    msgs = read_tlog(path)
     assert [m.get_type() for m in msgs] == ["HEARTBEAT", "COMMAND_LONG", "HEARTBEAT"]
     assert [m._link for m in msgs] == [3, 1, 2]
     assert msgs[1]._timestamp == pytest.approx(1_700_000_000.5)
@@ -230,7 +216,7 @@ def _check(path: Path, got: list[bytes]) -> None:
     assert received == [_frame(HEARTBEAT), _frame(ARM, seq=2)]  # no garbage, no bad checksum
     stamps = [us for us, _ in recs]
     assert stamps == sorted(stamps) and abs(stamps[-1] / 1e6 - time.time()) < 60
-    msgs = _read(path)
+    msgs = read_tlog(path)
     kinds = [m.get_type() for m in msgs]
     assert {"HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "COMMAND_LONG", "COMMAND_ACK"} <= set(kinds)
     cmd = kinds.index("COMMAND_LONG")
@@ -280,7 +266,7 @@ def test_after_a_fall_back_the_loop_process_appends_to_the_same_tlog(
     with caplog.at_level(logging.ERROR, logger="mavlink_bridge.offload"):
         _fly(gcs, make, during=kill)
     assert outs[0].in_process and outs[0].recording
-    msgs = _read(path)
+    msgs = read_tlog(path)
     times = [m.time_boot_ms for m in msgs if m.get_type() == "ATTITUDE"]
     assert times[0] < 600 and times[-1] > 1400  # before the kill (from the child) and after (appended)
     assert "COMMAND_ACK" in [m.get_type() for m in msgs]
@@ -330,5 +316,5 @@ def test_fcu_log_dir_writes_a_tlog_mavlogdump_reads(tmp_path: Path, gcs: socket.
     for kind in ("HEARTBEAT", "ATTITUDE", "COMMAND_LONG", "COMMAND_ACK"):
         assert kind in kinds, kind
     assert kinds.index("COMMAND_LONG") < kinds.index("COMMAND_ACK")
-    attitude = [m for m in _read(tlogs[0]) if m.get_type() == "ATTITUDE"]
+    attitude = [m for m in read_tlog(tlogs[0]) if m.get_type() == "ATTITUDE"]
     assert len(attitude) > 100 and all(math.isfinite(m.roll) for m in attitude)

@@ -6,12 +6,11 @@ import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Any
 
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from mavlink_bridge.tlog import SENT_LINK
+from tests.mavlink_bridge.helpers import read_tlog
 
 ROOT = Path(__file__).resolve().parents[2]
 MAVLOGDUMP = Path(sys.executable).parent / "mavlogdump.py"
@@ -22,24 +21,12 @@ def _run(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess[str]
                           text=True, timeout=timeout, check=False, cwd=ROOT)
 
 
-def _read(path: Path) -> list[Any]:
-    log = mavutil.mavlink_connection(str(path))
-    msgs = []
-    try:
-        while (msg := log.recv_msg()) is not None:
-            if msg.get_type() != "BAD_DATA":
-                msgs.append(msg)
-    finally:
-        log.close()
-    return msgs
-
-
 def test_stepcmd_tlog_records_what_it_sent_and_received(tmp_path: Path) -> None:
     path = tmp_path / "ground.tlog"
     path.write_bytes(b"old contents")  # replaced
     proc = _run("--axis", "roll", "--tlog", str(path), "--spawn", "--speedup", "max")
     assert proc.returncode == 0, proc.stderr
-    msgs = _read(path)
+    msgs = read_tlog(path)
     sent = Counter(m.get_type() for m in msgs if m._link == SENT_LINK)
     received = Counter(m.get_type() for m in msgs if m._link != SENT_LINK)
     assert {"HEARTBEAT", "COMMAND_LONG", "PARAM_SET", "SET_ATTITUDE_TARGET"} <= set(sent)
