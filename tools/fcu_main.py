@@ -5,7 +5,7 @@
     fcu [--plant paper|nonlinear] [--law pid|pd|lqr|plqr|pdlqr|pd2lqr] [--gains NAME|FILE]
         [--rate HZ] [--speedup X|max] [--duration S] [--mavlink URL[,signed|,unsigned]]...
         [--signing-key FILE] [--allow-unsigned-remote] [--instance N]
-        [--params FILE] [--log DIR] [--seed N] [--home LAT,LON,ALT] [--no-send-process] [-v]
+        [--params FILE] [--log DIR] [--seed N] [--faults FILE] [--home LAT,LON,ALT] [--no-send-process] [-v]
 
 This is the only module that wires the layers together: parameters and firmware
 (``fcu``), the vehicle (``plant``), and the MAVLink bridge (``mavlink_bridge``). It
@@ -15,8 +15,8 @@ layers. ``python -m fcu`` reaches it through the entry shim :mod:`fcu.__main__`.
 
 Exit codes: 0 after a clean stop (``--duration`` reached, Ctrl-C or SIGTERM; sockets
 closed), 2 for bad usage or input (one line on stderr, before flying: a ``--params`` path
-in no directory, a directory, an unreadable or invalid file), 130 after Ctrl-C (SIGINT)
-before the loop has started.
+in no directory, a directory, an unreadable or invalid file; a bad ``--faults`` scenario), 130
+after Ctrl-C (SIGINT) before the loop has started.
 
 Parameters (``--params FILE``) are saved off the loop by :class:`fcu.paramsaver.ParamSaver`
 when they change; a failed save in flight is a STATUSTEXT warning, counted and retried,
@@ -95,7 +95,8 @@ def parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     p = argparse.ArgumentParser(prog="fcu", description="Emulated quadcopter autopilot (MAVLink 2 over UDP).")
     p.add_argument("--version", action="version", version=f"%(prog)s {version()}")
-    p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper")
+    p.add_argument("--plant", choices=("paper", "nonlinear"), default="paper",
+                   help="the paper's four transfer functions (default) or the nonlinear 6-DOF quadcopter")
     p.add_argument("--law", help="pid|pd|lqr|plqr|pdlqr|pd2lqr (default pd2lqr, or FCU_LAW of --params)")
     p.add_argument("--gains", help="gain set name or YAML (default: 'tuned' for the paper plant, the six "
                                    "laws tuned by fcu-tune; 'nonlinear' for the nonlinear plant; "
@@ -129,6 +130,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="seed of the measurement noise (SIM_NOISE_*) and the turbulence (SIM_WIND_W20), "
                         "both off by default; default 0")
+    p.add_argument("--faults", type=Path, metavar="FILE",
+                   help="a fault scenario: YAML faults at simulated times (docs/faults.md), injected as "
+                        "MAV_CMD_INJECT_FAILURE would (without SYS_FAILURE_EN), seeded by --seed")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="home position for GLOBAL_POSITION_INT (default PX4 SITL's Zurich home)")
     p.add_argument("--no-send-process", action="store_true",
@@ -179,6 +183,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
     # which then starts on another core while these load (numpy and SciPy, most of the
     # time to the first heartbeat).
     from fcu.emulator import Emulator
+    from fcu.faults import load_scenario
     from fcu.firmware import Firmware
     from fcu.gains import GainSet, default_gain_set, load_gain_set
     from fcu.laws import Law
@@ -188,6 +193,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
     from plant.airframe import load_airframe
 
     _check_ids(args)
+    faults = load_scenario(args.faults) if args.faults is not None else ()
     exists = check_path(args.params) if args.params is not None else False
     law = Law.parse(args.law or "pd2lqr")
     gains: GainSet
@@ -212,7 +218,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
                         io_every=LOCKSTEP_IO_EVERY if args.speedup is None else 1)
     firmware = Firmware(values, args.plant, loop_period_s=config.dt)  # the closed-loop check's period
     recorder = _recorder(firmware, args.rate, args.log)
-    return Emulator(firmware, config, seed=args.seed, recorder=recorder), on_disk
+    return Emulator(firmware, config, seed=args.seed, recorder=recorder, faults=faults), on_disk
 
 
 def _recorder(firmware: Firmware, rate_hz: float, log_dir: Path | None) -> LoopRecorder | None:
