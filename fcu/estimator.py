@@ -56,11 +56,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from math import cos, sin
 
 from fcu.laws import AxisMeasurement
 from plant.axes import AXES
 from plant.imu import G_MPS2, Instruments, RawSample, SensorSettings
-from plant.rotation import to_body, to_inertial
 from plant.state import QuadState
 
 _ROLL, _PITCH, _YAW, _Z = AXES
@@ -149,10 +149,17 @@ def aligned(s: QuadState) -> EstimatorState:
 def update(e: EstimatorState, raw: RawSample, dt: float, gains: EstimatorGains) -> None:
     """Advance the estimate ``e`` by one tick of ``dt`` s with the readings ``raw`` (module docstring)."""
     roll, pitch, yaw = e.roll_rad, e.pitch_rad, e.yaw_rad
+    # R̂ (eq 4, plant.rotation) once for both directions.
+    cf, sf, ct, st, cp, sp = cos(roll), sin(roll), cos(pitch), sin(pitch), cos(yaw), sin(yaw)
+    r00, r01, r02 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
+    r10, r11, r12 = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
+    r20, r21, r22 = -st, ct * sf, ct * cf
     fx, fy, fz = raw.accel
     if gains.acc_comp:
-        cx, cy, cz = to_body(roll, pitch, yaw, e.acc_x, e.acc_y, e.acc_z)
-        gx, gy, gz = fx - cx, fy - cy, fz - cz
+        ax, ay, az = e.acc_x, e.acc_y, e.acc_z
+        gx = fx - (r00 * ax + r10 * ay + r20 * az)
+        gy = fy - (r01 * ax + r11 * ay + r21 * az)
+        gz = fz - (r02 * ax + r12 * ay + r22 * az)
     else:
         gx, gy, gz = fx, fy, fz
     e_roll = math.atan2(gy, gz) - roll
@@ -182,8 +189,9 @@ def update(e: EstimatorState, raw: RawSample, dt: float, gains: EstimatorGains) 
     else:
         e.roll_rate_radps, e.pitch_rate_radps, e.yaw_rate_radps = p, q, r
     # Inertial navigation, with the attitude of the start of the tick.
-    ax, ay, az = to_inertial(roll, pitch, yaw, fx, fy, fz)
-    az -= G_MPS2 + e.bias_az
+    ax = r00 * fx + r01 * fy + r02 * fz
+    ay = r10 * fx + r11 * fy + r12 * fz
+    az = r20 * fx + r21 * fy + r22 * fz - G_MPS2 - e.bias_az
     half = 0.5 * dt * dt
     w = gains.w_z_baro
     ez = raw.baro_m - e.z_m

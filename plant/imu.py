@@ -201,8 +201,8 @@ class Instruments:
     def __init__(self, settings: SensorSettings, dt: float, seed: int) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"loop period must be > 0 s, got {dt!r}")
-        self.settings = settings
         self.dt = dt
+        self.settings = settings
         self._gyro_n = _Normals(seed, STREAMS["gyro"], 6)
         self._accel_n = _Normals(seed, STREAMS["accel"], 6)
         self._baro_n = _Normals(seed, STREAMS["baro"], 2)
@@ -217,9 +217,23 @@ class Instruments:
         self._prev: QuadState | None = None
         self.raw: RawSample | None = None
 
+    @property
+    def settings(self) -> SensorSettings:
+        """Noise, drift and rates (settable between ticks)."""
+        return self._settings
+
+    @settings.setter
+    def settings(self, settings: SensorSettings) -> None:
+        self._settings = settings
+        dt = self.dt
+        self._n_baro = ticks_per_sample(settings.baro_rate_hz, dt)
+        self._n_gps = ticks_per_sample(settings.gps_rate_hz, dt)
+        self._n_mag = ticks_per_sample(MAG_RATE_HZ, dt)
+        self._rdt = math.sqrt(dt)
+
     def sample(self, s: QuadState) -> RawSample:
         """The readings of this tick for the true state ``s`` (the tick counter advances)."""
-        cfg, dt, k = self.settings, self.dt, self._k
+        cfg, dt, k = self._settings, self.dt, self._k
         self._k = k + 1
         prev = self._prev
         self._prev = s
@@ -232,7 +246,7 @@ class Instruments:
             ax = (s.vx_mps - prev.vx_mps) / dt
             ay = (s.vy_mps - prev.vy_mps) / dt
             az = (s.vz_mps - prev.vz_mps) / dt
-        rdt = math.sqrt(dt)
+        rdt = self._rdt
         n, i = self._gyro_n.take()
         b, sd, rw = self.gyro_bias, cfg.gyro_noise_radps, cfg.gyro_rw_radps_rts * rdt
         g = raw.gyro
@@ -252,13 +266,13 @@ class Instruments:
         b[0] += rw * n[i + 3]
         b[1] += rw * n[i + 4]
         b[2] += rw * n[i + 5]
-        nb = ticks_per_sample(cfg.baro_rate_hz, dt)
+        nb = self._n_baro
         raw.baro_new = k % nb == 0
         if raw.baro_new:
             n, i = self._baro_n.take()
             raw.baro_m = s.z_m + self.baro_bias_m + cfg.baro_noise_m * n[i]
             self.baro_bias_m += cfg.baro_rw_m_rts * math.sqrt(nb * dt) * n[i + 1]
-        ng = ticks_per_sample(cfg.gps_rate_hz, dt)
+        ng = self._n_gps
         raw.gps_new = k % ng == 0
         if raw.gps_new:
             n, i = self._gps_n.take()
@@ -272,7 +286,7 @@ class Instruments:
             rw = cfg.gps_rw_m_rts * math.sqrt(ng * dt)
             gb[0] += rw * n[i + 5]
             gb[1] += rw * n[i + 6]
-        raw.mag_new = k % ticks_per_sample(MAG_RATE_HZ, dt) == 0
+        raw.mag_new = k % self._n_mag == 0
         if raw.mag_new:
             n, i = self._mag_n.take()
             raw.heading_rad = s.yaw_rad + cfg.mag_noise_rad * n[i]
