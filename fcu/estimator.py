@@ -275,6 +275,7 @@ class Navigation:
         #: (sensor faults act here), or None.
         self.on_raw: Callable[[RawSample, int], object] | None = None
         self._k = 0
+        self._kin: QuadState | None = None
 
     def configure(self, settings: NavigationSettings) -> None:
         """New settings from the next tick on (biases, streams and the estimate carry on)."""
@@ -294,6 +295,7 @@ class Navigation:
         if self.on_raw is not None:
             self.on_raw(raw, self._k)
         self._k += 1
+        self._kin = None
         e = self.state
         if e is None:
             e = self.state = aligned(truth)
@@ -301,8 +303,11 @@ class Navigation:
         return measurements(e)
 
     def kinematics(self) -> QuadState:
-        """The estimate for the outer loop (:func:`kinematics`)."""
-        e = self.state
-        if e is None:
-            raise RuntimeError("no estimate before the first read")
-        return kinematics(e)
+        """The estimate for the outer loop (:func:`kinematics`; built once a tick)."""
+        kin = self._kin
+        if kin is None:
+            e = self.state
+            if e is None:
+                raise RuntimeError("no estimate before the first read")
+            kin = self._kin = kinematics(e)
+        return kin
