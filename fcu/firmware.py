@@ -75,6 +75,22 @@ ground (the paper plants) a termination also asks for the vehicle to be put at r
 (:attr:`Firmware.vehicle_rest_due`, the emulator's job), and an unforced disarm counts
 as landed only once AUTO.LAND has touched down: armed is flying there.
 
+Failure injection (:mod:`fcu.faults`, :attr:`Firmware.faults`): ``MAV_CMD_INJECT_FAILURE``
+(:meth:`Firmware.inject_failure`, refused while ``SYS_FAILURE_EN`` is 0, as PX4 does) and a
+scenario's faults (:meth:`Firmware.advance_faults`) are WARNING events (``failure injected:
+gps off``), and a sensor that is ``off`` is a failsafe, as PX4's when a sensor times out:
+gyro or accelerometer lost in the air (no attitude estimate: no mode can fly) → flight
+termination, on the ground → disarm; barometer lost in the air (no altitude) → AUTO.LAND
+flown as PX4's Descend: level, the collective thrust holding ``MPC_LAND_SPEED`` down on the
+measured climb rate, disarmed once it has stopped on the ground (the paper plants, whose z
+law is their altitude input: flight termination); GPS lost (nonlinear plant) → POSCTL
+falls back to ALTCTL, the position modes (HOLD, RTL, missions, take-off, offboard position)
+to AUTO.LAND flown level without the position (PX4's Descend); magnetometer lost → a
+warning. A motor fault has no failsafe of its own (PX4's needs ESC telemetry): the
+failure detector's attitude and rate checks catch what it does. A link fault stops the GCS
+heartbeats, so the data-link loss failsafe (``NAV_DLL_ACT``) follows. Each reaction is a
+CRITICAL event naming the unit.
+
 Offboard attitude targets are tilt-limited: a ``(roll, pitch)`` vector longer than
 ``MPC_TILTMAX_AIR`` is scaled down to it (:meth:`Firmware.set_attitude_target`).
 
@@ -89,7 +105,7 @@ axis's design model at the loop period, :mod:`fcu.stability`) leaves the old val
 the old core in force; the same check refuses such values at construction.
 :meth:`Firmware.set_param` validates one value and reconfigures. Changes of the
 ``SIM_``, ``SIH_``, ``MIS_``, ``MPC_``, ``COM_``, ``NAV_``, ``MAV_``, ``GCS_``, ``SDLOG_``, ``FD_``,
-``RTL_``, the estimator's ``ATT_``, ``INAV_`` and ``IMU_`` parameters and of ``FCU_STAB_CHK``
+``RTL_``, ``SYS_``, the estimator's ``ATT_``, ``INAV_`` and ``IMU_`` parameters and of ``FCU_STAB_CHK``
 keep the laws running.
 A law change is **bumpless**: the new core is swapped in at once and started at the next
 tick (:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
@@ -121,6 +137,7 @@ from fcu.failure import (
     FailureDetector,
     FailureKind,
 )
+from fcu.faults import FailureType, FailureUnit, Fault, FaultInjector, unsupported
 from fcu.guidance import GUIDANCE_PERIOD_S, Guidance, GuidanceLimits
 from fcu.laws import ControlLaw, Law, Measurement
 from fcu.mission import MissionItem
@@ -157,7 +174,7 @@ _ROLL, _PITCH, _YAW, _Z = AXES  # the measurements' keys
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
 _NOT_LAW_PREFIXES = ("SIM_", "SIH_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "GCS_", "SDLOG_", "FD_", "RTL_",
-                     "ATT_", "INAV_", "IMU_", "FCU_STAB_CHK")
+                     "ATT_", "INAV_", "IMU_", "SYS_", "FCU_STAB_CHK")
 #: The loop period (s) the closed-loop check assumes before the first tick has told the
 #: firmware its period: the loop's default rate, 1 kHz.
 DEFAULT_LOOP_PERIOD_S = 1e-3
@@ -166,6 +183,10 @@ DEFAULT_LOOP_PERIOD_S = 1e-3
 FD_CHECK_PERIOD_S = 0.01
 #: The longest vehicle error text a failure event quotes (characters).
 VEHICLE_DETAIL_CHARS = 120
+#: PX4's Descend (baro lost): the PI on the climb rate, 1/s and 1/s^2, and its integral's bound, m/s.
+DESCEND_KP = 2.0
+DESCEND_KI = 1.0
+DESCEND_I_MAX = 3.0
 #: At most one STATUSTEXT per this many simulated seconds about limited tilt targets.
 TILT_WARN_PERIOD_S = 1.0
 _AIRBORNE, _LANDING = VehicleState.AIRBORNE, VehicleState.LANDING
@@ -311,6 +332,17 @@ class Firmware:
         self._params = params
         self.law = params.law()
         self.airframe = params.airframe()
+        #: The injected faults (:mod:`fcu.faults`): ``MAV_CMD_INJECT_FAILURE``
+        #: (:meth:`inject_failure`) and a scenario's; the emulator gives it its seeded one.
+        self.faults = FaultInjector(state_is_output_and_rate=self.profile.state_is_output_and_rate,
+                                    omega_max_radps=self.airframe.omega_max_radps)
+        #: GPS lost (``off``): the outer loop flies level, without its position.
+        self._position_lost = False
+        #: Descending without altitude (baro lost): since when (s), None when not.
+        self._descend_since: float | None = None
+        self._descend_moving = False
+        self._descend_i = 0.0
+        self._descend_stop_s: float | None = None  # stopped (on the ground?) since
         #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
         self.sensor_noise = SensorNoise.from_params(params.get)
         self._models = self.profile.design_models(self.airframe)
@@ -347,6 +379,8 @@ class Firmware:
         self._man_tilt_rad = math.radians(float(params.get("MPC_MAN_TILT_MAX")))
         self._man_yaw_radps = math.radians(float(params.get("MPC_MAN_Y_MAX")))
         self._hold_dz = float(params.get("MPC_HOLD_DZ"))
+        self._failure_en = bool(params.get("SYS_FAILURE_EN"))
+        self._mot_wrong_thrust = float(params.get("SYS_FAIL_MOT_WRG"))
         self._z_vel_up_mps = float(params.get("MPC_Z_VEL_MAX_UP"))
         self._z_vel_dn_mps = float(params.get("MPC_Z_VEL_MAX_DN"))
         self._nav = NavSettings.from_params(params.get)
@@ -426,6 +460,7 @@ class Firmware:
             if law is not self.law:
                 self._event(Severity.INFO, f"control law {self.law.label} -> {law.label}")
             self.law, self.airframe, self._models = law, airframe, models
+            self.faults.omega_max_radps = airframe.omega_max_radps
             self._install(core)
 
     def _install(self, core: ControlCore) -> None:
@@ -770,6 +805,106 @@ class Firmware:
         """AUTO.MISSION from the current item (MAV_CMD_MISSION_START)."""
         return self.set_mode(FlightMode.AUTO_MISSION)
 
+    def inject_failure(self, unit: int, failure_type: int, instance: int = 0) -> tuple[CommandResult, str]:
+        """MAV_CMD_INJECT_FAILURE: put a fault in force from the next tick (:mod:`fcu.faults`).
+
+        Parameters
+        ----------
+        unit, failure_type : int
+            MAVLink's ``FAILURE_UNIT`` and ``FAILURE_TYPE`` (param1, param2).
+        instance : int
+            param3: 0 all, else 1-based (a motor 1..4).
+
+        Refused (DENIED) while ``SYS_FAILURE_EN`` is 0, as PX4 does; UNSUPPORTED for a unit,
+        type or instance not simulated on this plant (:func:`fcu.faults.unsupported`). A
+        motor's ``wrong`` keeps ``SYS_FAIL_MOT_WRG`` of its thrust.
+        """
+        if not self._failure_en:
+            return self._deny("failure injection refused: SYS_FAILURE_EN is 0")
+        try:
+            fault = Fault(FailureUnit(unit), FailureType(failure_type), int(instance))
+        except ValueError:
+            return self._deny(f"failure injection refused: unknown unit {unit} or type {failure_type}",
+                              CommandResult.UNSUPPORTED)
+        if fault.unit is FailureUnit.MOTOR and fault.type is FailureType.WRONG:
+            fault = Fault(fault.unit, fault.type, fault.instance, self._mot_wrong_thrust)
+        why = unsupported(fault, motors=self.profile.mixer, position=self.profile.outer_loop)
+        if why:
+            return self._deny(f"failure injection refused: {fault.text}: {why}", CommandResult.UNSUPPORTED)
+        self.faults.inject(fault, self._next_t_s)
+        self._fault_injected(fault)
+        return CommandResult.ACCEPTED, ""
+
+    def advance_faults(self, t_s: float) -> None:
+        """Inject the faults of the injector's scenario due at ``t_s`` (the emulator calls it
+        before the tick of ``t_s``, when ``faults.next_s`` is reached); each is an event and
+        may be a failsafe, as one over MAVLink."""
+        for fault in self.faults.advance(t_s):
+            self._fault_injected(fault)
+
+    def _fault_injected(self, fault: Fault) -> None:
+        """Report a fault now in force (or cleared) and start its failsafe (module docstring)."""
+        cleared = fault.type is FailureType.OK
+        self._event(Severity.INFO if cleared else Severity.WARNING,
+                    f"failure {'cleared' if cleared else 'injected'}: {fault.text}")
+        unit = fault.unit
+        if unit is FailureUnit.GPS:
+            self._position_lost = fault.type is FailureType.OFF
+        if fault.type is not FailureType.OFF:
+            return
+        flying = self.state is _AIRBORNE or self.state is _LANDING
+        if unit is FailureUnit.GYRO or unit is FailureUnit.ACCEL:
+            if self.state is _ARMED:
+                self._disarm(f"{unit.label} lost: disarmed")
+            elif flying:
+                self._event(Severity.CRITICAL, f"{unit.label} lost: no attitude estimate: flight termination")
+                self._terminate("failsafe: disarmed")
+                self._last = self._motors_off()
+        elif unit is FailureUnit.BARO and flying:
+            if not self.profile.mixer:
+                self._event(Severity.CRITICAL, "baro lost: no altitude: flight termination")
+                self._terminate("failsafe: disarmed")
+                self._last = self._motors_off()
+            else:
+                self._switch(FlightMode.AUTO_LAND, severity=Severity.CRITICAL,
+                             why="baro lost: no altitude: LAND (descend on the climb rate)")
+                self._descend_since, self._descend_moving, self._descend_i = self._next_t_s, False, 0.0
+                self._descend_stop_s = None
+        elif unit is FailureUnit.GPS and self.state.armed:
+            if self.mode is _POSCTL:
+                self._switch(FlightMode.ALTCTL, why="GPS lost: no position: ALTCTL",
+                             severity=Severity.CRITICAL)
+            elif self.mode is not _ALTCTL and self.mode is not _STABILIZED and not (
+                    self.mode is _OFFBOARD and self._offboard_att is not None
+                    and self._offboard_fresh(self._next_t_s)):
+                if self.state is _ARMED:
+                    self._disarm("GPS lost: disarmed on the ground")
+                elif self.mode is not FlightMode.AUTO_LAND:
+                    self._switch(FlightMode.AUTO_LAND, why="GPS lost: no position: LAND (descend level)",
+                                 severity=Severity.CRITICAL)
+        elif unit is FailureUnit.MAG:
+            self._event(Severity.WARNING, "mag lost: heading held at its last value")
+
+    def _descend_thrust(self, meas: Mapping[str, Measurement], dt: float) -> float:
+        """PX4's Descend without altitude: the collective thrust (N) that holds ``MPC_LAND_SPEED``
+        down on the measured climb rate (a PI on it); disarms once stopped on the ground."""
+        af = self.airframe
+        vz = meas[_Z].rate
+        err = -self._land_speed_mps - vz
+        self._descend_i = min(max(self._descend_i + err * dt, -DESCEND_I_MAX), DESCEND_I_MAX)
+        if vz < -0.5 * self._land_speed_mps:
+            self._descend_moving = True
+        if self._descend_moving and abs(vz) < TOUCHDOWN_SPEED_MPS:
+            if self._descend_stop_s is None:
+                self._descend_stop_s = self.t_s
+            elif self.t_s - self._descend_stop_s >= TOUCHDOWN_TIME_S:
+                self._descend_since = None
+                self._disarm("landed: disarmed")
+        else:
+            self._descend_stop_s = None
+        accel = af.g_mps2 + DESCEND_KP * err + DESCEND_KI * self._descend_i
+        return af.mass_kg * min(max(accel, 0.3 * af.g_mps2), 1.5 * af.g_mps2)
+
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrived (resets the link-loss timer)."""
         self._gcs_t_s = self._next_t_s
@@ -799,6 +934,15 @@ class Firmware:
             self._last = self._motors_off()
             return self._last
         thrust_n = self._thrust_n
+        if self._descend_since is not None:
+            if self.mode is not FlightMode.AUTO_LAND or not self.state.armed:
+                self._descend_since = None  # another mode was commanded: it flies its own way
+                self._reset_due = True
+            else:
+                thrust_n = self._descend_thrust(meas, dt)
+                if self.state is _DISARMED:
+                    self._last = self._motors_off()
+                    return self._last
         if self.state is _ARMED and thrust_n is None and self.profile.outer_loop \
                 and self.setpoint[3] <= self._ground_z_m + IDLE_CLIMB_M:
             # On the ground and not asked to climb: the rotors idle, the laws restart on take-off.
@@ -903,6 +1047,8 @@ class Firmware:
         source = self._kinematics
         if source is None or not self.profile.outer_loop:
             return None
+        if self.faults.gps:
+            return self.faults.position(source(), self.t_s)
         return source()
 
     @property
@@ -1007,7 +1153,7 @@ class Firmware:
         roll, pitch, yaw, z_ref = g.update(target, kin, dtg, horizontal=mode is not _ALTCTL)
         if mode is _ALTCTL:
             roll, pitch = self._stick_tilt()
-        if on_ground:  # no tilting against the ground contact
+        if on_ground or self._position_lost:  # no tilting against the ground, nor on no position
             roll = pitch = 0.0
             g.hold_on_ground(kin, self._ground_z_m)
             z_ref = max(z_ref, self._ground_z_m)
@@ -1063,6 +1209,8 @@ class Firmware:
         """AUTO.LAND's z setpoint after ``dtg`` s of descent at ``MPC_LAND_SPEED`` (down to the
         plant's land floor); disarms after :data:`TOUCHDOWN_TIME_S` on the ground."""
         z_sp = max(z_sp - self._land_speed_mps * dtg, self._ground_z_m - self.profile.land_floor_m)
+        if self._descend_since is not None:  # no altitude: the descent's own touchdown (_descend_thrust)
+            return z_sp
         if self._landed():
             if self._touchdown_since is None:
                 self._touchdown_since = self.t_s

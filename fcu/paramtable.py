@@ -22,7 +22,9 @@ The table, in its stable order (the MAVLink ``param_index``):
   :mod:`fcu.stability`), PX4's ``MPC_TILTMAX_AIR`` (tilt limit of offboard attitude
   targets, deg) and the failure detector's ``FD_FAIL_R``, ``FD_FAIL_P`` (deg),
   ``FD_FAIL_R_TTRI``, ``FD_FAIL_P_TTRI`` (s), ``FD_FAIL_RATE`` (deg/s), ``FD_FAIL_RATE_T``
-  (s) and ``FD_FAIL_ACT`` (0 warning only, 3 land, 5 terminate; :mod:`fcu.failure`).
+  (s) and ``FD_FAIL_ACT`` (0 warning only, 3 land, 5 terminate; :mod:`fcu.failure`);
+  PX4's ``SYS_FAILURE_EN`` (failure injection allowed, 0 by default) and ours,
+  ``SYS_FAIL_MOT_WRG`` (thrust left to a motor with a ``wrong`` failure; :mod:`fcu.faults`).
 * **Simulator** — ``SIM_NOISE_ANG``, ``SIM_NOISE_RATE``, ``SIM_NOISE_Z``, ``SIM_NOISE_VZ``:
   standard deviations of the seeded measurement noise (:mod:`fcu.sensors`), 0 by default;
   the air of the nonlinear plant (:mod:`plant.wind`, :func:`fcu.vehicle.wind_settings`):
@@ -357,6 +359,12 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "action on an attitude or rate failure in the air (PX4's failsafe-action encoding); "
                   "on the ground a failure disarms; a non-finite or divergent command always terminates",
                   "Failure detector", ((0, "warning only"), (3, "land"), (5, "terminate"))),
+        ParamSpec("SYS_FAILURE_EN", "INT32", 0, 0, 1, "",
+                  "failure injection (MAV_CMD_INJECT_FAILURE, docs/faults.md): 0 refuses it, as PX4's "
+                  "default", "System", ((0, "disabled"), (1, "enabled"))),
+        ParamSpec("SYS_FAIL_MOT_WRG", "REAL32", 0.5, 0.0, 1.0, "",
+                  "the fraction of its thrust a motor with an injected 'wrong' failure still gives "
+                  "(ours, in the style of PX4's SYS_FAIL_GPS_WRG)", "System"),
         ParamSpec("SIM_NOISE_ANG", "REAL32", 0.0, 0.0, 0.1, "rad",
                   "attitude measurement noise, standard deviation (seeded by --seed)", "Simulator"),
         ParamSpec("SIM_NOISE_RATE", "REAL32", 0.0, 0.0, 1.0, "rad/s",
@@ -382,7 +390,7 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("SIM_WIND_GST_DUR", "REAL32", 0.0, 0.0, 60.0, "s",
                   "length of the gust (peak at half of it); 0 = no gust", "Simulator"),
         ParamSpec("SIM_ESTIMATOR", "INT32", 0, 0, 1, "",
-                  "what the nonlinear plant's laws and outer loop read (the paper plants: always the exact state)",
+                  "what the nonlinear plant's laws and outer loop read (the paper plants: the exact state)",
                   "Simulator", values=((0, "the exact state"),
                                        (1, "instruments and the complementary filters (ATT_*, INAV_*)"))),
         ParamSpec("SIM_GYRO_NOISE", "REAL32", 0.07, 0.0, 1.0, "rad/s",
@@ -412,11 +420,12 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
         ParamSpec("ATT_W_ACC", "REAL32", 0.2, 0.0, 10.0, "1/s",
                   "attitude filter: weight of the accelerometer's tilt", "Estimator"),
         ParamSpec("ATT_W_MAG", "REAL32", 0.1, 0.0, 10.0, "1/s",
-                  "attitude filter: weight of the heading source; 0 = yaw from the gyroscope only", "Estimator"),
+                  "attitude filter: weight of the heading source; 0 = yaw from the gyroscope only",
+                  "Estimator"),
         ParamSpec("ATT_W_GYRO_BIAS", "REAL32", 0.1, 0.0, 10.0, "1/s^2",
                   "attitude filter: gyroscope bias gain", "Estimator"),
         ParamSpec("ATT_ACC_COMP", "INT32", 1, 0, 1, "",
-                  "attitude filter: subtract the GPS-derived acceleration from the accelerometer", "Estimator",
+                  "attitude filter: subtract the estimated acceleration from the accelerometer", "Estimator",
                   values=((0, "off"), (1, "on"))),
         ParamSpec("IMU_GYRO_CUTOFF", "REAL32", 40.0, 0.0, 1000.0, "Hz",
                   "low-pass cut-off of the estimated rates the laws read; 0 = none", "Estimator"),

@@ -336,6 +336,8 @@ class MavlinkBridge:
         self.next_publish_s = -math.inf
         self._pending: deque[tuple[Followup, Sender]] = deque(maxlen=64)
         self._texts: deque[tuple[int, str]] = deque(maxlen=64)
+        #: An injected link fault has the link down (:meth:`_link_fault`): nothing in, nothing out.
+        self._link_down = False
         self._text_id = 0
         self._text_times: dict[str, float] = {}
         self._now_s = 0.0
@@ -387,6 +389,7 @@ class MavlinkBridge:
             Simulated time, s (TIMESYNC replies and refusal-text throttling use it).
         """
         self._now_s = now_s
+        down = self._link_fault(now_s)
         ready = self._unpolled
         if self._fd_link:
             events = self._poller.poll(0)
@@ -395,6 +398,9 @@ class MavlinkBridge:
                 ready = sorted({*ready, *(fd_link[fd] for fd, _ in events if fd in fd_link)})
         if ready:
             self._read(ready)
+        if down:  # what arrived was read and dropped; nothing goes out
+            self._plan_next_publish()
+            return
         if self._mission.busy:  # re-ask for a lost mission item (wall-time retries)
             self._answer_mission(self._mission.pump())
         self._flush_texts()
@@ -424,6 +430,9 @@ class MavlinkBridge:
         self._now_s = now_s
         self._source = snapshot if callable(snapshot) else (lambda: snapshot)
         due = self._scheduler.due(now_s)
+        if self._link_fault(now_s):  # the streams due are lost; events and replies wait for the link
+            self._plan_next_publish()
+            return
         if due and self.links:
             self._out.broadcast_streams(due, self._telemetry_input(self._current()))
         if self.links and (due or self._firmware.has_events):
@@ -605,7 +614,18 @@ class MavlinkBridge:
         self._refuse(verdict.value, _SIGNING_TEXTS[verdict], throttle=True)
         return False
 
+    def _link_fault(self, now_s: float) -> bool:
+        """Whether an injected link fault (``mavlink_signal``, :mod:`fcu.faults`) has the link down
+        at ``now_s``, as the firmware's fault injector says; remembered for the receive path."""
+        faults = getattr(self._firmware, "faults", None)
+        down = bool(faults is not None and faults.link and faults.link_down(now_s))
+        self._link_down = down
+        return down
+
     def _on_datagram(self, i: int, data: bytes, addr: Addr) -> None:
+        if self._link_down:  # an injected link fault: nothing comes in
+            self._tally.refuse("link_fault")
+            return
         if _MAGIC_V2 not in data and _MAGIC_V1 not in data:  # no frame can start: skip the parser
             if data:
                 self._tally.add("garbage")

@@ -345,6 +345,13 @@ def _mission_start(host: CommandHost, req: CommandRequest) -> CommandOutcome:
     return refused or _firmware(host.firmware.start_mission())
 
 
+def _inject_failure(host: CommandHost, req: CommandRequest) -> CommandOutcome:
+    unit = _integer(req, 1, "failure unit", 0, 255)
+    ftype = _integer(req, 2, "failure type", 0, 255)
+    instance = 0 if math.isnan(req.params[2]) else _integer(req, 3, "instance, 0 = all", 0, 255)
+    return _firmware(host.firmware.inject_failure(unit, ftype, instance))
+
+
 def _get_home_position(host: CommandHost, req: CommandRequest) -> CommandOutcome:
     return CommandOutcome(mav.MAV_RESULT_ACCEPTED, followups=(Followup(mav.MAVLINK_MSG_ID_HOME_POSITION),))
 
@@ -410,6 +417,10 @@ COMMANDS: Mapping[int, CommandSpec] = MappingProxyType({s.command: s for s in (
                 "replies MESSAGE_INTERVAL", _set_message_interval),
     CommandSpec(mav.MAV_CMD_GET_MESSAGE_INTERVAL, "GET_MESSAGE_INTERVAL",
                 "replies MESSAGE_INTERVAL for param1 (0 = not available)", _get_message_interval),
+    CommandSpec(mav.MAV_CMD_INJECT_FAILURE, "INJECT_FAILURE",
+                "param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance (0 or NaN: all; motors 1..4): "
+                "DENIED while SYS_FAILURE_EN is 0, UNSUPPORTED for what is not simulated (docs/faults.md)",
+                _inject_failure),
     CommandSpec(mav.MAV_CMD_GET_HOME_POSITION, "GET_HOME_POSITION", "ACK, then HOME_POSITION",
                 _get_home_position),
     CommandSpec(mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, "REQUEST_AUTOPILOT_CAPABILITIES",

@@ -192,6 +192,10 @@ class FirmwareLike(EventSource, ParamOwnerLike, Protocol):
         """Make ``seq`` the item flown next."""
         ...
 
+    def inject_failure(self, unit: int, failure_type: int, instance: int = 0) -> tuple[CommandResult, str]:
+        """MAV_CMD_INJECT_FAILURE (MAVLink's FAILURE_UNIT, FAILURE_TYPE, 1-based instance, 0 all)."""
+        ...
+
     def start_mission(self) -> tuple[CommandResult, str]:
         """AUTO.MISSION (MAV_CMD_MISSION_START)."""
         ...
