@@ -6,9 +6,13 @@ Each tick (simulated time ``t = k·dt``):
    change the firmware's state now and act from this tick's control on;
 2. scripted commands due at ``t`` (:class:`ScriptedCommand`, for deterministic tests
    and benchmarks);
-3. ``firmware.tick(measurements, dt)``: modes, laws, mixer; the optional
+3. ``firmware.tick(measurements, dt)``: modes, laws, mixer; with ``SIM_ESTIMATOR`` 1 on the
+   nonlinear plant the measurements and the outer loop's position are the estimate of
+   :class:`fcu.estimator.Navigation` (instruments sampled at the true state, then the
+   filters), otherwise the vehicle's exact state; ``SIM_NOISE_*`` adds its noise after either; the optional
    :class:`~fcu.recorder.LoopRecorder` records the tick; if a parameter changed, the
-   vehicle gets the wind parameters' air (:func:`fcu.vehicle.wind_settings`);
+   vehicle gets the wind parameters' air (:func:`fcu.vehicle.wind_settings`) and the
+   instruments and estimator their settings (:func:`fcu.estimator.navigation_settings`);
 4. ``vehicle.apply(actuation)``: one period of physics. If the physics fails (a
    :class:`~plant.errors.SimulationError`: the plant diverged), the firmware reports the
    failure and disarms (:meth:`~fcu.firmware.Firmware.vehicle_failed`) and the vehicle is
@@ -26,12 +30,14 @@ nothing. Nothing here reads a wall clock: pacing is :func:`fcu.loop.run_loop`'s 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 from fcu.control import ControlCore
+from fcu.estimator import Navigation, NavigationSettings, navigation_settings
 from fcu.events import Severity
+from fcu.faults import FaultInjector, ScheduledFault, unsupported
 from fcu.firmware import Firmware
 from fcu.laws import LawTerms
 from fcu.loop import LoopConfig, LoopStats, run_loop
@@ -39,12 +45,19 @@ from fcu.recorder import LoopRecorder
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import Vehicle, wind_settings
-from plant.axes import AXES
+from plant.axes import AXES, PlantKind
 from plant.errors import ConfigError, SimulationError
+from plant.state import QuadState
 from plant.wind import WindSettings
 
 #: The snapshot's law terms while disarmed (the laws do not run).
 _ZEROS = (0.0, 0.0, 0.0, 0.0)
+_ZERO3 = (0.0, 0.0, 0.0)
+#: The snapshot's instrument and estimate fields without instruments.
+_NO_NAVIGATION: dict[str, object] = {
+    "imu_valid": False, "imu_gyro": _ZERO3, "imu_accel": _ZERO3, "imu_baro_m": 0.0,
+    "estimate_position": _ZERO3, "estimate_velocity": _ZERO3, "estimate_attitude": _ZERO3,
+    "estimate_rates": _ZERO3, "estimate_innovations": _ZEROS}
 
 
 class GroundIO(Protocol):
@@ -90,14 +103,22 @@ class Emulator:
         Commands at fixed simulated times.
     seed : int
         Seed of the measurement noise (:mod:`fcu.sensors`; used only while a
-        ``SIM_NOISE_*`` parameter is non-zero) and of the default vehicle's turbulence
-        (:mod:`plant.wind`, its own stream).
+        ``SIM_NOISE_*`` parameter is non-zero), of the default vehicle's turbulence
+        (:mod:`plant.wind`, its own stream) and of the instruments (:mod:`plant.imu`,
+        their own streams; used only with ``SIM_ESTIMATOR`` 1).
     vehicle : Vehicle, optional
         The vehicle flown, of the firmware's plant (for example a nonlinear vehicle
         starting in hover in the air); default the profile's, at rest, with the
         firmware's airframe, the loop period and ``seed``. The wind parameters
         (``SIH_WIND_*``, ``SIM_WIND_*``) are handed to a vehicle with a ``set_wind``
         (the nonlinear one) at the start if the air moves, and whenever they change.
+    faults : sequence of ScheduledFault
+        A fault scenario (:func:`fcu.faults.load_scenario`): faults injected at simulated
+        times, as ``MAV_CMD_INJECT_FAILURE`` would (events, failsafes) but without needing
+        ``SYS_FAILURE_EN``; the firmware gets a :class:`~fcu.faults.FaultInjector` seeded by
+        ``seed`` (its own streams). Sensor faults act on the measurements after the noise,
+        motor faults on the rotor commands the vehicle gets (the recorder keeps the
+        commanded ones). A fault this plant cannot have is a ConfigError.
     recorder : LoopRecorder, optional
         Records every tick (setpoint, the vehicle's true outputs, u, saturation, mode,
         state) after the firmware's tick and before the physics step; ``fcu`` passes one
@@ -106,7 +127,8 @@ class Emulator:
 
     def __init__(self, firmware: Firmware, config: LoopConfig, io: GroundIO | None = None,
                  script: Iterable[ScriptedCommand] = (), seed: int = 0, *,
-                 vehicle: Vehicle | None = None, recorder: LoopRecorder | None = None) -> None:
+                 vehicle: Vehicle | None = None, recorder: LoopRecorder | None = None,
+                 faults: Sequence[ScheduledFault] = ()) -> None:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
         if vehicle is not None and vehicle.plant != firmware.plant:
@@ -121,9 +143,22 @@ class Emulator:
         self._wind = wind_settings(firmware.params.get)
         if self._wind.enabled:
             self._set_wind(self._wind)
-        #: The position source of the firmware's outer loop (bound once; None without one).
-        self._kinematics = self.vehicle.kinematics if firmware.profile.outer_loop else None
+        self._seed = seed
+        #: The instruments and estimator the laws read (``SIM_ESTIMATOR`` 1, nonlinear plant), or None.
+        self.navigation: Navigation | None = None
+        self._nav_settings: NavigationSettings | None = None
+        self._kinematics: Callable[[], QuadState] | None = None
+        self._set_navigation(navigation_settings(firmware.params.get))
         self._script = sorted(script, key=lambda c: c.t_s)
+        profile = firmware.profile
+        for f in faults:
+            why = unsupported(f.fault, motors=profile.mixer, position=profile.outer_loop)
+            if why:
+                raise ConfigError(f"fault at {f.t_s:g} s: {f.fault.text}: {why}")
+        # The firmware's injector (MAV_CMD_INJECT_FAILURE's too), seeded by this run's seed.
+        firmware.faults = FaultInjector(seed, faults,
+                                        state_is_output_and_rate=profile.state_is_output_and_rate,
+                                        omega_max_radps=firmware.airframe.omega_max_radps)
         self._sensors = NoisySensors(seed, state_is_output_and_rate=firmware.profile.state_is_output_and_rate)
         self._k = 0
         self._snap: Snapshot | None = None
@@ -176,18 +211,28 @@ class Emulator:
         fw = self.firmware
         vehicle = self.vehicle
         truth = meas = vehicle.measurements()
+        nav = self.navigation
+        if nav is not None:
+            meas = nav.read(vehicle.kinematics())
         if fw.sensor_noise.enabled:
             meas = self._sensors.read(meas, fw.sensor_noise)
+        faults = fw.faults
+        t = self._k * dt
+        if t >= faults.next_s:  # a fault in force or one of the scenario's due (else one comparison)
+            fw.advance_faults(t)
+            meas = faults.sensors(meas, t)
         act = fw.tick(meas, dt, self._kinematics)
-        if fw.params is not self._wind_params:  # a parameter changed: the wind's too?
-            self._wind_changed()
+        if fw.params is not self._wind_params:  # a parameter changed: the wind's or the sensors' too?
+            self._params_changed()
         if self.recorder is not None:  # before the vehicle moves: the paper axes are live objects
             self.recorder.record(self._k * dt, truth, act)
         try:
-            vehicle.apply(act)
+            vehicle.apply(faults.motors(act, t) if faults.motor_faults else act)
         except SimulationError as exc:  # the physics diverged: a failure, not the end of the run
             fw.vehicle_failed(str(exc))
             vehicle.rest()
+            if nav is not None:  # the estimate starts again where the vehicle rests
+                nav.state = None
         if fw.vehicle_rest_due:  # a flight termination without ground (the paper plants)
             fw.vehicle_rest_due = False
             vehicle.rest()
@@ -209,12 +254,31 @@ class Emulator:
                 self.firmware.report(Severity.WARNING, "wind set, but the vehicle has no drag (AF_KDV was 0 "
                                      "when it was made): the air cannot push it")
 
-    def _wind_changed(self) -> None:
+    def _params_changed(self) -> None:
         params = self._wind_params = self.firmware.params
         wind = wind_settings(params.get)
         if wind != self._wind:
             self._wind = wind
             self._set_wind(wind)
+        nav = navigation_settings(params.get)
+        if nav != self._nav_settings:
+            self._set_navigation(nav)
+
+    def _set_navigation(self, settings: NavigationSettings | None) -> None:
+        """Fly on the estimate of ``settings`` (the nonlinear plant only; a new one is aligned
+        on the vehicle's state at its first tick; new settings keep its state), or on the truth
+        (None)."""
+        if self.firmware.plant is not PlantKind.NONLINEAR:
+            settings = None
+        self._nav_settings = settings
+        if settings is None:
+            self.navigation = None
+        elif self.navigation is None:
+            self.navigation = Navigation(settings, self._dt, self._seed)
+        else:
+            self.navigation.configure(settings)
+        source = self.vehicle.kinematics if self.navigation is None else self.navigation.kinematics
+        self._kinematics = source if self.firmware.profile.outer_loop else None
 
     def _snapshot_source(self) -> Snapshot:
         # A bound method handed to the bridge: no closure is built per tick.
@@ -264,7 +328,23 @@ class Emulator:
             target_velocity=(0.0, 0.0, 0.0) if reference is None else reference[1],
             target_active=reference is not None,
             mission_current=fw.mission_current, mission_reached=fw.mission_reached,
-            ff=ff, p=p, i=i, d=d, sf=sf)
+            ff=ff, p=p, i=i, d=d, sf=sf, **self._navigation_fields())
+
+    def _navigation_fields(self) -> dict[str, object]:
+        """The snapshot's ``imu_*`` and ``estimate_*`` fields (zeros without instruments)."""
+        nav = self.navigation
+        raw = None if nav is None else nav.raw
+        e = None if nav is None else nav.state
+        if raw is None or e is None:
+            return _NO_NAVIGATION
+        g, a = raw.gyro, raw.accel
+        return {"imu_valid": True, "imu_gyro": (g[0], g[1], g[2]), "imu_accel": (a[0], a[1], a[2]),
+                "imu_baro_m": raw.baro_m, "estimate_position": (e.x_m, e.y_m, e.z_m),
+                "estimate_velocity": (e.vx_mps, e.vy_mps, e.vz_mps),
+                "estimate_attitude": (e.roll_rad, e.pitch_rad, e.yaw_rad),
+                "estimate_rates": (e.roll_rate_radps, e.pitch_rate_radps, e.yaw_rate_radps),
+                "estimate_innovations": (e.innov_tilt_rad, e.innov_heading_rad, e.innov_baro_m,
+                                         e.innov_gps_m)}
 
     def _terms_of(self, core: ControlCore) -> tuple[LawTerms, ...]:
         """Each axis's :class:`~fcu.laws.LawTerms` in :data:`plant.axes.AXES` order (an axis

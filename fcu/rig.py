@@ -5,11 +5,15 @@ library's step helpers in :mod:`fcu.simulate`) goes through :func:`fly`. Each ti
 (simulated time ``k·dt``) does exactly what :meth:`fcu.emulator.Emulator.tick` does
 once the firmware is flying, minus the state machine and the ground link:
 
-1. ``meas = vehicle.measurements()``;
+1. ``meas = vehicle.measurements()``, or with a :class:`fcu.estimator.Navigation` (the
+   instruments and the estimator, as the emulator flies them with ``SIM_ESTIMATOR`` 1)
+   ``meas = navigation.read(vehicle.kinematics())``;
+   With faults (:class:`fcu.faults.FaultInjector`), those due are injected and the sensor
+   faults applied to ``meas``, as the emulator does after its noise;
 2. ``act = core.update(setpoint, meas, dt)``: the laws, the saturation flag, the thrust
    feed-forward and the mixer (:class:`fcu.control.ControlCore`, the code the firmware
    runs in :meth:`fcu.firmware.Firmware.tick`);
-3. ``vehicle.apply(act)``: one period of physics.
+3. ``vehicle.apply(act)``: one period of physics (with the motor faults on the rotor commands).
 
 The setpoint follows a schedule (the setpoint held before the flight, then changes at
 given ticks), and the core is started bumplessly on the held setpoint at tick 0, as
@@ -28,6 +32,8 @@ from functools import cached_property
 import numpy as np
 
 from fcu.control import Actuation, ControlCore
+from fcu.estimator import Navigation
+from fcu.faults import FaultInjector
 from fcu.laws import Measurement
 from fcu.vehicle import Vehicle
 from plant.axes import AXES, Axis
@@ -49,8 +55,8 @@ class Flight:
     axes : tuple of Axis
         The axes whose outputs are recorded (columns of ``y``).
     y : ndarray, shape (n, len(axes))
-        Each recorded axis's measured output at the tick, before its control: angle in
-        rad or z in m (up).
+        Each recorded axis's true output at the tick, before its control (what the laws
+        read, without an estimator): angle in rad or z in m (up).
     actuations : tuple of Actuation
         The command of each tick, held for the next period.
     """
@@ -97,7 +103,8 @@ def _rows(rows: list[tuple[float, float, float, float] | None]) -> np.ndarray | 
 def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
         changes: Sequence[tuple[int, Sequence[float]]] = (), dt: float, n_ticks: int,
         record: Sequence[str] | None = None,
-        u_prev: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> Flight:
+        u_prev: Sequence[float] = (0.0, 0.0, 0.0, 0.0), navigation: Navigation | None = None,
+        faults: FaultInjector | None = None) -> Flight:
     """Fly ``core`` on ``vehicle`` for ``n_ticks`` ticks of ``dt`` s (see the module docstring).
 
     Parameters
@@ -121,6 +128,14 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
         The axes whose outputs to record (default the core's axes).
     u_prev : sequence of 4 float
         The command held before tick 0 (a PID's integral is preset to continue it).
+    navigation : Navigation, optional
+        The instruments and estimator the laws read (a new one: it aligns on the
+        vehicle's state at tick 0); default the vehicle's exact state.
+    faults : FaultInjector, optional
+        Faults (:mod:`fcu.faults`; a scenario's, at simulated times), applied as the
+        emulator applies them: its sensor faults on each tick's measurements, its motor
+        faults on the rotor commands the vehicle gets (``actuations`` keeps the
+        commanded ones). GPS and link faults change nothing here (no outer loop, no link).
 
     Returns
     -------
@@ -145,22 +160,43 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
     axes = core.axes if record is None else tuple(Axis(a) for a in record)
     outputs = _outputs(axes)
     schedule.append((n_ticks, held))  # a sentinel past the end
-    core.start(held, vehicle.measurements(), u_prev, dt)
     measurements, update, apply = vehicle.measurements, core.update, vehicle.apply
     ys: list[object] = []
     acts: list[Actuation] = []
     sp, i = held, 0
     next_k = schedule[0][0]
-    for k in range(n_ticks):
-        while k == next_k:
-            sp = schedule[i][1]
-            i += 1
-            next_k = schedule[i][0]
-        meas = measurements()
-        ys.append(outputs(meas))
-        act = update(sp, meas, dt)
-        acts.append(act)
-        apply(act)
+    if navigation is None and faults is None:
+        core.start(held, measurements(), u_prev, dt)
+        for k in range(n_ticks):
+            while k == next_k:
+                sp = schedule[i][1]
+                i += 1
+                next_k = schedule[i][0]
+            meas = measurements()
+            ys.append(outputs(meas))
+            act = update(sp, meas, dt)
+            acts.append(act)
+            apply(act)
+    else:  # the laws read the estimate or faulty sensors (started on tick 0's, as the firmware starts them)
+        def read(t_s: float) -> Mapping[str, Measurement]:
+            m = measurements() if navigation is None else navigation.read(vehicle.kinematics())
+            if faults is not None and t_s >= faults.next_s:
+                faults.advance(t_s)
+                m = faults.sensors(m, t_s)
+            return m
+        meas = read(0.0)
+        core.start(held, meas, u_prev, dt)
+        for k in range(n_ticks):
+            while k == next_k:
+                sp = schedule[i][1]
+                i += 1
+                next_k = schedule[i][0]
+            if k:
+                meas = read(k * dt)
+            ys.append(outputs(measurements()))
+            act = update(sp, meas, dt)
+            acts.append(act)
+            apply(faults.motors(act, k * dt) if faults is not None and faults.motor_faults else act)
     return Flight(t_s=np.arange(n_ticks) * dt, axes=axes,
                   y=np.array(ys, dtype=float).reshape(n_ticks, len(axes)), actuations=tuple(acts))
 

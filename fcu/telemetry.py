@@ -82,6 +82,23 @@ class Snapshot:
         the law has not, and all 0 while disarmed (the laws do not run); armed on the
         ground with idling rotors (the nonlinear plant) the laws do not run either, and
         these are their last run's.
+    imu_valid : bool
+        The instruments are on (``SIM_ESTIMATOR`` 1, nonlinear plant): the ``imu_*`` fields
+        are their last readings and the ``estimate_*`` fields the estimator's; otherwise
+        they are all 0.
+    imu_gyro : tuple of 3 float
+        Gyroscope reading (body x, y, z; paper frame), rad/s.
+    imu_accel : tuple of 3 float
+        Accelerometer reading, specific force (body x, y, z, z up: ``(0, 0, g)`` level), m/s².
+    imu_baro_m : float
+        Barometric altitude, last sample, m (up).
+    estimate_position, estimate_velocity : tuple of 3 float
+        The estimated position (m) and velocity (m/s), paper frame.
+    estimate_attitude, estimate_rates : tuple of 3 float
+        The estimated roll, pitch, yaw (rad) and rates (rad/s).
+    estimate_innovations : tuple of 4 float
+        The estimator's last innovations (measurement − estimate): tilt (rad, ≥ 0),
+        heading (rad), barometric altitude (m), GPS horizontal position (m, ≥ 0).
     """
 
     time_s: float
@@ -116,6 +133,15 @@ class Snapshot:
     i: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     d: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     sf: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    imu_valid: bool = False
+    imu_gyro: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    imu_accel: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    imu_baro_m: float = 0.0
+    estimate_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    estimate_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    estimate_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    estimate_rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    estimate_innovations: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
 #: Snapshot's field names in declaration order.

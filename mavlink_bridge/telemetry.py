@@ -89,6 +89,17 @@ frame (pitch and yaw negated, as their angles are), so that FF + P + I + D + SRa
 axis input (before a PID's output clamp). ``PDmod`` is 1 (ArduPilot: P and D not scaled
 down). The terms are 0 while disarmed. ``common`` lacks the message (ArduPilot's dialect
 defines it, :func:`mavlink_bridge.codec.message_class`).
+
+HIGHRES_IMU and ODOMETRY go out only with ``SIM_ESTIMATOR`` 1 on the nonlinear plant (the
+instruments and estimator of :mod:`fcu.estimator`; with the exact state there is no IMU
+to report): HIGHRES_IMU carries the raw readings (the accelerometer's specific force in
+FRD, ``(0, 0, −g)`` level, as PX4's; the gyroscope's rates; the barometric altitude AMSL as
+``pressure_alt`` and its ISA pressure and temperature; no magnetometer vector, as the
+heading source reads the yaw), ODOMETRY the estimate (``frame_id`` LOCAL_NED,
+``child_frame_id`` BODY_FRD: the velocity in the body frame, as PX4 sends it;
+``estimator_type`` GPS_INS; the covariances 0: the complementary filters have none, and
+MAVLink's NaN "unknown" marker would break the rule that no NaN is sent). The attitude,
+position and GPS messages above stay the vehicle's true state, the response graded.
 """
 
 from __future__ import annotations
@@ -112,6 +123,7 @@ from mavlink_bridge.frames import (
 )
 from mavlink_bridge.mission import mission_current_values
 from plant.axes import PlantKind
+from plant.rotation import to_body
 
 logger = logging.getLogger(__name__)
 
@@ -470,6 +482,47 @@ def pid_tuning(t: TelemetryInput) -> tuple[object, ...]:
     return tuple(pid_tuning_axis(t, k) for k in range(len(PID_TUNING_AXES)) if mask >> k & 1)
 
 
+#: HIGHRES_IMU.fields_updated: accelerometer and gyroscope (bits 0-5), abs_pressure (9),
+#: pressure_alt (11) and temperature (12); no magnetometer vector (the heading source reads yaw).
+HIGHRES_IMU_FIELDS = 0x3F | 0x200 | 0x800 | 0x1000
+#: ODOMETRY's estimator_type: MAV_ESTIMATOR_TYPE_GPS_INS (the GPS-aided inertial filters).
+ODOMETRY_ESTIMATOR_TYPE = 5
+_ZERO_COVARIANCE = [0.0] * 21
+
+
+def isa_pressure_hpa(alt_amsl_m: float) -> tuple[float, float]:
+    """The ISA troposphere's static pressure (hPa) and temperature (°C) at ``alt_amsl_m`` (m)."""
+    t_k = 288.15 - 0.0065 * alt_amsl_m
+    return 1013.25 * (t_k / 288.15) ** 5.25588, t_k - 273.15
+
+
+def highres_imu(t: TelemetryInput) -> tuple[object, ...]:
+    """HIGHRES_IMU: the instruments' raw readings (FRD; m/s², rad/s, hPa), with SIM_ESTIMATOR 1 only."""
+    s = t.snap
+    if not s.imu_valid:
+        return ()
+    ax, ay, az = frd_euler_from_paper(*s.imu_accel)  # a body vector: (x, -y, -z), as the rates
+    p, q, r = frd_euler_from_paper(*s.imu_gyro)
+    alt = t.home[2] + s.imu_baro_m
+    pressure, temperature = isa_pressure_hpa(alt)
+    return ((time_usec(s.time_s), ax, ay, az, p, q, r, 0.0, 0.0, 0.0, pressure, 0.0, alt, temperature,
+             HIGHRES_IMU_FIELDS, 0),)
+
+
+def odometry(t: TelemetryInput) -> tuple[object, ...]:
+    """ODOMETRY: the estimate (NED position, FRD/NED quaternion, FRD velocity and rates); SIM_ESTIMATOR 1."""
+    s = t.snap
+    if not s.imu_valid:
+        return ()
+    roll, pitch, yaw = s.estimate_attitude
+    n, e, d = ned_from_paper(*s.estimate_position)
+    bx, by, bz = frd_euler_from_paper(*to_body(roll, pitch, yaw, *s.estimate_velocity))
+    p, q, r = frd_euler_from_paper(*s.estimate_rates)
+    return ((time_usec(s.time_s), mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD, n, e, d,
+             list(frd_quaternion_from_paper(roll, pitch, yaw)), bx, by, bz, p, q, r, _ZERO_COVARIANCE,
+             _ZERO_COVARIANCE, 0, ODOMETRY_ESTIMATOR_TYPE, 100),)
+
+
 def mission_current(t: TelemetryInput) -> tuple[object, ...]:
     """MISSION_CURRENT: the item flown (seq), mission size (total; 65535: none), state and mode."""
     s = t.snap
@@ -596,6 +649,8 @@ STREAMS: tuple[Stream, ...] = (
            lambda t: (t.snap.mission_current, t.snap.mission_reached, t.mission_total, t.mission_final,
                       t.mode)),
     Stream("PID_TUNING", MSG_ID_PID_TUNING, PID_TUNING_RATE_HZ, pid_tuning, each=True),
+    Stream("HIGHRES_IMU", mav.MAVLINK_MSG_ID_HIGHRES_IMU, 50.0, highres_imu, each=True),
+    Stream("ODOMETRY", mav.MAVLINK_MSG_ID_ODOMETRY, 30.0, odometry, each=True),
 )
 #: The streams by message id.
 STREAMS_BY_ID: Mapping[int, Stream] = MappingProxyType({s.msg_id: s for s in STREAMS})

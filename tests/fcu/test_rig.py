@@ -16,6 +16,7 @@ import pytest
 
 from fcu.control import build_core
 from fcu.emulator import Emulator, ScriptedCommand
+from fcu.estimator import Navigation, navigation_settings
 from fcu.firmware import Firmware
 from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
@@ -181,3 +182,67 @@ def test_rig_and_emulator_fly_bit_identical_steps_in_wind(law: Law) -> None:
     assert rig_vehicle.kinematics() == emu_vehicle.kinematics()
     s = rig_vehicle.kinematics()
     assert s.x_m < -0.01 and s.y_m != 0.0  # the air moved it: the wind is on
+
+
+@pytest.mark.parametrize("law", [Law.PID, Law.PD2_LQR], ids=lambda law: law.cli)
+def test_rig_and_emulator_fly_bit_identical_steps_on_the_estimate(law: Law) -> None:
+    """With SIM_ESTIMATOR 1 (noisy, drifting instruments and the complementary filters) and a
+    turbulent wind, the emulator and the rig given a Navigation of the same settings and seed fly
+    the same roll step, bit for bit: the truth, the commands and the estimate."""
+    extra = {"SIM_ESTIMATOR": 1, "SIM_GYRO_RW": 0.01, "AF_KDV": 0.5, "SIM_WIND_W20": 7.7}
+    gains = load_gain_set("nonlinear")
+    values = ParamValues.from_gains(gains, AF).with_values(
+        {"FCU_LAW": int(law), "COM_OF_LOSS_T": 10.0, **extra})
+    fw = Firmware(values, "nonlinear")
+    af = fw.airframe
+    hold, stepped = _setpoints(PlantKind.NONLINEAR, "roll")
+    stepped = (math.radians(10.0), *stepped[1:])
+    script = (ScriptedCommand(0.0, lambda f: f.arm()),
+              ScriptedCommand(0.0, lambda f: f.set_attitude_target(*hold[:3])),
+              ScriptedCommand(0.0, lambda f: f.set_z_target(hold[3])),
+              ScriptedCommand(0.0, lambda f: f.set_mode(FlightMode.OFFBOARD)),
+              ScriptedCommand(T_STEP_S, lambda f: f.set_attitude_target(*stepped[:3])))
+    emu_vehicle = NonlinearVehicle(af, DT, hover_state(af, z_m=ALTITUDE_M), seed=6)
+    emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None), script=script, vehicle=emu_vehicle, seed=6)
+    ys, acts = [], []
+    for _ in range(N_TICKS):
+        meas = emu_vehicle.measurements()
+        ys.append([meas[a].y for a in AXES])
+        emu.tick()
+        acts.append(fw.last)
+    core = build_core(law, gains, profile_for(PlantKind.NONLINEAR).design_models(af),
+                      prefilter=gains.prefilter, airframe=af)
+    rig_vehicle = NonlinearVehicle(af, DT, hover_state(af, z_m=ALTITUDE_M), seed=6,
+                                   wind=wind_settings(values.get))
+    settings = navigation_settings(values.get)
+    assert settings is not None
+    nav = Navigation(settings, DT, 6)
+    rigged = fly(core, rig_vehicle, start=hold, changes=[(K_STEP, stepped)], dt=DT, n_ticks=N_TICKS,
+                 record=AXES, navigation=nav)
+    assert emu.navigation is not None and emu.navigation.state == nav.state
+    assert np.array_equal(rigged.y, np.array(ys))
+    assert np.array_equal(rigged.u, np.array([a.u for a in acts]))
+    assert rig_vehicle.kinematics() == emu_vehicle.kinematics()
+    assert abs(rigged.y[-1, 0] - stepped[0]) < 0.2 * stepped[0]  # the step was flown
+    # The laws read the estimate, not the truth: the two differ.
+    assert nav.state is not None and nav.state.roll_rad != rig_vehicle.kinematics().roll_rad
+
+
+def test_the_estimator_off_flies_as_before() -> None:
+    """SIM_ESTIMATOR 0 (the default) with its other parameters changed: no instruments, the
+    same flight as the defaults, bit for bit."""
+    gains = load_gain_set("nonlinear")
+    flights = []
+    for extra in ({}, {"SIM_GYRO_NOISE": 0.5, "ATT_W_ACC": 1.0, "SIM_GPS_RATE": 5.0}):
+        values = ParamValues.from_gains(gains, AF).with_values({"COM_OF_LOSS_T": 10.0, **extra})
+        fw = Firmware(values, "nonlinear")
+        vehicle = NonlinearVehicle(AF, DT, hover_state(AF, z_m=ALTITUDE_M))
+        script = (ScriptedCommand(0.0, lambda f: f.arm()),
+                  ScriptedCommand(0.0, lambda f: f.set_z_target(11.0)),
+                  ScriptedCommand(0.0, lambda f: f.set_mode(FlightMode.OFFBOARD)))
+        emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None), script=script, vehicle=vehicle, seed=1)
+        for _ in range(300):
+            emu.tick()
+        assert emu.navigation is None
+        flights.append(vehicle.kinematics())
+    assert flights[0] == flights[1] and flights[0].z_m > ALTITUDE_M
