@@ -17,12 +17,13 @@ the vehicle at rest or in hover, and step the setpoint at t = 0.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from fcu.control import U_INDEX, ControlCore
+from fcu.faults import FaultInjector, ScheduledFault
 from fcu.laws import ControlLaw
 from fcu.rig import fly
 from fcu.vehicle import NonlinearVehicle, PaperVehicle
@@ -107,7 +108,8 @@ def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: fl
 
 def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, axis: str, *, dt: float,
                             horizon_s: float = 3.0, reference: float = 1.0, altitude_m: float = 10.0,
-                            flown: Airframe | None = None) -> StepRun:
+                            flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
+                            seed: int = 0) -> StepRun:
     """Fly a step on one axis of the nonlinear quadcopter, the others holding their hover setpoint.
 
     The vehicle starts in hover at ``altitude_m`` (m, up; clear of the ground) with the
@@ -130,6 +132,10 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
     flown : Airframe, optional
         The airframe of the vehicle flown (default ``airframe``): a robustness study
         flies a perturbed vehicle under the nominal controller; it starts in its own hover.
+    faults : sequence of ScheduledFault
+        Sensor and motor faults at simulated times from the step (:mod:`fcu.faults`, a
+        scenario file's :func:`~fcu.faults.load_scenario`), applied as the emulator applies
+        them; ``seed`` seeds their random values.
     """
     stepped_axis = _axis(axis)
     n = _ticks(dt, horizon_s)
@@ -139,8 +145,9 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
     i = AXES.index(stepped_axis)
     stepped = list(base)
     stepped[i] += reference
+    injector = FaultInjector(seed, faults, omega_max_radps=vehicle_af.omega_max_radps) if faults else None
     flight = fly(ControlCore(laws, airframe), vehicle, start=base, changes=[(0, stepped)], dt=dt, n_ticks=n,
-                 record=(stepped_axis,))
+                 record=(stepped_axis,), faults=injector)
     wrench = flight.u_achieved
     if wrench is None:  # unreachable: a core with an airframe mixes every tick
         raise ConfigError("the nonlinear step needs a core with a mixer")
