@@ -47,6 +47,7 @@ from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import Vehicle, wind_settings
 from plant.axes import AXES, PlantKind
 from plant.errors import ConfigError, SimulationError
+from plant.imu import RawSample
 from plant.state import QuadState
 from plant.wind import WindSettings
 
@@ -159,6 +160,7 @@ class Emulator:
         firmware.faults = FaultInjector(seed, faults,
                                         state_is_output_and_rate=profile.state_is_output_and_rate,
                                         omega_max_radps=firmware.airframe.omega_max_radps)
+        firmware.faults.raw_mode = self.navigation is not None  # on the instruments' samples then
         self._sensors = NoisySensors(seed, state_is_output_and_rate=firmware.profile.state_is_output_and_rate)
         self._k = 0
         self._snap: Snapshot | None = None
@@ -210,16 +212,17 @@ class Emulator:
                 self._script.pop(0).action(self.firmware)
         fw = self.firmware
         vehicle = self.vehicle
-        truth = meas = vehicle.measurements()
-        nav = self.navigation
-        if nav is not None:
-            meas = nav.read(vehicle.kinematics())
-        if fw.sensor_noise.enabled:
-            meas = self._sensors.read(meas, fw.sensor_noise)
         faults = fw.faults
         t = self._k * dt
         if t >= faults.next_s:  # a fault in force or one of the scenario's due (else one comparison)
             fw.advance_faults(t)
+        truth = meas = vehicle.measurements()
+        nav = self.navigation
+        if nav is not None:  # the sensor faults act on its instruments' samples (_raw_faults)
+            meas = nav.read(vehicle.kinematics())
+        if fw.sensor_noise.enabled:
+            meas = self._sensors.read(meas, fw.sensor_noise)
+        if t >= faults.next_s:
             meas = faults.sensors(meas, t)
         act = fw.tick(meas, dt, self._kinematics)
         if fw.params is not self._wind_params:  # a parameter changed: the wind's or the sensors' too?
@@ -277,8 +280,19 @@ class Emulator:
             self.navigation = Navigation(settings, self._dt, self._seed)
         else:
             self.navigation.configure(settings)
+        if self.navigation is not None:
+            self.navigation.on_raw = self._raw_faults
+        faults = getattr(self.firmware, "faults", None)
+        if faults is not None:
+            faults.raw_mode = self.navigation is not None
         source = self.vehicle.kinematics if self.navigation is None else self.navigation.kinematics
         self._kinematics = source if self.firmware.profile.outer_loop else None
+
+    def _raw_faults(self, raw: RawSample, k: int) -> None:
+        """The sensor faults on this tick's instrument samples (:meth:`fcu.faults.FaultInjector.raw`)."""
+        faults = self.firmware.faults
+        if faults.sensing or faults.gps:
+            faults.raw(raw, self._k * self._dt)
 
     def _snapshot_source(self) -> Snapshot:
         # A bound method handed to the bridge: no closure is built per tick.

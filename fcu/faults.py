@@ -62,7 +62,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from enum import IntEnum
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from fcu.control import Actuation
 from fcu.laws import AxisMeasurement, Measurement
@@ -72,6 +72,20 @@ from plant.errors import ConfigError
 from plant.state import QuadState
 
 _ROLL, _PITCH, _YAW, _Z = AXES
+
+
+class RawLike(Protocol):
+    """The instruments' samples of one tick (:class:`plant.imu.RawSample`), altered in place."""
+
+    gyro: list[float]
+    accel: list[float]
+    baro_m: float
+    gps_pos: list[float]
+    gps_vel: list[float]
+    heading_rad: float
+    baro_new: bool
+    gps_new: bool
+    mag_new: bool
 
 
 class FailureUnit(IntEnum):
@@ -146,6 +160,23 @@ GARBAGE_RANGE: Mapping[FailureUnit, tuple[float, ...]] = {
     FailureUnit.MAG: (math.pi,),
     FailureUnit.BARO: (100.0,),
     FailureUnit.GPS: (100.0, 100.0, 10.0, 10.0),
+}
+#: The same on the instruments' raw samples (``SIM_ESTIMATOR`` 1, :meth:`FaultInjector.raw`): the
+#: gyro's rates (rad/s), the accelerometer's specific force (m/s², ±16 g full scale), the
+#: heading (rad), the barometric altitude (m), GPS x, y (m) and velocity (m/s).
+RAW_WRONG_OFFSET: Mapping[FailureUnit, tuple[float, ...]] = {
+    FailureUnit.GYRO: (0.1, 0.1, 0.1),
+    FailureUnit.ACCEL: (1.0, 1.0, 0.0),
+    FailureUnit.MAG: (0.5,),
+    FailureUnit.BARO: (5.0,),
+    FailureUnit.GPS: (10.0, 0.0, 0.0, 0.0, 0.0),
+}
+RAW_GARBAGE_RANGE: Mapping[FailureUnit, tuple[float, ...]] = {
+    FailureUnit.GYRO: (34.9, 34.9, 34.9),
+    FailureUnit.ACCEL: (156.9, 156.9, 156.9),
+    FailureUnit.MAG: (math.pi,),
+    FailureUnit.BARO: (100.0,),
+    FailureUnit.GPS: (100.0, 100.0, 10.0, 10.0, 10.0),
 }
 #: A motor's ``wrong`` failure without a thrust of its own: the thrust fraction left.
 DEFAULT_WRONG_THRUST = 0.5
@@ -302,6 +333,10 @@ class FaultInjector:
         A GPS fault / a link fault is active.
     lost : frozenset of FailureUnit
         The units that are ``off`` (the firmware's failsafes read it).
+    raw_mode : bool
+        The sensor faults act on the instruments' raw samples (:meth:`raw`, with
+        ``SIM_ESTIMATOR`` 1: the estimator reads them), so :meth:`sensors` and
+        :meth:`position` pass their input through.
     """
 
     def __init__(self, seed: int = 0, scenario: Sequence[ScheduledFault] = (), *,
@@ -315,6 +350,7 @@ class FaultInjector:
         self._channels: dict[tuple[FailureUnit, int], _Channel] = {}
         self._injections = 0
         self._thrust_of: dict[int, float] = {}  # motor index (0-based) -> thrust fraction of 'wrong'
+        self.raw_mode = False
         self._refresh()
 
     def _refresh(self) -> None:
@@ -325,6 +361,8 @@ class FaultInjector:
         self.link = (FailureUnit.MAVLINK_SIGNAL, 0) in ch
         self.lost = frozenset(u for (u, _), c in ch.items() if c.type is FailureType.OFF)
         self._sensors = tuple((u, c) for u in SENSOR_UNITS if (c := ch.get((u, 1))) is not None)
+        self._raw_units = tuple((u, c) for u in (*SENSOR_UNITS, FailureUnit.GPS)
+                                if (c := ch.get((u, 1))) is not None)
         self._motors = tuple((i, c) for i in range(MOTORS)
                              if (c := ch.get((FailureUnit.MOTOR, i + 1))) is not None)
         self._thrust = {i: math.sqrt(self._thrust_of.get(i, DEFAULT_WRONG_THRUST)) for i, _ in self._motors} \
@@ -382,7 +420,7 @@ class FaultInjector:
     # ------------------------------------------------------------------ effects
     def sensors(self, meas: Mapping[str, Measurement], t_s: float) -> Mapping[str, Measurement]:
         """``meas`` with the active sensor faults applied (a new mapping; ``meas`` is not changed)."""
-        if not self.sensing:
+        if not self.sensing or self.raw_mode:
             return meas
         r, p, w, z = meas[_ROLL], meas[_PITCH], meas[_YAW], meas[_Z]
         ys = [r.y, p.y, w.y, z.y]
@@ -405,7 +443,7 @@ class FaultInjector:
     def position(self, state: QuadState, t_s: float) -> QuadState:
         """``state`` (what the outer loop reads) with the GPS fault applied to x, y, vx, vy."""
         ch = self._channels.get((FailureUnit.GPS, 1))
-        if ch is None:
+        if ch is None or self.raw_mode:
             return state
         x, y, vx, vy = _apply(ch, FailureUnit.GPS, (state.x_m, state.y_m, state.vx_mps, state.vy_mps), t_s)
         return replace(state, x_m=x, y_m=y, vx_mps=vx, vy_mps=vy)
@@ -429,6 +467,32 @@ class FaultInjector:
             else:
                 (w[i],) = ch.value((w[i],), t_s, span, (0.0,))
         return Actuation(act.u, (w[0], w[1], w[2], w[3]), act.saturated, act.u_achieved)
+
+    def raw(self, raw: RawLike, t_s: float) -> None:
+        """Apply the sensor faults to the instruments' samples of ``t_s`` in place (the
+        estimator's input, ``SIM_ESTIMATOR`` 1): gyro → ``gyro``, accel → ``accel``, mag →
+        ``heading_rad``, baro → ``baro_m``, GPS → ``gps_pos`` and ``gps_vel``[0:2]; ``off``
+        also clears the unit's new-sample flag (the estimator stops fusing it)."""
+        for unit, ch in self._raw_units:
+            span = tuple((-a, a) for a in RAW_GARBAGE_RANGE[unit])
+            offset = RAW_WRONG_OFFSET[unit]
+            off = ch.type is FailureType.OFF
+            if unit is FailureUnit.GYRO:
+                raw.gyro[0], raw.gyro[1], raw.gyro[2] = ch.value(tuple(raw.gyro), t_s, span, offset)
+            elif unit is FailureUnit.ACCEL:
+                raw.accel[0], raw.accel[1], raw.accel[2] = ch.value(tuple(raw.accel), t_s, span, offset)
+            elif unit is FailureUnit.MAG:
+                (raw.heading_rad,) = ch.value((raw.heading_rad,), t_s, span, offset)
+                raw.mag_new = raw.mag_new and not off
+            elif unit is FailureUnit.BARO:
+                (raw.baro_m,) = ch.value((raw.baro_m,), t_s, span, offset)
+                raw.baro_new = raw.baro_new and not off
+            else:
+                v = ch.value((raw.gps_pos[0], raw.gps_pos[1], raw.gps_vel[0], raw.gps_vel[1], raw.gps_vel[2]),
+                             t_s, span, offset)
+                raw.gps_pos[0], raw.gps_pos[1] = v[0], v[1]
+                raw.gps_vel[0], raw.gps_vel[1], raw.gps_vel[2] = v[2], v[3], v[4]
+                raw.gps_new = raw.gps_new and not off
 
     def link_down(self, t_s: float) -> bool:
         """The MAVLink link is down at ``t_s`` (off, or a lost intermittent window)."""

@@ -135,7 +135,10 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
         Faults (:mod:`fcu.faults`; a scenario's, at simulated times), applied as the
         emulator applies them: its sensor faults on each tick's measurements, its motor
         faults on the rotor commands the vehicle gets (``actuations`` keeps the
-        commanded ones). GPS and link faults change nothing here (no outer loop, no link).
+        commanded ones). With ``navigation`` the sensor faults (GPS's too) act on its
+        instruments' samples instead (it gets an ``on_raw``), as the emulator's with
+        ``SIM_ESTIMATOR`` 1. Otherwise GPS and link faults change nothing here (no outer
+        loop, no link).
 
     Returns
     -------
@@ -178,10 +181,15 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
             acts.append(act)
             apply(act)
     else:  # the laws read the estimate or faulty sensors (started on tick 0's, as the firmware starts them)
+        if navigation is not None and faults is not None:  # the sensor faults on its instruments' samples
+            faults.raw_mode = True
+            navigation.on_raw = lambda raw, k: faults.raw(raw, k * dt)
+
         def read(t_s: float) -> Mapping[str, Measurement]:
-            m = measurements() if navigation is None else navigation.read(vehicle.kinematics())
             if faults is not None and t_s >= faults.next_s:
                 faults.advance(t_s)
+            m = measurements() if navigation is None else navigation.read(vehicle.kinematics())
+            if faults is not None and t_s >= faults.next_s:
                 m = faults.sensors(m, t_s)
             return m
         meas = read(0.0)

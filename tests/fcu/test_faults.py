@@ -532,3 +532,55 @@ def test_the_offline_tools_fly_a_scenario_the_same_twice() -> None:
     clean = fly_nonlinear(Law.PID, "roll", entry, AF, dt=DT)
     assert np.array_equal(runs[0].y, runs[1].y) and not np.array_equal(runs[0].y, runs[2].y)
     assert np.array_equal(clean.y[:500], runs[0].y[:500]) and not np.array_equal(clean.y, runs[0].y)
+
+
+def test_on_the_estimate_the_faults_act_on_the_instruments_and_the_rig_flies_them_the_same() -> None:
+    """With SIM_ESTIMATOR 1 the sensor faults alter the instruments' samples (the estimator's
+    input), not the estimate; emulator and rig fly the same flight under them, bit for bit."""
+    from fcu.estimator import Navigation, navigation_settings
+
+    law = Law.PD2_LQR
+    gains = load_gain_set("nonlinear")
+    values = ParamValues.from_gains(gains, AF).with_values(
+        {"FCU_LAW": int(law), "COM_OF_LOSS_T": 10.0, "SIM_ESTIMATOR": 1})
+    scenario = (ScheduledFault(0.2, Fault(FailureUnit.GYRO, FailureType.WRONG)),
+                ScheduledFault(0.3, Fault(FailureUnit.BARO, FailureType.STUCK)),
+                ScheduledFault(0.4, Fault(FailureUnit.ACCEL, FailureType.GARBAGE)),
+                ScheduledFault(0.45, Fault(FailureUnit.ACCEL, FailureType.OK)),
+                ScheduledFault(0.5, Fault(FailureUnit.MOTOR, FailureType.WRONG, 3, 0.9)))
+    hold = (0.0, 0.0, 0.0, 5.0)
+    script = (ScriptedCommand(0.0, lambda f: f.arm()),
+              ScriptedCommand(0.0, lambda f: f.set_attitude_target(*hold[:3])),
+              ScriptedCommand(0.0, lambda f: f.set_z_target(hold[3])),
+              ScriptedCommand(0.0, lambda f: f.set_mode(FlightMode.OFFBOARD)))
+
+    def emulated(faults: tuple[ScheduledFault, ...]) -> tuple[Emulator, list[list[float]], list[Actuation]]:
+        fw = Firmware(values, "nonlinear")
+        vehicle = NonlinearVehicle(AF, DT, hover_state(AF, z_m=5.0), seed=5)
+        emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None), script=script, vehicle=vehicle,
+                       faults=faults, seed=5)
+        assert fw.faults.raw_mode
+        ys, acts = [], []
+        for _ in range(1000):
+            meas = vehicle.measurements()
+            ys.append([meas[a].y for a in AXES])
+            emu.tick()
+            acts.append(fw.last)
+        return emu, ys, acts
+
+    emu, ys, acts = emulated(scenario)
+    clean, clean_ys, _ = emulated(())
+    assert ys != clean_ys
+    assert emu.navigation is not None and clean.navigation is not None
+    assert emu.navigation.state != clean.navigation.state  # the estimate moved under the faults
+    models = profile_for(PlantKind.NONLINEAR).design_models(AF)
+    core = build_core(law, gains, models, prefilter=gains.prefilter, airframe=AF)
+    settings = navigation_settings(values.get)
+    assert settings is not None
+    nav = Navigation(settings, DT, 5)
+    rig_vehicle = NonlinearVehicle(AF, DT, hover_state(AF, z_m=5.0), seed=5)
+    rigged = fly(core, rig_vehicle, start=hold, dt=DT, n_ticks=1000, record=AXES, navigation=nav,
+                 faults=FaultInjector(5, scenario, omega_max_radps=AF.omega_max_radps))
+    assert np.array_equal(rigged.y, np.array(ys))
+    assert np.array_equal(rigged.u, np.array([a.u for a in acts]))
+    assert nav.state == emu.navigation.state
