@@ -5,17 +5,20 @@ Each tick (simulated time ``t = k·dt``):
 1. ``io.poll(t)``: ground-station input (the MAVLink bridge), bounded work; commands
    change the firmware's state now and act from this tick's control on;
 2. scripted commands due at ``t`` (:class:`ScriptedCommand`, for deterministic tests
-   and benchmarks);
+   and benchmarks), then the fault scenario's faults due (``faults=``, through
+   :meth:`~fcu.firmware.Firmware.advance_faults`: events and failsafes as over MAVLink);
 3. ``firmware.tick(measurements, dt)``: modes, laws, mixer; with ``SIM_ESTIMATOR`` 1 on the
    nonlinear plant the measurements and the outer loop's position are the estimate of
    :class:`fcu.estimator.Navigation` (instruments sampled at the true state, then the
-   filters), otherwise the vehicle's exact state; ``SIM_NOISE_*`` adds its noise after either; the optional
+   filters), otherwise the vehicle's exact state; ``SIM_NOISE_*`` adds its noise after either, and
+   the injected sensor faults (:mod:`fcu.faults`) act after it (on the instruments' samples with
+   the estimator); the optional
    :class:`~fcu.recorder.LoopRecorder` records the tick; if a parameter changed, the
    vehicle gets the wind parameters' air (:func:`fcu.vehicle.wind_settings`) and the
    instruments and estimator their settings (:func:`fcu.estimator.navigation_settings`);
-4. ``vehicle.apply(actuation)``: one period of physics. If the physics fails (a
-   :class:`~plant.errors.SimulationError`: the plant diverged), the firmware reports the
-   failure and disarms (:meth:`~fcu.firmware.Firmware.vehicle_failed`) and the vehicle is
+4. ``vehicle.apply(actuation)``: one period of physics (the motor faults on its rotor commands).
+   If the physics fails (a :class:`~plant.errors.SimulationError`: the plant diverged), the
+   firmware reports the failure and disarms (:meth:`~fcu.firmware.Firmware.vehicle_failed`) and the vehicle is
    put at rest (:meth:`~fcu.vehicle.Vehicle.rest`: a paper plant at the origin, the
    quadcopter on the ground); so is a paper vehicle after a flight termination
    (:attr:`~fcu.firmware.Firmware.vehicle_rest_due`). The loop carries on either way;
@@ -35,7 +38,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from fcu.control import ControlCore
-from fcu.estimator import Navigation, NavigationSettings, navigation_settings
+from fcu.estimator import Navigation, NavigationSettings, innovation_ratios, navigation_settings
 from fcu.events import Severity
 from fcu.faults import FaultInjector, ScheduledFault, unsupported
 from fcu.firmware import Firmware
@@ -58,7 +61,7 @@ _ZERO3 = (0.0, 0.0, 0.0)
 _NO_NAVIGATION: dict[str, object] = {
     "imu_valid": False, "imu_gyro": _ZERO3, "imu_accel": _ZERO3, "imu_baro_m": 0.0,
     "estimate_position": _ZERO3, "estimate_velocity": _ZERO3, "estimate_attitude": _ZERO3,
-    "estimate_rates": _ZERO3, "estimate_innovations": _ZEROS}
+    "estimate_rates": _ZERO3, "estimate_ratios": _ZEROS, "estimate_accuracy": (0.0, 0.0)}
 
 
 class GroundIO(Protocol):
@@ -347,18 +350,17 @@ class Emulator:
     def _navigation_fields(self) -> dict[str, object]:
         """The snapshot's ``imu_*`` and ``estimate_*`` fields (zeros without instruments)."""
         nav = self.navigation
-        raw = None if nav is None else nav.raw
-        e = None if nav is None else nav.state
-        if raw is None or e is None:
+        if nav is None or nav.raw is None or nav.state is None:
             return _NO_NAVIGATION
+        raw, e, sensors = nav.raw, nav.state, nav.settings.sensors
         g, a = raw.gyro, raw.accel
         return {"imu_valid": True, "imu_gyro": (g[0], g[1], g[2]), "imu_accel": (a[0], a[1], a[2]),
                 "imu_baro_m": raw.baro_m, "estimate_position": (e.x_m, e.y_m, e.z_m),
                 "estimate_velocity": (e.vx_mps, e.vy_mps, e.vz_mps),
                 "estimate_attitude": (e.roll_rad, e.pitch_rad, e.yaw_rad),
                 "estimate_rates": (e.roll_rate_radps, e.pitch_rate_radps, e.yaw_rate_radps),
-                "estimate_innovations": (e.innov_tilt_rad, e.innov_heading_rad, e.innov_baro_m,
-                                         e.innov_gps_m)}
+                "estimate_ratios": innovation_ratios(e, sensors),
+                "estimate_accuracy": (sensors.gps_noise_m, sensors.baro_noise_m)}
 
     def _terms_of(self, core: ControlCore) -> tuple[LawTerms, ...]:
         """Each axis's :class:`~fcu.laws.LawTerms` in :data:`plant.axes.AXES` order (an axis

@@ -133,11 +133,13 @@ class EstimatorState:
     acc_x: float = 0.0
     acc_y: float = 0.0
     acc_z: float = 0.0
-    #: Last innovations (measurement − estimate): tilt (rad), heading (rad), baro (m), GPS x, y (m).
+    #: Last innovations (measurement − estimate): tilt (rad), heading (rad), baro (m), GPS x, y (m)
+    #: and GPS horizontal velocity (m/s); the norm for the horizontal ones.
     innov_tilt_rad: float = 0.0
     innov_heading_rad: float = 0.0
     innov_baro_m: float = 0.0
     innov_gps_m: float = 0.0
+    innov_gps_v_mps: float = 0.0
 
 
 def aligned(s: QuadState) -> EstimatorState:
@@ -207,10 +209,31 @@ def update(e: EstimatorState, raw: RawSample, dt: float, gains: EstimatorGains) 
     e.y_m += e.vy_mps * dt + ay * half + w * ey * dt
     vx, vy = e.vx_mps, e.vy_mps
     gvx, gvy = raw.gps_vel[0], raw.gps_vel[1]
-    e.vx_mps += ax * dt + (w * w * ex + wv * (gvx - vx)) * dt
-    e.vy_mps += ay * dt + (w * w * ey + wv * (gvy - vy)) * dt
+    evx, evy = gvx - vx, gvy - vy
+    e.innov_gps_v_mps = math.hypot(evx, evy)
+    e.vx_mps += ax * dt + (w * w * ex + wv * evx) * dt
+    e.vy_mps += ay * dt + (w * w * ey + wv * evy) * dt
     # â_c for the next tick: the velocity estimate's rate of change (the GPS-aided acceleration).
     e.acc_x, e.acc_y, e.acc_z = (e.vx_mps - vx) / dt, (e.vy_mps - vy) / dt, (e.vz_mps - vz0) / dt
+
+
+#: Innovation gates in standard deviations, EKF2's defaults: ``EKF2_GPS_V_GATE``,
+#: ``EKF2_GPS_P_GATE``, ``EKF2_BARO_GATE``, ``EKF2_MAG_GATE``.
+GATES_SD = (5.0, 5.0, 5.0, 3.0)
+
+
+def innovation_ratios(e: EstimatorState, sensors: SensorSettings) -> tuple[float, float, float, float]:
+    """ESTIMATOR_STATUS's innovation test ratios of the last innovations: GPS velocity, GPS
+    horizontal position, barometric altitude and heading, each ``(innovation / (gate σ))²``
+    with σ the instrument's noise and the gate :data:`GATES_SD` (EKF2's form, the innovation's
+    variance taken as the measurement's; 1 or more would be rejected there); 0 for an exact
+    instrument (σ 0)."""
+    def ratio(innov: float, gate: float, sd: float) -> float:
+        return (innov / (gate * sd)) ** 2 if sd > 0.0 else 0.0
+    gv, gp, gb, gm = GATES_SD
+    return (ratio(e.innov_gps_v_mps, gv, sensors.gps_vel_noise_mps),
+            ratio(e.innov_gps_m, gp, sensors.gps_noise_m), ratio(e.innov_baro_m, gb, sensors.baro_noise_m),
+            ratio(e.innov_heading_rad, gm, sensors.mag_noise_rad))
 
 
 def measurements(e: EstimatorState) -> dict[str, AxisMeasurement]:

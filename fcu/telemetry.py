@@ -96,9 +96,11 @@ class Snapshot:
         The estimated position (m) and velocity (m/s), paper frame.
     estimate_attitude, estimate_rates : tuple of 3 float
         The estimated roll, pitch, yaw (rad) and rates (rad/s).
-    estimate_innovations : tuple of 4 float
-        The estimator's last innovations (measurement − estimate): tilt (rad, ≥ 0),
-        heading (rad), barometric altitude (m), GPS horizontal position (m, ≥ 0).
+    estimate_ratios : tuple of 4 float
+        The estimator's innovation test ratios (:func:`fcu.estimator.innovation_ratios`): GPS
+        velocity, GPS horizontal position, barometric altitude, heading.
+    estimate_accuracy : tuple of 2 float
+        Horizontal and vertical position accuracy, m (the GPS's and the barometer's noise).
     """
 
     time_s: float
@@ -141,7 +143,8 @@ class Snapshot:
     estimate_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     estimate_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
     estimate_rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    estimate_innovations: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    estimate_ratios: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    estimate_accuracy: tuple[float, float] = (0.0, 0.0)
 
 
 #: Snapshot's field names in declaration order.

@@ -90,15 +90,19 @@ axis input (before a PID's output clamp). ``PDmod`` is 1 (ArduPilot: P and D not
 down). The terms are 0 while disarmed. ``common`` lacks the message (ArduPilot's dialect
 defines it, :func:`mavlink_bridge.codec.message_class`).
 
-HIGHRES_IMU and ODOMETRY go out only with ``SIM_ESTIMATOR`` 1 on the nonlinear plant (the
-instruments and estimator of :mod:`fcu.estimator`; with the exact state there is no IMU
-to report): HIGHRES_IMU carries the raw readings (the accelerometer's specific force in
+HIGHRES_IMU, ODOMETRY and ESTIMATOR_STATUS go out only with ``SIM_ESTIMATOR`` 1 on the
+nonlinear plant (the instruments and estimator of :mod:`fcu.estimator`; with the exact
+state there is no IMU to report): HIGHRES_IMU carries the raw readings (the accelerometer's specific force in
 FRD, ``(0, 0, −g)`` level, as PX4's; the gyroscope's rates; the barometric altitude AMSL as
 ``pressure_alt`` and its ISA pressure and temperature; no magnetometer vector, as the
 heading source reads the yaw), ODOMETRY the estimate (``frame_id`` LOCAL_NED,
 ``child_frame_id`` BODY_FRD: the velocity in the body frame, as PX4 sends it;
 ``estimator_type`` GPS_INS; the covariances 0: the complementary filters have none, and
-MAVLink's NaN "unknown" marker would break the rule that no NaN is sent). The attitude,
+MAVLink's NaN "unknown" marker would break the rule that no NaN is sent), ESTIMATOR_STATUS
+its state as EKF2 reports it (:data:`ESTIMATOR_FLAGS`: attitude, velocities and positions
+valid; the innovation test ratios of :func:`fcu.estimator.innovation_ratios`, 0 for
+height above ground and airspeed, which it has not; the accuracies are the GPS's and the
+barometer's noise, not a covariance). The attitude,
 position and GPS messages above stay the vehicle's true state, the response graded.
 """
 
@@ -523,6 +527,21 @@ def odometry(t: TelemetryInput) -> tuple[object, ...]:
              _ZERO_COVARIANCE, 0, ODOMETRY_ESTIMATOR_TYPE, 100),)
 
 
+#: ESTIMATOR_STATUS.flags while the estimator runs: attitude, horizontal and vertical velocity,
+#: relative and absolute horizontal position, absolute vertical position, and the same predicted.
+ESTIMATOR_FLAGS = 1 | 2 | 4 | 8 | 16 | 32 | 256 | 512
+
+
+def estimator_status(t: TelemetryInput) -> tuple[object, ...]:
+    """ESTIMATOR_STATUS: the solution's flags, innovation test ratios and accuracies; SIM_ESTIMATOR 1."""
+    s = t.snap
+    if not s.imu_valid:
+        return ()
+    vel, pos, vert, mag = s.estimate_ratios
+    horiz_acc, vert_acc = s.estimate_accuracy
+    return ((time_usec(s.time_s), ESTIMATOR_FLAGS, vel, pos, vert, mag, 0.0, 0.0, horiz_acc, vert_acc),)
+
+
 def mission_current(t: TelemetryInput) -> tuple[object, ...]:
     """MISSION_CURRENT: the item flown (seq), mission size (total; 65535: none), state and mode."""
     s = t.snap
@@ -651,6 +670,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream("PID_TUNING", MSG_ID_PID_TUNING, PID_TUNING_RATE_HZ, pid_tuning, each=True),
     Stream("HIGHRES_IMU", mav.MAVLINK_MSG_ID_HIGHRES_IMU, 50.0, highres_imu, each=True),
     Stream("ODOMETRY", mav.MAVLINK_MSG_ID_ODOMETRY, 30.0, odometry, each=True),
+    Stream("ESTIMATOR_STATUS", mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS, 2.0, estimator_status, each=True),
 )
 #: The streams by message id.
 STREAMS_BY_ID: Mapping[int, Stream] = MappingProxyType({s.msg_id: s for s in STREAMS})

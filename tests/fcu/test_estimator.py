@@ -16,6 +16,7 @@ from fcu.estimator import (
     Navigation,
     NavigationSettings,
     aligned,
+    innovation_ratios,
     navigation_settings,
     update,
 )
@@ -200,16 +201,17 @@ def test_the_paper_plants_ignore_the_estimator() -> None:
 
 
 def test_highres_imu_and_odometry_on_the_wire() -> None:
-    """With the estimator on, the streams carry the readings (FRD: z ≈ −g level) and the
-    estimate (NED: down = −10 m); with it off they send nothing."""
-    from mavlink_bridge.telemetry import STREAMS_BY_ID, TelemetryInput, mav
+    """With the estimator on, the streams carry the readings (FRD: z ≈ −g level), the
+    estimate (NED: down = −10 m) and its status; with it off they send nothing."""
+    from mavlink_bridge.telemetry import ESTIMATOR_FLAGS, STREAMS_BY_ID, TelemetryInput, mav
 
     imu, odo = STREAMS_BY_ID[mav.MAVLINK_MSG_ID_HIGHRES_IMU], STREAMS_BY_ID[mav.MAVLINK_MSG_ID_ODOMETRY]
+    status = STREAMS_BY_ID[mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS]
     off = _emulator(_values())
     off.tick()
     fw = off.firmware
     inp = TelemetryInput(off.snapshot, fw.mode, fw.state, (47.0, 8.0, 400.0), AF.omega_max_radps)
-    assert imu.messages(inp) == [] and odo.messages(inp) == []
+    assert imu.messages(inp) == [] and odo.messages(inp) == [] and status.messages(inp) == []
     on = _emulator(_values(SIM_ESTIMATOR=1))
     for _ in range(3):
         on.tick()
@@ -221,3 +223,14 @@ def test_highres_imu_and_odometry_on_the_wire() -> None:
     (o,) = odo.messages(inp)
     assert o.z == pytest.approx(-10.0, abs=0.1) and o.frame_id == mav.MAV_FRAME_LOCAL_NED
     assert o.child_frame_id == mav.MAV_FRAME_BODY_FRD and o.q[0] == pytest.approx(1.0, abs=1e-3)
+    (st,) = status.messages(inp)
+    assert st.flags == ESTIMATOR_FLAGS and 0.0 <= st.pos_vert_ratio < 1.0 and 0.0 <= st.mag_ratio < 1.0
+    assert st.pos_horiz_accuracy == pytest.approx(0.2) and st.pos_vert_accuracy == pytest.approx(0.14)
+
+
+def test_innovation_ratios_are_ekf2s_form() -> None:
+    e = aligned(HOVER)
+    e.innov_gps_v_mps, e.innov_gps_m, e.innov_baro_m, e.innov_heading_rad = 0.077, 0.5, -0.7, 0.15
+    ratios = innovation_ratios(e, SensorSettings())
+    assert ratios == pytest.approx(((1 / 5) ** 2, (0.5 / 1.0) ** 2, 1.0, 1.0))
+    assert innovation_ratios(e, SensorSettings(baro_noise_m=0.0))[2] == 0.0

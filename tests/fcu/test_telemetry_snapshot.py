@@ -29,7 +29,8 @@ def _values() -> tuple[object, ...]:
             5, True, PlantKind.PAPER, (7.0, 8.0, 9.0), (0.7, 0.8, 0.9), True, 3, 2,
             (0.1, 0.0, 0.0, 0.4), (1.0, 2.0, 3.0, 4.0), (0.5, 0.0, 0.0, 0.0), (-1.0, -2.0, -3.0, -4.0),
             (-0.3, -0.2, 0.0, -0.1), True, (0.01, 0.02, 0.03), (0.1, -0.2, 9.8), 10.5, (1.1, 2.1, 10.4),
-            (0.2, 0.3, -0.1), (0.01, -0.02, 0.3), (0.001, 0.002, 0.003), (0.01, -0.03, 0.2, 0.4))
+            (0.2, 0.3, -0.1), (0.01, -0.02, 0.3), (0.001, 0.002, 0.003), (0.01, 0.03, 0.2, 0.4),
+            (0.2, 0.14))
 
 
 def _fast(values: tuple[object, ...]) -> Snapshot:
@@ -71,9 +72,9 @@ def test_every_float_is_checked() -> None:
     assert FLOAT_FIELDS[:2] == ("time_s", "roll_rad") and VECTOR_FIELDS == (
         "rotor_radps", "u", "setpoint", "target_position", "target_velocity", "ff", "p", "i", "d", "sf",
         "imu_gyro", "imu_accel", "estimate_position", "estimate_velocity", "estimate_attitude",
-        "estimate_rates", "estimate_innovations")
+        "estimate_rates", "estimate_ratios", "estimate_accuracy")
     floats = snapshot_floats(snap)
-    assert len(floats) == len(FLOAT_FIELDS) + 4 * 3 + 3 * 2 + 4 * 5 + 3 * 6 + 4 == 75
+    assert len(floats) == len(FLOAT_FIELDS) + 4 * 3 + 3 * 2 + 4 * 5 + 3 * 6 + 4 + 2 == 77
     assert finite_snapshot(snap)
     for name in FLOAT_FIELDS:
         assert not finite_snapshot(_replace(snap, name, math.nan)), name

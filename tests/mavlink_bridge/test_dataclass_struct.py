@@ -62,12 +62,12 @@ def test_the_format_is_the_fields_in_order() -> None:
     # 26 floats (time, kinematics, rotors, u, setpoint, its time), mode, state, law, saturated, plant,
     # the outer loop's target position and velocity and whether it flies, the mission's current
     # and reached items, the laws' terms (5 x 4), whether the instruments are on, their readings
-    # and the estimate (3 + 3 + 1 + 4 x 3 + 4 floats)
-    assert plain.format == "<26d2Bq?B6d?2q20d?23d"
-    assert wider.format == plain.format.removesuffix("23d") + "24dB" and wider.size == plain.size + 9
+    # and the estimate (3 + 3 + 1 + 4 x 3 + 4 + 2 floats)
+    assert plain.format == "<26d2Bq?B6d?2q20d?25d"
+    assert wider.format == plain.format.removesuffix("25d") + "26dB" and wider.size == plain.size + 9
     # ... then the input's mode and state, home, the top rotor speed, the mission's size, its
     # last item with a position and the PID_TUNING axes
-    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d?2q20d?23d2B4d3q"
+    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d?2q20d?25d2B4d3q"
 
 
 def test_values_come_back_bit_for_bit() -> None:
