@@ -471,7 +471,8 @@ class FaultInjector:
     def raw(self, raw: RawLike, t_s: float) -> None:
         """Apply the sensor faults to the instruments' samples of ``t_s`` in place (the
         estimator's input, ``SIM_ESTIMATOR`` 1): gyro → ``gyro``, accel → ``accel``, mag →
-        ``heading_rad``, baro → ``baro_m``, GPS → ``gps_pos`` and ``gps_vel``[0:2]; ``off``
+        ``heading_rad``, baro → ``baro_m``, GPS → ``gps_pos`` and ``gps_vel``; the slower
+        sensors (mag, baro, GPS: held between their samples) on their new samples only; ``off``
         also clears the unit's new-sample flag (the estimator stops fusing it)."""
         for unit, ch in self._raw_units:
             span = tuple((-a, a) for a in RAW_GARBAGE_RANGE[unit])
@@ -481,17 +482,22 @@ class FaultInjector:
                 raw.gyro[0], raw.gyro[1], raw.gyro[2] = ch.value(tuple(raw.gyro), t_s, span, offset)
             elif unit is FailureUnit.ACCEL:
                 raw.accel[0], raw.accel[1], raw.accel[2] = ch.value(tuple(raw.accel), t_s, span, offset)
+            # The slower sensors hold their last sample between samples: a fault acts on each new
+            # one (and once at its start, to know the value it holds), never twice on the same.
             elif unit is FailureUnit.MAG:
-                (raw.heading_rad,) = ch.value((raw.heading_rad,), t_s, span, offset)
+                if raw.mag_new or ch.held is None:
+                    (raw.heading_rad,) = ch.value((raw.heading_rad,), t_s, span, offset)
                 raw.mag_new = raw.mag_new and not off
             elif unit is FailureUnit.BARO:
-                (raw.baro_m,) = ch.value((raw.baro_m,), t_s, span, offset)
+                if raw.baro_new or ch.held is None:
+                    (raw.baro_m,) = ch.value((raw.baro_m,), t_s, span, offset)
                 raw.baro_new = raw.baro_new and not off
             else:
-                v = ch.value((raw.gps_pos[0], raw.gps_pos[1], raw.gps_vel[0], raw.gps_vel[1], raw.gps_vel[2]),
-                             t_s, span, offset)
-                raw.gps_pos[0], raw.gps_pos[1] = v[0], v[1]
-                raw.gps_vel[0], raw.gps_vel[1], raw.gps_vel[2] = v[2], v[3], v[4]
+                if raw.gps_new or ch.held is None:
+                    pos, vel = raw.gps_pos, raw.gps_vel
+                    v = ch.value((pos[0], pos[1], vel[0], vel[1], vel[2]), t_s, span, offset)
+                    pos[0], pos[1] = v[0], v[1]
+                    vel[0], vel[1], vel[2] = v[2], v[3], v[4]
                 raw.gps_new = raw.gps_new and not off
 
     def link_down(self, t_s: float) -> bool:

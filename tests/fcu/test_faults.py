@@ -584,3 +584,48 @@ def test_on_the_estimate_the_faults_act_on_the_instruments_and_the_rig_flies_the
     assert np.array_equal(rigged.y, np.array(ys))
     assert np.array_equal(rigged.u, np.array([a.u for a in acts]))
     assert nav.state == emu.navigation.state
+
+
+class _Raw:
+    """The instruments' samples as plant.imu.RawSample holds them: baro a new sample every 50 ticks."""
+
+    def __init__(self) -> None:
+        self.gyro, self.accel = [0.0, 0.0, 0.0], [0.0, 0.0, 9.81]
+        self.baro_m, self.heading_rad = 0.0, 0.0
+        self.gps_pos, self.gps_vel = [0.0, 0.0], [0.0, 0.0, 0.0]
+        self.baro_new = self.gps_new = self.mag_new = False
+
+    def sample(self, k: int) -> None:
+        self.gyro[0] = 0.01 * k
+        self.baro_new = k % 50 == 0
+        if self.baro_new:
+            self.baro_m = 0.001 * k
+
+
+@pytest.mark.parametrize("ftype", TYPES, ids=lambda t: t.label)
+def test_raw_faults_act_once_on_each_held_sample(ftype: FailureType) -> None:
+    """A slow sensor's sample is held between samples: its fault never acts twice on it."""
+    inj = FaultInjector(9)
+    inj.raw_mode = True
+    inj.inject(Fault(FailureUnit.BARO, ftype), 0.0)
+    inj.inject(Fault(FailureUnit.GYRO, FailureType.WRONG), 0.0)
+    raw = _Raw()
+    seen = []
+    for k in range(1000):
+        raw.sample(k)
+        inj.raw(raw, k * DT)  # type: ignore[arg-type]
+        assert raw.gyro[0] == pytest.approx(0.01 * k + 0.1)
+        seen.append(raw.baro_m)
+        assert not raw.baro_new or ftype is not FailureType.OFF
+    truth = [0.001 * (k - k % 50) for k in range(1000)]
+    if ftype is FailureType.WRONG:
+        assert np.allclose(np.subtract(seen, truth), 5.0)
+    elif ftype in (FailureType.OFF, FailureType.STUCK):
+        assert set(seen) == {0.0}
+    elif ftype is FailureType.GARBAGE:
+        assert len(set(seen)) == 20 and max(map(abs, seen)) <= 100.0  # a new value per sample
+    else:
+        assert all(abs(v) <= 1.0 for v in seen)
+    inj.inject(Fault(FailureUnit.BARO, FailureType.OK), 1.0)
+    inj.inject(Fault(FailureUnit.GYRO, FailureType.OK), 1.0)
+    assert not inj.sensing and not inj.active
