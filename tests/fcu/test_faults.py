@@ -629,3 +629,30 @@ def test_raw_faults_act_once_on_each_held_sample(ftype: FailureType) -> None:
     inj.inject(Fault(FailureUnit.BARO, FailureType.OK), 1.0)
     inj.inject(Fault(FailureUnit.GYRO, FailureType.OK), 1.0)
     assert not inj.sensing and not inj.active
+
+
+def test_fcu_faults_and_seed_build_the_same_flight_twice(tmp_path: Path) -> None:
+    """``fcu --plant nonlinear --faults FILE --seed N`` (its composition root, no links): the
+    same file and seed fly the same, tick for tick; the faults were injected."""
+    from tools.fcu_main import build, parser
+
+    f = tmp_path / "faults.yaml"
+    f.write_text("faults:\n  - {at: 0.1, unit: accel, type: intermittent}\n"
+                 "  - {at: 0.2, unit: motor, type: garbage, instance: 2}\n"
+                 "  - {at: 0.25, unit: motor, type: ok}\n")
+
+    def flight(seed: int) -> list[QuadState]:
+        args = parser().parse_args(["--plant", "nonlinear", "--faults", str(f), "--seed", str(seed),
+                                    "--mavlink", "none", "--speedup", "max"])
+        emu, _ = build(args)
+        emu.tick()
+        fw = emu.firmware
+        assert fw.arm()[0] is CommandResult.ACCEPTED and fw.takeoff(3.0)[0] is CommandResult.ACCEPTED
+        states = _fly(emu, 1.0)
+        assert [e.text for e in fw.drain_events()][-3:] == [
+            "failure injected: accel intermittent", "failure injected: motor 2 garbage",
+            "failure cleared: motor ok"]
+        return states
+
+    assert flight(4) == flight(4)
+    assert flight(4) != flight(5)
