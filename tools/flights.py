@@ -24,11 +24,12 @@ is which laws are designed on which models, and which vehicle they fly.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 
 import numpy as np
 
+from fcu.faults import ScheduledFault
 from fcu.gains import AxisGains, GainSet, build_law
 from fcu.laws import ControlLaw, GainKind, GainValue, Law
 from fcu.profile import hover_axis_models
@@ -111,7 +112,8 @@ def fly_paper(law: Law, entry: AxisGains, plant: AxisPlant, *, prefilter: bool, 
 def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, dt: float,
                   horizon_s: float = 3.0, others: Mapping[Axis, AxisGains] | None = None,
                   others_law: Law = HOLD_LAW, amplitude: float | None = None,
-                  flown: Airframe | None = None) -> StepRun:
+                  flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
+                  seed: int = 0) -> StepRun:
     """A step of ``law`` on ``axis`` of the nonlinear quadcopter from hover at :data:`ALTITUDE_M`.
 
     Parameters
@@ -135,6 +137,9 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
     flown : Airframe, optional
         The vehicle actually flown (default ``airframe``): a perturbed vehicle under the
         nominal controller; it starts in its own hover.
+    faults, seed : sequence of ScheduledFault, int
+        Sensor and motor faults at simulated times from the step (a scenario file's
+        :func:`fcu.faults.load_scenario`) and the seed of their random values.
 
     Returns
     -------
@@ -155,7 +160,7 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
             laws[a] = build_law(others_law, held, models[a], prefilter=True)
     step = STEP_AMPLITUDE[axis] if amplitude is None else amplitude
     return simulate_nonlinear_step(laws, airframe, axis, dt=dt, horizon_s=horizon_s, reference=step,
-                                   altitude_m=ALTITUDE_M, flown=flown)
+                                   altitude_m=ALTITUDE_M, flown=flown, faults=faults, seed=seed)
 
 
 def fly_set(gains: GainSet, law: Law, axis: str, airframe: Airframe, *, dt: float,
