@@ -17,6 +17,7 @@ import pytest
 from fcu.control import build_core
 from fcu.emulator import Emulator, ScriptedCommand
 from fcu.estimator import Navigation, navigation_settings
+from fcu.faults import FailureType, FailureUnit, Fault, FaultInjector, ScheduledFault
 from fcu.firmware import Firmware
 from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
@@ -44,6 +45,8 @@ STEP = {PlantKind.PAPER: dict.fromkeys(AXES, 1.0),
         PlantKind.NONLINEAR: {"roll": 1.0, "pitch": 1.0, "yaw": math.radians(10.0), "z": 1.0}}
 GAINS = {PlantKind.PAPER: "tuned", PlantKind.NONLINEAR: "nonlinear"}
 AF = load_airframe()
+#: The seed of the faults' random values in the flights under faults.
+FAULT_SEED = 3
 
 
 def _vehicle(plant: PlantKind) -> Vehicle:
@@ -59,8 +62,8 @@ def _setpoints(plant: PlantKind, axis: str) -> tuple[tuple[float, ...], tuple[fl
     return hold, tuple(stepped)
 
 
-def _emulated(plant: PlantKind, gains: GainSet, law: Law, axis: str
-              ) -> tuple[Flight, Vehicle, Firmware]:
+def _emulated(plant: PlantKind, gains: GainSet, law: Law, axis: str,
+              faults: tuple[ScheduledFault, ...] = ()) -> tuple[Flight, Vehicle, Firmware]:
     """The step flown by the firmware: recorded as the rig records it."""
     # COM_OF_LOSS_T: no setpoint stream, keep OFFBOARD.
     values = ParamValues.from_gains(gains, AF).with_values({"FCU_LAW": int(law), "COM_OF_LOSS_T": 10.0})
@@ -73,7 +76,8 @@ def _emulated(plant: PlantKind, gains: GainSet, law: Law, axis: str
               ScriptedCommand(T_STEP_S, lambda f: f.set_attitude_target(*stepped[:3])),
               ScriptedCommand(T_STEP_S, lambda f: f.set_z_target(stepped[3])))
     vehicle = _vehicle(plant)
-    emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None), script=script, vehicle=vehicle)
+    emu = Emulator(fw, LoopConfig(rate_hz=1.0 / DT, speedup=None), script=script, vehicle=vehicle,
+                   faults=faults, seed=FAULT_SEED)
     ys, acts = [], []
     for _ in range(N_TICKS):
         meas = vehicle.measurements()
@@ -84,14 +88,17 @@ def _emulated(plant: PlantKind, gains: GainSet, law: Law, axis: str
     return flight, vehicle, fw
 
 
-def _rigged(plant: PlantKind, gains: GainSet, law: Law, axis: str) -> tuple[Flight, Vehicle]:
+def _rigged(plant: PlantKind, gains: GainSet, law: Law, axis: str,
+            faults: tuple[ScheduledFault, ...] = ()) -> tuple[Flight, Vehicle]:
     profile = profile_for(plant)
+    injector = FaultInjector(FAULT_SEED, faults, state_is_output_and_rate=profile.state_is_output_and_rate,
+                             omega_max_radps=AF.omega_max_radps) if faults else None
     core = build_core(law, gains, profile.design_models(AF), prefilter=gains.prefilter,
                       airframe=AF if profile.mixer else None)
     hold, stepped = _setpoints(plant, axis)
     vehicle = _vehicle(plant)
     return fly(core, vehicle, start=hold, changes=[(K_STEP, stepped)], dt=DT, n_ticks=N_TICKS,
-               record=AXES), vehicle
+               record=AXES, faults=injector), vehicle
 
 
 @pytest.mark.parametrize("axis", AXES)
@@ -246,3 +253,31 @@ def test_the_estimator_off_flies_as_before() -> None:
         assert emu.navigation is None
         flights.append(vehicle.kinematics())
     assert flights[0] == flights[1] and flights[0].z_m > ALTITUDE_M
+
+
+#: Faults both plants have (the sensors) and the nonlinear plant's motors; none is a failsafe.
+SENSOR_FAULTS = (ScheduledFault(0.1, Fault(FailureUnit.GYRO, FailureType.WRONG)),
+                 ScheduledFault(0.2, Fault(FailureUnit.ACCEL, FailureType.DELAYED)),
+                 ScheduledFault(0.3, Fault(FailureUnit.BARO, FailureType.SLOW)),
+                 ScheduledFault(0.4, Fault(FailureUnit.MAG, FailureType.INTERMITTENT)),
+                 ScheduledFault(0.5, Fault(FailureUnit.ACCEL, FailureType.GARBAGE)),
+                 ScheduledFault(0.51, Fault(FailureUnit.ACCEL, FailureType.OK)))
+MOTOR_FAULTS = (ScheduledFault(0.6, Fault(FailureUnit.MOTOR, FailureType.WRONG, 4, 0.85)),
+                ScheduledFault(0.7, Fault(FailureUnit.MOTOR, FailureType.DELAYED, 1)))
+
+
+@pytest.mark.parametrize("law", [Law.PID, Law.PD2_LQR], ids=lambda law: law.cli)
+@pytest.mark.parametrize("plant", list(PlantKind), ids=str)
+def test_rig_and_emulator_fly_bit_identical_steps_under_faults(plant: PlantKind, law: Law) -> None:
+    """A fault scenario (sensor faults on both plants, motor faults on the nonlinear one): the
+    rig and the emulator fly the same z step, bit for bit, and not the step without faults."""
+    gains = load_gain_set(GAINS[plant])
+    faults = SENSOR_FAULTS + (MOTOR_FAULTS if plant is PlantKind.NONLINEAR else ())
+    emulated, emu_vehicle, fw = _emulated(plant, gains, law, "z", faults)
+    rigged, rig_vehicle = _rigged(plant, gains, law, "z", faults)
+    assert fw.state.armed and fw.failures.total == 0
+    assert np.array_equal(rigged.y, emulated.y)
+    assert np.array_equal(rigged.u, emulated.u)
+    assert rig_vehicle.kinematics() == emu_vehicle.kinematics()
+    clean, _ = _rigged(plant, gains, law, "z")
+    assert not np.array_equal(clean.y, rigged.y)
