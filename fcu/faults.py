@@ -17,23 +17,25 @@ Units and types are MAVLink's ``FAILURE_UNIT`` and ``FAILURE_TYPE`` (values and 
 ``delayed``, ``intermittent``). What each does here (``docs/faults.md`` has the table
 and what PX4's simulators implement of it):
 
-========== =================================================================================
-sensor      gyro: the three rates; accel: roll and pitch (the tilt an accelerometer gives);
-            mag: yaw; baro: altitude z; gps: position x, y and velocity vx, vy
-off         the reading keeps its last value and the firmware knows it is gone (its failsafe)
-stuck       the reading keeps its last value; the firmware is not told
-garbage     uniform random values over the sensor's range (:data:`GARBAGE_RANGE`)
-wrong       plausible but wrong: a constant offset (:data:`WRONG_OFFSET`)
-slow        new values only every :data:`SLOW_PERIOD_S`, held in between
-delayed     the values of :data:`DELAY_S` ago
-intermittent each :data:`INTERMITTENT_PERIOD_S` window is lost (value held) with probability
-            :data:`INTERMITTENT_DROP`
-motor off   rotor stopped; stuck: it keeps the speed it had; garbage: random speeds in
-            [0, ``omega_max``]; wrong: a partial loss of thrust, the rotor gives the fraction
-            ``thrust`` of its thrust (speed × √thrust: thrust ∝ Ω²); slow, delayed, as above
-            on its command; intermittent: it cuts out in lost windows
-link off    nothing in, nothing out; intermittent: lost windows as above; other types refused
-========== =================================================================================
+* sensors: gyro, the three rates; accel, roll and pitch (the tilt an accelerometer
+  gives); mag, yaw; baro, altitude z; gps, position x, y and velocity vx, vy;
+* ``off``: the reading keeps its last value and the firmware knows it is gone (its failsafe);
+* ``stuck``: the reading keeps its last value; the firmware is not told;
+* ``garbage``: uniform random values over the sensor's range (:data:`GARBAGE_RANGE`);
+* ``wrong``: plausible but wrong, a constant offset (:data:`WRONG_OFFSET`);
+* ``slow``: new values only every :data:`SLOW_PERIOD_S`, held in between;
+* ``delayed``: the values of :data:`DELAY_S` ago;
+* ``intermittent``: each :data:`INTERMITTENT_PERIOD_S` window is lost (value held) with
+  probability :data:`INTERMITTENT_DROP`;
+* a motor: ``off`` stops the rotor; ``stuck``, it keeps the speed it had; ``garbage``,
+  random speeds in [0, ``omega_max``]; ``wrong``, a partial loss of thrust: the rotor gives
+  the fraction ``thrust`` of its thrust (speed × √thrust: thrust ∝ Ω²); ``slow`` and
+  ``delayed`` as above on its command; ``intermittent``, it cuts out in lost windows;
+* the link: ``off``, nothing in, nothing out; ``intermittent``, lost windows as above; other
+  types refused.
+
+With the estimator (``SIM_ESTIMATOR`` 1) the sensor faults act instead on the instruments'
+samples, before the estimator reads them (:meth:`FaultInjector.raw`, :attr:`FaultInjector.raw_mode`).
 
 A fault acts from the first tick at or after it is injected and lasts until an ``ok`` of
 its unit (and instance). ``instance`` is PX4's param3: 0 all, else 1-based (motors 1..4;
@@ -49,8 +51,8 @@ A scenario (:func:`load_scenario`) is a YAML list of faults at simulated times::
       - {at: 5.0, unit: gps, type: off}
       - {at: 8.0, unit: gps, type: ok}
 
-Pure logic with an explicit clock (no wall time); no numpy (the MAVLink bridge may read
-this vocabulary).
+Pure logic with an explicit clock (no wall time); the random values are the standard
+library's (:class:`random.Random`).
 """
 
 from __future__ import annotations
