@@ -110,11 +110,11 @@ _STAT_SLOTS = len(LINK_STAT_FIELDS)
 #: input, in the format derived from the two dataclasses.
 _INPUT: DataclassStruct[TelemetryInput] = DataclassStruct(TelemetryInput)
 _ID = struct.Struct("<I")
-#: A STREAMS record's ids, one format per count, so decoding makes a tuple of the exact size.
-#: ``tuple()`` of a generator allocates a guessed size and shrinks it: the freed tuples then
-#: fill the interpreter's free lists of every other size (2000 each), and the send process's
-#: memory grew a few MB in its first hour that way.
-_IDS = tuple(struct.Struct(f"<{n}I") for n in range(256))
+#: A STREAMS record's ids are decoded into a list, one ``_ID`` at a time, never into a tuple of
+#: their count: ``tuple()`` of a generator allocates a guessed size and shrinks it, and CPython
+#: 3.11 puts freed tuples of 20 items in a free list it never takes from (it takes up to 19).
+#: Either way the freed tuples filled the interpreter's free lists (2000 tuples each), and the
+#: send process's memory grew a few MB in its first hour.
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,7 @@ class Record:
     link: int
     prepared: Prepared | None = None
     addrs: tuple[Addr, ...] = ()
-    due: tuple[int, ...] = ()
+    due: Sequence[int] = ()  # a list once decoded (see _ID)
     inp: TelemetryInput | None = None
     key: bytes | None = None
     timestamp: int = 0
@@ -202,7 +202,7 @@ def decode_records(buf: bytes | bytearray | memoryview) -> tuple[list[Record], i
             stop = body + n * ADDR.size
             if stop > end:
                 break
-            addrs = tuple([(socket.inet_ntoa(raw), port) for raw, port in  # exact size, see _IDS
+            addrs = tuple([(socket.inet_ntoa(raw), port) for raw, port in  # exact size, see _ID
                            (ADDR.unpack_from(buf, body + i * ADDR.size) for i in range(n))])
             out.append(Record(kind, link, None, addrs))
         elif kind == FLUSH:
@@ -213,7 +213,7 @@ def decode_records(buf: bytes | bytearray | memoryview) -> tuple[list[Record], i
             stop = ids + n * _ID.size
             if stop > end:
                 break
-            due = _IDS[n].unpack_from(buf, ids)
+            due = [i for (i,) in _ID.iter_unpack(buf[ids:stop])]
             out.append(Record(kind, link, due=due, inp=_INPUT.unpack_from(buf, body)))
         elif kind == SIGNING:
             stop = body + (_SIGNING_BODY.size if n else 0)
@@ -555,7 +555,7 @@ def serve(fd: int, out: InlineOutbound, stats: _SharedStats, poll_s: float = POL
         if used and have:
             view[:have] = view[used:used + have]  # a memmove of the unfinished record
         apply_records(out, records)
-        stats.write([link.stats() for link in out.links], out.counters())  # a list: see _IDS
+        stats.write([link.stats() for link in out.links], out.counters())  # a list: see _ID
     out.flush()
     stats.write(out.link_stats(), out.counters())
 

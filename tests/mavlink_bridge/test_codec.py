@@ -52,8 +52,14 @@ def test_crc_matches_pymavlink_on_random_data() -> None:
 
 
 def _every_stream_input(rig: Rig) -> TelemetryInput:
-    """The rig's telemetry input with every PID_TUNING axis selected (so every stream sends)."""
-    return dataclasses.replace(rig.bridge._telemetry_input(rig.emu.snapshot), pid_mask=PID_MASK_ALL)
+    """The rig's telemetry input with every PID_TUNING axis selected and instruments' readings and
+    an estimate (as with SIM_ESTIMATOR 1), so every stream sends."""
+    snap = dataclasses.replace(
+        rig.emu.snapshot, imu_valid=True, imu_gyro=(0.01, -0.02, 0.03), imu_accel=(0.2, -0.1, 9.7),
+        imu_baro_m=1.5, estimate_position=(1.0, 2.0, 1.4), estimate_velocity=(0.1, 0.2, -0.3),
+        estimate_attitude=(0.05, -0.04, 0.3), estimate_rates=(0.01, 0.02, 0.0),
+        estimate_ratios=(0.1, 0.2, 0.3, 0.4), estimate_accuracy=(0.2, 0.14))
+    return dataclasses.replace(rig.bridge._telemetry_input(snap), pid_mask=PID_MASK_ALL)
 
 
 def test_every_stream_message_is_framed_byte_for_byte_like_pymavlink() -> None:

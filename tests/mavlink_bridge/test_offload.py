@@ -45,7 +45,7 @@ _addr = st.tuples(st.ip_addresses(v=4).map(str), st.integers(0, 65535))
 _f = st.floats(allow_nan=False, allow_infinity=False)
 _inputs = values_of(TelemetryInput, _f)  # every field, from the type hints: a field added is covered
 _record = st.one_of(
-    st.builds(lambda due, inp: Record(off.STREAMS, 0, due=tuple(due), inp=inp),
+    st.builds(lambda due, inp: Record(off.STREAMS, 0, due=list(due), inp=inp),
               st.lists(st.sampled_from([s.msg_id for s in STREAMS]), max_size=13), _inputs),
     st.builds(lambda p: Record(off.BROADCAST, 0, p), _prepared),
     st.builds(lambda link, p, a: Record(off.DIRECTED, link, p, (a,)), st.integers(0, 255), _prepared, _addr),
