@@ -81,13 +81,16 @@ scenario's faults (:meth:`Firmware.advance_faults`) are WARNING events (``failur
 gps off``), and a sensor that is ``off`` is a failsafe, as PX4's when a sensor times out:
 gyro or accelerometer lost in the air (no attitude estimate: no mode can fly) → flight
 termination, on the ground → disarm; barometer lost in the air (no altitude) → AUTO.LAND
-flown as PX4's Descend: level, the collective thrust holding ``MPC_LAND_SPEED`` down on the
-measured climb rate, disarmed once it has stopped on the ground (the paper plants, whose z
+without the altitude (PX4's Descend): the horizontal position held as in LAND, the collective
+thrust holding ``MPC_LAND_SPEED`` down on the measured climb rate, disarmed once it has
+stopped on the ground (the paper plants, whose z
 law is their altitude input: flight termination); GPS lost (nonlinear plant) → POSCTL
 falls back to ALTCTL, the position modes (HOLD, RTL, missions, take-off, offboard position)
 to AUTO.LAND flown level without the position (PX4's Descend); magnetometer lost → a
-warning. A motor fault has no failsafe of its own (PX4's needs ESC telemetry): the
-failure detector's attitude and rate checks catch what it does. A link fault stops the GCS
+warning. Arming (unforced) is refused without the gyro, accelerometer or barometer, and
+without the GPS in a mode that needs the position (PX4's pre-flight checks). A motor fault
+has no failsafe of its own (PX4's needs ESC telemetry): the failure detector's attitude and
+rate checks catch what it does. A link fault stops the GCS
 heartbeats, so the data-link loss failsafe (``NAV_DLL_ACT``) follows. Each reaction is a
 CRITICAL event naming the unit.
 
@@ -522,6 +525,14 @@ class Firmware:
             if tilt > PREARM_MAX_TILT_RAD:
                 return self._deny(f"pre-arm: tilt {math.degrees(tilt):.0f} deg > "
                                   f"{math.degrees(PREARM_MAX_TILT_RAD):.0f} deg")
+        lost = self.faults.lost
+        if not force and lost:  # PX4's pre-flight checks: no valid data from a sensor it needs
+            need = [u for u in (FailureUnit.GYRO, FailureUnit.ACCEL, FailureUnit.BARO) if u in lost]
+            if FailureUnit.GPS in lost and self.mode in POSITION_MODES | {FlightMode.AUTO_LOITER,
+                                                                         FlightMode.AUTO_TAKEOFF}:
+                need.append(FailureUnit.GPS)
+            if need:
+                return self._deny(f"pre-arm: no valid data from {', '.join(u.label for u in need)}")
         meas = self._meas
         if meas is not None:
             # Hold where we are: level attitude, current heading and altitude.

@@ -656,3 +656,21 @@ def test_fcu_faults_and_seed_build_the_same_flight_twice(tmp_path: Path) -> None
 
     assert flight(4) == flight(4)
     assert flight(4) != flight(5)
+
+
+def test_arming_is_refused_without_a_sensor_it_needs_as_px4_preflight_checks() -> None:
+    values = ParamValues.from_gains(default_gain_set("nonlinear"), AF).with_value("SYS_FAILURE_EN", 1)
+    emu = Emulator(Firmware(values, "nonlinear"), LoopConfig(speedup=None))
+    emu.tick()
+    fw = emu.firmware
+    fw.inject_failure(FailureUnit.GPS, FailureType.OFF, 0)
+    assert fw.arm()[0] is CommandResult.ACCEPTED  # STABILIZED needs no position
+    fw.disarm()
+    assert fw.set_mode(FlightMode.AUTO_LOITER)[0] is CommandResult.ACCEPTED
+    fw.inject_failure(FailureUnit.BARO, FailureType.OFF, 0)
+    fw.drain_events()
+    assert fw.arm()[0] is CommandResult.DENIED
+    assert "pre-arm: no valid data from baro, gps" in _texts(emu)
+    fw.inject_failure(FailureUnit.BARO, FailureType.OK, 0)
+    fw.inject_failure(FailureUnit.GPS, FailureType.OK, 0)
+    assert fw.arm()[0] is CommandResult.ACCEPTED
