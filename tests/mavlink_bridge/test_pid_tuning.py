@@ -208,7 +208,7 @@ def test_builder_frames_and_the_send_process_record() -> None:
     assert stream.messages(dataclasses.replace(inp, pid_mask=0)) == []
     record = offload.encode_streams([MSG_ID_PID_TUNING], inp)
     (decoded,), _ = offload.decode_records(record)
-    assert decoded.inp == inp and decoded.due == (MSG_ID_PID_TUNING,)
+    assert decoded.inp == inp and list(decoded.due) == [MSG_ID_PID_TUNING]
 
 
 def test_every_message_is_finite_when_the_terms_are_not() -> None:
