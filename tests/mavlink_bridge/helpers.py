@@ -333,6 +333,9 @@ class RecordingFirmware:
     def start_mission(self) -> tuple[CommandResult, str]:
         return self._command("start_mission")
 
+    def inject_failure(self, unit: int, failure_type: int, instance: int = 0) -> tuple[CommandResult, str]:
+        return self._command("inject_failure", unit, failure_type, instance)
+
     def set_param(self, name: str, value: float) -> Any:
         raise KeyError(name)
 

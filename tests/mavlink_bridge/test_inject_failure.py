@@ -7,7 +7,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fcu.faults import FailureType, FailureUnit, Fault
 from mavlink_bridge.params import int32_to_wire
-from tests.mavlink_bridge.helpers import GCS_ADDR, NAN, Peer, Rig
+from tests.mavlink_bridge.helpers import GCS_ADDR, NAN, FakeRig, Peer, Rig
 
 ACCEPTED, DENIED, UNSUPPORTED = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED, mav.MAV_RESULT_UNSUPPORTED
 INJECT = mav.MAV_CMD_INJECT_FAILURE
@@ -113,3 +113,14 @@ def test_a_link_fault_stops_input_and_output_and_the_data_link_failsafe_follows(
     assert any(m.get_type() == "HEARTBEAT" for m in got)
     texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
     assert "GCS link lost: LAND" in texts, texts  # what happened meanwhile, once the link is back
+
+
+def test_the_command_hands_the_firmware_unit_type_and_instance() -> None:
+    rig = FakeRig()
+    gcs = rig.peer(GCS_ADDR)
+    gcs.command_long(INJECT, mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_WRONG, 3)
+    rig.poll()
+    gcs.command_long(INJECT, mav.FAILURE_UNIT_SENSOR_BARO, mav.FAILURE_TYPE_OFF)  # instance NaN: all
+    rig.poll()
+    assert [c.args for c in rig.fw.named("inject_failure")] == [(101, 4, 3), (3, 1, 0)]
+    assert [a.result for a in gcs.acks()] == [ACCEPTED, ACCEPTED]
