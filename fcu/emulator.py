@@ -238,7 +238,7 @@ class Emulator:
             fw.vehicle_failed(str(exc))
             vehicle.rest()
             if nav is not None:  # the estimate starts again where the vehicle rests
-                nav.state = None
+                nav.realign()
         if fw.vehicle_rest_due:  # a flight termination without ground (the paper plants)
             fw.vehicle_rest_due = False
             vehicle.rest()

@@ -306,6 +306,12 @@ class Navigation:
         self.instruments.settings = settings.sensors
         self.gains = settings.gains
 
+    def realign(self) -> None:
+        """Start the estimate again at the next read, aligned on the vehicle's state then (after a
+        reset of the vehicle: its velocity jumped, which the accelerometer must not read)."""
+        self.state = None
+        self.instruments.restart()
+
     @property
     def raw(self) -> RawSample | None:
         """The last tick's readings (None before the first)."""

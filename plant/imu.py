@@ -231,6 +231,11 @@ class Instruments:
         self._n_mag = ticks_per_sample(MAG_RATE_HZ, dt)
         self._rdt = math.sqrt(dt)
 
+    def restart(self) -> None:
+        """The next sample has no previous state: its acceleration is 0 (after a reset of the
+        vehicle). Biases, streams and sample clocks carry on."""
+        self._prev = None
+
     def sample(self, s: QuadState) -> RawSample:
         """The readings of this tick for the true state ``s`` (the tick counter advances)."""
         cfg, dt, k = self._settings, self.dt, self._k

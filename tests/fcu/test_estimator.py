@@ -234,3 +234,17 @@ def test_innovation_ratios_are_ekf2s_form() -> None:
     ratios = innovation_ratios(e, SensorSettings())
     assert ratios == pytest.approx(((1 / 5) ** 2, (0.5 / 1.0) ** 2, 1.0, 1.0))
     assert innovation_ratios(e, SensorSettings(baro_noise_m=0.0))[2] == 0.0
+
+
+def test_realign_starts_again_on_the_vehicle_after_a_reset() -> None:
+    """After a reset (a crash: the vehicle put on the ground) the estimate aligns on the new
+    state and the accelerometer does not read the jump of velocity."""
+    nav = Navigation(NavigationSettings(SensorSettings(accel_noise_mps2=0.0, accel_rw_mps2_rts=0.0)), DT, 0)
+    nav.read(QuadState(z_m=10.0, vz_mps=-8.0))
+    nav.realign()
+    ground = QuadState(x_m=3.0)
+    meas = nav.read(ground)
+    assert meas["z"].y == pytest.approx(0.0, abs=0.05)
+    assert nav.kinematics().x_m == pytest.approx(3.0, abs=0.01)
+    raw = nav.raw
+    assert raw is not None and raw.accel == pytest.approx([0.0, 0.0, AF.g_mps2])
