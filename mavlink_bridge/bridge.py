@@ -126,6 +126,7 @@ from mavlink_bridge.telemetry import (
     PACKER_COUNTS,
     PID_MASK_ALL,
     PID_MASK_PARAM,
+    SENSOR_BITS,
     STREAMS,
     STREAMS_BY_ID,
     StreamPacker,
@@ -739,9 +740,12 @@ class MavlinkBridge:
     # ------------------------------------------------------------------ replies
     def _telemetry_input(self, snap: Snapshot) -> TelemetryInput:
         omega_max = float(self._firmware.airframe.omega_max_radps)
+        faults = getattr(self._firmware, "faults", None)
+        lost = faults.lost if faults is not None else ()
         return TelemetryInput(snap, self._firmware.mode, self._firmware.state, self._home,
                               omega_max if math.isfinite(omega_max) else 0.0, self._mission.count,
-                              self._mission.final, self._pid_mask())
+                              self._mission.final, self._pid_mask(),
+                              sum(SENSOR_BITS.get(int(u), 0) for u in lost) if lost else 0)
 
     def _pid_mask(self) -> int:
         """``GCS_PID_MASK`` (the axes PID_TUNING reports), 0 if the firmware has no such parameter;

@@ -32,7 +32,9 @@ Conventions, for every message:
 
 SYS_STATUS sensor bits (``present`` / ``enabled`` / ``health``), what each stands for
 here — the emulated sensors read the plant's state (plus the ``SIM_NOISE_*`` noise
-when it is set) and cannot fail, so every emulated sensor is healthy:
+when it is set) and are healthy unless an injected fault has them ``off``
+(:mod:`fcu.faults`: then that sensor's health bit and the pre-arm bit are cleared, as
+PX4 clears them for a sensor that times out; :attr:`TelemetryInput.sensors_lost`):
 
 * ``3D_GYRO`` (0x1), ``3D_ACCEL`` (0x2): the attitude and rate measurement the laws
   read (the plant state). Present, enabled, healthy.
@@ -251,6 +253,9 @@ class TelemetryInput:
         once it is reached and the mission mode left).
     pid_mask : int
         The axes PID_TUNING reports (``GCS_PID_MASK``: bit 0 roll, 1 pitch, 2 yaw, 3 z).
+    sensors_lost : int
+        The SYS_STATUS sensor bits of the sensors an injected fault has ``off``
+        (:data:`SENSOR_BITS`); 0 when none.
     """
 
     snap: Snapshot
@@ -261,6 +266,13 @@ class TelemetryInput:
     mission_total: int = 0
     mission_final: int = -1
     pid_mask: int = 0
+    sensors_lost: int = 0
+
+
+#: MAVLink's FAILURE_UNIT value of each emulated sensor → its SYS_STATUS sensor bit.
+SENSOR_BITS = {0: mav.MAV_SYS_STATUS_SENSOR_3D_GYRO, 1: mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+               2: mav.MAV_SYS_STATUS_SENSOR_3D_MAG, 3: mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
+               4: mav.MAV_SYS_STATUS_SENSOR_GPS}
 
 
 def heartbeat(t: TelemetryInput) -> tuple[object, ...]:
@@ -357,7 +369,8 @@ def sys_status(t: TelemetryInput) -> tuple[object, ...]:
     control = _CONTROL | (0 if t.snap.plant == PlantKind.PAPER else _XY_CONTROL)
     present = _ALWAYS_OK | control | _PREARM
     enabled = _ALWAYS_OK | _PREARM | (control if t.state.armed else 0)
-    health = _ALWAYS_OK | control | (_PREARM if _prearm_ok(t) else 0)
+    health = _ALWAYS_OK | control | (_PREARM if _prearm_ok(t) and not t.sensors_lost else 0)
+    health &= ~t.sensors_lost
     return (present, enabled, health, 0, BATTERY_CELLS * BATTERY_CELL_MV, -1, BATTERY_REMAINING_PCT,
             0, 0, 0, 0, 0, 0)
 
@@ -645,7 +658,7 @@ class Stream:
 STREAMS: tuple[Stream, ...] = (
     Stream("HEARTBEAT", mav.MAVLINK_MSG_ID_HEARTBEAT, 1.0, heartbeat, lambda t: (t.mode, t.state)),
     Stream("SYS_STATUS", mav.MAVLINK_MSG_ID_SYS_STATUS, 1.0, sys_status,
-           lambda t: (t.state, _prearm_ok(t), t.snap.plant)),
+           lambda t: (t.state, _prearm_ok(t), t.snap.plant, t.sensors_lost)),
     Stream("BATTERY_STATUS", mav.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, battery_status, lambda t: ()),
     Stream("EXTENDED_SYS_STATE", mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0, extended_sys_state,
            lambda t: (t.state, t.mode, t.snap.plant)),

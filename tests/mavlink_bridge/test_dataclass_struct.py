@@ -67,7 +67,7 @@ def test_the_format_is_the_fields_in_order() -> None:
     assert wider.format == plain.format.removesuffix("25d") + "26dB" and wider.size == plain.size + 9
     # ... then the input's mode and state, home, the top rotor speed, the mission's size, its
     # last item with a position and the PID_TUNING axes
-    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d?2q20d?25d2B4d3q"
+    assert DataclassStruct(TelemetryInput).format == "<26d2Bq?B6d?2q20d?25d2B4d4q"
 
 
 def test_values_come_back_bit_for_bit() -> None:

@@ -124,3 +124,22 @@ def test_the_command_hands_the_firmware_unit_type_and_instance() -> None:
     rig.poll()
     assert [c.args for c in rig.fw.named("inject_failure")] == [(101, 4, 3), (3, 1, 0)]
     assert [a.result for a in gcs.acks()] == [ACCEPTED, ACCEPTED]
+
+
+def test_a_lost_sensor_is_unhealthy_in_sys_status_as_on_px4() -> None:
+    rig = Rig(plant="nonlinear", SYS_FAILURE_EN=1)
+    rig.step(5)
+    gcs = rig.peer(GCS_ADDR)
+    gcs.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    rig.poll()
+    rig.run(1.1)
+    before = gcs.take("SYS_STATUS")[-1]
+    gps, baro = mav.MAV_SYS_STATUS_SENSOR_GPS, mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    prearm = mav.MAV_SYS_STATUS_PREARM_CHECK
+    assert before.onboard_control_sensors_health & (gps | baro | prearm) == gps | baro | prearm
+    _inject(rig, gcs, mav.FAILURE_UNIT_SENSOR_GPS, mav.FAILURE_TYPE_OFF, 0)
+    _inject(rig, gcs, mav.FAILURE_UNIT_SENSOR_BARO, mav.FAILURE_TYPE_STUCK, 0)  # not detected
+    rig.run(1.1)
+    after = gcs.take("SYS_STATUS")[-1]
+    assert after.onboard_control_sensors_present & gps
+    assert after.onboard_control_sensors_health & (gps | baro | prearm) == baro
