@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcu.control import U_INDEX, ControlCore
+from fcu.estimator import Navigation, NavigationSettings
 from fcu.faults import FaultInjector, ScheduledFault
 from fcu.laws import ControlLaw
 from fcu.rig import fly
@@ -109,7 +110,7 @@ def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: fl
 def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, axis: str, *, dt: float,
                             horizon_s: float = 3.0, reference: float = 1.0, altitude_m: float = 10.0,
                             flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
-                            seed: int = 0) -> StepRun:
+                            seed: int = 0, navigation: NavigationSettings | None = None) -> StepRun:
     """Fly a step on one axis of the nonlinear quadcopter, the others holding their hover setpoint.
 
     The vehicle starts in hover at ``altitude_m`` (m, up; clear of the ground) with the
@@ -136,6 +137,9 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
         Sensor and motor faults at simulated times from the step (:mod:`fcu.faults`, a
         scenario file's :func:`~fcu.faults.load_scenario`), applied as the emulator applies
         them; ``seed`` seeds their random values.
+    navigation : NavigationSettings, optional
+        The laws read the estimate of these instruments and filters (:mod:`fcu.estimator`,
+        as ``SIM_ESTIMATOR`` 1; aligned at the start, seeded by ``seed``); default the exact state.
     """
     stepped_axis = _axis(axis)
     n = _ticks(dt, horizon_s)
@@ -146,8 +150,9 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
     stepped = list(base)
     stepped[i] += reference
     injector = FaultInjector(seed, faults, omega_max_radps=vehicle_af.omega_max_radps) if faults else None
+    nav = None if navigation is None else Navigation(navigation, dt, seed)
     flight = fly(ControlCore(laws, airframe), vehicle, start=base, changes=[(0, stepped)], dt=dt, n_ticks=n,
-                 record=(stepped_axis,), faults=injector)
+                 record=(stepped_axis,), faults=injector, navigation=nav)
     wrench = flight.u_achieved
     if wrench is None:  # unreachable: a core with an airframe mixes every tick
         raise ConfigError("the nonlinear step needs a core with a mixer")

@@ -29,6 +29,7 @@ from functools import partial
 
 import numpy as np
 
+from fcu.estimator import NavigationSettings
 from fcu.faults import ScheduledFault
 from fcu.gains import AxisGains, GainSet, build_law
 from fcu.laws import ControlLaw, GainKind, GainValue, Law
@@ -113,7 +114,7 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
                   horizon_s: float = 3.0, others: Mapping[Axis, AxisGains] | None = None,
                   others_law: Law = HOLD_LAW, amplitude: float | None = None,
                   flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
-                  seed: int = 0) -> StepRun:
+                  seed: int = 0, navigation: NavigationSettings | None = None) -> StepRun:
     """A step of ``law`` on ``axis`` of the nonlinear quadcopter from hover at :data:`ALTITUDE_M`.
 
     Parameters
@@ -139,7 +140,11 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
         nominal controller; it starts in its own hover.
     faults, seed : sequence of ScheduledFault, int
         Sensor and motor faults at simulated times from the step (a scenario file's
-        :func:`fcu.faults.load_scenario`) and the seed of their random values.
+        :func:`fcu.faults.load_scenario`) and the seed of their random values (and of the
+        instruments').
+    navigation : NavigationSettings, optional
+        Fly on the estimate of these instruments and filters (``SIM_ESTIMATOR`` 1); default
+        the exact state.
 
     Returns
     -------
@@ -160,20 +165,23 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
             laws[a] = build_law(others_law, held, models[a], prefilter=True)
     step = STEP_AMPLITUDE[axis] if amplitude is None else amplitude
     return simulate_nonlinear_step(laws, airframe, axis, dt=dt, horizon_s=horizon_s, reference=step,
-                                   altitude_m=ALTITUDE_M, flown=flown, faults=faults, seed=seed)
+                                   altitude_m=ALTITUDE_M, flown=flown, faults=faults, seed=seed,
+                                   navigation=navigation)
 
 
 def fly_set(gains: GainSet, law: Law, axis: str, airframe: Airframe, *, dt: float,
             amplitude: float | None = None, horizon_s: float = 3.0,
-            flown: Airframe | None = None) -> StepRun:
+            flown: Airframe | None = None, navigation: NavigationSettings | None = None,
+            seed: int = 0) -> StepRun:
     """A step of ``axis`` as the firmware flies the nonlinear set ``gains``: ``law`` on all four axes.
 
     ``dt`` in s, ``amplitude`` in rad or m (default :data:`STEP_AMPLITUDE`), from hover;
-    ``airframe`` and ``flown`` as in :func:`fly_nonlinear`.
+    ``airframe``, ``flown``, ``navigation`` and ``seed`` as in :func:`fly_nonlinear`.
     """
     others = {a: gains.gains(law, a) for a in AXES}
     return fly_nonlinear(law, axis, gains.gains(law, axis), airframe, dt=dt, horizon_s=horizon_s,
-                         others=others, others_law=law, amplitude=amplitude, flown=flown)
+                         others=others, others_law=law, amplitude=amplitude, flown=flown,
+                         navigation=navigation, seed=seed)
 
 
 def trial(plant: PlantKind | str, law: Law, axis: str, gains: GainSet, *, dt: float, horizon_s: float,

@@ -248,3 +248,24 @@ def test_realign_starts_again_on_the_vehicle_after_a_reset() -> None:
     assert nav.kinematics().x_m == pytest.approx(3.0, abs=0.01)
     raw = nav.raw
     assert raw is not None and raw.accel == pytest.approx([0.0, 0.0, AF.g_mps2])
+
+
+def test_the_offline_step_flies_on_the_estimate_too() -> None:
+    """tools.flights.fly_set(..., navigation=) flies the firmware's step on the estimate: the
+    same seed the same run, another seed another; the truth still meets the step (overshoot
+    below the spec's 10 %), but not the paper's 1 % bands (docs/disturbances.md)."""
+    from tools import flights
+    from tools.grading import StepSpec, check_spec, step_metrics
+
+    gs = load_gain_set("nonlinear")
+    step = math.radians(10.0)
+    exact = flights.fly_set(gs, Law.PD2_LQR, "roll", AF, dt=DT, amplitude=step)
+    runs = [flights.fly_set(gs, Law.PD2_LQR, "roll", AF, dt=DT, amplitude=step,
+                            navigation=NavigationSettings(), seed=seed) for seed in (1, 1, 2)]
+    assert np.array_equal(runs[0].y, runs[1].y) and not np.array_equal(runs[0].y, runs[2].y)
+    assert not np.array_equal(runs[0].y, exact.y)
+    run = runs[0]
+    metrics = step_metrics(run.t_s, run.y, reference=run.reference)
+    checks = {c.name: c.passed for c in check_spec(run.t_s, run.y, metrics, StepSpec.paper())}
+    assert checks["overshoot < 10%"] and not all(checks.values())
+    assert abs(run.y[-1] - step) < 0.05 * step
