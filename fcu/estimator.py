@@ -2,7 +2,8 @@
 
 With ``SIM_ESTIMATOR`` 1 the laws and the outer loop of the nonlinear plant read this
 estimate instead of the exact state; the instruments are :mod:`plant.imu`'s. It is the
-pair of complementary filters PX4 flew before EKF2 (``SYS_MC_EST_GROUP`` 0, "INAV"):
+pair of complementary filters PX4 flew before EKF2 (``SYS_MC_EST_GROUP`` 0,
+"position_estimator_inav, attitude_estimator_q"):
 ``attitude_estimator_q``'s attitude filter and ``position_estimator_inav``'s inertial
 navigation, with their parameters' names (``ATT_*``, ``INAV_*``) and default gains. The
 paper plants never use it: the paper's laws read the exact state.
@@ -27,8 +28,8 @@ velocity-aided attitude of a GPS/INS (PX4's attitude_estimator_q differences its
 estimator's velocity in the same way; the raw GPS velocity's differences, 20 Hz, are too
 noisy here: 0.077 m/s of noise makes 2 m/s² of acceleration noise). Yaw is the gyroscope's
 integral corrected by the heading source (``ATT_W_MAG``; 0: gyroscope only, and the yaw
-drifts with the gyroscope's bias). The rates the laws read are ``ω`` through a first-order low-pass of cut-off
-``IMU_GYRO_CUTOFF`` (0: none).
+drifts with the gyroscope's bias). The rates the laws read are ``ω`` through a first-order
+low-pass of cut-off ``IMU_GYRO_CUTOFF`` (0: none).
 
 Position (every tick, per axis, INAV's ``inertial_filter_predict`` / ``_correct``)::
 
