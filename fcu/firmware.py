@@ -527,7 +527,8 @@ class Firmware:
                                   f"{math.degrees(PREARM_MAX_TILT_RAD):.0f} deg")
         lost = self.faults.lost
         if not force and lost:  # PX4's pre-flight checks: no valid data from a sensor it needs
-            need = [u for u in (FailureUnit.GYRO, FailureUnit.ACCEL, FailureUnit.BARO) if u in lost]
+            need: list[FailureUnit] = [u for u in (FailureUnit.GYRO, FailureUnit.ACCEL, FailureUnit.BARO)
+                                       if u in lost]
             if FailureUnit.GPS in lost and self.mode in POSITION_MODES | {FlightMode.AUTO_LOITER,
                                                                          FlightMode.AUTO_TAKEOFF}:
                 need.append(FailureUnit.GPS)

@@ -128,8 +128,8 @@ def parser() -> argparse.ArgumentParser:
                         "served to ground stations by the log protocol, and a .tlog of every MAVLink "
                         "message sent and received in the run")
     p.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="seed of the measurement noise (SIM_NOISE_*) and the turbulence (SIM_WIND_W20), "
-                        "both off by default; default 0")
+                   help="seed of the measurement noise (SIM_NOISE_*), the turbulence (SIM_WIND_W20), the "
+                        "instruments (SIM_ESTIMATOR) and the injected faults, all off by default; default 0")
     p.add_argument("--faults", type=Path, metavar="FILE",
                    help="a fault scenario: YAML faults at simulated times (docs/faults.md), injected as "
                         "MAV_CMD_INJECT_FAILURE would (without SYS_FAILURE_EN), seeded by --seed")
