@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
-from fcu.laws import ControlLaw, Law, Measurement
+from fcu.laws import ControlLaw, Law, LawTerms, Measurement
 from fcu.mixer import MixResult, mix
 from plant.airframe import Airframe
 from plant.axes import AXES, Axis
@@ -104,6 +104,9 @@ class ControlCore:
         The mixer's airframe.
     limit : bool
         The mixer saturated on the last tick: the next tick's laws get ``limit=True``.
+    terms : tuple of 4 LawTerms
+        Each axis's law's :class:`~fcu.laws.LawTerms` in :data:`plant.axes.AXES` order (an
+        axis without a law: parts always 0): the parts of the last :meth:`update`'s ``u``.
     """
 
     def __init__(self, laws: Mapping[str, ControlLaw], airframe: Airframe | None = None) -> None:
@@ -120,6 +123,8 @@ class ControlCore:
         self.axes = axes
         self.airframe = airframe
         self.limit = False
+        self.terms: tuple[LawTerms, ...] = tuple(self.laws[a].terms if a in self.laws else LawTerms()
+                                                 for a in AXES)
         self._full = len(axes) == len(AXES)
         # The update methods bound once (the firmware calls them 4000 times a second):
         # all four in AXES order, or (input index, axis, update) of each flown axis.

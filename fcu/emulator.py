@@ -37,18 +37,16 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-from fcu.control import ControlCore
 from fcu.estimator import Navigation, NavigationSettings, innovation_ratios, navigation_settings
 from fcu.events import Severity
 from fcu.faults import FaultInjector, ScheduledFault, unsupported
 from fcu.firmware import Firmware
-from fcu.laws import LawTerms
 from fcu.loop import LoopConfig, LoopStats, run_loop
 from fcu.recorder import LoopRecorder
 from fcu.sensors import NoisySensors
 from fcu.telemetry import Snapshot, build_snapshot
 from fcu.vehicle import Vehicle, wind_settings
-from plant.axes import AXES, PlantKind
+from plant.axes import PlantKind
 from plant.errors import ConfigError, SimulationError
 from plant.imu import RawSample
 from plant.state import QuadState
@@ -168,8 +166,6 @@ class Emulator:
         self._k = 0
         self._snap: Snapshot | None = None
         self._snapshot_fn: Callable[[], Snapshot] = self._snapshot_source
-        self._terms_core: object = None  # the control core whose laws' terms _law_terms holds
-        self._law_terms: tuple[LawTerms, ...] = ()
         #: The loop-rate record (:class:`fcu.recorder.LoopRecorder`) fed every tick, or None.
         self.recorder = recorder
 
@@ -332,7 +328,7 @@ class Emulator:
         kin = self.vehicle.kinematics()
         reference = fw.reference
         if fw.state.armed:  # the laws' terms (one LawTerms per axis, AXES order), spelled out: per snapshot
-            r, q, y, z = self._terms_of(fw.core)
+            r, q, y, z = fw.core.terms
             ff, p, i = (r.ff, q.ff, y.ff, z.ff), (r.p, q.p, y.p, z.p), (r.i, q.i, y.i, z.i)
             d, sf = (r.d, q.d, y.d, z.d), (r.sf, q.sf, y.sf, z.sf)
         else:  # disarmed: the laws do not run
@@ -361,12 +357,3 @@ class Emulator:
                 "estimate_rates": (e.roll_rate_radps, e.pitch_rate_radps, e.yaw_rate_radps),
                 "estimate_ratios": innovation_ratios(e, sensors),
                 "estimate_accuracy": (sensors.gps_noise_m, sensors.baro_noise_m)}
-
-    def _terms_of(self, core: ControlCore) -> tuple[LawTerms, ...]:
-        """Each axis's :class:`~fcu.laws.LawTerms` in :data:`plant.axes.AXES` order (an axis
-        without a law: parts 0), looked up again only for a new core (a law, gain or airframe change)."""
-        if core is not self._terms_core:
-            laws = core.laws
-            self._terms_core = core
-            self._law_terms = tuple(laws[a].terms if a in laws else LawTerms() for a in AXES)
-        return self._law_terms

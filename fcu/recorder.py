@@ -57,7 +57,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from fcu.control import Actuation
-from fcu.laws import ControlLaw, LawTerms, Measurement
+from fcu.laws import LawTerms, Measurement
 from fcu.modes import FlightMode, VehicleState
 from fcu.paramvalues import ParamValues
 from fcu.ulog import FCU_LOOP, ulog_bytes
@@ -65,8 +65,6 @@ from plant.axes import AXES
 from plant.errors import ConfigError
 
 _ROLL, _PITCH, _YAW, _Z = AXES
-#: The parts of an axis no law flies (never written).
-_NO_TERMS = LawTerms()
 
 #: The ULog msg_id of the loop record.
 FCU_LOOP_MSG_ID = 0
@@ -97,7 +95,7 @@ assert len(_PREFIX) == 5  # record() writes the record at this offset into its s
 
 class _Core(Protocol):
     @property
-    def laws(self) -> Mapping[str, ControlLaw]: ...
+    def terms(self) -> tuple[LawTerms, ...]: ...
 
 
 class RecordedFirmware(Protocol):
@@ -158,12 +156,6 @@ def ring_ticks(ring_s: float, rate_hz: float) -> int:
     return round(ring_s * rate_hz)
 
 
-def terms_of(laws: Mapping[str, ControlLaw]) -> tuple[LawTerms, ...]:
-    """Each axis's :class:`fcu.laws.LawTerms` in :data:`plant.axes.AXES` order (zeros for
-    an axis without a law)."""
-    return tuple(laws[a].terms if a in laws else _NO_TERMS for a in AXES)
-
-
 def _f32(v: float) -> float:
     """``v`` as float32 can hold it: beyond its range ±inf (NaN stays NaN)."""
     return v if not abs(v) > _FLOAT32_MAX else math.copysign(math.inf, v)
@@ -207,8 +199,6 @@ class LoopRecorder:
         #: Byte offset of the ring slot whose row the frozen log must keep before it is
         #: overwritten (-1: none).
         self._keep_at = -1
-        self._core: object = None
-        self._terms: tuple[LawTerms, ...] = (_NO_TERMS,) * 4
         #: Takes every row as it is recorded (None: none).
         self.sink: RowSink | None = None
 
@@ -232,12 +222,9 @@ class LoopRecorder:
         mode, state = fw.mode, fw.state
         if mode is not self._mode or state is not self._state:
             self._codes(mode, state)
-        if fw.core is not self._core:  # a new law, gains or airframe: new law objects
-            self._core = fw.core
-            self._terms = terms_of(fw.core.laws)
         sp = fw.setpoint
         u = act.u
-        tr, tp, ty, tz = self._terms
+        tr, tp, ty, tz = fw.core.terms
         i = self._next
         if i == self._keep_at:  # the frozen log still needs the row this slot holds
             self._keep_row(i)
@@ -277,7 +264,8 @@ class LoopRecorder:
         values += [num(lambda a=a: truth[a].y) for a in AXES]  # type: ignore[misc]
         values += [num(lambda k=k: act.u[k]) for k in range(4)]  # type: ignore[misc]
         for part in ("ff", "p", "i", "d", "sf"):
-            values += [num(lambda t=t, part=part: getattr(t, part)) for t in self._terms]  # type: ignore[misc]
+            values += [num(lambda t=t, part=part: getattr(t, part))  # type: ignore[misc]
+                       for t in self._fw.core.terms]
         t_us = min(int(t_s * 1e6 + 0.5) if math.isfinite(t_s) and t_s >= 0 else 0, 2**64 - 1)
         _RECORD.pack_into(self._buf, i + 5, t_us, *values, 1 if act.saturated else 0,
                           self._mode_code, self._state_code)

@@ -15,6 +15,7 @@ from fcu.control import Actuation
 from fcu.emulator import Emulator, ScriptedCommand
 from fcu.firmware import Firmware
 from fcu.gains import load_gain_set
+from fcu.laws import LawTerms
 from fcu.loop import LoopConfig
 from fcu.modes import FlightMode, VehicleState
 from fcu.paramvalues import ParamValues
@@ -170,7 +171,7 @@ def test_the_frozen_log_never_changes_while_the_ring_moves_on(ticks_before: int)
 def test_an_unrecordable_value_never_raises() -> None:
     fw = SimpleNamespace(setpoint=[1e39, -1e39, math.nan, 0.5], mode=FlightMode.OFFBOARD,
                          state=VehicleState.AIRBORNE, params=_firmware().params,
-                         core=SimpleNamespace(laws={}))
+                         core=SimpleNamespace(terms=(LawTerms(),) * 4))
     rec = LoopRecorder(fw, 4)
     axis = SimpleNamespace(y=2.0)
     rec.record(0.001, {"roll": axis}, Actuation((1e300, 0.0, 0.0, 0.0), None, True))
