@@ -168,43 +168,33 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
     acts: list[Actuation] = []
     sp, i = held, 0
     next_k = schedule[0][0]
-    if navigation is None and faults is None:
-        core.start(held, measurements(), u_prev, dt)
-        for k in range(n_ticks):
-            while k == next_k:
-                sp = schedule[i][1]
-                i += 1
-                next_k = schedule[i][0]
-            meas = measurements()
-            ys.append(outputs(meas))
-            act = update(sp, meas, dt)
-            acts.append(act)
-            apply(act)
-    else:  # the laws read the estimate or faulty sensors (started on tick 0's, as the firmware starts them)
-        if navigation is not None and faults is not None:  # the sensor faults on its instruments' samples
-            faults.raw_mode = True
-            navigation.on_raw = lambda raw, k: faults.raw(raw, k * dt)
+    exact = navigation is None and faults is None  # the laws read the vehicle's own measurements
+    if navigation is not None and faults is not None:  # the sensor faults on its instruments' samples
+        faults.raw_mode = True
+        navigation.on_raw = lambda raw, k: faults.raw(raw, k * dt)
 
-        def read(t_s: float) -> Mapping[str, Measurement]:
-            if faults is not None and t_s >= faults.next_s:
-                faults.advance(t_s)
-            m = measurements() if navigation is None else navigation.read(vehicle.kinematics())
-            if faults is not None and t_s >= faults.next_s:
-                m = faults.sensors(m, t_s)
-            return m
-        meas = read(0.0)
-        core.start(held, meas, u_prev, dt)
-        for k in range(n_ticks):
-            while k == next_k:
-                sp = schedule[i][1]
-                i += 1
-                next_k = schedule[i][0]
-            if k:
-                meas = read(k * dt)
-            ys.append(outputs(measurements()))
-            act = update(sp, meas, dt)
-            acts.append(act)
-            apply(faults.motors(act, k * dt) if faults is not None and faults.motor_faults else act)
+    def read(t_s: float) -> Mapping[str, Measurement]:
+        """What the laws read at ``t_s``: the estimate or the truth, with the faults due."""
+        if faults is not None and t_s >= faults.next_s:
+            faults.advance(t_s)
+        m = measurements() if navigation is None else navigation.read(vehicle.kinematics())
+        if faults is not None and t_s >= faults.next_s:
+            m = faults.sensors(m, t_s)
+        return m
+
+    meas = measurements() if exact else read(0.0)
+    core.start(held, meas, u_prev, dt)  # on tick 0's reading, as the firmware starts the laws
+    for k in range(n_ticks):
+        while k == next_k:
+            sp = schedule[i][1]
+            i += 1
+            next_k = schedule[i][0]
+        if k:
+            meas = measurements() if exact else read(k * dt)
+        ys.append(outputs(meas if exact else measurements()))
+        act = update(sp, meas, dt)
+        acts.append(act)
+        apply(faults.motors(act, k * dt) if faults is not None and faults.motor_faults else act)
     return Flight(t_s=np.arange(n_ticks) * dt, axes=axes,
                   y=np.array(ys, dtype=float).reshape(n_ticks, len(axes)), actuations=tuple(acts))
 
