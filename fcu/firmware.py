@@ -869,14 +869,10 @@ class Firmware:
             if self.state is _ARMED:
                 self._disarm(f"{unit.label} lost: disarmed")
             elif flying:
-                self._event(Severity.CRITICAL, f"{unit.label} lost: no attitude estimate: flight termination")
-                self._terminate("failsafe: disarmed")
-                self._last = self._motors_off()
+                self._lost_sensor_termination(f"{unit.label} lost: no attitude estimate")
         elif unit is FailureUnit.BARO and flying:
             if not self.profile.mixer:
-                self._event(Severity.CRITICAL, "baro lost: no altitude: flight termination")
-                self._terminate("failsafe: disarmed")
-                self._last = self._motors_off()
+                self._lost_sensor_termination("baro lost: no altitude")
             else:
                 self._switch(FlightMode.AUTO_LAND, severity=Severity.CRITICAL,
                              why="baro lost: no altitude: LAND (descend on the climb rate)")
@@ -896,6 +892,12 @@ class Firmware:
                                  severity=Severity.CRITICAL)
         elif unit is FailureUnit.MAG:
             self._event(Severity.WARNING, "mag lost: heading held at its last value")
+
+    def _lost_sensor_termination(self, why: str) -> None:
+        """A lost sensor's flight termination: the CRITICAL event ``why``, disarmed, motors off."""
+        self._event(Severity.CRITICAL, f"{why}: flight termination")
+        self._terminate("failsafe: disarmed")
+        self._last = self._motors_off()
 
     def _descend_thrust(self, meas: Mapping[str, Measurement], dt: float) -> float:
         """PX4's Descend without altitude: the collective thrust (N) that holds ``MPC_LAND_SPEED``
