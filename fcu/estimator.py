@@ -60,11 +60,10 @@ from dataclasses import dataclass, field
 from math import cos, sin
 
 from fcu.laws import AxisMeasurement
-from plant.axes import AXES
+from fcu.vehicle import state_measurements
 from plant.imu import G_MPS2, Instruments, RawSample, SensorSettings
 from plant.state import QuadState
 
-_ROLL, _PITCH, _YAW, _Z = AXES
 #: Largest gyroscope bias the filter estimates, rad/s (attitude_estimator_q's ATT_BIAS_MAX default).
 BIAS_MAX_RADPS = 0.05
 _TWO_PI = 2.0 * math.pi
@@ -237,14 +236,6 @@ def innovation_ratios(e: EstimatorState, sensors: SensorSettings) -> tuple[float
             ratio(e.innov_heading_rad, gm, sensors.mag_noise_rad))
 
 
-def measurements(e: EstimatorState) -> dict[str, AxisMeasurement]:
-    """What each axis law reads of the estimate, as :func:`fcu.vehicle.state_measurements` of the truth."""
-    return {_ROLL: AxisMeasurement(e.roll_rad, (e.roll_rad, e.roll_rate_radps), e.roll_rate_radps),
-            _PITCH: AxisMeasurement(e.pitch_rad, (e.pitch_rad, e.pitch_rate_radps), e.pitch_rate_radps),
-            _YAW: AxisMeasurement(e.yaw_rad, (e.yaw_rad, e.yaw_rate_radps), e.yaw_rate_radps),
-            _Z: AxisMeasurement(e.z_m, (e.z_m, e.vz_mps), e.vz_mps)}
-
-
 def kinematics(e: EstimatorState) -> QuadState:
     """The estimate as a :class:`~plant.state.QuadState` for the outer loop (rotor speeds 0)."""
     return QuadState(x_m=e.x_m, y_m=e.y_m, z_m=e.z_m, vx_mps=e.vx_mps, vy_mps=e.vy_mps, vz_mps=e.vz_mps,
@@ -330,7 +321,7 @@ class Navigation:
         if e is None:
             e = self.state = aligned(truth)
         update(e, raw, self.dt, self.gains)
-        return measurements(e)
+        return state_measurements(e)
 
     def kinematics(self) -> QuadState:
         """The estimate for the outer loop (:func:`kinematics`; built once a tick)."""

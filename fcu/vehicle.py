@@ -60,9 +60,31 @@ class Vehicle(Protocol):
         ...
 
 
-def state_measurements(s: QuadState) -> dict[str, AxisMeasurement]:
-    """What each axis law reads of the quadcopter's state (truth): angle (rad) or z (m,
-    up) as y, ``(y, ẏ)`` as the LQR state and ẏ (rad/s, m/s) as the rate."""
+class AxisStates(Protocol):
+    """The angles, rates, height and climb rate the axis laws read (:class:`~plant.state.QuadState`,
+    or the estimate, :class:`fcu.estimator.EstimatorState`): rad, rad/s, m up, m/s."""
+
+    @property
+    def roll_rad(self) -> float: ...
+    @property
+    def pitch_rad(self) -> float: ...
+    @property
+    def yaw_rad(self) -> float: ...
+    @property
+    def roll_rate_radps(self) -> float: ...
+    @property
+    def pitch_rate_radps(self) -> float: ...
+    @property
+    def yaw_rate_radps(self) -> float: ...
+    @property
+    def z_m(self) -> float: ...
+    @property
+    def vz_mps(self) -> float: ...
+
+
+def state_measurements(s: AxisStates) -> dict[str, AxisMeasurement]:
+    """What each axis law reads of the quadcopter's state (the truth, or the estimate):
+    angle (rad) or z (m, up) as y, ``(y, ẏ)`` as the LQR state and ẏ (rad/s, m/s) as the rate."""
     return {_ROLL: AxisMeasurement(s.roll_rad, (s.roll_rad, s.roll_rate_radps), s.roll_rate_radps),
             _PITCH: AxisMeasurement(s.pitch_rad, (s.pitch_rad, s.pitch_rate_radps), s.pitch_rate_radps),
             _YAW: AxisMeasurement(s.yaw_rad, (s.yaw_rad, s.yaw_rate_radps), s.yaw_rate_radps),
