@@ -107,11 +107,6 @@ class _LogFile:
             self._file.close()
             raise
 
-    @property
-    def size(self) -> int:
-        """Bytes written out (what a listing offers)."""
-        return self.written
-
     def flush(self) -> None:
         """Write the buffer out. Raises OSError."""
         if self.buf:
@@ -283,7 +278,7 @@ class FlightLogger:
         except OSError as exc:
             self._failed(f"flight log {f.path.name} ended short: {exc.strerror or exc}")
             return
-        logger.info("flight log %s: %d bytes", f.path, f.size)
+        logger.info("flight log %s: %d bytes", f.path, f.written)
 
     def _flush(self) -> None:
         f = self._file
@@ -314,6 +309,10 @@ class FlightLogger:
     def close(self) -> None:
         """End the log being written (the end of the run) and close what a listing opened."""
         self._end()
+        self._release_listed()
+
+    def _release_listed(self) -> None:
+        """Close the files the last listing opened and forget it."""
         for data in self._listed.values():
             data.close()
         self._listed = {}
@@ -332,18 +331,15 @@ class FlightLogger:
         if self._serve_ring:
             entries += self._rec.list_logs()
         self._flush()
-        for data in self._listed.values():
-            data.close()
-        self._listed = {}
-        current = self.current_path
+        self._release_listed()
         for k, path in enumerate(self._files(), start=1):
             try:
                 st = path.stat()
             except OSError:
                 continue
-            size = self._file.size if self._file is not None and path == current else st.st_size
-            self._listed[k] = FileLogData(path, size)
-            entries.append(LogEntry(k, size, int(st.st_mtime)))
+            # The open log was just flushed: its size on disk is what it has written.
+            self._listed[k] = FileLogData(path, st.st_size)
+            entries.append(LogEntry(k, st.st_size, int(st.st_mtime)))
         return tuple(entries)
 
     def log_bytes(self, log_id: int) -> FrozenLog | FileLogData | None:
@@ -357,9 +353,7 @@ class FlightLogger:
     def erase_logs(self) -> None:
         """Empty the ring and delete every log file but the one being written."""
         self._rec.erase_logs()
-        for data in self._listed.values():
-            data.close()
-        self._listed = {}
+        self._release_listed()
         current = self.current_path
         for path in self._files():
             if path != current:
