@@ -24,8 +24,11 @@ they are computed from Q and R (:func:`fcu.design.lqr_gain`).
 Shipped sets (``fcu/data/gains_<name>.yaml``): ``paper`` (Tables 2–7 as printed, the
 derivative filter fitted per row, see ``docs/reproduction.md``), ``tuned`` (every law
 tuned on the paper plants by ``fcu-tune``, see ``docs/comparison.md``) and
-``nonlinear`` (tuned on the nonlinear quadcopter by :mod:`tools.nonlinear_gains`);
-:func:`default_gain_set` says which one ``fcu`` flies on each plant.
+``nonlinear`` (tuned on the nonlinear quadcopter by :mod:`tools.nonlinear_gains`), and
+``robust`` per plant (``gains_robust_paper.yaml``, ``gains_robust_nonlinear.yaml``: every law
+tuned by ``fcu-tune --all --robust`` on the nominal plant and a set of perturbed ones
+together, see ``docs/comparison.md``); :func:`default_gain_set` says which one ``fcu`` flies
+on each plant, and ``load_gain_set("robust", plant)`` picks the file of the plant.
 """
 
 from __future__ import annotations
@@ -122,6 +125,11 @@ class AxisGains:
 
     def __hash__(self) -> int:
         return hash((self.law, tuple(self.values.items()), self.prefilter))
+
+    def __reduce__(self) -> tuple[type[AxisGains], tuple[Law, dict[str, GainValue], bool | None]]:
+        """Pickle as the constructor's arguments (the read-only view of the values does not pickle),
+        so gain sets travel to worker processes."""
+        return (AxisGains, (self.law, dict(self.values), self.prefilter))
 
     def __getitem__(self, key: str) -> GainValue:
         """The value of the gain with YAML key ``key``; KeyError if the law has none."""
@@ -252,6 +260,10 @@ class GainSet:
         return {"name": self.name, "plant": str(self.plant), "prefilter": self.prefilter, "laws": laws}
 
 
+#: Shipped set names with one file per plant, ``gains_<name>_<plant>.yaml`` (:func:`load_gain_set`):
+#: ``robust``, tuned by ``fcu-tune --all --robust`` on the nominal plant and perturbed ones together.
+PER_PLANT_SETS: tuple[str, ...] = ("robust",)
+
 #: The emulator's default gain set per plant (see :func:`default_gain_set`).
 DEFAULT_GAIN_SETS: Mapping[PlantKind, str] = {PlantKind.PAPER: "tuned", PlantKind.NONLINEAR: "nonlinear"}
 
@@ -269,14 +281,28 @@ def default_gain_set(plant: PlantKind | str) -> GainSet:
     return load_gain_set(DEFAULT_GAIN_SETS[PlantKind(plant)])
 
 
-def load_gain_set(source: str | Path) -> GainSet:
-    """Load a shipped gain set by name (``paper``) or a gain-set YAML file by path."""
+def load_gain_set(source: str | Path, plant: PlantKind | str | None = None) -> GainSet:
+    """Load a shipped gain set by name (``paper``) or a gain-set YAML file by path.
+
+    Some shipped names have one file per plant (``robust``: ``gains_robust_paper.yaml`` and
+    ``gains_robust_nonlinear.yaml``, see :data:`PER_PLANT_SETS`): ``plant`` picks the
+    file (``robust_paper`` names it directly). ``plant`` is ignored for other names and
+    paths; the caller still checks that the set's own plant is the one it flies.
+    """
     text = str(source)
     if "/" not in text and not text.endswith((".yaml", ".yml")):
-        ref = resources.files("fcu").joinpath("data", f"gains_{text}.yaml")
+        data = resources.files("fcu").joinpath("data")
+        if text in PER_PLANT_SETS:
+            if plant is None or plant not in _PLANTS:
+                names = ", ".join(f"{text}_{k}" for k in _PLANTS)
+                raise ConfigError(f"gain set {text!r} ships one file per plant: give the plant "
+                                  f"(one of {list(_PLANTS)}) or name {names}")
+            text = f"{text}_{plant}"
+        ref = data.joinpath(f"gains_{text}.yaml")
         if not ref.is_file():
-            shipped = sorted(p.name[6:-5] for p in resources.files("fcu").joinpath("data").iterdir()
-                             if p.name.startswith("gains_"))
+            per_plant = {f"{name}_{kind}": name for name in PER_PLANT_SETS for kind in _PLANTS}
+            shipped = sorted({per_plant.get(p.name[6:-5], p.name[6:-5]) for p in data.iterdir()
+                              if p.name.startswith("gains_")} | set(PER_PLANT_SETS))
             raise ConfigError(f"no shipped gain set {text!r}; shipped: {shipped}, or give a YAML path")
         return GainSet.from_mapping(parse_yaml(ref.read_text(encoding="utf-8"), f"gains_{text}.yaml"),
                                     f"gains_{text}.yaml")

@@ -100,7 +100,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--law", help="pid|pd|lqr|plqr|pdlqr|pd2lqr (default pd2lqr, or FCU_LAW of --params)")
     p.add_argument("--gains", help="gain set name or YAML (default: 'tuned' for the paper plant, the six "
                                    "laws tuned by fcu-tune; 'nonlinear' for the nonlinear plant; "
-                                   "--gains paper flies the printed laws exactly)")
+                                   "--gains paper flies the printed laws exactly; 'robust': the set tuned "
+                                   "robustly for the --plant)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate (default 1000)")
     p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max",
                    help="simulated seconds per wall second, or max (lockstep); default 1")
@@ -200,7 +201,7 @@ def build(args: argparse.Namespace) -> tuple[Emulator, ParamValues | None]:
     if args.gains is None:
         gains = default_gain_set(args.plant)
     else:
-        gains = load_gain_set(args.gains)
+        gains = load_gain_set(args.gains, args.plant)
     if gains.plant != args.plant:
         raise EmulatorError(f"gain set '{gains.name}' is for the {gains.plant} plant, "
                             f"not --plant {args.plant}")

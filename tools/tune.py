@@ -104,6 +104,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -134,6 +135,10 @@ if TYPE_CHECKING:  # SciPy (the optimiser, the LQR design, the flights): importe
 
     from fcu.gains import AxisGains, GainSet
     from fcu.simulate import StepRun
+    from plant.airframe import Airframe
+    from plant.linear import AxisPlant
+    from tools.dispatch import DispatchSettings
+    from tools.robustness import Case
 
 __all__ = [
     "Evaluation",
@@ -171,6 +176,9 @@ SPREAD = 0.5
 CLIP = 1e3
 DEFAULT_EFFORT_WEIGHT = 0.01
 DEFAULT_MARGIN = 1e-4
+#: ``--robust``: perturbed plants tuned against by default, and the seed of their draw.
+DEFAULT_MODELS = 8
+DEFAULT_MODEL_SEED = 0
 
 #: Prefix of a variable tuned as its log10 (an LQR weight): ``log10_q0`` … for Q.
 LOG_PREFIX = "log10_"
@@ -294,6 +302,12 @@ class Problem:
         ISE of the reference design, s (:func:`reference_terms`); divides the ISE.
     effort_ref : float
         Effort of the reference design, u²·s; divides the effort.
+    models : tuple of callable
+        Robust tuning: ``fly(entry) -> StepRun`` on each perturbed plant, flown with ``fly``
+        (the nominal one); every one must meet the envelope and J is the mean over all
+        (module docstring, "Robust tuning"). Empty: the nominal plant alone.
+    model_names : tuple of str
+        A label per entry of ``models`` (reports, violations).
     """
 
     law: Law
@@ -310,6 +324,12 @@ class Problem:
     effort_weight: float = DEFAULT_EFFORT_WEIGHT
     ise_ref: float = 1.0
     effort_ref: float = 1.0
+    models: tuple[Callable[[AxisGains], StepRun], ...] = ()
+    model_names: tuple[str, ...] = ()
+
+    def flights(self) -> list[tuple[str, Callable[[AxisGains], StepRun]]]:
+        """``(label, fly)`` of every plant a candidate flies: the nominal one first, then ``models``."""
+        return [("nominal", self.fly), *zip(self.model_names, self.models, strict=True)]
 
 
 @dataclass(frozen=True)
@@ -466,7 +486,12 @@ def raw_terms(run: StepRun) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """A graded trial: its gains, response, objective, metrics and spec checks."""
+    """A graded trial: its gains, response, objective, metrics and spec checks.
+
+    ``run``, ``metrics`` and ``checks`` are the nominal plant's; with perturbed models
+    (:attr:`Problem.models`) ``models_passed`` says which of them meet the envelope,
+    ``violation`` is the worst over all plants and ``feasible`` needs every one.
+    """
 
     x: FloatArray
     entry: AxisGains
@@ -476,6 +501,7 @@ class Evaluation:
     checks: list[SpecCheck] = field(default_factory=list)
     violation: Violation | None = None
     feasible: bool = False
+    models_passed: tuple[bool, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -526,17 +552,21 @@ class _Oracle:
         return self._values[key]
 
     def _simulate(self, z: FloatArray) -> tuple[float, FloatArray]:
-        self.evaluations += 1
         x = np.clip(z * self.scale, self.p.lower, self.p.upper)
+        entry = _to_entry(self.p.start, self.p.names, x)
+        js, gs = [], []
         try:
-            run = self.p.fly(_to_entry(self.p.start, self.p.names, x))
-            # A run that diverged to non-finite values or never left 0 has no margins.
-            g = constraints(run.t_s, run.y / run.reference, self.p.spec, margin=self.p.margin,
-                            stride=self.p.stride)
+            for _, fly in self.p.flights():
+                self.evaluations += 1
+                run = fly(entry)
+                # A run that diverged to non-finite values or never left 0 has no margins.
+                gs.append(constraints(run.t_s, run.y / run.reference, self.p.spec, margin=self.p.margin,
+                                      stride=self.p.stride))
+                js.append(objective(run, self.p.ise_ref, self.p.effort_ref, self.p.effort_weight))
         except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError):
-            return 1e6, np.full(self._n_constraints(), -CLIP)
-        j = objective(run, self.p.ise_ref, self.p.effort_ref, self.p.effort_weight)
-        return (j if math.isfinite(j) else 1e6), g
+            return 1e6, np.full(self._n_constraints() * (1 + len(self.p.models)), -CLIP)
+        j = float(np.mean(js))  # robust tuning: the mean over the plants (module docstring)
+        return (j if math.isfinite(j) else 1e6), np.concatenate(gs)
 
     def _n_constraints(self) -> int:
         n = round(self.p.spec.horizon_s / self.p.dt_s) + 1
@@ -567,18 +597,26 @@ class _Oracle:
 
 
 def _grade(problem: Problem, x: FloatArray, j: float) -> Evaluation:
-    """Fly ``x`` and grade it exactly on every sample (no margin)."""
+    """Fly ``x`` on every plant of ``problem`` and grade it exactly on every sample (no margin)."""
     entry = _to_entry(problem.start, problem.names, x)
-    try:
-        run = problem.fly(entry)
-        metrics = step_metrics(run.t_s, run.y, reference=run.reference)
-        checks = check_spec(run.t_s, run.y, metrics, problem.spec)
-    except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-        return Evaluation(x, entry, None, math.inf, None, [],
-                          Violation(f"simulation failed: {exc}", math.nan, math.inf), False)
-    violation = worst_violation(run.t_s, run.y / run.reference, problem.spec)
-    ok = passed(checks)
-    return Evaluation(x, entry, run, j, metrics, checks, violation, ok)
+    graded = []
+    for name, fly in problem.flights():
+        try:
+            run = fly(entry)
+            metrics = step_metrics(run.t_s, run.y, reference=run.reference)
+            checks = check_spec(run.t_s, run.y, metrics, problem.spec)
+        except (EmulatorError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            failed = f"simulation failed{'' if name == 'nominal' else f' ({name})'}: {exc}"
+            return Evaluation(x, entry, None, math.inf, None, [], Violation(failed, math.nan, math.inf))
+        y = run.y / run.reference
+        graded.append((name, run, metrics, checks, float(np.min(constraints(run.t_s, y, problem.spec)))))
+    _, run, metrics, checks, _ = graded[0]
+    name, worst_run, *_ = min(graded, key=lambda g: g[4])
+    violation = worst_violation(worst_run.t_s, worst_run.y / worst_run.reference, problem.spec)
+    if violation is not None and name != "nominal":
+        violation = replace(violation, constraint=f"{name}: {violation.constraint}")
+    models = tuple(passed(g[3]) for g in graded[1:])
+    return Evaluation(x, entry, run, j, metrics, checks, violation, passed(checks) and all(models), models)
 
 
 def _starts(problem: Problem, k: int, rng: np.random.Generator) -> list[FloatArray]:
@@ -632,8 +670,153 @@ def _phase_one(oracle: _Oracle, z0: FloatArray, bounds: scipy.optimize.Bounds,
     return best_z[0]
 
 
+@dataclass(frozen=True)
+class StartTask:
+    """One start of :func:`tune`'s multi-start: a self-contained task (picklable, for a worker).
+
+    Attributes
+    ----------
+    problem : Problem
+        What to tune.
+    index, starts : int
+        This start's number (1-based) and the number of starts K of the entry.
+    x_start : ndarray
+        The start's (unscaled) variables, drawn by :func:`start_tasks`.
+    scale : ndarray
+        The variable scale s (module docstring), the same for every start of an entry.
+    maxiter : int
+        SLSQP iterations.
+    """
+
+    problem: Problem
+    index: int
+    starts: int
+    x_start: FloatArray
+    scale: FloatArray
+    maxiter: int
+
+
+@dataclass(frozen=True)
+class StartOutcome:
+    """What one :class:`StartTask` gives back: its graded final point and its cost.
+
+    ``evaluations`` counts the closed-loop simulations, ``wall_s`` the task's wall time (s)
+    and ``summary`` is its one-line report.
+    """
+
+    final: Evaluation
+    evaluations: int
+    wall_s: float
+    summary: str
+
+
+def start_tasks(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30) -> list[StartTask]:
+    """The K starts of ``problem`` as tasks: start 1 the starting entry, then K − 1 seeded draws.
+
+    All draws come from one :class:`numpy.random.Generator` seeded by ``seed`` here, before
+    any task runs, so a start is the same whichever worker runs it and in whatever order.
+    """
+    if starts < 1 or maxiter < 1:
+        raise ConfigError(f"need starts >= 1 and maxiter >= 1, got {starts}, {maxiter}")
+    xs = _starts(problem, starts, np.random.default_rng(seed))
+    scale = np.maximum(np.abs(xs[0]), SCALE_FLOOR)
+    scale[np.array([n.startswith(LOG_PREFIX) for n in problem.names], dtype=bool)] = 1.0
+    return [StartTask(problem, i + 1, starts, x, scale, maxiter) for i, x in enumerate(xs)]
+
+
+def run_start(task: StartTask, report: Callable[[str], None] | None = None) -> StartOutcome:
+    """Run one start (the feasibility phase if needed, then SLSQP on J) and grade its end point.
+
+    A module-level function of its task alone (:func:`tools.dispatch.run_tasks` sends it to
+    workers); ``report`` receives the per-batch progress lines when run in this process.
+    """
+    import scipy.optimize  # SciPy: not loaded by --help (see the module's imports)
+
+    t0 = time.perf_counter()
+    problem, i, maxiter = task.problem, task.index, task.maxiter
+    say = report or (lambda line: None)
+    bounds = scipy.optimize.Bounds(problem.lower / task.scale, problem.upper / task.scale)
+    oracle = _Oracle(problem, task.scale, say, i)
+    gains = ", ".join(f"{n}={v:.5g}" for n, v in zip(problem.names, task.x_start, strict=True))
+    say(f"start {i}/{task.starts}: {problem.law.label} {problem.axis} from [{gains}]")
+    z_start = task.x_start / task.scale
+    if float(oracle.values(z_start)[1].min()) < 0.0:
+        z_start = _phase_one(oracle, z_start, bounds, maxiter)
+    constraint = {"type": "ineq", "fun": lambda z: oracle.values(z)[1],
+                  "jac": lambda z: oracle.jacobians(z)[1]}
+    res = scipy.optimize.minimize(
+        lambda z: oracle.values(z)[0], z_start, jac=lambda z: oracle.jacobians(z)[0], method="SLSQP",
+        bounds=bounds, constraints=[constraint], options={"maxiter": maxiter, "ftol": 1e-6})
+    x = np.clip(np.asarray(res.x, dtype=np.float64) * task.scale, problem.lower, problem.upper)
+    j = oracle.values(np.asarray(res.x, dtype=np.float64))[0]
+    graded = _grade(problem, x, j)
+    verdict = "feasible" if graded.feasible else (
+        "infeasible: " + (graded.violation.describe() if graded.violation else "a check fails"))
+    if graded.models_passed:
+        verdict += f", {sum(graded.models_passed)} of {len(graded.models_passed)} perturbed models pass"
+    summary = (f"start {i}/{task.starts} done: {problem.law.label} {problem.axis} J={j:.6g}, {verdict} "
+               f"({res.message}; {oracle.evaluations} evals)")
+    say(summary)
+    return StartOutcome(graded, oracle.evaluations + len(problem.flights()), time.perf_counter() - t0,
+                        summary)
+
+
+def best_result(outcomes: Sequence[StartOutcome]) -> TuneResult:
+    """The :class:`TuneResult` of an entry's starts: the lowest J among the feasible ones, else the
+    least infeasible; evaluations and wall time summed over the starts."""
+    finals = [o.final for o in outcomes]
+    feasible = [e for e in finals if e.feasible]
+    if feasible:
+        best = min(feasible, key=lambda e: e.j)
+    else:
+        best = min(finals, key=lambda e: e.violation.amount if e.violation else math.inf)
+    return TuneResult(best, bool(feasible), finals, 1 + sum(o.evaluations for o in outcomes),
+                      sum(o.wall_s for o in outcomes))
+
+
+def tune_all(problems: Sequence[Problem], *, starts: int = 1, seed: int = 0, maxiter: int = 30,
+             dispatch: DispatchSettings | None = None, report: Callable[[str], None] | None = None
+             ) -> list[TuneResult]:
+    """Tune every problem (K starts each) with every start a task; results in the order of ``problems``.
+
+    Parameters
+    ----------
+    problems : sequence of Problem
+        The entries to tune.
+    starts, seed, maxiter : int
+        As in :func:`tune`; every entry draws its starts from ``seed``.
+    dispatch : DispatchSettings, optional
+        Where the starts run (:func:`tools.dispatch.run_tasks`: local worker processes, a
+        cluster); None, ``workers=0`` or a single start: one after another in this process,
+        with ``report`` receiving each start's batch lines. Results are the same either way.
+    report : callable, optional
+        Progress lines: per start and batch in this process; with workers, one line as each
+        start completes (how many of all, elapsed, ETA) and that start's summary.
+    """
+    tasks = [t for p in problems for t in start_tasks(p, starts=starts, seed=seed, maxiter=maxiter)]
+    outcomes: list[StartOutcome]
+    if dispatch is None or dispatch.serial or len(tasks) == 1:
+        say = report or (lambda line: logger.info("%s", line))
+        outcomes = [run_start(t, say) for t in tasks]
+    else:
+        from tools import dispatch as dispatcher
+
+        started = time.monotonic()
+        what = f"{len(problems)} entr{'y' if len(problems) == 1 else 'ies'} × {starts} start(s)"
+
+        def progress(done: int, total: int) -> None:
+            if report is not None:
+                report(cli.progress_line("start", done, total, what, "done", time.monotonic() - started))
+
+        outcomes = dispatcher.run_tasks(run_start, tasks, dispatch, progress=progress)
+        if report is not None:
+            for o in outcomes:
+                report(o.summary)
+    return [best_result(outcomes[k * starts:(k + 1) * starts]) for k in range(len(problems))]
+
+
 def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
-         report: Callable[[str], None] | None = None) -> TuneResult:
+         report: Callable[[str], None] | None = None, dispatch: DispatchSettings | None = None) -> TuneResult:
     """Run the multi-start SLSQP of the module docstring on ``problem``.
 
     Parameters
@@ -648,55 +831,16 @@ def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
         SLSQP iterations per start.
     report : callable, optional
         Receives one progress line per start and per finite-difference batch.
+    dispatch : DispatchSettings, optional
+        Run the starts as tasks (:func:`tune_all`); default one after another here.
 
     Returns
     -------
     TuneResult
         The best feasible start (or the least infeasible one, with ``feasible=False``).
     """
-    if starts < 1 or maxiter < 1:
-        raise ConfigError(f"need starts >= 1 and maxiter >= 1, got {starts}, {maxiter}")
-    import scipy.optimize  # SciPy: not loaded by --help (see the module's imports)
-
-    say = report or (lambda line: logger.info("%s", line))
-    t0 = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    xs = _starts(problem, starts, rng)
-    scale = np.maximum(np.abs(xs[0]), SCALE_FLOOR)
-    is_q = np.array([n.startswith(LOG_PREFIX) for n in problem.names], dtype=bool)
-    scale[is_q] = 1.0
-    bounds = scipy.optimize.Bounds(problem.lower / scale, problem.upper / scale)
-    evaluations = 1
-    finals: list[Evaluation] = []
-    for i, x_start in enumerate(xs):
-        oracle = _Oracle(problem, scale, say, i + 1)
-        gains = ", ".join(f"{n}={v:.5g}" for n, v in zip(problem.names, x_start, strict=True))
-        say(f"start {i + 1}/{starts}: {problem.law.label} {problem.axis} from [{gains}]")
-        z_start = x_start / scale
-        if float(oracle.values(z_start)[1].min()) < 0.0:
-            z_start = _phase_one(oracle, z_start, bounds, maxiter)
-        constraint = {"type": "ineq", "fun": lambda z, o=oracle: o.values(z)[1],
-                      "jac": lambda z, o=oracle: o.jacobians(z)[1]}
-        res = scipy.optimize.minimize(
-            lambda z, o=oracle: o.values(z)[0], z_start,
-            jac=lambda z, o=oracle: o.jacobians(z)[0], method="SLSQP", bounds=bounds,
-            constraints=[constraint], options={"maxiter": maxiter, "ftol": 1e-6})
-        x = np.clip(np.asarray(res.x, dtype=np.float64) * scale, problem.lower, problem.upper)
-        j = oracle.values(np.asarray(res.x, dtype=np.float64))[0]
-        evaluations += oracle.evaluations
-        graded = _grade(problem, x, j)
-        evaluations += 1
-        finals.append(graded)
-        verdict = "feasible" if graded.feasible else (
-            "infeasible: " + (graded.violation.describe() if graded.violation else "a check fails"))
-        say(f"start {i + 1}/{starts} done: J={j:.6g}, {verdict} ({res.message}; "
-            f"{oracle.evaluations} evals)")
-    feasible = [e for e in finals if e.feasible]
-    if feasible:
-        best = min(feasible, key=lambda e: e.j)
-    else:
-        best = min(finals, key=lambda e: e.violation.amount if e.violation else math.inf)
-    return TuneResult(best, bool(feasible), finals, evaluations, time.perf_counter() - t0)
+    return tune_all([problem], starts=starts, seed=seed, maxiter=maxiter, dispatch=dispatch,
+                    report=report)[0]
 
 
 # --- command line ------------------------------------------------------------------------
@@ -734,15 +878,55 @@ def _parser() -> argparse.ArgumentParser:
                    help="envelope constraints on every N-th sample (default 1: every sample)")
     p.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
                    help=f"constraint tightening, fraction of the step (default {DEFAULT_MARGIN:g})")
+    p.add_argument("--robust", action="store_true",
+                   help="tune on the nominal plant and --models perturbed ones together: every one must "
+                        "meet the envelope, J is their mean (--all: the set is named 'robust')")
+    p.add_argument("--models", type=int, default=DEFAULT_MODELS, metavar="N",
+                   help=f"--robust: perturbed plants drawn from the campaign's distributions "
+                        f"(default {DEFAULT_MODELS})")
+    p.add_argument("--model-seed", type=int, default=DEFAULT_MODEL_SEED, metavar="S",
+                   help=f"--robust: seed of the perturbed plants' draw (default {DEFAULT_MODEL_SEED}; "
+                        f"grade on a campaign of another seed)")
+    from tools import dispatch  # light: Dask itself is imported only where tasks run
+
+    dispatch.add_dispatch_options(p)
     return p
+
+
+def robust_cases(n: int, seed: int) -> list[Case]:
+    """The ``n`` perturbed plants of ``--robust``: :func:`tools.campaign.draw_cases` of the
+    campaign's default distributions (those ``fcu-mc`` flies) with ``seed``."""
+    from tools import campaign
+
+    return list(campaign.draw_cases(campaign.DEFAULT_DISTRIBUTIONS, n, seed))
+
+
+def fly_case(gains: GainSet, law: Law, axis: str, case: Case, entry: AxisGains, *, dt: float,
+             horizon_s: float, airframe: Airframe, plants: Mapping[str, AxisPlant] | None = None) -> StepRun:
+    """The flight of a candidate ``entry`` of ``law`` on ``axis`` within ``gains`` on the plant
+    perturbed by ``case``: :func:`tools.robustness.fly` of the set with the entry in it.
+
+    ``dt`` and ``horizon_s`` in s; ``airframe`` is the nominal one (every law is designed on
+    the nominal plant); ``plants`` the nominal paper plants.
+    """
+    from tools import robustness
+
+    candidate = replace(gains, entries=dict(gains.entries) | {(law, axis): entry})
+    return robustness.fly(candidate, law, axis, case, dt=dt, airframe=airframe, horizon_s=horizon_s,
+                          plants=plants)
 
 
 def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: StepSpec,
                   bounds: tuple[float, float], rate_hz: float = 1000.0, tune_q: bool = False,
                   stride: int = 1, margin: float = DEFAULT_MARGIN,
-                  effort_weight: float = DEFAULT_EFFORT_WEIGHT) -> Problem:
-    """Assemble the :class:`Problem` for one law × axis of ``plant`` from a starting gain set."""
+                  effort_weight: float = DEFAULT_EFFORT_WEIGHT, cases: Sequence[Case] = ()) -> Problem:
+    """Assemble the :class:`Problem` for one law × axis of ``plant`` from a starting gain set.
+
+    ``cases``: the perturbed plants of robust tuning (:attr:`Problem.models`, flown by
+    :func:`fly_case`), besides the nominal one.
+    """
     from fcu.gains import load_gain_set  # SciPy: not loaded by --help (see the module's imports)
+    from plant.linear import paper_plants
     from tools import flights
 
     if axis not in AXES:
@@ -775,8 +959,12 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
     fly_reference = flights.trial(plant, Law.PD, axis, design, dt=dt, horizon_s=horizon_s,
                                   airframe=airframe)
     ise_ref, effort_ref = reference_terms(fly_reference, reference)
+    nominal = airframe or load_airframe()
+    plants = paper_plants() if airframe is None else None
+    models = tuple(partial(fly_case, gains, law, axis, case, dt=dt, horizon_s=horizon_s, airframe=nominal,
+                           plants=plants) for case in cases)
     return Problem(law, axis, start, names, lo, hi, fly, spec, dt, stride, margin, effort_weight,
-                   ise_ref, effort_ref)
+                   ise_ref, effort_ref, models, tuple(case.name for case in cases))
 
 
 def format_report(result: TuneResult, problem: Problem) -> str:
@@ -793,6 +981,11 @@ def format_report(result: TuneResult, problem: Problem) -> str:
             lines.append(f"{key:20s} {value:.6g}")
     for c in best.checks:
         lines.append(f"{'PASS' if c.passed else 'FAIL'}  {c.name:18s} {c.detail}")
+    if best.models_passed:
+        failing = [n for n, ok in zip(problem.model_names, best.models_passed, strict=True) if not ok]
+        lines.append(f"perturbed plants: {'FAIL' if failing else 'PASS'}  "
+                     f"{len(best.models_passed) - len(failing)} of {len(best.models_passed)} meet the spec"
+                     + (f"; failing: {', '.join(failing)}" if failing else ""))
     if not result.feasible:
         worst = best.violation.describe() if best.violation else "a check fails"
         lines.append(f"infeasible: worst violation: {worst}")
@@ -828,33 +1021,43 @@ def _main(argv: Sequence[str] | None) -> int:
         out.flush()
 
     args = _parser().parse_args(argv)
+    from tools import dispatch
+
+    settings = dispatch.settings_from_args(args)
     if args.out is not None:  # before minutes of tuning: a typo must not cost the run
         cli.check_output(args.out, "--out")
     if not (math.isfinite(args.rate) and 10.0 <= args.rate <= 1e6):
         raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
     if args.starts < 1 or args.maxiter < 1:
         raise ConfigError("--starts and --maxiter must be >= 1")
+    if args.models < 1:
+        raise ConfigError(f"--models must be >= 1, got {args.models}")
     if args.all == (args.axis is not None or args.law is not None) or (
             not args.all and (args.axis is None or args.law is None)):
         raise cli.UsageError("give either --all or both --axis and --law")
     from fcu.gains import load_gain_set  # SciPy: after the arguments are checked
 
-    gains = load_gain_set(args.source or args.plant)
+    gains = load_gain_set(args.source or args.plant, args.plant)
     if args.prefilter is not None:
         gains = replace(gains, prefilter=args.prefilter)
     spec = load_spec(args.spec)
     bounds = gain_bounds(args.spec)
+    cases = robust_cases(args.models, args.model_seed) if args.robust else []
     combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
         (Law.parse(args.law), args.axis)]
     problems = [build_problem(plant=args.plant, axis=axis, law=law, gains=gains, spec=spec,
                               bounds=bounds, rate_hz=args.rate, tune_q=args.tune_q,
                               stride=args.stride, margin=args.margin,
-                              effort_weight=args.effort_weight) for law, axis in combos]
+                              effort_weight=args.effort_weight, cases=cases) for law, axis in combos]
     report = cli.progress_reporter(args)
+    if report is not None:
+        where = "serially" if len(problems) * args.starts == 1 else settings.describe()
+        report(f"{len(problems)} entr{'y' if len(problems) == 1 else 'ies'} × {args.starts} start(s) "
+               + (f"on the nominal plant and {len(cases)} perturbed ones " if cases else "") + where)
     results: list[TuneResult] = []
     started = time.monotonic()
-    for k, problem in enumerate(problems, 1):
-        result = tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter, report=report)
+
+    def done(k: int, problem: Problem, result: TuneResult) -> None:
         out.write(format_report(result, problem))
         out.flush()
         results.append(result)
@@ -862,6 +1065,16 @@ def _main(argv: Sequence[str] | None) -> int:
             outcome = "feasible" if result.feasible else "INFEASIBLE"
             what = f"{problem.law.label} {problem.axis}"
             report(cli.progress_line("entry", k, len(problems), what, outcome, time.monotonic() - started))
+
+    if settings.serial:  # each entry's report as soon as it is tuned
+        for k, problem in enumerate(problems, 1):
+            done(k, problem, tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter,
+                                  report=report))
+    else:
+        tuned_all = tune_all(problems, starts=args.starts, seed=args.seed, maxiter=args.maxiter,
+                             dispatch=settings, report=report)
+        for k, (problem, result) in enumerate(zip(problems, tuned_all, strict=True), 1):
+            done(k, problem, result)
     failed = [p for p, r in zip(problems, results, strict=True) if not r.feasible]
     if args.all:
         say(f"summary: {len(problems) - len(failed)} of {len(problems)} feasible"
@@ -876,7 +1089,9 @@ def _main(argv: Sequence[str] | None) -> int:
                 f"(seed {args.seed}, {args.starts} start(s), maxiter {args.maxiter}, spec {args.spec}, "
                 f"{args.rate:g} Hz{', --tune-q' if args.tune_q else ''}, "
                 f"prefilter {'on' if gains.prefilter else 'off'}, "
-                f"effort weight {args.effort_weight:g}, margin {args.margin:g})\n"
+                f"effort weight {args.effort_weight:g}, margin {args.margin:g}"
+                + (f", robust: the nominal plant and {len(cases)} perturbed ones drawn by "
+                   f"tools.campaign.draw_cases with seed {args.model_seed}" if cases else "") + ")\n"
                 f"# Regenerate: fcu-tune {' '.join(sys.argv[1:] if argv is None else argv)}")
         if args.all and args.plant == "paper":
             note += ("\n# Step metrics, the comparison of the six laws and their robustness: "
@@ -887,7 +1102,7 @@ def _main(argv: Sequence[str] | None) -> int:
             entries[problem.law, problem.axis] = result.best.entry
             tuned = replace(tuned, entries=entries)
         if args.all:
-            tuned = replace(tuned, name="tuned")
+            tuned = replace(tuned, name="robust" if args.robust else "tuned")
         last = problems[-1]
         write_gain_set(tuned, last.law, last.axis, results[-1].best.entry, args.out, note)
         say(f"wrote {args.out}")

@@ -68,11 +68,13 @@ def test_bad_gain_sets_are_refused(mutate: Any, match: str | None) -> None:
 
 
 def test_unknown_shipped_set_and_missing_file(tmp_path: Path) -> None:
-    shipped = r"no shipped gain set 'tunde'; shipped: \['nonlinear', 'paper', 'tuned'\]"
+    shipped = r"no shipped gain set 'tunde'; shipped: \['nonlinear', 'paper', 'robust', 'tuned'\]"
     with pytest.raises(ConfigError, match=shipped):
         load_gain_set("tunde")
     with pytest.raises(ConfigError, match="cannot read"):
         load_gain_set(str(tmp_path / "nope.yaml"))
+    with pytest.raises(ConfigError, match="'robust' ships one file per plant: give the plant"):
+        load_gain_set("robust")
     bad = tmp_path / "bad.yaml"
     bad.write_text("laws: [1, 2")
     with pytest.raises(ConfigError, match="not valid YAML"):
