@@ -8,10 +8,12 @@ emulator flies:
 * :func:`simulate_step`: one law on one paper plant (eq 44–47, exact ZOH), optionally
   perturbed (input gain, motor lag);
 * :func:`simulate_nonlinear_step`: four laws on the nonlinear quadcopter (eq 36,
-  rotors and mixer), one axis stepped from hover.
+  rotors and mixer), one axis stepped from hover;
+* :func:`simulate_nonlinear_hold`: the four laws holding the hover while faults, wind or
+  a gust disturb it (disturbance rejection, :mod:`tools.rejection`).
 
-Both start the laws bumplessly on the held setpoint (the value before the step) with
-the vehicle at rest or in hover, and step the setpoint at t = 0.
+Each starts the laws bumplessly on the held setpoint (the value before the step) with
+the vehicle at rest or in hover; a step is applied to the setpoint at t = 0.
 """
 
 from __future__ import annotations
@@ -26,13 +28,14 @@ from fcu.control import U_INDEX, ControlCore
 from fcu.estimator import Navigation, NavigationSettings
 from fcu.faults import FaultInjector, ScheduledFault
 from fcu.laws import ControlLaw
-from fcu.rig import fly
+from fcu.rig import Flight, fly
 from fcu.vehicle import NonlinearVehicle, PaperVehicle
 from plant.airframe import Airframe
 from plant.axes import AXES, Axis
 from plant.errors import ConfigError
 from plant.linear import AxisPlant
 from plant.quadcopter import hover_state
+from plant.wind import WindSettings
 
 
 @dataclass(frozen=True)
@@ -142,18 +145,62 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
         as ``SIM_ESTIMATOR`` 1; aligned at the start, seeded by ``seed``); default the exact state.
     """
     stepped_axis = _axis(axis)
-    n = _ticks(dt, horizon_s)
-    vehicle_af = airframe if flown is None else flown
-    vehicle = NonlinearVehicle(vehicle_af, dt, hover_state(vehicle_af, z_m=altitude_m))
     base = (0.0, 0.0, 0.0, float(altitude_m))
     i = AXES.index(stepped_axis)
     stepped = list(base)
     stepped[i] += reference
-    injector = FaultInjector(seed, faults, omega_max_radps=vehicle_af.omega_max_radps) if faults else None
-    nav = None if navigation is None else Navigation(navigation, dt, seed)
-    flight = fly(ControlCore(laws, airframe), vehicle, start=base, changes=[(0, stepped)], dt=dt, n_ticks=n,
-                 record=(stepped_axis,), faults=injector, navigation=nav)
+    flight = _fly_from_hover(laws, airframe, base, [(0, stepped)], (stepped_axis,), dt=dt,
+                             n_ticks=_ticks(dt, horizon_s), flown=flown, faults=faults, seed=seed,
+                             navigation=navigation, wind=None)
     wrench = flight.u_achieved
     if wrench is None:  # unreachable: a core with an airframe mixes every tick
         raise ConfigError("the nonlinear step needs a core with a mixer")
     return StepRun(flight.t_s, flight.y[:, 0] - base[i], wrench[:, U_INDEX[stepped_axis]], float(reference))
+
+
+@dataclass(frozen=True)
+class HoldRun:
+    """A hover held by the four laws, sampled at the loop period.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (n,)
+        Sample times, s, from the start of the hold (``0, dt, …``).
+    deviation : ndarray, shape (n, 4)
+        Each axis's true output minus its setpoint at the tick, read before that tick's
+        control, :data:`plant.axes.AXES` order: roll, pitch, yaw in rad, z in m (up).
+    """
+
+    t_s: np.ndarray
+    deviation: np.ndarray
+
+
+def simulate_nonlinear_hold(laws: Mapping[str, ControlLaw], airframe: Airframe, *, dt: float,
+                            horizon_s: float, altitude_m: float = 10.0, flown: Airframe | None = None,
+                            faults: Sequence[ScheduledFault] = (), wind: WindSettings | None = None,
+                            seed: int = 0, navigation: NavigationSettings | None = None) -> HoldRun:
+    """Hold the hover at ``altitude_m`` (level, heading 0) with four laws while faults and wind act.
+
+    The flight of :func:`simulate_nonlinear_step` without a step: the setpoint stays the
+    hover's for ``horizon_s`` s of period ``dt``; ``faults`` (times from the start of the
+    hold) and ``wind`` (:class:`plant.wind.WindSettings`: its gust's start is a time from
+    the start too; turbulence seeded by ``seed``) disturb it. ``laws``, ``airframe``,
+    ``flown``, ``seed`` and ``navigation`` as in :func:`simulate_nonlinear_step`.
+    """
+    base = (0.0, 0.0, 0.0, float(altitude_m))
+    flight = _fly_from_hover(laws, airframe, base, [], AXES, dt=dt, n_ticks=_ticks(dt, horizon_s),
+                             flown=flown, faults=faults, seed=seed, navigation=navigation, wind=wind)
+    return HoldRun(flight.t_s, flight.y - np.asarray(base))
+
+
+def _fly_from_hover(laws: Mapping[str, ControlLaw], airframe: Airframe, base: Sequence[float],
+                    changes: Sequence[tuple[int, Sequence[float]]], record: Sequence[str], *, dt: float,
+                    n_ticks: int, flown: Airframe | None, faults: Sequence[ScheduledFault], seed: int,
+                    navigation: NavigationSettings | None, wind: WindSettings | None) -> Flight:
+    """The rig's flight of ``laws`` on the nonlinear quadcopter from hover at the height of ``base``."""
+    vehicle_af = airframe if flown is None else flown
+    vehicle = NonlinearVehicle(vehicle_af, dt, hover_state(vehicle_af, z_m=base[3]), wind=wind, seed=seed)
+    injector = FaultInjector(seed, faults, omega_max_radps=vehicle_af.omega_max_radps) if faults else None
+    nav = None if navigation is None else Navigation(navigation, dt, seed)
+    return fly(ControlCore(laws, airframe), vehicle, start=base, changes=changes, dt=dt, n_ticks=n_ticks,
+               record=record, faults=injector, navigation=nav)

@@ -14,6 +14,8 @@ is which laws are designed on which models, and which vehicle they fly.
   their own; the vehicle flown may be another airframe than the one the laws, thrust
   feed-forward and mixer were designed for (:mod:`tools.robustness`).
   :func:`fly_set` flies a gain set the firmware's way: one law on all four axes.
+* :func:`fly_hold`: a gain set's law on all four axes holding the hover at
+  :data:`ALTITUDE_M` while faults, wind or a gust disturb it (:mod:`tools.rejection`).
 * :func:`trial`: the tuner's flight of a candidate entry, as the firmware would fly it
   within a gain set.
 * :func:`start_gains`, :func:`start_set`, :func:`hold_gains`: the pole-placement gains
@@ -34,11 +36,12 @@ from fcu.faults import ScheduledFault
 from fcu.gains import AxisGains, GainSet, build_law
 from fcu.laws import ControlLaw, GainKind, GainValue, Law
 from fcu.profile import hover_axis_models
-from fcu.simulate import StepRun, simulate_nonlinear_step, simulate_step
+from fcu.simulate import HoldRun, StepRun, simulate_nonlinear_hold, simulate_nonlinear_step, simulate_step
 from plant.airframe import Airframe, load_airframe
 from plant.axes import AXES, Axis, PlantKind
 from plant.errors import ConfigError
 from plant.linear import AxisPlant, paper_plants
+from plant.wind import WindSettings
 
 __all__ = [
     "ALTITUDE_M",
@@ -47,6 +50,7 @@ __all__ = [
     "OMEGA_RADPS",
     "OUTER_START_FRACTION",
     "STEP_AMPLITUDE",
+    "fly_hold",
     "fly_nonlinear",
     "fly_paper",
     "fly_set",
@@ -182,6 +186,28 @@ def fly_set(gains: GainSet, law: Law, axis: str, airframe: Airframe, *, dt: floa
     return fly_nonlinear(law, axis, gains.gains(law, axis), airframe, dt=dt, horizon_s=horizon_s,
                          others=others, others_law=law, amplitude=amplitude, flown=flown,
                          navigation=navigation, seed=seed)
+
+
+def fly_hold(gains: GainSet, law: Law, airframe: Airframe, *, dt: float, horizon_s: float,
+             faults: Sequence[ScheduledFault] = (), wind: WindSettings | None = None, seed: int = 0,
+             flown: Airframe | None = None, navigation: NavigationSettings | None = None) -> HoldRun:
+    """The hover at :data:`ALTITUDE_M` held by ``law`` on all four axes with the set's gains, disturbed.
+
+    Every law is designed on ``airframe``'s hover models with the unit-DC prefilter, as
+    the firmware flies the set (:func:`fly_set`). ``faults`` (times in s from the start of
+    the hold), ``wind`` (its gust's start in s from the start), ``seed``, ``flown`` and
+    ``navigation`` as in :func:`fly_nonlinear`; ``dt`` and ``horizon_s`` in s.
+
+    Returns
+    -------
+    HoldRun
+        Each axis's deviation from its setpoint (:func:`fcu.simulate.simulate_nonlinear_hold`).
+    """
+    models = hover_axis_models(airframe)
+    laws: dict[str, ControlLaw] = {a: build_law(law, gains.gains(law, a), models[a], prefilter=True)
+                                   for a in AXES}
+    return simulate_nonlinear_hold(laws, airframe, dt=dt, horizon_s=horizon_s, altitude_m=ALTITUDE_M,
+                                   flown=flown, faults=faults, wind=wind, seed=seed, navigation=navigation)
 
 
 def trial(plant: PlantKind | str, law: Law, axis: str, gains: GainSet, *, dt: float, horizon_s: float,
