@@ -1,0 +1,106 @@
+"""``fcu-tune``: the starts as tasks (same results on workers as serially) and robust multi-model tuning."""
+
+from __future__ import annotations
+
+import math
+import pickle
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from fcu.gains import GainSet, load_gain_set
+from fcu.laws import Law
+from tools import robustness as rb
+from tools import tune as tn
+from tools.dispatch import DispatchSettings, dask_available
+from tools.grading import StepSpec, check_spec, passed, step_metrics
+
+#: Small perturbations with a known outcome for the paper PD on roll: inertia and motor lag.
+CASES = (rb.Case("inertia +20%", inertia_scale=1.2), rb.Case("motor τ ×2", motor_tau_scale=2.0))
+
+
+def _paper(source: str = "paper") -> GainSet:
+    """A paper-plant set with the unit-DC prefilter on (the firmware's default)."""
+    return replace(load_gain_set(source), prefilter=True)
+
+
+def _problem(law: Law = Law.PD, axis: str = "roll", cases: tuple[rb.Case, ...] = (),
+             source: str = "paper") -> tn.Problem:
+    return tn.build_problem(plant="paper", axis=axis, law=law, gains=_paper(source),
+                            spec=StepSpec.paper(), bounds=tn.gain_bounds(), cases=cases)
+
+
+def test_a_problem_and_its_starts_pickle_for_workers() -> None:
+    """Given a robust problem of the nonlinear plant, its start tasks survive pickling unchanged."""
+    gains = load_gain_set("nonlinear")
+    problem = tn.build_problem(plant="nonlinear", axis="z", law=Law.PID, gains=gains, spec=StepSpec.paper(),
+                               bounds=tn.gain_bounds(), cases=CASES[:1])
+    task = tn.start_tasks(problem, starts=2, seed=3)[1]
+    back = pickle.loads(pickle.dumps(task))
+    assert back.problem.start == problem.start and back.problem.model_names == ("inertia +20%",)
+    assert np.array_equal(back.x_start, task.x_start) and np.array_equal(back.scale, task.scale)
+    entry = problem.start
+    assert np.array_equal(back.problem.models[0](entry).y, problem.models[0](entry).y)
+
+
+@pytest.mark.skipif(not dask_available(), reason="needs dask.distributed")
+def test_starts_on_two_workers_give_the_serial_results() -> None:
+    """Given two entries × two starts, when tuned on 2 local workers and serially, the results are equal."""
+    problems = [_problem(Law.PD, "roll"), _problem(Law.PD, "yaw")]
+    kw = {"starts": 2, "seed": 5, "maxiter": 3}
+    serial = tn.tune_all(problems, dispatch=DispatchSettings(workers=0), **kw)
+    lines: list[str] = []
+    spread = tn.tune_all(problems, dispatch=DispatchSettings(workers=2), report=lines.append, **kw)
+    for a, b in zip(serial, spread, strict=True):
+        assert a.feasible == b.feasible and a.evaluations == b.evaluations
+        for sa, sb in zip(a.starts, b.starts, strict=True):
+            assert np.array_equal(sa.x, sb.x) and sa.j == sb.j
+    assert any(line.startswith("start 4 of 4 (2 entries × 2 start(s)): done") for line in lines)
+    assert sum(" done: PD " in line for line in lines) == 4
+
+
+def test_robust_objective_is_the_mean_and_constraints_cover_every_plant() -> None:
+    """Given the nominal plant and two perturbed ones, J is the mean of their objectives and g stacks
+    the three envelopes."""
+    nominal, robust = _problem(), _problem(cases=CASES)
+    assert robust.model_names == ("inertia +20%", "motor τ ×2") and len(robust.flights()) == 3
+    entry = robust.start
+    runs = [rb.fly(_paper(), Law.PD, "roll", case) for case in (rb.NOMINAL_CASE, *CASES)]
+    expected = np.mean([tn.objective(r, robust.ise_ref, robust.effort_ref, robust.effort_weight)
+                        for r in runs])
+    scale = np.ones(len(robust.names))
+    oracle = tn._Oracle(robust, scale, lambda line: None, 1)
+    j, g = oracle.values(tn._to_vector(entry, robust.names))
+    assert math.isclose(j, expected, rel_tol=1e-12)
+    x = tn._to_vector(entry, nominal.names)
+    g_nominal = tn._Oracle(nominal, scale, lambda line: None, 1).values(x)[1]
+    assert g.size == 3 * g_nominal.size and np.array_equal(g[:g_nominal.size], g_nominal)
+    assert oracle.evaluations == 3
+
+
+def test_a_candidate_is_feasible_only_if_every_plant_meets_the_envelope() -> None:
+    """Given the tuned PD roll (fast: it meets the envelope nominally, diverges with the motor lag
+    doubled), when graded robustly, then it is infeasible and the violation names the case."""
+    robust = _problem(cases=CASES, source="tuned")
+    x = tn._to_vector(robust.start, robust.names)
+    graded = tn._grade(robust, x, 0.0)
+    run = graded.run
+    assert run is not None and passed(check_spec(run.t_s, run.y, step_metrics(run.t_s, run.y),
+                                                 StepSpec.paper()))
+    assert graded.models_passed == (False, False) and not graded.feasible
+    assert graded.violation is not None and graded.violation.constraint.startswith("motor τ ×2: ")
+
+
+def test_robust_tuning_finds_gains_for_every_plant(capsys: pytest.CaptureFixture[str]) -> None:
+    """Given the printed PD roll (slow), when tuned robustly against both cases, then the result
+    meets the envelope on each, graded independently by tools.robustness."""
+    robust = _problem(cases=CASES)
+    result = tn.tune(robust, maxiter=6)
+    assert result.feasible and result.best.models_passed == (True, True)
+    gains = _paper()
+    tuned = replace(gains, entries=dict(gains.entries) | {(Law.PD, "roll"): result.best.entry})
+    for case in (rb.NOMINAL_CASE, *CASES):
+        run = rb.fly(tuned, Law.PD, "roll", case)
+        assert passed(check_spec(run.t_s, run.y, step_metrics(run.t_s, run.y), StepSpec.paper())), case.name
+    assert "perturbed plants: PASS  2 of 2 meet the spec" in tn.format_report(result, robust)
