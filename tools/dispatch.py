@@ -26,6 +26,7 @@ import argparse
 import math
 import os
 import re
+import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -33,7 +34,7 @@ from typing import Any, TypeVar
 from tools import cli
 
 __all__ = ["CHUNKS_PER_WORKER", "DispatchSettings", "add_dispatch_options", "chunked", "dask_available",
-           "run_tasks", "settings_from_args"]
+           "progress_lines", "run_tasks", "settings_from_args"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -129,6 +130,29 @@ def settings_from_args(args: argparse.Namespace) -> DispatchSettings:
     elif settings.workers:
         cli.require_module("distributed", "--workers", "dask")
     return settings
+
+
+def progress_lines(report: Callable[[str], None] | None, noun: str, *, every_s: float = 2.0,
+                   clock: Callable[[], float] = time.monotonic) -> Callable[[int, int], None] | None:
+    """A ``progress(done, total)`` for :func:`run_tasks` that hands ``report`` a line
+    ``"<noun>s 480 of 10008; elapsed 1m00s, ETA 20m00s"`` at most every ``every_s`` seconds
+    of wall time (``clock``, s) and once at the end; None if ``report`` is None."""
+    if report is None:
+        return None
+    started = clock()
+    last = [-math.inf]
+
+    def progress(done: int, total: int) -> None:
+        now = clock()
+        if done < total and now - last[0] < every_s:
+            return
+        last[0] = now
+        elapsed = now - started
+        eta = elapsed / done * (total - done) if done else math.nan
+        eta_text = cli.clock(eta) if math.isfinite(eta) else "?"
+        report(f"{noun}s {done} of {total}; elapsed {cli.clock(elapsed)}, ETA {eta_text}")
+
+    return progress
 
 
 def chunked(items: Sequence[T], size: int) -> list[list[T]]:

@@ -1,5 +1,5 @@
-"""Progress of the long runs: "k of N", elapsed and ETA on stderr (:func:`tools.cli.progress_line`),
-shown on a terminal or with --progress, never with --quiet."""
+"""Progress of the long runs: "k of N", elapsed and ETA on stderr (:func:`tools.cli.progress_line`,
+:func:`tools.dispatch.progress_lines`), shown on a terminal or with --progress, never with --quiet."""
 
 from __future__ import annotations
 
@@ -15,32 +15,29 @@ from tools import cli
 from tools import robustness as rb
 
 ROOT = Path(__file__).resolve().parents[2]
-LINE = re.compile(r"^entry (\d+) of 24 \((\S+) (roll|pitch|yaw|z)\): (\d) of 6 cases pass; "
-                  r"elapsed \d+s, ETA \d+s$")
+LINE = re.compile(r"^flights (\d+) of (\d+); elapsed \d+s, ETA (\d+s|\?)$")
 
 
-def test_robustness_reports_each_entry_with_elapsed_and_eta() -> None:
+def test_robustness_reports_flights_done_with_elapsed_and_eta() -> None:
     lines: list[str] = []
-    results = rb.robustness(load_gain_set("paper"), rate_hz=100.0, cases=rb.CASES[:2], report=lines.append)
-    assert len(lines) == 24
-    assert lines[0].startswith("entry 1 of 24 (PD roll): ")
-    assert lines[-1].startswith("entry 24 of 24 (PD2-LQR z): ")
-    assert all(" of 2 cases pass; elapsed " in line and ", ETA " in line for line in lines)
-    passed = [int(line.split(": ")[1].split(" of ")[0]) for line in lines]
-    assert passed == [sum(o.passed for o in row.values()) for r in results.values() for row in r.values()]
+    rb.robustness(load_gain_set("paper"), rate_hz=100.0, cases=rb.CASES[:2], report=lines.append)
+    matches = [LINE.match(line) for line in lines]
+    assert lines and all(matches), lines
+    done = [int(m.group(1)) for m in matches if m]
+    assert done == sorted(done) and done[0] >= 1 and lines[-1].startswith("flights 48 of 48; ")
 
 
 def test_robustness_progress_goes_to_stderr_and_quiet_drops_it(capsys: pytest.CaptureFixture[str]) -> None:
     """The table stays on stdout; stderr gets the lines with --progress (it is not a terminal
     here: without it, as with --quiet, none)."""
-    assert rb.main(["--gains", "paper", "--rate", "100", "--progress"]) == 0
+    assert rb.main(["--gains", "paper", "--rate", "100", "--workers", "0", "--progress"]) == 0
     out, err = capsys.readouterr()
-    assert "Runs meeting the §4 specification" in out and "entry" not in out
+    assert "Runs meeting the §4 specification" in out and "flights" not in out
     lines = err.splitlines()
-    assert [int(m.group(1)) for m in map(LINE.match, lines) if m] == list(range(1, 25)), err
-    assert rb.main(["--gains", "paper", "--rate", "100"]) == 0
+    assert lines and all(map(LINE.match, lines)) and lines[-1].startswith("flights 144 of 144; "), err
+    assert rb.main(["--gains", "paper", "--rate", "100", "--workers", "0"]) == 0
     assert capsys.readouterr().err == ""
-    assert rb.main(["--gains", "paper", "--rate", "100", "--quiet"]) == 0
+    assert rb.main(["--gains", "paper", "--rate", "100", "--workers", "0", "--quiet"]) == 0
     quiet_out, quiet_err = capsys.readouterr()
     assert quiet_out == out and quiet_err == ""
 
