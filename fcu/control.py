@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
 from fcu.laws import ControlLaw, Law, LawTerms, Measurement
-from fcu.mixer import MixResult, mix
+from fcu.mixer import Mixer, MixResult, mix
 from plant.airframe import Airframe
 from plant.axes import AXES, Axis
 from plant.errors import ConfigError
@@ -131,6 +131,8 @@ class ControlCore:
         self._updates = tuple(law.update for law in self.laws.values())
         self._terms = tuple((AXES.index(a), a, law.update) for a, law in self.laws.items())
         self._one = self._terms[0] if len(self._terms) == 1 else None
+        self._mixer = None if airframe is None else Mixer(airframe)
+        self._weight_n = 0.0 if airframe is None else airframe.mass_kg * airframe.g_mps2
 
     def start(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], u_prev: Sequence[float],
               dt: float, *, limit: bool = False) -> None:
@@ -190,15 +192,14 @@ class ControlCore:
             for i, axis, law_update in self._terms:
                 v[i] = law_update(setpoint[i], meas[axis], dt, limit)
             u = (v[0], v[1], v[2], v[3])
-        airframe = self.airframe
-        if airframe is None:
+        mixer = self._mixer
+        if mixer is None:
             return Actuation(u, None, False)
         if thrust_n is None:
-            mixed = allocate(u, meas, airframe)
-        else:
-            mixed = mix((thrust_n, u[0], u[1], u[2]), airframe)
-        self.limit = mixed.saturated
-        return Actuation(u, mixed.omega_cmd_tuple, mixed.saturated, mixed.u_achieved_tuple)
+            thrust_n = collective_thrust(u[3], meas[_ROLL].y, meas[_PITCH].y, self._weight_n)
+        omega, _, saturated, achieved = mixer.solve(thrust_n, u[0], u[1], u[2])
+        self.limit = saturated
+        return Actuation(u, omega, saturated, achieved)
 
     def off(self) -> Actuation:
         """The motors-off command: zero inputs, and stopped rotors when there is a mixer."""
@@ -219,12 +220,18 @@ def thrust_from_command(command: float, airframe: Airframe) -> float:
 def allocate(u_axes: Sequence[float], meas: Mapping[str, Measurement], airframe: Airframe) -> MixResult:
     """Axis law outputs (roll, pitch, yaw in N m; z in N) → wrench U → mixer.
 
-    ``U1 = (m g + u_z) / max(cos φ cos θ, MIN_TILT_COS)``, ``U2..U4`` the moments (see
-    the module docstring); φ, θ are the measured angles in ``meas``.
+    ``U1`` is :func:`collective_thrust` of the z law's output at the measured angles φ, θ
+    in ``meas``, ``U2..U4`` the moments (see the module docstring).
     """
-    tilt = max(math.cos(meas[_ROLL].y) * math.cos(meas[_PITCH].y), MIN_TILT_COS)
-    return mix([(airframe.mass_kg * airframe.g_mps2 + u_axes[3]) / tilt, u_axes[0], u_axes[1], u_axes[2]],
-               airframe)
+    thrust = collective_thrust(u_axes[3], meas[_ROLL].y, meas[_PITCH].y, airframe.mass_kg * airframe.g_mps2)
+    return mix([thrust, u_axes[0], u_axes[1], u_axes[2]], airframe)
+
+
+def collective_thrust(u_z: float, roll_rad: float, pitch_rad: float, weight_n: float) -> float:
+    """``U1 = (m g + u_z) / max(cos φ cos θ, MIN_TILT_COS)`` (N): the hover feed-forward and the
+    altitude law's output ``u_z`` (N) along the body z axis at roll φ and pitch θ (rad);
+    ``weight_n`` is m g (N)."""
+    return (weight_n + u_z) / max(math.cos(roll_rad) * math.cos(pitch_rad), MIN_TILT_COS)
 
 
 def build_core(law: Law, gains: GainSet, models: Mapping[str, AxisModel], *, prefilter: bool,

@@ -28,10 +28,12 @@ which a controller can use to stop integral windup (ArduPilot ``limit`` flag).
 
 Implementation
 --------------
-:func:`mix` runs once per firmware tick on four numbers, so it works on plain floats
+The mixer runs once per firmware tick on four numbers, so it works on plain floats
 (numpy's per-call overhead would be most of its cost); the matrix of
-:func:`allocation_inverse` is built from the same precomputed constants. The result
-holds tuples and offers read-only ndarrays built on first access.
+:func:`allocation_inverse` is built from the same precomputed constants. :class:`Mixer`
+holds one airframe's constants and returns the commands as tuples (what the control
+core reads each tick); :func:`mix` wraps the same solution in a :class:`MixResult`,
+which holds tuples and offers read-only ndarrays built on first access.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from math import sqrt
+from math import isfinite, sqrt
 from typing import NamedTuple
 
 import numpy as np
@@ -193,33 +195,76 @@ def mix(u: np.ndarray | Sequence[float], airframe: Airframe) -> MixResult:
     (True, [11.772, 0.0, 0.0, 0.2821])
     """
     u1, u2, u3, u4 = _demand(u)
-    c = _constants(airframe)
-    lo, hi = c.lo, c.hi
-    # eq 29 (allocation_inverse), row by row. The sums are grouped as numpy's matrix
-    # product groups them ((col 1 + col 3) + (col 2 + col 4)), so results equal
-    # ``allocation_inverse(af) @ u`` to the last bit.
-    collective, roll, pitch, yaw = c.inv_4b * u1, c.inv_2lb * u2, c.inv_2lb * u3, c.inv_4d * u4
-    q1 = (collective - pitch) + yaw
-    q2 = collective - (roll + yaw)
-    q3 = (collective + pitch) + yaw
-    q4 = collective + (roll - yaw)
-    saturated = (q1 < lo or q2 < lo or q3 < lo or q4 < lo) or (q1 > hi or q2 > hi or q3 > hi or q4 > hi)
-    if saturated:
-        q1, q2, q3, q4 = _prioritise(collective, roll, pitch, yaw, lo, hi)
-    b, lb, d = c.b, c.lb, c.d
-    # eq 28, as ``airframe.allocation_matrix() @ omega_sq`` computes it (products first,
-    # the same grouping): a roll or pitch moment that cancels does so exactly in both.
-    return MixResult(
-        (sqrt(q1), sqrt(q2), sqrt(q3), sqrt(q4)),
-        (q1, q2, q3, q4),
-        saturated,
-        (
-            (b * q1 + b * q3) + (b * q2 + b * q4),
-            lb * q4 - lb * q2,
-            lb * q3 - lb * q1,
-            (d * q1 + d * q3) - (d * q2 + d * q4),
-        ),
-    )
+    return MixResult(*_mixer(airframe).solve(u1, u2, u3, u4))
+
+
+class Mixer:
+    """:func:`mix` for one airframe, its constants looked up once: the control core's mixer.
+
+    :meth:`solve` takes the four components of ``U`` as numbers and returns the fields of
+    a :class:`MixResult` as a tuple (no object per tick: the core reads the commands and the
+    flag straight from it).
+
+    Parameters
+    ----------
+    airframe : Airframe
+        Supplies b, d, l and the rotor speed range.
+    """
+
+    __slots__ = ("_c", "airframe")
+
+    def __init__(self, airframe: Airframe) -> None:
+        self.airframe = airframe
+        self._c = _constants(airframe)
+
+    def solve(self, u1: float, u2: float, u3: float, u4: float) -> tuple[Vector4, Vector4, bool, Vector4]:
+        """Eq 29 with saturation priority for ``U = [u1, u2, u3, u4]`` (N, N m, N m, N m).
+
+        Returns
+        -------
+        tuple
+            ``(omega_cmd, omega_sq, saturated, u_achieved)``: the fields of the
+            :class:`MixResult` of :func:`mix` (rad/s, rad²/s², bool, N and N m).
+
+        Raises
+        ------
+        SimulationError
+            If a component is not finite.
+        """
+        if not isfinite(u1 + u2 + u3 + u4):  # a finite sum: all finite (else look closer)
+            u1, u2, u3, u4 = _demand((u1, u2, u3, u4))
+        c = self._c
+        lo, hi = c.lo, c.hi
+        # eq 29 (allocation_inverse), row by row. The sums are grouped as numpy's matrix
+        # product groups them ((col 1 + col 3) + (col 2 + col 4)), so results equal
+        # ``allocation_inverse(af) @ u`` to the last bit.
+        collective, roll, pitch, yaw = c.inv_4b * u1, c.inv_2lb * u2, c.inv_2lb * u3, c.inv_4d * u4
+        q1 = (collective - pitch) + yaw
+        q2 = collective - (roll + yaw)
+        q3 = (collective + pitch) + yaw
+        q4 = collective + (roll - yaw)
+        saturated = (q1 < lo or q2 < lo or q3 < lo or q4 < lo) or (q1 > hi or q2 > hi or q3 > hi or q4 > hi)
+        if saturated:
+            q1, q2, q3, q4 = _prioritise(collective, roll, pitch, yaw, lo, hi)
+        b, lb, d = c.b, c.lb, c.d
+        # eq 28, as ``airframe.allocation_matrix() @ omega_sq`` computes it (products first,
+        # the same grouping): a roll or pitch moment that cancels does so exactly in both.
+        return (
+            (sqrt(q1), sqrt(q2), sqrt(q3), sqrt(q4)),
+            (q1, q2, q3, q4),
+            saturated,
+            (
+                (b * q1 + b * q3) + (b * q2 + b * q4),
+                lb * q4 - lb * q2,
+                lb * q3 - lb * q1,
+                (d * q1 + d * q3) - (d * q2 + d * q4),
+            ),
+        )
+
+
+@lru_cache(maxsize=16)
+def _mixer(airframe: Airframe) -> Mixer:
+    return Mixer(airframe)
 
 
 def _demand(u: np.ndarray | Sequence[float]) -> Vector4:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from operator import itemgetter
 from typing import Protocol
 
 from fcu.control import Actuation
@@ -35,6 +36,8 @@ from plant.state import AXIS_STATE_INDEX, N_STATES, QuadState, state_from_values
 from plant.wind import WindSettings, air_velocity, new_wind_state
 
 _ROLL, _PITCH, _YAW, _Z = AXES
+#: The value and the rate of each axis, :data:`plant.axes.AXES` order, from the state's 16 entries.
+_AXIS_ENTRIES = itemgetter(*(int(i) for axis in AXES for i in AXIS_STATE_INDEX[axis]))
 
 
 class Vehicle(Protocol):
@@ -203,8 +206,11 @@ class NonlinearVehicle:
         self._wind_on = wind.enabled
 
     def measurements(self) -> Mapping[str, Measurement]:
-        """Angle/altitude and rate of each axis (truth)."""
-        return state_measurements(self.quad.state)
+        """Angle/altitude and rate of each axis (truth): :func:`state_measurements` of the state,
+        read from the plant's values (no :class:`~plant.state.QuadState` built per tick)."""
+        roll, p, pitch, q, yaw, r, z, vz = _AXIS_ENTRIES(self.quad.values)
+        return {_ROLL: AxisMeasurement(roll, (roll, p), p), _PITCH: AxisMeasurement(pitch, (pitch, q), q),
+                _YAW: AxisMeasurement(yaw, (yaw, r), r), _Z: AxisMeasurement(z, (z, vz), vz)}
 
     def apply(self, act: Actuation) -> None:
         """Integrate one period with the rotor commands (all zero when disarmed)."""
@@ -212,10 +218,10 @@ class NonlinearVehicle:
         quad = self.quad
         if not self._wind_on:
             self._air.ticks += 1  # the gust's clock runs in still air too
-            quad.step(omega, self.dt)
+            quad.advance(omega, self.dt)
             return
         s = quad.state
-        quad.step(omega, self.dt, air_velocity(self._air, self.wind, s.z_m, s.vx_mps, s.vy_mps, self.dt))
+        quad.advance(omega, self.dt, air_velocity(self._air, self.wind, s.z_m, s.vx_mps, s.vy_mps, self.dt))
 
     def kinematics(self) -> QuadState:
         """The full state."""

@@ -279,6 +279,22 @@ def test_fast_step_equals_the_numpy_rk4_step(af: Airframe) -> None:
     assert grounded > 50  # the ground projection was exercised, resting and sliding
 
 
+def test_the_still_air_step_is_the_float_rk4_of_the_dynamics_to_the_last_bit(af: Airframe) -> None:
+    """Guard for the still-air step written out in one function (the offline rig's speed): it
+    must be ``rk4_step_16`` of the float dynamics exactly, every entry, on any state and command."""
+    from plant.quadcopter import _clip_commands, _constants, _plant_rhs, _rk4_still_air
+
+    rng = np.random.default_rng(20261224)
+    heavy = dataclasses.replace(af, rotor_inertia_kgm2=10 * af.rotor_inertia_kgm2, izz_kgm2=0.5 * af.izz_kgm2)
+    for frame in (af, heavy):  # gyroscopic and inertia terms of another size
+        c = _constants(frame)
+        for _ in range(400):
+            x = random_state(rng, frame).tolist()
+            cmd = _clip_commands(rng.uniform(-50.0, 1.2 * frame.omega_max_radps, 4).tolist(), c)
+            dt = float(rng.uniform(1e-4, 0.5 * frame.motor_tau_s))
+            assert _rk4_still_air(x, cmd, dt, c) == rk4_step_16(_plant_rhs, 0.0, x, cmd, dt, c)
+
+
 def test_step_accepts_any_array_like_command_with_the_same_result(af: Airframe) -> None:
     start = QuadState(z_m=1.0, roll_rad=0.2, rotor_radps=(300.0, 310.0, 290.0, 305.0))
     cmds = ([320.0, 280.0, 330.0, 290.0], (320.0, 280.0, 330.0, 290.0), np.array([320, 280, 330, 290]),
