@@ -10,20 +10,21 @@
 # Offline build: put wheels of every dependency (and setuptools, the build backend) in
 # docker/wheels/ (git-ignored; `.ci/podman_grade` fills it with the host's `pip download`); the
 # build then installs with `pip install --no-index --find-links` and needs no network at all.
-# EXTRAS=plot (default): the run-time dependencies and matplotlib for stepcmd's --plot (no pytest,
-# mypy, ruff, MAVProxy/OpenCV, MAVSDK); `--build-arg EXTRAS=` drops matplotlib too, and
-# `--build-arg EXTRAS=dev` installs what the README installs (the whole test suite's tools).
+# EXTRAS=plot,dask (default): the run-time dependencies, matplotlib for stepcmd's --plot and Dask
+# for the campaigns' workers and scheduler (docker/compose.cluster.yaml; no pytest, mypy, ruff,
+# MAVProxy/OpenCV, MAVSDK); `--build-arg EXTRAS=` drops both, `--build-arg EXTRAS=plot` keeps only
+# matplotlib, and `--build-arg EXTRAS=dev` installs what the README installs (the test suite's tools).
 ARG BASE=python:3.11-slim
 
 # --- build stage: the whole context (filtered by Dockerfile.dockerignore) lives only here ------------
 FROM ${BASE} AS build
-ARG EXTRAS=plot
+ARG EXTRAS=plot,dask
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1 PYTHONDONTWRITEBYTECODE=1
 COPY . /src
 # A virtual environment, not the system site-packages: Debian's python3 is "externally managed"
 # (PEP 668) and refuses a system-wide pip install; the venv also copies cleanly to the final stage.
 #
-# `pip install /src[plot]` is the README's `pip install -e .[dev]` without `-e` and with only the
+# `pip install /src[plot,dask]` is the README's `pip install -e .[dev]` without `-e` and with only the
 # extras the image needs: the same package, built into a wheel and installed into site-packages. An editable install would leave the venv
 # pointing at /src, which does not exist in the final stage; the wheel also proves that the package
 # data (gain sets, airframe YAML) is declared and shipped, not picked up from a source checkout.
@@ -41,7 +42,8 @@ RUN set -eu; \
         echo "installing $project from the package index"; \
         /opt/fcu/bin/pip install -c /src/constraints.txt "$project"; \
     fi; \
-    /opt/fcu/bin/fcu --help >/dev/null && /opt/fcu/bin/stepcmd --help >/dev/null
+    /opt/fcu/bin/fcu --help >/dev/null && /opt/fcu/bin/stepcmd --help >/dev/null; \
+    if [ -x /opt/fcu/bin/dask ]; then /opt/fcu/bin/dask --version; fi
 
 # --- run stage: the base image plus the venv; no compilers, no sources, no network needed ------------
 FROM ${BASE}
@@ -59,7 +61,7 @@ WORKDIR /home/fcu
 # pass --mavlink URLs that reach the ground station from the container's own network (a
 # non-loopback link needs --signing-key, or --allow-unsigned-remote: docs/mavlink.md).
 EXPOSE 14550/udp 14540/udp
-# Arguments after the image name go to the emulator; other tools: --entrypoint fcu-step|fcu-tune|fcu-tables
-# (or the aliases stepcmd|paper-tables).
+# Arguments after the image name go to the emulator; other tools: --entrypoint fcu-step|fcu-tune|fcu-tables|
+# fcu-mc (or the aliases stepcmd|paper-tables), and `dask scheduler` / `dask worker` (docker/compose.cluster.yaml).
 ENTRYPOINT ["fcu"]
 CMD ["--plant", "paper", "--speedup", "1"]

@@ -31,7 +31,7 @@ x-image: &image
     dockerfile: docker/Dockerfile
     args:
       BASE: ${BASE:-python:3.11-slim}
-      EXTRAS: ${EXTRAS-plot}
+      EXTRAS: ${EXTRAS-plot,dask}
 
 services:
   emulator:
