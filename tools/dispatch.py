@@ -255,8 +255,9 @@ class _client:
                 self.__exit__()
                 raise OSError(f"Dask scheduler {s.scheduler}: {exc}") from exc
             return self._client
+        # The scheduler's HTTP server on a free port (":0"): the default 8787 may be another cluster's.
         self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1, processes=True,
-                                     dashboard_address=None, silence_logs=logging.ERROR)
+                                     dashboard_address=":0", silence_logs=logging.ERROR)
         self._client = Client(self._cluster, set_as_default=False)
         return self._client
 

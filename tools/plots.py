@@ -13,6 +13,9 @@ and lower segments, fractions of the step) when a spec is given. A law keeps its
 in every panel and every figure (:func:`law_colour`); a figure of several panels has one
 legend of the laws below them.
 
+Box figures (:func:`box_figure`) show a campaign's metric distributions (:mod:`tools.campaign`):
+one panel per metric and axis, one box per law.
+
 Log figures (:func:`log_figure`) show, per chosen axis, the setpoint and the response
 ``y`` against log time (s; rad for roll, pitch and yaw, m up for z) and, below, the
 control input ``u`` with the law terms the log carries (``ff``, ``p``, ``i``, ``d``,
@@ -39,9 +42,9 @@ if TYPE_CHECKING:
 
     from tools.grading import StepSpec
 
-__all__ = ["TERM_NAMES", "Curve", "LoopSeries", "Panel", "StepLike", "law_colour", "log_figure",
-           "save_png", "step_figure", "step_results_figure", "write_log_figure", "write_step_figure",
-           "write_step_results"]
+__all__ = ["TERM_NAMES", "BoxPanel", "Curve", "LoopSeries", "Panel", "StepLike", "box_figure", "law_colour",
+           "log_figure", "save_png", "step_figure", "step_results_figure", "write_box_figure",
+           "write_log_figure", "write_step_figure", "write_step_results"]
 
 #: The law terms a loop record may carry, in the order they are drawn (``u`` is their sum).
 TERM_NAMES: tuple[str, ...] = ("ff", "p", "i", "d", "sf")
@@ -297,3 +300,46 @@ def log_figure(series: LoopSeries, axes: Sequence[str], *, title: str = "") -> F
 def write_log_figure(series: LoopSeries, axes: Sequence[str], path: Path, *, title: str = "") -> None:
     """:func:`log_figure` written to ``path`` as PNG."""
     save_png(log_figure(series, axes, title=title), path)
+
+
+@dataclass(frozen=True)
+class BoxPanel:
+    """One panel of a box-plot figure: its title and, per label (a law's), the values."""
+
+    title: str
+    values: Mapping[str, Sequence[float]]
+
+
+def box_figure(panels: Sequence[BoxPanel], *, columns: int = 2, title: str = "") -> Figure:
+    """A figure of box plots (a campaign's metric distributions): one panel per entry of
+    ``panels`` in ``columns`` columns, one box per label (median, quartiles, whiskers to the
+    5 % and 95 % quantiles, the flights beyond as points), in the label's law colour."""
+    n = max(len(panels), 1)
+    cols = max(1, min(columns, n))
+    rows = -(-n // cols)
+    fig = _figure(3.4 * cols + 0.6, 3.0 * rows + 0.8)
+    grid = fig.subplots(rows, cols, squeeze=False)
+    for k, ax in enumerate(grid.flat):
+        if k >= len(panels):
+            ax.set_visible(False)
+            continue
+        panel = panels[k]
+        labels = [label for label, v in panel.values.items() if len(v)]
+        if labels:
+            boxes = ax.boxplot([np.asarray(panel.values[label], dtype=float) for label in labels],
+                               whis=(5.0, 95.0), patch_artist=True, flierprops={"markersize": 2.0},
+                               medianprops={"color": "black"})
+            for patch, label in zip(boxes["boxes"], labels, strict=True):
+                patch.set_facecolor(law_colour(label))
+                patch.set_alpha(0.6)
+            ax.set_xticks(range(1, len(labels) + 1), labels, rotation=45, fontsize=7)
+        ax.set_title(panel.title, fontsize=9)
+        ax.grid(True, axis="y", alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def write_box_figure(panels: Sequence[BoxPanel], path: Path, *, columns: int = 2, title: str = "") -> None:
+    """:func:`box_figure` written to ``path`` as PNG."""
+    save_png(box_figure(panels, columns=columns, title=title), path)

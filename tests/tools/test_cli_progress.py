@@ -47,7 +47,7 @@ def test_progress_is_one_flushed_line_on_stderr(capsys: pytest.CaptureFixture[st
     assert capsys.readouterr() == ("", "entry 1 of 4 (PD roll): feasible; elapsed 10s, ETA 30s\n")
 
 
-@pytest.mark.parametrize("module", ["tools.stepcmd", "tools.tune", "tools.robustness"])
+@pytest.mark.parametrize("module", ["tools.stepcmd", "tools.tune", "tools.robustness", "tools.campaign"])
 def test_every_long_run_offers_quiet_and_progress(module: str) -> None:
     proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True,
                           timeout=60, check=False, cwd=ROOT)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-HEAVY = ("numpy", "scipy", "control", "matplotlib", "pymavlink", "pyulog", "yaml")
+HEAVY = ("numpy", "scipy", "control", "matplotlib", "pymavlink", "pyulog", "yaml", "dask", "distributed")
 #: What each console script's module may have loaded after ``--help``, beyond the standard library.
 ALLOWED: dict[str, set[str]] = {
     "tools.fcu_main": {"pymavlink"},  # the bridge's dialect; the firmware (numpy, SciPy) loads in build
@@ -21,6 +21,7 @@ ALLOWED: dict[str, set[str]] = {
     "tools.tune": {"numpy", "yaml"},  # the optimiser computes with numpy throughout; SciPy deferred
     "tools.paper_tables": {"numpy", "yaml"},  # the tables' grading; the flights (SciPy) deferred
     "tools.robustness": {"numpy", "yaml"},
+    "tools.campaign": {"numpy", "yaml"},  # as tools.robustness, whose cases it draws; Dask only to run
 }
 
 _PROBE = """
