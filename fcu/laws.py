@@ -56,6 +56,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum, IntEnum
+from math import isfinite
 from types import MappingProxyType
 from typing import Any, ClassVar, Protocol
 
@@ -535,8 +536,9 @@ class PID:
                limit: bool = False) -> float:
         """One tick: returns u; ``limit`` says the actuator saturated on the last tick."""
         y = measurement.y
-        _check_finite(reference, "reference")
-        _check_finite(y, "measurement")
+        if not isfinite(reference + y):  # a finite sum: both finite (else look closer)
+            _check_finite(reference, "reference")
+            _check_finite(y, "measurement")
         e = self.prefilter * reference - y
         terms = self.terms
         terms.p, terms.i, terms.d = self.kp * e, self.integral, -self.kd * self._deriv.update(y, dt)
@@ -595,8 +597,9 @@ class PD:
                limit: bool = False) -> float:
         """One tick: returns u (``limit`` is accepted for the common interface)."""
         y = measurement.y
-        _check_finite(reference, "reference")
-        _check_finite(y, "measurement")
+        if not isfinite(reference + y):  # a finite sum: both finite (else look closer)
+            _check_finite(reference, "reference")
+            _check_finite(y, "measurement")
         terms = self.terms
         terms.p, terms.d = self.kp * (self.prefilter * reference - y), -self.kd * self._deriv.update(y, dt)
         return terms.p + terms.d
@@ -631,6 +634,7 @@ class _LQRCascade:
         self._d1 = FilteredDerivative(deriv_filter_radps)
         self._d2 = FilteredDerivative(deriv_filter_radps)
         self.terms = LawTerms()
+        self._two = len(self.k) == 2  # the hover models' (y, ẏ) state: the tick's fast path
 
     def reset(self, measurement: Measurement | None = None, rate: float = 0.0) -> None:
         """Seed the first derivative with ``measurement.y`` and ``rate``; the second
@@ -646,22 +650,17 @@ class _LQRCascade:
     def update(self, reference: float, measurement: Measurement, dt: float,
                limit: bool = False) -> float:
         """One tick: returns u (``limit`` is accepted for the common interface)."""
-        y, x, k = measurement.y, measurement.x, self.k
-        n = len(k)
-        if len(x) != n:
-            raise SimulationError(f"{self.law.label} needs a state of {n} values, got {len(x)}")
-        # Unrolled for the 2- and 3-state axes: this runs four times per tick.
-        if n == 3:
-            kx = k[0] * x[0] + k[1] * x[1] + k[2] * x[2]
-        elif n == 2:
-            kx = k[0] * x[0] + k[1] * x[1]
+        y, x = measurement.y, measurement.x
+        # Unrolled for the 2-state axes (this runs four times per tick), checked otherwise.
+        if self._two and len(x) == 2:
+            k0, k1 = self.k
+            x0, x1 = x
+            kx = k0 * x0 + k1 * x1
         else:
-            kx = 0.0
-            for ki, xi in zip(k, x, strict=True):
-                kx += ki * xi
+            kx = self._feedback(x)
         # One check for all inputs (this runs 4000 times a second): a sum is finite
         # exactly when every term is, short of overflow near 1e308.
-        if not math.isfinite(reference + y + kx):
+        if not isfinite(reference + y + kx):
             _check_finite(reference, "reference")
             _check_finite(y, "measurement")
             raise SimulationError(f"state measurement is not finite: {x!r}")
@@ -669,20 +668,36 @@ class _LQRCascade:
         terms = self.terms
         terms.ff, terms.sf = r, -kx
         u = r - kx
-        if self.kp:
-            terms.p = self.kp * (r - y)
-            u += terms.p
-        if self.kd1 or self.kd2:
+        kp, kd1, kd2 = self.kp, self.kd1, self.kd2
+        if kp:
+            terms.p = p = kp * (r - y)
+            u += p
+        if kd1 or kd2:
             dy = self._d1.update(y, dt)
-            d1 = self.kd1 * dy
+            d1 = kd1 * dy
             u -= d1
-            if self.kd2:
-                d2 = self.kd2 * self._d2.update(dy, dt)
+            if kd2:
+                d2 = kd2 * self._d2.update(dy, dt)
                 u -= d2
                 terms.d = -d1 - d2
             else:
                 terms.d = -d1
         return u
+
+    def _feedback(self, x: Sequence[float]) -> float:
+        """``K·x`` of a state of any size (the 3-state paper axes' unrolled)."""
+        k = self.k
+        n = len(k)
+        if len(x) != n:
+            raise SimulationError(f"{self.law.label} needs a state of {n} values, got {len(x)}")
+        if n == 3:
+            return k[0] * x[0] + k[1] * x[1] + k[2] * x[2]
+        if n == 2:
+            return k[0] * x[0] + k[1] * x[1]
+        kx = 0.0
+        for ki, xi in zip(k, x, strict=True):
+            kx += ki * xi
+        return kx
 
     def dc_form(self) -> tuple[float, float, tuple[float, ...]]:
         """At steady state ``u = (1 + Kp)·r − Kp·y − K·x``."""

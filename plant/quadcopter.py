@@ -782,7 +782,12 @@ class Quadcopter:
         """:meth:`step` without building the :class:`QuadState` of the new time (the loop reads
         :attr:`values` or :attr:`state` when it needs them). Same arguments (rad/s, s, m/s)
         and errors."""
-        u = self._command(omega_cmd)
+        u = omega_cmd
+        # The mixer's command (a tuple of four finite floats) checked here at the cost of a
+        # sum, anything else by four_finite (which converts it, or says what is wrong).
+        if not (type(u) is tuple and len(u) == 4 and type(u[0]) is type(u[1]) is type(u[2]) is type(u[3])
+                is float and isfinite(u[0] + u[1] + u[2] + u[3])):
+            u = self._command(omega_cmd)
         c = self._c
         if not (0.0 < dt <= 0.5 * c.tau):  # also False for a NaN
             self._bad_step(dt)
