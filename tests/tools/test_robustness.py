@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -128,3 +130,50 @@ def test_cli_bad_input_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     assert rb.main(["--gains", "/nonexistent.yaml"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("robustness: error: ") and err.count("\n") == 1
+
+
+def test_per_axis_inertia_and_rotor_factors() -> None:
+    af = load_airframe()
+    c = rb.Case("x", inertia_scale=1.1, ixx_scale=0.9, izz_scale=1.2, thrust_scale=0.95, drag_scale=1.1)
+    p = rb.perturbed_airframe(af, c)
+    assert (p.ixx_kgm2, p.iyy_kgm2, p.izz_kgm2) == pytest.approx(
+        (0.99 * af.ixx_kgm2, 1.1 * af.iyy_kgm2, 1.32 * af.izz_kgm2))
+    assert (p.thrust_factor_b, p.drag_factor_d) == pytest.approx((0.95 * af.thrust_factor_b,
+                                                                  1.1 * af.drag_factor_d))
+    assert rb.paper_input_gain("roll", c) == pytest.approx(0.95 / 0.99)
+    assert rb.paper_input_gain("pitch", c) == pytest.approx(0.95 / 1.1)
+    assert rb.paper_input_gain("yaw", c) == pytest.approx(1.1 / 1.32)
+    assert rb.paper_input_gain("z", rb.Case("m", mass_scale=1.2, thrust_scale=0.9)) == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"ixx_scale": -1.0}, "positive"), ({"noise_scale": -0.1}, ">= 0"), ({"motor_thrust": 0.0}, r"\(0, 1\]"),
+    ({"faulty_motor": 5}, "1..4"), ({"wind_east_mps": math.inf}, "finite"), ({"seed": -1}, ">= 0")])
+def test_bad_case_factors(kw: dict[str, Any], match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        rb.Case("bad", **kw)
+
+
+def test_instruments_faults_and_wind_of_a_case() -> None:
+    assert rb.navigation(NOMINAL) is None and rb.faults(NOMINAL) == () and rb.wind(NOMINAL) is None
+    nav = rb.navigation(rb.Case("n", noise_scale=0.5))
+    assert nav is not None and nav.sensors.gyro_noise_radps == pytest.approx(0.5 * 0.07)
+    assert nav.sensors.gps_rate_hz == 20.0  # the rates are not scaled
+    (f,) = rb.faults(rb.Case("f", motor_thrust=0.8, faulty_motor=3))
+    assert (f.t_s, f.fault.instance, f.fault.thrust) == (0.0, 3, 0.8)
+    w = rb.wind(rb.Case("w", wind_north_mps=2.0, turbulence_w20_mps=3.0))
+    assert w is not None and (w.north_mps, w.east_mps, w.w20_mps) == (2.0, 0.0, 3.0)
+
+
+def test_the_paper_plants_refuse_what_they_do_not_have() -> None:
+    with pytest.raises(ConfigError, match="nonlinear plant only"):
+        rb.fly(load_gain_set("paper"), Law.PD, "roll", rb.Case("n", noise_scale=1.0))
+
+
+def test_a_noisy_case_flies_on_the_estimate_seeded_by_the_case() -> None:
+    gs = load_gain_set("nonlinear")
+    noisy = rb.Case("n", noise_scale=1.0, seed=5)
+    a = rb.fly(gs, Law.PD, "roll", noisy, horizon_s=0.3)
+    assert np.array_equal(a.y, rb.fly(gs, Law.PD, "roll", noisy, horizon_s=0.3).y)
+    assert not np.array_equal(a.y, rb.fly(gs, Law.PD, "roll", replace(noisy, seed=6), horizon_s=0.3).y)
+    assert not np.array_equal(a.y, rb.fly(gs, Law.PD, "roll", NOMINAL, horizon_s=0.3).y)
