@@ -14,7 +14,8 @@ Usage::
     fcu-tune --plant paper|nonlinear (--axis roll|pitch|yaw|z --law L | --all) [--from gains.yaml]
              [--out gains.yaml] [--seed N] [--starts K] [--spec paper|FILE] [--rate HZ]
              [--maxiter N] [--tune-q] [--prefilter|--no-prefilter] [--effort-weight RHO]
-             [--stride N] [--margin M] [--quiet|--progress] [--version]
+             [--stride N] [--margin M] [--robust [--models N] [--model-seed S]]
+             [--write-infeasible] [--workers N | --scheduler ADDRESS] [--quiet|--progress] [--version]
 
 Results (each entry's report, the summary, what was written) go to stdout; progress (each
 start, and "entry k of N (law axis): feasible; elapsed, ETA") to stderr on a terminal or with
@@ -25,8 +26,9 @@ Decision variables (:func:`decision_variables`, read from the law's gain schema,
     The law's scalar gains (those marked :attr:`~fcu.laws.Tuning.LINEAR`: every gain of
     PID, PD and the hybrids' outer loops), each within the paper's gain bounds
     (``spec.tuning.gain_bounds`` of ``plant/data/paper_data.yaml``, ±150; a ``--spec FILE`` may
-    give its own). LQR: the diagonal of Q in log10 space, each ``log10 q`` in [-4, 10]
-    (see :data:`LOG_Q_BOUNDS`), with R = 1 fixed (R only scales Q).
+    give its own; on the nonlinear plant an integral gain is >= 0). LQR: the diagonal of Q
+    in log10 space, each ``log10 q`` in [-4, 10] (see :data:`LOG_Q_BOUNDS`), with R = 1
+    fixed (R only scales Q).
     With ``--tune-q`` the hybrids P-LQR, PD-LQR and PD2-LQR tune their own log10 Q
     diagonal as well as the outer gains (R = 1); without it Q and R stay those of the
     starting entry. The derivative filter bandwidth, PID's output limit and the prefilter
@@ -88,8 +90,31 @@ Multi-start
     run is deterministic for a given seed. The best *feasible* result (lowest J among
     those passing every check) is kept.
 
-``--all`` (instead of ``--axis``/``--law``) tunes the 24 law × axis entries in turn and
-writes ``--out`` (gain set named ``tuned``) only if every one is feasible.
+Tasks (:func:`tune_all`, :mod:`tools.dispatch`)
+    Every start of every entry is one task (:class:`StartTask`, :func:`run_start`): its
+    random start is drawn before any task runs and it depends on nothing else, so the
+    results are the same, bit for bit, serially (``--workers 0``) and on local worker
+    processes (the default: one per core) or a cluster (``--scheduler tcp://HOST:8786``).
+    Serially each start's batches are reported as they run; with workers a progress line
+    ("start k of N … elapsed, ETA") as each start completes, then each start's summary.
+
+Robust tuning (``--robust``)
+    The candidate flies the nominal plant and ``--models`` N perturbed ones together
+    (:attr:`Problem.models`): the vehicles :func:`tools.campaign.draw_cases` draws from the
+    campaign's default distributions (those ``fcu-mc`` flies) with ``--model-seed``, each
+    flown by :func:`tools.robustness.fly` with every law designed on the nominal plant.
+    *Every* plant must meet the tightened envelope (the constraints of all N + 1 are
+    stacked), and the objective is the *mean* of their J. The mean, not the worst case:
+    the worst-case requirement is already in the constraints, and ``max_i J_i`` is not
+    differentiable where the worst plant changes, which breaks the forward-difference
+    gradients and the quadratic model SLSQP relies on; the mean is smooth and estimates
+    the expected cost over the distribution a campaign draws from. Grade the result on a
+    campaign of another seed (held out).
+
+``--all`` (instead of ``--axis``/``--law``) tunes the 24 law × axis entries and writes
+``--out`` (gain set named ``tuned``; with ``--robust`` ``robust``) only if every one is
+feasible (``--write-infeasible``: also otherwise, naming the infeasible entries in the
+file's header; the exit code stays 1).
 
 Exit codes: 0 tuned and feasible; 1 infeasible (the worst violation is printed: which
 constraint, when, by how much); 2 bad usage or input (one line on stderr).
@@ -176,9 +201,10 @@ SPREAD = 0.5
 CLIP = 1e3
 DEFAULT_EFFORT_WEIGHT = 0.01
 DEFAULT_MARGIN = 1e-4
-#: ``--robust``: perturbed plants tuned against by default, and the seed of their draw.
+#: ``--robust``: perturbed plants tuned against by default, and the seed of their draw (not
+#: ``fcu-mc``'s default seed 0, so that its default campaign is held out).
 DEFAULT_MODELS = 8
-DEFAULT_MODEL_SEED = 0
+DEFAULT_MODEL_SEED = 100
 
 #: Prefix of a variable tuned as its log10 (an LQR weight): ``log10_q0`` … for Q.
 LOG_PREFIX = "log10_"
@@ -878,6 +904,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="envelope constraints on every N-th sample (default 1: every sample)")
     p.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
                    help=f"constraint tightening, fraction of the step (default {DEFAULT_MARGIN:g})")
+    p.add_argument("--write-infeasible", action="store_true",
+                   help="write --out even if an entry is infeasible (its least infeasible result; the "
+                        "file's header names those entries); the exit code stays 1")
     p.add_argument("--robust", action="store_true",
                    help="tune on the nominal plant and --models perturbed ones together: every one must "
                         "meet the envelope, J is their mean (--all: the set is named 'robust')")
@@ -893,12 +922,12 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def robust_cases(n: int, seed: int) -> list[Case]:
+def robust_cases(n: int, seed: int, plant: str) -> list[Case]:
     """The ``n`` perturbed plants of ``--robust``: :func:`tools.campaign.draw_cases` of the
-    campaign's default distributions (those ``fcu-mc`` flies) with ``seed``."""
+    campaign's default distributions (those ``fcu-mc`` flies) with ``seed``, for ``plant``."""
     from tools import campaign
 
-    return list(campaign.draw_cases(campaign.DEFAULT_DISTRIBUTIONS, n, seed))
+    return list(campaign.draw_cases(campaign.DEFAULT_DISTRIBUTIONS, n, seed, plant=plant))
 
 
 def fly_case(gains: GainSet, law: Law, axis: str, case: Case, entry: AxisGains, *, dt: float,
@@ -943,6 +972,11 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
     names = tuple(decision_variables(law, start, tune_q=tune_q))
     lo = np.array([LOG_Q_BOUNDS[0] if n.startswith(LOG_PREFIX) else bounds[0] for n in names])
     hi = np.array([LOG_Q_BOUNDS[1] if n.startswith(LOG_PREFIX) else bounds[1] for n in names])
+    if plant == "nonlinear":
+        # Integral gain >= 0: a negative one leaves a slow real pole in the right half plane,
+        # invisible within the horizon but unstable in flight.
+        integral = [g.name for g in law.gains if g.order == -1]
+        lo = np.where(np.isin(names, integral), np.maximum(lo, 0.0), lo)
     dt = 1.0 / rate_hz
     horizon_s = spec.horizon_s
     # The objective's fixed reference design (module docstring): PD on the axis, from the
@@ -1042,7 +1076,7 @@ def _main(argv: Sequence[str] | None) -> int:
         gains = replace(gains, prefilter=args.prefilter)
     spec = load_spec(args.spec)
     bounds = gain_bounds(args.spec)
-    cases = robust_cases(args.models, args.model_seed) if args.robust else []
+    cases = robust_cases(args.models, args.model_seed, args.plant) if args.robust else []
     combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
         (Law.parse(args.law), args.axis)]
     problems = [build_problem(plant=args.plant, axis=axis, law=law, gains=gains, spec=spec,
@@ -1079,9 +1113,8 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.all:
         say(f"summary: {len(problems) - len(failed)} of {len(problems)} feasible"
             + (f"; infeasible: {', '.join(f'{p.law.label} {p.axis}' for p in failed)}" if failed else ""))
-    if failed:
-        if args.out is not None:
-            say(f"not writing {args.out}: infeasible result(s)")
+    if failed and args.out is not None and not args.write_infeasible:
+        say(f"not writing {args.out}: infeasible result(s)")
         return 1
     if args.out is not None:
         what = "all 24 entries" if args.all else f"{problems[0].law.label} {problems[0].axis}"
@@ -1090,9 +1123,12 @@ def _main(argv: Sequence[str] | None) -> int:
                 f"{args.rate:g} Hz{', --tune-q' if args.tune_q else ''}, "
                 f"prefilter {'on' if gains.prefilter else 'off'}, "
                 f"effort weight {args.effort_weight:g}, margin {args.margin:g}"
-                + (f", robust: the nominal plant and {len(cases)} perturbed ones drawn by "
+                + (f", robust: the nominal plant and {len(cases)} perturbed plant(s) drawn by "
                    f"tools.campaign.draw_cases with seed {args.model_seed}" if cases else "") + ")\n"
                 f"# Regenerate: fcu-tune {' '.join(sys.argv[1:] if argv is None else argv)}")
+        if failed:
+            note += "\n# INFEASIBLE (least infeasible result kept): " + ", ".join(
+                f"{p.law.label} {p.axis}" for p in failed)
         if args.all and args.plant == "paper":
             note += ("\n# Step metrics, the comparison of the six laws and their robustness: "
                      "docs/comparison.md (python -m tools.gendocs)")
@@ -1105,8 +1141,8 @@ def _main(argv: Sequence[str] | None) -> int:
             tuned = replace(tuned, name="robust" if args.robust else "tuned")
         last = problems[-1]
         write_gain_set(tuned, last.law, last.axis, results[-1].best.entry, args.out, note)
-        say(f"wrote {args.out}")
-    return 0
+        say(f"wrote {args.out}" + (" (with infeasible entries)" if failed else ""))
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

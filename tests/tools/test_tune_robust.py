@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 import pickle
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
@@ -104,3 +106,50 @@ def test_robust_tuning_finds_gains_for_every_plant(capsys: pytest.CaptureFixture
         run = rb.fly(tuned, Law.PD, "roll", case)
         assert passed(check_spec(run.t_s, run.y, step_metrics(run.t_s, run.y), StepSpec.paper())), case.name
     assert "perturbed plants: PASS  2 of 2 meet the spec" in tn.format_report(result, robust)
+
+
+def test_robust_command_writes_the_model_set_into_the_header(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """Given --robust with one drawn model, the report grades the perturbed plant and the written
+    file's header names the draw; the drawn model is the campaign's first draw of that seed."""
+    out = tmp_path / "robust.yaml"
+    code = tn.main(["--axis", "roll", "--law", "pd", "--from", "paper", "--prefilter", "--robust",
+                    "--models", "1", "--model-seed", "7", "--maxiter", "4", "--workers", "0", "--quiet",
+                    "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "perturbed plants: PASS  1 of 1 meet the spec" in text
+    header = out.read_text().splitlines()[0]
+    assert ("robust: the nominal plant and 1 perturbed plant(s) drawn by tools.campaign.draw_cases "
+            "with seed 7") in header
+    from tools import campaign
+
+    assert tn.robust_cases(1, 7, "paper") == campaign.draw_cases(campaign.DEFAULT_DISTRIBUTIONS, 1, 7,
+                                                                 plant="paper")
+
+
+def test_write_infeasible_keeps_the_least_infeasible_result(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Given an impossible envelope, --write-infeasible writes the set anyway, names the entry in the
+    header and still exits 1."""
+    spec = tmp_path / "impossible.yaml"
+    spec.write_text(yaml.safe_dump({"spec": {
+        "overshoot_max_pct": 10, "precision_pct": 1,
+        "tuning": {"upper_envelope": {"amplitude": 1.0, "overshoot_pct": 1},
+                   "lower_envelope": [{"t0": 0.0, "t1": 3.0, "y": 0.99}]}}}))
+    out = tmp_path / "kept.yaml"
+    code = tn.main(["--axis", "roll", "--law", "pd", "--spec", str(spec), "--maxiter", "2", "--quiet",
+                    "--write-infeasible", "--out", str(out)])
+    assert code == 1
+    assert "wrote" in capsys.readouterr().out
+    assert "# INFEASIBLE (least infeasible result kept): PD roll" in out.read_text()
+    load_gain_set(str(out))
+
+
+@pytest.mark.parametrize("argv", [["--axis", "roll", "--law", "pd", "--robust", "--models", "0"],
+                                  ["--axis", "roll", "--law", "pd", "--workers", "-1"]])
+def test_bad_robust_or_dispatch_input_is_one_line_exit_2(argv: list[str],
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    assert tn.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("fcu-tune: ")
