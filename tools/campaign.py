@@ -49,7 +49,7 @@ from plant.axes import AXES
 from plant.errors import ConfigError
 from tools import cli, dispatch
 from tools.grading import METRIC_KEYS, StepSpec
-from tools.robustness import NOMINAL_CASE, NONLINEAR_ONLY, Case, Outcome, StepTask, run_flights
+from tools.robustness import NOMINAL_CASE, NONLINEAR_ONLY, Case, Outcome, StepTask, run_flights, unflyable
 
 if TYPE_CHECKING:  # the gain sets and the airframe load SciPy: imported where used, after parsing
     from fcu.gains import GainSet
@@ -470,6 +470,10 @@ def run_campaign(gains: GainSet, *, n: int, seed: int, distributions: Distributi
 
     spec = spec or StepSpec.paper()
     cases = draw_cases(distributions, n, seed, plant=str(gains.plant))
+    for case in cases:
+        why = unflyable(case, str(gains.plant))
+        if why:
+            raise ConfigError(f"these distributions cannot be flown: {why}")
     tasks = campaign_tasks(gains, cases, laws, axes, dt=1.0 / rate_hz, spec=spec,
                            airframe=airframe or load_airframe())
     outcomes = run_flights(tasks, settings, progress=progress)

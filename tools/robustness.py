@@ -62,7 +62,7 @@ import math
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -85,15 +85,26 @@ if TYPE_CHECKING:  # the gain sets, plants and flights load SciPy: imported wher
 
 __all__ = [
     "CASES",
+    "NOMINAL_CASE",
+    "NONLINEAR_ONLY",
+    "SCALE_FACTORS",
     "Case",
     "Outcome",
+    "Results",
+    "StepTask",
+    "faults",
     "fly",
+    "fly_graded",
     "format_table",
     "main",
+    "navigation",
     "paper_input_gain",
     "paper_motor_lag_s",
     "perturbed_airframe",
     "robustness",
+    "run_flights",
+    "unflyable",
+    "wind",
 ]
 
 
@@ -292,6 +303,19 @@ def wind(case: Case) -> WindSettings | None:
                         w20_mps=case.turbulence_w20_mps)
 
 
+def unflyable(case: Case, plant: str) -> str:
+    """Why :func:`fly` cannot fly ``case`` on ``plant`` (``paper`` or ``nonlinear``); ``""``: it can.
+
+    The paper plants have no instruments, air or motors; the offline step flies no wind yet.
+    """
+    if plant == "paper" and case.nonlinear_only:
+        return f"{', '.join(case.nonlinear_only)}: on the nonlinear plant only, not on the paper plants"
+    if wind(case) is not None:
+        return ("wind on a step flight is not flown yet (the offline step has no air): keep "
+                "wind_north_mps, wind_east_mps and turbulence_w20_mps at 0")
+    return ""
+
+
 def fly(gains: GainSet, law: Law, axis: str, case: Case, *, dt: float = 1e-3,
         airframe: Airframe | None = None, horizon_s: float = 3.0,
         plants: Mapping[str, AxisPlant] | None = None) -> StepRun:
@@ -313,23 +337,22 @@ def fly(gains: GainSet, law: Law, axis: str, case: Case, *, dt: float = 1e-3,
     from tools import flights
 
     af = airframe or load_airframe()
+    why = unflyable(case, str(gains.plant))
+    if why:
+        raise ConfigError(f"robustness case {case.name!r}: {why}")
     if gains.plant == "paper":
-        if case.nonlinear_only:
-            raise ConfigError(f"robustness case {case.name!r}: {', '.join(case.nonlinear_only)} "
-                              f"exist on the nonlinear plant only, not on the paper plants")
         plant = (plants or paper_plants())[axis]
         return flights.fly_paper(law, gains.gains(law, axis), plant, prefilter=gains.prefilter, dt=dt,
                                  horizon_s=horizon_s, input_gain=paper_input_gain(axis, case),
                                  motor_lag_s=paper_motor_lag_s(case, af))
-    air, broken = wind(case), faults(case)
-    extra: dict[str, Any] = {}  # only what the case has: a nominal case is fly_set's plain flight
-    if air is not None:
-        extra["wind"] = air
-    if broken:
-        extra["faults"] = broken
-    return flights.fly_set(gains, law, axis, af, dt=dt, horizon_s=horizon_s,
-                           flown=perturbed_airframe(af, case), navigation=navigation(case),
-                           seed=case.seed, **extra)
+    flown, nav, broken = perturbed_airframe(af, case), navigation(case), faults(case)
+    if broken:  # fly_set's flight (the law on all four axes, the set's gains) with the fault
+        others = {a: gains.gains(law, a) for a in AXES}
+        return flights.fly_nonlinear(law, axis, gains.gains(law, axis), af, dt=dt, horizon_s=horizon_s,
+                                     others=others, others_law=law, flown=flown, faults=broken,
+                                     seed=case.seed, navigation=nav)
+    return flights.fly_set(gains, law, axis, af, dt=dt, horizon_s=horizon_s, flown=flown, navigation=nav,
+                           seed=case.seed)
 
 
 @dataclass(frozen=True)

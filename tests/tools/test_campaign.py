@@ -170,3 +170,12 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], match: str,
     assert mc.main(["-n", "1", "--workers", "0", *argv]) == 2  # the later option wins
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("fcu-mc: error: ") and match in err, err
+
+
+def test_distributions_that_cannot_be_flown_are_refused_before_any_flight(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    windy = tmp_path / "w.yaml"
+    windy.write_text("wind_east_mps: {normal: [0, 2]}\n", encoding="utf-8")
+    assert mc.main(["-n", "2", "--workers", "0", "--distributions", str(windy)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot be flown" in err and "wind" in err

@@ -177,3 +177,18 @@ def test_a_noisy_case_flies_on_the_estimate_seeded_by_the_case() -> None:
     assert np.array_equal(a.y, rb.fly(gs, Law.PD, "roll", noisy, horizon_s=0.3).y)
     assert not np.array_equal(a.y, rb.fly(gs, Law.PD, "roll", replace(noisy, seed=6), horizon_s=0.3).y)
     assert not np.array_equal(a.y, rb.fly(gs, Law.PD, "roll", NOMINAL, horizon_s=0.3).y)
+
+
+def test_a_motor_fault_is_flown_the_firmware_way_and_wind_is_refused() -> None:
+    af = load_airframe()
+    gs = load_gain_set("nonlinear")
+    weak = rb.Case("f", motor_thrust=0.7, faulty_motor=2, seed=4)
+    ours = rb.fly(gs, Law.PID, "z", weak, horizon_s=0.3)
+    (fault,) = rb.faults(weak)
+    ref = flights.fly_nonlinear(Law.PID, "z", gs.gains(Law.PID, "z"), af, dt=1e-3, horizon_s=0.3,
+                                others={a: gs.gains(Law.PID, a) for a in ("roll", "pitch", "yaw", "z")},
+                                others_law=Law.PID, faults=(fault,), seed=4)
+    assert np.array_equal(ours.y, ref.y)
+    assert not np.array_equal(ours.y, rb.fly(gs, Law.PID, "z", NOMINAL, horizon_s=0.3).y)
+    assert rb.unflyable(rb.Case("w", wind_east_mps=3.0), "nonlinear")
+    assert rb.unflyable(weak, "paper") and not rb.unflyable(weak, "nonlinear")
