@@ -136,6 +136,9 @@ class FailureType(IntEnum):
 #: The units implemented here (the others are refused as unsupported).
 SENSOR_UNITS = (FailureUnit.GYRO, FailureUnit.ACCEL, FailureUnit.MAG, FailureUnit.BARO)
 IMPLEMENTED_UNITS = frozenset({*SENSOR_UNITS, FailureUnit.GPS, FailureUnit.MOTOR, FailureUnit.MAVLINK_SIGNAL})
+#: The units of the loop record's ``failures`` flags (:mod:`fcu.recorder`): bit k is set while
+#: ``RECORDED_UNITS[k]`` has a fault in force (any instance).
+RECORDED_UNITS = (*SENSOR_UNITS, FailureUnit.GPS, FailureUnit.MOTOR, FailureUnit.MAVLINK_SIGNAL)
 #: The link fault's types (a link is up or down).
 LINK_TYPES = frozenset({FailureType.OK, FailureType.OFF, FailureType.INTERMITTENT})
 #: Motors of the quadcopter (instances 1..4).
@@ -362,6 +365,8 @@ class FaultInjector:
         self.gps = (FailureUnit.GPS, 1) in ch
         self.link = (FailureUnit.MAVLINK_SIGNAL, 0) in ch
         self.lost = frozenset(u for (u, _), c in ch.items() if c.type is FailureType.OFF)
+        units = {u for u, _ in ch}
+        self.units_mask = sum(1 << k for k, u in enumerate(RECORDED_UNITS) if u in units)
         self._sensors = tuple((u, c) for u in SENSOR_UNITS if (c := ch.get((u, 1))) is not None)
         self._raw_units = tuple((u, c) for u in (*SENSOR_UNITS, FailureUnit.GPS)
                                 if (c := ch.get((u, 1))) is not None)

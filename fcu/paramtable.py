@@ -440,7 +440,7 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "inertial navigation: weight of the GPS velocity", "Estimator"),
         ParamSpec("SDLOG_RING_S", "REAL32", 120.0, 0.0, 600.0, "s",
                   "length of the vehicle's loop-rate record (the last seconds, one row per tick, "
-                  "served as log 0); 0 = off; read at start (144 bytes per tick)", "SD Logging"),
+                  "served as log 0); 0 = off; read at start (145 bytes per tick)", "SD Logging"),
         ParamSpec("SDLOG_MODE", "INT32", 0, -1, 2, "",
                   "when fcu --log DIR writes a ULog flight log (read when a log would start)",
                   "SD Logging", values=((-1, "disabled"), (0, "from arming until disarm"),

@@ -2,9 +2,9 @@
 
 :class:`LoopRecorder` keeps one row per tick of the last ``capacity`` ticks
 (``SDLOG_RING_S`` seconds at the loop rate) in one preallocated buffer, so its memory
-is fixed at construction however long the run (:attr:`LoopRecorder.nbytes`: 144 bytes
+is fixed at construction however long the run (:attr:`LoopRecorder.nbytes`: 145 bytes
 a tick, 17 MB for 120 s at 1 kHz). Each row is already a ULog ``'D'`` message of the
-:data:`fcu.ulog.FCU_LOOP` topic (header, msg_id, then the record: 5 + 139 bytes), so
+:data:`fcu.ulog.FCU_LOOP` topic (header, msg_id, then the record: 5 + 140 bytes), so
 recording a tick is one ``struct.pack_into`` into its slot, and the ring's rows in
 order are a ULog data section as they stand.
 
@@ -27,7 +27,10 @@ Row of tick k (simulated time ``t = k·dt``; :meth:`LoopRecorder.record`):
   (:data:`MODE_CODES`: 1 ALTCTL, 2 POSCTL, 3 AUTO.MISSION, 4 AUTO.LOITER, 5 AUTO.RTL,
   14 OFFBOARD, 15 STABILIZED, 17 AUTO.TAKEOFF, 18 AUTO.LAND; 255 for a mode without one);
 * ``state``: the vehicle state (:data:`STATE_CODES`: 0 disarmed, 1 armed, 2 airborne,
-  3 landing; 255 otherwise).
+  3 landing; 255 otherwise);
+* ``failures``: the units with an injected fault in force at this tick, bit k for
+  :data:`fcu.faults.RECORDED_UNITS` [k] (1 gyro, 2 accel, 4 mag, 8 baro, 16 GPS,
+  32 motor, 64 MAVLink link).
 
 Floats are stored as float32 (the ULog fields' type); a value beyond the float32 range
 is stored as ±inf, a NaN as NaN.
@@ -98,6 +101,10 @@ class _Core(Protocol):
     def terms(self) -> tuple[LawTerms, ...]: ...
 
 
+class _Faults(Protocol):
+    units_mask: int
+
+
 class RecordedFirmware(Protocol):
     """What the recorder reads of the firmware (:class:`fcu.firmware.Firmware`)."""
 
@@ -112,6 +119,8 @@ class RecordedFirmware(Protocol):
     def state(self) -> VehicleState: ...
     @property
     def params(self) -> ParamValues: ...
+    @property
+    def faults(self) -> _Faults: ...
 
 
 @dataclass(frozen=True)
@@ -234,7 +243,7 @@ class LoopRecorder:
                               truth[_ROLL].y, truth[_PITCH].y, truth[_YAW].y, truth[_Z].y,
                               u[0], u[1], u[2], u[3], tr.ff, tp.ff, ty.ff, tz.ff, tr.p, tp.p, ty.p, tz.p,
                               tr.i, tp.i, ty.i, tz.i, tr.d, tp.d, ty.d, tz.d, tr.sf, tp.sf, ty.sf, tz.sf,
-                              act.saturated, self._mode_code, self._state_code)
+                              act.saturated, self._mode_code, self._state_code, fw.faults.units_mask)
         except (OverflowError, KeyError, IndexError, TypeError, ValueError, struct.error):
             t_us = self._record_checked(i, t_s, truth, act)
         if self.sink is not None:
@@ -268,7 +277,7 @@ class LoopRecorder:
                        for t in self._fw.core.terms]
         t_us = min(int(t_s * 1e6 + 0.5) if math.isfinite(t_s) and t_s >= 0 else 0, 2**64 - 1)
         _RECORD.pack_into(self._buf, i + 5, t_us, *values, 1 if act.saturated else 0,
-                          self._mode_code, self._state_code)
+                          self._mode_code, self._state_code, self._fw.faults.units_mask)
         return t_us
 
     # -- the log source --------------------------------------------------------------
@@ -317,7 +326,7 @@ class LoopRecorder:
 
         Nothing is copied now (a copy of a full ring would stall the loop for several
         ms): the frozen log reads the rows from the ring, and :meth:`record` keeps each
-        row it still needs just before the ring overwrites it (144 bytes a tick until
+        row it still needs just before the ring overwrites it (145 bytes a tick until
         every row is kept, at most the ring's size).
         """
         first = self._next // ROW_BYTES if self._wrapped else 0

@@ -183,12 +183,12 @@ def ulog_bytes(*, timestamp_us: int, info: Mapping[str, str | int],
 #: (µs), setpoint (roll, pitch, yaw rad; z m up), the vehicle's output y in the same
 #: order, the control input u (the axis laws' outputs), its parts (:class:`fcu.laws.LawTerms`:
 #: reference feed-forward ff, proportional p, integral i, derivative d, state feedback sf;
-#: u = ff + p + i + d + sf), the mixer's saturation flag (0/1) and the mode and
-#: vehicle-state codes of :mod:`fcu.recorder`.
+#: u = ff + p + i + d + sf), the mixer's saturation flag (0/1), the mode and
+#: vehicle-state codes and the flags of the units with a fault in force of :mod:`fcu.recorder`.
 FCU_LOOP = Topic("fcu_loop", (("uint64_t", "timestamp"), ("float[4]", "setpoint"), ("float[4]", "y"),
                               ("float[4]", "u"), ("float[4]", "ff"), ("float[4]", "p"), ("float[4]", "i"),
                               ("float[4]", "d"), ("float[4]", "sf"), ("uint8_t", "saturated"),
-                              ("uint8_t", "mode"), ("uint8_t", "state")))
+                              ("uint8_t", "mode"), ("uint8_t", "state"), ("uint8_t", "failures")))
 
 
 def logged_string(level: int, timestamp_us: int, text: str) -> bytes:

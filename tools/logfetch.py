@@ -124,8 +124,10 @@ class LoopRecord:
         Setpoint, output and control input of roll, pitch, yaw (rad, the paper's FLU
         frame: MAVLink's FRD pitch and yaw are their negatives) and z (m, up; u in the
         law's units).
-    saturated, mode, state : ndarray of uint8, shape (n,)
-        The mixer's saturation flag, PX4 ``nav_state`` code and vehicle-state code.
+    saturated, mode, state, failures : ndarray of uint8, shape (n,)
+        The mixer's saturation flag, PX4 ``nav_state`` code, vehicle-state code and the
+        flags of the units with a fault in force (:data:`fcu.faults.RECORDED_UNITS`; 0 in
+        a log without them).
     download : DownloadStats
         How it was fetched.
     """
@@ -137,6 +139,7 @@ class LoopRecord:
     saturated: np.ndarray
     mode: np.ndarray
     state: np.ndarray
+    failures: np.ndarray
     download: DownloadStats
 
 
@@ -373,7 +376,9 @@ def parse_record(data: bytes, stats: DownloadStats) -> LoopRecord:
     return LoopRecord(t_s=np.asarray(f["timestamp"], dtype=float) / 1e6, setpoint=quad("setpoint"),
                       y=quad("y"), u=quad("u"), saturated=np.asarray(f["saturated"], dtype=np.uint8),
                       mode=np.asarray(f["mode"], dtype=np.uint8),
-                      state=np.asarray(f["state"], dtype=np.uint8), download=stats)
+                      state=np.asarray(f["state"], dtype=np.uint8),
+                      failures=np.asarray(f["failures"], dtype=np.uint8) if "failures" in f
+                      else np.zeros(len(f["state"]), dtype=np.uint8), download=stats)
 
 
 def fetch_record(link: GroundLink, since_s: float, until_s: float = math.inf, *, wall_timeout_s: float = 60.0,

@@ -6,6 +6,8 @@
             [--spec paper|FILE] [--json FILE] [--csv FILE] [--plot FILE.png] [--junit FILE] [--tlog FILE]
             [--timeout S] [--target-system N] [--all] [--quiet|--progress] [--version]
             [--spawn [EMULATOR ARGS...]]
+    stepcmd --disturb gust[:N[:E[:DUR]]]|UNIT:TYPE[:INSTANCE[:THRUST]] [--clear-after S] [--law L]
+            [--spec FILE] [--json FILE] [--junit FILE] [--connect URL] ... [--spawn ...]
 
 ``--connect`` defaults to ``udpin:127.0.0.1:14540``, the API port PX4 SITL and ``fcu``
 send to; MAVSDK's ``udpin://``, ``udpout://`` and ``udp://[HOST]:PORT`` are accepted
@@ -44,6 +46,11 @@ Over a lossy link every command and parameter change is retried and verified
 (:class:`tools.ground.GroundLink`: COMMAND_ACK with a rising ``confirmation``, PARAM_SET
 until the PARAM_VALUE echo matches), and landing is idempotent: a vehicle already
 landing, or landed and disarmed when a retried NAV_LAND arrives, has landed.
+
+``--disturb`` grades disturbance rejection instead of a step (:mod:`tools.disturbcmd`):
+a fault injected with MAV_CMD_INJECT_FAILURE while the paper's laws hold the hover in
+OFFBOARD, or a gust (``SIM_WIND_GST_*``) in HOLD; graded by :mod:`tools.rejection`
+against its shipped spec of the disturbance's kind or ``--spec FILE`` (a rejection spec).
 
 Grading (:mod:`tools.grading`): the response relative to its value at the step instant
 (the last sample at or before it), a step of ``amplitude``. Angles are graded in
@@ -88,6 +95,7 @@ if TYPE_CHECKING:
     from tools.grading import SpecCheck, StepMetrics, StepSpec
     from tools.ground import GroundLink
     from tools.logfetch import LoopRecord
+    from tools.rejection import RejectionSpec
 
 GRADED_RATE_HZ = 250.0
 SETPOINT_RATE_HZ = 50.0
@@ -443,7 +451,7 @@ class Session:
         gaps = find_gaps(window, 1.0 / GRADED_RATE_HZ, span=(t_step, t_step + duration_s))
         _progress(f"telemetry in the step window: {gaps.describe()}")
         # The vehicle's own loop record does not depend on which datagrams arrived.
-        record = self._fetch_record(t_step - LOG_BEFORE_S, t_step + duration_s + LOG_BEFORE_S)
+        record = self.fetch_record(t_step - LOG_BEFORE_S, t_step + duration_s + LOG_BEFORE_S)
         if record is not None:
             result = grade_record(axis, law_label, amplitude, before[i], after[i], record, record.t_s[0],
                                   duration_s, spec)
@@ -451,7 +459,7 @@ class Session:
             result = grade(axis, law_label, amplitude, t_step, before[i], recorder.samples, duration_s, spec)
         return dataclasses.replace(result, telemetry_gaps=gaps)
 
-    def _fetch_record(self, since_s: float, until_s: float) -> LoopRecord | None:
+    def fetch_record(self, since_s: float, until_s: float) -> LoopRecord | None:
         """The vehicle's loop record of ``[since_s, until_s]``, or None (said why) to grade telemetry.
 
         A vehicle without one is asked once per session.
@@ -730,7 +738,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="grade vehicle N (1..255; default: the first autopilot heard)")
     p.add_argument("--duration", type=float, default=3.0, metavar="S", help="recording after the step, s (3)")
     p.add_argument("--spec", default="paper",
-                   help="paper, or a YAML of your own bands (the paper's spec schema)")
+                   help="paper, or a YAML of your own bands (the paper's spec schema); with --disturb a "
+                        "rejection spec YAML (default: the shipped one of the disturbance's kind)")
+    p.add_argument("--disturb", metavar="WHAT",
+                   help="grade the rejection of a gust (gust[:N[:E[:DUR]]], m/s from north, from east, s) in "
+                        "HOLD or of a fault (UNIT:TYPE[:INSTANCE[:THRUST]], e.g. motor:wrong:1:0.5) in the "
+                        "hover hold, instead of a step")
+    p.add_argument("--clear-after", type=float, metavar="S",
+                   help="with a --disturb fault: clear it after S vehicle seconds (default: held)")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the metrics and spec checks as JSON")
     p.add_argument("--csv", type=Path, metavar="FILE",
                    help="write the response samples (axis,law,t_s,setpoint,response)")
@@ -752,8 +767,19 @@ def _parser() -> argparse.ArgumentParser:
 
 def _check_args(args: argparse.Namespace) -> None:
     """Every argument checked before connecting or spawning (:class:`cli.UsageError`)."""
-    if not args.all and args.axis is None:
-        raise cli.UsageError("--axis is required (or --all)")
+    if args.disturb is not None:
+        given = [o for o, v in (("--axis", args.axis), ("--all", args.all or None),
+                                ("--amplitude", args.amplitude), ("--csv", args.csv), ("--plot", args.plot))
+                 if v is not None]
+        if given:
+            raise cli.UsageError(f"{', '.join(given)}: for a step, not with --disturb")
+        from tools.rejection import parse_disturbance
+
+        args.disturbance = parse_disturbance(args.disturb, args.clear_after)
+    elif args.clear_after is not None:
+        raise cli.UsageError("--clear-after needs a --disturb fault")
+    if args.disturb is None and not args.all and args.axis is None:
+        raise cli.UsageError("--axis is required (or --all, or --disturb)")
     if args.amplitude is not None and not (math.isfinite(args.amplitude) and args.amplitude != 0.0):
         raise cli.UsageError(f"--amplitude must be a finite non-zero number, got {args.amplitude!r}")
     if not (math.isfinite(args.duration) and 0.1 <= args.duration <= 600):
@@ -826,6 +852,37 @@ def step_progress(k: int, n: int, what: str, passed: bool, elapsed_s: float) -> 
     return cli.progress_line("step", k, n, what, "PASS" if passed else "FAIL", elapsed_s)
 
 
+def _disturb(session: Session, args: argparse.Namespace, law: Law | None, spec: RejectionSpec) -> int:
+    """``--disturb``: prepare, fly and grade (:mod:`tools.disturbcmd`), land; return the exit code."""
+    from tools import disturbcmd
+    from tools.rejection import FaultHit
+
+    disturbcmd.preflight(session.link, args.disturbance)
+    try:
+        session.prepare("roll")
+        if law is not None and args.law:
+            session.set_param("FCU_LAW", int(law))
+        if isinstance(args.disturbance, FaultHit):
+            session.offboard()
+        result = disturbcmd.fly(session, args.disturbance, spec, law.label if law is not None else "?")
+    finally:
+        session.close()
+    result.print()
+    if args.json:
+        write_atomic(args.json, (json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n").encode(),
+                     OUTPUT_MODE)
+    if args.junit:
+        suite = ET.Element("testsuite", name="stepcmd", tests="1", failures=str(int(not result.passed)))
+        case = ET.SubElement(suite, "testcase", classname="stepcmd.disturb",
+                             name=f"{result.what} {result.law}")
+        if not result.passed:
+            failed = [f"{n}: {d}" for n, ok, d, _ in result.lines if not ok]
+            ET.SubElement(case, "failure", message="; ".join(failed)).text = "\n".join(failed)
+        ET.SubElement(case, "system-out").text = json.dumps(result.to_json())
+        write_atomic(args.junit, ET.tostring(suite, encoding="utf-8", xml_declaration=True), OUTPUT_MODE)
+    return 0 if result.passed else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (0 pass, 1 spec failed, 2 error)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -844,7 +901,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         from tools.grading import load_spec
         from tools.ground import GroundError, GroundLink, parse_url
 
-        spec = load_spec(args.spec)
+        if args.disturb is None:
+            spec = load_spec(args.spec)
+        else:
+            from tools.rejection import default_spec, load_rejection_spec
+
+            rejection_spec = default_spec(args.disturbance) if args.spec == "paper" \
+                else load_rejection_spec(args.spec)
 
         connect = parse_url(args.connect) if args.connect is not None else None
         if connect is not None and connect.startswith("udpin:0.0.0.0:"):
@@ -870,6 +933,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             original_law = Law(int(link.get_number("FCU_LAW")))
         except (GroundError, ValueError):
             original_law = None
+        if args.disturb is not None:
+            return _disturb(session, args, laws[0] if laws else original_law, rejection_spec)
         if args.all:
             if original_law is None:
                 raise GroundError("--all needs the FCU_LAW parameter (this project's emulator)")

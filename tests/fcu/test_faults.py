@@ -23,7 +23,9 @@ from fcu.emulator import Emulator, ScriptedCommand
 from fcu.faults import (
     DELAY_S,
     GARBAGE_RANGE,
+    IMPLEMENTED_UNITS,
     MOTORS,
+    RECORDED_UNITS,
     WRONG_OFFSET,
     FailureType,
     FailureUnit,
@@ -200,6 +202,17 @@ def test_motor_instance_0_is_every_motor_and_ok_0_clears_them_all() -> None:
     assert act.omega_cmd_radps == (0.0,) * 4
     inj.inject(Fault(FailureUnit.MOTOR, FailureType.OK, 0), 0.1)
     assert not inj.motor_faults and inj.next_s == math.inf
+
+
+def test_the_units_in_force_are_flags_for_the_loop_record() -> None:
+    inj = FaultInjector()
+    assert inj.units_mask == 0
+    inj.inject(Fault(FailureUnit.MOTOR, FailureType.WRONG, 2), 0.0)
+    inj.inject(Fault(FailureUnit.BARO, FailureType.STUCK), 0.0)
+    assert inj.units_mask == (1 << RECORDED_UNITS.index(FailureUnit.MOTOR)) | 8 == 40
+    inj.inject(Fault(FailureUnit.MOTOR, FailureType.OK, 2), 0.1)
+    assert inj.units_mask == 8
+    assert len(RECORDED_UNITS) <= 8 and set(RECORDED_UNITS) == IMPLEMENTED_UNITS  # one uint8_t holds them
 
 
 def test_the_link_fault_is_down_off_and_in_lost_windows() -> None:

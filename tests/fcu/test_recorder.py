@@ -83,11 +83,11 @@ def test_each_row_is_what_the_emulator_did_at_that_tick() -> None:
 def test_the_ring_keeps_the_last_ticks_in_fixed_memory() -> None:
     fw = _firmware()
     rec = LoopRecorder(fw, 500)
-    assert rec.nbytes == 500 * ROW_BYTES == 500 * 144
+    assert rec.nbytes == 500 * ROW_BYTES == 500 * 145
     emu = Emulator(fw, LoopConfig(rate_hz=RATE_HZ, speedup=None, duration_s=2.0), script=_step_script(),
                    recorder=rec)
     emu.run()
-    assert rec.rows == 500 and rec.recorded == 2000 and rec.nbytes == 500 * 144
+    assert rec.rows == 500 and rec.recorded == 2000 and rec.nbytes == 500 * 145
     t = _data(rec.freeze())["timestamp"]
     assert list(t) == [1000 * k for k in range(1500, 2000)]  # the last 500 ticks, oldest first
     # A long run: the ring and whatever the recording allocates stay the same size.
@@ -171,7 +171,7 @@ def test_the_frozen_log_never_changes_while_the_ring_moves_on(ticks_before: int)
 def test_an_unrecordable_value_never_raises() -> None:
     fw = SimpleNamespace(setpoint=[1e39, -1e39, math.nan, 0.5], mode=FlightMode.OFFBOARD,
                          state=VehicleState.AIRBORNE, params=_firmware().params,
-                         core=SimpleNamespace(terms=(LawTerms(),) * 4))
+                         core=SimpleNamespace(terms=(LawTerms(),) * 4), faults=SimpleNamespace(units_mask=32))
     rec = LoopRecorder(fw, 4)
     axis = SimpleNamespace(y=2.0)
     rec.record(0.001, {"roll": axis}, Actuation((1e300, 0.0, 0.0, 0.0), None, True))
@@ -183,6 +183,7 @@ def test_an_unrecordable_value_never_raises() -> None:
     assert math.isnan(d["setpoint[2]"][0]) and d["u[0]"][0] == math.inf
     assert d["y[0]"][0] == 2.0 and math.isnan(d["y[1]"][0]) and math.isnan(d["y[0]"][1])
     assert list(d["mode"]) == [14, 255] and list(d["saturated"]) == [1, 0]
+    assert list(d["failures"]) == [32, 32]
 
 
 def test_ring_length() -> None:

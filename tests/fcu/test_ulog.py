@@ -19,7 +19,7 @@ def _parse(data: bytes) -> ULog:
 
 def _rows(n: int) -> list[tuple[object, ...]]:
     return [(1000 * k, 0.1 * k, -0.2, 0.3, 1.5 + k, 0.01 * k, -0.02, 0.03, 1.4, 10.0 * k, -1.0, 2.0, 3.5,
-             *(0.5 * j - k for j in range(20)), k % 2, 14, 2) for k in range(n)]
+             *(0.5 * j - k for j in range(20)), k % 2, 14, 2, 32 * (k % 2)) for k in range(n)]
 
 
 def _log(rows: list[tuple[object, ...]]) -> bytes:
@@ -32,8 +32,8 @@ def _log(rows: list[tuple[object, ...]]) -> bytes:
 def test_the_loop_topic_is_declared_once_and_packed_without_padding() -> None:
     assert FCU_LOOP.format_text == ("fcu_loop:uint64_t timestamp;float[4] setpoint;float[4] y;float[4] u;"
                                     "float[4] ff;float[4] p;float[4] i;float[4] d;float[4] sf;"
-                                    "uint8_t saturated;uint8_t mode;uint8_t state;")
-    assert FCU_LOOP.record.size == 8 + 8 * 16 + 3
+                                    "uint8_t saturated;uint8_t mode;uint8_t state;uint8_t failures;")
+    assert FCU_LOOP.record.size == 8 + 8 * 16 + 4
     assert len(FCU_LOOP.data_prefix(0)) == 5
 
 
@@ -54,6 +54,7 @@ def test_pyulog_reads_back_header_info_parameters_and_every_record() -> None:
         np.testing.assert_allclose(d[name], expect[:, 1 + j], rtol=1e-6, atol=1e-7)
     assert list(d["saturated"]) == [r[33] for r in rows]
     assert set(d["mode"]) == {14} and set(d["state"]) == {2}
+    assert list(d["failures"]) == [r[36] for r in rows]
     assert not ulog.file_corruption
 
 

@@ -291,7 +291,7 @@ def _loop_log(n: int, dt_us: int = 1000, t0_us: int = 1_000_000) -> tuple[bytes,
     data = []
     for k in range(n):
         t = t0_us + k * dt_us
-        values = (t, *(0.1, 0.0, 0.0, 1.0), *(k * 1e-4, 0.0, 0.0, 1.0), *(0.0,) * 24, 0, 14, 2)
+        values = (t, *(0.1, 0.0, 0.0, 1.0), *(k * 1e-4, 0.0, 0.0, 1.0), *(0.0,) * 24, 0, 14, 2, 0)
         rows.append(values)
         data.append(FCU_LOOP.data_message(0, *values))
     blob = ulog_bytes(timestamp_us=t0_us, info={"sys_name": "test"},
