@@ -113,7 +113,8 @@ def simulate_step(plant: AxisPlant, law: ControlLaw, *, dt: float, horizon_s: fl
 def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, axis: str, *, dt: float,
                             horizon_s: float = 3.0, reference: float = 1.0, altitude_m: float = 10.0,
                             flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
-                            seed: int = 0, navigation: NavigationSettings | None = None) -> StepRun:
+                            seed: int = 0, navigation: NavigationSettings | None = None,
+                            wind: WindSettings | None = None) -> StepRun:
     """Fly a step on one axis of the nonlinear quadcopter, the others holding their hover setpoint.
 
     The vehicle starts in hover at ``altitude_m`` (m, up; clear of the ground) with the
@@ -143,6 +144,9 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
     navigation : NavigationSettings, optional
         The laws read the estimate of these instruments and filters (:mod:`fcu.estimator`,
         as ``SIM_ESTIMATOR`` 1; aligned at the start, seeded by ``seed``); default the exact state.
+    wind : WindSettings, optional
+        The air the vehicle flies in (:mod:`plant.wind`; times from the step; turbulence
+        seeded by ``seed``); it acts through the flown airframe's drag. Default still air.
     """
     stepped_axis = _axis(axis)
     base = (0.0, 0.0, 0.0, float(altitude_m))
@@ -151,7 +155,7 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
     stepped[i] += reference
     flight = _fly_from_hover(laws, airframe, base, [(0, stepped)], (stepped_axis,), dt=dt,
                              n_ticks=_ticks(dt, horizon_s), flown=flown, faults=faults, seed=seed,
-                             navigation=navigation, wind=None)
+                             navigation=navigation, wind=wind)
     wrench = flight.u_achieved
     if wrench is None:  # unreachable: a core with an airframe mixes every tick
         raise ConfigError("the nonlinear step needs a core with a mixer")

@@ -118,7 +118,8 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
                   horizon_s: float = 3.0, others: Mapping[Axis, AxisGains] | None = None,
                   others_law: Law = HOLD_LAW, amplitude: float | None = None,
                   flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
-                  seed: int = 0, navigation: NavigationSettings | None = None) -> StepRun:
+                  seed: int = 0, navigation: NavigationSettings | None = None,
+                  wind: WindSettings | None = None) -> StepRun:
     """A step of ``law`` on ``axis`` of the nonlinear quadcopter from hover at :data:`ALTITUDE_M`.
 
     Parameters
@@ -149,6 +150,9 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
     navigation : NavigationSettings, optional
         Fly on the estimate of these instruments and filters (``SIM_ESTIMATOR`` 1); default
         the exact state.
+    wind : WindSettings, optional
+        The air (:mod:`plant.wind`, times from the step; turbulence seeded by ``seed``),
+        acting through the drag of the airframe flown; default still air.
 
     Returns
     -------
@@ -170,7 +174,7 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
     step = STEP_AMPLITUDE[axis] if amplitude is None else amplitude
     return simulate_nonlinear_step(laws, airframe, axis, dt=dt, horizon_s=horizon_s, reference=step,
                                    altitude_m=ALTITUDE_M, flown=flown, faults=faults, seed=seed,
-                                   navigation=navigation)
+                                   navigation=navigation, wind=wind)
 
 
 def fly_set(gains: GainSet, law: Law, axis: str, airframe: Airframe, *, dt: float,

@@ -58,3 +58,22 @@ def test_unknown_plant_or_axis_is_a_config_error() -> None:
         flights.trial("paper", Law.PD, "x", gains, dt=1e-3, horizon_s=1.0)
     with pytest.raises(ConfigError, match="unknown axis"):
         flights.fly_nonlinear(Law.PD, "x", flights.hold_gains("roll", AF), AF, dt=1e-3)
+
+
+def test_a_step_in_turbulence_repeats_for_its_seed_and_still_air_is_the_default() -> None:
+    from dataclasses import replace
+
+    from plant.wind import WindSettings
+
+    gains = load_gain_set("nonlinear")
+    draggy = replace(AF, linear_drag_nspm=0.5)
+    air = WindSettings(w20_mps=7.7)
+
+    def fly(**kw: object) -> np.ndarray:
+        return flights.fly_nonlinear(Law.PD, "z", gains.gains(Law.PD, "z"), AF, dt=1e-3, horizon_s=1.0,
+                                     flown=draggy, **kw).y  # type: ignore[arg-type]
+    still = fly()
+    assert np.array_equal(fly(wind=WindSettings()), still)
+    gusty = fly(wind=air, seed=3)
+    assert np.array_equal(fly(wind=air, seed=3), gusty)  # the same turbulence for a seed
+    assert not np.array_equal(gusty, still) and not np.array_equal(fly(wind=air, seed=4), gusty)
