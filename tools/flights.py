@@ -180,16 +180,16 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
 def fly_set(gains: GainSet, law: Law, axis: str, airframe: Airframe, *, dt: float,
             amplitude: float | None = None, horizon_s: float = 3.0,
             flown: Airframe | None = None, navigation: NavigationSettings | None = None,
-            seed: int = 0) -> StepRun:
+            seed: int = 0, wind: WindSettings | None = None) -> StepRun:
     """A step of ``axis`` as the firmware flies the nonlinear set ``gains``: ``law`` on all four axes.
 
     ``dt`` in s, ``amplitude`` in rad or m (default :data:`STEP_AMPLITUDE`), from hover;
-    ``airframe``, ``flown``, ``navigation`` and ``seed`` as in :func:`fly_nonlinear`.
+    ``airframe``, ``flown``, ``navigation``, ``seed`` and ``wind`` as in :func:`fly_nonlinear`.
     """
     others = {a: gains.gains(law, a) for a in AXES}
     return fly_nonlinear(law, axis, gains.gains(law, axis), airframe, dt=dt, horizon_s=horizon_s,
                          others=others, others_law=law, amplitude=amplitude, flown=flown,
-                         navigation=navigation, seed=seed)
+                         navigation=navigation, seed=seed, wind=wind)
 
 
 def fly_hold(gains: GainSet, law: Law, airframe: Airframe, *, dt: float, horizon_s: float,
