@@ -23,6 +23,10 @@
 # image (same Python and package versions as the client), once port 8786 is published.
 name: fcu-cluster
 
+# OpenBLAS picks its kernels by CPU unless OPENBLAS_CORETYPE names one, and two kernels can
+# differ in the last bit of a result (SciPy's Riccati solver, behind every LQR design): the
+# containers take the variable from the shell when it is set there, so that a run here gives
+# the same results as a run on the host in the same shell (docs/cluster.md, Determinism).
 x-image: &image
   image: ${FCU_IMAGE:-localhost/fcu-emulator:latest}
   build:
@@ -36,6 +40,8 @@ services:
   scheduler:
     <<: *image
     entrypoint: ["dask", "scheduler"]
+    environment:
+      - OPENBLAS_CORETYPE
     command: ["--port=8786", "--no-dashboard"]
     stop_grace_period: 5s
 
@@ -46,6 +52,8 @@ services:
     # One worker process with one thread per container: a flight is pure Python and holds the GIL.
     # --death-timeout: a worker whose scheduler is gone stops instead of waiting for ever.
     entrypoint: ["dask", "worker"]
+    environment:
+      - OPENBLAS_CORETYPE
     command: ["tcp://scheduler:8786", "--nworkers=1", "--nthreads=1", "--no-dashboard",
               "--death-timeout=60"]
     scale: ${FCU_WORKERS:-2}
@@ -59,7 +67,8 @@ services:
     # Wait until FCU_WORKERS workers have joined (so that the flights spread over all of them),
     # then run fcu-mc with the arguments of `command` (the campaign: plant, laws, axes, N, seed).
     environment:
-      FCU_WORKERS: ${FCU_WORKERS:-2}
+      - FCU_WORKERS=${FCU_WORKERS:-2}
+      - OPENBLAS_CORETYPE
     entrypoint:
       - sh
       - -c
@@ -76,11 +85,12 @@ services:
     command:
       - --scheduler=tcp://scheduler:8786
       - --plant=nonlinear
-      - --laws=pd,lqr
-      - --axes=roll
-      - --n=6
+      - --laws=PD,LQR
+      - --axes=roll,z
+      - --draws=8
       - --seed=7
       - --json=/out/campaign.json
       - --markdown=/out/campaign.md
+      - --progress
     volumes:
       - ${FCU_OUT:-../out}:/out
