@@ -78,7 +78,7 @@ __all__ = [
 DRAWN_FACTORS: tuple[str, ...] = (
     "mass_scale", "inertia_scale", "ixx_scale", "iyy_scale", "izz_scale", "motor_tau_scale",
     "thrust_scale", "drag_scale", "noise_scale", "wind_north_mps", "wind_east_mps", "turbulence_w20_mps",
-    "motor_thrust", "faulty_motor")
+    "motor_thrust", "faulty_motor", "air_drag_nspm")
 
 #: z of a two-sided 95 % normal interval.
 Z95 = 1.959963984540054
@@ -176,7 +176,7 @@ def _check_support(name: str, d: Distribution) -> None:
     elif name == "motor_thrust":
         if not (lo > 0.0 and hi <= 1.0):
             raise ConfigError(f"motor_thrust: every draw must be in (0, 1], got {d.text()}")
-    elif name in ("noise_scale", "turbulence_w20_mps"):
+    elif name in ("noise_scale", "turbulence_w20_mps", "air_drag_nspm"):
         if lo < 0.0:
             raise ConfigError(f"{name}: every draw must be >= 0, got {d.text()}")
     elif name not in ("wind_north_mps", "wind_east_mps") and not lo > 0.0:

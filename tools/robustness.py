@@ -38,11 +38,11 @@ A :class:`Case` carries more than these six cases use: per-axis inertia factors,
 rotors' thrust and drag factors (on the paper plants they scale the input gain as the
 mixer's error would: ``b'/b`` on z, roll and pitch, ``d'/d`` on yaw), and, on the
 nonlinear plant only, noisy instruments read through the estimator, steady wind and
-turbulence, and a motor that loses thrust at the step. :mod:`tools.campaign` draws
-such cases at random; its flights and these six cases' go through one runner,
-:func:`run_flights` (each :class:`StepTask` flown by :func:`fly` and graded by
-:func:`fly_graded`), serially or on Dask workers (:mod:`tools.dispatch`) with the same
-outcomes.
+turbulence (acting through a translational drag the case gives the vehicle), and a
+motor that loses thrust at the step. :mod:`tools.campaign` draws such cases at random;
+its flights and these six cases' go through one runner, :func:`run_flights` (each
+:class:`StepTask` flown by :func:`fly` and graded by :func:`fly_graded`), serially or on
+Dask workers (:mod:`tools.dispatch`) with the same outcomes.
 
 Usage::
 
@@ -143,6 +143,10 @@ class Case:
         Steady wind from north and from east, m/s (:class:`plant.wind.WindSettings`).
     turbulence_w20_mps : float
         Dryden turbulence, the wind speed at 6 m, m/s (>= 0; 0 = none).
+    air_drag_nspm : float
+        Translational drag against the air, N/(m/s) (>= 0), added to the airframe's
+        ``linear_drag_nspm`` (0 in the shipped airframe; PX4's SIH uses 1): the wind acts
+        through it alone, so without it the air does nothing.
     motor_thrust : float
         Fraction of its thrust ``faulty_motor`` still gives from the step on, in (0, 1]
         (a motor ``wrong`` fault, :mod:`fcu.faults`; 1 = healthy).
@@ -165,6 +169,7 @@ class Case:
     wind_north_mps: float = 0.0
     wind_east_mps: float = 0.0
     turbulence_w20_mps: float = 0.0
+    air_drag_nspm: float = 0.0
     motor_thrust: float = 1.0
     faulty_motor: int = 1
     seed: int = 0
@@ -177,7 +182,7 @@ class Case:
             v = getattr(self, what)
             if not (_is_number(v) and math.isfinite(v) and v > 0.0):
                 raise bad(what, v, "a positive number")
-        for what in ("noise_scale", "turbulence_w20_mps"):
+        for what in ("noise_scale", "turbulence_w20_mps", "air_drag_nspm"):
             v = getattr(self, what)
             if not (_is_number(v) and math.isfinite(v) and v >= 0.0):
                 raise bad(what, v, "a number >= 0")
@@ -218,7 +223,7 @@ SCALE_FACTORS: tuple[str, ...] = ("mass_scale", "inertia_scale", "ixx_scale", "i
                                   "motor_tau_scale", "thrust_scale", "drag_scale")
 #: The fields of :class:`Case` that exist on the nonlinear plant only.
 NONLINEAR_ONLY: tuple[str, ...] = ("noise_scale", "wind_north_mps", "wind_east_mps", "turbulence_w20_mps",
-                                   "motor_thrust")
+                                   "air_drag_nspm", "motor_thrust")
 #: The nominal vehicle.
 NOMINAL_CASE = Case("nominal")
 
@@ -236,7 +241,7 @@ CASES: tuple[Case, ...] = (
 
 def perturbed_airframe(airframe: Airframe, case: Case) -> Airframe:
     """``airframe`` with its mass, inertias, motor time constant and rotor thrust and drag
-    factors scaled by ``case``.
+    factors scaled by ``case``, and its translational drag plus ``case.air_drag_nspm``.
 
     Raises ConfigError if the result is not a valid airframe (e.g. too heavy to hover).
     """
@@ -246,7 +251,8 @@ def perturbed_airframe(airframe: Airframe, case: Case) -> Airframe:
                    izz_kgm2=airframe.izz_kgm2 * sz,
                    motor_tau_s=airframe.motor_tau_s * case.motor_tau_scale,
                    thrust_factor_b=airframe.thrust_factor_b * case.thrust_scale,
-                   drag_factor_d=airframe.drag_factor_d * case.drag_scale)
+                   drag_factor_d=airframe.drag_factor_d * case.drag_scale,
+                   linear_drag_nspm=airframe.linear_drag_nspm + case.air_drag_nspm)
 
 
 def paper_input_gain(axis: str, case: Case) -> float:
@@ -306,13 +312,10 @@ def wind(case: Case) -> WindSettings | None:
 def unflyable(case: Case, plant: str) -> str:
     """Why :func:`fly` cannot fly ``case`` on ``plant`` (``paper`` or ``nonlinear``); ``""``: it can.
 
-    The paper plants have no instruments, air or motors; the offline step flies no wind yet.
+    The paper plants have no instruments, air or motors.
     """
     if plant == "paper" and case.nonlinear_only:
         return f"{', '.join(case.nonlinear_only)}: on the nonlinear plant only, not on the paper plants"
-    if wind(case) is not None:
-        return ("wind on a step flight is not flown yet (the offline step has no air): keep "
-                "wind_north_mps, wind_east_mps and turbulence_w20_mps at 0")
     return ""
 
 
@@ -325,7 +328,7 @@ def fly(gains: GainSet, law: Law, axis: str, case: Case, *, dt: float = 1e-3,
     nominal plant (of ``plants``, default :func:`plant.linear.paper_plants`; the set's
     prefilter default) flying it with the input gain of :func:`paper_input_gain` and the
     motor lag of :func:`paper_motor_lag_s`; a case with instruments, wind or a motor
-    fault raises ConfigError. Nonlinear plant: :func:`tools.flights.fly_set` (``law`` on
+    fault raises ConfigError (:func:`unflyable`). Nonlinear plant: :func:`tools.flights.fly_set` (``law`` on
     all four axes with the set's gains, the steps of :data:`tools.flights.STEP_AMPLITUDE`)
     flying :func:`perturbed_airframe` with the case's instruments (:func:`navigation`),
     motor fault (:func:`faults`) and air (:func:`wind`), seeded by its ``seed``, while
@@ -345,14 +348,14 @@ def fly(gains: GainSet, law: Law, axis: str, case: Case, *, dt: float = 1e-3,
         return flights.fly_paper(law, gains.gains(law, axis), plant, prefilter=gains.prefilter, dt=dt,
                                  horizon_s=horizon_s, input_gain=paper_input_gain(axis, case),
                                  motor_lag_s=paper_motor_lag_s(case, af))
-    flown, nav, broken = perturbed_airframe(af, case), navigation(case), faults(case)
+    flown, nav, broken, air = perturbed_airframe(af, case), navigation(case), faults(case), wind(case)
     if broken:  # fly_set's flight (the law on all four axes, the set's gains) with the fault
         others = {a: gains.gains(law, a) for a in AXES}
         return flights.fly_nonlinear(law, axis, gains.gains(law, axis), af, dt=dt, horizon_s=horizon_s,
                                      others=others, others_law=law, flown=flown, faults=broken,
-                                     seed=case.seed, navigation=nav)
+                                     seed=case.seed, navigation=nav, wind=air)
     return flights.fly_set(gains, law, axis, af, dt=dt, horizon_s=horizon_s, flown=flown, navigation=nav,
-                           seed=case.seed)
+                           seed=case.seed, wind=air)
 
 
 @dataclass(frozen=True)

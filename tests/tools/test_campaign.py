@@ -172,10 +172,14 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], match: str,
     assert err.count("\n") == 1 and err.startswith("fcu-mc: error: ") and match in err, err
 
 
-def test_distributions_that_cannot_be_flown_are_refused_before_any_flight(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_windy_campaign_flies_in_the_air_it_draws(tmp_path: Path) -> None:
     windy = tmp_path / "w.yaml"
-    windy.write_text("wind_east_mps: {normal: [0, 2]}\n", encoding="utf-8")
-    assert mc.main(["-n", "2", "--workers", "0", "--distributions", str(windy)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "cannot be flown" in err and "wind" in err
+    windy.write_text("wind_east_mps: {normal: [0, 3]}\nair_drag_nspm: 1.0\n", encoding="utf-8")
+    d = mc.load_distributions(windy)
+    (case,) = mc.draw_cases(d, 1, seed=4)
+    assert case.air_drag_nspm == 1.0 and case.wind_east_mps != 0.0 and rb.wind(case) is not None
+    c = mc.run_campaign(load_gain_set("nonlinear"), n=1, seed=4, distributions=d, laws=(Law.PD,),
+                        axes=("roll",), settings=DispatchSettings(workers=0))
+    still = mc.run_campaign(load_gain_set("nonlinear"), n=1, seed=4, distributions=mc.Distributions(()),
+                            laws=(Law.PD,), axes=("roll",), settings=DispatchSettings(workers=0))
+    assert c.outcomes[0].metrics != still.outcomes[0].metrics

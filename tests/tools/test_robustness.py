@@ -179,7 +179,7 @@ def test_a_noisy_case_flies_on_the_estimate_seeded_by_the_case() -> None:
     assert not np.array_equal(a.y, rb.fly(gs, Law.PD, "roll", NOMINAL, horizon_s=0.3).y)
 
 
-def test_a_motor_fault_is_flown_the_firmware_way_and_wind_is_refused() -> None:
+def test_a_motor_fault_is_flown_the_firmware_way() -> None:
     af = load_airframe()
     gs = load_gain_set("nonlinear")
     weak = rb.Case("f", motor_thrust=0.7, faulty_motor=2, seed=4)
@@ -190,5 +190,14 @@ def test_a_motor_fault_is_flown_the_firmware_way_and_wind_is_refused() -> None:
                                 others_law=Law.PID, faults=(fault,), seed=4)
     assert np.array_equal(ours.y, ref.y)
     assert not np.array_equal(ours.y, rb.fly(gs, Law.PID, "z", NOMINAL, horizon_s=0.3).y)
-    assert rb.unflyable(rb.Case("w", wind_east_mps=3.0), "nonlinear")
     assert rb.unflyable(weak, "paper") and not rb.unflyable(weak, "nonlinear")
+
+
+def test_wind_acts_through_the_air_drag_of_the_case() -> None:
+    gs = load_gain_set("nonlinear")
+    still = rb.fly(gs, Law.PD, "roll", NOMINAL, horizon_s=0.3)
+    breeze = rb.Case("w", wind_east_mps=5.0)
+    assert np.array_equal(rb.fly(gs, Law.PD, "roll", breeze, horizon_s=0.3).y, still.y)  # no drag, no force
+    assert rb.perturbed_airframe(load_airframe(), replace(breeze, air_drag_nspm=1.0)).linear_drag_nspm == 1.0
+    windy = rb.fly(gs, Law.PD, "roll", replace(breeze, air_drag_nspm=1.0), horizon_s=0.3)
+    assert not np.array_equal(windy.y, still.y)
