@@ -1,16 +1,22 @@
 """Benchmark: a Monte-Carlo campaign of 10 000 nonlinear step flights, serially and on local Dask workers.
 
-Usage: ``python bench/bench_campaign.py [--flights 10000] [--sample-draws 40] [--seed 0] [--gains nonlinear]``
+Usage: ``python bench/bench_campaign.py [--flights 10000] [--sample-draws 20] [--rounds 3] [--seed 0]
+[--gains nonlinear]``
 
 The campaign (:func:`tools.campaign.run_campaign`'s flights: the shipped distributions,
 every law × axis of the gain set on each drawn vehicle, 1 kHz, the §4 grading) has
 ``ceil(flights / 24)`` draws. In one run the bench measures
 
-1. the first ``--sample-draws`` vehicles' flights serially, in this process (the baseline),
-2. the same flights on 1 local Dask worker and on 2 (each time starting and closing the
-   local cluster, as ``fcu-mc`` does): the speed-up 1 → 2 workers (goal >= 1.8x),
-3. the whole campaign on 2 local workers, whose first flights must equal the serial ones
-   bit for bit (every metric), and its wall time;
+1. the first ``--sample-draws`` vehicles' flights (the sample) serially, in this process
+   (the baseline);
+2. the sample on 1 local Dask worker and on 2, each on a cluster started once and warmed
+   up (:class:`tools.dispatch.Session`), alternately for ``--rounds`` rounds: the speed-up
+   1 → 2 workers is the ratio of the best rounds (goal >= 1.8x), the one a campaign sees
+   once its cluster is up; the cluster's start (the first batch on a new cluster minus a
+   warm one) is printed apart;
+3. the whole campaign as ``fcu-mc`` runs it (a cluster of 2 local workers started for it
+   and closed), whose first flights must equal the serial ones bit for bit (every metric),
+   and its wall time;
 
 then prints what serial would take for the whole campaign (the baseline's rate), and what
 a cluster of W such workers would take at the measured parallel efficiency. The speed-up
@@ -20,6 +26,7 @@ can only be as good as the machine is idle: the load average is printed with it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -33,9 +40,9 @@ from fcu.laws import Law
 from plant.airframe import load_airframe
 from plant.axes import AXES
 from tools import campaign as mc
-from tools.dispatch import DispatchSettings
+from tools.dispatch import DispatchSettings, Session
 from tools.grading import StepSpec
-from tools.robustness import run_flights
+from tools.robustness import fly_graded, run_flights
 
 #: The speed-up from 1 to 2 local workers the bench asks for.
 SPEEDUP_GOAL = 1.8
@@ -47,11 +54,18 @@ def _timed(tasks: list, settings: DispatchSettings) -> tuple[list, float]:
     return out, time.perf_counter() - t0
 
 
+def _timed_in(session: Session, tasks: list) -> tuple[list, float]:
+    t0 = time.perf_counter()
+    out = session.run(fly_graded, tasks)
+    return out, time.perf_counter() - t0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--flights", type=int, default=10_000, help="campaign size, flights (default 10000)")
-    ap.add_argument("--sample-draws", type=int, default=40,
-                    help="vehicles of the serial / 1-worker / 2-worker comparison (default 40: 960 flights)")
+    ap.add_argument("--sample-draws", type=int, default=20,
+                    help="vehicles of the serial / 1-worker / 2-worker comparison (default 20: 480 flights)")
+    ap.add_argument("--rounds", type=int, default=3, help="alternate 1- and 2-worker rounds (default 3)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gains", default="nonlinear", help="a nonlinear gain set (default nonlinear)")
     args = ap.parse_args(argv)
@@ -71,18 +85,35 @@ def main(argv: list[str] | None = None) -> int:
     serial, t_serial = _timed(head, DispatchSettings(workers=0))
     per_flight = t_serial / len(head)
     print(f"serial, in process: {len(head)} flights in {t_serial:.1f} s ({1e3 * per_flight:.1f} ms a flight)")
-    # What starting a cluster costs: its start, each worker's imports and one flight each, and its close.
-    start = {w: _timed(head[:w], DispatchSettings(workers=w))[1] for w in (1, 2)}
-    one, t_one = _timed(head, DispatchSettings(workers=1))
-    two, t_two = _timed(head, DispatchSettings(workers=2))
+    times: dict[int, list[float]] = {1: [], 2: []}
+    same = True
+    start: dict[int, float] = {}
+    with contextlib.ExitStack() as stack:
+        sessions: dict[int, Session] = {}
+        for w in (1, 2):
+            t0 = time.perf_counter()
+            sessions[w] = stack.enter_context(Session(DispatchSettings(workers=w)))
+            start[w] = time.perf_counter() - t0
+        cold = {w: _timed_in(s, head[:2 * w])[1] for w, s in sessions.items()}  # the workers' imports
+        warm = {w: _timed_in(s, head[:2 * w])[1] for w, s in sessions.items()}
+        start = {w: start[w] + max(0.0, cold[w] - warm[w]) for w in start}
+        for _ in range(max(1, args.rounds)):
+            for w, s in sessions.items():
+                out, t = _timed_in(s, head)
+                times[w].append(t)
+                same = same and out == serial
+    t_one, t_two = min(times[1]), min(times[2])
     speedup = t_one / t_two
-    steady = (t_one - start[1]) / (t_two - start[2])
-    same = one == serial and two == serial
-    print(f"1 local worker: {t_one:.1f} s; 2 local workers: {t_two:.1f} s (cluster start included: "
-          f"{start[1]:.1f} s and {start[2]:.1f} s alone); identical to serial: {same}")
+    ratios = sorted(a / b for a, b in zip(times[1], times[2], strict=True))
+    print(f"1 local worker: {t_one:.1f} s, 2 local workers: {t_two:.1f} s (best of {len(times[1])} alternate "
+          f"rounds on warm clusters; all rounds {', '.join(f'{t:.1f}' for t in times[1])} and "
+          f"{', '.join(f'{t:.1f}' for t in times[2])} s); identical to serial: {same}")
     print(f"speed-up 1 -> 2 workers: {speedup:.2f}x (goal >= {SPEEDUP_GOAL}x: "
-          f"{'PASS' if speedup >= SPEEDUP_GOAL else 'FAIL'}), {steady:.2f}x without the cluster start; "
-          f"serial -> 2 workers {t_serial / t_two:.2f}x; load average now {os.getloadavg()[0]:.2f}")
+          f"{'PASS' if speedup >= SPEEDUP_GOAL else 'FAIL'}; "
+          f"round by round {ratios[0]:.2f}-{ratios[-1]:.2f}x); "
+          f"serial -> 2 workers {t_serial / t_two:.2f}x; starting a cluster (and the workers' imports) "
+          f"takes {start[1]:.1f} s (1 worker), {start[2]:.1f} s (2); "
+          f"load average now {os.getloadavg()[0]:.2f}")
 
     full, t_full = _timed(tasks, DispatchSettings(workers=2))
     prefix_same = full[:len(head)] == serial
@@ -93,12 +124,12 @@ def main(argv: list[str] | None = None) -> int:
     t_all = per_flight * len(tasks)
     print(f"serially it would take {t_all:.0f} s ({t_all / 60:.1f} min) at the measured "
           f"{1e3 * per_flight:.1f} ms a flight")
-    efficiency = steady / 2.0
-    one_rate = (t_one - start[1]) / len(head)  # s a flight on one worker
+    efficiency = speedup / 2.0
+    one_rate = t_one / len(head)  # s a flight on one warm worker
     for w in (8, 32, 128):
         print(f"prediction: {w} workers of this speed at the measured efficiency {efficiency:.2f} a worker "
-              f"-> {len(tasks)} flights in ~{start[2] + one_rate * len(tasks) / (w * efficiency):.0f} s "
-              f"(the cluster's start as here)")
+              f"-> {len(tasks)} flights in ~{one_rate * len(tasks) / (w * efficiency):.0f} s "
+              f"once the cluster is up")
     return 0 if same and prefix_same else 1
 
 

@@ -33,8 +33,8 @@ from typing import Any, TypeVar
 
 from tools import cli
 
-__all__ = ["CHUNKS_PER_WORKER", "DispatchSettings", "add_dispatch_options", "chunked", "dask_available",
-           "progress_lines", "run_tasks", "settings_from_args"]
+__all__ = ["CHUNKS_PER_WORKER", "DispatchSettings", "Session", "add_dispatch_options", "chunked",
+           "dask_available", "progress_lines", "run_tasks", "settings_from_args"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -193,23 +193,80 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], settings: DispatchSettin
     OSError
         If the scheduler cannot be reached or has no worker within :data:`WORKER_TIMEOUT_S`.
     """
-    settings = settings or DispatchSettings()
     work = list(items)
-    total = len(work)
-    if settings.serial or total == 0:
-        results = []
-        for k, item in enumerate(work, start=1):
-            results.append(fn(item))
-            if progress is not None:
-                progress(k, total)
-        if progress is not None and total == 0:
+    if not work:
+        if progress is not None:
             progress(0, 0)
-        return results
-    with _client(settings) as client:
-        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        return []
+    with Session(settings) as session:
+        return session.run(fn, work, progress=progress)
+
+
+class Session:
+    """Where several :func:`run_tasks`-like runs go, the local cluster (or the connection to a
+    scheduler) started once on entry and closed on exit; :meth:`run` is :func:`run_tasks`.
+
+    For a command that dispatches several batches (and a benchmark that times the work
+    without the cluster's start): ``with Session(settings) as s: a = s.run(fn, xs); b = s.run(fn, ys)``.
+    A serial session starts nothing.
+    """
+
+    def __init__(self, settings: DispatchSettings | None = None) -> None:
+        self.settings = settings or DispatchSettings()
+        self._cluster: Any = None
+        self._client: Any = None
+
+    def __enter__(self) -> Session:
+        if self.settings.serial:
+            return self
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        s = self.settings
+        if s.scheduler is not None:
+            try:
+                self._client = Client(s.scheduler, timeout=30, set_as_default=False)
+                self._client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+            except (OSError, TimeoutError) as exc:
+                self.__exit__()
+                raise OSError(f"Dask scheduler {s.scheduler}: {exc}") from exc
+            return self
+        # The scheduler's HTTP server on a free port (":0"): the default 8787 may be another cluster's.
+        self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1, processes=True,
+                                     dashboard_address=":0", silence_logs=logging.ERROR)
+        self._client = Client(self._cluster, set_as_default=False)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def run(self, fn: Callable[[T], R], items: Iterable[T], *,
+            progress: Callable[[int, int], None] | None = None) -> list[R]:
+        """``[fn(item) for item in items]`` on this session's workers (see :func:`run_tasks`)."""
+        work = list(items)
+        total = len(work)
+        if total == 0:
+            if progress is not None:
+                progress(0, 0)
+            return []
+        if self._client is None:
+            if not self.settings.serial:
+                raise RuntimeError("Session.run outside its with block")
+            results = []
+            for k, item in enumerate(work, start=1):
+                results.append(fn(item))
+                if progress is not None:
+                    progress(k, total)
+            return results
+        workers = max(1, len(self._client.scheduler_info().get("workers", {})))
         size = max(1, math.ceil(total / (CHUNKS_PER_WORKER * workers)))
-        chunks = chunked(work, size)
-        return _gather(client, fn, chunks, total, progress)
+        return _gather(self._client, fn, chunked(work, size), total, progress)
 
 
 def _gather(client: Any, fn: Callable[[T], R], chunks: list[list[T]], total: int,
@@ -230,39 +287,3 @@ def _gather(client: Any, fn: Callable[[T], R], chunks: list[list[T]], total: int
     finally:
         client.cancel([f for f in futures if not f.done()])
     return [r for part in out if part is not None for r in part]
-
-
-class _client:
-    """A Dask client on the scheduler of ``settings``, or on a local cluster started for it;
-    both closed on exit."""
-
-    def __init__(self, settings: DispatchSettings) -> None:
-        self._settings = settings
-        self._cluster: Any = None
-        self._client: Any = None
-
-    def __enter__(self) -> Any:
-        import logging
-
-        from distributed import Client, LocalCluster
-
-        s = self._settings
-        if s.scheduler is not None:
-            try:
-                self._client = Client(s.scheduler, timeout=30, set_as_default=False)
-                self._client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
-            except (OSError, TimeoutError) as exc:
-                self.__exit__()
-                raise OSError(f"Dask scheduler {s.scheduler}: {exc}") from exc
-            return self._client
-        # The scheduler's HTTP server on a free port (":0"): the default 8787 may be another cluster's.
-        self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1, processes=True,
-                                     dashboard_address=":0", silence_logs=logging.ERROR)
-        self._client = Client(self._cluster, set_as_default=False)
-        return self._client
-
-    def __exit__(self, *exc: object) -> None:
-        if self._client is not None:
-            self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()

@@ -65,3 +65,12 @@ def test_options_and_bad_values() -> None:
         settings_from_args(_parse("--scheduler", "scheduler"))
     with pytest.raises(cli.UsageError, match="not allowed with"):
         _parse("--workers", "2", "--scheduler", "tcp://h:8786")
+
+
+def test_a_session_runs_several_batches_on_one_cluster() -> None:
+    with dispatch.Session(DispatchSettings(workers=2)) as s:
+        a = s.run(math.log1p, [0.5, 1.5, 2.5])
+        b = s.run(math.log1p, [3.5] * 130)
+    assert a == [math.log1p(x) for x in (0.5, 1.5, 2.5)] and b == [math.log1p(3.5)] * 130
+    with dispatch.Session(DispatchSettings(workers=0)) as s:
+        assert s.run(abs, [-1, 2]) == [1, 2]
