@@ -66,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sample-draws", type=int, default=20,
                     help="vehicles of the serial / 1-worker / 2-worker comparison (default 20: 480 flights)")
     ap.add_argument("--rounds", type=int, default=3, help="alternate 1- and 2-worker rounds (default 3)")
+    ap.add_argument("--serial-full", action="store_true",
+                    help="also fly the whole campaign serially and compare every flight (long)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gains", default="nonlinear", help="a nonlinear gain set (default nonlinear)")
     args = ap.parse_args(argv)
@@ -124,6 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     t_all = per_flight * len(tasks)
     print(f"serially it would take {t_all:.0f} s ({t_all / 60:.1f} min) at the measured "
           f"{1e3 * per_flight:.1f} ms a flight")
+    if args.serial_full:
+        whole, t_whole = _timed(tasks, DispatchSettings(workers=0))
+        prefix_same = prefix_same and whole == full
+        print(f"whole campaign serially: {t_whole:.0f} s ({t_whole / 60:.1f} min); every flight identical to "
+              f"the 2-worker run: {whole == full}; serial / 2 workers {t_whole / t_full:.2f}x; "
+              f"load average now {os.getloadavg()[0]:.2f}")
     efficiency = speedup / 2.0
     one_rate = t_one / len(head)  # s a flight on one warm worker
     for w in (8, 32, 128):
