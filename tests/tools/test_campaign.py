@@ -183,3 +183,15 @@ def test_a_windy_campaign_flies_in_the_air_it_draws(tmp_path: Path) -> None:
     still = mc.run_campaign(load_gain_set("nonlinear"), n=1, seed=4, distributions=mc.Distributions(()),
                             laws=(Law.PD,), axes=("roll",), settings=DispatchSettings(workers=0))
     assert c.outcomes[0].metrics != still.outcomes[0].metrics
+
+
+def test_the_documented_distributions_file_is_valid() -> None:
+    import re
+
+    from plant.config import parse_yaml
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "campaigns.md").read_text(encoding="utf-8")
+    (block,) = re.findall(r"```yaml\n(.*?)```", doc, re.S)
+    d = mc.Distributions.from_mapping(parse_yaml(block, "docs/campaigns.md"), "docs/campaigns.md")
+    assert {"noise_scale", "motor_thrust", "air_drag_nspm"} <= {n for n, _ in d.factors}
+    assert all(not rb.unflyable(c, "nonlinear") for c in mc.draw_cases(d, 5, seed=0))
