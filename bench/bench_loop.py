@@ -73,9 +73,10 @@ class _Sinks:
         self.ports = [int(v) for v in self._proc.stdout.readline().split()]
 
     def close(self) -> None:
-        assert self._proc.stdin is not None
+        assert self._proc.stdin is not None and self._proc.stdout is not None
         self._proc.stdin.close()
         self._proc.wait(timeout=10)
+        self._proc.stdout.close()
 
 
 def _emulator(plant: str, config: LoopConfig, telemetry: bool,

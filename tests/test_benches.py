@@ -15,3 +15,19 @@ def test_the_bench_prints_every_case_against_its_baseline(bench: object,
     base = next(iter(bench.CASES))  # type: ignore[attr-defined]
     for name in bench.CASES:  # type: ignore[attr-defined]
         assert f"  {name} " in out and f"x {base})" in out, out
+
+
+def test_the_rig_bench_prints_both_plants_every_law_and_the_lockstep_figures(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from bench import bench_rig
+    from fcu.laws import Law
+
+    assert bench_rig.main(["--seconds", "0.01", "--repeats", "1", "--lockstep-s", "0.02",
+                           "--lockstep-repeats", "1", "--no-send-process"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("plant step (plant.quadstep): "), out
+    nonlinear = next(line for line in out.splitlines() if line.startswith("rig nonlinear: "))
+    assert "target >= 100x on every law: " in nonlinear and nonlinear.endswith(("PASS)", "FAIL)")), out
+    assert "\nrig paper: " in out and "\nlockstep paper: " in out and "\nlockstep nonlinear: " in out, out
+    for law in Law:
+        assert f"  {law.label} " in out, out

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from plant import quadstep
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
 from plant.integrate import rk4_step, rk4_step_16
@@ -17,6 +19,9 @@ from plant.quadcopter import (
     N_STATES,
     Quadcopter,
     QuadState,
+    _clip_commands,
+    _constants,
+    _plant_rhs,
     dynamics,
     gyro_rotor_speed,
     hover_state,
@@ -279,11 +284,25 @@ def test_fast_step_equals_the_numpy_rk4_step(af: Airframe) -> None:
     assert grounded > 50  # the ground projection was exercised, resting and sliding
 
 
-def test_the_still_air_step_is_the_float_rk4_of_the_dynamics_to_the_last_bit(af: Airframe) -> None:
-    """Guard for the still-air step written out in one function (the offline rig's speed): it
-    must be ``rk4_step_16`` of the float dynamics exactly, every entry, on any state and command."""
-    from plant.quadcopter import _clip_commands, _constants, _plant_rhs, _rk4_still_air
+def _source_still_air_step() -> Callable[..., list[float]]:
+    """``plant/quadstep.py``'s step run from its source, whether or not the import found a compiled one."""
+    import importlib.util
 
+    path = Path(quadstep.__file__).with_suffix("").with_suffix(".py")
+    spec = importlib.util.spec_from_file_location("_quadstep_source", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    step: Callable[..., list[float]] = module.still_air_step
+    return step
+
+
+@pytest.mark.parametrize("imported", [False, True], ids=["source", "imported"])
+def test_the_still_air_step_is_the_float_rk4_to_the_last_bit(af: Airframe, imported: bool) -> None:
+    """Guard for the still-air step written out in one function (the offline rig's speed): it
+    must be ``rk4_step_16`` of the float dynamics exactly, every entry, on any state and command;
+    from its source and as imported (a mypyc-compiled extension where one was built)."""
+    step = quadstep.still_air_step if imported else _source_still_air_step()
     rng = np.random.default_rng(20261224)
     heavy = dataclasses.replace(af, rotor_inertia_kgm2=10 * af.rotor_inertia_kgm2, izz_kgm2=0.5 * af.izz_kgm2)
     for frame in (af, heavy):  # gyroscopic and inertia terms of another size
@@ -292,7 +311,9 @@ def test_the_still_air_step_is_the_float_rk4_of_the_dynamics_to_the_last_bit(af:
             x = random_state(rng, frame).tolist()
             cmd = _clip_commands(rng.uniform(-50.0, 1.2 * frame.omega_max_radps, 4).tolist(), c)
             dt = float(rng.uniform(1e-4, 0.5 * frame.motor_tau_s))
-            assert _rk4_still_air(x, cmd, dt, c) == rk4_step_16(_plant_rhs, 0.0, x, cmd, dt, c)
+            assert step(x, cmd, dt, c) == rk4_step_16(_plant_rhs, 0.0, x, cmd, dt, c)
+    with pytest.raises(ValueError):  # an infinite angle in a stage, as math.sin says
+        step([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e200, 0.0, 1e200, *[0.0] * 4], (0.0,) * 4, DT, c)
 
 
 def test_step_accepts_any_array_like_command_with_the_same_result(af: Airframe) -> None:

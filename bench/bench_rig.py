@@ -1,0 +1,165 @@
+"""Benchmark the offline rig's speed on one core, beside the emulator's lockstep speed.
+
+Usage::
+
+    python bench/bench_rig.py [--seconds 3] [--repeats 5] [--lockstep-s 10] [--lockstep-repeats 3]
+                              [--no-send-process]
+
+1. The offline rig (:func:`fcu.rig.fly`, through :mod:`tools.flights` as the tuner, the
+   robustness study and the campaigns fly it): a step of ``--seconds`` simulated seconds at
+   1 kHz, each flight a whole call (the laws designed, the vehicle built, flown and its arrays
+   recorded), in one process (one core):
+
+   * ``nonlinear``: :func:`tools.flights.fly_set` of the shipped ``nonlinear`` set, each law
+     on all four axes, a roll step from hover (the quadcopter of eq 36, its rotors and mixer);
+   * ``paper``: :func:`tools.flights.fly_paper` of the ``paper`` set, each law's roll step on
+     its paper plant (eq 44-47).
+
+   Printed: simulated seconds per wall second as a ratio to real time, best and median of
+   ``--repeats`` rounds (a round flies every law once, the plants interleaved), per law.
+   Target: every law's nonlinear flight >= 100x real time, judged on its best round (a
+   shared host only ever slows a run, as :func:`bench.bench_loop.lockstep` says). Which
+   plant step ran is printed first: :mod:`plant.quadstep` compiled by
+   ``bench/build_kernel.py``, or its source; with the compiled one, the nonlinear flights
+   are also flown, interleaved, with the step run from its source, for the ratio.
+2. In the same run, the emulator's lockstep figure on both plants with telemetry on
+   (:func:`bench.bench_loop.lockstep`: the firmware's whole loop, the ground link included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import gc
+import importlib.util
+import statistics
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.bench_loop import lockstep
+from fcu.gains import default_gain_set
+from fcu.laws import Law
+from plant import quadcopter, quadstep
+from plant.airframe import load_airframe
+from plant.linear import paper_plants
+from tools import flights
+
+#: Loop period of the flights, s (the firmware's 1 kHz).
+DT = 1e-3
+#: The nonlinear rig's target, simulated seconds per wall second.
+TARGET_NONLINEAR = 100.0
+#: The flights timed: the nonlinear rig, the same with the plant step from its source (only
+#: when a compiled one was imported), the paper rig.
+NONLINEAR, SOURCE_STEP, PAPER = "nonlinear", "nonlinear, step from source", "paper"
+
+
+def compiled_step() -> bool:
+    """True if :mod:`plant.quadstep` was imported from an extension (``bench/build_kernel.py``)."""
+    return not str(quadstep.__file__).endswith(".py")
+
+
+@contextlib.contextmanager
+def source_step(on: bool) -> Iterator[None]:
+    """With ``on``, the plant steps with :func:`plant.quadstep.still_air_step` run from its source."""
+    if not on:
+        yield
+        return
+    path = Path(quadstep.__file__).with_suffix("").with_suffix(".py")
+    spec = importlib.util.spec_from_file_location("_quadstep_source", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    imported = quadcopter.still_air_step
+    quadcopter.still_air_step = module.still_air_step
+    try:
+        yield
+    finally:
+        quadcopter.still_air_step = imported
+
+
+def flight(plant: str, law: Law, seconds: float) -> Callable[[], object]:
+    """The rig flight of ``law`` timed on ``plant``: a roll step of ``seconds`` s (module docstring)."""
+    af = load_airframe()
+    if plant != PAPER:
+        gains = default_gain_set("nonlinear")
+        with_source = plant == SOURCE_STEP
+
+        def nonlinear() -> object:
+            with source_step(with_source):
+                return flights.fly_set(gains, law, "roll", af, dt=DT, horizon_s=seconds)
+        return nonlinear
+    gains = default_gain_set("paper")
+    entry, model = gains.gains(law, "roll"), paper_plants()["roll"]
+    return lambda: flights.fly_paper(law, entry, model, prefilter=gains.prefilter, dt=DT, horizon_s=seconds)
+
+
+def rig_rates(plants: tuple[str, ...], seconds: float, repeats: int) -> dict[tuple[str, Law], list[float]]:
+    """Simulated seconds per wall second of each plant's and law's flight, one per round."""
+    runs = {(plant, law): flight(plant, law, seconds) for plant in plants for law in Law}
+    for run in runs.values():  # warm-up: imports, caches, bytecode
+        run()
+    rates: dict[tuple[str, Law], list[float]] = {key: [] for key in runs}
+    for _ in range(repeats):
+        for key, run in runs.items():
+            gc.collect()
+            gc.disable()  # as timeit does: a collection does not land in one flight only
+            try:
+                t0 = time.perf_counter()
+                run()
+                rates[key].append(seconds / (time.perf_counter() - t0))
+            finally:
+                gc.enable()
+    return rates
+
+
+def report(rates: dict[tuple[str, Law], list[float]], plants: tuple[str, ...], seconds: float,
+           repeats: int) -> bool:
+    """Print the rig's figures; True if every nonlinear flight met :data:`TARGET_NONLINEAR`."""
+    met = True
+    for plant in plants:
+        best = {law: max(rates[(plant, law)]) for law in Law}
+        median = {law: statistics.median(rates[(plant, law)]) for law in Law}
+        worst = min(best, key=best.__getitem__)
+        line = (f"rig {plant}: {seconds:g} s roll steps, best of {repeats}: slowest law {worst.label} "
+                f"{best[worst]:.1f}x real time")
+        if plant == NONLINEAR:
+            ok = best[worst] >= TARGET_NONLINEAR
+            met = met and ok
+            line += f" (target >= {TARGET_NONLINEAR:g}x on every law: {'PASS' if ok else 'FAIL'})"
+        elif plant == SOURCE_STEP:
+            ratio = min(best[law] / max(rates[(NONLINEAR, law)]) for law in Law)
+            line += f" (the compiled step is at least {1 / ratio:.2f}x faster on every law)"
+        print(line)
+        for law in Law:
+            print(f"  {law.label:<8} best {best[law]:7.1f}x  median {median[law]:7.1f}x")
+    return met
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: the rig's figures, then the emulator's lockstep figures; returns 0."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=3.0, help="simulated seconds of each rig flight")
+    ap.add_argument("--repeats", type=int, default=5, help="rounds of rig flights (best, median)")
+    ap.add_argument("--lockstep-s", type=float, default=10.0, help="simulated seconds of each lockstep run")
+    ap.add_argument("--lockstep-repeats", type=int, default=3, help="lockstep runs per configuration")
+    ap.add_argument("--no-send-process", action="store_true",
+                    help="the lockstep runs send telemetry from the loop process (fcu --no-send-process)")
+    args = ap.parse_args(argv)
+    repeats = max(1, args.repeats)
+    compiled = compiled_step()
+    step = (f"compiled, {Path(str(quadstep.__file__)).name}" if compiled
+            else "source (bench/build_kernel.py compiles it)")
+    print(f"plant step (plant.quadstep): {step}")
+    plants = (NONLINEAR, SOURCE_STEP, PAPER) if compiled else (NONLINEAR, PAPER)
+    report(rig_rates(plants, args.seconds, repeats), plants, args.seconds, repeats)
+    for name in ("paper", "nonlinear"):
+        lockstep(name, args.lockstep_s, max(1, args.lockstep_repeats), not args.no_send_process)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
