@@ -28,6 +28,8 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import chain
+from typing import cast
 
 import numpy as np
 
@@ -97,7 +99,9 @@ class Flight:
 def _rows(rows: list[tuple[float, float, float, float] | None]) -> np.ndarray | None:
     if any(r is None for r in rows):
         return None
-    return np.array(rows, dtype=float).reshape(-1, len(AXES))
+    full = cast(list[tuple[float, float, float, float]], rows)
+    n = len(AXES)  # one 4-tuple a tick, read as one flat run of floats
+    return np.fromiter(chain.from_iterable(full), dtype=float, count=n * len(full)).reshape(-1, n)
 
 
 def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
@@ -162,6 +166,7 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
                           f"{[k for k, _ in schedule]}")
     axes = core.axes if record is None else tuple(Axis(a) for a in record)
     outputs = _outputs(axes)
+    one = axes[0] if len(axes) == 1 else None  # a single-axis record: its output read inline
     schedule.append((n_ticks, held))  # a sentinel past the end
     measurements, update, apply = vehicle.measurements, core.update, vehicle.apply
     ys: list[object] = []
@@ -191,7 +196,8 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
             next_k = schedule[i][0]
         if k:
             meas = measurements() if exact else read(k * dt)
-        ys.append(outputs(meas if exact else measurements()))
+        truth = meas if exact else measurements()
+        ys.append(truth[one].y if one is not None else outputs(truth))
         act = update(sp, meas, dt)
         acts.append(act)
         apply(faults.motors(act, k * dt) if faults is not None and faults.motor_faults else act)
@@ -199,11 +205,8 @@ def fly(core: ControlCore, vehicle: Vehicle, *, start: Sequence[float],
                   y=np.array(ys, dtype=float).reshape(n_ticks, len(axes)), actuations=tuple(acts))
 
 
-def _outputs(axes: tuple[Axis, ...]) -> Callable[[Mapping[str, Measurement]], object]:
+def _outputs(axes: tuple[Axis, ...]) -> Callable[[Mapping[str, Measurement]], list[float]]:
     """What the rig records of each tick's measurements: the outputs y of ``axes``."""
-    if len(axes) == 1:  # a single-axis step: no list per tick
-        (axis,) = axes
-        return lambda meas: meas[axis].y
     return lambda meas: [meas[a].y for a in axes]
 
 
