@@ -43,7 +43,7 @@ RUN set -eu; \
         /opt/fcu/bin/pip install -c /src/constraints.txt "$project"; \
     fi; \
     /opt/fcu/bin/fcu --help >/dev/null && /opt/fcu/bin/stepcmd --help >/dev/null; \
-    if [ -x /opt/fcu/bin/dask ]; then /opt/fcu/bin/dask --version; fi
+    if [ -x /opt/fcu/bin/dask ]; then /opt/fcu/bin/dask --version && /opt/fcu/bin/fcu-mc --help >/dev/null; fi
 
 # --- run stage: the base image plus the venv; no compilers, no sources, no network needed ------------
 FROM ${BASE}

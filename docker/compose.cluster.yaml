@@ -15,7 +15,7 @@
 #
 # Variables: FCU_IMAGE (image name; docker/compose.yaml builds the same one); BASE and EXTRAS
 # (build args, see the Dockerfile: the workers need the `dask` extra, in the default); FCU_OUT
-# (report folder); FCU_WORKERS (worker containers, default 2; `--scale worker=N` overrides it).
+# (report folder); FCU_WORKERS (worker containers, default 2, and how many the client waits for).
 # The services talk over the project's own bridge network; nothing is published on the host.
 # Podman with CNI networking resolves service names only with the dnsname plugin
 # (golang-github-containernetworking-plugin-dnsname on Debian; .ci/podman_grade installs it).
@@ -49,12 +49,13 @@ services:
     <<: *image
     depends_on:
       - scheduler
-    # One worker process with one thread per container: a flight is pure Python and holds the GIL.
-    # --death-timeout: a worker whose scheduler is gone stops instead of waiting for ever.
+    # One worker with one thread per container: a flight is pure Python and holds the GIL.
+    # --no-nanny: the worker is the container's process (no supervising process, which here only
+    # slowed start and stop); --death-timeout: a worker whose scheduler is gone stops.
     entrypoint: ["dask", "worker"]
     environment:
       - OPENBLAS_CORETYPE
-    command: ["tcp://scheduler:8786", "--nworkers=1", "--nthreads=1", "--no-dashboard",
+    command: ["tcp://scheduler:8786", "--nthreads=1", "--no-nanny", "--no-dashboard",
               "--death-timeout=60"]
     scale: ${FCU_WORKERS:-2}
     stop_grace_period: 5s
@@ -77,9 +78,13 @@ services:
         import os, sys
         from distributed import Client
         n = int(os.environ["FCU_WORKERS"])
-        with Client("tcp://scheduler:8786", timeout=60, set_as_default=False) as client:
-            client.wait_for_workers(n, timeout=120)
-            print(f"cluster: {n} workers joined tcp://scheduler:8786", file=sys.stderr)
+        try:
+            with Client("tcp://scheduler:8786", timeout=60, set_as_default=False) as client:
+                client.wait_for_workers(n, timeout=120)
+        except (OSError, TimeoutError) as exc:
+            print(f"cluster: error: {n} workers did not join tcp://scheduler:8786: {exc}", file=sys.stderr)
+            sys.exit(2)
+        print(f"cluster: {n} workers joined tcp://scheduler:8786", file=sys.stderr)
         ' && exec fcu-mc "$$@"
       - fcu-mc
     command:
