@@ -13,6 +13,7 @@ from fcu.gains import build_law, load_gain_set
 from fcu.laws import Law
 from fcu.simulate import simulate_step
 from plant.airframe import load_airframe
+from plant.axes import AXES
 from plant.errors import ConfigError
 from plant.linear import AxisPlant, paper_plants
 from tools import flights
@@ -186,7 +187,7 @@ def test_a_motor_fault_is_flown_the_firmware_way() -> None:
     ours = rb.fly(gs, Law.PID, "z", weak, horizon_s=0.3)
     (fault,) = rb.faults(weak)
     ref = flights.fly_nonlinear(Law.PID, "z", gs.gains(Law.PID, "z"), af, dt=1e-3, horizon_s=0.3,
-                                others={a: gs.gains(Law.PID, a) for a in ("roll", "pitch", "yaw", "z")},
+                                others={a: gs.gains(Law.PID, a) for a in AXES},
                                 others_law=Law.PID, faults=(fault,), seed=4)
     assert np.array_equal(ours.y, ref.y)
     assert not np.array_equal(ours.y, rb.fly(gs, Law.PID, "z", NOMINAL, horizon_s=0.3).y)
