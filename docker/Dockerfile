@@ -42,8 +42,8 @@ RUN set -eu; \
         echo "installing $project from the package index"; \
         /opt/fcu/bin/pip install -c /src/constraints.txt "$project"; \
     fi; \
-    /opt/fcu/bin/fcu --help >/dev/null && /opt/fcu/bin/stepcmd --help >/dev/null; \
-    if [ -x /opt/fcu/bin/dask ]; then /opt/fcu/bin/dask --version && /opt/fcu/bin/fcu-mc --help >/dev/null; fi
+    for tool in fcu stepcmd fcu-mc; do /opt/fcu/bin/$tool --help >/dev/null; done; \
+    if [ -x /opt/fcu/bin/dask ]; then /opt/fcu/bin/dask --version; fi
 
 # --- run stage: the base image plus the venv; no compilers, no sources, no network needed ------------
 FROM ${BASE}
