@@ -17,6 +17,7 @@ importing the old one). On a failure, one line on stderr and exit 2.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
@@ -42,8 +43,11 @@ def build() -> list[Path]:
     """
     with tempfile.TemporaryDirectory() as tmp:
         (Path(tmp) / "plant").mkdir()  # where mypyc's in-place build copies the package's files
+        # No fused multiply-add (GCC contracts a*b + c into one where the target has it, as
+        # -march=native may): each operation rounded on its own, as Python rounds it.
+        env = {**os.environ, "CFLAGS": f"{os.environ.get('CFLAGS', '')} -ffp-contract=off".strip()}
         done = subprocess.run([sys.executable, "-m", "mypyc", str(SOURCE)], cwd=tmp, capture_output=True,
-                              text=True, check=False)
+                              text=True, check=False, env=env)
         made = sorted((Path(tmp) / "plant").glob("quadstep*"))
         if done.returncode != 0 or not made:
             log = (done.stdout + done.stderr)[-2000:]
