@@ -13,7 +13,8 @@ Usage::
 
     fcu-tune --plant paper|nonlinear (--axis roll|pitch|yaw|z --law L | --all) [--from gains.yaml]
              [--out gains.yaml] [--seed N] [--starts K] [--spec paper|FILE] [--rate HZ]
-             [--maxiter N] [--tune-q] [--prefilter|--no-prefilter] [--effort-weight RHO]
+             [--also-from GAINS,...] [--maxiter N] [--tune-q] [--prefilter|--no-prefilter]
+             [--effort-weight RHO]
              [--stride N] [--margin M] [--robust [--models N] [--model-seed S]]
              [--write-infeasible] [--workers N | --scheduler ADDRESS] [--quiet|--progress] [--version]
 
@@ -87,8 +88,10 @@ Multi-start
     ``paper`` or ``nonlinear``); starts 1…K−1 multiply each variable by
     ``exp(0.5 N(0, 1))`` (log10 Q variables: add ``0.5 N(0, 1)``) from a
     :class:`numpy.random.Generator` seeded by ``--seed``, clipped to the bounds, so a
-    run is deterministic for a given seed. The best *feasible* result (lowest J among
-    those passing every check) is kept.
+    run is deterministic for a given seed. ``--also-from A,B`` adds the same entry of the
+    sets A, B as starts after start 0 (a start the random ones would not reach: the
+    ``tuned`` gains for a robust run from the printed ones). The best *feasible* result
+    (lowest J among those passing every check) is kept.
 
 Tasks (:func:`tune_all`, :mod:`tools.dispatch`)
     Every start of every entry is one task (:class:`StartTask`, :func:`run_start`): its
@@ -736,18 +739,23 @@ class StartOutcome:
     summary: str
 
 
-def start_tasks(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30) -> list[StartTask]:
-    """The K starts of ``problem`` as tasks: start 1 the starting entry, then K − 1 seeded draws.
+def start_tasks(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
+                also: Sequence[GainSet] = ()) -> list[StartTask]:
+    """The starts of ``problem`` as tasks: start 1 the starting entry, then the same law × axis
+    entry of each set of ``also`` (clipped to the bounds), then K − 1 seeded draws around start 1.
 
     All draws come from one :class:`numpy.random.Generator` seeded by ``seed`` here, before
     any task runs, so a start is the same whichever worker runs it and in whatever order.
     """
     if starts < 1 or maxiter < 1:
         raise ConfigError(f"need starts >= 1 and maxiter >= 1, got {starts}, {maxiter}")
-    xs = _starts(problem, starts, np.random.default_rng(seed))
-    scale = np.maximum(np.abs(xs[0]), SCALE_FLOOR)
+    first, *drawn = _starts(problem, starts, np.random.default_rng(seed))
+    others = [np.clip(_to_vector(g.gains(problem.law, problem.axis), problem.names), problem.lower,
+                      problem.upper) for g in also]
+    xs = [first, *others, *drawn]
+    scale = np.maximum(np.abs(first), SCALE_FLOOR)
     scale[np.array([n.startswith(LOG_PREFIX) for n in problem.names], dtype=bool)] = 1.0
-    return [StartTask(problem, i + 1, starts, x, scale, maxiter) for i, x in enumerate(xs)]
+    return [StartTask(problem, i + 1, len(xs), x, scale, maxiter) for i, x in enumerate(xs)]
 
 
 def run_start(task: StartTask, report: Callable[[str], None] | None = None) -> StartOutcome:
@@ -801,8 +809,8 @@ def best_result(outcomes: Sequence[StartOutcome]) -> TuneResult:
 
 
 def tune_all(problems: Sequence[Problem], *, starts: int = 1, seed: int = 0, maxiter: int = 30,
-             dispatch: DispatchSettings | None = None, report: Callable[[str], None] | None = None
-             ) -> list[TuneResult]:
+             dispatch: DispatchSettings | None = None, report: Callable[[str], None] | None = None,
+             also: Sequence[GainSet] = ()) -> list[TuneResult]:
     """Tune every problem (K starts each) with every start a task; results in the order of ``problems``.
 
     Parameters
@@ -811,6 +819,8 @@ def tune_all(problems: Sequence[Problem], *, starts: int = 1, seed: int = 0, max
         The entries to tune.
     starts, seed, maxiter : int
         As in :func:`tune`; every entry draws its starts from ``seed``.
+    also : sequence of GainSet
+        More starts: each problem's law × axis entry of these sets (:func:`start_tasks`).
     dispatch : DispatchSettings, optional
         Where the starts run (:func:`tools.dispatch.run_tasks`: local worker processes, a
         cluster); None, ``workers=0`` or a single start: one after another in this process,
@@ -819,7 +829,9 @@ def tune_all(problems: Sequence[Problem], *, starts: int = 1, seed: int = 0, max
         Progress lines: per start and batch in this process; with workers, one line as each
         start completes (how many of all, elapsed, ETA) and that start's summary.
     """
-    tasks = [t for p in problems for t in start_tasks(p, starts=starts, seed=seed, maxiter=maxiter)]
+    tasks = [t for p in problems
+             for t in start_tasks(p, starts=starts, seed=seed, maxiter=maxiter, also=also)]
+    per = starts + len(also)
     outcomes: list[StartOutcome]
     if dispatch is None or dispatch.serial or len(tasks) == 1:
         say = report or (lambda line: logger.info("%s", line))
@@ -828,7 +840,7 @@ def tune_all(problems: Sequence[Problem], *, starts: int = 1, seed: int = 0, max
         from tools import dispatch as dispatcher
 
         started = time.monotonic()
-        what = f"{len(problems)} entr{'y' if len(problems) == 1 else 'ies'} × {starts} start(s)"
+        what = f"{len(problems)} entr{'y' if len(problems) == 1 else 'ies'} × {per} start(s)"
 
         def progress(done: int, total: int) -> None:
             if report is not None:
@@ -838,7 +850,7 @@ def tune_all(problems: Sequence[Problem], *, starts: int = 1, seed: int = 0, max
         if report is not None:
             for o in outcomes:
                 report(o.summary)
-    return [best_result(outcomes[k * starts:(k + 1) * starts]) for k in range(len(problems))]
+    return [best_result(outcomes[k * per:(k + 1) * per]) for k in range(len(problems))]
 
 
 def tune(problem: Problem, *, starts: int = 1, seed: int = 0, maxiter: int = 30,
@@ -891,6 +903,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     cli.add_progress_options(p, "starts, batches, entry k of N, elapsed, ETA; results still on stdout")
     p.add_argument("--starts", type=int, default=1, metavar="K", help="number of starts (default 1)")
+    p.add_argument("--also-from", default="", metavar="GAINS,...",
+                   help="more starts: the same entry of these gain sets (shipped names or YAML, "
+                        "comma-separated), after the --from one and before the random ones")
     p.add_argument("--spec", default="paper", metavar="paper|FILE", help="step spec (default paper)")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="loop rate, Hz (default 1000)")
     p.add_argument("--maxiter", type=int, default=30, help="SLSQP iterations per start (default 30)")
@@ -1076,6 +1091,11 @@ def _main(argv: Sequence[str] | None) -> int:
         gains = replace(gains, prefilter=args.prefilter)
     spec = load_spec(args.spec)
     bounds = gain_bounds(args.spec)
+    also = [load_gain_set(name, args.plant) for name in args.also_from.split(",") if name]
+    for other in also:
+        if other.plant != args.plant:
+            raise ConfigError(f"--also-from: gain set '{other.name}' is for the {other.plant} plant, "
+                              f"not {args.plant}")
     cases = robust_cases(args.models, args.model_seed, args.plant) if args.robust else []
     combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
         (Law.parse(args.law), args.axis)]
@@ -1085,8 +1105,9 @@ def _main(argv: Sequence[str] | None) -> int:
                               effort_weight=args.effort_weight, cases=cases) for law, axis in combos]
     report = cli.progress_reporter(args)
     if report is not None:
-        where = "serially" if len(problems) * args.starts == 1 else settings.describe()
-        report(f"{len(problems)} entr{'y' if len(problems) == 1 else 'ies'} × {args.starts} start(s) "
+        per = args.starts + len(also)
+        where = "serially" if len(problems) * per == 1 else settings.describe()
+        report(f"{len(problems)} entr{'y' if len(problems) == 1 else 'ies'} × {per} start(s) "
                + (f"on the nominal plant and {len(cases)} perturbed ones " if cases else "") + where)
     results: list[TuneResult] = []
     started = time.monotonic()
@@ -1102,11 +1123,11 @@ def _main(argv: Sequence[str] | None) -> int:
 
     if settings.serial:  # each entry's report as soon as it is tuned
         for k, problem in enumerate(problems, 1):
-            done(k, problem, tune(problem, starts=args.starts, seed=args.seed, maxiter=args.maxiter,
-                                  report=report))
+            done(k, problem, tune_all([problem], starts=args.starts, seed=args.seed, maxiter=args.maxiter,
+                                      report=report, also=also)[0])
     else:
         tuned_all = tune_all(problems, starts=args.starts, seed=args.seed, maxiter=args.maxiter,
-                             dispatch=settings, report=report)
+                             dispatch=settings, report=report, also=also)
         for k, (problem, result) in enumerate(zip(problems, tuned_all, strict=True), 1):
             done(k, problem, result)
     failed = [p for p, r in zip(problems, results, strict=True) if not r.feasible]
@@ -1119,7 +1140,9 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.out is not None:
         what = "all 24 entries" if args.all else f"{problems[0].law.label} {problems[0].axis}"
         note = (f"{what} tuned on the {args.plant} plant from '{gains.name}' "
-                f"(seed {args.seed}, {args.starts} start(s), maxiter {args.maxiter}, spec {args.spec}, "
+                f"(seed {args.seed}, {args.starts} start(s)"
+                + (f" and the entries of {', '.join(repr(g.name) for g in also)}" if also else "")
+                + f", maxiter {args.maxiter}, spec {args.spec}, "
                 f"{args.rate:g} Hz{', --tune-q' if args.tune_q else ''}, "
                 f"prefilter {'on' if gains.prefilter else 'off'}, "
                 f"effort weight {args.effort_weight:g}, margin {args.margin:g}"

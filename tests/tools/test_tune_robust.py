@@ -153,3 +153,17 @@ def test_bad_robust_or_dispatch_input_is_one_line_exit_2(argv: list[str],
     assert tn.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("fcu-tune: ")
+
+
+def test_also_from_adds_a_start_after_the_first_and_keeps_the_random_ones() -> None:
+    """Given --also-from tuned, start 2 is the tuned entry and the seeded draws are those without it."""
+    problem = _problem(Law.LQR, "roll")
+    plain = tn.start_tasks(problem, starts=3, seed=4)
+    tuned = load_gain_set("tuned")
+    more = tn.start_tasks(problem, starts=3, seed=4, also=[tuned])
+    assert [t.index for t in more] == [1, 2, 3, 4] and all(t.starts == 4 for t in more)
+    expected = np.clip(tn._to_vector(tuned.gains(Law.LQR, "roll"), problem.names), problem.lower,
+                       problem.upper)
+    assert np.array_equal(more[1].x_start, expected)
+    for a, b in zip([plain[0], *plain[1:]], [more[0], *more[2:]], strict=True):
+        assert np.array_equal(a.x_start, b.x_start) and np.array_equal(a.scale, b.scale)
