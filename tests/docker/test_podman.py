@@ -5,7 +5,7 @@ not cached, downloads the wheels, builds ``docker/Dockerfile`` offline, runs
 ``docker/compose.yaml`` (emulator + ``stepcmd --junit``) with podman-compose, then, with the
 same image, ``docker/compose.cluster.yaml`` (a Dask scheduler, two workers and an ``fcu-mc
 --scheduler`` client) and cleans up. The script runs once for both tests (a module fixture).
-That takes minutes (about 5 on a fresh machine, 2 with the base image cached) and needs root
+That takes minutes (about 5 on a fresh machine, 3.5 with the base image cached) and needs root
 and the package registries, so it runs only with ``FCU_PODMAN_TESTS=1``; the normal test run
 skips it at once.
 """
@@ -42,7 +42,8 @@ CLEANUP_S = 240.0
 def _skip_reason() -> str | None:
     if os.environ.get("FCU_PODMAN_TESTS") != "1":
         have = "podman is installed" if shutil.which("podman") else "podman is not installed"
-        return f"container test: set FCU_PODMAN_TESTS=1 to build the image and grade a step ({have}; minutes)"
+        return (f"container test: set FCU_PODMAN_TESTS=1 to build the image, grade a step and run a cluster "
+                f"campaign ({have}; minutes)")
     if not sys.platform.startswith("linux") or os.geteuid() != 0:
         return ".ci/podman_grade needs root on Linux (apt-get, debootstrap, rootful podman)"
     if shutil.which("podman") is None and shutil.which("apt-get") is None:
