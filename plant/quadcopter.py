@@ -569,6 +569,13 @@ class Quadcopter:
     state : QuadState, optional
         Initial state; default at rest on the ground at the origin, rotors stopped.
 
+    Attributes
+    ----------
+    values : list of 16 float
+        The current state's entries (:mod:`plant.state` layout: m, m/s, rad, rad/s), the
+        live list the next step replaces (a plain attribute: the loop reads it every tick):
+        read it, do not change it (:attr:`state_vector` is a copy).
+
     Examples
     --------
     >>> quad = Quadcopter()
@@ -581,8 +588,8 @@ class Quadcopter:
     def __init__(self, airframe: Airframe | None = None, state: QuadState | None = None) -> None:
         self._airframe = load_airframe() if airframe is None else airframe
         self._c = _constants(self._airframe)
-        self._x: list[float] = [0.0] * N_STATES
-        self._state: QuadState | None = None  # built from _x on demand, then kept
+        self.values: list[float] = [0.0] * N_STATES
+        self._state: QuadState | None = None  # built from the values on demand, then kept
         self._t_s = 0.0
         self.reset(state)
 
@@ -600,13 +607,13 @@ class Quadcopter:
     def state(self) -> QuadState:
         """The current state as a :class:`QuadState`."""
         if self._state is None:
-            self._state = state_from_values(self._x)
+            self._state = state_from_values(self.values)
         return self._state
 
     @property
     def state_vector(self) -> np.ndarray:
         """A copy of the current 16-entry state vector (:mod:`plant.state` layout)."""
-        return np.array(self._x)
+        return np.array(self.values)
 
     def reset(self, state: QuadState | None = None) -> None:
         """Set the state (default: at rest at the origin, rotors stopped) and time to 0.
@@ -624,7 +631,7 @@ class Quadcopter:
             raise SimulationError(f"Quadcopter.reset: z_m = {x[_Z]:g} m is below the ground z = 0")
         if (x[ROTORS] < 0.0).any():
             raise SimulationError(f"Quadcopter.reset: negative rotor speed in {x[ROTORS].tolist()}")
-        self._x = x.tolist()
+        self.values = x.tolist()
         self._state = None
         self._t_s = 0.0
 
@@ -674,10 +681,10 @@ class Quadcopter:
             self._bad_step(dt)
         try:
             if wind is None and not c.drag_per_kg:  # eq 36 as printed: no air
-                x_next = still_air_step(self._x, _clip_commands(u, c), dt, c)
+                x_next = still_air_step(self.values, _clip_commands(u, c), dt, c)
             else:
                 air = (_clip_commands(u, c), _STILL_AIR if wind is None else wind)
-                x_next = rk4_step_16(_plant_rhs_air, self._t_s, self._x, air, dt, c)
+                x_next = rk4_step_16(_plant_rhs_air, self._t_s, self.values, air, dt, c)
         except ValueError as exc:  # math.sin(inf) in a stage: the step diverged
             raise self._diverged(dt, str(exc)) from exc
         # A finite sum means every entry is finite; only otherwise look closer (overflow).
@@ -685,15 +692,9 @@ class Quadcopter:
             raise self._diverged(dt, str(x_next))
         if not x_next[_Z] > 0.0:  # on or below the ground (airborne: nothing to project)
             _ground_contact(x_next, c)
-        self._x = x_next
+        self.values = x_next
         self._state = None
         self._t_s += dt
-
-    @property
-    def values(self) -> list[float]:
-        """The current 16 entries (:mod:`plant.state` layout: m, m/s, rad, rad/s), the live list
-        the next step replaces: read it, do not change it (:attr:`state_vector` is a copy)."""
-        return self._x
 
     def _bad_step(self, dt: float) -> NoReturn:
         raise SimulationError(
