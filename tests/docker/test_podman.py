@@ -7,7 +7,7 @@ same image, ``docker/compose.cluster.yaml`` (a Dask scheduler, two workers and a
 --scheduler`` client) and cleans up. The script runs once for both tests (a module fixture).
 That takes minutes (about 5 on a fresh machine, 3.5 with the base image cached) and needs root
 and the package registries, so it runs only with ``FCU_PODMAN_TESTS=1``; the normal test run
-skips it at once.
+skips it at once and only checks that the compose file's campaign is one ``fcu-mc`` accepts.
 """
 
 from __future__ import annotations
@@ -51,7 +51,8 @@ def _skip_reason() -> str | None:
     return None
 
 
-pytestmark = pytest.mark.skipif(_skip_reason() is not None, reason=_skip_reason() or "")
+#: The two tests that build and run the containers (the argument check below always runs).
+needs_podman = pytest.mark.skipif(_skip_reason() is not None, reason=_skip_reason() or "")
 
 
 def _run_bounded(cmd: list[str], env: dict[str, str], timeout_s: float) -> tuple[int, str]:
@@ -89,6 +90,7 @@ def _step_exit(log: str, step: str) -> int | None:
     return int(found[-1]) if found else None
 
 
+@needs_podman
 def test_podman_grade_builds_runs_and_writes_a_passing_junit_report(podman_run: PodmanRun) -> None:
     # Given the image built and the compose grading run under Podman
     code, log, out_dir = podman_run
@@ -119,6 +121,7 @@ def _results(report: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in report.items() if k not in RUN_KEYS}
 
 
+@needs_podman
 def test_the_cluster_campaign_runs_across_containers_and_equals_the_serial_campaign(
         podman_run: PodmanRun, tmp_path: Path) -> None:
     from tools import campaign
@@ -144,3 +147,20 @@ def test_the_cluster_campaign_runs_across_containers_and_equals_the_serial_campa
     assert _results(on_cluster) == _results(serial)
     assert serial["campaign"]["flights"] == len(serial["flights"]) > 0
     assert (out_dir / "cluster" / "campaign.md").read_text() == (tmp_path / "campaign.md").read_text()
+
+
+def test_the_cluster_campaign_arguments_are_fcu_mc_options(tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """Without Podman: the compose file's campaign is one fcu-mc accepts (no vehicle drawn here)."""
+    from tools import campaign
+
+    # Given the client's arguments of docker/compose.cluster.yaml, serially and with no draws
+    argv = [*_cluster_campaign_argv(tmp_path), "--draws=0"]
+
+    # When fcu-mc parses and runs them
+    code = campaign.main(argv)
+
+    # Then it accepts every option and writes its reports where the compose file asks
+    assert code == 0, capsys.readouterr().err
+    assert json.loads((tmp_path / "campaign.json").read_text())["campaign"]["seed"] >= 0
+    assert (tmp_path / "campaign.md").is_file()
