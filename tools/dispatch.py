@@ -233,8 +233,10 @@ class Session:
                 raise OSError(f"Dask scheduler {s.scheduler}: {exc}") from exc
             return self
         # The scheduler's HTTP server on a free port (":0"): the default 8787 may be another cluster's.
+        # Its logs stay quiet (a task's error reaches the caller as the exception itself; a heartbeat
+        # that races the close on a busy machine is no news).
         self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1, processes=True,
-                                     dashboard_address=":0", silence_logs=logging.ERROR)
+                                     dashboard_address=":0", silence_logs=logging.CRITICAL)
         self._client = Client(self._cluster, set_as_default=False)
         return self
 
