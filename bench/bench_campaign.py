@@ -42,7 +42,7 @@ from plant.axes import AXES
 from tools import campaign as mc
 from tools.dispatch import DispatchSettings, Session
 from tools.grading import StepSpec
-from tools.robustness import fly_graded, run_flights
+from tools.robustness import Outcome, StepTask, fly_graded, run_flights
 
 #: The speed-up from 1 to 2 local workers the bench asks for.
 SPEEDUP_GOAL = 1.8
@@ -54,10 +54,17 @@ def _timed(tasks: list, settings: DispatchSettings) -> tuple[list, float]:
     return out, time.perf_counter() - t0
 
 
-def _timed_in(session: Session, tasks: list) -> tuple[list, float]:
+def _cpu_timed(task: StepTask) -> tuple[Outcome, float]:
+    """A flight and the CPU time (s) its process spent on it."""
+    t0 = time.process_time()
+    return fly_graded(task), time.process_time() - t0
+
+
+def _timed_in(session: Session, tasks: list) -> tuple[list, float, float]:
+    """The outcomes, the wall time (s) and the CPU time the workers spent on the flights (s)."""
     t0 = time.perf_counter()
-    out = session.run(fly_graded, tasks)
-    return out, time.perf_counter() - t0
+    out = session.run(_cpu_timed, tasks)
+    return [o for o, _ in out], time.perf_counter() - t0, sum(c for _, c in out)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     per_flight = t_serial / len(head)
     print(f"serial, in process: {len(head)} flights in {t_serial:.1f} s ({1e3 * per_flight:.1f} ms a flight)")
     times: dict[int, list[float]] = {1: [], 2: []}
+    cpu: dict[int, list[float]] = {1: [], 2: []}
     same = True
     start: dict[int, float] = {}
     with contextlib.ExitStack() as stack:
@@ -101,10 +109,12 @@ def main(argv: list[str] | None = None) -> int:
         start = {w: start[w] + max(0.0, cold[w] - warm[w]) for w in start}
         for _ in range(max(1, args.rounds)):
             for w, s in sessions.items():
-                out, t = _timed_in(s, head)
+                out, t, c = _timed_in(s, head)
                 times[w].append(t)
+                cpu[w].append(c)
                 same = same and out == serial
     t_one, t_two = min(times[1]), min(times[2])
+    cores = {w: cpu[w][times[w].index(min(times[w]))] / min(times[w]) for w in (1, 2)}
     speedup = t_one / t_two
     ratios = sorted(a / b for a, b in zip(times[1], times[2], strict=True))
     print(f"1 local worker: {t_one:.1f} s, 2 local workers: {t_two:.1f} s (best of {len(times[1])} alternate "
@@ -116,6 +126,10 @@ def main(argv: list[str] | None = None) -> int:
           f"serial -> 2 workers {t_serial / t_two:.2f}x; starting a cluster (and the workers' imports) "
           f"takes {start[1]:.1f} s (1 worker), {start[2]:.1f} s (2); "
           f"load average now {os.getloadavg()[0]:.2f}")
+    per_cpu = {w: 1e3 * sum(cpu[w]) / (len(head) * len(cpu[w])) for w in (1, 2)}
+    print(f"CPU the flights got (their CPU time over the wall time, best rounds): 1 worker {cores[1]:.2f} "
+          f"of a core, 2 workers {cores[2]:.2f} cores; CPU a flight {per_cpu[1]:.1f} and {per_cpu[2]:.1f} ms "
+          f"(a speed-up below 2x with fewer than 2 cores is the machine's load, not the dispatch)")
 
     full, t_full = _timed(tasks, DispatchSettings(workers=2))
     prefix_same = full[:len(head)] == serial
