@@ -15,9 +15,11 @@ Usage::
    * ``paper``: :func:`tools.flights.fly_paper` of the ``paper`` set, each law's roll step on
      its paper plant (eq 44-47).
 
-   Printed: simulated seconds per wall second as a ratio to real time, best and median of
-   ``--repeats`` rounds (a round flies every law once, the plants interleaved), per law.
-   Target: every law's nonlinear flight >= 100x real time, judged on its best round (a
+   Printed: simulated seconds per second as a ratio to real time, best and median of
+   ``--repeats`` rounds (a round flies every law once, the plants interleaved), per law,
+   per second of this process's CPU time (the work of one core) and of wall time (which on
+   a shared host also counts the time other jobs hold the core). Target: every law's
+   nonlinear flight >= 100x real time on one core, judged on its best round's CPU time (a
    shared host only ever slows a run, as :func:`bench.bench_loop.lockstep` says). Which
    plant step ran is printed first: :mod:`plant.quadstep` compiled by
    ``bench/build_kernel.py``, or its source; with the compiled one, the nonlinear flights
@@ -97,32 +99,37 @@ def flight(plant: str, law: Law, seconds: float) -> Callable[[], object]:
     return lambda: flights.fly_paper(law, entry, model, prefilter=gains.prefilter, dt=DT, horizon_s=seconds)
 
 
-def rig_rates(plants: tuple[str, ...], seconds: float, repeats: int) -> dict[tuple[str, Law], list[float]]:
-    """Simulated seconds per wall second of each plant's and law's flight, one per round."""
+Rates = dict[tuple[str, Law], list[float]]
+
+
+def rig_rates(plants: tuple[str, ...], seconds: float, repeats: int) -> tuple[Rates, Rates]:
+    """Simulated seconds per CPU second of this process and per wall second of each plant's and
+    law's flight, one per round."""
     runs = {(plant, law): flight(plant, law, seconds) for plant in plants for law in Law}
     for run in runs.values():  # warm-up: imports, caches, bytecode
         run()
-    rates: dict[tuple[str, Law], list[float]] = {key: [] for key in runs}
+    cpu: Rates = {key: [] for key in runs}
+    wall: Rates = {key: [] for key in runs}
     for _ in range(repeats):
         for key, run in runs.items():
             gc.collect()
             gc.disable()  # as timeit does: a collection does not land in one flight only
             try:
-                t0 = time.perf_counter()
+                c0, t0 = time.process_time(), time.perf_counter()
                 run()
-                rates[key].append(seconds / (time.perf_counter() - t0))
+                cpu[key].append(seconds / (time.process_time() - c0))
+                wall[key].append(seconds / (time.perf_counter() - t0))
             finally:
                 gc.enable()
-    return rates
+    return cpu, wall
 
 
-def report(rates: dict[tuple[str, Law], list[float]], plants: tuple[str, ...], seconds: float,
-           repeats: int) -> bool:
-    """Print the rig's figures; True if every nonlinear flight met :data:`TARGET_NONLINEAR`."""
+def report(cpu: Rates, wall: Rates, plants: tuple[str, ...], seconds: float, repeats: int) -> bool:
+    """Print the rig's figures; True if every nonlinear flight met :data:`TARGET_NONLINEAR` (CPU time)."""
     met = True
     for plant in plants:
-        best = {law: max(rates[(plant, law)]) for law in Law}
-        median = {law: statistics.median(rates[(plant, law)]) for law in Law}
+        best = {law: max(cpu[(plant, law)]) for law in Law}
+        median = {law: statistics.median(cpu[(plant, law)]) for law in Law}
         worst = min(best, key=best.__getitem__)
         line = (f"rig {plant}: {seconds:g} s roll steps, best of {repeats}: slowest law {worst.label} "
                 f"{best[worst]:.1f}x real time")
@@ -131,11 +138,13 @@ def report(rates: dict[tuple[str, Law], list[float]], plants: tuple[str, ...], s
             met = met and ok
             line += f" (target >= {TARGET_NONLINEAR:g}x on every law: {'PASS' if ok else 'FAIL'})"
         elif plant == SOURCE_STEP:
-            ratio = min(best[law] / max(rates[(NONLINEAR, law)]) for law in Law)
+            ratio = min(best[law] / max(cpu[(NONLINEAR, law)]) for law in Law)
             line += f" (the compiled step is at least {1 / ratio:.2f}x faster on every law)"
         print(line)
         for law in Law:
-            print(f"  {law.label:<8} best {best[law]:7.1f}x  median {median[law]:7.1f}x")
+            rates = wall[(plant, law)]
+            print(f"  {law.label:<8} CPU best {best[law]:7.1f}x  median {median[law]:7.1f}x   "
+                  f"wall best {max(rates):7.1f}x  median {statistics.median(rates):7.1f}x")
     return met
 
 
@@ -155,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             else "source (bench/build_kernel.py compiles it)")
     print(f"plant step (plant.quadstep): {step}")
     plants = (NONLINEAR, SOURCE_STEP, PAPER) if compiled else (NONLINEAR, PAPER)
-    report(rig_rates(plants, args.seconds, repeats), plants, args.seconds, repeats)
+    report(*rig_rates(plants, args.seconds, repeats), plants, args.seconds, repeats)
     for name in ("paper", "nonlinear"):
         lockstep(name, args.lockstep_s, max(1, args.lockstep_repeats), not args.no_send_process)
     return 0
