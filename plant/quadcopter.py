@@ -57,10 +57,10 @@ and the motor lag; the command clipping in :func:`_clip_commands`) and
 ``solve_ivp``, linearisation and tests; :meth:`Quadcopter.step` calls it directly through
 :func:`plant.integrate.rk4_step_16`. For a 16-entry state numpy's per-call overhead
 dominates the arithmetic: a step on floats costs about a quarter of the same RK4 on
-ndarrays (``bench/bench_plant.py``) and gives the same results up to rounding. In still
-air (every flight without a drag) the step is :func:`plant.quadstep.still_air_step`, that
-RK4 of :func:`_plant_rhs` written out in one function (no call or list per stage; it can be
-compiled), which the tests hold to the same result to the last bit.
+ndarrays (``bench/bench_plant.py``) and gives the same results up to rounding.
+:meth:`Quadcopter.step` runs that RK4 of :func:`_plant_rhs` (still air, no drag) or of
+:func:`_plant_rhs_air` written out in one function each, :mod:`plant.quadstep` (no call or
+list per stage; it can be compiled), which the tests hold to the same result to the last bit.
 """
 
 from __future__ import annotations
@@ -74,8 +74,7 @@ import numpy as np
 
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
-from plant.integrate import rk4_step_16
-from plant.quadstep import still_air_step
+from plant.quadstep import air_step, still_air_step
 from plant.state import (
     N_RIGID,
     N_STATES,
@@ -683,8 +682,8 @@ class Quadcopter:
             if wind is None and not c.drag_per_kg:  # eq 36 as printed: no air
                 x_next = still_air_step(self.values, _clip_commands(u, c), dt, c)
             else:
-                air = (_clip_commands(u, c), _STILL_AIR if wind is None else wind)
-                x_next = rk4_step_16(_plant_rhs_air, self._t_s, self.values, air, dt, c)
+                air = _STILL_AIR if wind is None else wind
+                x_next = air_step(self.values, _clip_commands(u, c), air, dt, c)
         except ValueError as exc:  # math.sin(inf) in a stage: the step diverged
             raise self._diverged(dt, str(exc)) from exc
         # A finite sum means every entry is finite; only otherwise look closer (overflow).

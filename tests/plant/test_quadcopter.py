@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from plant.quadcopter import (
     _clip_commands,
     _constants,
     _plant_rhs,
+    _plant_rhs_air,
     dynamics,
     gyro_rotor_speed,
     hover_state,
@@ -284,8 +286,8 @@ def test_fast_step_equals_the_numpy_rk4_step(af: Airframe) -> None:
     assert grounded > 50  # the ground projection was exercised, resting and sliding
 
 
-def _source_still_air_step() -> Callable[..., list[float]]:
-    """``plant/quadstep.py``'s step run from its source, whether or not the import found a compiled one."""
+def _source_quadstep() -> Any:
+    """``plant/quadstep.py`` run from its source, whether or not the import found a compiled one."""
     import importlib.util
 
     path = Path(quadstep.__file__).with_suffix("").with_suffix(".py")
@@ -293,27 +295,34 @@ def _source_still_air_step() -> Callable[..., list[float]]:
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    step: Callable[..., list[float]] = module.still_air_step
-    return step
+    return module
 
 
 @pytest.mark.parametrize("imported", [False, True], ids=["source", "imported"])
 def test_the_still_air_step_is_the_float_rk4_to_the_last_bit(af: Airframe, imported: bool) -> None:
     """Guard for the still-air step written out in one function (the offline rig's speed): it
-    must be ``rk4_step_16`` of the float dynamics exactly, every entry, on any state and command;
-    from its source and as imported (a mypyc-compiled extension where one was built)."""
-    step = quadstep.still_air_step if imported else _source_still_air_step()
+    must be ``rk4_step_16`` of the float dynamics exactly (in still air, and with a drag in a
+    wind), every entry, on any state and command; from its source and as imported (a
+    mypyc-compiled extension where one was built)."""
+    module = quadstep if imported else _source_quadstep()
+    step, air_step = module.still_air_step, module.air_step
     rng = np.random.default_rng(20261224)
-    heavy = dataclasses.replace(af, rotor_inertia_kgm2=10 * af.rotor_inertia_kgm2, izz_kgm2=0.5 * af.izz_kgm2)
-    for frame in (af, heavy):  # gyroscopic and inertia terms of another size
+    heavy = dataclasses.replace(af, rotor_inertia_kgm2=10 * af.rotor_inertia_kgm2, izz_kgm2=0.5 * af.izz_kgm2,
+                                linear_drag_nspm=0.7)
+    for frame in (af, heavy):  # gyroscopic and inertia terms of another size, a drag
         c = _constants(frame)
         for _ in range(400):
             x = random_state(rng, frame).tolist()
             cmd = _clip_commands(rng.uniform(-50.0, 1.2 * frame.omega_max_radps, 4).tolist(), c)
             dt = float(rng.uniform(1e-4, 0.5 * frame.motor_tau_s))
+            wind = (float(rng.normal(0.0, 5.0)), float(rng.normal(0.0, 5.0)), float(rng.normal(0.0, 1.0)))
             assert step(x, cmd, dt, c) == rk4_step_16(_plant_rhs, 0.0, x, cmd, dt, c)
+            assert air_step(x, cmd, wind, dt, c) == rk4_step_16(_plant_rhs_air, 0.0, x, (cmd, wind), dt, c)
+    stalled = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e200, 0.0, 1e200, *[0.0] * 4]
     with pytest.raises(ValueError):  # an infinite angle in a stage, as math.sin says
-        step([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e200, 0.0, 1e200, *[0.0] * 4], (0.0,) * 4, DT, c)
+        step(stalled, (0.0,) * 4, DT, c)
+    with pytest.raises(ValueError):
+        air_step(stalled, (0.0,) * 4, (0.0, 0.0, 0.0), DT, c)
 
 
 def test_step_accepts_any_array_like_command_with_the_same_result(af: Airframe) -> None:
