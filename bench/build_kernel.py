@@ -1,4 +1,4 @@
-"""Compile the quadcopter's still-air step (``plant/quadstep.py``) with mypyc, in place.
+"""Compile the quadcopter's written-out step (``plant/quadstep.py``) with mypyc, in place.
 
 Usage::
 
