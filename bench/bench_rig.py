@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import gc
 import importlib.util
 import statistics
@@ -39,6 +40,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from types import ModuleType
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -64,23 +66,30 @@ def compiled_step() -> bool:
     return not str(quadstep.__file__).endswith(".py")
 
 
-@contextlib.contextmanager
-def source_step(on: bool) -> Iterator[None]:
-    """With ``on``, the plant steps with :func:`plant.quadstep.still_air_step` run from its source."""
-    if not on:
-        yield
-        return
+@functools.cache
+def _source_module() -> ModuleType:
+    """``plant/quadstep.py`` run from its source (once), beside the imported extension."""
     path = Path(quadstep.__file__).with_suffix("").with_suffix(".py")
     spec = importlib.util.spec_from_file_location("_quadstep_source", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    imported = quadcopter.still_air_step
-    quadcopter.still_air_step = module.still_air_step
+    return module
+
+
+@contextlib.contextmanager
+def source_step(on: bool) -> Iterator[None]:
+    """With ``on``, the plant steps with :mod:`plant.quadstep`'s functions run from its source."""
+    if not on:
+        yield
+        return
+    module = _source_module()
+    imported = quadcopter.still_air_step, quadcopter.air_step
+    quadcopter.still_air_step, quadcopter.air_step = module.still_air_step, module.air_step
     try:
         yield
     finally:
-        quadcopter.still_air_step = imported
+        quadcopter.still_air_step, quadcopter.air_step = imported
 
 
 def flight(plant: str, law: Law, seconds: float) -> Callable[[], object]:
