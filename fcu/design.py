@@ -6,6 +6,7 @@ Both run once at start-up (or when a parameter changes), never in the loop.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -69,10 +70,26 @@ def lqr_gain(model: AxisModel, q_diag: Sequence[float], r: float) -> tuple[float
         raise ConfigError(f"LQR R must be finite and > 0, got {r!r}")
     a = np.array(model.a, ndmin=2, dtype=float)
     b = np.array(model.b, ndmin=2, dtype=float)
-    rm = np.array([[float(r)]])
+    weights = np.array([*q, float(r)])
+    return _solved(a.tobytes(), a.shape, b.tobytes(), b.shape, weights.tobytes())
+
+
+@lru_cache(maxsize=256)
+def _solved(a: bytes, a_shape: tuple[int, ...], b: bytes, b_shape: tuple[int, ...], weights: bytes
+            ) -> tuple[float, ...]:
+    """K of :func:`lqr_gain` for the model's matrices and the weights ``[*diag(Q), R]`` (as the
+    bytes of float arrays: every bit of every input is the key), kept: a campaign, the robustness
+    study and the tuner's flights design the same laws over and over (a Riccati solve is about
+    half a millisecond, a tenth of a short flight), and the same inputs give the same K, so the
+    one kept is the one the solve would return."""
+    am = np.frombuffer(a).reshape(a_shape).copy()
+    bm = np.frombuffer(b).reshape(b_shape).copy()
+    w = np.frombuffer(weights)
+    q, r = [float(v) for v in w[:-1]], float(w[-1])
+    rm = np.array([[r]])
     try:
-        p = scipy.linalg.solve_continuous_are(a, b, np.diag(q), rm)
-        k = np.linalg.solve(rm, b.T @ p)
+        p = scipy.linalg.solve_continuous_are(am, bm, np.diag(q), rm)
+        k = np.linalg.solve(rm, bm.T @ p)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise ConfigError(f"LQR design failed for Q=diag({q}), R={r}: {exc}") from exc
     gains = tuple(float(v) for v in np.asarray(k).ravel())
