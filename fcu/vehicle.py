@@ -36,7 +36,8 @@ from plant.state import AXIS_STATE_INDEX, N_STATES, QuadState, state_from_values
 from plant.wind import WindSettings, air_velocity, new_wind_state
 
 _ROLL, _PITCH, _YAW, _Z = AXES
-#: The value and the rate of each axis, :data:`plant.axes.AXES` order, from the state's 16 entries.
+#: The value and the rate of each axis, :data:`plant.axes.AXES` order, from the state's 16 entries
+#: (the arguments of :func:`axis_measurements`).
 _AXIS_ENTRIES = itemgetter(*(int(i) for axis in AXES for i in AXIS_STATE_INDEX[axis]))
 
 
@@ -87,11 +88,19 @@ class AxisStates(Protocol):
 
 def state_measurements(s: AxisStates) -> dict[str, AxisMeasurement]:
     """What each axis law reads of the quadcopter's state (the truth, or the estimate):
-    angle (rad) or z (m, up) as y, ``(y, ẏ)`` as the LQR state and ẏ (rad/s, m/s) as the rate."""
-    return {_ROLL: AxisMeasurement(s.roll_rad, (s.roll_rad, s.roll_rate_radps), s.roll_rate_radps),
-            _PITCH: AxisMeasurement(s.pitch_rad, (s.pitch_rad, s.pitch_rate_radps), s.pitch_rate_radps),
-            _YAW: AxisMeasurement(s.yaw_rad, (s.yaw_rad, s.yaw_rate_radps), s.yaw_rate_radps),
-            _Z: AxisMeasurement(s.z_m, (s.z_m, s.vz_mps), s.vz_mps)}
+    :func:`axis_measurements` of its angles, rates, height and climb rate."""
+    return axis_measurements(s.roll_rad, s.roll_rate_radps, s.pitch_rad, s.pitch_rate_radps, s.yaw_rad,
+                             s.yaw_rate_radps, s.z_m, s.vz_mps)
+
+
+def axis_measurements(roll: float, roll_rate: float, pitch: float, pitch_rate: float, yaw: float,
+                      yaw_rate: float, z: float, vz: float) -> dict[str, AxisMeasurement]:
+    """What each axis law reads, from each axis's value and rate: angle (rad) or z (m, up) as y,
+    ``(y, ẏ)`` as the LQR state and ẏ (rad/s, m/s) as the rate."""
+    return {_ROLL: AxisMeasurement(roll, (roll, roll_rate), roll_rate),
+            _PITCH: AxisMeasurement(pitch, (pitch, pitch_rate), pitch_rate),
+            _YAW: AxisMeasurement(yaw, (yaw, yaw_rate), yaw_rate),
+            _Z: AxisMeasurement(z, (z, vz), vz)}
 
 
 class PaperVehicle:
@@ -206,11 +215,9 @@ class NonlinearVehicle:
         self._wind_on = wind.enabled
 
     def measurements(self) -> Mapping[str, Measurement]:
-        """Angle/altitude and rate of each axis (truth): :func:`state_measurements` of the state,
-        read from the plant's values (no :class:`~plant.state.QuadState` built per tick)."""
-        roll, p, pitch, q, yaw, r, z, vz = _AXIS_ENTRIES(self.quad.values)
-        return {_ROLL: AxisMeasurement(roll, (roll, p), p), _PITCH: AxisMeasurement(pitch, (pitch, q), q),
-                _YAW: AxisMeasurement(yaw, (yaw, r), r), _Z: AxisMeasurement(z, (z, vz), vz)}
+        """Angle/altitude and rate of each axis (truth): :func:`axis_measurements` of the plant's
+        values (no :class:`~plant.state.QuadState` built per tick)."""
+        return axis_measurements(*_AXIS_ENTRIES(self.quad.values))
 
     def apply(self, act: Actuation) -> None:
         """Integrate one period with the rotor commands (all zero when disarmed)."""
