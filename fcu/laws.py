@@ -685,15 +685,14 @@ class _LQRCascade:
         return u
 
     def _feedback(self, x: Sequence[float]) -> float:
-        """``K·x`` of a state of any size (the 3-state paper axes' unrolled)."""
+        """``K·x`` of a state of another size than 2 (the 3-state paper axes' unrolled), or the
+        error of a state of the wrong size."""
         k = self.k
         n = len(k)
         if len(x) != n:
             raise SimulationError(f"{self.law.label} needs a state of {n} values, got {len(x)}")
         if n == 3:
             return k[0] * x[0] + k[1] * x[1] + k[2] * x[2]
-        if n == 2:
-            return k[0] * x[0] + k[1] * x[1]
         kx = 0.0
         for ki, xi in zip(k, x, strict=True):
             kx += ki * xi
