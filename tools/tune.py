@@ -15,7 +15,7 @@ Usage::
              [--out gains.yaml] [--seed N] [--starts K] [--spec paper|FILE] [--rate HZ]
              [--also-from GAINS,...] [--maxiter N] [--tune-q] [--prefilter|--no-prefilter]
              [--effort-weight RHO]
-             [--stride N] [--margin M] [--robust [--models N] [--model-seed S]]
+             [--stride N] [--margin M] [--robust [--models N] [--model-seed S] [--corners Q]]
              [--write-infeasible] [--workers N | --scheduler ADDRESS] [--quiet|--progress] [--version]
 
 Results (each entry's report, the summary, what was written) go to stdout; progress (each
@@ -112,7 +112,10 @@ Robust tuning (``--robust``)
     differentiable where the worst plant changes, which breaks the forward-difference
     gradients and the quadratic model SLSQP relies on; the mean is smooth and estimates
     the expected cost over the distribution a campaign draws from. Grade the result on a
-    campaign of another seed (held out).
+    campaign of another seed (held out). ``--corners Q`` adds the four corners of the
+    distributions' ``[Q, 1 − Q]`` quantile box (:func:`corner_cases`: the input gain low or
+    high, the motor lag short or long), which few random draws reach; ``--models 0
+    --corners Q`` tunes against the corners alone.
 
 ``--all`` (instead of ``--axis``/``--law``) tunes the 24 law × axis entries and writes
 ``--out`` (gain set named ``tuned``; with ``--robust`` ``robust``) only if every one is
@@ -928,6 +931,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--models", type=int, default=DEFAULT_MODELS, metavar="N",
                    help=f"--robust: perturbed plants drawn from the campaign's distributions "
                         f"(default {DEFAULT_MODELS})")
+    p.add_argument("--corners", type=float, default=None, metavar="Q",
+                   help="--robust: also the 4 corners of the distributions' [Q, 1-Q] quantile box "
+                        "(input gain low/high × motor time constant low/high), e.g. 0.05")
     p.add_argument("--model-seed", type=int, default=DEFAULT_MODEL_SEED, metavar="S",
                    help=f"--robust: seed of the perturbed plants' draw (default {DEFAULT_MODEL_SEED}; "
                         f"grade on a campaign of another seed)")
@@ -935,6 +941,61 @@ def _parser() -> argparse.ArgumentParser:
 
     dispatch.add_dispatch_options(p)
     return p
+
+
+#: The factors of :class:`tools.robustness.Case` that divide the plant's input gain (mass,
+#: inertias: the gain is thrust or torque over them); the rotors' factors multiply it.
+_GAIN_DIVIDERS = ("mass_scale", "inertia_scale", "ixx_scale", "iyy_scale", "izz_scale")
+_GAIN_MULTIPLIERS = ("thrust_scale", "drag_scale")
+
+
+def _quantile(kind: str, params: Sequence[float], p: float) -> float:
+    """The ``p``-quantile of a campaign distribution (:class:`tools.campaign.Distribution`);
+    the normal's truncation at ±3 sd is ignored (it moves a 5 % quantile by < 1e-3 sd)."""
+    from statistics import NormalDist
+
+    if kind == "fixed":
+        return float(params[0])
+    if kind == "uniform":
+        return params[0] + p * (params[1] - params[0])
+    if kind == "loguniform":
+        return math.exp(math.log(params[0]) + p * (math.log(params[1]) - math.log(params[0])))
+    if kind == "normal":
+        return NormalDist(params[0], params[1]).inv_cdf(p) if params[1] > 0.0 else float(params[0])
+    raise ConfigError(f"--corners: no quantile of a {kind} distribution")
+
+
+def corner_cases(q: float, plant: str) -> list[Case]:
+    """The four corners of the campaign distributions' ``[q, 1 − q]`` quantile box that bound
+    every axis's step: the plant's input gain low (mass and inertias at their ``1 − q``
+    quantile, rotor factors at their ``q`` one) or high (the reverse), each with the motor
+    time constant at its ``q`` or ``1 − q`` quantile; every other factor nominal.
+
+    Each axis's plant is, to first order, its input gain and the motor lag, so these are its
+    worst combinations within the box (a random draw seldom reaches them).
+    """
+    from tools import campaign
+    from tools.robustness import Case
+
+    if not (math.isfinite(q) and 0.0 < q < 0.5):
+        raise ConfigError(f"--corners must be in (0, 0.5), got {q!r}")
+    drawn = {name: d for name, d in campaign.DEFAULT_DISTRIBUTIONS.for_plant(plant).factors}
+
+    def at(name: str, p: float) -> dict[str, float]:
+        d = drawn.get(name)
+        return {} if d is None else {name: _quantile(str(d.kind), d.params, p)}
+
+    out = []
+    for gain, low in (("gain-", True), ("gain+", False)):
+        factors: dict[str, float] = {}
+        for name in _GAIN_DIVIDERS:
+            factors |= at(name, 1.0 - q if low else q)
+        for name in _GAIN_MULTIPLIERS:
+            factors |= at(name, q if low else 1.0 - q)
+        for tau, p in (("tau-", q), ("tau+", 1.0 - q)):
+            values: dict[str, Any] = factors | at("motor_tau_scale", p)
+            out.append(Case(f"corner {gain} {tau}", **values))
+    return out
 
 
 def robust_cases(n: int, seed: int, plant: str) -> list[Case]:
@@ -1079,8 +1140,8 @@ def _main(argv: Sequence[str] | None) -> int:
         raise ConfigError(f"--rate must be between 10 and 1e6 Hz, got {args.rate!r}")
     if args.starts < 1 or args.maxiter < 1:
         raise ConfigError("--starts and --maxiter must be >= 1")
-    if args.models < 1:
-        raise ConfigError(f"--models must be >= 1, got {args.models}")
+    if args.models < 0 or (args.models == 0 and args.corners is None):
+        raise ConfigError(f"--models must be >= 1 (or 0 with --corners), got {args.models}")
     if args.all == (args.axis is not None or args.law is not None) or (
             not args.all and (args.axis is None or args.law is None)):
         raise cli.UsageError("give either --all or both --axis and --law")
@@ -1097,6 +1158,8 @@ def _main(argv: Sequence[str] | None) -> int:
             raise ConfigError(f"--also-from: gain set '{other.name}' is for the {other.plant} plant, "
                               f"not {args.plant}")
     cases = robust_cases(args.models, args.model_seed, args.plant) if args.robust else []
+    if args.robust and args.corners is not None:
+        cases += corner_cases(args.corners, args.plant)
     combos = [(law, axis) for law in Law for axis in AXES] if args.all else [
         (Law.parse(args.law), args.axis)]
     problems = [build_problem(plant=args.plant, axis=axis, law=law, gains=gains, spec=spec,
@@ -1146,8 +1209,10 @@ def _main(argv: Sequence[str] | None) -> int:
                 f"{args.rate:g} Hz{', --tune-q' if args.tune_q else ''}, "
                 f"prefilter {'on' if gains.prefilter else 'off'}, "
                 f"effort weight {args.effort_weight:g}, margin {args.margin:g}"
-                + (f", robust: the nominal plant and {len(cases)} perturbed plant(s) drawn by "
-                   f"tools.campaign.draw_cases with seed {args.model_seed}" if cases else "") + ")\n"
+                + (f", robust: the nominal plant and {args.models} perturbed plant(s) drawn by "
+                   f"tools.campaign.draw_cases with seed {args.model_seed}" if cases else "")
+                + (f" and the 4 corners of the [{args.corners:g}, {1 - args.corners:g}] quantile box"
+                   if cases and args.corners is not None else "") + ")\n"
                 f"# Regenerate: fcu-tune {' '.join(sys.argv[1:] if argv is None else argv)}")
         if failed:
             note += "\n# INFEASIBLE (least infeasible result kept): " + ", ".join(

@@ -13,6 +13,7 @@ import yaml
 
 from fcu.gains import GainSet, load_gain_set
 from fcu.laws import Law
+from plant.errors import ConfigError
 from tools import robustness as rb
 from tools import tune as tn
 from tools.dispatch import DispatchSettings, dask_available
@@ -167,3 +168,23 @@ def test_also_from_adds_a_start_after_the_first_and_keeps_the_random_ones() -> N
     assert np.array_equal(more[1].x_start, expected)
     for a, b in zip([plain[0], *plain[1:]], [more[0], *more[2:]], strict=True):
         assert np.array_equal(a.x_start, b.x_start) and np.array_equal(a.scale, b.scale)
+
+
+def test_corners_bound_the_input_gain_and_the_motor_lag_within_the_quantile_box() -> None:
+    """Given q = 0.05, the four corners take every factor at its q or 1 - q quantile: the input gain
+    low (mass, inertias high; rotor factors low) or high, each with the motor lag short or long."""
+    from tools import campaign
+
+    corners = {c.name: c for c in tn.corner_cases(0.05, "nonlinear")}
+    assert sorted(corners) == sorted(f"corner gain{g} tau{t}" for g in "-+" for t in "-+")
+    mass = dict(campaign.DEFAULT_DISTRIBUTIONS.factors)["mass_scale"]
+    lo, hi = mass.params
+    low, high = corners["corner gain- tau+"], corners["corner gain+ tau-"]
+    assert math.isclose(low.mass_scale, lo + 0.95 * (hi - lo))
+    assert math.isclose(high.mass_scale, lo + 0.05 * (hi - lo))
+    assert low.ixx_scale > 1 and low.thrust_scale < 1 and low.drag_scale < 1
+    assert high.izz_scale < 1 and high.thrust_scale > 1 and high.drag_scale > 1
+    assert low.motor_tau_scale > 1 > high.motor_tau_scale
+    assert corners["corner gain- tau-"].motor_tau_scale == high.motor_tau_scale
+    with pytest.raises(ConfigError):
+        tn.corner_cases(0.5, "paper")
