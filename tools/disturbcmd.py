@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -50,8 +50,27 @@ from tools.rejection import (
 )
 
 if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
     from tools.ground import GroundLink
-    from tools.stepcmd import Session
+    from tools.logfetch import LoopRecord
+
+
+class HoldSession(Protocol):
+    """What the flights need of a ground session (:class:`tools.stepcmd.Session`)."""
+
+    link: GroundLink
+    hold: list[float]
+    wall_per_sim: float
+
+    def set_param(self, name: str, value: float) -> None:
+        """Set a parameter, restored when the session closes."""
+
+    def stream(self, sp: Sequence[float]) -> None:
+        """Stream the attitude and altitude setpoint ``sp`` (and keep streaming it)."""
+
+    def fetch_record(self, since_s: float, until_s: float) -> LoopRecord | None:
+        """The vehicle's loop record of ``[since_s, until_s]`` (s), or None without one."""
 
 #: A gust's start is set this far ahead of the vehicle's clock, s (its parameters take a
 #: few round trips to set; a lockstep vehicle runs on meanwhile).
@@ -123,8 +142,10 @@ def preflight(link: GroundLink, disturbance: Disturbance) -> None:
                           "AF_KDV > 0 (fcu --params FILE, read when the vehicle is made)")
 
 
-def fly(session: Session, disturbance: Disturbance, spec: RejectionSpec, law: str) -> DisturbResult:
-    """Fly ``disturbance`` on the prepared (armed, airborne) vehicle of ``session`` and grade it.
+def fly(session: HoldSession, disturbance: Disturbance, spec: RejectionSpec, law: str, *,
+        progress: Callable[[str], None]) -> DisturbResult:
+    """Fly ``disturbance`` on the prepared (armed, airborne) vehicle of ``session`` and grade it;
+    ``progress`` gets the warnings (a line each).
 
     Raises
     ------
@@ -136,10 +157,10 @@ def fly(session: Session, disturbance: Disturbance, spec: RejectionSpec, law: st
         spec.check_measured(POSITION_QUANTITIES, "a gust's HOLD flight")
         return _gust(session, disturbance, spec, law)
     spec.check_measured(AXIS_QUANTITIES, "a fault's hover hold")
-    return _fault(session, disturbance, spec, law)
+    return _fault(session, disturbance, spec, law, progress)
 
 
-def _stream_until(session: Session, t_s: float, what: str) -> None:
+def _stream_until(session: HoldSession, t_s: float, what: str) -> None:
     """Stream the session's setpoint until the vehicle's clock reaches ``t_s`` (s)."""
     from tools.ground import GroundError  # pymavlink: imported once the arguments are checked
 
@@ -160,10 +181,11 @@ def _inject(link: GroundLink, hit: FaultHit, ftype: int) -> None:
                  what=f"MAV_CMD_INJECT_FAILURE ({hit.fault.unit.label} {kind})")
 
 
-def _fault(session: Session, hit: FaultHit, spec: RejectionSpec, law: str) -> DisturbResult:
+def _fault(session: HoldSession, hit: FaultHit, spec: RejectionSpec, law: str,
+           progress: Callable[[str], None]) -> DisturbResult:
     from fcu.faults import RECORDED_UNITS, FailureType, FailureUnit
+    from tools.gaps import find_gaps
     from tools.ground import GroundError
-    from tools.stepcmd import _progress, find_gaps
 
     link = session.link
     session.set_param("SYS_FAILURE_EN", 1)
@@ -185,7 +207,7 @@ def _fault(session: Session, hit: FaultHit, spec: RejectionSpec, law: str) -> Di
             try:
                 _inject(link, hit, int(FailureType.OK))
             except GroundError as exc:
-                _progress(f"warning: the fault could not be cleared: {exc}")
+                progress(f"warning: the fault could not be cleared: {exc}")
     record = session.fetch_record(t_cmd - LOG_MARGIN_S, t_cmd + spec.window_s + 2 * LOG_MARGIN_S)
     if record is None:
         raise GroundError("a fault is graded from the vehicle's loop record, and this vehicle has none")
@@ -208,7 +230,7 @@ def _fault(session: Session, hit: FaultHit, spec: RejectionSpec, law: str) -> Di
     return DisturbResult(what, law, t0, "vehicle log", grade_deviations(run, spec))
 
 
-def _gust(session: Session, gust: Gust, spec: RejectionSpec, law: str) -> DisturbResult:
+def _gust(session: HoldSession, gust: Gust, spec: RejectionSpec, law: str) -> DisturbResult:
     from tools.ground import PX4_HOLD, GroundError, custom_mode
 
     link = session.link
