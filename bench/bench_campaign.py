@@ -13,7 +13,10 @@ every law × axis of the gain set on each drawn vehicle, 1 kHz, the §4 grading)
    up (:class:`tools.dispatch.Session`), alternately for ``--rounds`` rounds: the speed-up
    1 → 2 workers is the ratio of the best rounds (goal >= 1.8x), the one a campaign sees
    once its cluster is up; the cluster's start (the first batch on a new cluster minus a
-   warm one) is printed apart;
+   warm one) is printed apart. Its baseline, measured in each round too: the machine's own
+   ceiling, two plain processes against one on equal pure-Python CPU loads (2x on an
+   idle 2-core machine, less when other jobs hold the cores), and the CPU the workers'
+   flights got (their CPU time over the wall time);
 3. the whole campaign as ``fcu-mc`` runs it (a cluster of 2 local workers started for it
    and closed), whose first flights must equal the serial ones bit for bit (every metric),
    and its wall time;
@@ -31,6 +34,7 @@ import math
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -54,6 +58,25 @@ def _timed(tasks: list, settings: DispatchSettings) -> tuple[list, float]:
     return out, time.perf_counter() - t0
 
 
+def _spin(n: int) -> int:
+    """A pure-Python CPU load of ``n`` steps (the machine's own two-process ceiling)."""
+    x = 0
+    for i in range(n):
+        x = (x + i * i) % 1_000_003
+    return x
+
+
+def _ceiling(pool: ProcessPoolExecutor, n: int) -> float:
+    """How much faster two processes run two equal CPU loads than one process runs both (ideal 2)."""
+    t0 = time.perf_counter()
+    list(pool.map(_spin, [n], chunksize=1))
+    list(pool.map(_spin, [n], chunksize=1))
+    one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    list(pool.map(_spin, [n, n], chunksize=1))
+    return one / (time.perf_counter() - t0)
+
+
 def _cpu_timed(task: StepTask) -> tuple[Outcome, float]:
     """A flight and the CPU time (s) its process spent on it."""
     t0 = time.process_time()
@@ -75,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="alternate 1- and 2-worker rounds (default 3)")
     ap.add_argument("--serial-full", action="store_true",
                     help="also fly the whole campaign serially and compare every flight (long)")
+    ap.add_argument("--spin", type=int, default=10_000_000,
+                    help="steps of the plain CPU load of the machine's two-process ceiling (default 1e7)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gains", default="nonlinear", help="a nonlinear gain set (default nonlinear)")
     args = ap.parse_args(argv)
@@ -107,7 +132,10 @@ def main(argv: list[str] | None = None) -> int:
         cold = {w: _timed_in(s, head[:2 * w])[1] for w, s in sessions.items()}  # the workers' imports
         warm = {w: _timed_in(s, head[:2 * w])[1] for w, s in sessions.items()}
         start = {w: start[w] + max(0.0, cold[w] - warm[w]) for w in start}
+        pool = stack.enter_context(ProcessPoolExecutor(max_workers=2))
+        ceilings = []
         for _ in range(max(1, args.rounds)):
+            ceilings.append(_ceiling(pool, args.spin))
             for w, s in sessions.items():
                 out, t, c = _timed_in(s, head)
                 times[w].append(t)
@@ -127,6 +155,10 @@ def main(argv: list[str] | None = None) -> int:
           f"takes {start[1]:.1f} s (1 worker), {start[2]:.1f} s (2); "
           f"load average now {os.getloadavg()[0]:.2f}")
     per_cpu = {w: 1e3 * sum(cpu[w]) / (len(head) * len(cpu[w])) for w in (1, 2)}
+    ceiling = max(ceilings)
+    print(f"the machine's own ceiling in the same rounds (two plain processes against one on equal CPU "
+          f"loads, no Dask): best {ceiling:.2f}x, rounds {', '.join(f'{c:.2f}' for c in ceilings)}; "
+          f"the 2-worker speed-up is {speedup / ceiling:.0%} of it")
     print(f"CPU the flights got (their CPU time over the wall time, best rounds): 1 worker {cores[1]:.2f} "
           f"of a core, 2 workers {cores[2]:.2f} cores; CPU a flight {per_cpu[1]:.1f} and {per_cpu[2]:.1f} ms "
           f"(a speed-up below 2x with fewer than 2 cores is the machine's load, not the dispatch)")
