@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import multiprocessing
 import os
 import sys
 import time
@@ -132,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         cold = {w: _timed_in(s, head[:2 * w])[1] for w, s in sessions.items()}  # the workers' imports
         warm = {w: _timed_in(s, head[:2 * w])[1] for w, s in sessions.items()}
         start = {w: start[w] + max(0.0, cold[w] - warm[w]) for w in start}
-        pool = stack.enter_context(ProcessPoolExecutor(max_workers=2))
+        # Spawned, as Dask's workers are (a fork would copy this process's Dask threads).
+        spawn = multiprocessing.get_context("spawn")
+        pool = stack.enter_context(ProcessPoolExecutor(max_workers=2, mp_context=spawn))
         ceilings = []
         for _ in range(max(1, args.rounds)):
             ceilings.append(_ceiling(pool, args.spin))
