@@ -245,12 +245,23 @@ class Distributions:
         return dict(self.factors).get(name)
 
     def for_plant(self, plant: str) -> Distributions:
-        """The factors ``plant`` has: on ``paper`` the nonlinear-only ones (instruments, wind,
-        motor fault, :data:`tools.robustness.NONLINEAR_ONLY`) are dropped (stay nominal)."""
+        """The distributions, checked against what ``plant`` has.
+
+        Raises
+        ------
+        ConfigError
+            On ``paper``, a nonlinear-only factor (instruments, wind, a motor fault,
+            :data:`tools.robustness.NONLINEAR_ONLY`): the paper plants have none of them, and
+            drawing it would silently fly the nominal value.
+        """
         if plant != "paper":
             return self
         drop = {*NONLINEAR_ONLY, "faulty_motor"}
-        return Distributions(tuple((n, d) for n, d in self.factors if n not in drop))
+        found = [n for n, _ in self.factors if n in drop]
+        if found:
+            raise ConfigError(f"{', '.join(found)}: the paper plants have no instruments, air or motors "
+                              "to draw (fly --plant nonlinear)")
+        return self
 
     def as_data(self) -> dict[str, Any]:
         """The YAML/JSON form (what :meth:`from_mapping` reads)."""
@@ -295,7 +306,8 @@ def draw_cases(distributions: Distributions, n: int, seed: int, *, plant: str = 
     seed : int
         The campaign's seed (>= 0).
     plant : str
-        ``paper``: the nonlinear-only factors stay nominal (:meth:`Distributions.for_plant`).
+        The plant flown: ``paper`` refuses the nonlinear-only factors
+        (:meth:`Distributions.for_plant`, ConfigError).
 
     Returns
     -------

@@ -41,14 +41,21 @@ def test_one_factor_changed_leaves_the_others_draws() -> None:
     assert [replace(x, mass_scale=1.1) for x in a] == b
 
 
-def test_the_paper_plants_keep_the_nonlinear_only_factors_nominal() -> None:
+def test_the_paper_plants_refuse_the_nonlinear_only_factors(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
     noisy = mc.Distributions.from_mapping({"noise_scale": {"uniform": [0.5, 1.0]}, "mass_scale": 1.1,
                                            "faulty_motor": {"choice": [1, 3]}, "motor_thrust": 0.9}, "t")
     nl = mc.draw_cases(noisy, 3, seed=1)
     assert all(0.5 <= c.noise_scale <= 1.0 and c.faulty_motor in (1, 3) and c.motor_thrust == 0.9 for c in nl)
-    paper = mc.draw_cases(noisy, 3, seed=1, plant="paper")
-    assert all(c.noise_scale == 0.0 and c.motor_thrust == 1.0 and c.mass_scale == 1.1 for c in paper)
-    assert all(not c.nonlinear_only for c in paper)
+    with pytest.raises(ConfigError, match="noise_scale, motor_thrust, faulty_motor: the paper plants"):
+        mc.draw_cases(noisy, 3, seed=1, plant="paper")
+    paper = mc.draw_cases(mc.Distributions.from_mapping({"mass_scale": 1.1}, "t"), 3, seed=1, plant="paper")
+    assert all(c.mass_scale == 1.1 and not c.nonlinear_only for c in paper)
+    windy = tmp_path / "w.yaml"
+    windy.write_text("wind_east_mps: {normal: [0, 3]}\nair_drag_nspm: 1.0\n", encoding="utf-8")
+    assert mc.main(["-n", "1", "--workers", "0", "--plant", "paper", "--distributions", str(windy)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the paper plants have no" in err
 
 
 def test_distribution_shapes() -> None:
