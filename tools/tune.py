@@ -27,9 +27,9 @@ Decision variables (:func:`decision_variables`, read from the law's gain schema,
     The law's scalar gains (those marked :attr:`~fcu.laws.Tuning.LINEAR`: every gain of
     PID, PD and the hybrids' outer loops), each within the paper's gain bounds
     (``spec.tuning.gain_bounds`` of ``plant/data/paper_data.yaml``, ±150; a ``--spec FILE`` may
-    give its own; on the nonlinear plant an integral gain is >= 0). LQR: the diagonal of Q
-    in log10 space, each ``log10 q`` in [-4, 10] (see :data:`LOG_Q_BOUNDS`), with R = 1
-    fixed (R only scales Q).
+    give its own; on the nonlinear plant and with ``--robust`` an integral gain is >= 0).
+    LQR: the diagonal of Q in log10 space, each ``log10 q`` in [-4, 10] (see
+    :data:`LOG_Q_BOUNDS`), with R = 1 fixed (R only scales Q).
     With ``--tune-q`` the hybrids P-LQR, PD-LQR and PD2-LQR tune their own log10 Q
     diagonal as well as the outer gains (R = 1); without it Q and R stay those of the
     starting entry. The derivative filter bandwidth, PID's output limit and the prefilter
@@ -1048,9 +1048,10 @@ def build_problem(*, plant: str, axis: str, law: Law, gains: GainSet, spec: Step
     names = tuple(decision_variables(law, start, tune_q=tune_q))
     lo = np.array([LOG_Q_BOUNDS[0] if n.startswith(LOG_PREFIX) else bounds[0] for n in names])
     hi = np.array([LOG_Q_BOUNDS[1] if n.startswith(LOG_PREFIX) else bounds[1] for n in names])
-    if plant == "nonlinear":
-        # Integral gain >= 0: a negative one leaves a slow real pole in the right half plane,
-        # invisible within the horizon but unstable in flight.
+    if plant == "nonlinear" or cases:
+        # Integral gain >= 0 (the nonlinear plant, robust tuning): a negative one leaves a slow
+        # real pole in the right half plane, invisible within the horizon but unstable in flight
+        # (the firmware's closed-loop check refuses it).
         integral = [g.name for g in law.gains if g.order == -1]
         lo = np.where(np.isin(names, integral), np.maximum(lo, 0.0), lo)
     dt = 1.0 / rate_hz
@@ -1100,6 +1101,22 @@ def format_report(result: TuneResult, problem: Problem) -> str:
         worst = best.violation.describe() if best.violation else "a check fails"
         lines.append(f"infeasible: worst violation: {worst}")
     return "\n".join(lines) + "\n"
+
+
+def entry_to_write(problem: Problem, result: TuneResult, also: Sequence[GainSet] = ()) -> AxisGains:
+    """The entry ``--write-infeasible`` writes for ``result``: its best one, unless that is
+    infeasible and fails even the nominal plant; then the first start (the ``--from`` entry,
+    then those of ``also``, the ``--also-from`` sets) that meets the envelope there, if any
+    (a robust run must not make the nominal flight worse than where it started)."""
+    if result.feasible or (result.best.run is not None and passed(result.best.checks)):
+        return result.best.entry
+    nominal = replace(problem, models=(), model_names=())
+    for entry in (problem.start, *(g.gains(problem.law, problem.axis) for g in also)):
+        x = np.clip(_to_vector(entry, problem.names), problem.lower, problem.upper)
+        start = _grade(nominal, x, math.nan)
+        if start.feasible:
+            return start.entry
+    return result.best.entry
 
 
 def write_gain_set(gains: GainSet, law: Law, axis: str, entry: AxisGains, path: Path,
@@ -1221,10 +1238,17 @@ def _main(argv: Sequence[str] | None) -> int:
             note += ("\n# Step metrics, the comparison of the six laws and their robustness: "
                      "docs/comparison.md (python -m tools.gendocs)")
         tuned = gains
+        kept = []
         for problem, result in zip(problems, results, strict=True):
+            entry = entry_to_write(problem, result, also)
+            if entry is not result.best.entry:
+                kept.append(f"{problem.law.label} {problem.axis}")
             entries = dict(tuned.entries)
-            entries[problem.law, problem.axis] = result.best.entry
+            entries[problem.law, problem.axis] = entry
             tuned = replace(tuned, entries=entries)
+        if kept:
+            note += ("\n# Kept a start's gains (the least infeasible result fails even the nominal "
+                     "plant, the start meets it): " + ", ".join(kept))
         if args.all:
             tuned = replace(tuned, name="robust" if args.robust else "tuned")
         last = problems[-1]

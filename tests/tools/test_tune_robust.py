@@ -188,3 +188,21 @@ def test_corners_bound_the_input_gain_and_the_motor_lag_within_the_quantile_box(
     assert corners["corner gain- tau-"].motor_tau_scale == high.motor_tau_scale
     with pytest.raises(ConfigError):
         tn.corner_cases(0.5, "paper")
+
+
+def test_an_infeasible_result_failing_the_nominal_plant_gives_way_to_a_start_that_meets_it() -> None:
+    """Given a result whose best gains fail even the nominal plant, the entry written is the first
+    start meeting the envelope there (the --from one, then the --also-from ones); a result that meets
+    the nominal plant is written as it is."""
+    problem = _problem(cases=CASES)
+    bad = tn._grade(problem, np.array([0.1, 0.01]), math.inf)
+    assert bad.run is not None and not passed(bad.checks)
+    result = tn.TuneResult(bad, False, [bad], 1, 0.0)
+    nominal = replace(problem, models=(), model_names=())
+    start = tn._grade(nominal, tn._to_vector(problem.start, problem.names), 0.0)
+    x_tuned = tn._to_vector(load_gain_set("tuned").gains(Law.PD, "roll"), problem.names)
+    written = tn.entry_to_write(problem, result, [load_gain_set("tuned")])
+    assert written == (start.entry if start.feasible else tn._to_entry(problem.start, problem.names, x_tuned))
+    good = tn._grade(problem, x_tuned, 0.0)
+    assert passed(good.checks) and not good.feasible
+    assert tn.entry_to_write(problem, tn.TuneResult(good, False, [good], 1, 0.0)) is good.entry
