@@ -51,10 +51,10 @@ def test_a_problem_and_its_starts_pickle_for_workers() -> None:
 def test_starts_on_two_workers_give_the_serial_results() -> None:
     """Given two entries × two starts, when tuned on 2 local workers and serially, the results are equal."""
     problems = [_problem(Law.PD, "roll"), _problem(Law.PD, "yaw")]
-    kw = {"starts": 2, "seed": 5, "maxiter": 3}
-    serial = tn.tune_all(problems, dispatch=DispatchSettings(workers=0), **kw)
+    serial = tn.tune_all(problems, starts=2, seed=5, maxiter=3, dispatch=DispatchSettings(workers=0))
     lines: list[str] = []
-    spread = tn.tune_all(problems, dispatch=DispatchSettings(workers=2), report=lines.append, **kw)
+    spread = tn.tune_all(problems, starts=2, seed=5, maxiter=3, dispatch=DispatchSettings(workers=2),
+                         report=lines.append)
     for a, b in zip(serial, spread, strict=True):
         assert a.feasible == b.feasible and a.evaluations == b.evaluations
         for sa, sb in zip(a.starts, b.starts, strict=True):
