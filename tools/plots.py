@@ -25,10 +25,10 @@ saturated shaded, and the log's events as vertical markers.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -102,6 +102,19 @@ def _figure(width_in: float, height_in: float) -> Figure:
     return fig
 
 
+def _panel_grid(n_panels: int, cols: int, size_in: Callable[[int, int], tuple[float, float]]
+                ) -> tuple[Figure, list[Any]]:
+    """A figure of a grid of ``cols`` columns for ``n_panels`` panels, row by row (at least one
+    row), sized ``size_in(cols, rows)`` (width, height in inches): the panels' axes, in order;
+    the grid's spare axes hidden."""
+    rows = -(-max(n_panels, 1) // cols)
+    fig = _figure(*size_in(cols, rows))
+    grid = list(fig.subplots(rows, cols, squeeze=False).flat)
+    for ax in grid[n_panels:]:
+        ax.set_visible(False)
+    return fig, grid[:n_panels]
+
+
 def save_png(fig: Figure, path: Path) -> None:
     """Write ``fig`` to ``path`` as PNG (whatever the file name's suffix)."""
     fig.savefig(path, format="png")
@@ -126,16 +139,10 @@ def step_figure(panels: Sequence[Panel], *, spec: StepSpec | None = None, title:
 
     One panel has its legend inside; several share one legend of every label below them.
     """
-    n = max(len(panels), 1)
-    cols = 1 if n == 1 else 2
-    rows = -(-n // cols)
-    fig = _figure(8.0 if cols == 1 else 12.0, 5.0 if rows == 1 else 3.6 * rows + 0.8)
-    grid = fig.subplots(rows, cols, squeeze=False)
-    for k, ax in enumerate(grid.flat):
-        if k >= len(panels):
-            ax.set_visible(False)
-            continue
-        panel = panels[k]
+    cols = 1 if len(panels) <= 1 else 2
+    fig, axes = _panel_grid(len(panels), cols, lambda c, r: (8.0 if c == 1 else 12.0,
+                                                             5.0 if r == 1 else 3.6 * r + 0.8))
+    for k, (ax, panel) in enumerate(zip(axes, panels, strict=True)):
         for c in panel.curves:
             ax.plot(c.t_s, c.y, label=c.label, color=law_colour(c.label), linewidth=1.2)
         t_end = max((float(c.t_s[-1]) for c in panel.curves if len(c.t_s)), default=1.0)
@@ -147,10 +154,10 @@ def step_figure(panels: Sequence[Panel], *, spec: StepSpec | None = None, title:
     if title:
         fig.suptitle(title)
     if len(panels) == 1:
-        grid[0, 0].legend(loc="lower right")
+        axes[0].legend(loc="lower right")
     elif panels:
         labels: dict[str, Artist] = {}
-        for ax in grid.flat:
+        for ax in axes:
             for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
                 labels.setdefault(label, handle)
         fig.legend(list(labels.values()), list(labels), loc="outside lower center", ncol=min(len(labels), 8))
@@ -314,16 +321,9 @@ def box_figure(panels: Sequence[BoxPanel], *, columns: int = 2, title: str = "")
     """A figure of box plots (a campaign's metric distributions): one panel per entry of
     ``panels`` in ``columns`` columns, one box per label (median, quartiles, whiskers to the
     5 % and 95 % quantiles, the flights beyond as points), in the label's law colour."""
-    n = max(len(panels), 1)
-    cols = max(1, min(columns, n))
-    rows = -(-n // cols)
-    fig = _figure(3.4 * cols + 0.6, 3.0 * rows + 0.8)
-    grid = fig.subplots(rows, cols, squeeze=False)
-    for k, ax in enumerate(grid.flat):
-        if k >= len(panels):
-            ax.set_visible(False)
-            continue
-        panel = panels[k]
+    cols = max(1, min(columns, len(panels)))
+    fig, axes = _panel_grid(len(panels), cols, lambda c, r: (3.4 * c + 0.6, 3.0 * r + 0.8))
+    for ax, panel in zip(axes, panels, strict=True):
         labels = [label for label, v in panel.values.items() if len(v)]
         if labels:
             boxes = ax.boxplot([np.asarray(panel.values[label], dtype=float) for label in labels],
