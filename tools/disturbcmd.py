@@ -29,7 +29,6 @@ of the disturbance's kind or ``--spec FILE`` (a rejection spec, :mod:`tools.reje
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -161,16 +160,13 @@ def fly(session: HoldSession, disturbance: Disturbance, spec: RejectionSpec, law
 
 
 def _stream_until(session: HoldSession, t_s: float, what: str) -> None:
-    """Stream the session's setpoint until the vehicle's clock reaches ``t_s`` (s)."""
-    from tools.ground import GroundError  # pymavlink: imported once the arguments are checked
-
+    """Stream the session's hold setpoint (it goes on streaming it while the link pumps) until
+    the vehicle's clock reaches ``t_s`` (s); :class:`tools.ground.GroundError` naming ``what``
+    if it does not within four times the wall time that should take, plus 30 s."""
     link = session.link
-    deadline = time.monotonic() + max(t_s - link.t.sim_s, 0.0) * session.wall_per_sim * 4 + 30.0
-    while link.t.sim_s < t_s:
-        session.stream(session.hold)
-        link.pump(0.02)
-        if time.monotonic() > deadline:
-            raise GroundError(f"{what}: the vehicle's clock stopped at t = {link.t.sim_s:.3f} s")
+    session.stream(session.hold)
+    link.wait(lambda: link.t.sim_s >= t_s, what=what,
+              wall_timeout_s=max(t_s - link.t.sim_s, 0.0) * session.wall_per_sim * 4 + 30.0)
 
 
 def _inject(link: GroundLink, hit: FaultHit, ftype: int) -> None:

@@ -577,15 +577,22 @@ def csv_text(results: Sequence[StepResult]) -> str:
 def junit_xml(results: Sequence[StepResult]) -> bytes:
     """JUnit XML (UTF-8, with its declaration): one test case per graded step; failures carry
     the failed spec lines."""
-    suite = ET.Element("testsuite", name="stepcmd", tests=str(len(results)),
-                       failures=str(sum(not r.passed for r in results)))
-    for r in results:
-        case = ET.SubElement(suite, "testcase", classname=f"stepcmd.{r.axis}", name=f"{r.axis} {r.law}",
-                             time=f"{r.t_s[-1]:.3f}")
-        if not r.passed:
-            failed = [f"{c.name}: {c.detail}" for c in r.checks if not c.passed]
+    return _junit([(f"stepcmd.{r.axis}", f"{r.axis} {r.law}", f"{r.t_s[-1]:.3f}",
+                    [f"{c.name}: {c.detail}" for c in r.checks if not c.passed], r.to_json())
+                   for r in results])
+
+
+def _junit(cases: Sequence[tuple[str, str, str | None, list[str], dict[str, Any]]]) -> bytes:
+    """A JUnit suite of ``(classname, name, time in s or None, failed lines, JSON)`` test cases."""
+    suite = ET.Element("testsuite", name="stepcmd", tests=str(len(cases)),
+                       failures=str(sum(bool(failed) for _, _, _, failed, _ in cases)))
+    for classname, name, time_s, failed, data in cases:
+        case = ET.SubElement(suite, "testcase", classname=classname, name=name)
+        if time_s is not None:
+            case.set("time", time_s)
+        if failed:
             ET.SubElement(case, "failure", message="; ".join(failed)).text = "\n".join(failed)
-        ET.SubElement(case, "system-out").text = json.dumps(r.to_json())
+        ET.SubElement(case, "system-out").text = json.dumps(data)
     return ET.tostring(suite, encoding="utf-8", xml_declaration=True)
 
 
@@ -788,14 +795,9 @@ def _disturb(session: Session, args: argparse.Namespace, law: Law | None, spec: 
         write_atomic(args.json, (json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n").encode(),
                      OUTPUT_MODE)
     if args.junit:
-        suite = ET.Element("testsuite", name="stepcmd", tests="1", failures=str(int(not result.passed)))
-        case = ET.SubElement(suite, "testcase", classname="stepcmd.disturb",
-                             name=f"{result.what} {result.law}")
-        if not result.passed:
-            failed = [f"{n}: {d}" for n, ok, d, _ in result.lines if not ok]
-            ET.SubElement(case, "failure", message="; ".join(failed)).text = "\n".join(failed)
-        ET.SubElement(case, "system-out").text = json.dumps(result.to_json())
-        write_atomic(args.junit, ET.tostring(suite, encoding="utf-8", xml_declaration=True), OUTPUT_MODE)
+        failed = [f"{n}: {d}" for n, ok, d, _ in result.lines if not ok]
+        write_atomic(args.junit, _junit([("stepcmd.disturb", f"{result.what} {result.law}", None, failed,
+                                          result.to_json())]), OUTPUT_MODE)
     return 0 if result.passed else 1
 
 
