@@ -64,6 +64,14 @@ def get_mapping(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, A
     return value
 
 
+def refuse_unknown_keys(data: Mapping[str, Any], allowed: set[str], where: str) -> None:
+    """Raise :class:`ConfigError` naming ``where`` and the keys of ``data`` not in ``allowed``."""
+    unknown = sorted(str(k) for k in data if k not in allowed)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)} "
+                          f"(expected {', '.join(sorted(allowed))})")
+
+
 def as_float(value: Any, where: str, *, lo: float = -math.inf, hi: float = math.inf,
              lo_open: bool = False) -> float:
     """Validate one finite real number in ``[lo, hi]`` (``(lo, hi]`` if ``lo_open``).

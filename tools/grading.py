@@ -38,7 +38,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from plant.config import as_float, get_float, get_mapping, load_package_yaml, load_yaml
+from plant.config import as_float, get_float, get_mapping, load_package_yaml, load_yaml, refuse_unknown_keys
 from plant.errors import ConfigError, SimulationError
 
 __all__ = [
@@ -426,12 +426,12 @@ class StepSpec:
         """
         if not isinstance(data, Mapping):
             raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-        _refuse_unknown(data, {"overshoot_max_pct", "precision_pct", "time_precision_s",
+        refuse_unknown_keys(data, {"overshoot_max_pct", "precision_pct", "time_precision_s",
                                "horizon_s", "tuning"}, where)
         tuning = get_mapping(data, "tuning", where)
         upper = get_mapping(tuning, "upper_envelope", f"{where}.tuning")
         w_up = f"{where}.tuning.upper_envelope"
-        _refuse_unknown(upper, {"amplitude", "overshoot_pct"}, w_up)
+        refuse_unknown_keys(upper, {"amplitude", "overshoot_pct"}, w_up)
         segments = _segments(tuning, f"{where}.tuning")
         horizon = (get_float(data, "horizon_s", where, lo=0.0, lo_open=True)
                    if "horizon_s" in data else max(seg.t1_s for seg in segments))
@@ -454,13 +454,6 @@ class StepSpec:
                                 "plant/data/paper_data.yaml: spec")
 
 
-def _refuse_unknown(data: Mapping[str, Any], allowed: set[str], where: str) -> None:
-    unknown = sorted(str(k) for k in data if k not in allowed)
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)} "
-                          f"(expected {', '.join(sorted(allowed))})")
-
-
 def _segments(tuning: Mapping[str, Any], where: str) -> tuple[EnvelopeSegment, ...]:
     if "lower_envelope" not in tuning:
         raise ConfigError(f"{where}: missing key 'lower_envelope'")
@@ -473,7 +466,7 @@ def _segments(tuning: Mapping[str, Any], where: str) -> tuple[EnvelopeSegment, .
         w = f"{where}[{i}]"
         if not isinstance(item, Mapping):
             raise ConfigError(f"{w}: expected a mapping {{t0, t1, y}}, got {item!r}")
-        _refuse_unknown(item, {"t0", "t1", "y"}, w)
+        refuse_unknown_keys(item, {"t0", "t1", "y"}, w)
         segments.append(EnvelopeSegment(get_float(item, "t0", w, lo=0.0),
                                         get_float(item, "t1", w), get_float(item, "y", w)))
     _check_segments(tuple(segments), where)

@@ -58,7 +58,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from plant.config import get_float, load_yaml
+from plant.config import get_float, load_yaml, refuse_unknown_keys
 from plant.errors import ConfigError
 from tools import cli
 
@@ -154,7 +154,7 @@ class RejectionSpec:
         if not isinstance(data, Mapping):
             raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
         names = {q.value: q for q in Quantity}
-        _refuse_unknown(data, {"window_s", *names}, where)
+        refuse_unknown_keys(data, {"window_s", *names}, where)
         bounds = []
         for name, q in names.items():
             if name not in data:
@@ -163,7 +163,7 @@ class RejectionSpec:
             w = f"{where}.{name}"
             if not isinstance(sub, Mapping):
                 raise ConfigError(f"{w}: expected a mapping of {', '.join(_BOUND_KEYS)}")
-            _refuse_unknown(sub, set(_BOUND_KEYS), w)
+            refuse_unknown_keys(sub, set(_BOUND_KEYS), w)
             bounds.append((q, Bound(*(get_float(sub, k, w, lo=0.0, lo_open=True) for k in _BOUND_KEYS))))
         if not bounds:
             raise ConfigError(f"{where}: no deviation bounded; give one of {', '.join(names)}")
@@ -175,13 +175,6 @@ class RejectionSpec:
         if missing:
             raise ConfigError(f"the spec bounds {', '.join(missing)}, which {flight} does not measure "
                               f"(it measures {', '.join(q.value for q in measured)})")
-
-
-def _refuse_unknown(data: Mapping[str, Any], known: set[str], where: str) -> None:
-    unknown = sorted(set(map(str, data)) - known)
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; "
-                          f"expected {', '.join(sorted(known))}")
 
 
 def load_rejection_spec(path: str | Path) -> RejectionSpec:
