@@ -3,7 +3,8 @@
 A tool's ``main`` runs its body through :func:`run` (or reports a caught exception with
 :func:`fail`): a :class:`UsageError`, any :class:`plant.errors.EmulatorError` and an
 ``OSError`` become ``PROG: error: MESSAGE`` on one line of stderr and exit code
-:data:`EXIT_ERROR`, never a traceback. Tools whose usage errors are reported the same
+:data:`EXIT_ERROR`, never a traceback; Ctrl-C becomes ``PROG: interrupted`` and
+:data:`EXIT_INTERRUPTED`. Tools whose usage errors are reported the same
 way (one line, no usage text) parse with :class:`Parser`; the others keep
 :class:`argparse.ArgumentParser`'s own usage message and exit code 2.
 """
@@ -19,11 +20,14 @@ from typing import NoReturn
 
 from plant.errors import EmulatorError
 
-__all__ = ["ERRORS", "EXIT_ERROR", "Parser", "UsageError", "check_output", "clock", "fail", "prog",
-           "progress", "progress_line", "require_module", "run", "version"]
+__all__ = ["ERRORS", "EXIT_ERROR", "EXIT_INTERRUPTED", "Parser", "UsageError", "check_output", "clock",
+           "fail", "prog", "progress", "progress_line", "require_module", "run", "version"]
 
 #: Exit code of bad usage or input.
 EXIT_ERROR = 2
+
+#: Exit code after Ctrl-C (SIGINT), as a shell reports a command it interrupted: 128 + 2.
+EXIT_INTERRUPTED = 130
 
 
 class UsageError(Exception):
@@ -65,6 +69,10 @@ def run(prog: str, body: Callable[[], int], *,
         errors: tuple[type[BaseException], ...] = ERRORS) -> int:
     """Run a tool's ``body`` and return its exit code; ``errors`` become :func:`fail`'s one line.
 
+    Ctrl-C (``KeyboardInterrupt``) ends the tool with ``PROG: interrupted`` on stderr and
+    :data:`EXIT_INTERRUPTED`, no traceback; the ``with`` blocks it unwinds have closed what
+    the body opened (files, a Dask cluster) by then.
+
     Parameters
     ----------
     prog : str
@@ -78,6 +86,9 @@ def run(prog: str, body: Callable[[], int], *,
         return body()
     except errors as exc:
         return fail(prog, exc)
+    except KeyboardInterrupt:
+        sys.stderr.write(f"{prog}: interrupted\n")
+        return EXIT_INTERRUPTED
 
 
 def check_output(path: Path, option: str) -> None:

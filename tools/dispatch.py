@@ -26,6 +26,8 @@ import argparse
 import math
 import os
 import re
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -202,6 +204,17 @@ def run_tasks(fn: Callable[[T], R], items: Iterable[T], settings: DispatchSettin
         return session.run(fn, work, progress=progress)
 
 
+def dask_setup(worker: Any) -> None:
+    """Dask's preload hook, run in each local worker process as it starts (``preload=`` of
+    :class:`Session`'s cluster): the worker ignores SIGINT.
+
+    A terminal's Ctrl-C goes to the whole process group; the process that started the
+    workers handles it and closes them, instead of each worker dying with a traceback.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class Session:
     """Where several :func:`run_tasks`-like runs go, the local cluster (or the connection to a
     scheduler) started once on entry and closed on exit; :meth:`run` is :func:`run_tasks`.
@@ -235,9 +248,15 @@ class Session:
         # The scheduler's HTTP server on a free port (":0"): the default 8787 may be another cluster's.
         # Its logs stay quiet (a task's error reaches the caller as the exception itself; a heartbeat
         # that races the close on a busy machine is no news).
-        self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1, processes=True,
-                                     dashboard_address=":0", silence_logs=logging.CRITICAL)
-        self._client = Client(self._cluster, set_as_default=False)
+        # The workers ignore Ctrl-C (dask_setup above), this process closes them.
+        try:
+            self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1, processes=True,
+                                         dashboard_address=":0", silence_logs=logging.CRITICAL,
+                                         preload=[__name__])
+            self._client = Client(self._cluster, set_as_default=False)
+        except BaseException:
+            self.__exit__()
+            raise
         return self
 
     def __exit__(self, *exc: object) -> None:

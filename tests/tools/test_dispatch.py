@@ -3,9 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import operator
+import os
+import signal
+import subprocess
+import sys
+import time
 from functools import partial
+from pathlib import Path
 
 import pytest
 
@@ -74,3 +81,46 @@ def test_a_session_runs_several_batches_on_one_cluster() -> None:
     assert a == [math.log1p(x) for x in (0.5, 1.5, 2.5)] and b == [math.log1p(3.5)] * 130
     with dispatch.Session(DispatchSettings(workers=0)) as s:
         assert s.run(abs, [-1, 2]) == [1, 2]
+
+
+@pytest.mark.parametrize("command", [
+    ("tools.campaign", "-n", "40", "--laws", "PD", "--axes", "roll"),
+    ("tools.tune", "--all", "--plant", "paper", "--maxiter", "5"),
+], ids=["fcu-mc", "fcu-tune"])
+def test_ctrl_c_on_local_workers_ends_the_command_quietly(command: tuple[str, ...], tmp_path: Path) -> None:
+    """A terminal's Ctrl-C (SIGINT to the whole process group) once the workers run: the command
+    closes them and exits 130 with one line, no traceback, and no process of the group is left."""
+    argv = [sys.executable, "-m", *command, "--workers", "2", "--progress"]
+    with subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True) as proc:
+        try:
+            assert proc.stderr is not None
+            first = proc.stderr.readline()  # the first progress line: the workers are running tasks
+            assert first, "no progress line"
+            os.killpg(proc.pid, signal.SIGINT)
+            sent = time.monotonic()
+            rest = proc.stderr.read()
+            rc = proc.wait(timeout=30)
+            took = time.monotonic() - sent
+            left = _group_alive(proc.pid, wait_s=5.0)
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+    prog = "fcu-mc" if command[0] == "tools.campaign" else "fcu-tune"
+    assert rc == cli.EXIT_INTERRUPTED, rest
+    assert "Traceback" not in rest and rest.rstrip().splitlines()[-1].endswith(f"{prog}: interrupted"), rest
+    assert took < 10.0
+    assert not left, "a worker outlived the command"
+
+
+def _group_alive(pgid: int, wait_s: float) -> bool:
+    """True if a process of group ``pgid`` is still there after ``wait_s`` s."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return False
+        if time.monotonic() > deadline:
+            return True
+        time.sleep(0.1)
