@@ -14,9 +14,9 @@ every law × axis of the gain set on each drawn vehicle, 1 kHz, the §4 grading)
    1 → 2 workers is the ratio of the best rounds (goal >= 1.8x), the one a campaign sees
    once its cluster is up; the cluster's start (the first batch on a new cluster minus a
    warm one) is printed apart. Its baseline, measured in each round too: the machine's own
-   ceiling, two plain processes against one on equal pure-Python CPU loads (2x on an
-   idle 2-core machine, less when other jobs hold the cores), and the CPU the workers'
-   flights got (their CPU time over the wall time);
+   ceiling, two plain processes (no Dask) against one flying the same sample (2x on an
+   idle 2-core machine whose cores do not slow each other down, less when other jobs hold
+   the cores), and the CPU the workers' flights got (their CPU time over the wall time);
 3. the whole campaign as ``fcu-mc`` runs it (a cluster of 2 local workers started for it
    and closed), whose first flights must equal the serial ones bit for bit (every metric),
    and its wall time;
@@ -59,22 +59,21 @@ def _timed(tasks: list, settings: DispatchSettings) -> tuple[list, float]:
     return out, time.perf_counter() - t0
 
 
-def _spin(n: int) -> int:
-    """A pure-Python CPU load of ``n`` steps (the machine's own two-process ceiling)."""
-    x = 0
-    for i in range(n):
-        x = (x + i * i) % 1_000_003
-    return x
+def _fly_all(tasks: list[StepTask]) -> int:
+    """Fly ``tasks`` one after another in this process (a plain process's share of the ceiling)."""
+    return sum(fly_graded(t).passed for t in tasks)
 
 
-def _ceiling(pool: ProcessPoolExecutor, n: int) -> float:
-    """How much faster two processes run two equal CPU loads than one process runs both (ideal 2)."""
+def _ceiling(pool: ProcessPoolExecutor, tasks: list[StepTask]) -> float:
+    """How much faster two plain processes fly ``tasks`` (half each) than one process flies them all:
+    the machine's own two-process speed-up on the campaign's work, without Dask (ideal 2)."""
+    half = len(tasks) // 2
     t0 = time.perf_counter()
-    list(pool.map(_spin, [n], chunksize=1))
-    list(pool.map(_spin, [n], chunksize=1))
+    list(pool.map(_fly_all, [tasks[:half]], chunksize=1))
+    list(pool.map(_fly_all, [tasks[half:]], chunksize=1))
     one = time.perf_counter() - t0
     t0 = time.perf_counter()
-    list(pool.map(_spin, [n, n], chunksize=1))
+    list(pool.map(_fly_all, [tasks[:half], tasks[half:]], chunksize=1))
     return one / (time.perf_counter() - t0)
 
 
@@ -99,8 +98,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="alternate 1- and 2-worker rounds (default 3)")
     ap.add_argument("--serial-full", action="store_true",
                     help="also fly the whole campaign serially and compare every flight (long)")
-    ap.add_argument("--spin", type=int, default=10_000_000,
-                    help="steps of the plain CPU load of the machine's two-process ceiling (default 1e7)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gains", default="nonlinear", help="a nonlinear gain set (default nonlinear)")
     args = ap.parse_args(argv)
@@ -136,9 +133,10 @@ def main(argv: list[str] | None = None) -> int:
         # Spawned, as Dask's workers are (a fork would copy this process's Dask threads).
         spawn = multiprocessing.get_context("spawn")
         pool = stack.enter_context(ProcessPoolExecutor(max_workers=2, mp_context=spawn))
+        list(pool.map(_fly_all, [head[:2], head[2:4]], chunksize=1))  # both processes' imports
         ceilings = []
         for _ in range(max(1, args.rounds)):
-            ceilings.append(_ceiling(pool, args.spin))
+            ceilings.append(_ceiling(pool, head))
             for w, s in sessions.items():
                 out, t, c = _timed_in(s, head)
                 times[w].append(t)
@@ -159,8 +157,9 @@ def main(argv: list[str] | None = None) -> int:
           f"load average now {os.getloadavg()[0]:.2f}")
     per_cpu = {w: 1e3 * sum(cpu[w]) / (len(head) * len(cpu[w])) for w in (1, 2)}
     ceiling = max(ceilings)
-    print(f"the machine's own ceiling in the same rounds (two plain processes against one on equal CPU "
-          f"loads, no Dask): best {ceiling:.2f}x, rounds {', '.join(f'{c:.2f}' for c in ceilings)}; "
+    print(f"the machine's own ceiling in the same rounds (two plain processes against one flying the same "
+          f"{len(head)} flights, no Dask): best {ceiling:.2f}x, "
+          f"rounds {', '.join(f'{c:.2f}' for c in ceilings)}; "
           f"the 2-worker speed-up is {speedup / ceiling:.0%} of it")
     print(f"CPU the flights got (their CPU time over the wall time, best rounds): 1 worker {cores[1]:.2f} "
           f"of a core, 2 workers {cores[2]:.2f} cores; CPU a flight {per_cpu[1]:.1f} and {per_cpu[2]:.1f} ms "

@@ -38,8 +38,8 @@ def test_the_campaign_bench_compares_serial_one_and_two_workers_and_the_ceiling(
     pytest.importorskip("distributed")
     from bench import bench_campaign
 
-    assert bench_campaign.main(["--flights", "24", "--sample-draws", "1", "--rounds", "1",
-                                "--spin", "100000"]) == 0  # 0: every flight identical to the serial one
+    assert bench_campaign.main(["--flights", "24", "--sample-draws", "1",
+                                "--rounds", "1"]) == 0  # 0: every flight identical to the serial one
     out = capsys.readouterr().out
     for part in ("serial, in process: 24 flights", "identical to serial: True", "speed-up 1 -> 2 workers: ",
                  "the machine's own ceiling", "whole campaign on 2 local workers: 24 flights",
