@@ -51,10 +51,15 @@ services:
       - scheduler
     # One worker with one thread per container: a flight is pure Python and holds the GIL.
     # --no-nanny: the worker is the container's process (no supervising process, which here only
-    # slowed start and stop); --death-timeout: a worker whose scheduler is gone stops.
+    # slowed start and stop); --death-timeout: a worker whose scheduler is gone stops. The DASK_
+    # settings are tools.dispatch.WORKER_CONFIG, as the local workers have them: no profiler, slow
+    # ticks (their CPU would come out of the flights').
     entrypoint: ["dask", "worker"]
     environment:
       - OPENBLAS_CORETYPE
+      - DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False
+      - DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL=1s
+      - DASK_DISTRIBUTED__WORKER__MEMORY__MONITOR_INTERVAL=1s
     command: ["tcp://scheduler:8786", "--nthreads=1", "--no-nanny", "--no-dashboard",
               "--death-timeout=60"]
     scale: ${FCU_WORKERS:-2}

@@ -35,8 +35,8 @@ from typing import Any, TypeVar
 
 from tools import cli
 
-__all__ = ["CHUNKS_PER_WORKER", "DispatchSettings", "Session", "add_dispatch_options", "chunked",
-           "dask_available", "progress_lines", "run_tasks", "settings_from_args"]
+__all__ = ["CHUNKS_PER_WORKER", "WORKER_CONFIG", "DispatchSettings", "Session", "add_dispatch_options",
+           "chunked", "dask_available", "progress_lines", "run_tasks", "settings_from_args"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -47,6 +47,17 @@ CHUNKS_PER_WORKER = 48
 
 #: How long a run waits for a cluster's first worker, s.
 WORKER_TIMEOUT_S = 120.0
+
+#: Dask settings of the local workers. Their statistical profiler (a stack sample every 10 ms,
+#: for the dashboard's profile page) and their 20 ms event-loop tick and 100 ms memory check
+#: cost a worker's other threads about 8 % of the CPU its flights take; with one worker per
+#: core that CPU comes out of the flights. Nobody reads the profile here, and a flight's memory
+#: (a few MB) needs no fast memory check.
+WORKER_CONFIG: dict[str, object] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 _ADDRESS = re.compile(r"^(tcp|tls)://[A-Za-z0-9._\-\[\]:]+:\d{1,5}$")
 
@@ -234,6 +245,7 @@ class Session:
             return self
         import logging
 
+        import dask
         from distributed import Client, LocalCluster
 
         s = self.settings
@@ -248,11 +260,13 @@ class Session:
         # The scheduler's HTTP server on a free port (":0"): the default 8787 may be another cluster's.
         # Its logs stay quiet (a task's error reaches the caller as the exception itself; a heartbeat
         # that races the close on a busy machine is no news).
-        # The workers ignore Ctrl-C (dask_setup above), this process closes them.
+        # The workers ignore Ctrl-C (dask_setup above), this process closes them. They take
+        # WORKER_CONFIG with the rest of the configuration when they are spawned.
         try:
-            self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1, processes=True,
-                                         dashboard_address=":0", silence_logs=logging.CRITICAL,
-                                         preload=[__name__])
+            with dask.config.set(WORKER_CONFIG):
+                self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1,
+                                             processes=True, dashboard_address=":0",
+                                             silence_logs=logging.CRITICAL, preload=[__name__])
             self._client = Client(self._cluster, set_as_default=False)
         except BaseException:
             self.__exit__()

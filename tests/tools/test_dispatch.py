@@ -124,3 +124,22 @@ def _group_alive(pgid: int, wait_s: float) -> bool:
         if time.monotonic() > deadline:
             return True
         time.sleep(0.1)
+
+
+def _worker_settings(_: object) -> dict[str, object]:
+    import dask
+
+    return {key: dask.config.get(key) for key in dispatch.WORKER_CONFIG}
+
+
+def test_local_workers_and_the_compose_cluster_workers_run_with_the_worker_config() -> None:
+    import dask
+    import yaml
+
+    assert run_tasks(_worker_settings, [0], DispatchSettings(workers=1)) == [dispatch.WORKER_CONFIG]
+    compose = yaml.safe_load((Path(__file__).resolve().parents[2] / "docker" / "compose.cluster.yaml")
+                             .read_text(encoding="utf-8"))
+    env = dict(item.split("=", 1) for item in compose["services"]["worker"]["environment"] if "=" in item)
+    collected = dask.config.collect_env({k: v for k, v in env.items() if k.startswith("DASK_")})
+    with dask.config.set(collected):
+        assert _worker_settings(None) == dispatch.WORKER_CONFIG
