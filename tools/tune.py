@@ -120,7 +120,11 @@ Robust tuning (``--robust``)
 ``--all`` (instead of ``--axis``/``--law``) tunes the 24 law × axis entries and writes
 ``--out`` (gain set named ``tuned``; with ``--robust`` ``robust``) only if every one is
 feasible (``--write-infeasible``: also otherwise, naming the infeasible entries in the
-file's header; the exit code stays 1).
+file's header; the exit code stays 1). A one-entry run ``--from FILE`` of a set this tool wrote
+keeps FILE's header, its ``# Regenerate:`` commands first, and adds its own after them
+(:func:`rerun_header`; the entry leaves or joins the header's infeasible list): a set can be an
+``--all`` run followed by one-entry reruns of the file (``--from F --out F``), and running the
+header's commands in order gives it again.
 
 Exit codes: 0 tuned and feasible; 1 infeasible (the worst violation is printed: which
 constraint, when, by how much); 2 bad usage or input (one line on stderr).
@@ -1119,6 +1123,61 @@ def entry_to_write(problem: Problem, result: TuneResult, also: Sequence[GainSet]
     return result.best.entry
 
 
+#: Header lines naming entries (``PD pitch, LQR z``): the infeasible ones and those that kept a start.
+INFEASIBLE_LINE = "# INFEASIBLE (least infeasible result kept): "
+KEPT_LINE = ("# Kept a start's gains (the least infeasible result fails even the nominal plant, "
+             "the start meets it): ")
+#: The first line of a header written by this tool, and of each rerun it records.
+WRITTEN_LINE = "# Gain set written by fcu-tune: "
+RERUN_LINE = "# Then by fcu-tune: "
+
+
+def source_header(source: str | None) -> list[str]:
+    """The comment lines heading the gain-set YAML file ``source`` (up to its first other line);
+    none for a shipped name (``robust``), no source or a file without them."""
+    if source is None or not ("/" in source or source.endswith((".yaml", ".yml"))):
+        return []
+    try:
+        lines = Path(source).read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return []
+    out = []
+    for line in lines:
+        if not line.startswith("#"):
+            break
+        out.append(line)
+    return out
+
+
+def _entry_list(header: Sequence[str], prefix: str) -> list[str]:
+    """The entries a header line starting with ``prefix`` lists after its ``: ``."""
+    line = next((x for x in header if x.startswith(prefix)), "")
+    return [item.strip() for item in line.rsplit(": ", 1)[-1].split(",") if item.strip()] if line else []
+
+
+def rerun_header(previous: Sequence[str], note: str, entry: str, *, infeasible: bool, kept: bool) -> str:
+    """The header of a set written by a one-entry run from a set headed by ``previous`` (the
+    lines of a set this tool wrote: :func:`source_header`), without its leading
+    :data:`WRITTEN_LINE` prefix (:func:`write_gain_set` adds it).
+
+    ``previous``'s lines stay, in order (its ``# Regenerate:`` commands first), then this run's
+    ``note`` (its summary, then its own ``# Regenerate:`` line) as a :data:`RERUN_LINE`: run in
+    order, the commands give the set. ``entry`` (``"PD pitch"``) leaves or joins the
+    :data:`INFEASIBLE_LINE` and :data:`KEPT_LINE` lists, rewritten last.
+    """
+    stems = {INFEASIBLE_LINE: "# INFEASIBLE", KEPT_LINE: "# Kept "}  # any wording of those lines
+    lists = {prefix: [e for e in _entry_list(previous, stem) if e != entry] for prefix, stem in stems.items()}
+    if infeasible:
+        lists[INFEASIBLE_LINE].append(entry)
+    if kept:
+        lists[KEPT_LINE].append(entry)
+    lines = [x for x in previous if not x.startswith(tuple(stems.values()))]
+    lines.append(RERUN_LINE + note)
+    lines += [prefix + ", ".join(items) for prefix, items in lists.items() if items]
+    first = lines[0][len(WRITTEN_LINE):] if lines[0].startswith(WRITTEN_LINE) else lines[0].lstrip("# ")
+    return "\n".join([first, *lines[1:]])
+
+
 def write_gain_set(gains: GainSet, law: Law, axis: str, entry: AxisGains, path: Path,
                    note: str) -> GainSet:
     """Write ``gains`` with ``(law, axis)`` replaced by ``entry``; return the set loaded back."""
@@ -1231,8 +1290,9 @@ def _main(argv: Sequence[str] | None) -> int:
                 + (f" and the 4 corners of the [{args.corners:g}, {1 - args.corners:g}] quantile box"
                    if cases and args.corners is not None else "") + ")\n"
                 f"# Regenerate: fcu-tune {' '.join(sys.argv[1:] if argv is None else argv)}")
-        if failed:
-            note += "\n# INFEASIBLE (least infeasible result kept): " + ", ".join(
+        previous = [] if args.all else source_header(args.source)
+        if failed and not previous:
+            note += "\n" + INFEASIBLE_LINE + ", ".join(
                 f"{p.law.label} {p.axis}" for p in failed)
         if args.all and args.plant == "paper":
             note += ("\n# Step metrics, the comparison of the six laws and their robustness: "
@@ -1246,9 +1306,11 @@ def _main(argv: Sequence[str] | None) -> int:
             entries = dict(tuned.entries)
             entries[problem.law, problem.axis] = entry
             tuned = replace(tuned, entries=entries)
-        if kept:
-            note += ("\n# Kept a start's gains (the least infeasible result fails even the nominal "
-                     "plant, the start meets it): " + ", ".join(kept))
+        if previous:  # a one-entry rerun of a set this tool wrote: its commands, then this one
+            note = rerun_header(previous, note, f"{problems[0].law.label} {problems[0].axis}",
+                                infeasible=bool(failed), kept=bool(kept))
+        elif kept:
+            note += "\n" + KEPT_LINE + ", ".join(kept)
         if args.all:
             tuned = replace(tuned, name="robust" if args.robust else "tuned")
         last = problems[-1]

@@ -206,3 +206,38 @@ def test_an_infeasible_result_failing_the_nominal_plant_gives_way_to_a_start_tha
     good = tn._grade(problem, x_tuned, 0.0)
     assert passed(good.checks) and not good.feasible
     assert tn.entry_to_write(problem, tn.TuneResult(good, False, [good], 1, 0.0)) is good.entry
+
+
+def test_a_rerun_header_keeps_the_commands_and_moves_the_entry_between_the_lists() -> None:
+    """Given a header naming two infeasible entries, a feasible rerun of one drops it from the list,
+    an infeasible one keeps it once, and the earlier commands stay first, in order."""
+    previous = [tn.WRITTEN_LINE + "all 24 entries tuned (...)", "# Regenerate: fcu-tune --all --out a.yaml",
+                tn.INFEASIBLE_LINE + "PD roll, LQR pitch", "# Kept the starting gains (...): LQR pitch"]
+    note = "LQR pitch tuned (...)\n# Regenerate: fcu-tune --law lqr --axis pitch --out a.yaml"
+    fixed = tn.rerun_header(previous, note, "LQR pitch", infeasible=False, kept=False).splitlines()
+    assert fixed == ["all 24 entries tuned (...)", "# Regenerate: fcu-tune --all --out a.yaml",
+                     tn.RERUN_LINE + "LQR pitch tuned (...)",
+                     "# Regenerate: fcu-tune --law lqr --axis pitch --out a.yaml",
+                     tn.INFEASIBLE_LINE + "PD roll"]
+    still = tn.rerun_header(previous, note, "LQR pitch", infeasible=True, kept=True).splitlines()
+    assert still[-2:] == [tn.INFEASIBLE_LINE + "PD roll, LQR pitch", tn.KEPT_LINE + "LQR pitch"]
+
+
+def test_a_one_entry_rerun_of_a_written_set_appends_its_command_to_the_header(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Given a set written by fcu-tune, a one-entry run from it into it keeps the first command and
+    adds its own after it; a run from a shipped name writes its own header alone."""
+    out = tmp_path / "set.yaml"
+    first = ["--axis", "roll", "--law", "pd", "--from", "paper", "--prefilter", "--maxiter", "2",
+             "--workers", "0", "--quiet", "--out", str(out)]
+    assert tn.main(first) == 0
+    rerun = ["--axis", "yaw", "--law", "pd", "--from", str(out), "--maxiter", "2", "--workers", "0",
+             "--quiet", "--out", str(out)]
+    assert tn.main(rerun) == 0, capsys.readouterr().out
+    header = [line for line in out.read_text().splitlines() if line.startswith("#")]
+    assert [line for line in header if line.startswith("# Regenerate: ")] == [
+        "# Regenerate: fcu-tune " + " ".join(first), "# Regenerate: fcu-tune " + " ".join(rerun)]
+    assert header[0].startswith(tn.WRITTEN_LINE + "PD roll tuned") and header[2].startswith(
+        tn.RERUN_LINE + "PD yaw tuned")
+    written = load_gain_set(str(out))
+    assert written.gains(Law.PD, "yaw") != _paper().gains(Law.PD, "yaw")
