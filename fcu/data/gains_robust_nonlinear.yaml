@@ -1,7 +1,9 @@
 # Gain set written by fcu-tune: all 24 entries tuned on the nonlinear plant from 'nonlinear' (seed 0, 1 start(s), maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
 # Regenerate: fcu-tune --all --plant nonlinear --from nonlinear --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --progress --out fcu/data/gains_robust_nonlinear.yaml
-# INFEASIBLE (least infeasible result kept): PID pitch, PID z, PD z, LQR z, P-LQR z, PD-LQR z
-# Kept the starting gains (the least infeasible result fails even the nominal plant, the start meets it): PD-LQR z
+# Then by fcu-tune: PID pitch tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant nonlinear --law PID --axis pitch --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
+# INFEASIBLE (least infeasible result kept): PID z, PD z, LQR z, P-LQR z, PD-LQR z
+# Kept a start's gains (the least infeasible result fails even the nominal plant, the start meets it): PD-LQR z
 name: robust
 plant: nonlinear
 prefilter: true
@@ -13,9 +15,9 @@ laws:
       Kp: 0.7783984453308709
       deriv_filter_radps: 200.0
     pitch:
-      Kd: 0.07763321930473303
-      Ki: 0.023903892824089924
-      Kp: 0.8177308144058858
+      Kd: 0.09811858699153982
+      Ki: 2.0534222733602954e-18
+      Kp: 0.7575964089207339
       deriv_filter_radps: 200.0
     yaw:
       Kd: 1.5934533056281195

@@ -1,8 +1,13 @@
 # Gain set written by fcu-tune: all 24 entries tuned on the paper plant from 'paper' (seed 0, 1 start(s) and the entries of 'tuned', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
 # Regenerate: fcu-tune --all --plant paper --from paper --also-from tuned --prefilter --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --progress --out fcu/data/gains_robust_paper.yaml
-# INFEASIBLE (least infeasible result kept): PD roll, PD pitch, LQR pitch, P-LQR pitch
 # Step metrics, the comparison of the six laws and their robustness: docs/comparison.md (python -m tools.gendocs)
-# Kept a start's gains (the least infeasible result fails even the nominal plant, the start meets it): LQR pitch, P-LQR pitch
+# Then by fcu-tune: PD pitch tuned on the paper plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant paper --law PD --axis pitch --from fcu/data/gains_robust_paper.yaml --also-from tools/data/robust_starts_paper.yaml --prefilter --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_paper.yaml
+# Then by fcu-tune: P-LQR pitch tuned on the paper plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant paper --law P-LQR --axis pitch --from fcu/data/gains_robust_paper.yaml --also-from tools/data/robust_starts_paper.yaml --prefilter --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_paper.yaml
+# Then by fcu-tune: LQR pitch tuned on the paper plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.15, 0.85] quantile box)
+# Regenerate: fcu-tune --plant paper --law LQR --axis pitch --from fcu/data/gains_robust_paper.yaml --also-from tools/data/robust_starts_paper.yaml --prefilter --tune-q --robust --models 0 --corners 0.15 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_paper.yaml
+# INFEASIBLE (least infeasible result kept): PD roll
 name: robust
 plant: paper
 prefilter: true
@@ -34,8 +39,8 @@ laws:
       Kp: 65.68053216648832
       deriv_filter_radps: 1000.0
     pitch:
-      Kd: 10.6424
-      Kp: 102.8174
+      Kd: 4.947451324934234
+      Kp: 67.91282658569311
       deriv_filter_radps: 1000.0
     yaw:
       Kd: 3.710610594954378
@@ -54,9 +59,9 @@ laws:
       R: 1.0
     pitch:
       Q_diag:
-      - 0.011423529576319395
-      - 486742.93276843714
-      - 1.4044289805581882
+      - 10006.727535519452
+      - 43956728.825215116
+      - 10000000000.0
       R: 1.0
     yaw:
       Q_diag:
@@ -77,11 +82,11 @@ laws:
       - 3.1039918773908983
       R: 1.0
     pitch:
-      Kp: 93.96304091283803
+      Kp: 127.90733084617034
       Q_diag:
-      - 0.00010000262880807604
-      - 87805853.29428433
-      - 0.0001
+      - 235468.18008793733
+      - 479644206.90506697
+      - 0.9157121286335492
       R: 1.0
     yaw:
       Kp: 18.827794690992047

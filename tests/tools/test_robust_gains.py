@@ -1,5 +1,6 @@
 """The shipped "robust" gain sets: one file per plant, every entry meets the §4 spec on the plants
-it was tuned against (the nominal one and the drawn ones its header names).
+it was tuned against (the nominal one and the perturbed ones of the header's command that last
+tuned the entry: an ``--all`` run, then one-entry reruns of the file).
 
 Each entry is flown by :func:`tools.robustness.fly` (the firmware's laws, designed on the
 nominal plant) and graded by :func:`tools.grading.check_spec`; no metric is hard-coded.
@@ -28,15 +29,35 @@ def _header(plant: str) -> list[str]:
     return [line for line in path.read_text(encoding="utf-8").splitlines() if line.startswith("#")]
 
 
-def _models(plant: str) -> list[rb.Case]:
-    """The drawn plants the header says the set was tuned against."""
-    command = next(line for line in _header(plant) if line.startswith("# Regenerate: "))
+def _commands(plant: str) -> list[str]:
+    """The header's ``# Regenerate:`` commands, in the order they are run."""
+    prefix = "# Regenerate: "
+    return [line[len(prefix):] for line in _header(plant) if line.startswith(prefix)]
+
+
+def _entries(command: str) -> set[tuple[str, str]]:
+    """The entries (law label, axis) a command tunes: all with --all, else its --law and --axis."""
+    if "--all" in command.split():
+        return {(law.label, axis) for law in Law for axis in AXES}
+    law, axis = re.search(r"--law (\S+)", command), re.search(r"--axis (\S+)", command)
+    assert law and axis, command
+    return {(Law.parse(law.group(1)).label, axis.group(1))}
+
+
+def _cases(command: str, plant: str) -> list[rb.Case]:
+    """The perturbed plants ``command`` tuned against: its --models draws and --corners."""
     n = re.search(r"--models (\d+)", command)
     seed = re.search(r"--model-seed (\d+)", command)
     corners = re.search(r"--corners ([0-9.e-]+)", command)
     drawn = tn.robust_cases(int(n.group(1)) if n else tn.DEFAULT_MODELS,
                             int(seed.group(1)) if seed else tn.DEFAULT_MODEL_SEED, plant)
     return drawn + (tn.corner_cases(float(corners.group(1)), plant) if corners else [])
+
+
+def _models(plant: str, law: Law, axis: str) -> list[rb.Case]:
+    """The perturbed plants the entry was tuned against: those of the last command that tuned it."""
+    command = [c for c in _commands(plant) if (law.label, axis) in _entries(c)][-1]
+    return _cases(command, plant)
 
 
 def _infeasible(plant: str) -> set[tuple[str, str]]:
@@ -54,12 +75,18 @@ def test_robust_resolves_by_plant(plant: str) -> None:
 
 
 @pytest.mark.parametrize("plant", PLANTS)
-def test_the_header_command_is_a_robust_run_of_all_entries_and_documented(plant: str) -> None:
-    prefix = "# Regenerate: "
-    command = next(line for line in _header(plant) if line.startswith(prefix))[len(prefix):]
-    assert "--all" in command and "--robust" in command and f"--plant {plant}" in command
-    assert command.endswith(f"--out fcu/data/gains_robust_{plant}.yaml")
-    assert command in (ROOT / "docs" / "comparison.md").read_text(encoding="utf-8")
+def test_the_header_commands_are_an_all_run_then_entry_reruns_of_the_file_and_documented(plant: str) -> None:
+    """The first command tunes every entry robustly into the file; each later one reruns one entry
+    of the file in place (from it, into it); every one is in docs/comparison.md."""
+    first, *reruns = _commands(plant)
+    out = f"--out fcu/data/gains_robust_{plant}.yaml"
+    assert "--all" in first and "--robust" in first and f"--plant {plant}" in first and first.endswith(out)
+    for command in reruns:
+        assert "--robust" in command and f"--plant {plant}" in command and command.endswith(out)
+        assert f"--from fcu/data/gains_robust_{plant}.yaml" in command and len(_entries(command)) == 1
+    docs = (ROOT / "docs" / "comparison.md").read_text(encoding="utf-8")
+    for command in (first, *reruns):
+        assert command in docs, command
 
 
 @pytest.mark.parametrize("law", list(Law), ids=lambda law: law.label)
@@ -69,9 +96,9 @@ def test_every_feasible_paper_entry_meets_the_spec_on_the_plants_it_was_tuned_ag
     gains = load_gain_set("robust", "paper")
     spec = StepSpec.paper()
     infeasible = _infeasible("paper")
-    models = _models("paper")
-    assert models
     for axis in AXES:
+        models = _models("paper", law, axis)
+        assert models
         for case in (rb.NOMINAL_CASE, *([] if (law.label, axis) in infeasible else models)):
             run = rb.fly(gains, law, axis, case)
             checks = check_spec(run.t_s, run.y, step_metrics(run.t_s, run.y, reference=run.reference), spec)
