@@ -11,9 +11,10 @@ it flies:
   1 kHz path), so they are valid until the next :meth:`PaperVehicle.apply`.
 * :class:`NonlinearVehicle`: the 6-DOF quadcopter (eq 36), RK4 at the loop period,
   starting at rest on the ground or in a given state (hover in the air). Measurements
-  are truth (:func:`state_measurements`, no estimator): angle or altitude,
-  ``(y, rate)`` as the LQR state, and the rate. It flies in the air of
-  :mod:`plant.wind` (steady wind, gust, Dryden turbulence; still by default), seeded by
+  are truth (:func:`axis_measurements` of its state, no estimator): angle or altitude,
+  ``(y, rate)`` as the LQR state, and the rate, in four records of its own that each
+  call refreshes (none built per tick), so they are valid until the next call. It flies
+  in the air of :mod:`plant.wind` (steady wind, gust, Dryden turbulence; still by default), seeded by
   its ``seed``, which acts through the airframe's drag; the paper plants have no air.
   :func:`wind_settings` reads the air from the parameters (``SIH_WIND_N``, ``SIH_WIND_E``,
   ``SIM_WIND_*``).
@@ -23,7 +24,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from operator import itemgetter
 from typing import Protocol
 
 from fcu.control import Actuation
@@ -36,9 +36,13 @@ from plant.state import AXIS_STATE_INDEX, N_STATES, QuadState, state_from_values
 from plant.wind import WindSettings, air_velocity, new_wind_state
 
 _ROLL, _PITCH, _YAW, _Z = AXES
-#: The value and the rate of each axis, :data:`plant.axes.AXES` order, from the state's 16 entries
-#: (the arguments of :func:`axis_measurements`).
-_AXIS_ENTRIES = itemgetter(*(int(i) for axis in AXES for i in AXIS_STATE_INDEX[axis]))
+#: The entries of the value and the rate of each axis in the state's 16, :data:`plant.axes.AXES`
+#: order (the arguments of :func:`axis_measurements`), as plain ints: a constant int index into
+#: a list is the interpreter's fastest read.
+_ROLL_V, _ROLL_R, _PITCH_V, _PITCH_R, _YAW_V, _YAW_R, _Z_V, _Z_R = (
+    int(i) for axis in AXES for i in AXIS_STATE_INDEX[axis])
+#: One measurement record per axis, :data:`plant.axes.AXES` order.
+AxisRecords = tuple[AxisMeasurement, AxisMeasurement, AxisMeasurement, AxisMeasurement]
 
 
 class Vehicle(Protocol):
@@ -96,11 +100,23 @@ def state_measurements(s: AxisStates) -> dict[str, AxisMeasurement]:
 def axis_measurements(roll: float, roll_rate: float, pitch: float, pitch_rate: float, yaw: float,
                       yaw_rate: float, z: float, vz: float) -> dict[str, AxisMeasurement]:
     """What each axis law reads, from each axis's value and rate: angle (rad) or z (m, up) as y,
-    ``(y, ẏ)`` as the LQR state and ẏ (rad/s, m/s) as the rate."""
-    return {_ROLL: AxisMeasurement(roll, (roll, roll_rate), roll_rate),
-            _PITCH: AxisMeasurement(pitch, (pitch, pitch_rate), pitch_rate),
-            _YAW: AxisMeasurement(yaw, (yaw, yaw_rate), yaw_rate),
-            _Z: AxisMeasurement(z, (z, vz), vz)}
+    ``(y, ẏ)`` as the LQR state and ẏ (rad/s, m/s) as the rate; new records
+    (:func:`refresh_axis_measurements` writes the same into existing ones)."""
+    records = (AxisMeasurement(0.0), AxisMeasurement(0.0), AxisMeasurement(0.0), AxisMeasurement(0.0))
+    refresh_axis_measurements(records, roll, roll_rate, pitch, pitch_rate, yaw, yaw_rate, z, vz)
+    return dict(zip(AXES, records, strict=True))
+
+
+def refresh_axis_measurements(records: AxisRecords, roll: float, roll_rate: float, pitch: float,
+                              pitch_rate: float, yaw: float, yaw_rate: float, z: float, vz: float) -> None:
+    """Write what each axis law reads (see :func:`axis_measurements`) into ``records``, one per axis
+    in :data:`plant.axes.AXES` order, in place: rad, rad/s, m up, m/s. Writing three fields costs a
+    fifth of building a record, which the nonlinear vehicle would otherwise do four times a tick."""
+    r, p, w, z_ = records
+    r.y, r.x, r.rate = roll, (roll, roll_rate), roll_rate
+    p.y, p.x, p.rate = pitch, (pitch, pitch_rate), pitch_rate
+    w.y, w.x, w.rate = yaw, (yaw, yaw_rate), yaw_rate
+    z_.y, z_.x, z_.rate = z, (z, vz), vz
 
 
 class PaperVehicle:
@@ -197,6 +213,9 @@ class NonlinearVehicle:
                  wind: WindSettings | None = None, seed: int = 0) -> None:
         self.dt = dt
         self.quad = Quadcopter(airframe, state)
+        # The records measurements() refreshes and hands out (valid until its next call).
+        self._meas: dict[str, AxisMeasurement] = {axis: AxisMeasurement(0.0) for axis in AXES}
+        self._records = (self._meas[_ROLL], self._meas[_PITCH], self._meas[_YAW], self._meas[_Z])
         self._air = new_wind_state(seed)
         self.set_wind(WindSettings() if wind is None else wind)
 
@@ -215,13 +234,19 @@ class NonlinearVehicle:
         self._wind_on = wind.enabled
 
     def measurements(self) -> Mapping[str, Measurement]:
-        """Angle/altitude and rate of each axis (truth): :func:`axis_measurements` of the plant's
-        values (no :class:`~plant.state.QuadState` built per tick)."""
-        return axis_measurements(*_AXIS_ENTRIES(self.quad.values))
+        """Angle/altitude and rate of each axis (truth) from the plant's values (no
+        :class:`~plant.state.QuadState` built per tick): the vehicle's four records, refreshed
+        (:func:`refresh_axis_measurements`), valid until the next call."""
+        v = self.quad.values
+        refresh_axis_measurements(self._records, v[_ROLL_V], v[_ROLL_R], v[_PITCH_V], v[_PITCH_R], v[_YAW_V],
+                                  v[_YAW_R], v[_Z_V], v[_Z_R])
+        return self._meas
 
     def apply(self, act: Actuation) -> None:
         """Integrate one period with the rotor commands (all zero when disarmed)."""
-        omega = act.omega_cmd_radps if act.omega_cmd_radps is not None else (0.0, 0.0, 0.0, 0.0)
+        omega = act.omega_cmd_radps
+        if omega is None:
+            omega = (0.0, 0.0, 0.0, 0.0)
         quad = self.quad
         if not self._wind_on:
             self._air.ticks += 1  # the gust's clock runs in still air too
