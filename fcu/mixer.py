@@ -215,7 +215,9 @@ class Mixer:
 
     def __init__(self, airframe: Airframe) -> None:
         self.airframe = airframe
-        self._c = _constants(airframe)
+        # A plain tuple, unpacked once a call: a NamedTuple's field lookup is not specialised by
+        # the interpreter and cost as much as the eq-29 arithmetic.
+        self._c = tuple(_constants(airframe))
 
     def solve(self, u1: float, u2: float, u3: float, u4: float) -> tuple[Vector4, Vector4, bool, Vector4]:
         """Eq 29 with saturation priority for ``U = [u1, u2, u3, u4]`` (N, N m, N m, N m).
@@ -233,12 +235,11 @@ class Mixer:
         """
         if not isfinite(u1 + u2 + u3 + u4):  # a finite sum: all finite (else look closer)
             u1, u2, u3, u4 = _demand((u1, u2, u3, u4))
-        c = self._c
-        lo, hi = c.lo, c.hi
+        inv_4b, inv_2lb, inv_4d, b, lb, d, lo, hi = self._c  # _MixConstants order
         # eq 29 (allocation_inverse), row by row. The sums are grouped as numpy's matrix
         # product groups them ((col 1 + col 3) + (col 2 + col 4)), so results equal
         # ``allocation_inverse(af) @ u`` to the last bit.
-        collective, roll, pitch, yaw = c.inv_4b * u1, c.inv_2lb * u2, c.inv_2lb * u3, c.inv_4d * u4
+        collective, roll, pitch, yaw = inv_4b * u1, inv_2lb * u2, inv_2lb * u3, inv_4d * u4
         q1 = (collective - pitch) + yaw
         q2 = collective - (roll + yaw)
         q3 = (collective + pitch) + yaw
@@ -246,7 +247,6 @@ class Mixer:
         saturated = (q1 < lo or q2 < lo or q3 < lo or q4 < lo) or (q1 > hi or q2 > hi or q3 > hi or q4 > hi)
         if saturated:
             q1, q2, q3, q4 = _prioritise(collective, roll, pitch, yaw, lo, hi)
-        b, lb, d = c.b, c.lb, c.d
         # eq 28, as ``airframe.allocation_matrix() @ omega_sq`` computes it (products first,
         # the same grouping): a roll or pitch moment that cancels does so exactly in both.
         return (
@@ -278,11 +278,18 @@ def _prioritise(
     """Ω² inside ``[lo, hi]`` by the priority roll/pitch > collective > yaw.
 
     The arguments are the four eq-29 terms: ``U1/4b``, ``U2/2lb``, ``U3/2lb``, ``U4/4d``.
+    The extremes and limits are taken by comparisons, as the builtins ``min`` and ``max``
+    take them (the first of equal values, a NaN kept where they keep it), without their
+    calls, which cost more than the rest of this function on a saturated tick.
     """
     # The roll/pitch part of each rotor's Ω² (eq 29 columns U2, U3) and the yaw part.
     r1, r2, r3, r4 = -pitch, -roll, pitch, roll
-    yaws = (yaw, -yaw, yaw, -yaw)
-    r_min, r_max = min(r1, r2, r3, r4), max(r1, r2, r3, r4)
+    r_min = r_max = r1
+    for r in (r2, r3, r4):
+        if r < r_min:
+            r_min = r
+        if r > r_max:
+            r_max = r
 
     # 1. Roll/pitch: scale the differential down only if it cannot fit at all.
     span = hi - lo
@@ -295,18 +302,23 @@ def _prioritise(
     c_lo, c_hi = lo - r_min, hi - r_max
     if c_lo >= c_hi:
         c = 0.5 * (c_lo + c_hi)
-    else:
-        c = min(max(collective, c_lo), c_hi)
-    base = (c + r1, c + r2, c + r3, c + r4)
-    # 3. Yaw: the largest scale in [0, 1] that keeps every rotor in range.
+    else:  # min(max(collective, c_lo), c_hi)
+        c = c_lo if c_lo > collective else collective
+        c = c_hi if c_hi < c else c
+    b1, b2, b3, b4 = c + r1, c + r2, c + r3, c + r4
+    # 3. Yaw: the largest scale in [0, 1] that keeps every rotor in range; rotors 1, 3 take +yaw,
+    # 2, 4 take -yaw.
     k = 1.0
-    for b_i, y_i in zip(base, yaws, strict=True):
-        if y_i > 0.0:
-            k = min(k, (hi - b_i) / y_i)
-        elif y_i < 0.0:
-            k = min(k, (lo - b_i) / y_i)
-    k = max(k, 0.0)
-    b1, b2, b3, b4 = base
+    if yaw > 0.0:
+        for limit in ((hi - b1) / yaw, (lo - b2) / -yaw, (hi - b3) / yaw, (lo - b4) / -yaw):
+            if limit < k:
+                k = limit
+    elif yaw < 0.0:
+        for limit in ((lo - b1) / yaw, (hi - b2) / -yaw, (lo - b3) / yaw, (hi - b4) / -yaw):
+            if limit < k:
+                k = limit
+    if 0.0 > k:
+        k = 0.0
     q1, q2, q3, q4 = b1 + k * yaw, b2 - k * yaw, b3 + k * yaw, b4 - k * yaw
     return (
         lo if q1 < lo else hi if q1 > hi else q1,  # clip to [lo, hi]
