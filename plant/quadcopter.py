@@ -218,7 +218,8 @@ def _constants(p: Airframe) -> _PlantConstants:
 
 
 def _clip_commands(u: Sequence[float], c: _PlantConstants) -> tuple[float, float, float, float]:
-    """The motor model's input: commands clipped to ``[omega_min, omega_max]``, rad/s."""
+    """The motor model's input: commands clipped to ``[omega_min, omega_max]``, rad/s (the steps of
+    :mod:`plant.quadstep` clip theirs the same way)."""
     lo, hi = c.omega_min, c.omega_max
     u1, u2, u3, u4 = u
     # min(max(u, lo), hi) without the builtin calls (a NaN passes through either way)
@@ -586,7 +587,12 @@ class Quadcopter:
 
     def __init__(self, airframe: Airframe | None = None, state: QuadState | None = None) -> None:
         self._airframe = load_airframe() if airframe is None else airframe
-        self._c = _constants(self._airframe)
+        c = self._c = _constants(self._airframe)
+        # What each step reads of the constants, looked up once: a NamedTuple's fields are not
+        # specialised by the interpreter (a lookup costs as much as a float operation, an
+        # unpacking of all 17 as a few dozen), an exact tuple's unpacking is.
+        self._step_c = tuple(c)
+        self._dt_max, self._drag = 0.5 * c.tau, bool(c.drag_per_kg)
         self.values: list[float] = [0.0] * N_STATES
         self._state: QuadState | None = None  # built from the values on demand, then kept
         self._t_s = 0.0
@@ -675,22 +681,21 @@ class Quadcopter:
         if not (type(u) is tuple and len(u) == 4 and type(u[0]) is type(u[1]) is type(u[2]) is type(u[3])
                 is float and isfinite(u[0] + u[1] + u[2] + u[3])):
             u = self._command(omega_cmd)
-        c = self._c
-        if not (0.0 < dt <= 0.5 * c.tau):  # also False for a NaN
+        if not (0.0 < dt <= self._dt_max):  # also False for a NaN
             self._bad_step(dt)
-        try:
-            if wind is None and not c.drag_per_kg:  # eq 36 as printed: no air
-                x_next = still_air_step(self.values, _clip_commands(u, c), dt, c)
+        try:  # the steps clip the commands to the rotor range (the motor model's input)
+            if wind is None and not self._drag:  # eq 36 as printed: no air
+                x_next = still_air_step(self.values, u, dt, self._step_c)
             else:
                 air = _STILL_AIR if wind is None else wind
-                x_next = air_step(self.values, _clip_commands(u, c), air, dt, c)
+                x_next = air_step(self.values, u, air, dt, self._step_c)
         except ValueError as exc:  # math.sin(inf) in a stage: the step diverged
             raise self._diverged(dt, str(exc)) from exc
         # A finite sum means every entry is finite; only otherwise look closer (overflow).
         if not isfinite(sum(x_next)) and not all(map(isfinite, x_next)):
             raise self._diverged(dt, str(x_next))
         if not x_next[_Z] > 0.0:  # on or below the ground (airborne: nothing to project)
-            _ground_contact(x_next, c)
+            _ground_contact(x_next, self._c)
         self.values = x_next
         self._state = None
         self._t_s += dt

@@ -1,13 +1,16 @@
 """The quadcopter's RK4 step, written out in one function: the offline rig's hot path.
 
-:func:`still_air_step` is ``rk4_step_16(_plant_rhs, t, x, cmd, dt, c)`` of
+:func:`still_air_step` is ``rk4_step_16(_plant_rhs, t, x, _clip_commands(cmd, c), dt, c)`` of
 :mod:`plant.quadcopter` (eq 36 and the motor lag, no drag) with the four stages of the
 right-hand side and :func:`plant.integrate.rk4_step_16`'s stage points and update inlined:
 the same operations on the same values in the same order, so the same result to the last
 bit (``tests/plant/test_quadcopter.py`` checks it on random states), without the five calls
 and the eight lists of 16 floats per step. The stage points skip the position (no
 derivative reads it), and the derivatives that are state entries (velocities, Euler rates)
-are the stage point's own values. :func:`air_step` is the same step with the drag against
+are the stage point's own values, named once (``b0``-``b2``, ``b6``-``b8`` of stage 2 are
+its point's velocities and rates). The gyroscopic sum ``-Ω1 + Ω2 - Ω3 + Ω4`` is written
+``Ω2 - Ω1 - Ω3 + Ω4``: IEEE subtraction is the addition of the negation, so the same
+rounding without the negation. :func:`air_step` is the same step with the drag against
 the air (``_plant_rhs_air``: a flight with wind or a drag).
 
 It is plain Python on floats and imports only :mod:`math`, so it can also be compiled to a
@@ -34,7 +37,8 @@ def still_air_step(x: Sequence[float], cmd: tuple[float, float, float, float], d
     x : sequence of 16 float
         The state (:mod:`plant.state` layout: m, m/s, rad, rad/s).
     cmd : tuple of 4 float
-        The rotor commands, already clipped to the rotor range, rad/s.
+        The rotor commands, rad/s; the step clips them to the rotor range ``[omega_min,
+        omega_max]`` of ``c`` (the motor model's input, ``plant.quadcopter._clip_commands``).
     dt : float
         Step, s.
     c : sequence of 17 float
@@ -51,8 +55,14 @@ def still_air_step(x: Sequence[float], cmd: tuple[float, float, float, float], d
         ``math.sin`` of an infinite angle in a stage (the step diverged).
     """
     px, py, pz, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi, w1, w2, w3, w4 = x
-    b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, _, _, tau, _, _ = c
+    b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, lo, hi, tau, _, _ = c
     c1, c2, c3, c4 = cmd
+    # The motor model's input, clipped once (the command is held over the step): min(max(u, lo), hi)
+    # as plant.quadcopter._clip_commands takes it (a NaN passes).
+    c1 = lo if c1 < lo else hi if c1 > hi else c1
+    c2 = lo if c2 < lo else hi if c2 > hi else c2
+    c3 = lo if c3 < lo else hi if c3 > hi else c3
+    c4 = lo if c4 < lo else hi if c4 > hi else c4
     half = 0.5 * dt
     # stage 1 at x: k1 = a*
     q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
@@ -60,7 +70,7 @@ def still_air_step(x: Sequence[float], cmd: tuple[float, float, float, float], d
     sth, cth = sin(theta), cos(theta)
     spsi, cpsi = sin(psi), cos(psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-w1 + w2 - w3 + w4)
+    h = jr * (w2 - w1 - w3 + w4)
     a3 = (cphi * cpsi * sth + sphi * spsi) * a
     a4 = (cphi * sth * spsi - sphi * cpsi) * a
     a5 = cth * cphi * a - g
@@ -71,48 +81,44 @@ def still_air_step(x: Sequence[float], cmd: tuple[float, float, float, float], d
     a13 = (c2 - w2) / tau
     a14 = (c3 - w3) / tau
     a15 = (c4 - w4) / tau
-    # stage 2 at x + half k1: k2 = b*
-    s_vx, s_vy, s_vz = vx + half * a3, vy + half * a4, vz + half * a5
+    # stage 2 at x + half k1: k2 = b* (b0-b2, b6-b8 are also the point's velocities and rates)
+    b0, b1, b2 = vx + half * a3, vy + half * a4, vz + half * a5
     s_phi, s_th, s_psi = phi + half * dphi, theta + half * dtheta, psi + half * dpsi
-    s_dphi, s_dth, s_dpsi = dphi + half * a9, dtheta + half * a10, dpsi + half * a11
+    b6, b7, b8 = dphi + half * a9, dtheta + half * a10, dpsi + half * a11
     s1, s2, s3, s4 = w1 + half * a12, w2 + half * a13, w3 + half * a14, w4 + half * a15
     q1, q2, q3, q4 = s1 * s1, s2 * s2, s3 * s3, s4 * s4
     sphi, cphi = sin(s_phi), cos(s_phi)
     sth, cth = sin(s_th), cos(s_th)
     spsi, cpsi = sin(s_psi), cos(s_psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-s1 + s2 - s3 + s4)
-    b0, b1, b2 = s_vx, s_vy, s_vz
+    h = jr * (s2 - s1 - s3 + s4)
     b3 = (cphi * cpsi * sth + sphi * spsi) * a
     b4 = (cphi * sth * spsi - sphi * cpsi) * a
     b5 = cth * cphi * a - g
-    b6, b7, b8 = s_dphi, s_dth, s_dpsi
-    b9 = (iy_iz * s_dth * s_dpsi + h * s_dth + lb * (q4 - q2)) / ix
-    b10 = (iz_ix * s_dphi * s_dpsi - h * s_dphi + lb * (q3 - q1)) / iy
-    b11 = (ix_iy * s_dphi * s_dth + d * (q1 - q2 + q3 - q4)) / iz
+    b9 = (iy_iz * b7 * b8 + h * b7 + lb * (q4 - q2)) / ix
+    b10 = (iz_ix * b6 * b8 - h * b6 + lb * (q3 - q1)) / iy
+    b11 = (ix_iy * b6 * b7 + d * (q1 - q2 + q3 - q4)) / iz
     b12 = (c1 - s1) / tau
     b13 = (c2 - s2) / tau
     b14 = (c3 - s3) / tau
     b15 = (c4 - s4) / tau
-    # stage 3 at x + half k2: k3 = e*
-    s_vx, s_vy, s_vz = vx + half * b3, vy + half * b4, vz + half * b5
+    # stage 3 at x + half k2: k3 = e* (e0-e2, e6-e8 likewise)
+    e0, e1, e2 = vx + half * b3, vy + half * b4, vz + half * b5
     s_phi, s_th, s_psi = phi + half * b6, theta + half * b7, psi + half * b8
-    s_dphi, s_dth, s_dpsi = dphi + half * b9, dtheta + half * b10, dpsi + half * b11
+    e6, e7, e8 = dphi + half * b9, dtheta + half * b10, dpsi + half * b11
     s1, s2, s3, s4 = w1 + half * b12, w2 + half * b13, w3 + half * b14, w4 + half * b15
     q1, q2, q3, q4 = s1 * s1, s2 * s2, s3 * s3, s4 * s4
     sphi, cphi = sin(s_phi), cos(s_phi)
     sth, cth = sin(s_th), cos(s_th)
     spsi, cpsi = sin(s_psi), cos(s_psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-s1 + s2 - s3 + s4)
-    e0, e1, e2 = s_vx, s_vy, s_vz
+    h = jr * (s2 - s1 - s3 + s4)
     e3 = (cphi * cpsi * sth + sphi * spsi) * a
     e4 = (cphi * sth * spsi - sphi * cpsi) * a
     e5 = cth * cphi * a - g
-    e6, e7, e8 = s_dphi, s_dth, s_dpsi
-    e9 = (iy_iz * s_dth * s_dpsi + h * s_dth + lb * (q4 - q2)) / ix
-    e10 = (iz_ix * s_dphi * s_dpsi - h * s_dphi + lb * (q3 - q1)) / iy
-    e11 = (ix_iy * s_dphi * s_dth + d * (q1 - q2 + q3 - q4)) / iz
+    e9 = (iy_iz * e7 * e8 + h * e7 + lb * (q4 - q2)) / ix
+    e10 = (iz_ix * e6 * e8 - h * e6 + lb * (q3 - q1)) / iy
+    e11 = (ix_iy * e6 * e7 + d * (q1 - q2 + q3 - q4)) / iz
     e12 = (c1 - s1) / tau
     e13 = (c2 - s2) / tau
     e14 = (c3 - s3) / tau
@@ -127,7 +133,7 @@ def still_air_step(x: Sequence[float], cmd: tuple[float, float, float, float], d
     sth, cth = sin(s_th), cos(s_th)
     spsi, cpsi = sin(s_psi), cos(s_psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-s1 + s2 - s3 + s4)
+    h = jr * (s2 - s1 - s3 + s4)
     f3 = (cphi * cpsi * sth + sphi * spsi) * a
     f4 = (cphi * sth * spsi - sphi * cpsi) * a
     f5 = cth * cphi * a - g
@@ -166,9 +172,15 @@ def air_step(x: Sequence[float], cmd: tuple[float, float, float, float], wind: t
     drag per mass is the constants' last entry).
     """
     px, py, pz, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi, w1, w2, w3, w4 = x
-    b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, _, _, tau, _, k = c
+    b, lb, d, mass, g, ix, iy, iz, iy_iz, iz_ix, ix_iy, jr, lo, hi, tau, _, k = c
     wx, wy, wz = wind
     c1, c2, c3, c4 = cmd
+    # The motor model's input, clipped once (the command is held over the step): min(max(u, lo), hi)
+    # as plant.quadcopter._clip_commands takes it (a NaN passes).
+    c1 = lo if c1 < lo else hi if c1 > hi else c1
+    c2 = lo if c2 < lo else hi if c2 > hi else c2
+    c3 = lo if c3 < lo else hi if c3 > hi else c3
+    c4 = lo if c4 < lo else hi if c4 > hi else c4
     half = 0.5 * dt
     # stage 1 at x: k1 = a*
     q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
@@ -176,7 +188,7 @@ def air_step(x: Sequence[float], cmd: tuple[float, float, float, float], wind: t
     sth, cth = sin(theta), cos(theta)
     spsi, cpsi = sin(psi), cos(psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-w1 + w2 - w3 + w4)
+    h = jr * (w2 - w1 - w3 + w4)
     a3 = (cphi * cpsi * sth + sphi * spsi) * a - k * (vx - wx)
     a4 = (cphi * sth * spsi - sphi * cpsi) * a - k * (vy - wy)
     a5 = cth * cphi * a - g - k * (vz - wz)
@@ -187,48 +199,44 @@ def air_step(x: Sequence[float], cmd: tuple[float, float, float, float], wind: t
     a13 = (c2 - w2) / tau
     a14 = (c3 - w3) / tau
     a15 = (c4 - w4) / tau
-    # stage 2 at x + half k1: k2 = b*
-    s_vx, s_vy, s_vz = vx + half * a3, vy + half * a4, vz + half * a5
+    # stage 2 at x + half k1: k2 = b* (b0-b2, b6-b8 are also the point's velocities and rates)
+    b0, b1, b2 = vx + half * a3, vy + half * a4, vz + half * a5
     s_phi, s_th, s_psi = phi + half * dphi, theta + half * dtheta, psi + half * dpsi
-    s_dphi, s_dth, s_dpsi = dphi + half * a9, dtheta + half * a10, dpsi + half * a11
+    b6, b7, b8 = dphi + half * a9, dtheta + half * a10, dpsi + half * a11
     s1, s2, s3, s4 = w1 + half * a12, w2 + half * a13, w3 + half * a14, w4 + half * a15
     q1, q2, q3, q4 = s1 * s1, s2 * s2, s3 * s3, s4 * s4
     sphi, cphi = sin(s_phi), cos(s_phi)
     sth, cth = sin(s_th), cos(s_th)
     spsi, cpsi = sin(s_psi), cos(s_psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-s1 + s2 - s3 + s4)
-    b0, b1, b2 = s_vx, s_vy, s_vz
-    b3 = (cphi * cpsi * sth + sphi * spsi) * a - k * (s_vx - wx)
-    b4 = (cphi * sth * spsi - sphi * cpsi) * a - k * (s_vy - wy)
-    b5 = cth * cphi * a - g - k * (s_vz - wz)
-    b6, b7, b8 = s_dphi, s_dth, s_dpsi
-    b9 = (iy_iz * s_dth * s_dpsi + h * s_dth + lb * (q4 - q2)) / ix
-    b10 = (iz_ix * s_dphi * s_dpsi - h * s_dphi + lb * (q3 - q1)) / iy
-    b11 = (ix_iy * s_dphi * s_dth + d * (q1 - q2 + q3 - q4)) / iz
+    h = jr * (s2 - s1 - s3 + s4)
+    b3 = (cphi * cpsi * sth + sphi * spsi) * a - k * (b0 - wx)
+    b4 = (cphi * sth * spsi - sphi * cpsi) * a - k * (b1 - wy)
+    b5 = cth * cphi * a - g - k * (b2 - wz)
+    b9 = (iy_iz * b7 * b8 + h * b7 + lb * (q4 - q2)) / ix
+    b10 = (iz_ix * b6 * b8 - h * b6 + lb * (q3 - q1)) / iy
+    b11 = (ix_iy * b6 * b7 + d * (q1 - q2 + q3 - q4)) / iz
     b12 = (c1 - s1) / tau
     b13 = (c2 - s2) / tau
     b14 = (c3 - s3) / tau
     b15 = (c4 - s4) / tau
-    # stage 3 at x + half k2: k3 = e*
-    s_vx, s_vy, s_vz = vx + half * b3, vy + half * b4, vz + half * b5
+    # stage 3 at x + half k2: k3 = e* (e0-e2, e6-e8 likewise)
+    e0, e1, e2 = vx + half * b3, vy + half * b4, vz + half * b5
     s_phi, s_th, s_psi = phi + half * b6, theta + half * b7, psi + half * b8
-    s_dphi, s_dth, s_dpsi = dphi + half * b9, dtheta + half * b10, dpsi + half * b11
+    e6, e7, e8 = dphi + half * b9, dtheta + half * b10, dpsi + half * b11
     s1, s2, s3, s4 = w1 + half * b12, w2 + half * b13, w3 + half * b14, w4 + half * b15
     q1, q2, q3, q4 = s1 * s1, s2 * s2, s3 * s3, s4 * s4
     sphi, cphi = sin(s_phi), cos(s_phi)
     sth, cth = sin(s_th), cos(s_th)
     spsi, cpsi = sin(s_psi), cos(s_psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-s1 + s2 - s3 + s4)
-    e0, e1, e2 = s_vx, s_vy, s_vz
-    e3 = (cphi * cpsi * sth + sphi * spsi) * a - k * (s_vx - wx)
-    e4 = (cphi * sth * spsi - sphi * cpsi) * a - k * (s_vy - wy)
-    e5 = cth * cphi * a - g - k * (s_vz - wz)
-    e6, e7, e8 = s_dphi, s_dth, s_dpsi
-    e9 = (iy_iz * s_dth * s_dpsi + h * s_dth + lb * (q4 - q2)) / ix
-    e10 = (iz_ix * s_dphi * s_dpsi - h * s_dphi + lb * (q3 - q1)) / iy
-    e11 = (ix_iy * s_dphi * s_dth + d * (q1 - q2 + q3 - q4)) / iz
+    h = jr * (s2 - s1 - s3 + s4)
+    e3 = (cphi * cpsi * sth + sphi * spsi) * a - k * (e0 - wx)
+    e4 = (cphi * sth * spsi - sphi * cpsi) * a - k * (e1 - wy)
+    e5 = cth * cphi * a - g - k * (e2 - wz)
+    e9 = (iy_iz * e7 * e8 + h * e7 + lb * (q4 - q2)) / ix
+    e10 = (iz_ix * e6 * e8 - h * e6 + lb * (q3 - q1)) / iy
+    e11 = (ix_iy * e6 * e7 + d * (q1 - q2 + q3 - q4)) / iz
     e12 = (c1 - s1) / tau
     e13 = (c2 - s2) / tau
     e14 = (c3 - s3) / tau
@@ -243,7 +251,7 @@ def air_step(x: Sequence[float], cmd: tuple[float, float, float, float], wind: t
     sth, cth = sin(s_th), cos(s_th)
     spsi, cpsi = sin(s_psi), cos(s_psi)
     a = b * (q1 + q2 + q3 + q4) / mass
-    h = jr * (-s1 + s2 - s3 + s4)
+    h = jr * (s2 - s1 - s3 + s4)
     f3 = (cphi * cpsi * sth + sphi * spsi) * a - k * (s_vx - wx)
     f4 = (cphi * sth * spsi - sphi * cpsi) * a - k * (s_vy - wy)
     f5 = cth * cphi * a - g - k * (s_vz - wz)
