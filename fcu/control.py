@@ -33,9 +33,9 @@ four. :meth:`ControlCore.start` is the bumpless start each law owns
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from math import cos
 
 from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
@@ -231,7 +231,10 @@ def collective_thrust(u_z: float, roll_rad: float, pitch_rad: float, weight_n: f
     """``U1 = (m g + u_z) / max(cos φ cos θ, MIN_TILT_COS)`` (N): the hover feed-forward and the
     altitude law's output ``u_z`` (N) along the body z axis at roll φ and pitch θ (rad);
     ``weight_n`` is m g (N)."""
-    return (weight_n + u_z) / max(math.cos(roll_rad) * math.cos(pitch_rad), MIN_TILT_COS)
+    tilt = cos(roll_rad) * cos(pitch_rad)
+    # The floor as max(tilt, MIN_TILT_COS) takes it (a NaN passes), without the builtin's
+    # call, which costs ten times the comparison.
+    return (weight_n + u_z) / (MIN_TILT_COS if MIN_TILT_COS > tilt else tilt)
 
 
 def build_core(law: Law, gains: GainSet, models: Mapping[str, AxisModel], *, prefilter: bool,
