@@ -281,6 +281,13 @@ def default_gain_set(plant: PlantKind | str) -> GainSet:
     return load_gain_set(DEFAULT_GAIN_SETS[PlantKind(plant)])
 
 
+def names_a_file(source: str | Path) -> bool:
+    """True if ``source`` is a gain-set YAML path (it has a ``/`` or ends in ``.yaml``/``.yml``),
+    False if it is a shipped name (``paper``, ``robust``): how :func:`load_gain_set` reads it."""
+    text = str(source)
+    return "/" in text or text.endswith((".yaml", ".yml"))
+
+
 def load_gain_set(source: str | Path, plant: PlantKind | str | None = None) -> GainSet:
     """Load a shipped gain set by name (``paper``) or a gain-set YAML file by path.
 
@@ -290,7 +297,7 @@ def load_gain_set(source: str | Path, plant: PlantKind | str | None = None) -> G
     paths; the caller still checks that the set's own plant is the one it flies.
     """
     text = str(source)
-    if "/" not in text and not text.endswith((".yaml", ".yml")):
+    if not names_a_file(text):
         data = resources.files("fcu").joinpath("data")
         if text in PER_PLANT_SETS:
             if plant is None or plant not in _PLANTS:

@@ -1135,7 +1135,9 @@ RERUN_LINE = "# Then by fcu-tune: "
 def source_header(source: str | None) -> list[str]:
     """The comment lines heading the gain-set YAML file ``source`` (up to its first other line);
     none for a shipped name (``robust``), no source or a file without them."""
-    if source is None or not ("/" in source or source.endswith((".yaml", ".yml"))):
+    from fcu.gains import names_a_file  # SciPy: not loaded by --help (see the module's imports)
+
+    if source is None or not names_a_file(source):
         return []
     try:
         lines = Path(source).read_text(encoding="utf-8").splitlines()
