@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.tools.helpers import default_sigint
 from tools import cli, dispatch
 from tools.dispatch import DispatchSettings, chunked, run_tasks, settings_from_args
 
@@ -92,7 +93,7 @@ def test_ctrl_c_on_local_workers_ends_the_command_quietly(command: tuple[str, ..
     closes them and exits 130 with one line, no traceback, and no process of the group is left."""
     argv = [sys.executable, "-m", *command, "--workers", "2", "--progress"]
     with subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                          start_new_session=True, preexec_fn=_default_sigint) as proc:
+                          start_new_session=True, preexec_fn=default_sigint) as proc:
         try:
             assert proc.stderr is not None
             first = proc.stderr.readline()  # the first progress line: the workers are running tasks
@@ -111,12 +112,6 @@ def test_ctrl_c_on_local_workers_ends_the_command_quietly(command: tuple[str, ..
     assert "Traceback" not in rest and rest.rstrip().splitlines()[-1].endswith(f"{prog}: interrupted"), rest
     assert took < 10.0
     assert not left, "a worker outlived the command"
-
-
-def _default_sigint() -> None:
-    """In the child before exec: SIGINT back to its default (a suite started in the background
-    of a shell without job control inherits it ignored, and so would the command)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _group_alive(pgid: int, wait_s: float) -> bool:

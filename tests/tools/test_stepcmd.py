@@ -20,6 +20,7 @@ import yaml
 from fcu.gains import load_gain_set
 from fcu.laws import Law
 from plant.axes import Axis
+from tests.tools.helpers import default_sigint
 from tools import ground, stepcmd
 from tools import paper_tables as pt
 from tools.grading import StepSpec
@@ -155,17 +156,11 @@ def test_all_axes_and_laws_print_the_paper_layout(tmp_path: Path) -> None:
     assert "step 24 of 24 (" in proc.stderr and "ETA 0s" in proc.stderr  # progress per step
 
 
-def _default_sigint() -> None:
-    """In the child before exec: SIGINT back to its default (a suite started in the background
-    of a shell without job control inherits it ignored, and so would the command)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def test_an_interrupted_all_keeps_the_steps_graded(tmp_path: Path) -> None:
     out = tmp_path / "all.json"
     proc = subprocess.Popen([sys.executable, str(ROOT / "tools" / "stepcmd"), "--all", "--json", str(out),
                              "--spawn", "--speedup", "max"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, preexec_fn=_default_sigint)
+                            text=True, preexec_fn=default_sigint)
     try:
         deadline = time.monotonic() + 200.0
         while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
