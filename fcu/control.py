@@ -13,17 +13,21 @@ order) and each axis's measurement (y, x, ẏ; :class:`fcu.laws.Measurement`):
 2. on the paper plants (no mixer) the four ``u`` are the plants' inputs;
 3. on the nonlinear plant they become the wrench U of eq 27 (:func:`allocate`):
 
-   * ``U1 = (m·g + u_z) / (cos φ · cos θ)``: the hover feed-forward ``m g/(cos φ cos θ)``
+   * ``U1 = s (m·g + u_z) / (cos φ · cos θ)``: the hover feed-forward ``m g/(cos φ cos θ)``
      cancels gravity at any tilt, and dividing the altitude law's output ``u_z`` (N) by
      the same factor makes ``z̈ = u_z / m`` exactly (eq 32), so the z law sees the linear
-     plant it was designed on. The tilt factor is floored at :data:`MIN_TILT_COS`
-     (≈ 72°) so a vehicle on its side does not command unbounded thrust.
+     plant it was designed on. ``s`` is the hover thrust learnt in flight over the
+     airframe's (:mod:`fcu.hover`, PX4's ``MPC_USE_HTE``; 1 on the nominal vehicle), so
+     that holds on a vehicle of another weight or rotor thrust too. The tilt factor is
+     floored at :data:`~fcu.hover.MIN_TILT_COS` (≈ 72°) so a vehicle on its side does not
+     command unbounded thrust.
    * ``U2, U3, U4 = u_roll, u_pitch, u_yaw`` (N m),
 
    and the mixer (:func:`fcu.mixer.mix`, eq 29 with saturation) turns U into rotor-speed
    commands. An OFFBOARD attitude target with a thrust gives ``U1`` itself
    (:func:`thrust_from_command`; ``update(..., thrust_n=U1)``), along the body z axis
-   with no tilt compensation, as PX4 flies a thrust setpoint.
+   with no tilt compensation, as PX4 flies a thrust setpoint (the hover thrust estimate
+   learns from it all the same).
 
 A core may hold a subset of the axes (one paper axis flown alone); the mixer needs all
 four. :meth:`ControlCore.start` is the bumpless start each law owns
@@ -35,21 +39,18 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from math import cos
 
 from fcu.design import AxisModel
 from fcu.gains import GainSet, build_law
+from fcu.hover import HoverThrust
 from fcu.laws import ControlLaw, Law, LawTerms, Measurement
-from fcu.mixer import Mixer, MixResult, mix
+from fcu.mixer import Mixer
 from plant.airframe import Airframe
 from plant.axes import AXES, Axis
 from plant.errors import ConfigError
 
 #: Index of each axis's input in U = [U1, U2, U3, U4] (eq 27).
 U_INDEX: Mapping[Axis, int] = {Axis.Z: 0, Axis.ROLL: 1, Axis.PITCH: 2, Axis.YAW: 3}
-#: Floor of cos φ cos θ in the thrust feed-forward.
-MIN_TILT_COS = 0.3
-
 # The members the tick looks up, as module constants (an Enum attribute lookup goes
 # through the metaclass; a dict lookup by the identical key object is the fastest).
 _ROLL, _PITCH, _YAW, _Z = AXES
@@ -93,6 +94,10 @@ class ControlCore:
         The airframe whose thrust feed-forward and mixer turn the axis inputs into
         rotor speeds (the nonlinear plant; needs a law on every axis). None: the axis
         inputs are the command (the paper plants).
+    hover : HoverThrust, optional
+        The hover thrust estimate that scales the feed-forward (with ``airframe`` only):
+        the firmware hands each new core its flight's one. Default a new one at the
+        airframe's hover thrust, PX4's default settings.
 
     Attributes
     ----------
@@ -102,6 +107,8 @@ class ControlCore:
         The flown axes.
     airframe : Airframe or None
         The mixer's airframe.
+    hover : HoverThrust or None
+        The hover thrust estimate (None without a mixer).
     limit : bool
         The mixer saturated on the last tick: the next tick's laws get ``limit=True``.
     terms : tuple of 4 LawTerms
@@ -109,7 +116,8 @@ class ControlCore:
         axis without a law: parts always 0): the parts of the last :meth:`update`'s ``u``.
     """
 
-    def __init__(self, laws: Mapping[str, ControlLaw], airframe: Airframe | None = None) -> None:
+    def __init__(self, laws: Mapping[str, ControlLaw], airframe: Airframe | None = None,
+                 hover: HoverThrust | None = None) -> None:
         unknown = sorted(str(a) for a in laws if a not in AXES)
         if unknown:
             raise ConfigError(f"unknown axis(es) {unknown}; expected some of {AXES}")
@@ -132,7 +140,17 @@ class ControlCore:
         self._terms = tuple((AXES.index(a), a, law.update) for a, law in self.laws.items())
         self._one = self._terms[0] if len(self._terms) == 1 else None
         self._mixer = None if airframe is None else Mixer(airframe)
-        self._weight_n = 0.0 if airframe is None else airframe.mass_kg * airframe.g_mps2
+        if airframe is None:
+            hover = None
+        elif hover is None:
+            hover = HoverThrust(airframe)
+        elif hover.airframe is not airframe:
+            raise ConfigError("the hover thrust estimate is of another airframe than the mixer's")
+        self.hover = hover
+        self._allocated_n = 0.0  # the collective thrust the mixer allocated on the last tick, N
+        # With a mixer: its solve and the estimate's two thrust paths, bound once.
+        self._mixed = None if self._mixer is None or hover is None else (
+            self._mixer.solve, hover.thrust, hover.hold)
 
     def start(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], u_prev: Sequence[float],
               dt: float, *, limit: bool = False) -> None:
@@ -154,6 +172,9 @@ class ControlCore:
         for i, axis, _ in self._terms:
             self.laws[axis].start(setpoint[i], meas[axis], u_prev[i], dt)
         self.limit = limit
+        if self.hover is not None:
+            self.hover.restart(meas[_Z].rate, dt)
+            self._allocated_n = self.hover.hover_thrust_n  # nothing allocated yet: the rotors as they are
 
     def update(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], dt: float,
                thrust_n: float | None = None) -> Actuation:
@@ -192,12 +213,16 @@ class ControlCore:
             for i, axis, law_update in self._terms:
                 v[i] = law_update(setpoint[i], meas[axis], dt, limit)
             u = (v[0], v[1], v[2], v[3])
-        mixer = self._mixer
-        if mixer is None:
+        mixed = self._mixed
+        if mixed is None:
             return Actuation(u, None, False)
+        solve, thrust, hold = mixed
         if thrust_n is None:
-            thrust_n = collective_thrust(u[3], meas[_ROLL].y, meas[_PITCH].y, self._weight_n)
-        omega, _, saturated, achieved = mixer.solve(thrust_n, u[0], u[1], u[2])
+            thrust_n = thrust(u[3], meas[_ROLL].y, meas[_PITCH].y, meas[_Z].rate, dt, self._allocated_n)
+        else:
+            hold(meas[_ROLL].y, meas[_PITCH].y, meas[_Z].rate, dt, self._allocated_n)
+        omega, _, saturated, achieved = solve(thrust_n, u[0], u[1], u[2])
+        self._allocated_n = achieved[0]
         self.limit = saturated
         return Actuation(u, omega, saturated, achieved)
 
@@ -217,28 +242,9 @@ def thrust_from_command(command: float, airframe: Airframe) -> float:
     return 4.0 * airframe.thrust_factor_b * w * w
 
 
-def allocate(u_axes: Sequence[float], meas: Mapping[str, Measurement], airframe: Airframe) -> MixResult:
-    """Axis law outputs (roll, pitch, yaw in N m; z in N) → wrench U → mixer.
-
-    ``U1`` is :func:`collective_thrust` of the z law's output at the measured angles φ, θ
-    in ``meas``, ``U2..U4`` the moments (see the module docstring).
-    """
-    thrust = collective_thrust(u_axes[3], meas[_ROLL].y, meas[_PITCH].y, airframe.mass_kg * airframe.g_mps2)
-    return mix([thrust, u_axes[0], u_axes[1], u_axes[2]], airframe)
-
-
-def collective_thrust(u_z: float, roll_rad: float, pitch_rad: float, weight_n: float) -> float:
-    """``U1 = (m g + u_z) / max(cos φ cos θ, MIN_TILT_COS)`` (N): the hover feed-forward and the
-    altitude law's output ``u_z`` (N) along the body z axis at roll φ and pitch θ (rad);
-    ``weight_n`` is m g (N)."""
-    tilt = cos(roll_rad) * cos(pitch_rad)
-    # The floor as max(tilt, MIN_TILT_COS) takes it (a NaN passes), without the builtin's
-    # call, which costs ten times the comparison.
-    return (weight_n + u_z) / (MIN_TILT_COS if MIN_TILT_COS > tilt else tilt)
-
-
 def build_core(law: Law, gains: GainSet, models: Mapping[str, AxisModel], *, prefilter: bool,
-               airframe: Airframe | None = None, axes: Sequence[str] = AXES) -> ControlCore:
+               airframe: Airframe | None = None, axes: Sequence[str] = AXES,
+               hover: HoverThrust | None = None) -> ControlCore:
     """Design ``law`` on every axis of ``axes`` from ``gains`` and assemble the core.
 
     Parameters
@@ -255,6 +261,8 @@ def build_core(law: Law, gains: GainSet, models: Mapping[str, AxisModel], *, pre
         The mixer's airframe (nonlinear plant), or None (paper plants).
     axes : sequence of str
         The axes flown (default all four).
+    hover : HoverThrust, optional
+        The hover thrust estimate the core's feed-forward uses (:class:`ControlCore`).
 
     Raises
     ------
@@ -262,4 +270,4 @@ def build_core(law: Law, gains: GainSet, models: Mapping[str, AxisModel], *, pre
         A law cannot be designed (for example an LQR without a stabilising solution).
     """
     return ControlCore({axis: build_law(law, gains.gains(law, axis), models[axis], prefilter=prefilter)
-                        for axis in axes}, airframe)
+                        for axis in axes}, airframe, hover)

@@ -13,14 +13,18 @@ emulator flies:
   a gust disturb it (disturbance rejection, :mod:`tools.rejection`).
 
 Each starts the laws bumplessly on the held setpoint (the value before the step) with
-the vehicle at rest or in hover; a step is applied to the setpoint at t = 0.
+the vehicle at rest or in hover; a step is applied to the setpoint at t = 0. A step on
+the nonlinear quadcopter is flown from a *settled* hover, as one is flown on a real
+vehicle: the laws hold the hover for :data:`SETTLE_S` first (not recorded), so a
+vehicle other than the airframe the firmware is configured for has its hover thrust
+learnt (:mod:`fcu.hover`) and its integrators settled when the step comes.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,6 +40,10 @@ from plant.errors import ConfigError
 from plant.linear import AxisPlant
 from plant.quadcopter import hover_state
 from plant.wind import WindSettings
+
+#: The hover flown before a step on the nonlinear quadcopter, s (the hover thrust estimate
+#: settles within a few tenths of a second; :mod:`fcu.hover`).
+SETTLE_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -114,13 +122,15 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
                             horizon_s: float = 3.0, reference: float = 1.0, altitude_m: float = 10.0,
                             flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
                             seed: int = 0, navigation: NavigationSettings | None = None,
-                            wind: WindSettings | None = None) -> StepRun:
+                            wind: WindSettings | None = None, settle_s: float = SETTLE_S) -> StepRun:
     """Fly a step on one axis of the nonlinear quadcopter, the others holding their hover setpoint.
 
-    The vehicle starts in hover at ``altitude_m`` (m, up; clear of the ground) with the
-    rotors at hover speed. At t = 0 the setpoint of ``axis`` steps by ``reference`` (rad
-    or m) and the run lasts ``horizon_s``. The reported ``y`` and ``reference`` are the
-    deviation from the start value, so the grading is that of a unit step from 0; ``u``
+    The vehicle starts in its hover at ``altitude_m`` (m, up; clear of the ground) with the
+    rotors at its hover speed, and the laws hold that hover for ``settle_s`` s (not
+    recorded; see the module docstring). Then, at t = 0, the setpoint of ``axis`` steps
+    by ``reference`` (rad or m) and the run lasts ``horizon_s``. The reported ``y`` is the
+    deviation from the vehicle's value at the step (as :mod:`tools.stepcmd` grades a live
+    step), so the grading is that of a step of ``reference`` from 0; ``u``
     is the axis's component of the wrench the rotors are commanded to produce (N m, or
     N of total thrust on z).
 
@@ -134,6 +144,8 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
         The axis stepped.
     dt, horizon_s, reference, altitude_m : float
         Loop period (s), run length (s), step (rad or m) and start height (m).
+    settle_s : float
+        The hover flown before the step, s (>= 0; rounded to whole periods).
     flown : Airframe, optional
         The airframe of the vehicle flown (default ``airframe``): a robustness study
         flies a perturbed vehicle under the nominal controller; it starts in its own hover.
@@ -149,17 +161,29 @@ def simulate_nonlinear_step(laws: Mapping[str, ControlLaw], airframe: Airframe, 
         seeded by ``seed``); it acts through the flown airframe's drag. Default still air.
     """
     stepped_axis = _axis(axis)
+    if not (math.isfinite(settle_s) and settle_s >= 0.0):
+        raise ConfigError(f"the settling hover is a number of seconds >= 0, got {settle_s!r}")
+    n = _ticks(dt, horizon_s)
+    k0 = round(settle_s / dt)
     base = (0.0, 0.0, 0.0, float(altitude_m))
     i = AXES.index(stepped_axis)
     stepped = list(base)
     stepped[i] += reference
-    flight = _fly_from_hover(laws, airframe, base, [(0, stepped)], (stepped_axis,), dt=dt,
-                             n_ticks=_ticks(dt, horizon_s), flown=flown, faults=faults, seed=seed,
+    # The faults' and the gust's times are from the step.
+    shift = k0 * dt
+    faults = [replace(f, t_s=f.t_s + shift) for f in faults]
+    if wind is not None and wind.gust_duration_s:
+        wind = replace(wind, gust_start_s=wind.gust_start_s + shift)
+    flight = _fly_from_hover(laws, airframe, base, [(k0, stepped)], (stepped_axis,), dt=dt,
+                             n_ticks=k0 + n, flown=flown, faults=faults, seed=seed,
                              navigation=navigation, wind=wind)
     wrench = flight.u_achieved
     if wrench is None:  # unreachable: a core with an airframe mixes every tick
         raise ConfigError("the nonlinear step needs a core with a mixer")
-    return StepRun(flight.t_s, flight.y[:, 0] - base[i], wrench[:, U_INDEX[stepped_axis]], float(reference))
+    # Relative to the vehicle's own value at the step, as tools.stepcmd grades a live step: what
+    # the settling hover left (a fraction of a millimetre) is not an undershoot of the step.
+    y = flight.y[k0:, 0]
+    return StepRun(flight.t_s[:n], y - y[0], wrench[k0:, U_INDEX[stepped_axis]], float(reference))
 
 
 @dataclass(frozen=True)
