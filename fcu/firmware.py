@@ -108,8 +108,13 @@ axis's design model at the loop period, :mod:`fcu.stability`) leaves the old val
 the old core in force; the same check refuses such values at construction.
 :meth:`Firmware.set_param` validates one value and reconfigures. Changes of the
 ``SIM_``, ``SIH_``, ``MIS_``, ``MPC_``, ``COM_``, ``NAV_``, ``MAV_``, ``GCS_``, ``SDLOG_``, ``FD_``,
-``RTL_``, ``SYS_``, the estimator's ``ATT_``, ``INAV_`` and ``IMU_`` parameters and of ``FCU_STAB_CHK``
-keep the laws running.
+``RTL_``, ``SYS_``, the estimator's ``ATT_``, ``INAV_`` and ``IMU_``, the hover thrust estimator's
+``HTE_`` parameters and of ``FCU_STAB_CHK`` keep the laws running.
+
+The hover thrust estimate (:mod:`fcu.hover`, nonlinear plant) belongs to the flight, not
+to a core: every core the firmware builds scales its feed-forward by the same one, so a
+law or gain change keeps what was learnt; an airframe change starts a new one at the new
+airframe's hover thrust, and disarming resets it (as PX4's).
 A law change is **bumpless**: the new core is swapped in at once and started at the next
 tick (:meth:`fcu.control.ControlCore.start`) with that tick's measurement — its derivative
 filters are seeded as if they had been running (previous sample ``y − ẏ·dt`` with
@@ -142,6 +147,7 @@ from fcu.failure import (
 )
 from fcu.faults import FailureType, FailureUnit, Fault, FaultInjector, unsupported
 from fcu.guidance import GUIDANCE_PERIOD_S, Guidance, GuidanceLimits
+from fcu.hover import HoverThrust, HoverThrustSettings
 from fcu.laws import ControlLaw, Law, Measurement
 from fcu.mission import MissionItem
 from fcu.modes import PREARM_MAX_TILT_RAD, CommandResult, FlightMode, VehicleState
@@ -177,7 +183,7 @@ _ROLL, _PITCH, _YAW, _Z = AXES  # the measurements' keys
 
 #: Parameters no control law depends on: changing them does not rebuild (reset) the laws.
 _NOT_LAW_PREFIXES = ("SIM_", "SIH_", "MIS_", "MPC_", "COM_", "NAV_", "MAV_", "GCS_", "SDLOG_", "FD_", "RTL_",
-                     "ATT_", "INAV_", "IMU_", "SYS_", "FCU_STAB_CHK")
+                     "ATT_", "INAV_", "IMU_", "SYS_", "HTE_", "FCU_STAB_CHK")
 #: The loop period (s) the closed-loop check assumes before the first tick has told the
 #: firmware its period: the loop's default rate, 1 kHz.
 DEFAULT_LOOP_PERIOD_S = 1e-3
@@ -349,7 +355,9 @@ class Firmware:
         #: The measurement noise the simulation adds (``SIM_NOISE_*``; :mod:`fcu.sensors`).
         self.sensor_noise = SensorNoise.from_params(params.get)
         self._models = self.profile.design_models(self.airframe)
-        core = self._build(params, self.law, self._models, self.airframe)
+        #: The hover thrust estimate of the flight (nonlinear plant; :mod:`fcu.hover`).
+        self.hover = self._new_hover(params, self.airframe)
+        core = self._build(params, self.law, self._models, self.airframe, self.hover)
         if params.get("FCU_STAB_CHK"):
             try:
                 check_core(core.laws, self._models, self._period_s)
@@ -386,6 +394,8 @@ class Firmware:
         self._mot_wrong_thrust = float(params.get("SYS_FAIL_MOT_WRG"))
         self._z_vel_up_mps = float(params.get("MPC_Z_VEL_MAX_UP"))
         self._z_vel_dn_mps = float(params.get("MPC_Z_VEL_MAX_DN"))
+        if self.hover is not None:
+            self.hover.configure(HoverThrustSettings.from_params(params.get))
         self._nav = NavSettings.from_params(params.get)
         for plan in (self._rtl, self._runner):
             if plan is not None:
@@ -398,9 +408,15 @@ class Firmware:
                 self._guidance.limits = limits
 
     def _build(self, params: ParamValues, law: Law, models: Mapping[str, AxisModel],
-               airframe: Airframe) -> ControlCore:
+               airframe: Airframe, hover: HoverThrust | None) -> ControlCore:
         return build_core(law, params.gain_set(), models, prefilter=bool(params.get("FCU_PREFILT")),
-                          airframe=airframe if self.profile.mixer else None)
+                          airframe=airframe if self.profile.mixer else None, hover=hover)
+
+    def _new_hover(self, params: ParamValues, airframe: Airframe) -> HoverThrust | None:
+        """A hover thrust estimate at ``airframe``'s hover thrust (None without a mixer)."""
+        if not self.profile.mixer:
+            return None
+        return HoverThrust(airframe, HoverThrustSettings.from_params(params.get))
 
     def reconfigure(self, params: ParamValues) -> None:
         """Put ``params`` in force, all or nothing (see the module docstring).
@@ -437,14 +453,15 @@ class Firmware:
         noise = SensorNoise.from_params(params.get) if any(n.startswith("SIM_") for n in changed) \
             else self.sensor_noise
         core: ControlCore | None = None
-        law, airframe, models = self.law, self.airframe, self._models
+        law, airframe, models, hover = self.law, self.airframe, self._models, self.hover
         if not all(n.startswith(_NOT_LAW_PREFIXES) for n in changed):
             try:
                 if any(n.startswith("AF_") for n in changed):
                     airframe = params.airframe()
                     models = self.profile.design_models(airframe)
+                    hover = self._new_hover(params, airframe)
                 law = params.law()
-                core = self._build(params, law, models, airframe)
+                core = self._build(params, law, models, airframe, hover)
             except ConfigError:
                 raise
             except (ArithmeticError, ValueError) as exc:
@@ -462,7 +479,7 @@ class Firmware:
         if core is not None:
             if law is not self.law:
                 self._event(Severity.INFO, f"control law {self.law.label} -> {law.label}")
-            self.law, self.airframe, self._models = law, airframe, models
+            self.law, self.airframe, self._models, self.hover = law, airframe, models, hover
             self.faults.omega_max_radps = airframe.omega_max_radps
             self._install(core)
 
@@ -917,7 +934,8 @@ class Firmware:
         else:
             self._descend_stop_s = None
         accel = af.g_mps2 + DESCEND_KP * err + DESCEND_KI * self._descend_i
-        return af.mass_kg * min(max(accel, 0.3 * af.g_mps2), 1.5 * af.g_mps2)
+        scale = 1.0 if self.hover is None else self.hover.feed_forward_scale  # the vehicle's own weight
+        return scale * af.mass_kg * min(max(accel, 0.3 * af.g_mps2), 1.5 * af.g_mps2)
 
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrived (resets the link-loss timer)."""
@@ -1332,6 +1350,8 @@ class Firmware:
 
     def _disarm(self, why: str) -> None:
         self.state = VehicleState.DISARMED
+        if self.hover is not None:
+            self.hover.reset()
         if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD,
                          FlightMode.AUTO_RTL, FlightMode.AUTO_MISSION):
             self.mode = FlightMode.AUTO_LOITER

@@ -30,7 +30,10 @@ this is the same estimator, in the same units:
 
 It updates every :data:`UPDATE_TICKS` loop ticks (100 Hz at the 1 kHz loop, the rate
 PX4's runs at, its local position's); each tick only adds its thrust to the interval's
-sum. The control core scales its feed-forward and its altitude law's output by
+sum. After a (re)start it waits :data:`SETTLE_TAUS` motor time constants before it
+fuses: the lag model's rotor speeds may start from a guess.
+
+The control core scales its feed-forward and its altitude law's output by
 ``h / h_airframe`` (PX4's thrust ``= (a_sp + g) · h / g``), so the altitude law keeps
 seeing the plant it was designed on, ``z̈ = u_z / m``, on a vehicle of another weight or
 thrust. The estimator lives as long as the flight: a new control core (a law or gain
@@ -41,12 +44,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from math import cos, exp, sqrt
+from math import ceil, cos, exp, sqrt
 
 from plant.airframe import Airframe
 
 #: Loop ticks between two updates of the estimate.
 UPDATE_TICKS = 10
+#: After a restart, the estimate is not updated for this many motor time constants.
+SETTLE_TAUS = 5.0
 #: Floor of cos φ cos θ in the thrust feed-forward (≈ 72°): a vehicle on its side does not
 #: command unbounded thrust.
 MIN_TILT_COS = 0.3
@@ -162,6 +167,9 @@ class HoverThrust:
         self._residual_lpf = 0.0
         self._ratio_lpf = 0.0
         self._scale = self.estimate / self.nominal if s.enabled else 1.0
+        # The lag model's RMS rotor speed, rad/s: at the hover speed of the estimate, to start
+        # with (a vehicle released in hover at the airframe's hover thrust).
+        self._omega = sqrt(self.hover_thrust_n * self._per_rotor)
         self.restart(0.0, 1e-3)
 
     def restart(self, climb_rate_mps: float, dt: float) -> None:
@@ -170,12 +178,13 @@ class HoverThrust:
         measured climb rate now, m/s (up); ``dt``: the loop period, s."""
         tau = self.airframe.motor_tau_s
         self._lag = 1.0 - exp(-dt / tau) if tau > 0.0 else 1.0
+        # The rotor speeds the lag model holds are a guess after a gap (the ground, a reset):
+        # fuse nothing until SETTLE_TAUS motor time constants have made them the commanded ones.
+        self._skip = ceil(SETTLE_TAUS * tau / (UPDATE_TICKS * dt))
         self._left = UPDATE_TICKS + 1  # each call first counts the previous tick's thrust
         self._sum = 0.0
         self._tilt = 0.0
         self._rate0 = climb_rate_mps
-        # The rotors' RMS speed, rad/s: that of a vehicle settled in hover, to start with.
-        self._omega = sqrt(self.hover_thrust_n * self._per_rotor)
 
     @property
     def hover_thrust_n(self) -> float:
@@ -226,6 +235,9 @@ class HoverThrust:
         thrust_z = self._sum / (UPDATE_TICKS * self._full_n)
         accel = (climb_rate_mps - self._rate0) / span
         self._left, self._sum, self._rate0 = UPDATE_TICKS, 0.0, climb_rate_mps
+        if self._skip:
+            self._skip -= 1
+            return
         s, g, h = self.settings, self._g, self.estimate
         var = self.variance + self._process_var * span * span
         jac = -g * thrust_z / (h * h)

@@ -47,6 +47,9 @@ The table, in its stable order (the MAVLink ``param_index``):
   ``MPC_ACC_DOWN_MAX``, ``MPC_XY_P``, ``MPC_XY_VEL_P_ACC``, ``MPC_XY_VEL_I_ACC``,
   ``MPC_YAWRAUTO_MAX``, ``MPC_TKO_SPEED``, ``MPC_VEL_MANUAL``, ``MPC_MAN_TILT_MAX``,
   ``MPC_MAN_Y_MAX``, ``MPC_HOLD_DZ`` (:mod:`fcu.guidance`, the POSCTL/ALTCTL sticks),
+  ``MPC_USE_HTE`` and the hover thrust estimator's ``HTE_HT_NOISE``, ``HTE_ACC_GATE``,
+  ``HTE_HT_ERR_INIT``, ``HTE_THR_RANGE``, ``HTE_VZ_THR`` (:mod:`fcu.hover`, PX4's names, units
+  and defaults; normalised thrust is a fraction of the full collective thrust),
   ``NAV_ACC_RAD``, ``NAV_MC_ALT_RAD`` (waypoint acceptance), ``RTL_RETURN_ALT``,
   ``RTL_DESCEND_ALT`` (AUTO.RTL), ``COM_RC_LOSS_T`` and ``NAV_RCL_ACT`` (manual control loss).
 * **Gains** of every law on every axis, one parameter per entry of the law's gain
@@ -308,6 +311,7 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                           "expressed by the single FCU_PREFILT parameter")
     fw = "Firmware"
     mpc = "Multicopter position control"
+    hte = "Hover thrust estimator"
     specs: list[ParamSpec] = [
         ParamSpec("FCU_LAW", "INT32", int(Law.PD2_LQR), 0, len(Law) - 1, "",
                   "active control law on every axis", fw, tuple((int(law), law.label) for law in Law)),
@@ -482,6 +486,19 @@ def build_param_table(gains: GainSet, airframe: Airframe) -> ParamTable:
                   "POSCTL and ALTCTL: yaw rate at full stick", mpc),
         ParamSpec("MPC_HOLD_DZ", "REAL32", 0.1, 0.0, 0.5, "",
                   "stick deadzone: within it a stick is centred (position or altitude held)", mpc),
+        ParamSpec("MPC_USE_HTE", "INT32", 1, 0, 1, "",
+                  "scale the thrust feed-forward by the hover thrust estimate (HTE_*; nonlinear plant)",
+                  mpc, values=((0, "the airframe's weight (AF_*)"), (1, "the estimate, learnt in flight"))),
+        ParamSpec("HTE_HT_NOISE", "REAL32", 0.0036, 0.0001, 1.0, "normalized_thrust/s",
+                  "hover thrust process noise: larger follows a changing hover thrust faster", hte),
+        ParamSpec("HTE_ACC_GATE", "REAL32", 3.0, 1.0, 10.0, "SD",
+                  "gate of the acceleration innovation, standard deviations", hte),
+        ParamSpec("HTE_HT_ERR_INIT", "REAL32", 0.1, 0.0, 1.0, "normalized_thrust",
+                  "1-sigma uncertainty of the hover thrust at arming (the airframe's)", hte),
+        ParamSpec("HTE_THR_RANGE", "REAL32", 0.2, 0.01, 0.4, "normalized_thrust",
+                  "largest deviation of the estimate from the airframe's hover thrust", hte),
+        ParamSpec("HTE_VZ_THR", "REAL32", 2.0, 1.0, 10.0, "m/s",
+                  "climb or descent rate above which the acceleration counts less (drag, prop wash)", hte),
         ParamSpec("NAV_ACC_RAD", "REAL32", 2.0, 0.05, 200.0, "m",
                   "default horizontal acceptance radius of a waypoint (PX4's default is 10)", "Mission"),
         ParamSpec("NAV_MC_ALT_RAD", "REAL32", 0.8, 0.05, 200.0, "m",

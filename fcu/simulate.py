@@ -43,7 +43,7 @@ from plant.wind import WindSettings
 
 #: The hover flown before a step on the nonlinear quadcopter, s (the hover thrust estimate
 #: settles within a few tenths of a second; :mod:`fcu.hover`).
-SETTLE_S = 1.0
+SETTLE_S = 2.0
 
 
 @dataclass(frozen=True)
