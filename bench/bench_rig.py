@@ -15,6 +15,8 @@ Usage::
    * ``paper``: :func:`tools.flights.fly_paper` of the ``paper`` set, each law's roll step on
      its paper plant (eq 44-47).
 
+   A nonlinear flight also flies the settling hover before its step (2 s,
+   :data:`fcu.simulate.SETTLE_S`), which counts in its simulated seconds.
    Printed: simulated seconds per second as a ratio to real time, best and median of
    ``--repeats`` rounds (a round flies every law once, the plants interleaved), per law,
    per second of this process's CPU time (the work of one core) and of wall time (which on
@@ -47,6 +49,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench.bench_loop import lockstep
 from fcu.gains import default_gain_set
 from fcu.laws import Law
+from fcu.simulate import SETTLE_S
 from plant import quadcopter, quadstep
 from plant.airframe import load_airframe
 from plant.linear import paper_plants
@@ -111,6 +114,12 @@ def flight(plant: str, law: Law, seconds: float) -> Callable[[], object]:
 Rates = dict[tuple[str, Law], list[float]]
 
 
+def flown_s(plant: str, seconds: float) -> float:
+    """The simulated seconds a flight of ``plant`` flies for a step of ``seconds``: on the
+    nonlinear plant the settling hover before the step too (:data:`fcu.simulate.SETTLE_S`)."""
+    return seconds + (SETTLE_S if plant != PAPER else 0.0)
+
+
 def rig_rates(plants: tuple[str, ...], seconds: float, repeats: int) -> tuple[Rates, Rates]:
     """Simulated seconds per CPU second of this process and per wall second of each plant's and
     law's flight, one per round."""
@@ -126,8 +135,8 @@ def rig_rates(plants: tuple[str, ...], seconds: float, repeats: int) -> tuple[Ra
             try:
                 c0, t0 = time.process_time(), time.perf_counter()
                 run()
-                cpu[key].append(seconds / (time.process_time() - c0))
-                wall[key].append(seconds / (time.perf_counter() - t0))
+                cpu[key].append(flown_s(key[0], seconds) / (time.process_time() - c0))
+                wall[key].append(flown_s(key[0], seconds) / (time.perf_counter() - t0))
             finally:
                 gc.enable()
     return cpu, wall
@@ -140,8 +149,8 @@ def report(cpu: Rates, wall: Rates, plants: tuple[str, ...], seconds: float, rep
         best = {law: max(cpu[(plant, law)]) for law in Law}
         median = {law: statistics.median(cpu[(plant, law)]) for law in Law}
         worst = min(best, key=best.__getitem__)
-        line = (f"rig {plant}: {seconds:g} s roll steps, best of {repeats}: slowest law {worst.label} "
-                f"{best[worst]:.1f}x real time")
+        line = (f"rig {plant}: {flown_s(plant, seconds):g} s roll-step flights, best of {repeats}: "
+                f"slowest law {worst.label} {best[worst]:.1f}x real time")
         if plant == NONLINEAR:
             ok = best[worst] >= TARGET_NONLINEAR
             met = met and ok

@@ -127,6 +127,12 @@ class HoverThrust:
         The last update's normalised innovation squared over the gate squared (< 1: fused).
     """
 
+    # Slots: the tick reads and writes a dozen of these 1000 times a second.
+    __slots__ = ("_full_n", "_g", "_gate_sq", "_half_thrust", "_hi", "_lag", "_left", "_lo", "_omega",
+                 "_per_rotor", "_process_var", "_rate0", "_ratio_lpf", "_residual_lpf", "_scale", "_skip",
+                 "_sum", "_tilt", "_weight_n", "accel_var", "airframe", "estimate", "innovation", "nominal",
+                 "settings", "test_ratio", "variance")
+
     def __init__(self, airframe: Airframe, settings: HoverThrustSettings = HoverThrustSettings()) -> None:
         self.airframe = airframe
         self._weight_n = airframe.mass_kg * airframe.g_mps2

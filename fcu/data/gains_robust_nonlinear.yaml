@@ -1,164 +1,169 @@
 # Gain set written by fcu-tune: all 24 entries tuned on the nonlinear plant from 'nonlinear' (seed 0, 1 start(s), maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
 # Regenerate: fcu-tune --all --plant nonlinear --from nonlinear --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --progress --out fcu/data/gains_robust_nonlinear.yaml
-# Then by fcu-tune: PID pitch tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
-# Regenerate: fcu-tune --plant nonlinear --law PID --axis pitch --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
-# INFEASIBLE (least infeasible result kept): PID z, PD z, LQR z, P-LQR z, PD-LQR z
-# Kept a start's gains (the least infeasible result fails even the nominal plant, the start meets it): PD-LQR z
+# Then by fcu-tune: PD roll tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant nonlinear --law PD --axis roll --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
+# Then by fcu-tune: PD z tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant nonlinear --law PD --axis z --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
+# Then by fcu-tune: PID z tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant nonlinear --law PID --axis z --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
+# Then by fcu-tune: P-LQR z tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant nonlinear --law P-LQR --axis z --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
+# INFEASIBLE (least infeasible result kept): PD z, PID z
 name: robust
 plant: nonlinear
 prefilter: true
 laws:
   PID:
     roll:
-      Kd: 0.10032447555971388
-      Ki: 2.408771268144306e-16
-      Kp: 0.7783984453308709
+      Kd: 0.09659509571512814
+      Ki: 1.7401444868392347e-18
+      Kp: 0.7467727959229878
       deriv_filter_radps: 200.0
     pitch:
-      Kd: 0.09811858699153982
-      Ki: 2.0534222733602954e-18
-      Kp: 0.7575964089207339
+      Kd: 0.09690287496876736
+      Ki: 5.8461891633586406e-15
+      Kp: 0.7489180185323033
       deriv_filter_radps: 200.0
     yaw:
-      Kd: 1.5934533056281195
-      Ki: 0.05750251050825765
-      Kp: 10.810597296432018
+      Kd: 1.4012392903651516
+      Ki: 0.057495931038705796
+      Kp: 9.424348133454364
       deriv_filter_radps: 200.0
     z:
-      Kd: 14.428015256115643
-      Ki: 2.2417468393690707e-06
-      Kp: 57.318489622550736
+      Kd: 12.015729411725525
+      Ki: 0.0
+      Kp: 48.682930393886686
       deriv_filter_radps: 200.0
   PD:
     roll:
-      Kd: 0.10031991401920748
-      Kp: 0.7783880451758312
+      Kd: 0.09588736062387905
+      Kp: 0.742074798893355
       deriv_filter_radps: 200.0
     pitch:
-      Kd: 0.10031975002055428
-      Kp: 0.7783861544932521
+      Kd: 0.09588707636652455
+      Kp: 0.7419529576893349
       deriv_filter_radps: 200.0
     yaw:
-      Kd: 1.53278845784594
-      Kp: 10.354344067250256
+      Kd: 1.3984674954862646
+      Kp: 9.406077122153347
       deriv_filter_radps: 200.0
     z:
-      Kd: 14.42801676369429
-      Kp: 57.31849609163773
+      Kd: 12.01572941347006
+      Kp: 48.68293040423266
       deriv_filter_radps: 200.0
   LQR:
     roll:
       Q_diag:
-      - 1.6655721470254008
-      - 0.013662150959579187
+      - 1.6194565969215018
+      - 0.013050396892006965
       R: 1.0
     pitch:
       Q_diag:
-      - 1.6662651881806387
-      - 0.013667860402717646
+      - 1.5967247454380258
+      - 0.01288022150616017
       R: 1.0
     yaw:
       Q_diag:
-      - 79.45501469383709
-      - 0.8286739452085496
+      - 79.92075869675713
+      - 0.898468301595743
       R: 1.0
     z:
       Q_diag:
-      - 4714.871573890033
-      - 118.52410358601338
+      - 2974.394134870173
+      - 44.34103851356931
       R: 1.0
   P-LQR:
     roll:
-      Kp: 0.035465124447202116
+      Kp: 0.035444929228744135
       Q_diag:
-      - 1.5351088397296198
-      - 0.01367375656053077
+      - 1.5337355177230692
+      - 0.013408807324574567
       R: 1.0
     pitch:
-      Kp: 0.035465487772200904
+      Kp: 0.03545946064666864
       Q_diag:
-      - 1.5351411432913487
-      - 0.013674176604227017
+      - 1.496384501998103
+      - 0.01308063300679872
       R: 1.0
     yaw:
-      Kp: 0.7507186572821694
+      Kp: 0.75056966122507
       Q_diag:
-      - 64.77426030067537
-      - 0.9008078459271129
+      - 68.08175798567805
+      - 1.0100448487211307
       R: 1.0
     z:
-      Kp: 15.97168207716524
+      Kp: -7.889234173646918
       Q_diag:
-      - 2776.576911519326
-      - 156.85611198194403
+      - 3912.9034538268975
+      - 26.063488989643623
       R: 1.0
   PD-LQR:
     roll:
-      Kd: 0.0035209677312934328
-      Kp: 0.03691164831955657
+      Kd: -0.2505846689259107
+      Kp: 0.009053415126814533
       Q_diag:
-      - 1.5154173700210738
-      - 0.012229841589164257
+      - 2.874487104701043
+      - 0.1571434833491905
       R: 1.0
       deriv_filter_radps: 200.0
     pitch:
-      Kd: 0.008097881178303706
-      Kp: 0.03715696488427599
+      Kd: -0.20735957033991007
+      Kp: -0.031221719998584783
       Q_diag:
-      - 1.5185552032161824
-      - 0.011171621369101239
+      - 2.792260281032882
+      - 0.11806072085024058
       R: 1.0
       deriv_filter_radps: 200.0
     yaw:
-      Kd: 0.12552049249198252
-      Kp: 0.7664069492084384
+      Kd: 0.12472154730712275
+      Kp: 0.7650450422739449
       Q_diag:
-      - 76.033642784563
-      - 0.6882496557702648
+      - 67.54594686571676
+      - 0.6284776829336659
       R: 1.0
       deriv_filter_radps: 200.0
     z:
-      Kd: 3.20737327860721
-      Kp: 17.320750847832606
+      Kd: 1.1170407377239575
+      Kp: 16.93042024539817
       Q_diag:
-      - 57164.050896142304
-      - 2057.999174980919
+      - 1399.437344973589
+      - 55.85397192750602
       R: 1.0
       deriv_filter_radps: 200.0
   PD2-LQR:
     roll:
-      Kd1: 0.008570145154725707
-      Kd2: 0.0016436439779472073
-      Kp: 0.0364381788274296
+      Kd1: 0.00861521303867201
+      Kd2: 0.0016101864046667994
+      Kp: 0.036456584992279016
       Q_diag:
-      - 2.6134750654790153
-      - 0.011298921755567886
+      - 2.673422285842704
+      - 0.010963923998121527
       R: 1.0
       deriv_filter_radps: 200.0
     pitch:
-      Kd1: 0.00857044321700558
-      Kd2: 0.0016436636154013625
-      Kp: 0.03643815484440126
+      Kd1: 0.008615075236241656
+      Kd2: 0.001609583668865993
+      Kp: 0.0364562578951365
       Q_diag:
-      - 2.6135606025500575
-      - 0.011299111380358391
+      - 2.67046150038257
+      - 0.010954738810364064
       R: 1.0
       deriv_filter_radps: 200.0
     yaw:
-      Kd1: 0.11118190544967106
-      Kd2: 0.05660521087330392
-      Kp: 0.7690365565197337
+      Kd1: 0.09021366677390563
+      Kd2: 0.067353633595668
+      Kp: 0.7957023746904651
       Q_diag:
-      - 400.4485282834978
-      - 4.791759481196368
+      - 441.64378144068957
+      - 5.851719713459456
       R: 1.0
       deriv_filter_radps: 200.0
     z:
-      Kd1: 3.682946447241738
-      Kd2: 2.843754451657861
-      Kp: -3.429012137946572
+      Kd1: 1.9323136727102403
+      Kd2: 1.2065528559311383
+      Kp: 13.776745406572738
       Q_diag:
-      - 247884.73074900795
-      - 7748.87509249169
+      - 52004.105640433154
+      - 1682.0679748395075
       R: 1.0
       deriv_filter_radps: 200.0

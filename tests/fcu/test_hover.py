@@ -31,10 +31,10 @@ HOVER = (0.0, 0.0, 0.0, 10.0)
 HEAVY = dataclasses.replace(AF, mass_kg=1.15 * AF.mass_kg, thrust_factor_b=0.95 * AF.thrust_factor_b)
 
 
-def _core(settings: HoverThrustSettings = HoverThrustSettings()) -> ControlCore:
+def _core(settings: HoverThrustSettings | None = None) -> ControlCore:
     models = hover_axis_models(AF)
     laws = {a: build_law(Law.PD, hold_gains(a, AF), models[a], prefilter=True) for a in AXES}
-    return ControlCore(laws, AF, HoverThrust(AF, settings))
+    return ControlCore(laws, AF, HoverThrust(AF, settings or HoverThrustSettings()))
 
 
 def _true_hover(flown: Airframe) -> float:
