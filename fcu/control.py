@@ -174,7 +174,7 @@ class ControlCore:
         self.limit = limit
         if self.hover is not None:
             self.hover.restart(meas[_Z].rate, dt)
-            self._allocated_n = self.hover.hover_thrust_n  # nothing allocated yet: the rotors as they are
+            self._allocated_n = 0.0  # nothing allocated before this tick: nothing to count
 
     def update(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], dt: float,
                thrust_n: float | None = None) -> Actuation:

@@ -16,9 +16,9 @@ this is the same estimator, in the same units:
   ``a = g (T_z / h - 1)``, ``T_z`` the mean normalised vertical thrust over that
   interval: the collective thrust the mixer allocated (not what was asked of it when it
   saturated: PX4 fuses the allocated thrust too) as the rotors produce it: their RMS
-  speed lagged by the airframe's motor time constant (they take that long to reach a
-  new speed: a step's thrust would otherwise read as a sudden change of the hover
-  thrust), times ``cos φ cos θ``;
+  speed lagging the interval's commanded one by the airframe's motor time constant (they
+  take that long to reach a new speed: a step's thrust would otherwise read as a sudden
+  change of the hover thrust), times the interval's mean ``cos φ cos θ``;
 * a one-state extended Kalman filter fuses it (PX4's ``ZeroOrderHoverThrustEkf``): the
   state variance grows by ``(HTE_HT_NOISE · Δt)²`` an update, a measurement whose
   normalised innovation exceeds ``HTE_ACC_GATE`` standard deviations is rejected, a
@@ -128,17 +128,17 @@ class HoverThrust:
     """
 
     # Slots: the tick reads and writes a dozen of these 1000 times a second.
-    __slots__ = ("_full_n", "_g", "_gate_sq", "_half_thrust", "_hi", "_lag", "_left", "_lo", "_omega",
-                 "_per_rotor", "_process_var", "_rate0", "_ratio_lpf", "_residual_lpf", "_scale", "_skip",
-                 "_sum", "_tilt", "_weight_n", "accel_var", "airframe", "estimate", "innovation", "nominal",
-                 "settings", "test_ratio", "variance")
+    __slots__ = ("_decay", "_full_n", "_g", "_gate_sq", "_hi", "_left", "_lo", "_mean1", "_mean2",
+                 "_omega", "_per_rotor", "_process_var", "_rate0", "_ratio_lpf", "_residual_lpf",
+                 "_rotor_thrust", "_scale", "_skip", "_sum", "_tilt", "_tilts", "_weight_n", "accel_var",
+                 "airframe", "estimate", "innovation", "nominal", "settings", "test_ratio", "variance")
 
     def __init__(self, airframe: Airframe, settings: HoverThrustSettings = HoverThrustSettings()) -> None:
         self.airframe = airframe
         self._weight_n = airframe.mass_kg * airframe.g_mps2
         self._full_n = 4.0 * airframe.thrust_factor_b * airframe.omega_max_radps ** 2
         self._per_rotor = 1.0 / (4.0 * airframe.thrust_factor_b)  # rad²/s² per N of collective thrust
-        self._half_thrust = 2.0 * airframe.thrust_factor_b  # N per rad²/s², halved for the mean of two
+        self._rotor_thrust = 4.0 * airframe.thrust_factor_b  # N of collective thrust per rad²/s²
         self._g = airframe.g_mps2
         self.nominal = self._weight_n / self._full_n  #: the airframe's hover thrust, normalised
         self.settings = settings
@@ -182,14 +182,17 @@ class HoverThrust:
         """Start a new update interval at this tick (a new core, or the laws restarting after
         the ground): no acceleration is measured across the gap. ``climb_rate_mps``: the
         measured climb rate now, m/s (up); ``dt``: the loop period, s."""
-        tau = self.airframe.motor_tau_s
-        self._lag = 1.0 - exp(-dt / tau) if tau > 0.0 else 1.0
+        # The lag model over one update interval of span Δ: a rotor speed ω approaching the
+        # commanded ω_c as ω_c + (ω - ω_c) e^(-t/τ); the interval's mean of that and of its square.
+        tau, span = self.airframe.motor_tau_s, UPDATE_TICKS * dt
+        self._decay = exp(-span / tau) if tau > 0.0 else 0.0
+        self._mean1 = tau / span * (1.0 - self._decay)
+        self._mean2 = tau / (2.0 * span) * (1.0 - self._decay * self._decay)
         # The rotor speeds the lag model holds are a guess after a gap (the ground, a reset):
         # fuse nothing until SETTLE_TAUS motor time constants have made them the commanded ones.
         self._skip = ceil(SETTLE_TAUS * tau / (UPDATE_TICKS * dt))
         self._left = UPDATE_TICKS + 1  # each call first counts the previous tick's thrust
-        self._sum = 0.0
-        self._tilt = 0.0
+        self._sum = self._tilts = self._tilt = 0.0
         self._rate0 = climb_rate_mps
 
     @property
@@ -213,9 +216,9 @@ class HoverThrust:
         rate (m/s, up) and the loop period ``dt`` (s) measure the acceleration when an
         update interval ends, and the estimate is updated before this tick's thrust.
         """
-        before = self._omega
-        self._omega = after = before + self._lag * (sqrt(achieved_n * self._per_rotor) - before)
-        self._sum += (before * before + after * after) * self._half_thrust * self._tilt
+        tilt = self._tilt
+        self._sum += achieved_n * tilt
+        self._tilts += tilt
         self._left -= 1
         if not self._left:
             self._update(climb_rate_mps, dt)
@@ -227,9 +230,9 @@ class HoverThrust:
              achieved_n: float) -> None:
         """A tick whose collective thrust was commanded by other means (an OFFBOARD thrust, the
         landing's descent): counted as :meth:`thrust` counts its own, at roll φ and pitch θ (rad)."""
-        before = self._omega
-        self._omega = after = before + self._lag * (sqrt(achieved_n * self._per_rotor) - before)
-        self._sum += (before * before + after * after) * self._half_thrust * self._tilt
+        tilt = self._tilt
+        self._sum += achieved_n * tilt
+        self._tilts += tilt
         self._left -= 1
         if not self._left:
             self._update(climb_rate_mps, dt)
@@ -238,9 +241,16 @@ class HoverThrust:
     def _update(self, climb_rate_mps: float, dt: float) -> None:
         """One fusion of the interval just ended (PX4's predict and fuseAccZ)."""
         span = UPDATE_TICKS * dt
-        thrust_z = self._sum / (UPDATE_TICKS * self._full_n)
+        # The rotors' RMS speed over the interval, lagging the commanded one (the mean allocated
+        # thrust's), and the mean thrust it gives, at the interval's mean tilt, normalised.
+        tilts = self._tilts
+        commanded = sqrt(self._sum / tilts * self._per_rotor) if tilts > 0.0 else 0.0
+        offset = self._omega - commanded
+        self._omega = commanded + offset * self._decay
+        mean_sq = commanded * (commanded + 2.0 * offset * self._mean1) + offset * offset * self._mean2
+        thrust_z = mean_sq * self._rotor_thrust * tilts / (UPDATE_TICKS * self._full_n)
         accel = (climb_rate_mps - self._rate0) / span
-        self._left, self._sum, self._rate0 = UPDATE_TICKS, 0.0, climb_rate_mps
+        self._left, self._sum, self._tilts, self._rate0 = UPDATE_TICKS, 0.0, 0.0, climb_rate_mps
         if self._skip:
             self._skip -= 1
             return

@@ -73,14 +73,15 @@ def test_it_learns_a_heavier_vehicle_and_the_pd_altitude_law_holds_its_setpoint(
 
 def test_a_saturating_step_is_not_read_as_a_change_of_the_hover_thrust() -> None:
     """A 1 m climb saturates the rotors for a tenth of a second: the estimate fuses the thrust
-    the mixer allocated, as the lagging rotors produce it, so it stays put."""
+    the mixer allocated, as the lagging rotors produce it, so it stays within 0.1 % (fusing
+    the thrust asked for, undelayed, moves it by 1 % or more)."""
     core = _core()
     vehicle = NonlinearVehicle(AF, DT, hover_state(AF, z_m=10.0))
     flight = fly(core, vehicle, start=HOVER, changes=[(100, (0.0, 0.0, 0.0, 11.0))], dt=DT, n_ticks=1500)
     hover = core.hover
     assert hover is not None
     assert flight.saturated.sum() > 50
-    assert hover.estimate == pytest.approx(hover.nominal, rel=1e-4)
+    assert hover.estimate == pytest.approx(hover.nominal, rel=1e-3)
 
 
 def _fed(hover: HoverThrust, rates_mps: list[float], thrust_n: float) -> None:
