@@ -19,7 +19,7 @@ order) and each axis's measurement (y, x, ẏ; :class:`fcu.laws.Measurement`):
      plant it was designed on. ``s`` is the hover thrust learnt in flight over the
      airframe's (:mod:`fcu.hover`, PX4's ``MPC_USE_HTE``; 1 on the nominal vehicle), so
      that holds on a vehicle of another weight or rotor thrust too. The tilt factor is
-     floored at :data:`~fcu.hover.MIN_TILT_COS` (≈ 72°) so a vehicle on its side does not
+     floored at :data:`MIN_TILT_COS` (≈ 72°) so a vehicle on its side does not
      command unbounded thrust.
    * ``U2, U3, U4 = u_roll, u_pitch, u_yaw`` (N m),
 
@@ -51,6 +51,9 @@ from plant.errors import ConfigError
 
 #: Index of each axis's input in U = [U1, U2, U3, U4] (eq 27).
 U_INDEX: Mapping[Axis, int] = {Axis.Z: 0, Axis.ROLL: 1, Axis.PITCH: 2, Axis.YAW: 3}
+#: Floor of cos φ cos θ in the thrust feed-forward (≈ 72°): a vehicle on its side does not
+#: command unbounded thrust.
+MIN_TILT_COS = 0.3
 # The members the tick looks up, as module constants (an Enum attribute lookup goes
 # through the metaclass; a dict lookup by the identical key object is the fastest).
 _ROLL, _PITCH, _YAW, _Z = AXES
@@ -148,9 +151,10 @@ class ControlCore:
             raise ConfigError("the hover thrust estimate is of another airframe than the mixer's")
         self.hover = hover
         self._allocated_n = 0.0  # the collective thrust the mixer allocated on the last tick, N
-        # With a mixer: its solve and the estimate's two thrust paths, bound once.
+        # With a mixer: its solve, the estimate and the estimate's tick, bound once.
         self._mixed = None if self._mixer is None or hover is None else (
-            self._mixer.solve, hover.thrust, hover.hold)
+            self._mixer.solve, hover, hover.count)
+        self._weight_n = 0.0 if airframe is None else airframe.mass_kg * airframe.g_mps2
 
     def start(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], u_prev: Sequence[float],
               dt: float, *, limit: bool = False) -> None:
@@ -216,11 +220,12 @@ class ControlCore:
         mixed = self._mixed
         if mixed is None:
             return Actuation(u, None, False)
-        solve, thrust, hold = mixed
+        solve, hover, count = mixed
+        tilt = count(meas[_ROLL].y, meas[_PITCH].y, meas[_Z].rate, dt, self._allocated_n)
         if thrust_n is None:
-            thrust_n = thrust(u[3], meas[_ROLL].y, meas[_PITCH].y, meas[_Z].rate, dt, self._allocated_n)
-        else:
-            hold(meas[_ROLL].y, meas[_PITCH].y, meas[_Z].rate, dt, self._allocated_n)
+            # U1 of the module docstring; the floor as max(tilt, MIN_TILT_COS) takes it (a NaN
+            # passes), without the builtin's call, which costs ten times the comparison.
+            thrust_n = hover.scale * (self._weight_n + u[3]) / (MIN_TILT_COS if MIN_TILT_COS > tilt else tilt)
         omega, _, saturated, achieved = solve(thrust_n, u[0], u[1], u[2])
         self._allocated_n = achieved[0]
         self.limit = saturated

@@ -934,7 +934,7 @@ class Firmware:
         else:
             self._descend_stop_s = None
         accel = af.g_mps2 + DESCEND_KP * err + DESCEND_KI * self._descend_i
-        scale = 1.0 if self.hover is None else self.hover.feed_forward_scale  # the vehicle's own weight
+        scale = 1.0 if self.hover is None else self.hover.scale  # the vehicle's own weight
         return scale * af.mass_kg * min(max(accel, 0.3 * af.g_mps2), 1.5 * af.g_mps2)
 
     def gcs_heartbeat(self) -> None:

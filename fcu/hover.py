@@ -52,9 +52,6 @@ from plant.airframe import Airframe
 UPDATE_TICKS = 10
 #: After a restart, the estimate is not updated for this many motor time constants.
 SETTLE_TAUS = 5.0
-#: Floor of cos φ cos θ in the thrust feed-forward (≈ 72°): a vehicle on its side does not
-#: command unbounded thrust.
-MIN_TILT_COS = 0.3
 #: The learnt measurement noise's bounds, (m/s²)², and its value at a reset (PX4's).
 ACC_VAR_MIN, ACC_VAR_MAX, ACC_VAR_RESET = 1.0, 400.0, 5.0
 #: Time constants of the residual's bias filter and of the noise learning, s (PX4's).
@@ -125,13 +122,17 @@ class HoverThrust:
         The last update's innovation, m/s² (0 before the first).
     test_ratio : float
         The last update's normalised innovation squared over the gate squared (< 1: fused).
+    scale : float
+        The factor on the feed-forward and the altitude law's output: ``h / h_airframe`` with
+        ``MPC_USE_HTE`` 1, else 1 (read-only by convention: a plain attribute, the tick reads it).
     """
 
     # Slots: the tick reads and writes a dozen of these 1000 times a second.
     __slots__ = ("_decay", "_full_n", "_g", "_gate_sq", "_hi", "_left", "_lo", "_mean1", "_mean2",
                  "_omega", "_per_rotor", "_process_var", "_rate0", "_ratio_lpf", "_residual_lpf",
-                 "_rotor_thrust", "_scale", "_skip", "_sum", "_tilt", "_tilts", "_weight_n", "accel_var",
-                 "airframe", "estimate", "innovation", "nominal", "settings", "test_ratio", "variance")
+                 "_rotor_thrust", "_skip", "_sum", "_tilt", "_tilts", "_weight_n", "accel_var",
+                 "airframe", "estimate", "innovation", "nominal", "scale", "settings", "test_ratio",
+                 "variance")
 
     def __init__(self, airframe: Airframe, settings: HoverThrustSettings = HoverThrustSettings()) -> None:
         self.airframe = airframe
@@ -143,7 +144,7 @@ class HoverThrust:
         self.nominal = self._weight_n / self._full_n  #: the airframe's hover thrust, normalised
         self.settings = settings
         self.estimate = self.variance = self.accel_var = self.innovation = self.test_ratio = 0.0
-        self._scale = 1.0
+        self.scale = 1.0
         self.reset()
 
     def configure(self, settings: HoverThrustSettings) -> None:
@@ -151,7 +152,7 @@ class HoverThrust:
         self.settings = settings
         self._derive()
         self.estimate = min(max(self.estimate, self._lo), self._hi)
-        self._scale = self.estimate / self.nominal if settings.enabled else 1.0
+        self.scale = self.estimate / self.nominal if settings.enabled else 1.0
 
     def _derive(self) -> None:
         """The constants of the settings in force."""
@@ -172,7 +173,7 @@ class HoverThrust:
         self.test_ratio = 0.0
         self._residual_lpf = 0.0
         self._ratio_lpf = 0.0
-        self._scale = self.estimate / self.nominal if s.enabled else 1.0
+        self.scale = self.estimate / self.nominal if s.enabled else 1.0
         # The lag model's RMS rotor speed, rad/s: at the hover speed of the estimate, to start
         # with (a vehicle released in hover at the airframe's hover thrust).
         self._omega = sqrt(self.hover_thrust_n * self._per_rotor)
@@ -198,45 +199,24 @@ class HoverThrust:
     @property
     def hover_thrust_n(self) -> float:
         """The collective thrust that holds the vehicle level, by the estimate, N."""
-        return self._scale * self._weight_n if self.settings.enabled else self.estimate * self._full_n
+        return self.scale * self._weight_n if self.settings.enabled else self.estimate * self._full_n
 
-    @property
-    def feed_forward_scale(self) -> float:
-        """The factor on the feed-forward and the altitude law's output: ``h / h_airframe``
-        with ``MPC_USE_HTE`` 1, else 1."""
-        return self._scale
-
-    def thrust(self, u_z: float, roll_rad: float, pitch_rad: float, climb_rate_mps: float, dt: float,
-               achieved_n: float) -> float:
-        """This tick's collective thrust U1 (N) for the altitude law's output ``u_z`` (N) at roll
-        φ and pitch θ (rad): ``(h / h_airframe) (m g + u_z) / max(cos φ cos θ, MIN_TILT_COS)``.
-
-        ``achieved_n`` is the collective thrust the mixer allocated on the previous tick
-        (N; less than commanded when it saturated), counted with that tick's tilt; the climb
-        rate (m/s, up) and the loop period ``dt`` (s) measure the acceleration when an
-        update interval ends, and the estimate is updated before this tick's thrust.
-        """
+    def count(self, roll_rad: float, pitch_rad: float, climb_rate_mps: float, dt: float,
+              allocated_n: float) -> float:
+        """One tick's part: counts the collective thrust the mixer allocated on the previous tick
+        (``allocated_n``, N; less than commanded when it saturated; 0 on the first tick after
+        :meth:`restart`) at that tick's tilt, updates the estimate when an interval ends (the
+        climb rate ``climb_rate_mps``, m/s up, measures the acceleration; ``dt`` the loop
+        period, s) and returns this tick's ``cos φ cos θ`` for roll φ and pitch θ (rad), which the
+        next call counts with the thrust this tick commands."""
         tilt = self._tilt
-        self._sum += achieved_n * tilt
+        self._sum += allocated_n * tilt
         self._tilts += tilt
         self._left -= 1
         if not self._left:
             self._update(climb_rate_mps, dt)
         self._tilt = tilt = cos(roll_rad) * cos(pitch_rad)
-        # The floor as max(tilt, MIN_TILT_COS) takes it (a NaN passes), without the builtin's call.
-        return self._scale * (self._weight_n + u_z) / (MIN_TILT_COS if MIN_TILT_COS > tilt else tilt)
-
-    def hold(self, roll_rad: float, pitch_rad: float, climb_rate_mps: float, dt: float,
-             achieved_n: float) -> None:
-        """A tick whose collective thrust was commanded by other means (an OFFBOARD thrust, the
-        landing's descent): counted as :meth:`thrust` counts its own, at roll φ and pitch θ (rad)."""
-        tilt = self._tilt
-        self._sum += achieved_n * tilt
-        self._tilts += tilt
-        self._left -= 1
-        if not self._left:
-            self._update(climb_rate_mps, dt)
-        self._tilt = cos(roll_rad) * cos(pitch_rad)
+        return tilt
 
     def _update(self, climb_rate_mps: float, dt: float) -> None:
         """One fusion of the interval just ended (PX4's predict and fuseAccZ)."""
@@ -282,4 +262,4 @@ class HoverThrust:
         learnt = (1.0 - beta) * self.accel_var + beta * (unbiased * unbiased + jac * var * jac)
         self.accel_var = min(max(learnt, ACC_VAR_MIN), ACC_VAR_MAX)
         self.estimate, self.variance, self.innovation, self.test_ratio = h, var, innov, ratio
-        self._scale = h / self.nominal if s.enabled else 1.0
+        self.scale = h / self.nominal if s.enabled else 1.0

@@ -50,7 +50,7 @@ def test_the_nominal_vehicle_in_hover_changes_nothing() -> None:
     hover = core.hover
     assert hover is not None
     assert hover.estimate == pytest.approx(hover.nominal, rel=1e-12)
-    assert hover.feed_forward_scale == pytest.approx(1.0, rel=1e-12)
+    assert hover.scale == pytest.approx(1.0, rel=1e-12)
     assert vehicle.quad.state.z_m == pytest.approx(10.0, abs=1e-9)
 
 
@@ -66,9 +66,9 @@ def test_it_learns_a_heavier_vehicle_and_the_pd_altitude_law_holds_its_setpoint(
         assert hover.estimate == pytest.approx(_true_hover(HEAVY), rel=2e-3)  # learnt either way
         offset = vehicle.quad.state.z_m - 10.0
         if tolerance_m is not None:
-            assert abs(offset) < tolerance_m and hover.feed_forward_scale > 1.2
+            assert abs(offset) < tolerance_m and hover.scale > 1.2
         else:
-            assert offset < -0.01 and hover.feed_forward_scale == 1.0
+            assert offset < -0.01 and hover.scale == 1.0
 
 
 def test_a_saturating_step_is_not_read_as_a_change_of_the_hover_thrust() -> None:
@@ -87,7 +87,7 @@ def test_a_saturating_step_is_not_read_as_a_change_of_the_hover_thrust() -> None
 def _fed(hover: HoverThrust, rates_mps: list[float], thrust_n: float) -> None:
     """Feed ``hover`` one tick per climb rate with a steady allocated ``thrust_n``, level."""
     for rate in rates_mps:
-        hover.hold(0.0, 0.0, rate, DT, thrust_n)
+        hover.count(0.0, 0.0, rate, DT, thrust_n)
 
 
 def test_an_outlier_is_rejected_and_a_lasting_change_is_learnt_all_the_same() -> None:
@@ -113,7 +113,7 @@ def test_a_heavier_load_in_flight_is_learnt() -> None:
     hover.restart(0.0, DT)
     _fed(hover, [0.0] * 5000, 1.3 * AF.mass_kg * AF.g_mps2)
     assert hover.estimate == pytest.approx(1.3 * hover.nominal, rel=1e-3)
-    assert hover.feed_forward_scale == pytest.approx(1.3, rel=1e-3)
+    assert hover.scale == pytest.approx(1.3, rel=1e-3)
 
 
 def test_the_estimate_stays_within_its_range() -> None:
@@ -166,6 +166,6 @@ def test_without_mpc_use_hte_the_firmware_flies_the_airframes_weight() -> None:
     sits below its setpoint on the heavier vehicle."""
     learnt = _firmware_flight()
     fixed = _firmware_flight(MPC_USE_HTE=0)
-    assert fixed.firmware.hover is not None and fixed.firmware.hover.feed_forward_scale == 1.0
+    assert fixed.firmware.hover is not None and fixed.firmware.hover.scale == 1.0
     assert abs(learnt.snapshot.z_m - 2.0) < 0.01
     assert fixed.snapshot.z_m < learnt.snapshot.z_m - 0.01
