@@ -1,13 +1,11 @@
 # Gain set written by fcu-tune: all 24 entries tuned on the nonlinear plant from 'nonlinear' (seed 0, 1 start(s), maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
 # Regenerate: fcu-tune --all --plant nonlinear --from nonlinear --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --progress --out fcu/data/gains_robust_nonlinear.yaml
-# Then by fcu-tune: PD roll tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
-# Regenerate: fcu-tune --plant nonlinear --law PD --axis roll --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
+# Then by fcu-tune: PID roll tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
+# Regenerate: fcu-tune --plant nonlinear --law PID --axis roll --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
 # Then by fcu-tune: PD z tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
 # Regenerate: fcu-tune --plant nonlinear --law PD --axis z --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
 # Then by fcu-tune: PID z tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
 # Regenerate: fcu-tune --plant nonlinear --law PID --axis z --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
-# Then by fcu-tune: P-LQR z tuned on the nonlinear plant from 'robust' (seed 0, 1 start(s) and the entries of 'robust_starts', maxiter 20, spec paper, 1000 Hz, --tune-q, prefilter on, effort weight 0.01, margin 0.003, robust: the nominal plant and 0 perturbed plant(s) drawn by tools.campaign.draw_cases with seed 100 and the 4 corners of the [0.05, 0.95] quantile box)
-# Regenerate: fcu-tune --plant nonlinear --law P-LQR --axis z --from fcu/data/gains_robust_nonlinear.yaml --also-from tools/data/robust_starts_nonlinear.yaml --tune-q --robust --models 0 --corners 0.05 --starts 1 --maxiter 20 --margin 3e-3 --write-infeasible --out fcu/data/gains_robust_nonlinear.yaml
 # INFEASIBLE (least infeasible result kept): PD z, PID z
 name: robust
 plant: nonlinear
@@ -15,155 +13,155 @@ prefilter: true
 laws:
   PID:
     roll:
-      Kd: 0.09659509571512814
-      Ki: 1.7401444868392347e-18
-      Kp: 0.7467727959229878
+      Kd: 0.09747406982300998
+      Ki: 5.972622674392739e-16
+      Kp: 0.7454693674970814
       deriv_filter_radps: 200.0
     pitch:
-      Kd: 0.09690287496876736
-      Ki: 5.8461891633586406e-15
-      Kp: 0.7489180185323033
+      Kd: 0.09896465334307351
+      Ki: 5.421214790257121e-06
+      Kp: 0.7589745019606549
       deriv_filter_radps: 200.0
     yaw:
-      Kd: 1.4012392903651516
-      Ki: 0.057495931038705796
-      Kp: 9.424348133454364
+      Kd: 1.401364644253587
+      Ki: 0.05752492254059203
+      Kp: 9.425345704494102
       deriv_filter_radps: 200.0
     z:
-      Kd: 12.015729411725525
+      Kd: 12.013864723420186
       Ki: 0.0
-      Kp: 48.682930393886686
+      Kp: 48.67726912559867
       deriv_filter_radps: 200.0
   PD:
     roll:
-      Kd: 0.09588736062387905
-      Kp: 0.742074798893355
+      Kd: 0.09588703760610381
+      Kp: 0.7419450927363942
       deriv_filter_radps: 200.0
     pitch:
-      Kd: 0.09588707636652455
-      Kp: 0.7419529576893349
+      Kd: 0.09659272648941025
+      Kp: 0.7468964853853014
       deriv_filter_radps: 200.0
     yaw:
-      Kd: 1.3984674954862646
-      Kp: 9.406077122153347
+      Kd: 1.4005209202796707
+      Kp: 9.42165013674556
       deriv_filter_radps: 200.0
     z:
-      Kd: 12.01572941347006
-      Kp: 48.68293040423266
+      Kd: 12.013864715436753
+      Kp: 48.67726908060159
       deriv_filter_radps: 200.0
   LQR:
     roll:
       Q_diag:
-      - 1.6194565969215018
-      - 0.013050396892006965
+      - 1.6193439511152075
+      - 0.013049643544035457
       R: 1.0
     pitch:
       Q_diag:
-      - 1.5967247454380258
-      - 0.01288022150616017
+      - 1.6199970939618962
+      - 0.013056556832340041
       R: 1.0
     yaw:
       Q_diag:
-      - 79.92075869675713
-      - 0.898468301595743
+      - 80.43578224944922
+      - 0.9059957440996871
       R: 1.0
     z:
       Q_diag:
-      - 2974.394134870173
-      - 44.34103851356931
+      - 2972.4255485224526
+      - 44.267654829655235
       R: 1.0
   P-LQR:
     roll:
-      Kp: 0.035444929228744135
+      Kp: 0.035444823168298716
       Q_diag:
-      - 1.5337355177230692
-      - 0.013408807324574567
+      - 1.5337100077298482
+      - 0.013408702551772992
       R: 1.0
     pitch:
-      Kp: 0.03545946064666864
+      Kp: 0.035444829489263065
       Q_diag:
-      - 1.496384501998103
-      - 0.01308063300679872
+      - 1.533710444866051
+      - 0.013408712181624536
       R: 1.0
     yaw:
-      Kp: 0.75056966122507
+      Kp: 0.7549664165751228
       Q_diag:
-      - 68.08175798567805
-      - 1.0100448487211307
+      - 67.02549666788173
+      - 0.9948481570839105
       R: 1.0
     z:
-      Kp: -7.889234173646918
+      Kp: -0.1772944068865519
       Q_diag:
-      - 3912.9034538268975
-      - 26.063488989643623
+      - 3002.933162889563
+      - 44.930323819186945
       R: 1.0
   PD-LQR:
     roll:
-      Kd: -0.2505846689259107
-      Kp: 0.009053415126814533
+      Kd: -0.24317277494152081
+      Kp: 0.009892406705463099
       Q_diag:
-      - 2.874487104701043
-      - 0.1571434833491905
+      - 2.7002782533685976
+      - 0.14553826875585674
       R: 1.0
       deriv_filter_radps: 200.0
     pitch:
-      Kd: -0.20735957033991007
-      Kp: -0.031221719998584783
+      Kd: -0.13190043778524366
+      Kp: -0.00473819166005275
       Q_diag:
-      - 2.792260281032882
-      - 0.11806072085024058
+      - 2.619155227602918
+      - 0.07266311479496822
       R: 1.0
       deriv_filter_radps: 200.0
     yaw:
-      Kd: 0.12472154730712275
-      Kp: 0.7650450422739449
+      Kd: 0.12384591383179205
+      Kp: 0.7650056794055847
       Q_diag:
-      - 67.54594686571676
-      - 0.6284776829336659
+      - 64.60648272474396
+      - 0.5903648798682143
       R: 1.0
       deriv_filter_radps: 200.0
     z:
-      Kd: 1.1170407377239575
-      Kp: 16.93042024539817
+      Kd: -7.417248607868324
+      Kp: -34.64407657154826
       Q_diag:
-      - 1399.437344973589
-      - 55.85397192750602
+      - 8822.836862015283
+      - 243.91533088002944
       R: 1.0
       deriv_filter_radps: 200.0
   PD2-LQR:
     roll:
-      Kd1: 0.00861521303867201
-      Kd2: 0.0016101864046667994
-      Kp: 0.036456584992279016
+      Kd1: 0.00861532962223004
+      Kd2: 0.0016102985465202503
+      Kp: 0.036456573155358614
       Q_diag:
-      - 2.673422285842704
-      - 0.010963923998121527
+      - 2.673259756475845
+      - 0.01096460404682223
       R: 1.0
       deriv_filter_radps: 200.0
     pitch:
-      Kd1: 0.008615075236241656
-      Kd2: 0.001609583668865993
-      Kp: 0.0364562578951365
+      Kd1: 0.008615710740446883
+      Kd2: 0.001610275020914142
+      Kp: 0.03645654913538899
       Q_diag:
-      - 2.67046150038257
-      - 0.010954738810364064
+      - 2.673324534413291
+      - 0.01096446110229876
       R: 1.0
       deriv_filter_radps: 200.0
     yaw:
-      Kd1: 0.09021366677390563
-      Kd2: 0.067353633595668
-      Kp: 0.7957023746904651
+      Kd1: 0.11100052171869938
+      Kd2: 0.03880069426199454
+      Kp: 0.7545950286574659
       Q_diag:
-      - 441.64378144068957
-      - 5.851719713459456
+      - 240.06128913728466
+      - 2.9076726277961478
       R: 1.0
       deriv_filter_radps: 200.0
     z:
-      Kd1: 1.9323136727102403
-      Kd2: 1.2065528559311383
-      Kp: 13.776745406572738
+      Kd1: 2.441080910127448
+      Kd2: 0.5645700486906053
+      Kp: 17.298895113663484
       Q_diag:
-      - 52004.105640433154
-      - 1682.0679748395075
+      - 12673.332569262764
+      - 392.0497156030376
       R: 1.0
       deriv_filter_radps: 200.0
