@@ -8,7 +8,7 @@ emulator flies:
 * :func:`simulate_step`: one law on one paper plant (eq 44–47, exact ZOH), optionally
   perturbed (input gain, motor lag);
 * :func:`simulate_nonlinear_step`: four laws on the nonlinear quadcopter (eq 36,
-  rotors and mixer), one axis stepped from hover;
+  rotors and mixer), one axis stepped from a settled hover;
 * :func:`simulate_nonlinear_hold`: the four laws holding the hover while faults, wind or
   a gust disturb it (disturbance rejection, :mod:`tools.rejection`).
 

@@ -10,7 +10,7 @@ is which laws are designed on which models, and which vehicle they fly.
   plant flown may have its input gain scaled and a motor lag in series
   (:mod:`tools.robustness`).
 * :func:`fly_nonlinear`: one law stepped on one axis of the nonlinear quadcopter
-  (eq 36) from hover, the other axes holding their setpoints with a law and gains of
+  (eq 36) from a settled hover, the other axes holding their setpoints with a law and gains of
   their own; the vehicle flown may be another airframe than the one the laws, thrust
   feed-forward and mixer were designed for (:mod:`tools.robustness`).
   :func:`fly_set` flies a gain set the firmware's way: one law on all four axes.
@@ -120,7 +120,8 @@ def fly_nonlinear(law: Law, axis: str, entry: AxisGains, airframe: Airframe, *, 
                   flown: Airframe | None = None, faults: Sequence[ScheduledFault] = (),
                   seed: int = 0, navigation: NavigationSettings | None = None,
                   wind: WindSettings | None = None) -> StepRun:
-    """A step of ``law`` on ``axis`` of the nonlinear quadcopter from hover at :data:`ALTITUDE_M`.
+    """A step of ``law`` on ``axis`` of the nonlinear quadcopter, from a settled hover at
+    :data:`ALTITUDE_M`.
 
     Parameters
     ----------
@@ -183,7 +184,7 @@ def fly_set(gains: GainSet, law: Law, axis: str, airframe: Airframe, *, dt: floa
             seed: int = 0, wind: WindSettings | None = None) -> StepRun:
     """A step of ``axis`` as the firmware flies the nonlinear set ``gains``: ``law`` on all four axes.
 
-    ``dt`` in s, ``amplitude`` in rad or m (default :data:`STEP_AMPLITUDE`), from hover;
+    ``dt`` in s, ``amplitude`` in rad or m (default :data:`STEP_AMPLITUDE`), from a settled hover;
     ``airframe``, ``flown``, ``navigation``, ``seed`` and ``wind`` as in :func:`fly_nonlinear`.
     """
     others = {a: gains.gains(law, a) for a in AXES}
