@@ -86,7 +86,10 @@ def init(mpstate):
     return HeadlessGraphModule(mpstate)
 '''
 
-_ROW = re.compile(r"graph row (\d+): (\S+) (\S+) (\S+)\r?\n")
+#: A row the headless graph printed. Its last value is matched as a number (or None) and not up to
+#: the line's end: print() writes the row and its newline apart, and MAVProxy's prompt thread
+#: can write "OFFBOARD> " between them.
+_ROW = re.compile(r"graph row (\d+): (\S+) (\S+) (None|[-+]?[0-9][0-9.eE+-]*)")
 
 
 def _rows(transcript: str) -> list[tuple[float, float, float]]:
