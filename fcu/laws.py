@@ -471,28 +471,6 @@ class FilteredDerivative:
             self._d = (self._d + self._n * (value - prev)) / (1.0 + self._n * dt)
         return self._d
 
-    def update_twice(self, value: float, dt: float, second: FilteredDerivative) -> tuple[float, float]:
-        """:meth:`update` with ``value``, then ``second``'s with this one's output, in one call:
-        the first and second derivatives (unit/s, unit/s²), bit for bit the two calls (the
-        PD2-LQR tick's, four times a tick)."""
-        prev = self._prev
-        self._prev = value
-        if prev is None:
-            first = 0.0
-        elif self._n is None:
-            self._d = first = (value - prev) / dt
-        else:
-            self._d = first = (self._d + self._n * (value - prev)) / (1.0 + self._n * dt)
-        prev = second._prev
-        second._prev = first
-        if prev is None:
-            return first, 0.0
-        if second._n is None:
-            second._d = (first - prev) / dt
-        else:
-            second._d = (second._d + second._n * (first - prev)) / (1.0 + second._n * dt)
-        return first, second._d
-
 
 class PID:
     """Parallel PID, eq 48 (Table 2), derivative on measurement, with anti-windup.
@@ -694,17 +672,16 @@ class _LQRCascade:
         if kp:
             terms.p = p = kp * (r - y)
             u += p
-        if kd2:
-            dy, ddy = self._d1.update_twice(y, dt, self._d2)
+        if kd1 or kd2:
+            dy = self._d1.update(y, dt)
             d1 = kd1 * dy
-            d2 = kd2 * ddy
             u -= d1
-            u -= d2
-            terms.d = -d1 - d2
-        elif kd1:
-            d1 = kd1 * self._d1.update(y, dt)
-            u -= d1
-            terms.d = -d1
+            if kd2:
+                d2 = kd2 * self._d2.update(dy, dt)
+                u -= d2
+                terms.d = -d1 - d2
+            else:
+                terms.d = -d1
         return u
 
     def _feedback(self, x: Sequence[float]) -> float:
