@@ -11,7 +11,7 @@ order) and each axis's measurement (y, x, ẏ; :class:`fcu.laws.Measurement`):
 1. every law computes its axis input ``u_axis = law.update(r_axis, meas_axis, dt, limit)``,
    ``limit`` being the mixer's saturation on the previous tick (PID anti-windup);
 2. on the paper plants (no mixer) the four ``u`` are the plants' inputs;
-3. on the nonlinear plant they become the wrench U of eq 27 (:func:`allocate`):
+3. on the nonlinear plant they become the wrench U of eq 27:
 
    * ``U1 = s (m·g + u_z) / (cos φ · cos θ)``: the hover feed-forward ``m g/(cos φ cos θ)``
      cancels gravity at any tilt, and dividing the altitude law's output ``u_z`` (N) by
@@ -54,6 +54,7 @@ U_INDEX: Mapping[Axis, int] = {Axis.Z: 0, Axis.ROLL: 1, Axis.PITCH: 2, Axis.YAW:
 #: Floor of cos φ cos θ in the thrust feed-forward (≈ 72°): a vehicle on its side does not
 #: command unbounded thrust.
 MIN_TILT_COS = 0.3
+
 # The members the tick looks up, as module constants (an Enum attribute lookup goes
 # through the metaclass; a dict lookup by the identical key object is the fastest).
 _ROLL, _PITCH, _YAW, _Z = AXES
@@ -142,19 +143,19 @@ class ControlCore:
         self._updates = tuple(law.update for law in self.laws.values())
         self._terms = tuple((AXES.index(a), a, law.update) for a, law in self.laws.items())
         self._one = self._terms[0] if len(self._terms) == 1 else None
-        self._mixer = None if airframe is None else Mixer(airframe)
+        self._allocated_n = 0.0  # the collective thrust the mixer allocated on the last tick, N
+        self._weight_n = 0.0 if airframe is None else airframe.hover_thrust_n
+        # With a mixer: its solve, the estimate and the estimate's tick, bound once.
+        self._mixed = None
         if airframe is None:
             hover = None
-        elif hover is None:
-            hover = HoverThrust(airframe)
-        elif hover.airframe is not airframe:
-            raise ConfigError("the hover thrust estimate is of another airframe than the mixer's")
+        else:
+            if hover is None:
+                hover = HoverThrust(airframe)
+            elif hover.airframe is not airframe:
+                raise ConfigError("the hover thrust estimate is of another airframe than the mixer's")
+            self._mixed = (Mixer(airframe).solve, hover, hover.count)
         self.hover = hover
-        self._allocated_n = 0.0  # the collective thrust the mixer allocated on the last tick, N
-        # With a mixer: its solve, the estimate and the estimate's tick, bound once.
-        self._mixed = None if self._mixer is None or hover is None else (
-            self._mixer.solve, hover, hover.count)
-        self._weight_n = 0.0 if airframe is None else airframe.mass_kg * airframe.g_mps2
 
     def start(self, setpoint: Sequence[float], meas: Mapping[str, Measurement], u_prev: Sequence[float],
               dt: float, *, limit: bool = False) -> None:

@@ -136,8 +136,8 @@ class HoverThrust:
 
     def __init__(self, airframe: Airframe, settings: HoverThrustSettings = HoverThrustSettings()) -> None:
         self.airframe = airframe
-        self._weight_n = airframe.mass_kg * airframe.g_mps2
-        self._full_n = 4.0 * airframe.thrust_factor_b * airframe.omega_max_radps ** 2
+        self._weight_n = airframe.hover_thrust_n
+        self._full_n = 4.0 * airframe.thrust_factor_b * airframe.omega_sq_max
         self._per_rotor = 1.0 / (4.0 * airframe.thrust_factor_b)  # rad²/s² per N of collective thrust
         self._rotor_thrust = 4.0 * airframe.thrust_factor_b  # N of collective thrust per rad²/s²
         self._g = airframe.g_mps2
@@ -174,9 +174,9 @@ class HoverThrust:
         self._residual_lpf = 0.0
         self._ratio_lpf = 0.0
         self.scale = self.estimate / self.nominal if s.enabled else 1.0
-        # The lag model's RMS rotor speed, rad/s: at the hover speed of the estimate, to start
-        # with (a vehicle released in hover at the airframe's hover thrust).
-        self._omega = sqrt(self.hover_thrust_n * self._per_rotor)
+        # The lag model's RMS rotor speed, rad/s: the airframe's hover speed, to start with (a
+        # vehicle released in hover at the airframe's hover thrust).
+        self._omega = sqrt(self._weight_n * self._per_rotor)
         self.restart(0.0, 1e-3)
 
     def restart(self, climb_rate_mps: float, dt: float) -> None:
@@ -195,11 +195,6 @@ class HoverThrust:
         self._left = UPDATE_TICKS + 1  # each call first counts the previous tick's thrust
         self._sum = self._tilts = self._tilt = 0.0
         self._rate0 = climb_rate_mps
-
-    @property
-    def hover_thrust_n(self) -> float:
-        """The collective thrust that holds the vehicle level, by the estimate, N."""
-        return self.scale * self._weight_n if self.settings.enabled else self.estimate * self._full_n
 
     def count(self, roll_rad: float, pitch_rad: float, climb_rate_mps: float, dt: float,
               allocated_n: float) -> float:
