@@ -23,9 +23,10 @@ Usage::
    a shared host also counts the time other jobs hold the core). Target: every law's
    nonlinear flight >= 100x real time on one core, judged on its best round's CPU time (a
    shared host only ever slows a run, as :func:`bench.bench_loop.lockstep` says). Which
-   plant step ran is printed first: :mod:`plant.quadstep` compiled by
-   ``bench/build_kernel.py``, or its source; with the compiled one, the nonlinear flights
-   are also flown, interleaved, with the step run from its source, for the ratio.
+   plant step ran is printed first (:mod:`plant.kernel`): :mod:`plant.quadstep` as the
+   install compiled it, or its source (no compiler at install, or the source edited since);
+   with the compiled one, the nonlinear flights are also flown, interleaved, with the step
+   run from its source, for the ratio (the figure of an install without a compiler).
 2. In the same run, the emulator's lockstep figure on both plants with telemetry on
    (:func:`bench.bench_loop.lockstep`: the firmware's whole loop, the ground link included).
 """
@@ -34,15 +35,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import functools
 import gc
-import importlib.util
 import statistics
 import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from types import ModuleType
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -50,7 +48,7 @@ from bench.bench_loop import lockstep
 from fcu.gains import default_gain_set
 from fcu.laws import Law
 from fcu.simulate import SETTLE_S
-from plant import quadcopter, quadstep
+from plant import kernel, quadcopter
 from plant.airframe import load_airframe
 from plant.linear import paper_plants
 from tools import flights
@@ -64,29 +62,13 @@ TARGET_NONLINEAR = 100.0
 NONLINEAR, SOURCE_STEP, PAPER = "nonlinear", "nonlinear, step from source", "paper"
 
 
-def compiled_step() -> bool:
-    """True if :mod:`plant.quadstep` was imported from an extension (``bench/build_kernel.py``)."""
-    return not str(quadstep.__file__).endswith(".py")
-
-
-@functools.cache
-def _source_module() -> ModuleType:
-    """``plant/quadstep.py`` run from its source (once), beside the imported extension."""
-    path = Path(quadstep.__file__).with_suffix("").with_suffix(".py")
-    spec = importlib.util.spec_from_file_location("_quadstep_source", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @contextlib.contextmanager
 def source_step(on: bool) -> Iterator[None]:
     """With ``on``, the plant steps with :mod:`plant.quadstep`'s functions run from its source."""
     if not on:
         yield
         return
-    module = _source_module()
+    module = kernel.source_module()
     imported = quadcopter.still_air_step, quadcopter.air_step
     quadcopter.still_air_step, quadcopter.air_step = module.still_air_step, module.air_step
     try:
@@ -177,9 +159,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="the lockstep runs send telemetry from the loop process (fcu --no-send-process)")
     args = ap.parse_args(argv)
     repeats = max(1, args.repeats)
-    compiled = compiled_step()
-    step = (f"compiled, {Path(str(quadstep.__file__)).name}" if compiled
-            else "source (bench/build_kernel.py compiles it)")
+    compiled = kernel.compiled()
+    step = (f"compiled, {Path(str(kernel.step_module().__file__)).name}" if compiled
+            else "source (the install compiles it where it finds a C compiler: plant.kernel)")
     print(f"plant step (plant.quadstep): {step}")
     plants = (NONLINEAR, SOURCE_STEP, PAPER) if compiled else (NONLINEAR, PAPER)
     report(*rig_rates(plants, args.seconds, repeats), plants, args.seconds, repeats)

@@ -7,7 +7,9 @@
 # BASE is overridable so that machines without a registry build from a local image with the same
 # Python (Debian bookworm's python3 is 3.11, like python:3.11-slim), e.g.
 #   podman build --build-arg BASE=localhost/pybase:bookworm --network=none ...
-# Offline build: put wheels of every dependency (and setuptools, the build backend) in
+# Offline build: put wheels of every dependency (and the build requirements: setuptools, the build
+# backend, and mypy, whose mypyc compiles the plant step where the build stage has a C compiler and
+# Python's headers; a slim or debootstrap base has neither, and the image flies the source) in
 # docker/wheels/ (git-ignored; `.ci/podman_grade` fills it with the host's `pip download`); the
 # build then installs with `pip install --no-index --find-links` and needs no network at all.
 # EXTRAS=plot,dask (default): the run-time dependencies, matplotlib for stepcmd's --plot and Dask

@@ -60,7 +60,8 @@ dominates the arithmetic: a step on floats costs about a quarter of the same RK4
 ndarrays (``bench/bench_plant.py``) and gives the same results up to rounding.
 :meth:`Quadcopter.step` runs that RK4 of :func:`_plant_rhs` (still air, no drag) or of
 :func:`_plant_rhs_air` written out in one function each, :mod:`plant.quadstep` (no call or
-list per stage; it can be compiled), which the tests hold to the same result to the last bit.
+list per stage), which the tests hold to the same result to the last bit; the install compiles
+it where it can, and :mod:`plant.kernel` says which of the two runs.
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ import numpy as np
 
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
-from plant.quadstep import air_step, still_air_step
+from plant.kernel import step_module
 from plant.state import (
     N_RIGID,
     N_STATES,
@@ -93,6 +94,9 @@ _Z, _VX, _VY, _VZ = (int(i) for i in (StateIndex.Z_M, StateIndex.VX_MPS, StateIn
 _ROLL, _PITCH = int(StateIndex.ROLL_RAD), int(StateIndex.PITCH_RAD)
 #: The air's velocity of a step without wind, m/s.
 _STILL_AIR = (0.0, 0.0, 0.0)
+#: The written-out RK4 steps (:mod:`plant.quadstep`, compiled or its source: :mod:`plant.kernel`).
+still_air_step: Callable[..., list[float]] = step_module().still_air_step
+air_step: Callable[..., list[float]] = step_module().air_step
 _P_RATE, _Q_RATE, _R_RATE = (int(i) for i in (StateIndex.ROLL_RATE_RADPS, StateIndex.PITCH_RATE_RADPS,
                                               StateIndex.YAW_RATE_RADPS))
 

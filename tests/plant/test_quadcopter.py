@@ -5,14 +5,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from plant import quadstep
+from plant import kernel
 from plant.airframe import Airframe, load_airframe
 from plant.errors import SimulationError
 from plant.integrate import rk4_step, rk4_step_16
@@ -286,25 +284,13 @@ def test_fast_step_equals_the_numpy_rk4_step(af: Airframe) -> None:
     assert grounded > 50  # the ground projection was exercised, resting and sliding
 
 
-def _source_quadstep() -> Any:
-    """``plant/quadstep.py`` run from its source, whether or not the import found a compiled one."""
-    import importlib.util
-
-    path = Path(quadstep.__file__).with_suffix("").with_suffix(".py")
-    spec = importlib.util.spec_from_file_location("_quadstep_source", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.mark.parametrize("imported", [False, True], ids=["source", "imported"])
+@pytest.mark.parametrize("imported", [False, True], ids=["source", "flown"])
 def test_the_still_air_step_is_the_float_rk4_to_the_last_bit(af: Airframe, imported: bool) -> None:
     """Guard for the still-air step written out in one function (the offline rig's speed): it
     must be ``rk4_step_16`` of the float dynamics exactly (in still air, and with a drag in a
-    wind), every entry, on any state and command; from its source and as imported (a
-    mypyc-compiled extension where one was built)."""
-    module = quadstep if imported else _source_quadstep()
+    wind), every entry, on any state and command; from its source and as the quadcopter flies
+    it (the mypyc-compiled extension where the install built one)."""
+    module = kernel.step_module() if imported else kernel.source_module()
     step, air_step = module.still_air_step, module.air_step
     rng = np.random.default_rng(20261224)
     heavy = dataclasses.replace(af, rotor_inertia_kgm2=10 * af.rotor_inertia_kgm2, izz_kgm2=0.5 * af.izz_kgm2,
