@@ -3,15 +3,16 @@
 Everything else about the package is in ``pyproject.toml``. Here mypyc (from mypy, a build
 requirement) compiles ``plant/quadstep.py``, the quadcopter's written-out RK4 step, into a C
 extension that Python imports instead of the source (:mod:`plant.kernel`: the same results
-to the last bit, about 1.7 times the speed of the offline rig's tick). The extension is
+to the last bit; the offline rig's nonlinear tick about 1.7 times faster). The extension is
 optional: without a C compiler and Python's headers the build says so in its log and installs
 the source alone, which flies the same flights.
 
 mypyc compiles a staged copy of the source with its SHA-256 appended (``SOURCE_SHA256``), so
-that :mod:`plant.kernel` can tell an extension from an edited source apart; it reads no mypy
-configuration (the project's ``[tool.mypy]`` is for the type check, not this build). GCC
-and Clang may contract ``a*b + c`` into one fused multiply-add where the target has one:
-``-ffp-contract=off`` keeps each operation rounded on its own, as Python rounds it.
+that :mod:`plant.kernel` flies the extension only while the source beside it is the one it was
+compiled from. It reads no mypy configuration (the project's ``[tool.mypy]`` is for the type
+check, not this build). GCC and Clang may contract ``a*b + c`` into one fused multiply-add
+where the target has one: ``-ffp-contract=off`` keeps each operation rounded on its own, as
+Python rounds it.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ STAGE, GENERATED = Path("build") / "mypyc-source", Path("build") / "mypyc"
 
 
 def compiled_step() -> list[Extension]:
-    """The optional extension of :mod:`plant.quadstep`, or none if mypyc cannot be imported."""
+    """The optional extension of :mod:`plant.quadstep`, or none if mypyc is missing or cannot translate it."""
     try:
         from mypyc.build import mypycify
     except ImportError:  # a build without the build requirements (--no-build-isolation)
@@ -41,7 +42,11 @@ def compiled_step() -> list[Extension]:
     (staged.parent / "__init__.py").write_bytes(b"")  # the copy is plant.quadstep
     digest = hashlib.sha256(text).hexdigest()
     staged.write_bytes(text + f'\nSOURCE_SHA256 = "{digest}"\n'.encode())
-    extensions = mypycify(["--config-file=", str(staged)], opt_level="3", target_dir=str(GENERATED))
+    try:
+        extensions = mypycify(["--config-file=", str(staged)], opt_level="3", target_dir=str(GENERATED))
+    except (Exception, SystemExit) as exc:  # mypyc exits on a type error it finds (another mypy version)
+        print(f"setup.py: mypyc could not translate {SOURCE} ({exc!r}); it is installed as source only")
+        return []
     for ext in extensions:
         ext.optional = True  # no compiler: the source alone
         if os.name != "nt":

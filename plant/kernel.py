@@ -4,8 +4,8 @@ The install compiles ``plant/quadstep.py`` with mypyc where it can (``setup.py``
 mypyc, which the build installs, and a C compiler with Python's headers; without a compiler
 it installs the source alone). Python then imports the extension beside the source: the
 same IEEE operations and libm ``sin``/``cos`` on C doubles, so the same flights to the last
-bit (``tests/plant/test_quadcopter.py`` holds the imported step to the source), at about
-1.7 times the speed of the offline rig's tick.
+bit (``tests/plant/test_quadcopter.py`` holds the flown step to the source), and the offline
+rig's nonlinear tick about 1.7 times faster.
 
 An extension carries the SHA-256 of the source it was compiled from (``SOURCE_SHA256``,
 which the build appends to a staged copy). One built from another source (the file edited
