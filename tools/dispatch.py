@@ -23,13 +23,14 @@ against the work.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -226,6 +227,32 @@ def dask_setup(worker: Any) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def sigint_held() -> Iterator[None]:
+    """SIGINT blocked in this (the main) thread for the block, then let through.
+
+    Around the start of the local workers: the threads and processes started meanwhile
+    inherit the blocked signal, so a Ctrl-C cannot reach a worker still importing (before
+    :func:`dask_setup` makes it ignore SIGINT), which would end with a traceback of its own;
+    the Ctrl-C stays pending for this process and raises :class:`KeyboardInterrupt` as the
+    block ends, once the workers can be closed. Elsewhere than in the main thread, or without
+    ``signal.pthread_sigmask``, the block runs as it is.
+    """
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    # multiprocessing's resource tracker, the first time a process uses it, unblocks SIGINT in the
+    # thread that starts it (after starting its own process with it blocked): start it first.
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
 class Session:
     """Where several :func:`run_tasks`-like runs go, the local cluster (or the connection to a
     scheduler) started once on entry and closed on exit; :meth:`run` is :func:`run_tasks`.
@@ -260,10 +287,10 @@ class Session:
         # The scheduler's HTTP server on a free port (":0"): the default 8787 may be another cluster's.
         # Its logs stay quiet (a task's error reaches the caller as the exception itself; a heartbeat
         # that races the close on a busy machine is no news).
-        # The workers ignore Ctrl-C (dask_setup above), this process closes them. They take
-        # WORKER_CONFIG with the rest of the configuration when they are spawned.
+        # The workers ignore Ctrl-C (born with it held, then dask_setup above), this process closes
+        # them. They take WORKER_CONFIG with the rest of the configuration when they are spawned.
         try:
-            with dask.config.set(WORKER_CONFIG):
+            with dask.config.set(WORKER_CONFIG), sigint_held():
                 self._cluster = LocalCluster(n_workers=local_workers(s), threads_per_worker=1,
                                              processes=True, dashboard_address=":0",
                                              silence_logs=logging.CRITICAL, preload=[__name__])

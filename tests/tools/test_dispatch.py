@@ -84,20 +84,26 @@ def test_a_session_runs_several_batches_on_one_cluster() -> None:
         assert s.run(abs, [-1, 2]) == [1, 2]
 
 
+@pytest.mark.parametrize("when", ["running", "starting"])
 @pytest.mark.parametrize("command", [
     ("tools.campaign", "-n", "40", "--laws", "PD", "--axes", "roll"),
     ("tools.tune", "--all", "--plant", "paper", "--maxiter", "5"),
 ], ids=["fcu-mc", "fcu-tune"])
-def test_ctrl_c_on_local_workers_ends_the_command_quietly(command: tuple[str, ...], tmp_path: Path) -> None:
-    """A terminal's Ctrl-C (SIGINT to the whole process group) once the workers run: the command
-    closes them and exits 130 with one line, no traceback, and no process of the group is left."""
+def test_ctrl_c_on_local_workers_ends_the_command_quietly(command: tuple[str, ...], when: str,
+                                                          tmp_path: Path) -> None:
+    """A terminal's Ctrl-C (SIGINT to the whole process group) once the workers run, or the moment
+    the first worker process exists (still importing): the command closes them and exits 130 with
+    one line, no traceback (neither its own nor a worker's), and no process of the group is left."""
     argv = [sys.executable, "-m", *command, "--workers", "2", "--progress"]
     with subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                           start_new_session=True, preexec_fn=default_sigint) as proc:
         try:
             assert proc.stderr is not None
-            first = proc.stderr.readline()  # the first progress line: the workers are running tasks
-            assert first, "no progress line"
+            if when == "running":
+                first = proc.stderr.readline()  # the first progress line: the workers are running tasks
+                assert first, "no progress line"
+            else:
+                assert _first_worker(proc.pid, timeout_s=60.0), "no worker process started"
             os.killpg(proc.pid, signal.SIGINT)
             sent = time.monotonic()
             rest = proc.stderr.read()
@@ -112,6 +118,37 @@ def test_ctrl_c_on_local_workers_ends_the_command_quietly(command: tuple[str, ..
     assert "Traceback" not in rest and rest.rstrip().splitlines()[-1].endswith(f"{prog}: interrupted"), rest
     assert took < 10.0
     assert not left, "a worker outlived the command"
+
+
+def test_a_ctrl_c_while_sigint_is_held_arrives_as_the_block_ends() -> None:
+    """In the main thread the Ctrl-C is held, not lost: KeyboardInterrupt after the block's last line."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # whatever the suite inherited
+    finished = False
+    try:
+        with pytest.raises(KeyboardInterrupt), dispatch.sigint_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # long enough for an unheld signal to have interrupted the block
+            finished = True
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert finished
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, set())  # let through again
+
+
+def _first_worker(pid: int, timeout_s: float) -> bool:
+    """Wait until process ``pid`` has a child started by multiprocessing's spawn (a Dask worker,
+    not its resource tracker); True once it has, False after ``timeout_s`` s or if ``pid`` ended."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            with contextlib.suppress(OSError, ValueError, IndexError):
+                if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:  # its parent's pid
+                    if b"spawn_main" in (stat.parent / "cmdline").read_bytes():
+                        return True
+        if not Path(f"/proc/{pid}").exists():
+            return False
+        time.sleep(0.002)
+    return False
 
 
 def _group_alive(pgid: int, wait_s: float) -> bool:
